@@ -1,0 +1,167 @@
+//! The systems of the paper as linear operators around one nonlinearity.
+//!
+//! Every model is written in one form, so that one AFT, one Jacobian and one GPU kernel serve
+//! them all. With `a` the unknown Fourier coefficients (layout of eq. 19: a0, a1 = sin 1Ωτ,
+//! a2 = cos 1Ωτ, ...), `v = Δ·P·a` the argument of the nonlinearity at the N samples and
+//! `c = Δ⁺ f(v)` its Fourier coefficients:
+//!
+//! ```text
+//!     R(a) = A·a + M·c − Q,          J = ∂R/∂a = A + M·(Δ⁺ diag(∂f/∂v) Δ)·P
+//! ```
+//!
+//! A, M and P are block diagonal with one 2×2 block per harmonic n. Each block has the form
+//! [[p, −q], [q, p]] acting on (sin, cos): it is the complex number p + iq acting on s + ic.
+//! D of eq. (23) is i·n and H of eq. (21e) is (1 − n²Ω²) + i·2ζnΩ. So every operator is stored
+//! as nh + 1 complex numbers (the n = 0 entry uses its real part only).
+//!
+//! | system      | unknowns | A            | M                      | P     | δ2 (d2) |
+//! |-------------|----------|--------------|------------------------|-------|---------|
+//! | torsional   | δ1'      | I1·Ω·D       | 1 + I1·Ω²·D²·H⁻¹ (26)  | 1     | H⁻¹·c (21b) |
+//! | simplified  | δ1'      | I1·Ω·D (7a)  | 1                      | 1     | H⁻¹·c (7b)  |
+//! | linear      | δ1'      | as torsional, with f = 2ζ1·v (5)      || 1     | H⁻¹·c       |
+//! | den-hartog  | δ        | H (44)       | 1                      | Ω·D   | δ itself    |
+//! | duffing     | x        | H            | 1                      | 1     | x itself    |
+
+pub mod friction;
+pub mod units;
+
+pub use friction::Law;
+
+use crate::params::{HbmSettings, Params, System};
+use rustfft::num_complex::Complex64;
+
+/// The linear operators of one point (one Ω, one parameter set), per harmonic n = 0..=nh.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Operators {
+    pub harmonics: usize,
+    /// A_n, acting on the unknowns.
+    pub a: Vec<Complex64>,
+    /// M_n, acting on the coefficients c of f.
+    pub m: Vec<Complex64>,
+    /// P_n: the coefficients of the nonlinearity's argument v are P·a.
+    pub p: Vec<Complex64>,
+    /// The coefficients of d1p (δ1', or δ' for the one-mass systems) are V·a.
+    pub d1p: Vec<Complex64>,
+    /// δ2 = S·a + T·c: S for the one-mass systems (δ itself), T = H⁻¹ for the torsional ones.
+    pub s: Vec<Complex64>,
+    pub t: Vec<Complex64>,
+    /// Q, the excitation in the real layout (length 2nh + 1).
+    pub q: Vec<f64>,
+    /// The nonlinearity.
+    pub law: Law,
+}
+
+/// H_n = (1 − n²Ω²) + i·2ζnΩ, eq. (21e): the downstream path (or the one-mass oscillator).
+#[inline]
+pub fn h_block(n: usize, omega: f64, zeta: f64) -> Complex64 {
+    let w = n as f64 * omega;
+    Complex64::new(1.0 - w * w, 2.0 * zeta * w)
+}
+
+impl Operators {
+    pub fn new(params: &Params, omega: f64, settings: &HbmSettings) -> Operators {
+        let nh = settings.harmonics;
+        let zero = Complex64::new(0.0, 0.0);
+        let one = Complex64::new(1.0, 0.0);
+        let mut ops = Operators {
+            harmonics: nh,
+            a: vec![zero; nh + 1],
+            m: vec![one; nh + 1],
+            p: vec![one; nh + 1],
+            d1p: vec![one; nh + 1],
+            s: vec![zero; nh + 1],
+            t: vec![zero; nh + 1],
+            q: vec![0.0; 2 * nh + 1],
+            law: Law::of(params),
+        };
+        let i1 = params.i1;
+        for n in 0..=nh {
+            let h = h_block(n, omega, params.zeta);
+            let d = Complex64::new(0.0, n as f64); // D_n = i·n, eq. (23)
+            match params.system {
+                System::Torsional | System::Linear => {
+                    ops.a[n] = i1 * omega * d;
+                    // 1 + I1·Ω²·D²·H⁻¹ of eq. (26).
+                    ops.m[n] = one + i1 * omega * omega * d * d / h;
+                    ops.t[n] = one / h;
+                }
+                System::Simplified => {
+                    ops.a[n] = i1 * omega * d;
+                    ops.t[n] = one / h;
+                }
+                System::DenHartog => {
+                    ops.a[n] = h;
+                    ops.p[n] = omega * d;
+                    ops.d1p[n] = omega * d;
+                    ops.s[n] = one;
+                }
+                System::Duffing => {
+                    ops.a[n] = h;
+                    ops.d1p[n] = omega * d;
+                    ops.s[n] = one;
+                }
+            }
+        }
+        match params.system {
+            System::Duffing => {
+                // F·cos(Ωτ): the cos-1 slot.
+                ops.q[2] = params.force;
+            }
+            _ => {
+                // T_m + T_p·sin(Ωτ), eq. (3a): the mean and the sin-1 slot.
+                ops.q[0] = params.tm;
+                if nh >= 1 {
+                    ops.q[1] = params.tp;
+                }
+            }
+        }
+        ops
+    }
+
+    /// Applies a per-harmonic operator to a real-layout vector: y = op·x.
+    #[inline]
+    pub fn apply(op: &[Complex64], x: &[f64], y: &mut [f64]) {
+        y[0] = op[0].re * x[0];
+        for n in 1..op.len() {
+            let (s, c) = (x[2 * n - 1], x[2 * n]);
+            let o = op[n];
+            y[2 * n - 1] = o.re * s - o.im * c;
+            y[2 * n] = o.im * s + o.re * c;
+        }
+    }
+
+    /// The same, added: y += op·x.
+    #[inline]
+    pub fn apply_add(op: &[Complex64], x: &[f64], y: &mut [f64]) {
+        y[0] += op[0].re * x[0];
+        for n in 1..op.len() {
+            let (s, c) = (x[2 * n - 1], x[2 * n]);
+            let o = op[n];
+            y[2 * n - 1] += o.re * s - o.im * c;
+            y[2 * n] += o.im * s + o.re * c;
+        }
+    }
+
+    /// The dense 2nh+1 square matrix of a per-harmonic operator (for tests and reference forms).
+    pub fn dense(op: &[Complex64]) -> Vec<f64> {
+        let n = 2 * (op.len() - 1) + 1;
+        let mut m = vec![0.0; n * n];
+        m[0] = op[0].re;
+        for k in 1..op.len() {
+            let (i, j) = (2 * k - 1, 2 * k);
+            m[i * n + i] = op[k].re;
+            m[i * n + j] = -op[k].im;
+            m[j * n + i] = op[k].im;
+            m[j * n + j] = op[k].re;
+        }
+        m
+    }
+}
+
+/// Whether the unknowns of a system are a velocity (δ1') or a displacement (δ, x).
+pub fn unknowns_are_velocity(system: System) -> bool {
+    matches!(
+        system,
+        System::Torsional | System::Simplified | System::Linear
+    )
+}

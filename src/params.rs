@@ -1,0 +1,455 @@
+//! Validated, dimensionless parameters of a problem (eq. 2, 42) and of the harmonic balance.
+//!
+//! Every setter validates and returns `Result`, so a value that is not allowed is refused with
+//! the field's name, the value and what is allowed, before any work starts.
+
+use crate::error::InvalidInput;
+use serde::{Deserialize, Serialize};
+
+/// Which equations of motion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Hash)]
+#[serde(rename_all = "kebab-case")]
+pub enum System {
+    /// The 2-DOF torsional system with a sole dry-friction path, eq. (4a)-(4b).
+    Torsional,
+    /// The decoupled simplified system, eq. (7a)-(7b).
+    Simplified,
+    /// The friction replaced by a viscous coupling 2ζ1·δ1', eq. (5a)-(5b).
+    Linear,
+    /// Den Hartog's friction damper, eq. (43)-(44).
+    DenHartog,
+    /// The Duffing oscillator x'' + 2ζx' + x + γx³ = F·cos(Ωτ): a textbook check for continuation.
+    Duffing,
+}
+
+impl System {
+    pub const ALL: [System; 5] = [
+        System::Torsional,
+        System::Simplified,
+        System::Linear,
+        System::DenHartog,
+        System::Duffing,
+    ];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            System::Torsional => "torsional",
+            System::Simplified => "simplified",
+            System::Linear => "linear",
+            System::DenHartog => "den-hartog",
+            System::Duffing => "duffing",
+        }
+    }
+
+    pub fn parse(s: &str) -> Result<Self, InvalidInput> {
+        System::ALL
+            .into_iter()
+            .find(|k| k.as_str() == s)
+            .ok_or_else(|| {
+                InvalidInput::new(
+                    "system",
+                    s,
+                    "one of torsional, simplified, linear, den-hartog, duffing",
+                )
+            })
+    }
+
+    /// True where the nonlinearity is a friction law (tanh or decaying) of a velocity.
+    pub fn has_friction(self) -> bool {
+        matches!(
+            self,
+            System::Torsional | System::Simplified | System::DenHartog
+        )
+    }
+}
+
+/// Which friction law f(δ1').
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Hash)]
+#[serde(rename_all = "kebab-case")]
+pub enum FrictionKind {
+    /// Regularised Coulomb law f = tanh(σ·v), eq. (31).
+    Tanh,
+    /// Negative-slope law f = [μk + (1 − μk)·e^(−α|v|)]·tanh(σ·v), eq. (40).
+    Decaying,
+}
+
+impl FrictionKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FrictionKind::Tanh => "tanh",
+            FrictionKind::Decaying => "decaying",
+        }
+    }
+
+    pub fn parse(s: &str) -> Result<Self, InvalidInput> {
+        match s {
+            "tanh" => Ok(FrictionKind::Tanh),
+            "decaying" => Ok(FrictionKind::Decaying),
+            _ => Err(InvalidInput::new("friction", s, "one of tanh, decaying")),
+        }
+    }
+}
+
+/// The dimensionless parameters of one problem. Fields are public for reading; use the
+/// validating setters (or [`Params::validate`]) to change them.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Params {
+    pub system: System,
+    pub friction: FrictionKind,
+    /// I1 = Ī1/Ī2, eq. (2b). Torsional, simplified, linear.
+    pub i1: f64,
+    /// ζ, eq. (2d) / (42b): viscous damping ratio of the downstream path (or of the damper).
+    pub zeta: f64,
+    /// ζ1 of the linear variant, eq. (5).
+    pub zeta1: f64,
+    /// T_m = T̄_m/T̄_sf, eq. (2e): mean torque.
+    pub tm: f64,
+    /// T_p = T̄_p/T̄_sf, eq. (2f): pulsating torque amplitude.
+    pub tp: f64,
+    /// σ, the conditioning factor of eq. (31) and (40).
+    pub sigma: f64,
+    /// μk, the kinetic friction coefficient normalised by μs = 1, eq. (38)-(40).
+    pub mu_k: f64,
+    /// α, the decay rate of eq. (38)-(40).
+    pub alpha: f64,
+    /// γ, the cubic stiffness of the Duffing oscillator.
+    pub gamma: f64,
+    /// F, the forcing amplitude of the Duffing oscillator (cos Ωτ).
+    pub force: f64,
+}
+
+impl Default for Params {
+    /// The paper's driveline case (Table 1, Fig. 12): I1 = 10, ζ = 0.02, T_m = 0.5, T_p = 1.5, σ = 50.
+    fn default() -> Self {
+        Params {
+            system: System::Torsional,
+            friction: FrictionKind::Tanh,
+            i1: 10.0,
+            zeta: 0.02,
+            zeta1: 0.4,
+            tm: 0.5,
+            tp: 1.5,
+            sigma: 50.0,
+            mu_k: 1.0,
+            alpha: 2.0,
+            gamma: 0.1,
+            force: 0.5,
+        }
+    }
+}
+
+fn finite(field: &str, v: f64) -> Result<f64, InvalidInput> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(InvalidInput::new(field, v, "a finite number"))
+    }
+}
+
+fn positive(field: &str, v: f64) -> Result<f64, InvalidInput> {
+    finite(field, v)?;
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err(InvalidInput::new(field, v, "a number > 0"))
+    }
+}
+
+fn non_negative(field: &str, v: f64) -> Result<f64, InvalidInput> {
+    finite(field, v)?;
+    if v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(InvalidInput::new(field, v, "a number >= 0"))
+    }
+}
+
+impl Params {
+    /// Checks every field. Called once after a case and its flags are merged.
+    pub fn validate(&self) -> Result<(), InvalidInput> {
+        positive("i1", self.i1)?;
+        non_negative("zeta", self.zeta)?;
+        positive("zeta1", self.zeta1)?;
+        finite("tm", self.tm)?;
+        non_negative("tp", self.tp)?;
+        positive("sigma", self.sigma)?;
+        finite("mu-k", self.mu_k)?;
+        if !(self.mu_k > 0.0 && self.mu_k <= 1.0) {
+            return Err(InvalidInput::new("mu-k", self.mu_k, "a number in (0, 1]"));
+        }
+        non_negative("alpha", self.alpha)?;
+        finite("gamma", self.gamma)?;
+        finite("force", self.force)?;
+        Ok(())
+    }
+
+    pub fn set_i1(&mut self, v: f64) -> Result<&mut Self, InvalidInput> {
+        self.i1 = positive("i1", v)?;
+        Ok(self)
+    }
+    pub fn set_zeta(&mut self, v: f64) -> Result<&mut Self, InvalidInput> {
+        self.zeta = non_negative("zeta", v)?;
+        Ok(self)
+    }
+    pub fn set_zeta1(&mut self, v: f64) -> Result<&mut Self, InvalidInput> {
+        self.zeta1 = positive("zeta1", v)?;
+        Ok(self)
+    }
+    pub fn set_tm(&mut self, v: f64) -> Result<&mut Self, InvalidInput> {
+        self.tm = finite("tm", v)?;
+        Ok(self)
+    }
+    pub fn set_tp(&mut self, v: f64) -> Result<&mut Self, InvalidInput> {
+        self.tp = non_negative("tp", v)?;
+        Ok(self)
+    }
+    pub fn set_sigma(&mut self, v: f64) -> Result<&mut Self, InvalidInput> {
+        self.sigma = positive("sigma", v)?;
+        Ok(self)
+    }
+    pub fn set_mu_k(&mut self, v: f64) -> Result<&mut Self, InvalidInput> {
+        finite("mu-k", v)?;
+        if !(v > 0.0 && v <= 1.0) {
+            return Err(InvalidInput::new("mu-k", v, "a number in (0, 1]"));
+        }
+        self.mu_k = v;
+        Ok(self)
+    }
+    pub fn set_alpha(&mut self, v: f64) -> Result<&mut Self, InvalidInput> {
+        self.alpha = non_negative("alpha", v)?;
+        Ok(self)
+    }
+
+    /// Sets a parameter by its flag name (`tm`, `tp`, `i1`, `zeta`, `zeta1`, `mu-k`, `alpha`,
+    /// `sigma`, `gamma`, `force`): the atlas varies one of them.
+    pub fn set_by_name(&mut self, name: &str, v: f64) -> Result<&mut Self, InvalidInput> {
+        match name {
+            "tm" => self.set_tm(v),
+            "tp" => self.set_tp(v),
+            "i1" => self.set_i1(v),
+            "zeta" => self.set_zeta(v),
+            "zeta1" => self.set_zeta1(v),
+            "mu-k" => self.set_mu_k(v),
+            "alpha" => self.set_alpha(v),
+            "sigma" => self.set_sigma(v),
+            "gamma" => {
+                self.gamma = finite("gamma", v)?;
+                Ok(self)
+            }
+            "force" => {
+                self.force = finite("force", v)?;
+                Ok(self)
+            }
+            _ => Err(InvalidInput::new(
+                "vary",
+                name,
+                "one of tm, tp, i1, zeta, zeta1, mu-k, alpha, sigma, gamma, force",
+            )),
+        }
+    }
+
+    /// Reads a parameter by its flag name (see [`Params::set_by_name`]).
+    pub fn get_by_name(&self, name: &str) -> Option<f64> {
+        Some(match name {
+            "tm" => self.tm,
+            "tp" => self.tp,
+            "i1" => self.i1,
+            "zeta" => self.zeta,
+            "zeta1" => self.zeta1,
+            "mu-k" => self.mu_k,
+            "alpha" => self.alpha,
+            "sigma" => self.sigma,
+            "gamma" => self.gamma,
+            "force" => self.force,
+            _ => return None,
+        })
+    }
+}
+
+/// Settings of the harmonic balance and of Newton's method.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct HbmSettings {
+    /// nh, the number of harmonics of eq. (19). The paper's default is 12.
+    pub harmonics: usize,
+    /// N, samples per period for the AFT, eq. (22). A power of two larger than 4·nh.
+    pub samples: usize,
+    /// ε of eq. (30): ‖Δa‖ ≤ ε(1 + ‖a‖) and ‖R‖ ≤ ε.
+    pub tol: f64,
+    /// Newton iterations before giving up.
+    pub max_iterations: usize,
+}
+
+impl Default for HbmSettings {
+    fn default() -> Self {
+        HbmSettings {
+            harmonics: 12,
+            samples: 256,
+            tol: 1e-10,
+            max_iterations: 60,
+        }
+    }
+}
+
+impl HbmSettings {
+    pub fn new(harmonics: usize, samples: usize) -> Result<Self, InvalidInput> {
+        let s = HbmSettings {
+            harmonics,
+            samples,
+            ..Default::default()
+        };
+        s.validate()?;
+        Ok(s)
+    }
+
+    pub fn validate(&self) -> Result<(), InvalidInput> {
+        if self.harmonics == 0 {
+            return Err(InvalidInput::new("harmonics", 0, "an integer >= 1"));
+        }
+        if self.harmonics > 512 {
+            return Err(InvalidInput::new(
+                "harmonics",
+                self.harmonics,
+                "an integer <= 512",
+            ));
+        }
+        if !self.samples.is_power_of_two() || self.samples <= 4 * self.harmonics {
+            return Err(InvalidInput::new(
+                "samples",
+                self.samples,
+                format!(
+                    "a power of two larger than 4*harmonics = {} (e.g. {})",
+                    4 * self.harmonics,
+                    (4 * self.harmonics + 1).next_power_of_two()
+                ),
+            ));
+        }
+        if !(self.tol.is_finite() && self.tol > 0.0) {
+            return Err(InvalidInput::new("tol", self.tol, "a finite number > 0"));
+        }
+        if self.max_iterations == 0 {
+            return Err(InvalidInput::new("max-iterations", 0, "an integer >= 1"));
+        }
+        Ok(())
+    }
+
+    /// 2·nh + 1, the length of a coefficient vector.
+    pub fn n_coeffs(&self) -> usize {
+        2 * self.harmonics + 1
+    }
+}
+
+/// An Ω grid START:STOP:STEP with START < STOP and STEP > 0 (direction is a separate choice).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct OmegaRange {
+    pub start: f64,
+    pub stop: f64,
+    pub step: f64,
+}
+
+impl OmegaRange {
+    pub fn new(start: f64, stop: f64, step: f64) -> Result<Self, InvalidInput> {
+        let r = OmegaRange { start, stop, step };
+        r.validate("omega")?;
+        Ok(r)
+    }
+
+    /// Parses `START:STOP:STEP`.
+    pub fn parse(field: &str, s: &str) -> Result<Self, InvalidInput> {
+        let parts: Vec<&str> = s.split(':').collect();
+        let bad = || {
+            InvalidInput::new(
+                field,
+                s,
+                "START:STOP:STEP with 0 < START < STOP and STEP > 0",
+            )
+        };
+        if parts.len() != 3 {
+            return Err(bad());
+        }
+        let mut v = [0.0; 3];
+        for (x, p) in v.iter_mut().zip(&parts) {
+            *x = p.trim().parse::<f64>().map_err(|_| bad())?;
+        }
+        let r = OmegaRange {
+            start: v[0],
+            stop: v[1],
+            step: v[2],
+        };
+        r.validate(field)?;
+        Ok(r)
+    }
+
+    pub fn validate(&self, field: &str) -> Result<(), InvalidInput> {
+        let text = format!("{}:{}:{}", self.start, self.stop, self.step);
+        if !(self.start.is_finite() && self.stop.is_finite() && self.step.is_finite()) {
+            return Err(InvalidInput::new(
+                field,
+                text,
+                "finite numbers START:STOP:STEP",
+            ));
+        }
+        if self.start <= 0.0 {
+            return Err(InvalidInput::new(
+                field,
+                text,
+                "Omega > 0 (START must be > 0)",
+            ));
+        }
+        if self.stop <= self.start {
+            return Err(InvalidInput::new(
+                field,
+                text,
+                "a non-empty range with START < STOP (choose the order with --direction)",
+            ));
+        }
+        if self.step <= 0.0 {
+            return Err(InvalidInput::new(field, text, "STEP > 0"));
+        }
+        if (self.stop - self.start) / self.step > 10_000_000.0 {
+            return Err(InvalidInput::new(field, text, "at most 10^7 grid points"));
+        }
+        Ok(())
+    }
+
+    /// The grid points in increasing order, START and STOP included (STOP when it lies on the
+    /// grid to 1e-9 of a step; otherwise the last point below it).
+    pub fn points(&self) -> Vec<f64> {
+        let n = ((self.stop - self.start) / self.step + 1e-9).floor() as usize;
+        (0..=n)
+            .map(|i| {
+                let w = self.start + i as f64 * self.step;
+                // Round to 12 significant digits so the grid prints cleanly (0.3 not 0.30000000000000004).
+                (w * 1e12).round() / 1e12
+            })
+            .collect()
+    }
+}
+
+impl std::fmt::Display for OmegaRange {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}:{}:{}", self.start, self.stop, self.step)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grid_includes_both_ends() {
+        let r = OmegaRange::new(0.12, 1.0, 0.002).unwrap();
+        let p = r.points();
+        assert_eq!(p.len(), 441);
+        assert_eq!(p[0], 0.12);
+        assert_eq!(*p.last().unwrap(), 1.0);
+    }
+
+    #[test]
+    fn samples_must_exceed_four_harmonics() {
+        assert!(HbmSettings::new(12, 256).is_ok());
+        assert!(HbmSettings::new(12, 48).is_err());
+        assert!(HbmSettings::new(12, 64).is_ok());
+        assert!(HbmSettings::new(12, 100).is_err());
+        assert!(HbmSettings::new(0, 256).is_err());
+    }
+}

@@ -1,0 +1,6 @@
+//! Results: the per-point columns, peaks and their classification, and the writers.
+
+pub mod summary;
+pub mod write;
+
+pub use summary::{Summary, Waveforms};

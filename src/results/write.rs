@@ -1,0 +1,160 @@
+//! Writers. Every output file is written whole or not at all: to a temporary file beside the
+//! target, then renamed over it.
+
+use super::Summary;
+use crate::error::{Error, Result};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Writes `bytes` to `path` atomically (temp file in the same folder, fsync, rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = temp_path(path);
+    let res = (|| -> std::io::Result<()> {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = res {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(Error::io(path, e));
+    }
+    Ok(())
+}
+
+/// The temporary name used while `path` is written.
+pub fn temp_path(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    path.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
+}
+
+/// Serialises `value` as pretty JSON, atomically.
+pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
+    let mut s = serde_json::to_string_pretty(value)?;
+    s.push('\n');
+    write_atomic(path, s.as_bytes())
+}
+
+/// The result columns after `omega,direction,converged,iterations,residual` (the contract of
+/// sweep.csv), for nh harmonics; `magnification` is appended for Den Hartog.
+pub fn result_columns(nh: usize, magnification: bool) -> Vec<String> {
+    let mut cols: Vec<String> = [
+        "d1p_max",
+        "d1p_min",
+        "d1p_mean",
+        "d2_max",
+        "d2_min",
+        "d2_mean",
+        "d2_rms",
+        "d2_rms_ac",
+        "tf_max",
+        "tf_min",
+        "stick_fraction",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    for n in 0..=nh {
+        cols.push(format!("d2_amp_{n}"));
+    }
+    if magnification {
+        cols.push("magnification".into());
+    }
+    cols
+}
+
+/// A number as CSV text: shortest round-trip form, `nan` for a missing value.
+pub fn num(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x}")
+    } else {
+        "nan".into()
+    }
+}
+
+/// The result values in the order of [`result_columns`].
+pub fn result_values(s: &Summary, magnification: bool) -> Vec<String> {
+    let mut v = vec![
+        num(s.d1p_max),
+        num(s.d1p_min),
+        num(s.d1p_mean),
+        num(s.d2_max),
+        num(s.d2_min),
+        num(s.d2_mean),
+        num(s.d2_rms),
+        num(s.d2_rms_ac),
+        num(s.tf_max),
+        num(s.tf_min),
+        num(s.stick_fraction),
+    ];
+    v.extend(s.d2_amp.iter().map(|&x| num(x)));
+    if magnification {
+        v.push(num(s.magnification.unwrap_or(f64::NAN)));
+    }
+    v
+}
+
+/// A minimal CSV reader for files this crate wrote (no quoting needed: no field has a comma).
+#[derive(Debug, Clone)]
+pub struct Table {
+    pub header: Vec<String>,
+    pub rows: Vec<Vec<String>>,
+}
+
+impl Table {
+    pub fn read(path: &Path) -> Result<Table> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Table::parse(&text).map_err(|m| Error::CaseFile {
+            path: path.display().to_string(),
+            message: m,
+        })
+    }
+
+    pub fn parse(text: &str) -> std::result::Result<Table, String> {
+        let mut lines = text.lines().filter(|l| !l.trim().is_empty());
+        let header: Vec<String> = lines
+            .next()
+            .ok_or("empty CSV")?
+            .split(',')
+            .map(|s| s.trim().to_string())
+            .collect();
+        let mut rows = Vec::new();
+        for (i, l) in lines.enumerate() {
+            let r: Vec<String> = l.split(',').map(|s| s.trim().to_string()).collect();
+            if r.len() != header.len() {
+                return Err(format!(
+                    "row {} has {} fields, the header {}",
+                    i + 2,
+                    r.len(),
+                    header.len()
+                ));
+            }
+            rows.push(r);
+        }
+        Ok(Table { header, rows })
+    }
+
+    pub fn column(&self, name: &str) -> Option<usize> {
+        self.header.iter().position(|h| h == name)
+    }
+
+    /// A numeric column (`nan` for unparsable cells).
+    pub fn f64_column(&self, name: &str) -> Option<Vec<f64>> {
+        let i = self.column(name)?;
+        Some(
+            self.rows
+                .iter()
+                .map(|r| r[i].parse::<f64>().unwrap_or(f64::NAN))
+                .collect(),
+        )
+    }
+
+    /// A text column.
+    pub fn str_column(&self, name: &str) -> Option<Vec<&str>> {
+        let i = self.column(name)?;
+        Some(self.rows.iter().map(|r| r[i].as_str()).collect())
+    }
+}

@@ -1,0 +1,436 @@
+//! Sweeps in Ω: continuation on a fixed grid, each point from the previous solution (section 5.2).
+//!
+//! `auto` starts inside a pure-stick interval (eq. 33-37) from zeros, as the paper prescribes,
+//! and sweeps away from it; `up`, `down` and `both` start at an end of the range. Where the start
+//! is not in pure stick, zeros may fail: then the one-term solution of eq. (17) and a homotopy
+//! in σ are tried. A grid point that fails is retried from the last converged point with the
+//! step subdivided; a point that still fails is kept, with converged = false.
+
+use crate::analytic::{one_term::one_term, stick};
+use crate::error::Result;
+use crate::eval::{Evaluator, Point};
+use crate::newton::{Newton, Solution};
+use crate::params::{FrictionKind, HbmSettings, OmegaRange, Params, System};
+use serde::Serialize;
+
+/// The order in which the grid is swept.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Direction {
+    Auto,
+    Up,
+    Down,
+    Both,
+}
+
+impl Direction {
+    pub fn parse(s: &str) -> std::result::Result<Self, crate::error::InvalidInput> {
+        match s {
+            "auto" => Ok(Direction::Auto),
+            "up" => Ok(Direction::Up),
+            "down" => Ok(Direction::Down),
+            "both" => Ok(Direction::Both),
+            _ => Err(crate::error::InvalidInput::new(
+                "direction",
+                s,
+                "one of auto, up, down, both",
+            )),
+        }
+    }
+}
+
+/// The direction of one branch, as written in the `direction` column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Branch {
+    Up,
+    Down,
+}
+
+impl Branch {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Branch::Up => "up",
+            Branch::Down => "down",
+        }
+    }
+}
+
+/// One solved (or failed) grid point.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SweepPoint {
+    pub omega: f64,
+    pub branch: Branch,
+    pub solution: Solution,
+}
+
+/// How a branch was started.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StartInfo {
+    pub branch: Branch,
+    pub omega: f64,
+    /// True where the start lies in a pure-stick interval (eq. 37).
+    pub in_pure_stick: bool,
+    /// zeros, one-term (eq. 17), sigma-homotopy, or none (the start failed).
+    pub method: String,
+}
+
+/// A finished sweep.
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepResult {
+    pub points: Vec<SweepPoint>,
+    pub starts: Vec<StartInfo>,
+    /// Grid points that needed a subdivided step.
+    pub subdivided: usize,
+}
+
+impl SweepResult {
+    pub fn converged(&self) -> usize {
+        self.points
+            .iter()
+            .filter(|p| p.solution.converged())
+            .count()
+    }
+    pub fn failed(&self) -> usize {
+        self.points.len() - self.converged()
+    }
+}
+
+/// What a sweep needs.
+#[derive(Debug, Clone, Copy)]
+pub struct SweepConfig {
+    pub params: Params,
+    pub settings: HbmSettings,
+    pub range: OmegaRange,
+    pub direction: Direction,
+}
+
+/// Solves one point from one guess.
+fn solve_one(
+    newton: &mut Newton,
+    ev: &mut dyn Evaluator,
+    params: &Params,
+    omega: f64,
+    guess: &[f64],
+) -> Result<Solution> {
+    let pt = [Point {
+        omega,
+        params: *params,
+    }];
+    Ok(newton.solve(ev, &pt, guess)?.remove(0))
+}
+
+/// The one-term guess of eq. (17) for the torsional-type systems, where it applies.
+fn one_term_guess(params: &Params, omega: f64, dim: usize) -> Option<Vec<f64>> {
+    if !matches!(params.system, System::Torsional | System::Simplified) {
+        return None;
+    }
+    let s = one_term(params, omega).ok()?;
+    let mut g = vec![0.0; dim];
+    g[0] = s.mean_velocity;
+    // B·sin(Ωτ + φ) = B·cos φ·sin(Ωτ) + B·sin φ·cos(Ωτ).
+    g[1] = s.amplitude * s.phase.cos();
+    g[2] = s.amplitude * s.phase.sin();
+    Some(g)
+}
+
+/// A robust start at Ω: zeros, then the one-term guess, then a homotopy in σ from a small
+/// value up to the target. Returns the solution and the method that worked.
+pub fn robust_start(
+    newton: &mut Newton,
+    ev: &mut dyn Evaluator,
+    params: &Params,
+    omega: f64,
+) -> Result<(Solution, String)> {
+    let dim = newton.settings.n_coeffs();
+    let zeros = vec![0.0; dim];
+    let first = solve_one(newton, ev, params, omega, &zeros)?;
+    if first.converged() {
+        return Ok((first, "zeros".into()));
+    }
+    if let Some(g) = one_term_guess(params, omega, dim) {
+        let s = solve_one(newton, ev, params, omega, &g)?;
+        if s.converged() {
+            return Ok((s, "one-term (eq. 17)".into()));
+        }
+    }
+    if params.system.has_friction() && params.sigma > 1.0 {
+        // σ-homotopy: a smooth law first, then sharpen it by factors of 1.5.
+        let mut sigma = 1.0f64.min(params.sigma);
+        let mut guess = zeros.clone();
+        loop {
+            let mut p = *params;
+            p.sigma = sigma;
+            let s = solve_one(newton, ev, &p, omega, &guess)?;
+            if !s.converged() {
+                break;
+            }
+            if sigma >= params.sigma {
+                return Ok((s, "sigma-homotopy".into()));
+            }
+            guess = s.coeffs;
+            sigma = (sigma * 1.5).min(params.sigma);
+        }
+    }
+    // Also try the decaying law's homotopy in μk from the Coulomb law.
+    if params.friction == FrictionKind::Decaying && params.mu_k < 1.0 {
+        let mut p = *params;
+        p.mu_k = 1.0;
+        if let Ok((s, _)) = robust_start_tanh(newton, ev, &p, omega) {
+            let mut guess = s.coeffs;
+            let steps = 5;
+            for k in 1..=steps {
+                let mut q = *params;
+                q.mu_k = 1.0 - (1.0 - params.mu_k) * k as f64 / steps as f64;
+                let s = solve_one(newton, ev, &q, omega, &guess)?;
+                if !s.converged() {
+                    break;
+                }
+                guess = s.coeffs.clone();
+                if k == steps {
+                    return Ok((s, "mu-k homotopy".into()));
+                }
+            }
+        }
+    }
+    Ok((first, "none".into()))
+}
+
+fn robust_start_tanh(
+    newton: &mut Newton,
+    ev: &mut dyn Evaluator,
+    params: &Params,
+    omega: f64,
+) -> Result<(Solution, String)> {
+    let (s, m) = robust_start(newton, ev, params, omega)?;
+    if s.converged() {
+        Ok((s, m))
+    } else {
+        Err(crate::error::Error::NewtonDiverged {
+            omega,
+            reason: s.reason,
+            iterations: s.iterations,
+        })
+    }
+}
+
+/// Continuation along `grid` (already in sweep order) from a converged start at grid[0].
+/// Predictor: the secant through the last two converged points. On failure: the previous
+/// solution itself, then the step subdivided (halves, down to 1/64).
+pub fn continue_branch(
+    newton: &mut Newton,
+    ev: &mut dyn Evaluator,
+    params: &Params,
+    grid: &[f64],
+    start: Solution,
+    branch: Branch,
+    subdivided: &mut usize,
+) -> Result<Vec<SweepPoint>> {
+    let mut out = Vec::with_capacity(grid.len());
+    let mut prev: Option<(f64, Vec<f64>)> = None; // the converged point before `last`
+    let mut last: Option<(f64, Vec<f64>)> =
+        start.converged().then(|| (grid[0], start.coeffs.clone()));
+    out.push(SweepPoint {
+        omega: grid[0],
+        branch,
+        solution: start,
+    });
+    for &w in &grid[1..] {
+        let Some((w_last, a_last)) = last.clone() else {
+            // No converged point yet: try a fresh robust start here.
+            let (s, _) = robust_start(newton, ev, params, w)?;
+            if s.converged() {
+                last = Some((w, s.coeffs.clone()));
+            }
+            out.push(SweepPoint {
+                omega: w,
+                branch,
+                solution: s,
+            });
+            continue;
+        };
+        // Secant predictor.
+        let guess: Vec<f64> = match &prev {
+            Some((w_prev, a_prev)) if (w_last - w_prev).abs() > 0.0 => {
+                let t = (w - w_last) / (w_last - w_prev);
+                a_last
+                    .iter()
+                    .zip(a_prev)
+                    .map(|(l, p)| l + t * (l - p))
+                    .collect()
+            }
+            _ => a_last.clone(),
+        };
+        let mut sol = solve_one(newton, ev, params, w, &guess)?;
+        if !sol.converged() && prev.is_some() {
+            sol = solve_one(newton, ev, params, w, &a_last)?;
+        }
+        if !sol.converged() {
+            // Subdivide the step from the last converged point.
+            *subdivided += 1;
+            'depth: for depth in 1..=6 {
+                let parts = 1usize << depth;
+                let mut a = a_last.clone();
+                let mut s_last = None;
+                for k in 1..=parts {
+                    let wk = w_last + (w - w_last) * k as f64 / parts as f64;
+                    let s = solve_one(newton, ev, params, wk, &a)?;
+                    if !s.converged() {
+                        continue 'depth;
+                    }
+                    a = s.coeffs.clone();
+                    s_last = Some(s);
+                }
+                if let Some(s) = s_last {
+                    sol = s;
+                    break;
+                }
+            }
+        }
+        if sol.converged() {
+            prev = Some((w_last, a_last));
+            last = Some((w, sol.coeffs.clone()));
+        }
+        out.push(SweepPoint {
+            omega: w,
+            branch,
+            solution: sol,
+        });
+    }
+    Ok(out)
+}
+
+/// Runs a sweep with the chosen direction.
+pub fn sweep(ev: &mut dyn Evaluator, cfg: &SweepConfig) -> Result<SweepResult> {
+    let mut newton = Newton::new(cfg.settings);
+    let grid = cfg.range.points();
+    let params = &cfg.params;
+    let mut points = Vec::new();
+    let mut starts = Vec::new();
+    let mut subdivided = 0;
+
+    let mut run = |grid: Vec<f64>,
+                   branch: Branch,
+                   newton: &mut Newton,
+                   ev: &mut dyn Evaluator,
+                   points: &mut Vec<SweepPoint>,
+                   starts: &mut Vec<StartInfo>|
+     -> Result<()> {
+        let w0 = grid[0];
+        let (s, method) = robust_start(newton, ev, params, w0)?;
+        starts.push(StartInfo {
+            branch,
+            omega: w0,
+            in_pure_stick: stick::is_pure_stick(params, w0),
+            method,
+        });
+        points.extend(continue_branch(
+            newton,
+            ev,
+            params,
+            &grid,
+            s,
+            branch,
+            &mut subdivided,
+        )?);
+        Ok(())
+    };
+
+    let up: Vec<f64> = grid.clone();
+    let down: Vec<f64> = grid.iter().rev().copied().collect();
+    match cfg.direction {
+        Direction::Up => run(up, Branch::Up, &mut newton, ev, &mut points, &mut starts)?,
+        Direction::Down => run(
+            down,
+            Branch::Down,
+            &mut newton,
+            ev,
+            &mut points,
+            &mut starts,
+        )?,
+        Direction::Both => {
+            run(up, Branch::Up, &mut newton, ev, &mut points, &mut starts)?;
+            run(
+                down,
+                Branch::Down,
+                &mut newton,
+                ev,
+                &mut points,
+                &mut starts,
+            )?;
+        }
+        Direction::Auto => {
+            let stuck: Vec<bool> = grid
+                .iter()
+                .map(|&w| stick::is_pure_stick(params, w))
+                .collect();
+            let n = grid.len();
+            if stuck[n - 1] {
+                run(
+                    down,
+                    Branch::Down,
+                    &mut newton,
+                    ev,
+                    &mut points,
+                    &mut starts,
+                )?;
+            } else if stuck[0] {
+                run(up, Branch::Up, &mut newton, ev, &mut points, &mut starts)?;
+            } else if let Some(i) = middle_of_longest_stick_run(&stuck) {
+                // Start in the middle of the widest stick interval and sweep away both ways.
+                let down_part: Vec<f64> = grid[..=i].iter().rev().copied().collect();
+                let up_part: Vec<f64> = grid[i..].to_vec();
+                run(
+                    down_part,
+                    Branch::Down,
+                    &mut newton,
+                    ev,
+                    &mut points,
+                    &mut starts,
+                )?;
+                run(
+                    up_part,
+                    Branch::Up,
+                    &mut newton,
+                    ev,
+                    &mut points,
+                    &mut starts,
+                )?;
+            } else {
+                // No pure stick in range: sweep down from the top with a robust start.
+                run(
+                    down,
+                    Branch::Down,
+                    &mut newton,
+                    ev,
+                    &mut points,
+                    &mut starts,
+                )?;
+            }
+        }
+    }
+    Ok(SweepResult {
+        points,
+        starts,
+        subdivided,
+    })
+}
+
+fn middle_of_longest_stick_run(stuck: &[bool]) -> Option<usize> {
+    let mut best: Option<(usize, usize)> = None;
+    let mut i = 0;
+    while i < stuck.len() {
+        if stuck[i] {
+            let j0 = i;
+            while i < stuck.len() && stuck[i] {
+                i += 1;
+            }
+            if best.is_none_or(|(a, b)| i - j0 > b - a) {
+                best = Some((j0, i));
+            }
+        } else {
+            i += 1;
+        }
+    }
+    best.map(|(a, b)| (a + b - 1) / 2)
+}
