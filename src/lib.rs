@@ -42,6 +42,7 @@ pub mod model;
 pub mod newton;
 pub mod params;
 pub mod results;
+pub mod stability;
 pub mod sweep;
 
 pub use error::{Error, InvalidInput, Result, StopReason};

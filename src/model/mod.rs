@@ -165,3 +165,103 @@ pub fn unknowns_are_velocity(system: System) -> bool {
         System::Torsional | System::Simplified | System::Linear
     )
 }
+
+/// ∂A/∂Ω, ∂M/∂Ω and ∂P/∂Ω of one point, per harmonic (same storage as [`Operators`]).
+/// Q does not depend on Ω. Used by the arclength continuation's bordered Newton system,
+/// ∂R/∂Ω = A'·a + M'·c + M·G·P'·a.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OmegaDerivative {
+    pub a: Vec<Complex64>,
+    pub m: Vec<Complex64>,
+    pub p: Vec<Complex64>,
+    /// True where P' = 0 (all systems but Den Hartog's): the M·G·P'·a term vanishes.
+    pub p_is_zero: bool,
+}
+
+impl Operators {
+    /// The analytic derivatives of A, M and P with respect to Ω (see [`OmegaDerivative`]).
+    ///
+    /// With D_n = i·n and H_n = (1 − n²Ω²) + i·2ζnΩ (eq. 21e, 23), H'_n = −2n²Ω + i·2ζn:
+    /// torsional and linear A' = I1·D, M' = I1·D²·(2Ω/H − Ω²H'/H²); simplified A' = I1·D;
+    /// Den Hartog A' = H', P' = D; Duffing A' = H'.
+    pub fn d_omega(params: &Params, omega: f64, settings: &HbmSettings) -> OmegaDerivative {
+        let nh = settings.harmonics;
+        let zero = Complex64::new(0.0, 0.0);
+        let mut out = OmegaDerivative {
+            a: vec![zero; nh + 1],
+            m: vec![zero; nh + 1],
+            p: vec![zero; nh + 1],
+            p_is_zero: params.system != System::DenHartog,
+        };
+        let i1 = params.i1;
+        for n in 0..=nh {
+            let h = h_block(n, omega, params.zeta);
+            let nf = n as f64;
+            let dh = Complex64::new(-2.0 * nf * nf * omega, 2.0 * params.zeta * nf);
+            let d = Complex64::new(0.0, nf);
+            match params.system {
+                System::Torsional | System::Linear => {
+                    out.a[n] = i1 * d;
+                    out.m[n] = i1 * d * d * (2.0 * omega / h - omega * omega * dh / (h * h));
+                }
+                System::Simplified => out.a[n] = i1 * d,
+                System::DenHartog => {
+                    out.a[n] = dh;
+                    out.p[n] = d;
+                }
+                System::Duffing => out.a[n] = dh,
+            }
+        }
+        out
+    }
+
+    /// Applies the inverse of a per-harmonic operator: y = op⁻¹·x. Entries must be non-zero.
+    #[inline]
+    pub fn apply_inverse(op: &[Complex64], x: &[f64], y: &mut [f64]) {
+        y[0] = x[0] / op[0].re;
+        for n in 1..op.len() {
+            let (s, c) = (x[2 * n - 1], x[2 * n]);
+            let o = Complex64::new(1.0, 0.0) / op[n];
+            y[2 * n - 1] = o.re * s - o.im * c;
+            y[2 * n] = o.im * s + o.re * c;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::FrictionKind;
+
+    /// The analytic Ω-derivatives against central differences of the operators themselves.
+    #[test]
+    fn d_omega_matches_finite_differences() {
+        let settings = HbmSettings::new(5, 32).unwrap();
+        for system in System::ALL {
+            let p = Params {
+                system,
+                friction: FrictionKind::Tanh,
+                ..Params::default()
+            };
+            let w = 0.73;
+            let h = 1e-6;
+            let d = Operators::d_omega(&p, w, &settings);
+            let plus = Operators::new(&p, w + h, &settings);
+            let minus = Operators::new(&p, w - h, &settings);
+            for n in 0..=5 {
+                for (name, an, fp, fm) in [
+                    ("a", d.a[n], plus.a[n], minus.a[n]),
+                    ("m", d.m[n], plus.m[n], minus.m[n]),
+                    ("p", d.p[n], plus.p[n], minus.p[n]),
+                ] {
+                    let fd = (fp - fm) / (2.0 * h);
+                    // Central differences: O(h²·f''') ≈ 1e-12·scale; 1e-6 relative is ample.
+                    assert!(
+                        (fd - an).norm() <= 1e-6 * (1.0 + an.norm()),
+                        "{system:?} {name}_{n}: fd {fd} vs {an}"
+                    );
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,1495 @@
+//! Pseudo-arclength continuation in Ω: traces a response curve through folds, where the
+//! fixed grid of section 5.2 jumps, and labels its stability and bifurcations.
+//!
+//! The unknowns are y = (a, Ω). A step goes from a solution y_i with unit tangent t_i:
+//!
+//! * **predictor**: y = y_i + ds·t_i (tangent), or along the secant through y_(i−1), y_i;
+//! * **corrector**: bordered Newton on R(a, Ω) = 0 and the hyperplane t_i·W²·(y − y_i) = ds:
+//!
+//!   ```text
+//!   [ J      ∂R/∂Ω ] [Δa]   [R]        J = A + M·G·P (eq. 27), with G = Δ⁺ diag(∂f/∂v) Δ
+//!   [ (W²t)ᵀ       ] [ΔΩ] = [h]        ∂R/∂Ω = A'·a + M'·c + M·G·P'·a (analytic)
+//!   ```
+//!
+//!   R and ∂f/∂v come from an [`Evaluator`] (so a batch of curves runs on the GPU just as a
+//!   grid does); J is assembled on the host by [`AssemblyScratch::jacobian`]; the Fourier
+//!   coefficients of f are recovered from the residue as c = M⁻¹·(R + Q − A·a);
+//! * **tangent** at the new point: [J ∂R/∂Ω; (W²t_i)ᵀ]·t = (0, 1), normalised, ‖W·t‖ = 1. The
+//!   last row makes t·W²·t_i > 0: the curve cannot turn back on itself. A step whose tangent
+//!   turns by more than [`ArclengthSettings::max_turn_deg`] is refused and cut (it jumped
+//!   branches or skipped a sharp corner), unless the step is already at its minimum.
+//!
+//! **Scaling.** W = diag(1/α, ..., 1/α, 1/β) with β the width of the Ω range and α the largest
+//! ‖a‖ met so far (at least ‖Q‖, the excitation): Ω and the harmonics weigh alike, and ds is a
+//! fraction of the range's size in both.
+//!
+//! **Step control.** After a converged step, ds ← ds·clamp(n*/n, 1/2, 2) with n the Newton
+//! iterations and n* = [`ArclengthSettings::target_iterations`], within [ds_min, ds_max]. A
+//! failed corrector halves ds; below ds_min the curve ends (`step-too-small`).
+//!
+//! **End.** Leaving the Ω range ends the curve with a last point solved exactly on the range's
+//! end (Ω fixed); so does reaching `max_steps`.
+//!
+//! **Labels.** Folds (turning points of Ω: the tangent's Ω component changes sign; each fold is
+//! then located by regula falsi on that component, and inserted as a point of its own), period
+//! doubling (a real multiplier leaves the unit circle through −1), Neimark–Sacker (a complex
+//! pair leaves it), and branch points (the determinant of the bordered tangent matrix changes
+//! sign; or a real multiplier crosses +1 away from a fold). Multipliers are Hill's
+//! ([`crate::stability`]).
+//!
+//! **Batches.** [`trace_batch`] advances several curves (lanes: other parameters, other
+//! starts) together: every corrector iteration of every lane goes to the evaluator as one batch.
+
+use crate::analytic::stick;
+use crate::error::{Error, InvalidInput, Result};
+use crate::eval::{Batch, Evaluation, Evaluator, Point};
+use crate::hbm::aft::Aft;
+use crate::linalg::{lu_factor, lu_solve, norm};
+use crate::model::Operators;
+use crate::newton::{AssemblyScratch, Newton};
+use crate::params::{HbmSettings, OmegaRange, Params};
+use crate::stability::{self, Complex, Stability, STABILITY_TOLERANCE};
+use crate::sweep::{robust_start, Branch, Direction, StartInfo, SweepConfig};
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// Which predictor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Predictor {
+    Tangent,
+    Secant,
+}
+
+impl Predictor {
+    pub fn parse(s: &str) -> std::result::Result<Self, InvalidInput> {
+        match s {
+            "tangent" => Ok(Predictor::Tangent),
+            "secant" => Ok(Predictor::Secant),
+            _ => Err(InvalidInput::new("predictor", s, "one of tangent, secant")),
+        }
+    }
+}
+
+/// The settings of the continuation (steps are in the scaled arclength, see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ArclengthSettings {
+    /// The first step.
+    pub ds: f64,
+    pub ds_min: f64,
+    pub ds_max: f64,
+    /// n*, the Newton iterations per step the step control aims at.
+    pub target_iterations: usize,
+    /// A corrector that has not converged after this many iterations fails (the step is cut).
+    pub max_corrector_iterations: usize,
+    /// The curve ends after this many accepted steps.
+    pub max_steps: usize,
+    pub predictor: Predictor,
+    /// The largest angle (degrees, in the scaled space) between consecutive tangents.
+    pub max_turn_deg: f64,
+    /// β: Ω's scale. None: the width of the Ω range.
+    pub omega_scale: Option<f64>,
+    /// α: the coefficients' scale. None: max(‖Q‖, the largest ‖a‖ met so far).
+    pub amplitude_scale: Option<f64>,
+    /// Compute Hill's multipliers at every point (and the labels that need them).
+    pub stability: bool,
+    /// Locate each fold precisely (regula falsi on dΩ/ds) and insert it as a point.
+    pub refine_folds: bool,
+}
+
+impl Default for ArclengthSettings {
+    fn default() -> Self {
+        ArclengthSettings {
+            ds: 0.005,
+            ds_min: 1e-6,
+            ds_max: 0.02,
+            target_iterations: 4,
+            max_corrector_iterations: 12,
+            max_steps: 20_000,
+            predictor: Predictor::Tangent,
+            max_turn_deg: 30.0,
+            omega_scale: None,
+            amplitude_scale: None,
+            stability: true,
+            refine_folds: true,
+        }
+    }
+}
+
+impl ArclengthSettings {
+    pub fn validate(&self) -> std::result::Result<(), InvalidInput> {
+        let pos = |field: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(InvalidInput::new(field, v, "a finite number > 0"))
+            }
+        };
+        pos("ds", self.ds)?;
+        pos("ds-min", self.ds_min)?;
+        pos("ds-max", self.ds_max)?;
+        if !(self.ds_min <= self.ds && self.ds <= self.ds_max) {
+            return Err(InvalidInput::new(
+                "ds",
+                self.ds,
+                format!("ds-min = {} <= ds <= ds-max = {}", self.ds_min, self.ds_max),
+            ));
+        }
+        if self.target_iterations == 0 {
+            return Err(InvalidInput::new("target-iterations", 0, "an integer >= 1"));
+        }
+        if self.max_corrector_iterations < 2 {
+            return Err(InvalidInput::new(
+                "max-corrector-iterations",
+                self.max_corrector_iterations,
+                "an integer >= 2",
+            ));
+        }
+        if self.max_steps == 0 {
+            return Err(InvalidInput::new("max-steps", 0, "an integer >= 1"));
+        }
+        if !(self.max_turn_deg > 0.0 && self.max_turn_deg < 180.0) {
+            return Err(InvalidInput::new(
+                "max-turn-deg",
+                self.max_turn_deg,
+                "an angle in (0, 180) degrees",
+            ));
+        }
+        if let Some(v) = self.omega_scale {
+            pos("omega-scale", v)?;
+        }
+        if let Some(v) = self.amplitude_scale {
+            pos("amplitude-scale", v)?;
+        }
+        Ok(())
+    }
+}
+
+/// Special points along a curve.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LabelKind {
+    /// A turning point of Ω (saddle-node): a real multiplier through +1.
+    Fold,
+    /// A real multiplier through −1.
+    PeriodDoubling,
+    /// A complex pair of multipliers through the unit circle.
+    NeimarkSacker,
+    /// A branch point (the bordered determinant changes sign, or a multiplier crosses +1
+    /// away from a fold).
+    BranchPoint,
+}
+
+impl LabelKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LabelKind::Fold => "fold",
+            LabelKind::PeriodDoubling => "period-doubling",
+            LabelKind::NeimarkSacker => "neimark-sacker",
+            LabelKind::BranchPoint => "branch-point",
+        }
+    }
+}
+
+/// A labelled special point.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Label {
+    pub kind: LabelKind,
+    /// Ω of the point (for a refined fold: the located fold; otherwise interpolated linearly
+    /// between the two points that bracket it).
+    pub omega: f64,
+    /// The arclength s there.
+    pub s: f64,
+    /// The index of the curve point at (fold) or just after (the others) the special point.
+    pub index: usize,
+    /// The multiplier that crosses the unit circle, where one does (at the point `index`).
+    pub multiplier: Option<Complex>,
+}
+
+/// One solution on the curve.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ContinuationPoint {
+    pub omega: f64,
+    /// The scaled arclength from the curve's first point.
+    pub s: f64,
+    /// The coefficients a (layout of eq. 19).
+    pub coeffs: Vec<f64>,
+    /// Corrector iterations of the step that found it.
+    pub iterations: usize,
+    /// ‖R‖ at the point.
+    pub residual: f64,
+    /// Every stored point converged (failed steps are cut and retried, never stored).
+    pub converged: bool,
+    /// dΩ/ds, the tangent's Ω component (scaled): its sign changes at a fold.
+    pub d_omega_ds: f64,
+    /// Hill's multipliers (when requested).
+    pub stability: Option<Stability>,
+    /// True for a point inserted by fold refinement.
+    pub refined: bool,
+    /// The unit tangent (y-space, not scaled) and the sign of the bordered determinant.
+    #[serde(skip)]
+    pub tangent: Vec<f64>,
+    #[serde(skip)]
+    pub det_sign: f64,
+    #[serde(skip)]
+    pub slopes: Vec<f64>,
+}
+
+impl ContinuationPoint {
+    /// "up" where Ω increases along the curve, "down" where it decreases.
+    pub fn branch(&self) -> Branch {
+        if self.d_omega_ds >= 0.0 {
+            Branch::Up
+        } else {
+            Branch::Down
+        }
+    }
+}
+
+/// Why a curve ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EndReason {
+    LeftRange,
+    MaxSteps,
+    StepTooSmall,
+    StartFailed,
+}
+
+/// One traced curve.
+#[derive(Debug, Clone, Serialize)]
+pub struct Curve {
+    pub params: Params,
+    pub points: Vec<ContinuationPoint>,
+    pub labels: Vec<Label>,
+    pub end: EndReason,
+    /// Accepted and refused steps, corrector iterations and evaluated points in all.
+    pub steps: usize,
+    pub refused_steps: usize,
+    pub iterations: usize,
+}
+
+/// Where one curve starts.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CurveSpec {
+    pub params: Params,
+    pub omega: f64,
+    /// The direction of Ω at the start.
+    pub direction: Branch,
+    /// A converged solution at `omega`, where known; otherwise a robust start is made.
+    pub start: Option<Vec<f64>>,
+}
+
+/// The arclength continuation of a sweep configuration (the `sweep --continuation arclength`
+/// command), with the same direction semantics as the grid sweep.
+#[derive(Debug, Clone, Serialize)]
+pub struct ArclengthResult {
+    pub curves: Vec<Curve>,
+    pub starts: Vec<StartInfo>,
+}
+
+impl ArclengthResult {
+    pub fn points(&self) -> usize {
+        self.curves.iter().map(|c| c.points.len()).sum()
+    }
+}
+
+/// The hyperplane (or Ω fixed) that closes the bordered system.
+#[derive(Debug, Clone)]
+enum Constraint {
+    /// normal·(y − anchor) = ds.
+    Plane {
+        normal: Vec<f64>,
+        anchor: Vec<f64>,
+        ds: f64,
+    },
+    /// Ω = value.
+    Omega(f64),
+}
+
+impl Constraint {
+    fn value(&self, y: &[f64]) -> f64 {
+        match self {
+            Constraint::Plane { normal, anchor, ds } => {
+                normal
+                    .iter()
+                    .zip(y)
+                    .zip(anchor)
+                    .map(|((n, y), a)| n * (y - a))
+                    .sum::<f64>()
+                    - ds
+            }
+            Constraint::Omega(w) => y[y.len() - 1] - w,
+        }
+    }
+    fn row(&self, dim1: usize, out: &mut [f64]) {
+        match self {
+            Constraint::Plane { normal, .. } => out.copy_from_slice(normal),
+            Constraint::Omega(_) => {
+                out.iter_mut().for_each(|x| *x = 0.0);
+                out[dim1 - 1] = 1.0;
+            }
+        }
+    }
+}
+
+/// One corrector solve.
+struct Job {
+    params: Params,
+    y: Vec<f64>,
+    constraint: Constraint,
+    iterations: usize,
+    last_step: f64,
+    r_norm: f64,
+    outcome: Option<bool>,
+    slopes: Vec<f64>,
+    /// The tangent orientation for the tangent solve at the end.
+    reference: Vec<f64>,
+}
+
+/// The host's share of the bordered Newton: ∂R/∂Ω, J, and their small dense solves.
+struct Host {
+    settings: HbmSettings,
+    aft: Aft,
+    scratch: AssemblyScratch,
+    aft_ws: crate::hbm::aft::AftScratch,
+    big: Vec<f64>,
+    piv: Vec<usize>,
+    buf: Vec<Vec<f64>>,
+}
+
+impl Host {
+    fn new(settings: HbmSettings) -> Host {
+        let aft = Aft::new(settings.samples);
+        let scratch = AssemblyScratch::new(&aft, settings.harmonics);
+        let aft_ws = aft.scratch();
+        let d1 = settings.n_coeffs() + 1;
+        Host {
+            settings,
+            aft,
+            scratch,
+            aft_ws,
+            big: vec![0.0; d1 * d1],
+            piv: vec![0; d1],
+            buf: vec![vec![0.0; settings.samples.max(d1)]; 4],
+        }
+    }
+
+    /// ∂R/∂Ω at (a, Ω) from the residue R and the slopes there.
+    fn r_omega(
+        &mut self,
+        params: &Params,
+        ops: &Operators,
+        a: &[f64],
+        omega: f64,
+        r: &[f64],
+        slopes: &[f64],
+        out: &mut [f64],
+    ) {
+        let dim = self.settings.n_coeffs();
+        let d = Operators::d_omega(params, omega, &self.settings);
+        let [b0, b1, b2, b3] = &mut self.buf[..] else {
+            unreachable!()
+        };
+        // c = M⁻¹·(R + Q − A·a): the coefficients of f, recovered from what the evaluator returned.
+        Operators::apply(&ops.a, a, &mut b0[..dim]);
+        for i in 0..dim {
+            b1[i] = r[i] + ops.q[i] - b0[i];
+        }
+        let m_ok = ops.m.iter().all(|m| m.norm() > 1e-12);
+        if m_ok {
+            Operators::apply_inverse(&ops.m, &b1[..dim], &mut b2[..dim]);
+        } else {
+            // M singular (undamped resonance): evaluate f on the host instead.
+            Operators::apply(&ops.p, a, &mut b0[..dim]);
+            self.aft.synthesize(
+                &b0[..dim],
+                &mut b3[..self.settings.samples],
+                &mut self.aft_ws,
+            );
+            for x in b3[..self.settings.samples].iter_mut() {
+                *x = ops.law.force(*x);
+            }
+            self.aft.analyze(
+                &b3[..self.settings.samples],
+                &mut b2[..dim],
+                &mut self.aft_ws,
+            );
+        }
+        // A'·a + M'·c.
+        Operators::apply(&d.a, a, out);
+        Operators::apply_add(&d.m, &b2[..dim], out);
+        if !d.p_is_zero {
+            // M·G·P'·a, with G·x = Δ⁺(g·Δx): one synthesis and one analysis.
+            Operators::apply(&d.p, a, &mut b0[..dim]);
+            let n = self.settings.samples;
+            self.aft
+                .synthesize(&b0[..dim], &mut b3[..n], &mut self.aft_ws);
+            for (x, g) in b3[..n].iter_mut().zip(slopes) {
+                *x *= g;
+            }
+            self.aft.analyze(&b3[..n], &mut b1[..dim], &mut self.aft_ws);
+            Operators::apply_add(&ops.m, &b1[..dim], out);
+        }
+    }
+
+    /// Builds the bordered matrix [J ∂R/∂Ω; row] into `self.big` and factors it.
+    fn factor_bordered(
+        &mut self,
+        params: &Params,
+        a: &[f64],
+        omega: f64,
+        r: &[f64],
+        slopes: &[f64],
+        row: &[f64],
+    ) -> bool {
+        let dim = self.settings.n_coeffs();
+        let d1 = dim + 1;
+        let ops = Operators::new(params, omega, &self.settings);
+        let mut ro = vec![0.0; dim];
+        self.r_omega(params, &ops, a, omega, r, slopes, &mut ro);
+        let j = self.scratch.jacobian(&self.aft, &ops, slopes);
+        for i in 0..dim {
+            self.big[i * d1..i * d1 + dim].copy_from_slice(&j[i * dim..(i + 1) * dim]);
+            self.big[i * d1 + dim] = ro[i];
+        }
+        self.big[dim * d1..].copy_from_slice(row);
+        lu_factor(&mut self.big, d1, &mut self.piv)
+    }
+
+    fn solve(&self, b: &[f64], x: &mut [f64]) {
+        lu_solve(&self.big, b.len(), &self.piv, b, x);
+    }
+
+    /// The sign of the determinant of the factored matrix.
+    fn det_sign(&self) -> f64 {
+        let d1 = self.piv.len();
+        let mut sign = 1.0;
+        for i in 0..d1 {
+            if self.big[i * d1 + i] < 0.0 {
+                sign = -sign;
+            }
+        }
+        // The parity of the row permutation: count the cycles.
+        let mut seen = vec![false; d1];
+        for i in 0..d1 {
+            if seen[i] {
+                continue;
+            }
+            let mut j = i;
+            let mut len = 0;
+            while !seen[j] {
+                seen[j] = true;
+                j = self.piv[j];
+                len += 1;
+            }
+            if len % 2 == 0 {
+                sign = -sign;
+            }
+        }
+        sign
+    }
+
+    /// The unit tangent at a solution (y, slopes, R), oriented by `reference` (y-space):
+    /// t·W²·reference > 0. Returns (t, sign of the bordered determinant with t's row).
+    fn tangent(
+        &mut self,
+        params: &Params,
+        y: &[f64],
+        r: &[f64],
+        slopes: &[f64],
+        reference: &[f64],
+        w2: &[f64],
+    ) -> Option<(Vec<f64>, f64)> {
+        let d1 = y.len();
+        let dim = d1 - 1;
+        let row: Vec<f64> = reference.iter().zip(w2).map(|(t, w)| t * w).collect();
+        if !self.factor_bordered(params, &y[..dim], y[dim], r, slopes, &row) {
+            return None;
+        }
+        let mut rhs = vec![0.0; d1];
+        rhs[dim] = 1.0;
+        let mut t = vec![0.0; d1];
+        self.solve(&rhs, &mut t);
+        let nrm = t.iter().zip(w2).map(|(x, w)| x * x * w).sum::<f64>().sqrt();
+        if !(nrm.is_finite() && nrm > 0.0) {
+            return None;
+        }
+        t.iter_mut().for_each(|x| *x /= nrm);
+        // The orientation of the curve at this point: sign det [J ∂R/∂Ω; (W²t)ᵀ].
+        let row: Vec<f64> = t.iter().zip(w2).map(|(t, w)| t * w).collect();
+        let r_copy = r.to_vec();
+        if !self.factor_bordered(params, &y[..dim], y[dim], &r_copy, slopes, &row) {
+            return Some((t, 0.0));
+        }
+        Some((t, self.det_sign()))
+    }
+}
+
+/// The corrector for a batch of jobs, every iteration one evaluator batch.
+fn correct(
+    ev: &mut dyn Evaluator,
+    host: &mut Host,
+    eval: &mut Evaluation,
+    jobs: &mut [Job],
+    max_iterations: usize,
+) -> Result<usize> {
+    let settings = host.settings;
+    let dim = settings.n_coeffs();
+    let n = settings.samples;
+    let tol = settings.tol;
+    let mut evaluations = 0;
+    loop {
+        let active: Vec<usize> = (0..jobs.len())
+            .filter(|&i| jobs[i].outcome.is_none())
+            .collect();
+        if active.is_empty() {
+            return Ok(evaluations);
+        }
+        let points: Vec<Point> = active
+            .iter()
+            .map(|&i| Point {
+                omega: jobs[i].y[dim],
+                params: jobs[i].params,
+            })
+            .collect();
+        let ops: Vec<Operators> = points
+            .iter()
+            .map(|p| Operators::new(&p.params, p.omega, &settings))
+            .collect();
+        let mut coeffs = Vec::with_capacity(active.len() * dim);
+        for &i in &active {
+            coeffs.extend_from_slice(&jobs[i].y[..dim]);
+        }
+        ev.evaluate(
+            &Batch {
+                settings: &settings,
+                points: &points,
+                ops: &ops,
+                coeffs: &coeffs,
+            },
+            eval,
+        )?;
+        evaluations += active.len();
+        for (k, &i) in active.iter().enumerate() {
+            let job = &mut jobs[i];
+            let r = &eval.residues[k * dim..(k + 1) * dim];
+            let g = &eval.slopes[k * n..(k + 1) * n];
+            let h = job.constraint.value(&job.y);
+            let rn = (norm(r).powi(2) + h * h).sqrt();
+            if !rn.is_finite() {
+                job.outcome = Some(false);
+                continue;
+            }
+            // Eq. (30) on the extended unknowns: the step and the residue, both.
+            if job.iterations > 0 && job.last_step <= tol * (1.0 + norm(&job.y)) && rn <= tol {
+                job.r_norm = rn;
+                job.slopes.clear();
+                job.slopes.extend_from_slice(g);
+                job.slopes.extend_from_slice(r); // residues follow the slopes
+                job.outcome = Some(true);
+                continue;
+            }
+            // A corrector that grows the residue is leaving the curve: give up, cut the step.
+            if job.iterations >= max_iterations || (job.iterations > 1 && rn > 2.0 * job.r_norm) {
+                job.outcome = Some(false);
+                continue;
+            }
+            job.r_norm = rn;
+            let mut row = vec![0.0; dim + 1];
+            job.constraint.row(dim + 1, &mut row);
+            let y = job.y.clone();
+            if !host.factor_bordered(&job.params, &y[..dim], y[dim], r, g, &row) {
+                job.outcome = Some(false);
+                continue;
+            }
+            let mut rhs = r.to_vec();
+            rhs.push(h);
+            let mut dy = vec![0.0; dim + 1];
+            host.solve(&rhs, &mut dy);
+            if !dy.iter().all(|x| x.is_finite()) {
+                job.outcome = Some(false);
+                continue;
+            }
+            for (y, d) in job.y.iter_mut().zip(&dy) {
+                *y -= d;
+            }
+            if !(job.y[dim] > 0.0) {
+                // Ω must stay positive: the operators are not defined at Ω ≤ 0.
+                job.outcome = Some(false);
+                continue;
+            }
+            job.last_step = norm(&dy);
+            job.iterations += 1;
+        }
+    }
+}
+
+/// The state of one lane.
+struct Lane {
+    params: Params,
+    points: Vec<ContinuationPoint>,
+    ds: f64,
+    alpha: f64,
+    end: Option<EndReason>,
+    steps: usize,
+    refused: usize,
+    iterations: usize,
+}
+
+fn weights(dim: usize, alpha: f64, beta: f64) -> Vec<f64> {
+    let mut w2 = vec![1.0 / (alpha * alpha); dim + 1];
+    w2[dim] = 1.0 / (beta * beta);
+    w2
+}
+
+fn y_of(p: &ContinuationPoint) -> Vec<f64> {
+    let mut y = p.coeffs.clone();
+    y.push(p.omega);
+    y
+}
+
+/// Traces several curves together (lanes advance in lockstep: one evaluator batch per
+/// corrector iteration for all of them).
+pub fn trace_batch(
+    ev: &mut dyn Evaluator,
+    settings: &HbmSettings,
+    range: &OmegaRange,
+    cfg: &ArclengthSettings,
+    specs: &[CurveSpec],
+) -> Result<Vec<Curve>> {
+    cfg.validate()?;
+    settings.validate()?;
+    range.validate("omega")?;
+    let dim = settings.n_coeffs();
+    let beta = cfg.omega_scale.unwrap_or(range.stop - range.start);
+    let mut host = Host::new(*settings);
+    let mut newton = Newton::new(*settings);
+    let mut eval = Evaluation::default();
+    let (lo, hi) = (range.start, range.stop);
+    let cos_max = cfg.max_turn_deg.to_radians().cos();
+
+    // Starts: a converged solution at each lane's first Ω.
+    let mut lanes: Vec<Lane> = Vec::with_capacity(specs.len());
+    let mut first_jobs: Vec<(usize, Job)> = Vec::new();
+    for (li, spec) in specs.iter().enumerate() {
+        spec.params.validate()?;
+        let start = match &spec.start {
+            Some(a) if a.len() == dim => Some(a.clone()),
+            Some(a) => {
+                return Err(Error::WrongLength {
+                    what: "continuation start",
+                    expected: dim,
+                    found: a.len(),
+                })
+            }
+            None => {
+                let (s, _) = robust_start(&mut newton, ev, &spec.params, spec.omega)?;
+                s.converged().then_some(s.coeffs)
+            }
+        };
+        let q_norm = norm(&Operators::new(&spec.params, spec.omega, settings).q);
+        let mut lane = Lane {
+            params: spec.params,
+            points: Vec::new(),
+            ds: cfg.ds,
+            alpha: cfg.amplitude_scale.unwrap_or(q_norm.max(1e-12)),
+            end: None,
+            steps: 0,
+            refused: 0,
+            iterations: 0,
+        };
+        match start {
+            None => lane.end = Some(EndReason::StartFailed),
+            Some(a) => {
+                if cfg.amplitude_scale.is_none() {
+                    lane.alpha = lane.alpha.max(norm(&a));
+                }
+                let mut y = a;
+                y.push(spec.omega);
+                let sign = if spec.direction == Branch::Up {
+                    1.0
+                } else {
+                    -1.0
+                };
+                let mut reference = vec![0.0; dim + 1];
+                reference[dim] = sign;
+                // Polish at fixed Ω through the bordered corrector: gives R and the slopes there.
+                first_jobs.push((
+                    li,
+                    Job {
+                        params: spec.params,
+                        y,
+                        constraint: Constraint::Omega(spec.omega),
+                        iterations: 0,
+                        last_step: 0.0,
+                        r_norm: f64::INFINITY,
+                        outcome: None,
+                        slopes: Vec::new(),
+                        reference,
+                    },
+                ));
+            }
+        }
+        lanes.push(lane);
+    }
+    {
+        let mut jobs: Vec<Job> = first_jobs
+            .iter_mut()
+            .map(|(_, j)| std::mem::replace(j, dummy_job()))
+            .collect();
+        correct(
+            ev,
+            &mut host,
+            &mut eval,
+            &mut jobs,
+            cfg.max_corrector_iterations,
+        )?;
+        for ((li, _), job) in first_jobs.iter().zip(jobs) {
+            let lane = &mut lanes[*li];
+            if job.outcome != Some(true) {
+                lane.end = Some(EndReason::StartFailed);
+                continue;
+            }
+            let w2 = weights(dim, lane.alpha, beta);
+            let n = settings.samples;
+            let (g, r) = job.slopes.split_at(n);
+            match host.tangent(&lane.params, &job.y, r, g, &job.reference, &w2) {
+                Some((t, det)) => lane.points.push(ContinuationPoint {
+                    omega: job.y[dim],
+                    s: 0.0,
+                    coeffs: job.y[..dim].to_vec(),
+                    iterations: job.iterations,
+                    residual: job.r_norm,
+                    converged: true,
+                    d_omega_ds: t[dim],
+                    stability: None,
+                    refined: false,
+                    tangent: t,
+                    det_sign: det,
+                    slopes: g.to_vec(),
+                }),
+                None => lane.end = Some(EndReason::StartFailed),
+            }
+        }
+    }
+
+    // Steps: all lanes that are still going, one predictor-corrector round at a time.
+    loop {
+        let active: Vec<usize> = (0..lanes.len())
+            .filter(|&i| lanes[i].end.is_none())
+            .collect();
+        if active.is_empty() {
+            break;
+        }
+        let mut jobs: Vec<Job> = Vec::with_capacity(active.len());
+        for &li in &active {
+            let lane = &lanes[li];
+            let last = lane.points.last().expect("a started lane has a point");
+            let y0 = y_of(last);
+            let w2 = weights(dim, lane.alpha, beta);
+            // The predictor direction: the tangent, or the secant through the last two points.
+            let dir: Vec<f64> = match (cfg.predictor, lane.points.len()) {
+                (Predictor::Secant, k) if k >= 2 => {
+                    let prev = y_of(&lane.points[k - 2]);
+                    let d: Vec<f64> = y0.iter().zip(&prev).map(|(a, b)| a - b).collect();
+                    let nrm = d
+                        .iter()
+                        .zip(&w2)
+                        .map(|(x, w)| x * x * w)
+                        .sum::<f64>()
+                        .sqrt();
+                    if nrm > 0.0 {
+                        d.iter().map(|x| x / nrm).collect()
+                    } else {
+                        last.tangent.clone()
+                    }
+                }
+                _ => last.tangent.clone(),
+            };
+            let y: Vec<f64> = y0.iter().zip(&dir).map(|(y, t)| y + lane.ds * t).collect();
+            let normal: Vec<f64> = dir.iter().zip(&w2).map(|(t, w)| t * w).collect();
+            jobs.push(Job {
+                params: lane.params,
+                y,
+                constraint: Constraint::Plane {
+                    normal,
+                    anchor: y0,
+                    ds: lane.ds,
+                },
+                iterations: 0,
+                last_step: 0.0,
+                r_norm: f64::INFINITY,
+                outcome: None,
+                slopes: Vec::new(),
+                reference: last.tangent.clone(),
+            });
+        }
+        correct(
+            ev,
+            &mut host,
+            &mut eval,
+            &mut jobs,
+            cfg.max_corrector_iterations,
+        )?;
+        let mut boundary: Vec<(usize, Job)> = Vec::new();
+        for (job, &li) in jobs.into_iter().zip(&active) {
+            let lane = &mut lanes[li];
+            lane.iterations += job.iterations;
+            let last = lane.points.last().expect("started").clone();
+            let mut accepted = None;
+            if job.outcome == Some(true) {
+                if cfg.amplitude_scale.is_none() {
+                    lane.alpha = lane.alpha.max(norm(&job.y[..dim]));
+                }
+                let w2 = weights(dim, lane.alpha, beta);
+                let n = settings.samples;
+                let (g, r) = job.slopes.split_at(n);
+                if let Some((t, det)) = host.tangent(&lane.params, &job.y, r, g, &last.tangent, &w2)
+                {
+                    let cos: f64 = t
+                        .iter()
+                        .zip(&last.tangent)
+                        .zip(&w2)
+                        .map(|((a, b), w)| a * b * w)
+                        .sum::<f64>()
+                        / last
+                            .tangent
+                            .iter()
+                            .zip(&w2)
+                            .map(|(a, w)| a * a * w)
+                            .sum::<f64>()
+                            .sqrt();
+                    if cos >= cos_max || lane.ds <= cfg.ds_min * 1.000001 {
+                        let dist = job
+                            .y
+                            .iter()
+                            .zip(&y_of(&last))
+                            .zip(&w2)
+                            .map(|((a, b), w)| (a - b) * (a - b) * w)
+                            .sum::<f64>()
+                            .sqrt();
+                        accepted = Some(ContinuationPoint {
+                            omega: job.y[dim],
+                            s: last.s + dist,
+                            coeffs: job.y[..dim].to_vec(),
+                            iterations: job.iterations,
+                            residual: job.r_norm,
+                            converged: true,
+                            d_omega_ds: t[dim],
+                            stability: None,
+                            refined: false,
+                            tangent: t,
+                            det_sign: det,
+                            slopes: g.to_vec(),
+                        });
+                    }
+                }
+            }
+            lane.steps += 1;
+            match accepted {
+                Some(p) => {
+                    let its = job.iterations.max(1) as f64;
+                    let factor = (cfg.target_iterations as f64 / its).clamp(0.5, 2.0);
+                    lane.ds = (lane.ds * factor).clamp(cfg.ds_min, cfg.ds_max);
+                    if p.omega < lo || p.omega > hi {
+                        // Out of range: solve the last point on the range's end instead.
+                        let wb = if p.omega < lo { lo } else { hi };
+                        let y0 = y_of(&last);
+                        let y1 = y_of(&p);
+                        let frac = ((wb - last.omega) / (p.omega - last.omega)).clamp(0.0, 1.0);
+                        let y: Vec<f64> = y0
+                            .iter()
+                            .zip(&y1)
+                            .map(|(a, b)| a + frac * (b - a))
+                            .collect();
+                        boundary.push((
+                            li,
+                            Job {
+                                params: lane.params,
+                                y,
+                                constraint: Constraint::Omega(wb),
+                                iterations: 0,
+                                last_step: 0.0,
+                                r_norm: f64::INFINITY,
+                                outcome: None,
+                                slopes: Vec::new(),
+                                reference: p.tangent.clone(),
+                            },
+                        ));
+                        lane.end = Some(EndReason::LeftRange);
+                        // Keep p until the boundary point replaces it.
+                        lane.points.push(p);
+                    } else {
+                        lane.points.push(p);
+                        if lane.points.len() > cfg.max_steps {
+                            lane.end = Some(EndReason::MaxSteps);
+                        }
+                    }
+                }
+                None => {
+                    lane.refused += 1;
+                    if lane.ds <= cfg.ds_min * 1.000001 {
+                        lane.end = Some(EndReason::StepTooSmall);
+                    } else {
+                        lane.ds = (lane.ds * 0.5).max(cfg.ds_min);
+                    }
+                }
+            }
+        }
+        if !boundary.is_empty() {
+            let mut jobs: Vec<Job> = boundary
+                .iter_mut()
+                .map(|(_, j)| std::mem::replace(j, dummy_job()))
+                .collect();
+            correct(
+                ev,
+                &mut host,
+                &mut eval,
+                &mut jobs,
+                cfg.max_corrector_iterations,
+            )?;
+            for ((li, _), job) in boundary.iter().zip(jobs) {
+                let lane = &mut lanes[*li];
+                lane.iterations += job.iterations;
+                let outside = lane.points.pop().expect("pushed above");
+                if job.outcome != Some(true) {
+                    // The end could not be solved exactly: keep the curve inside the range.
+                    continue;
+                }
+                let last = lane.points.last().expect("start point").clone();
+                let w2 = weights(dim, lane.alpha, beta);
+                let n = settings.samples;
+                let (g, r) = job.slopes.split_at(n);
+                let (t, det) = host
+                    .tangent(&lane.params, &job.y, r, g, &outside.tangent, &w2)
+                    .unwrap_or((outside.tangent.clone(), outside.det_sign));
+                let dist = job
+                    .y
+                    .iter()
+                    .zip(&y_of(&last))
+                    .zip(&w2)
+                    .map(|((a, b), w)| (a - b) * (a - b) * w)
+                    .sum::<f64>()
+                    .sqrt();
+                lane.points.push(ContinuationPoint {
+                    omega: job.y[dim],
+                    s: last.s + dist,
+                    coeffs: job.y[..dim].to_vec(),
+                    iterations: job.iterations,
+                    residual: job.r_norm,
+                    converged: true,
+                    d_omega_ds: t[dim],
+                    stability: None,
+                    refined: false,
+                    tangent: t,
+                    det_sign: det,
+                    slopes: g.to_vec(),
+                });
+            }
+        }
+    }
+
+    let mut curves = Vec::with_capacity(lanes.len());
+    for lane in lanes {
+        let mut curve = Curve {
+            params: lane.params,
+            points: lane.points,
+            labels: Vec::new(),
+            end: lane.end.unwrap_or(EndReason::MaxSteps),
+            steps: lane.steps,
+            refused_steps: lane.refused,
+            iterations: lane.iterations,
+        };
+        finish_curve(
+            ev, &mut host, &mut eval, settings, cfg, beta, lane.alpha, &mut curve,
+        )?;
+        curves.push(curve);
+    }
+    Ok(curves)
+}
+
+fn dummy_job() -> Job {
+    Job {
+        params: Params::default(),
+        y: Vec::new(),
+        constraint: Constraint::Omega(0.0),
+        iterations: 0,
+        last_step: 0.0,
+        r_norm: 0.0,
+        outcome: Some(false),
+        slopes: Vec::new(),
+        reference: Vec::new(),
+    }
+}
+
+/// Traces one curve.
+pub fn trace(
+    ev: &mut dyn Evaluator,
+    settings: &HbmSettings,
+    range: &OmegaRange,
+    cfg: &ArclengthSettings,
+    spec: &CurveSpec,
+) -> Result<Curve> {
+    Ok(trace_batch(ev, settings, range, cfg, std::slice::from_ref(spec))?.remove(0))
+}
+
+/// Fold refinement, stability and labels of a finished curve.
+#[allow(clippy::too_many_arguments)]
+fn finish_curve(
+    ev: &mut dyn Evaluator,
+    host: &mut Host,
+    eval: &mut Evaluation,
+    settings: &HbmSettings,
+    cfg: &ArclengthSettings,
+    beta: f64,
+    alpha: f64,
+    curve: &mut Curve,
+) -> Result<()> {
+    let dim = settings.n_coeffs();
+    let w2 = weights(dim, alpha, beta);
+    // The arclength with the final scaling, so that s is one metric along the whole curve.
+    recompute_s(&mut curve.points, &w2);
+    // Folds: dΩ/ds changes sign between two points.
+    let mut folds = Vec::new();
+    let mut i = 0;
+    while i + 1 < curve.points.len() {
+        let (a, b) = (&curve.points[i], &curve.points[i + 1]);
+        if a.d_omega_ds * b.d_omega_ds < 0.0 {
+            let p = if cfg.refine_folds {
+                locate_fold(ev, host, eval, settings, cfg, &curve.params, a, b, &w2)?
+            } else {
+                None
+            };
+            match p {
+                Some(p) => {
+                    curve.points.insert(i + 1, p);
+                    folds.push(i + 1);
+                    i += 2;
+                }
+                None => {
+                    // Not refined: label the point with the smaller |dΩ/ds|.
+                    let k = if a.d_omega_ds.abs() <= b.d_omega_ds.abs() {
+                        i
+                    } else {
+                        i + 1
+                    };
+                    folds.push(k);
+                    i += 1;
+                }
+            }
+        } else {
+            i += 1;
+        }
+    }
+    recompute_s(&mut curve.points, &w2);
+    if cfg.stability {
+        let aft = Aft::new(settings.samples);
+        let params = curve.params;
+        let results: Vec<Result<Stability>> = curve
+            .points
+            .par_iter()
+            .map(|p| stability::floquet(&params, p.omega, settings, &aft, &p.slopes, &p.coeffs))
+            .collect();
+        for (p, s) in curve.points.iter_mut().zip(results) {
+            p.stability = Some(s?);
+        }
+    }
+    curve.labels = labels(&curve.points, &folds);
+    Ok(())
+}
+
+fn recompute_s(points: &mut [ContinuationPoint], w2: &[f64]) {
+    let mut s = 0.0;
+    for i in 0..points.len() {
+        if i > 0 {
+            let (a, b) = (y_of(&points[i - 1]), y_of(&points[i]));
+            s += a
+                .iter()
+                .zip(&b)
+                .zip(w2)
+                .map(|((x, y), w)| (x - y) * (x - y) * w)
+                .sum::<f64>()
+                .sqrt();
+        }
+        points[i].s = s;
+    }
+}
+
+/// Locates a fold between `a` and `b` (dΩ/ds of opposite signs) by regula falsi (Illinois) on
+/// dΩ/ds(σ), σ the distance along a's tangent hyperplane family from a.
+#[allow(clippy::too_many_arguments)]
+fn locate_fold(
+    ev: &mut dyn Evaluator,
+    host: &mut Host,
+    eval: &mut Evaluation,
+    settings: &HbmSettings,
+    cfg: &ArclengthSettings,
+    params: &Params,
+    a: &ContinuationPoint,
+    b: &ContinuationPoint,
+    w2: &[f64],
+) -> Result<Option<ContinuationPoint>> {
+    let dim = settings.n_coeffs();
+    let ya = y_of(a);
+    let yb = y_of(b);
+    let normal: Vec<f64> = a.tangent.iter().zip(w2).map(|(t, w)| t * w).collect();
+    let proj = |y: &[f64]| -> f64 {
+        normal
+            .iter()
+            .zip(y)
+            .zip(&ya)
+            .map(|((n, y), a)| n * (y - a))
+            .sum()
+    };
+    let (mut s_lo, mut f_lo) = (0.0, a.d_omega_ds);
+    let (mut s_hi, mut f_hi) = (proj(&yb), b.d_omega_ds);
+    if !(s_hi > 0.0) {
+        return Ok(None);
+    }
+    let (mut y_lo, mut y_hi) = (ya.clone(), yb.clone());
+    let mut side = 0i32;
+    let mut best: Option<ContinuationPoint> = None;
+    for _ in 0..40 {
+        let s = (s_lo * f_hi - s_hi * f_lo) / (f_hi - f_lo);
+        let s = if s.is_finite() && s > s_lo && s < s_hi {
+            s
+        } else {
+            0.5 * (s_lo + s_hi)
+        };
+        // Predictor: interpolate between the bracketing solutions.
+        let frac = (s - s_lo) / (s_hi - s_lo);
+        let y: Vec<f64> = y_lo
+            .iter()
+            .zip(&y_hi)
+            .map(|(l, h)| l + frac * (h - l))
+            .collect();
+        let mut jobs = [Job {
+            params: *params,
+            y,
+            constraint: Constraint::Plane {
+                normal: normal.clone(),
+                anchor: ya.clone(),
+                ds: s,
+            },
+            iterations: 0,
+            last_step: 0.0,
+            r_norm: f64::INFINITY,
+            outcome: None,
+            slopes: Vec::new(),
+            reference: a.tangent.clone(),
+        }];
+        correct(ev, host, eval, &mut jobs, cfg.max_corrector_iterations)?;
+        let [job] = jobs;
+        if job.outcome != Some(true) {
+            return Ok(best);
+        }
+        let (g, r) = job.slopes.split_at(settings.samples);
+        let Some((t, det)) = host.tangent(params, &job.y, r, g, &a.tangent, w2) else {
+            return Ok(best);
+        };
+        let f = t[dim];
+        let p = ContinuationPoint {
+            omega: job.y[dim],
+            s: 0.0,
+            coeffs: job.y[..dim].to_vec(),
+            iterations: job.iterations,
+            residual: job.r_norm,
+            converged: true,
+            d_omega_ds: f,
+            stability: None,
+            refined: true,
+            tangent: t,
+            det_sign: det,
+            slopes: g.to_vec(),
+        };
+        let done = f.abs() < 1e-12 || (s_hi - s_lo) < 1e-13;
+        best = Some(p);
+        if done {
+            break;
+        }
+        if f * f_lo > 0.0 {
+            s_lo = s;
+            f_lo = f;
+            y_lo = job.y.clone();
+            if side == -1 {
+                f_hi *= 0.5;
+            }
+            side = -1;
+        } else {
+            s_hi = s;
+            f_hi = f;
+            y_hi = job.y.clone();
+            if side == 1 {
+                f_lo *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    Ok(best)
+}
+
+/// The labels of a curve, from the folds found and the multipliers of its points.
+pub fn labels(points: &[ContinuationPoint], folds: &[usize]) -> Vec<Label> {
+    let mut out: Vec<Label> = folds
+        .iter()
+        .map(|&k| Label {
+            kind: LabelKind::Fold,
+            omega: points[k].omega,
+            s: points[k].s,
+            index: k,
+            multiplier: points[k].stability.as_ref().and_then(|s| {
+                // The multiplier closest to +1.
+                s.multipliers
+                    .iter()
+                    .min_by(|x, y| {
+                        let dx = (rustfft::num_complex::Complex64::from(**x) - 1.0).norm();
+                        let dy = (rustfft::num_complex::Complex64::from(**y) - 1.0).norm();
+                        dx.total_cmp(&dy)
+                    })
+                    .copied()
+            }),
+        })
+        .collect();
+    let near_fold = |i: usize| folds.iter().any(|&k| k == i || k + 1 == i || k == i + 1);
+    for i in 0..points.len().saturating_sub(1) {
+        let (a, b) = (&points[i], &points[i + 1]);
+        let lerp = |fa: f64, fb: f64| {
+            let t = if fa != fb {
+                (fa / (fa - fb)).clamp(0.0, 1.0)
+            } else {
+                0.5
+            };
+            (a.omega + t * (b.omega - a.omega), a.s + t * (b.s - a.s))
+        };
+        let mut bp_here = false;
+        if a.det_sign * b.det_sign < 0.0 && !near_fold(i) {
+            let (omega, s) = lerp(0.0, 1.0);
+            out.push(Label {
+                kind: LabelKind::BranchPoint,
+                omega,
+                s,
+                index: i + 1,
+                multiplier: None,
+            });
+            bp_here = true;
+        }
+        let (Some(sa), Some(sb)) = (&a.stability, &b.stability) else {
+            continue;
+        };
+        let (na, nb) = (sa.unstable_count(), sb.unstable_count());
+        if na == nb {
+            continue;
+        }
+        // The multiplier that crossed: the one outside the circle (at the point with more of
+        // them outside) that is closest to the circle.
+        let (outer, outer_is_b) = if nb > na { (sb, true) } else { (sa, false) };
+        let crossing = outer
+            .multipliers
+            .iter()
+            .map(|m| rustfft::num_complex::Complex64::from(*m))
+            .filter(|m| m.norm() > 1.0 + STABILITY_TOLERANCE)
+            .min_by(|x, y| x.norm().total_cmp(&y.norm()));
+        let Some(mu) = crossing else { continue };
+        let kind = if mu.im.abs() > 1e-6 * mu.norm() {
+            LabelKind::NeimarkSacker
+        } else if mu.re < 0.0 {
+            LabelKind::PeriodDoubling
+        } else if near_fold(i) || bp_here {
+            continue; // a fold (labelled above) or a branch point already found
+        } else {
+            LabelKind::BranchPoint
+        };
+        // Interpolate where max|μ| − 1 crosses zero.
+        let (fa, fb) = (sa.max_multiplier - 1.0, sb.max_multiplier - 1.0);
+        let (omega, s) = lerp(fa, fb);
+        let _ = outer_is_b;
+        out.push(Label {
+            kind,
+            omega,
+            s,
+            index: i + 1,
+            multiplier: Some(mu.into()),
+        });
+    }
+    out.sort_by(|x, y| x.s.total_cmp(&y.s));
+    out
+}
+
+/// Runs the continuation for a sweep configuration: `up` starts at the range's start heading
+/// up, `down` at its stop heading down, `both` traces those two curves as one batch, and `auto`
+/// starts like the grid sweep (in pure stick, eq. 37, where there is any; otherwise at the top)
+/// and, from a start inside the range, traces both ways and joins the two halves into one curve.
+pub fn arclength_sweep(
+    ev: &mut dyn Evaluator,
+    cfg: &SweepConfig,
+    al: &ArclengthSettings,
+) -> Result<ArclengthResult> {
+    al.validate()?;
+    cfg.params.validate()?;
+    cfg.settings.validate()?;
+    cfg.range.validate("omega")?;
+    let p = cfg.params;
+    let (lo, hi) = (cfg.range.start, cfg.range.stop);
+    let spec = |omega: f64, direction: Branch| CurveSpec {
+        params: p,
+        omega,
+        direction,
+        start: None,
+    };
+    let info = |omega: f64, branch: Branch, curve: &Curve| StartInfo {
+        branch,
+        omega,
+        in_pure_stick: stick::is_pure_stick(&p, omega),
+        method: if curve.end == EndReason::StartFailed {
+            "none".into()
+        } else {
+            "robust start, then arclength".into()
+        },
+    };
+    let run = |ev: &mut dyn Evaluator, specs: &[CurveSpec]| {
+        trace_batch(ev, &cfg.settings, &cfg.range, al, specs)
+    };
+    let (curves, starts) = match cfg.direction {
+        Direction::Up => {
+            let c = run(ev, &[spec(lo, Branch::Up)])?;
+            let s = vec![info(lo, Branch::Up, &c[0])];
+            (c, s)
+        }
+        Direction::Down => {
+            let c = run(ev, &[spec(hi, Branch::Down)])?;
+            let s = vec![info(hi, Branch::Down, &c[0])];
+            (c, s)
+        }
+        Direction::Both => {
+            let c = run(ev, &[spec(lo, Branch::Up), spec(hi, Branch::Down)])?;
+            let s = vec![info(lo, Branch::Up, &c[0]), info(hi, Branch::Down, &c[1])];
+            (c, s)
+        }
+        Direction::Auto => {
+            let grid = cfg.range.points();
+            let stuck: Vec<bool> = grid.iter().map(|&w| stick::is_pure_stick(&p, w)).collect();
+            let n = grid.len();
+            let start = if stuck[n - 1] || !stuck.iter().any(|&x| x) {
+                None
+            } else if stuck[0] {
+                Some(lo)
+            } else {
+                middle_of_stick(&stuck).map(|i| grid[i])
+            };
+            match start {
+                None => {
+                    let c = run(ev, &[spec(hi, Branch::Down)])?;
+                    let s = vec![info(hi, Branch::Down, &c[0])];
+                    (c, s)
+                }
+                Some(w) if w == lo => {
+                    let c = run(ev, &[spec(lo, Branch::Up)])?;
+                    let s = vec![info(lo, Branch::Up, &c[0])];
+                    (c, s)
+                }
+                Some(w) => {
+                    let mut c = run(ev, &[spec(w, Branch::Down), spec(w, Branch::Up)])?;
+                    let up = c.pop().expect("two lanes");
+                    let down = c.pop().expect("two lanes");
+                    let s = vec![info(w, Branch::Down, &down), info(w, Branch::Up, &up)];
+                    (vec![join(down, up, &cfg.settings, al, &cfg.range)], s)
+                }
+            }
+        }
+    };
+    Ok(ArclengthResult { curves, starts })
+}
+
+/// Joins a curve traced down from a start and one traced up from the same start into one
+/// curve ordered by Ω's first direction, from the low end.
+fn join(
+    down: Curve,
+    up: Curve,
+    settings: &HbmSettings,
+    al: &ArclengthSettings,
+    range: &OmegaRange,
+) -> Curve {
+    if down.points.is_empty() {
+        return up;
+    }
+    if up.points.is_empty() {
+        let mut d = down;
+        reverse(&mut d);
+        return d;
+    }
+    let mut d = down;
+    reverse(&mut d);
+    let offset = d.points.len() - 1;
+    let mut points = d.points;
+    points.pop(); // the shared start point appears in both halves
+    points.extend(up.points);
+    let dim = settings.n_coeffs();
+    let beta = al.omega_scale.unwrap_or(range.stop - range.start);
+    let alpha = al.amplitude_scale.unwrap_or_else(|| {
+        points.iter().map(|p| norm(&p.coeffs)).fold(
+            norm(&Operators::new(&up.params, range.start, settings).q),
+            f64::max,
+        )
+    });
+    recompute_s(&mut points, &weights(dim, alpha, beta));
+    let mut labels: Vec<Label> = d.labels;
+    labels.extend(up.labels.into_iter().map(|mut l| {
+        l.index += offset;
+        l
+    }));
+    for l in labels.iter_mut() {
+        l.s = points[l.index.min(points.len() - 1)].s;
+    }
+    labels.sort_by(|x, y| x.s.total_cmp(&y.s));
+    Curve {
+        params: up.params,
+        points,
+        labels,
+        end: up.end,
+        steps: d.steps + up.steps,
+        refused_steps: d.refused_steps + up.refused_steps,
+        iterations: d.iterations + up.iterations,
+    }
+}
+
+/// Reverses a curve's order (tangents flip, labels re-index).
+fn reverse(c: &mut Curve) {
+    let n = c.points.len();
+    c.points.reverse();
+    let total = c.points.first().map(|p| p.s).unwrap_or(0.0);
+    for p in c.points.iter_mut() {
+        p.s = total - p.s;
+        p.d_omega_ds = -p.d_omega_ds;
+        p.det_sign = -p.det_sign;
+        p.tangent.iter_mut().for_each(|x| *x = -*x);
+    }
+    for l in c.labels.iter_mut() {
+        // A fold sits at its index; the others just after theirs: keep them between the same pair.
+        l.index = match l.kind {
+            LabelKind::Fold => n - 1 - l.index,
+            _ => n - l.index,
+        };
+        l.s = total - l.s;
+    }
+    c.labels.reverse();
+}
+
+fn middle_of_stick(stuck: &[bool]) -> Option<usize> {
+    let mut best: Option<(usize, usize)> = None;
+    let mut i = 0;
+    while i < stuck.len() {
+        if stuck[i] {
+            let j0 = i;
+            while i < stuck.len() && stuck[i] {
+                i += 1;
+            }
+            if best.is_none_or(|(a, b)| i - j0 > b - a) {
+                best = Some((j0, i));
+            }
+        } else {
+            i += 1;
+        }
+    }
+    best.map(|(a, b)| (a + b - 1) / 2)
+}
