@@ -66,10 +66,11 @@ pub fn result_columns(nh: usize, magnification: bool) -> Vec<String> {
     cols
 }
 
-/// A number as CSV text: shortest round-trip form, `nan` for a missing value.
+/// A number as CSV text: shortest round-trip form (exponent notation for very small or large
+/// magnitudes), `nan` for a missing value.
 pub fn num(x: f64) -> String {
     if x.is_finite() {
-        format!("{x}")
+        format!("{x:?}")
     } else {
         "nan".into()
     }

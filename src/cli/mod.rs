@@ -1,0 +1,51 @@
+//! The command line: one file per command; `main` only parses and maps errors to exit codes.
+
+pub mod boundary;
+pub mod case;
+pub mod sweep;
+
+use crate::error::{Error, Result};
+use crate::eval::{cpu::CpuEvaluator, Evaluator};
+use crate::params::HbmSettings;
+use case::BackendChoice;
+use clap::{Parser, Subcommand};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "stickslip",
+    version,
+    about = "Nonlinear frequency response of drivelines with a dry-friction path (MHBM, Duan & Singh 2005)"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Commands,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Commands {
+    /// Continuation in Omega: DIR/sweep.csv and DIR/sweep.json
+    Sweep(sweep::SweepArgs),
+    /// The stick-slip boundaries (eq. 33-37) and the pure-stick intervals
+    Boundary(boundary::BoundaryArgs),
+}
+
+/// Runs a parsed command line.
+pub fn run(cli: &Cli) -> Result<()> {
+    match &cli.command {
+        Commands::Sweep(a) => sweep::run(a),
+        Commands::Boundary(a) => boundary::run(a),
+    }
+}
+
+/// The evaluator for a backend choice, chosen once here.
+pub fn make_evaluator(choice: BackendChoice, settings: &HbmSettings) -> Result<Box<dyn Evaluator>> {
+    match choice {
+        BackendChoice::Cpu | BackendChoice::Auto => Ok(Box::new(CpuEvaluator::new(
+            settings.samples,
+            settings.harmonics,
+        ))),
+        BackendChoice::Gpu => Err(Error::Backend(
+            "the gpu backend is not built yet; use --backend cpu or auto".into(),
+        )),
+    }
+}

@@ -1,0 +1,232 @@
+//! `stickslip sweep`: continuation in Ω, written as sweep.csv and sweep.json.
+
+use super::case::{caption, Problem, ProblemArgs};
+use crate::analytic::{self, stick};
+use crate::error::Result;
+use crate::eval::BackendInfo;
+use crate::params::System;
+use crate::results::write::{num, result_columns, result_values, write_atomic, write_json};
+use crate::results::Summary;
+use crate::sweep::{sweep, StartInfo, SweepConfig, SweepResult};
+use clap::Args;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(Debug, Clone, Args)]
+pub struct SweepArgs {
+    #[command(flatten)]
+    pub problem: ProblemArgs,
+    /// Output folder: DIR/sweep.csv, DIR/sweep.json (and the standard maps)
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Skip the standard maps next to the CSV
+    #[arg(long = "no-plots")]
+    pub no_plots: bool,
+    /// No progress output
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// A failed point, as listed in sweep.json.
+#[derive(Debug, Clone, Serialize)]
+pub struct FailedPoint {
+    pub omega: f64,
+    pub direction: String,
+    pub reason: String,
+    pub iterations: usize,
+    pub residual: f64,
+}
+
+/// sweep.json.
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepReport {
+    pub program: &'static str,
+    pub version: &'static str,
+    pub title: Option<String>,
+    pub caption: String,
+    pub case: Option<PathBuf>,
+    pub params: crate::params::Params,
+    pub settings: crate::params::HbmSettings,
+    pub omega: crate::params::OmegaRange,
+    pub direction: crate::sweep::Direction,
+    pub backend: BackendInfo,
+    pub scales: Option<crate::model::units::Scales>,
+    pub starts: Vec<StartInfo>,
+    pub stick_boundary: Option<stick::StickBoundary>,
+    /// Den Hartog: where the non-stop closed form holds on this grid.
+    pub den_hartog_non_stop_intervals: Option<Vec<[f64; 2]>>,
+    /// Linear variant: the means of eq. (6).
+    pub linear_means: Option<[f64; 2]>,
+    pub counts: Counts,
+    pub failed: Vec<FailedPoint>,
+    pub timings: Timings,
+    /// The csv columns, in order.
+    pub columns: Vec<String>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Counts {
+    pub points: usize,
+    pub converged: usize,
+    pub failed: usize,
+    pub subdivided_steps: usize,
+    pub newton_iterations: usize,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Timings {
+    /// Wall time of the continuation (solves), seconds.
+    pub solve_s: f64,
+    /// Wall time of the result columns and the writing, seconds.
+    pub output_s: f64,
+    /// Solve time per point, µs.
+    pub us_per_point: f64,
+}
+
+/// The CSV text of a sweep (header + one row per (direction, Ω)).
+pub fn sweep_csv(problem: &Problem, result: &SweepResult) -> (Vec<String>, String) {
+    let mag = problem.params.system == System::DenHartog;
+    let mut cols: Vec<String> = ["omega", "direction", "converged", "iterations", "residual"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    cols.extend(result_columns(problem.settings.harmonics, mag));
+    let mut out = cols.join(",");
+    out.push('\n');
+    for p in &result.points {
+        let s = Summary::from_coeffs(
+            &problem.params,
+            p.omega,
+            &problem.settings,
+            &p.solution.coeffs,
+        );
+        let mut row = vec![
+            num(p.omega),
+            p.branch.as_str().to_string(),
+            p.solution.converged().to_string(),
+            p.solution.iterations.to_string(),
+            num(p.solution.residual),
+        ];
+        row.extend(result_values(&s, mag));
+        out.push_str(&row.join(","));
+        out.push('\n');
+    }
+    (cols, out)
+}
+
+/// Runs the sweep command.
+pub fn run(args: &SweepArgs) -> Result<()> {
+    let problem = args.problem.resolve()?;
+    let range = problem.range()?;
+    let mut evaluator = super::make_evaluator(problem.backend, &problem.settings)?;
+    let backend = evaluator.info();
+    // All input is valid: only now create the output folder.
+    std::fs::create_dir_all(&args.out).map_err(|e| crate::error::Error::io(&args.out, e))?;
+    let cfg = SweepConfig {
+        params: problem.params,
+        settings: problem.settings,
+        range,
+        direction: problem.direction,
+    };
+    if !args.quiet {
+        eprintln!(
+            "sweep: {} | Omega {} | {} | backend {}",
+            problem.caption(),
+            range,
+            format!("{:?}", problem.direction).to_lowercase(),
+            backend.name
+        );
+    }
+    let t0 = Instant::now();
+    let result = sweep(evaluator.as_mut(), &cfg)?;
+    let solve_s = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let (columns, csv) = sweep_csv(&problem, &result);
+    write_atomic(&args.out.join("sweep.csv"), csv.as_bytes())?;
+    let report = build_report(&problem, &result, backend, columns, solve_s, t1);
+    write_json(&args.out.join("sweep.json"), &report)?;
+    if !args.quiet {
+        eprintln!(
+            "sweep: {} points, {} converged, {} failed in {:.3} s -> {}",
+            report.counts.points,
+            report.counts.converged,
+            report.counts.failed,
+            solve_s,
+            args.out.display()
+        );
+    }
+    let _ = args.no_plots;
+    Ok(())
+}
+
+fn build_report(
+    problem: &Problem,
+    result: &SweepResult,
+    backend: BackendInfo,
+    columns: Vec<String>,
+    solve_s: f64,
+    t_output: Instant,
+) -> SweepReport {
+    let range = problem.range.expect("validated");
+    let p = &problem.params;
+    let stick_boundary = match p.system {
+        System::Torsional | System::Simplified | System::DenHartog => {
+            Some(stick::stick_boundary(p, &range))
+        }
+        _ => None,
+    };
+    let failed: Vec<FailedPoint> = result
+        .points
+        .iter()
+        .filter(|x| !x.solution.converged())
+        .map(|x| FailedPoint {
+            omega: x.omega,
+            direction: x.branch.as_str().into(),
+            reason: x.solution.reason.as_str().into(),
+            iterations: x.solution.iterations,
+            residual: x.solution.residual,
+        })
+        .collect();
+    let n = result.points.len();
+    SweepReport {
+        program: "stickslip",
+        version: env!("CARGO_PKG_VERSION"),
+        title: problem.title.clone(),
+        caption: caption(p, &problem.settings),
+        case: problem.case.clone(),
+        params: *p,
+        settings: problem.settings,
+        omega: range,
+        direction: problem.direction,
+        backend,
+        scales: problem.scales,
+        starts: result.starts.clone(),
+        stick_boundary,
+        den_hartog_non_stop_intervals: (p.system == System::DenHartog && p.zeta == 0.0)
+            .then(|| analytic::den_hartog::valid_intervals(p.tp, &range.points())),
+        linear_means: (p.system == System::Linear).then(|| {
+            let (a, b) = analytic::linear_means(p);
+            [a, b]
+        }),
+        counts: Counts {
+            points: n,
+            converged: result.converged(),
+            failed: result.failed(),
+            subdivided_steps: result.subdivided,
+            newton_iterations: result.points.iter().map(|x| x.solution.iterations).sum(),
+        },
+        failed,
+        timings: Timings {
+            solve_s,
+            output_s: t_output.elapsed().as_secs_f64(),
+            us_per_point: solve_s * 1e6 / n.max(1) as f64,
+        },
+        columns,
+    }
+}
+
+/// The sweep.csv path inside an output folder.
+pub fn csv_path(dir: &Path) -> PathBuf {
+    dir.join("sweep.csv")
+}
