@@ -27,7 +27,7 @@ pub fn lu_factor(a: &mut [f64], n: usize, piv: &mut [usize]) -> bool {
                 p = i;
             }
         }
-        if !(best > tiny) {
+        if best.is_nan() || best <= tiny {
             return false;
         }
         if p != k {

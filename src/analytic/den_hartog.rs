@@ -124,16 +124,16 @@ mod tests {
 
     #[test]
     fn the_motion_satisfies_the_equation_and_the_ends() {
-        let s = non_stop(1.25, 1.4).unwrap();
+        let s = non_stop(1.25, 0.9).unwrap();
         let (d0, v0) = motion(&s, 0.0);
         assert!((d0 + s.amplitude).abs() < 1e-12 && v0.abs() < 1e-12);
-        let (dh, vh) = motion(&s, PI / 1.4 - 1e-12);
+        let (dh, vh) = motion(&s, PI / 0.9 - 1e-12);
         assert!(
             (dh - s.amplitude).abs() < 1e-9 && vh.abs() < 1e-9,
             "{dh} {vh}"
         );
         // Check δ'' + δ + 1 = T_p sin(Ωt + φ) by finite differences on the first half period.
-        let (v, u) = v_u(1.4);
+        let (v, u) = v_u(0.9);
         let phi = (-s.amplitude).atan2(-u) - 0.0; // T_p·V·(cos φ, sin φ) = (−U, −x0)
         let sgn = if v > 0.0 { 0.0 } else { PI };
         for i in 1..50 {
@@ -141,7 +141,7 @@ mod tests {
             let h = 1e-4;
             let acc = (motion(&s, t + h).0 - 2.0 * motion(&s, t).0 + motion(&s, t - h).0) / (h * h);
             let lhs = acc + motion(&s, t).0 + 1.0;
-            let rhs = 1.25 * (1.4 * t + phi + sgn).sin();
+            let rhs = 1.25 * (0.9 * t + phi + sgn).sin();
             assert!((lhs - rhs).abs() < 1e-5, "t = {t}: {lhs} vs {rhs}");
         }
     }
@@ -149,6 +149,8 @@ mod tests {
     #[test]
     fn low_frequencies_have_stops() {
         assert!(non_stop(1.25, 0.3).is_err());
-        assert!(non_stop(1.25, 2.0).is_ok());
+        assert!(non_stop(1.25, 0.9).is_ok());
+        // F/P = 0.8 > π/4: above resonance the non-stop amplitude is not real.
+        assert!(non_stop(1.25, 1.5).is_err());
     }
 }

@@ -60,9 +60,18 @@ pub struct SweepReport {
     pub linear_means: Option<[f64; 2]>,
     pub counts: Counts,
     pub failed: Vec<FailedPoint>,
+    /// Where continuation broke off and the point was solved afresh: a fold or a jump between
+    /// branches lies just before it (possible hysteresis; compare `--direction both`).
+    pub restarts: Vec<Restart>,
     pub timings: Timings,
     /// The csv columns, in order.
     pub columns: Vec<String>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Restart {
+    pub omega: f64,
+    pub direction: String,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -217,6 +226,14 @@ fn build_report(
             newton_iterations: result.points.iter().map(|x| x.solution.iterations).sum(),
         },
         failed,
+        restarts: result
+            .restarts()
+            .into_iter()
+            .map(|(b, w)| Restart {
+                omega: w,
+                direction: b.as_str().into(),
+            })
+            .collect(),
         timings: Timings {
             solve_s,
             output_s: t_output.elapsed().as_secs_f64(),

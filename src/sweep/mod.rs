@@ -62,6 +62,10 @@ pub struct SweepPoint {
     pub omega: f64,
     pub branch: Branch,
     pub solution: Solution,
+    /// True where continuation from the previous point failed even with a subdivided step and
+    /// the point was solved by a fresh robust start instead: the branch followed so far ends
+    /// (a fold) or jumps here, so the response may be multi-valued nearby (hysteresis).
+    pub restarted: bool,
 }
 
 /// How a branch was started.
@@ -82,6 +86,17 @@ pub struct SweepResult {
     pub starts: Vec<StartInfo>,
     /// Grid points that needed a subdivided step.
     pub subdivided: usize,
+}
+
+impl SweepResult {
+    /// Ω where a branch could not be continued and was restarted (see [`SweepPoint::restarted`]).
+    pub fn restarts(&self) -> Vec<(Branch, f64)> {
+        self.points
+            .iter()
+            .filter(|p| p.restarted)
+            .map(|p| (p.branch, p.omega))
+            .collect()
+    }
 }
 
 impl SweepResult {
@@ -234,6 +249,7 @@ pub fn continue_branch(
         omega: grid[0],
         branch,
         solution: start,
+        restarted: false,
     });
     for &w in &grid[1..] {
         let Some((w_last, a_last)) = last.clone() else {
@@ -246,6 +262,7 @@ pub fn continue_branch(
                 omega: w,
                 branch,
                 solution: s,
+                restarted: true,
             });
             continue;
         };
@@ -287,14 +304,30 @@ pub fn continue_branch(
                 }
             }
         }
+        let mut restarted = false;
+        if !sol.converged() {
+            // The branch cannot be continued to w: solve w afresh (a jump, as a physical sweep
+            // would make at a fold), and say so.
+            let (s, _) = robust_start(newton, ev, params, w)?;
+            if s.converged() {
+                sol = s;
+                restarted = true;
+            }
+        }
         if sol.converged() {
-            prev = Some((w_last, a_last));
+            // After a jump the secant through the old branch would mislead: restart it.
+            prev = if restarted {
+                None
+            } else {
+                Some((w_last, a_last))
+            };
             last = Some((w, sol.coeffs.clone()));
         }
         out.push(SweepPoint {
             omega: w,
             branch,
             solution: sol,
+            restarted,
         });
     }
     Ok(out)

@@ -1,0 +1,120 @@
+//! The library of test problems, each with its reference, shared by the tests (and benches).
+#![allow(dead_code)]
+
+use stickslip::params::{FrictionKind, HbmSettings, OmegaRange, Params, System};
+
+/// The paper's driveline case (Table 1, Fig. 12): I1 = 10, ζ = 0.02, T_m = 0.5, T_p = 1.5, σ = 50.
+pub fn paper_case() -> (Params, HbmSettings, OmegaRange) {
+    (
+        Params::default(),
+        HbmSettings::default(),
+        OmegaRange::new(0.12, 1.0, 0.002).unwrap(),
+    )
+}
+
+/// Fig. 3's linear variant; reference: eq. (6), ⟨δ1'⟩ = T_m/(2ζ1) = 0.625, ⟨δ2⟩ = T_m = 0.5.
+pub fn linear_case() -> Params {
+    Params {
+        system: System::Linear,
+        i1: 0.01,
+        zeta1: 0.4,
+        zeta: 0.001,
+        tm: 0.5,
+        tp: 4.5,
+        ..Default::default()
+    }
+}
+
+/// The simplified system of Figs. 6-7; reference: eq. (17)-(18).
+/// σ = 0.2 with N = 1024: the slip velocity is ~400/Ω here, so this keeps σ·|δ1'| as sharp as
+/// the paper's σ = 50 on the driveline while N resolves each friction reversal.
+pub fn simplified_case() -> (Params, HbmSettings) {
+    (
+        Params {
+            system: System::Simplified,
+            i1: 0.01,
+            zeta: 0.001,
+            tm: 0.5,
+            tp: 4.5,
+            sigma: 0.2,
+            ..Default::default()
+        },
+        HbmSettings {
+            samples: 1024,
+            ..Default::default()
+        },
+    )
+}
+
+/// Den Hartog's damper of Fig. 18; reference: his non-stop closed form.
+pub fn den_hartog_case() -> Params {
+    Params {
+        system: System::DenHartog,
+        zeta: 0.0,
+        tm: 0.0,
+        tp: 1.25,
+        ..Default::default()
+    }
+}
+
+/// The decaying law of Fig. 17 at μk.
+pub fn decaying_case(mu_k: f64) -> Params {
+    Params {
+        friction: FrictionKind::Decaying,
+        mu_k,
+        alpha: 2.0,
+        ..Default::default()
+    }
+}
+
+/// Every model with every law it takes, with a frequency where it is in stick-slip.
+pub fn all_models() -> Vec<(&'static str, Params, f64)> {
+    let mut v = vec![
+        ("torsional tanh", Params::default(), 0.3),
+        ("torsional decaying", decaying_case(0.9), 0.3),
+        ("linear", linear_case(), 0.7),
+        (
+            "duffing",
+            Params {
+                system: System::Duffing,
+                zeta: 0.05,
+                gamma: 0.1,
+                force: 0.5,
+                ..Default::default()
+            },
+            0.6,
+        ),
+    ];
+    let (s, _) = simplified_case();
+    v.push((
+        "simplified tanh",
+        Params {
+            sigma: 5.0,
+            tp: 1.5,
+            ..s
+        },
+        0.6,
+    ));
+    v.push((
+        "simplified decaying",
+        Params {
+            sigma: 5.0,
+            tp: 1.5,
+            friction: FrictionKind::Decaying,
+            mu_k: 0.9,
+            ..s
+        },
+        0.6,
+    ));
+    v.push(("den-hartog tanh", den_hartog_case(), 0.9));
+    v.push((
+        "den-hartog decaying",
+        Params {
+            friction: FrictionKind::Decaying,
+            mu_k: 0.9,
+            ..den_hartog_case()
+        },
+        0.9,
+    ));
+    v
+}
