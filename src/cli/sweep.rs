@@ -63,9 +63,20 @@ pub struct SweepReport {
     /// Where continuation broke off and the point was solved afresh: a fold or a jump between
     /// branches lies just before it (possible hysteresis; compare `--direction both`).
     pub restarts: Vec<Restart>,
+    /// Whether N resolves the smoothed friction reversal (see `results::summary::samples_per_reversal`).
+    pub regularisation: Regularisation,
     pub timings: Timings,
     /// The csv columns, in order.
     pub columns: Vec<String>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Regularisation {
+    /// The fewest samples across a friction reversal over all points (None: no reversal).
+    pub min_samples_per_reversal: Option<f64>,
+    /// Points where a reversal is narrower than one sample: lower σ or raise N there.
+    pub under_resolved_points: usize,
+    pub advice: Option<String>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -93,8 +104,12 @@ pub struct Timings {
     pub us_per_point: f64,
 }
 
-/// The CSV text of a sweep (header + one row per (direction, Ω)).
-pub fn sweep_csv(problem: &Problem, result: &SweepResult) -> (Vec<String>, String) {
+/// The CSV text of a sweep (header + one row per (direction, Ω)), and the resolution of the
+/// friction reversals seen on the way.
+pub fn sweep_csv(problem: &Problem, result: &SweepResult) -> (Vec<String>, String, Regularisation) {
+    let law = crate::model::Law::of(&problem.params);
+    let mut min_spr: Option<f64> = None;
+    let mut under = 0;
     let mag = problem.params.system == System::DenHartog;
     let mut cols: Vec<String> = ["omega", "direction", "converged", "iterations", "residual"]
         .iter()
@@ -104,12 +119,20 @@ pub fn sweep_csv(problem: &Problem, result: &SweepResult) -> (Vec<String>, Strin
     let mut out = cols.join(",");
     out.push('\n');
     for p in &result.points {
-        let s = Summary::from_coeffs(
+        let wf = crate::results::Waveforms::from_coeffs(
             &problem.params,
             p.omega,
             &problem.settings,
             &p.solution.coeffs,
         );
+        let s = Summary::from_waveforms(&problem.params, &wf);
+        // The friction's argument is δ1' (torsional) or δ' (Den Hartog): the d1p samples.
+        if let Some(spr) = crate::results::summary::samples_per_reversal(&wf.d1p, &law) {
+            min_spr = Some(min_spr.map_or(spr, |m: f64| m.min(spr)));
+            if spr < 1.0 {
+                under += 1;
+            }
+        }
         let mut row = vec![
             num(p.omega),
             p.branch.as_str().to_string(),
@@ -121,7 +144,22 @@ pub fn sweep_csv(problem: &Problem, result: &SweepResult) -> (Vec<String>, Strin
         out.push_str(&row.join(","));
         out.push('\n');
     }
-    (cols, out)
+    let advice = (under > 0).then(|| {
+        format!(
+            "at {under} points the smoothed friction reversal is narrower than one of the N = {} \
+             samples (sigma = {}): lower sigma in proportion to the slip velocity, or raise --samples",
+            problem.settings.samples, problem.params.sigma
+        )
+    });
+    (
+        cols,
+        out,
+        Regularisation {
+            min_samples_per_reversal: min_spr,
+            under_resolved_points: under,
+            advice,
+        },
+    )
 }
 
 /// Runs the sweep command.
@@ -151,9 +189,20 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     let result = sweep(evaluator.as_mut(), &cfg)?;
     let solve_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
-    let (columns, csv) = sweep_csv(&problem, &result);
+    let (columns, csv, regularisation) = sweep_csv(&problem, &result);
     write_atomic(&args.out.join("sweep.csv"), csv.as_bytes())?;
-    let report = build_report(&problem, &result, backend, columns, solve_s, t1);
+    if let (Some(a), false) = (&regularisation.advice, args.quiet) {
+        eprintln!("sweep: warning: {a}");
+    }
+    let report = build_report(
+        &problem,
+        &result,
+        backend,
+        columns,
+        regularisation,
+        solve_s,
+        t1,
+    );
     write_json(&args.out.join("sweep.json"), &report)?;
     if !args.quiet {
         eprintln!(
@@ -174,6 +223,7 @@ fn build_report(
     result: &SweepResult,
     backend: BackendInfo,
     columns: Vec<String>,
+    regularisation: Regularisation,
     solve_s: f64,
     t_output: Instant,
 ) -> SweepReport {
@@ -234,6 +284,7 @@ fn build_report(
                 direction: b.as_str().into(),
             })
             .collect(),
+        regularisation,
         timings: Timings {
             solve_s,
             output_s: t_output.elapsed().as_secs_f64(),

@@ -177,3 +177,28 @@ impl Summary {
         )
     }
 }
+
+/// How many samples the smoothed friction law's reversal spans, at the steepest zero crossing
+/// of the slip velocity: the width of |σ·v| < atanh(0.99) divided by the sample spacing.
+///
+/// Below about one sample the AFT sees a step: the residue becomes piecewise constant in the
+/// unknowns and Newton cannot converge (or converges to a sampling artefact). The cure is a
+/// smaller σ (in proportion to the slip velocity) or more samples N. `None` where the velocity
+/// never changes sign (pure slip in one direction, or pure stick) or the law has no reversal.
+pub fn samples_per_reversal(v: &[f64], law: &Law) -> Option<f64> {
+    let sigma = match *law {
+        Law::Tanh { sigma } | Law::Decaying { sigma, .. } => sigma,
+        _ => return None,
+    };
+    let n = v.len();
+    let mut steepest: Option<f64> = None;
+    for k in 0..n {
+        let (a, b) = (v[k], v[(k + 1) % n]);
+        if (a < 0.0) != (b < 0.0) {
+            let per_sample = (b - a).abs();
+            steepest = Some(steepest.map_or(per_sample, |s: f64| s.max(per_sample)));
+        }
+    }
+    // Width in v of the transition band, over the change of v per sample.
+    steepest.map(|dv| 2.0 * 0.99f64.atanh() / sigma / dv.max(1e-300))
+}
