@@ -2,6 +2,7 @@
 
 pub mod boundary;
 pub mod case;
+pub mod continuation;
 pub mod sweep;
 
 use crate::error::{Error, Result};

@@ -1,6 +1,7 @@
 //! `stickslip sweep`: continuation in Ω, written as sweep.csv and sweep.json.
 
 use super::case::{caption, Problem, ProblemArgs};
+use super::continuation::{self as cont, Continuation, ContinuationArgs};
 use crate::analytic::{self, stick};
 use crate::error::Result;
 use crate::eval::BackendInfo;
@@ -17,6 +18,8 @@ use std::time::Instant;
 pub struct SweepArgs {
     #[command(flatten)]
     pub problem: ProblemArgs,
+    #[command(flatten)]
+    pub continuation: ContinuationArgs,
     /// Output folder: DIR/sweep.csv, DIR/sweep.json (and the standard maps)
     #[arg(long)]
     pub out: PathBuf,
@@ -68,6 +71,12 @@ pub struct SweepReport {
     pub timings: Timings,
     /// The csv columns, in order.
     pub columns: Vec<String>,
+    /// arclength or grid.
+    pub continuation: Continuation,
+    /// Floquet multipliers of every point and the bifurcation labels (absent with --no-stability).
+    pub stability: Option<cont::StabilityReport>,
+    /// The curves of an arclength sweep: how each ended, steps taken and refused.
+    pub arclength: Option<cont::ArclengthReport>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -106,7 +115,11 @@ pub struct Timings {
 
 /// The CSV text of a sweep (header + one row per (direction, Ω)), and the resolution of the
 /// friction reversals seen on the way.
-pub fn sweep_csv(problem: &Problem, result: &SweepResult) -> (Vec<String>, String, Regularisation) {
+pub fn sweep_csv(
+    problem: &Problem,
+    result: &SweepResult,
+    stability: Option<&[Option<crate::stability::Stability>]>,
+) -> (Vec<String>, String, Regularisation) {
     let law = crate::model::Law::of(&problem.params);
     let mut min_spr: Option<f64> = None;
     let mut under = 0;
@@ -116,9 +129,10 @@ pub fn sweep_csv(problem: &Problem, result: &SweepResult) -> (Vec<String>, Strin
         .map(|s| s.to_string())
         .collect();
     cols.extend(result_columns(problem.settings.harmonics, mag));
+    cols.extend(["stable", "max_multiplier"].iter().map(|s| s.to_string()));
     let mut out = cols.join(",");
     out.push('\n');
-    for p in &result.points {
+    for (i, p) in result.points.iter().enumerate() {
         let wf = crate::results::Waveforms::from_coeffs(
             &problem.params,
             p.omega,
@@ -141,6 +155,9 @@ pub fn sweep_csv(problem: &Problem, result: &SweepResult) -> (Vec<String>, Strin
             num(p.solution.residual),
         ];
         row.extend(result_values(&s, mag));
+        row.extend(cont::stability_cells(
+            stability.and_then(|st| st[i].as_ref()),
+        ));
         out.push_str(&row.join(","));
         out.push('\n');
     }
@@ -166,6 +183,7 @@ pub fn sweep_csv(problem: &Problem, result: &SweepResult) -> (Vec<String>, Strin
 pub fn run(args: &SweepArgs) -> Result<()> {
     let problem = args.problem.resolve()?;
     let range = problem.range()?;
+    let (continuation, arclength_settings) = args.continuation.resolve()?;
     let mut evaluator = super::make_evaluator(problem.backend, &problem.settings)?;
     let backend = evaluator.info();
     // All input is valid: only now create the output folder.
@@ -185,16 +203,32 @@ pub fn run(args: &SweepArgs) -> Result<()> {
             backend.name
         );
     }
+    if continuation == Continuation::Arclength {
+        return run_arclength(
+            args,
+            &problem,
+            &cfg,
+            &arclength_settings,
+            evaluator.as_mut(),
+            backend,
+        );
+    }
     let t0 = Instant::now();
     let result = sweep(evaluator.as_mut(), &cfg)?;
+    let (stability, stability_report) = if arclength_settings.stability {
+        let (s, r) = cont::grid_stability(&problem, &result);
+        (Some(s), Some(r))
+    } else {
+        (None, None)
+    };
     let solve_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
-    let (columns, csv, regularisation) = sweep_csv(&problem, &result);
+    let (columns, csv, regularisation) = sweep_csv(&problem, &result, stability.as_deref());
     write_atomic(&args.out.join("sweep.csv"), csv.as_bytes())?;
     if let (Some(a), false) = (&regularisation.advice, args.quiet) {
         eprintln!("sweep: warning: {a}");
     }
-    let report = build_report(
+    let mut report = build_report(
         &problem,
         &result,
         backend,
@@ -203,6 +237,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         solve_s,
         t1,
     );
+    report.stability = stability_report;
     write_json(&args.out.join("sweep.json"), &report)?;
     if !args.quiet {
         eprintln!(
@@ -291,7 +326,123 @@ fn build_report(
             us_per_point: solve_s * 1e6 / n.max(1) as f64,
         },
         columns,
+        continuation: Continuation::Grid,
+        stability: None,
+        arclength: None,
     }
+}
+
+/// `--continuation arclength`: the curve's points as the csv rows, with `s` last.
+fn run_arclength(
+    args: &SweepArgs,
+    problem: &Problem,
+    cfg: &SweepConfig,
+    al: &crate::sweep::arclength::ArclengthSettings,
+    evaluator: &mut dyn crate::eval::Evaluator,
+    backend: BackendInfo,
+) -> Result<()> {
+    let t0 = Instant::now();
+    let result = crate::sweep::arclength::arclength_sweep(evaluator, cfg, al)?;
+    let solve_s = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    // The grid sweep's report, on an empty grid result, carries the shared fields.
+    let empty = SweepResult {
+        points: Vec::new(),
+        starts: result.starts.clone(),
+        subdivided: 0,
+    };
+    let mag = problem.params.system == System::DenHartog;
+    let mut base: Vec<String> = ["omega", "direction", "converged", "iterations", "residual"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    base.extend(result_columns(problem.settings.harmonics, mag));
+    let (columns, csv) = cont::arclength_csv(problem, &result, &base);
+    write_atomic(&args.out.join("sweep.csv"), csv.as_bytes())?;
+    let law = crate::model::Law::of(&problem.params);
+    let mut min_spr: Option<f64> = None;
+    let mut under = 0;
+    for c in &result.curves {
+        for p in &c.points {
+            let wf = crate::results::Waveforms::from_coeffs(
+                &c.params,
+                p.omega,
+                &problem.settings,
+                &p.coeffs,
+            );
+            if let Some(spr) = crate::results::summary::samples_per_reversal(&wf.d1p, &law) {
+                min_spr = Some(min_spr.map_or(spr, |m: f64| m.min(spr)));
+                if spr < 1.0 {
+                    under += 1;
+                }
+            }
+        }
+    }
+    let regularisation = Regularisation {
+        min_samples_per_reversal: min_spr,
+        under_resolved_points: under,
+        advice: (under > 0).then(|| {
+            format!(
+                "at {under} points the smoothed friction reversal is narrower than one of the N = {} \
+                 samples (sigma = {}): lower sigma in proportion to the slip velocity, or raise --samples",
+                problem.settings.samples, problem.params.sigma
+            )
+        }),
+    };
+    let mut report = build_report(
+        problem,
+        &empty,
+        backend,
+        columns,
+        regularisation,
+        solve_s,
+        t1,
+    );
+    let n = result.points();
+    report.counts = Counts {
+        points: n,
+        converged: n,
+        failed: 0,
+        subdivided_steps: result.curves.iter().map(|c| c.refused_steps).sum(),
+        newton_iterations: result.curves.iter().map(|c| c.iterations).sum(),
+    };
+    report.timings.us_per_point = solve_s * 1e6 / n.max(1) as f64;
+    report.continuation = Continuation::Arclength;
+    let (stab, arc) = cont::arclength_reports(&result, al);
+    report.stability = stab;
+    report.arclength = Some(arc);
+    write_json(&args.out.join("sweep.json"), &report)?;
+    if !args.quiet {
+        for (i, c) in result.curves.iter().enumerate() {
+            let lo = c
+                .points
+                .iter()
+                .map(|p| p.omega)
+                .fold(f64::INFINITY, f64::min);
+            let hi = c
+                .points
+                .iter()
+                .map(|p| p.omega)
+                .fold(f64::NEG_INFINITY, f64::max);
+            if c.end != crate::sweep::arclength::EndReason::LeftRange {
+                eprintln!(
+                    "sweep: warning: curve {} ended ({:?}) at Omega in [{lo}, {hi}] before leaving the range; \
+                     try a smaller --ds-min, or --continuation grid",
+                    i + 1,
+                    c.end
+                );
+            }
+        }
+        let labels: usize = result.curves.iter().map(|c| c.labels.len()).sum();
+        eprintln!(
+            "sweep: arclength, {} points, {} labels in {:.3} s -> {}",
+            n,
+            labels,
+            solve_s,
+            args.out.display()
+        );
+    }
+    Ok(())
 }
 
 /// The sweep.csv path inside an output folder.
