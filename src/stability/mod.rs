@@ -487,3 +487,73 @@ pub fn slopes_of(
     aft.synthesize(&vc, &mut v, &mut ws);
     v.iter().map(|&x| ops.law.eval(x).1).collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::FrictionKind;
+
+    /// With constant coefficients (Duffing with γ = 0, the linear driveline with f = 2ζ1·v)
+    /// Hill's spectrum is exactly {λ_j + i·kΩ}, λ_j the eigenvalues of A0 + g·A1, with all
+    /// copies resolved: the selection must return λ_j themselves (folded), whatever Ω.
+    #[test]
+    fn selection_returns_the_exponents_of_constant_coefficient_systems() {
+        let cases = [
+            Params {
+                system: System::Duffing,
+                zeta: 0.05,
+                gamma: 0.0,
+                force: 0.5,
+                ..Params::default()
+            },
+            Params {
+                system: System::Linear,
+                zeta: 0.02,
+                zeta1: 0.4,
+                friction: FrictionKind::Tanh,
+                ..Params::default()
+            },
+        ];
+        for p in cases {
+            let settings = HbmSettings::new(6, 32).unwrap();
+            let aft = Aft::new(32);
+            let ns = n_states(p.system);
+            let g = match p.system {
+                System::Linear => 2.0 * p.zeta1,
+                _ => 0.0,
+            };
+            let (a0, a1) = state_matrices(&p);
+            let a: Vec<f64> = a0.iter().zip(&a1).map(|(x, y)| x + g * y).collect();
+            let exact = eigenvalues(&DMatrix::from_row_slice(ns, ns, &a)).unwrap();
+            for omega in [0.3, 0.77, 1.9] {
+                let st = hill(&p, omega, &settings, &aft, &vec![g; 32]).unwrap();
+                assert_eq!(st.method, "hill");
+                let want = Stability::from_exponents(omega, &exact, "exact");
+                for (x, y) in st.multipliers.iter().zip(&want.multipliers) {
+                    let d = (Complex64::from(*x) - Complex64::from(*y)).norm();
+                    // Same matrix entries, two eigensolvers: agreement to round-off.
+                    assert!(d < 1e-9, "{:?} Omega = {omega}: {x:?} vs {y:?}", p.system);
+                }
+                for (x, y) in st.exponents.iter().zip(&want.exponents) {
+                    let d = (Complex64::from(*x) - Complex64::from(*y)).norm();
+                    assert!(d < 1e-9, "{:?} Omega = {omega}: λ {x:?} vs {y:?}", p.system);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn folding_keeps_the_multiplier() {
+        let omega = 0.7;
+        let period = std::f64::consts::TAU / omega;
+        for l in [
+            Complex64::new(-0.1, 2.3),
+            Complex64::new(0.2, -5.0),
+            Complex64::new(0.0, 0.35),
+        ] {
+            let f = fold(l, omega);
+            assert!(f.im > -0.5 * omega && f.im <= 0.5 * omega + 1e-15);
+            assert!(((l * period).exp() - (f * period).exp()).norm() < 1e-12);
+        }
+    }
+}

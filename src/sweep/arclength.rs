@@ -1493,3 +1493,84 @@ fn middle_of_stick(stuck: &[bool]) -> Option<usize> {
     }
     best.map(|(a, b)| (a + b - 1) / 2)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::cpu::CpuEvaluator;
+    use crate::params::System;
+
+    /// ∂R/∂Ω from the operators' analytic derivatives (and c recovered from R) against central
+    /// differences of R evaluated by the CPU evaluator, for every system.
+    #[test]
+    fn r_omega_matches_finite_differences() {
+        let settings = HbmSettings::new(5, 64).unwrap();
+        let dim = settings.n_coeffs();
+        let mut host = Host::new(settings);
+        let mut ev = CpuEvaluator::new(64, 5);
+        let mut eval = Evaluation::default();
+        for system in System::ALL {
+            let params = Params {
+                system,
+                sigma: 5.0,
+                ..Params::default()
+            };
+            let a: Vec<f64> = (0..dim)
+                .map(|i| 0.3 * ((i as f64) * 1.3).sin() + 0.1)
+                .collect();
+            let w = 0.81;
+            let mut residue_at = |omega: f64| {
+                let pts = [Point { omega, params }];
+                let ops = [Operators::new(&params, omega, &settings)];
+                ev.evaluate(
+                    &Batch {
+                        settings: &settings,
+                        points: &pts,
+                        ops: &ops,
+                        coeffs: &a,
+                    },
+                    &mut eval,
+                )
+                .unwrap();
+                (eval.residues[..dim].to_vec(), eval.slopes[..64].to_vec())
+            };
+            let (r, g) = residue_at(w);
+            let h = 1e-6;
+            let (rp, _) = residue_at(w + h);
+            let (rm, _) = residue_at(w - h);
+            let ops = Operators::new(&params, w, &settings);
+            let mut ro = vec![0.0; dim];
+            host.r_omega(&params, &ops, &a, w, &r, &g, &mut ro);
+            for i in 0..dim {
+                let fd = (rp[i] - rm[i]) / (2.0 * h);
+                // Central differences: O(h²) truncation plus O(ε/h) round-off, ~1e-9 here.
+                assert!(
+                    (fd - ro[i]).abs() <= 1e-6 * (1.0 + fd.abs()),
+                    "{system:?} row {i}: fd {fd} vs analytic {}",
+                    ro[i]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn settings_are_validated_with_the_field_name() {
+        let bad = ArclengthSettings {
+            ds: -1.0,
+            ..Default::default()
+        };
+        assert_eq!(bad.validate().unwrap_err().field, "ds");
+        let bad = ArclengthSettings {
+            ds_min: 0.1,
+            ds: 0.01,
+            ..Default::default()
+        };
+        assert_eq!(bad.validate().unwrap_err().field, "ds");
+        let bad = ArclengthSettings {
+            max_turn_deg: 200.0,
+            ..Default::default()
+        };
+        assert_eq!(bad.validate().unwrap_err().field, "max-turn-deg");
+        assert_eq!(Predictor::parse("chord").unwrap_err().field, "predictor");
+    }
+}
