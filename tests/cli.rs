@@ -22,6 +22,8 @@ fn sweep_writes_the_contract_columns() {
             "cases/table1.toml",
             "--omega",
             "0.3:0.6:0.01",
+            "--continuation",
+            "grid",
             "--no-plots",
             "--quiet",
             "--out",
@@ -36,6 +38,7 @@ fn sweep_writes_the_contract_columns() {
     for n in 0..=12 {
         expected.push_str(&format!(",d2_amp_{n}"));
     }
+    expected.push_str(",stable,max_multiplier");
     assert_eq!(header, expected);
     assert_eq!(csv.lines().count(), 1 + 31);
     let json: serde_json::Value =

@@ -301,7 +301,8 @@ fn time_integration_leaves_an_unstable_point_and_stays_on_a_stable_one() {
     };
     let (dev_s, scale_s) = run(stable);
     // Stable: the orbit returns to its start each period, to the HB truncation error of
-    // nh = 7 (the 9th harmonic, ~1e-9 here) plus the integrator's, far below 1e-5.
+    // nh = 7 (the neglected harmonics ≥ 9) plus the integrator's: measured ~3e-6 of the
+    // orbit's size, under the 1e-5 bound.
     assert!(
         dev_s < 1e-5 * scale_s,
         "stable point Omega = {}: deviation {dev_s}",

@@ -300,6 +300,9 @@ pub fn mean_harmonic_index(v: &DVector<Complex64>, ns: usize, nh: usize) -> f64 
     }
 }
 
+/// (cluster size, index of its best candidate eigenvalue).
+type Ranked = (usize, usize);
+
 /// Two folded exponents closer than this are copies of one exponent (the copies of a
 /// resolved exponent agree to the truncation error of Hill's matrix).
 pub fn cluster_tolerance(omega: f64, l: Complex64) -> f64 {
@@ -432,7 +435,7 @@ pub fn select_physical(
     // The eigenvector score is needed only to rank the clusters tied at the cut (at most the
     // 2n + 2 of them with the smallest |Im λ|: the others score worse on that term alone).
     let cut = ranked[ns - 1].0;
-    let (mut sure, mut tied): (Vec<(usize, usize)>, Vec<(usize, usize)>) = ranked
+    let (mut sure, mut tied): (Vec<Ranked>, Vec<Ranked>) = ranked
         .into_iter()
         .filter(|r| r.0 >= cut)
         .partition(|r| r.0 > cut);

@@ -614,7 +614,7 @@ fn correct(
             for (y, d) in job.y.iter_mut().zip(&dy) {
                 *y -= d;
             }
-            if !(job.y[dim] > 0.0) {
+            if job.y[dim].is_nan() || job.y[dim] <= 0.0 {
                 // Ω must stay positive: the operators are not defined at Ω ≤ 0.
                 job.outcome = Some(false);
                 continue;
@@ -1144,7 +1144,7 @@ fn locate_fold(
     };
     let (mut s_lo, mut f_lo) = (0.0, a.d_omega_ds);
     let (mut s_hi, mut f_hi) = (proj(&yb), b.d_omega_ds);
-    if !(s_hi > 0.0) {
+    if s_hi.is_nan() || s_hi <= 0.0 {
         return Ok(None);
     }
     let (mut y_lo, mut y_hi) = (ya.clone(), yb.clone());
