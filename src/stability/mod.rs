@@ -358,9 +358,38 @@ pub fn hill(
     )))
 }
 
+/// The share of the energy of g = ∂f/∂v (over the N samples) in harmonics above 2nh: Hill's
+/// matrix holds g's harmonics up to 2nh only, so where this share is not negligible the
+/// truncated matrix cannot resolve the exponents (a sharp stick-slip: g jumps between σ and 0).
+pub fn slope_tail(aft: &Aft, slopes: &[f64], nh: usize) -> f64 {
+    let n_full = aft.samples / 2 - 1;
+    let mut gh = vec![0.0; 2 * n_full + 1];
+    aft.analyze(slopes, &mut gh, &mut aft.scratch());
+    // Parseval over the real layout: the mean counts once, each (sin, cos) pair with weight 1/2.
+    let energy = |k: usize| {
+        if k == 0 {
+            gh[0] * gh[0]
+        } else {
+            0.5 * (gh[2 * k - 1].powi(2) + gh[2 * k].powi(2))
+        }
+    };
+    let total: f64 = (0..=n_full).map(energy).sum();
+    let tail: f64 = (2 * nh + 1..=n_full).map(energy).sum();
+    if total > 0.0 {
+        tail / total
+    } else {
+        0.0
+    }
+}
+
+/// Above this [`slope_tail`], Hill's method is not tried (1e-6 of the energy, 1e-3 in
+/// amplitude): the monodromy matrix is used at once.
+pub const HILL_TAIL_LIMIT: f64 = 1e-6;
+
 /// Hill's multipliers where its spectrum is resolved; the monodromy matrix along the same
 /// orbit where it is not (a sharp stick-slip needs far more harmonics than the HB itself:
-/// then `method` says "monodromy").
+/// then `method` says "monodromy"). Unresolved means: g has energy above harmonic 2nh
+/// ([`slope_tail`] > [`HILL_TAIL_LIMIT`]), or Hill's selection fails Liouville's identity.
 pub fn floquet(
     params: &Params,
     omega: f64,
@@ -369,6 +398,10 @@ pub fn floquet(
     slopes: &[f64],
     coeffs: &[f64],
 ) -> Result<Stability> {
+    if slope_tail(aft, slopes, settings.harmonics) > HILL_TAIL_LIMIT {
+        let steps = monodromy::auto_steps(params, omega, slopes);
+        return monodromy::monodromy(params, omega, settings, coeffs, steps);
+    }
     match hill(params, omega, settings, aft, slopes) {
         Ok(s) => Ok(s),
         Err(_) => {

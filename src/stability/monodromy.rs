@@ -159,9 +159,9 @@ pub fn integrate(
     out
 }
 
-/// RK4 steps for a monodromy integration: about 10 steps per unit of h·max‖A(τ)‖ (well inside
-/// RK4's stability limit of 2.8, and accurate to ~1e-6 on the damped modes), a power of two
-/// between 2^11 and 2^18.
+/// RK4 steps for a monodromy integration: 4 steps per unit of T·max‖A(τ)‖ (h·rate ≤ 1/4,
+/// well inside RK4's stability limit of 2.8; the multipliers then agree with 4× as many steps
+/// to ~1e-9 on the paper's case), a multiple of 256 between 2048 and 2^18.
 pub fn auto_steps(params: &Params, omega: f64, slopes: &[f64]) -> usize {
     let ns = n_states(params.system);
     let (a0, a1) = state_matrices(params);
@@ -175,9 +175,7 @@ pub fn auto_steps(params: &Params, omega: f64, slopes: &[f64]) -> usize {
         .fold(0.0f64, f64::max)
         .max(omega);
     let period = std::f64::consts::TAU / omega;
-    ((period * rate * 10.0).ceil() as usize)
-        .next_power_of_two()
-        .clamp(1 << 11, 1 << 18)
+    ((period * rate * 4.0 / 256.0).ceil() as usize * 256).clamp(1 << 11, 1 << 18)
 }
 
 /// The monodromy matrix Φ(T) (n×n) of a solution, by RK4 with `steps` steps over the period.
