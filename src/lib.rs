@@ -37,6 +37,7 @@ pub mod analytic;
 pub mod error;
 pub mod eval;
 pub mod hbm;
+pub mod integrate;
 pub mod linalg;
 pub mod model;
 pub mod newton;

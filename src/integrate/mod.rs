@@ -1,0 +1,141 @@
+//! Time-domain validation of the harmonic balance: direct integration of the equations of motion.
+//!
+//! Two integrations, both checked against closed forms in `tests/time_domain.rs`:
+//!
+//! * **The smoothed law** (tanh of eq. 31, the decaying law of eq. 40, the viscous coupling of
+//!   eq. 5, Duffing's cubic) by a Dormand–Prince RK5(4) with adaptive steps and dense output
+//!   ([`dopri5`]), exactly the equations the MHBM balances, so differences are the MHBM's own
+//!   truncation and convergence error.
+//! * **Exact Coulomb friction**, event-driven ([`drivers::CoulombDriver`]): stick while the
+//!   torque that holds δ1' = 0 stays within ±1 (eq. 4a with δ1'' = 0 for the torsional system),
+//!   slip with f = ±1 or the decaying law's kinetic value (eq. 38); every transition is located by
+//!   root finding on the dense output and the integration restarts there. The difference from the
+//!   smoothed integration is the effect of the regularisation σ.
+//!
+//! **Steady state** ([`steady_state`]): integrate period by period from τ = 0 until two successive
+//! periods agree (largest difference over the N samples of δ1' and δ2, relative to each signal's
+//! peak, below `period_tol`; because the successive difference of a transient decaying by ρ per
+//! period understates its distance from the orbit by ρ/(1 − ρ), the extrapolated remainder must be
+//! below `period_tol` too). The last period, sampled at τ_k = k·P/N like the AFT, fills the
+//! sweep.csv columns through [`crate::results::Summary::from_samples`], with the δ2 harmonics from
+//! an FFT of the samples. No convergence within `max_periods` is reported as
+//! [`Periodicity::NotPeriodic`] (with a period-k test for subharmonics) and never summarised.
+//!
+//! **Stiffness.** The tanh law at σ = 50 has ∂f/∂v = σ in stick, so the δ1' equation has the
+//! eigenvalue −σ(1 + I1)/I1 (torsional) or −σ/I1 (simplified). DOPRI5's stability boundary,
+//! |hλ| ≈ 3.3, then caps the step at ≈ 0.06 for the paper's I1 = 10 (a few hundred steps per
+//! period, measured in the report of the `time` command) and at ≈ 7e-4 for I1 = 0.01. The
+//! measured step counts (see `examples/stiffness.rs`) stay practical for every case of the
+//! paper, so no implicit method is provided; the exact-Coulomb integration, which is not stiff
+//! at all, is the alternative for long stick phases at small I1.
+
+pub mod dopri5;
+pub mod drivers;
+pub mod models;
+pub mod steady;
+pub mod validate;
+
+pub use dopri5::{Dopri5, Stats, Tolerances};
+pub use steady::{
+    solve_mhbm, state_from_coeffs, steady_state, Initial, PeriodSamples, Periodicity, SteadyState,
+};
+pub use validate::{validate, Comparison, ValidationConfig, ValidationPoint, ValidationReport};
+
+use crate::error::InvalidInput;
+use crate::params::System;
+use serde::Serialize;
+
+/// Which integration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Hash)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// The case's smooth law by DOPRI5.
+    Smooth,
+    /// Exact Coulomb friction, event-driven.
+    Coulomb,
+}
+
+impl Method {
+    /// The name in CSV and reports: `tanh` for the smoothed friction laws (tanh or decaying,
+    /// both regularised by tanh(σv)), `rk45` for the smooth nonlinearities (viscous, cubic).
+    pub fn label(self, system: System) -> &'static str {
+        match self {
+            Method::Smooth if system.has_friction() => "tanh",
+            Method::Smooth => "rk45",
+            Method::Coulomb => "coulomb",
+        }
+    }
+}
+
+/// Settings of the time integrations.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct IntegrationSettings {
+    /// Relative tolerance of DOPRI5's error norm.
+    pub rtol: f64,
+    /// Absolute tolerance of DOPRI5's error norm.
+    pub atol: f64,
+    /// Two successive periods agree when their largest relative difference is below this.
+    pub period_tol: f64,
+    /// Periods integrated before the first comparison (the stated transient).
+    pub transient_periods: usize,
+    /// The limit: no convergence by then means not periodic.
+    pub max_periods: usize,
+    /// Periods kept for the time histories (K of `stickslip time`).
+    pub record_periods: usize,
+    /// Show a progress bar on stderr.
+    pub progress: bool,
+}
+
+impl Default for IntegrationSettings {
+    fn default() -> Self {
+        IntegrationSettings {
+            rtol: 1e-9,
+            atol: 1e-11,
+            period_tol: 1e-6,
+            transient_periods: 2,
+            max_periods: 20_000,
+            record_periods: 1,
+            progress: false,
+        }
+    }
+}
+
+impl IntegrationSettings {
+    pub fn validate(&self) -> Result<(), InvalidInput> {
+        let pos = |field: &str, v: f64, max: f64| {
+            if v.is_finite() && v > 0.0 && v < max {
+                Ok(())
+            } else {
+                Err(InvalidInput::new(
+                    field,
+                    v,
+                    format!("a number in (0, {max})"),
+                ))
+            }
+        };
+        pos("rtol", self.rtol, 0.1)?;
+        pos("atol", self.atol, 0.1)?;
+        pos("period-tol", self.period_tol, 1.0)?;
+        if self.rtol < 1e-14 {
+            return Err(InvalidInput::new(
+                "rtol",
+                self.rtol,
+                "at least 1e-14 (below that, round-off dominates the error estimate)",
+            ));
+        }
+        if self.max_periods == 0 {
+            return Err(InvalidInput::new("max-periods", 0, "an integer >= 1"));
+        }
+        if self.record_periods == 0 {
+            return Err(InvalidInput::new("periods", 0, "an integer >= 1"));
+        }
+        if self.transient_periods >= self.max_periods {
+            return Err(InvalidInput::new(
+                "transient-periods",
+                self.transient_periods,
+                format!("fewer than max-periods = {}", self.max_periods),
+            ));
+        }
+        Ok(())
+    }
+}

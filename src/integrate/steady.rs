@@ -1,0 +1,403 @@
+//! Steady state by brute-force integration: period after period until two successive periods
+//! agree, then the last period sampled at N points and summarised by the same code as sweep.csv.
+
+use super::dopri5::{Stats, Tolerances};
+use super::drivers::{CoulombDriver, Driver, SmoothDriver};
+use super::models::{state_dim, Coulomb, Mode, Smooth};
+use super::{IntegrationSettings, Method};
+use crate::error::{Error, InvalidInput, Result};
+use crate::eval::cpu::CpuEvaluator;
+use crate::hbm::aft::Aft;
+use crate::model::Law;
+use crate::newton::{Newton, Solution};
+use crate::params::{HbmSettings, Params, System};
+use crate::results::{Summary, Waveforms};
+use serde::Serialize;
+use std::collections::VecDeque;
+use std::f64::consts::TAU;
+
+/// Where a time integration starts (τ = 0, the excitation's phase zero).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Initial {
+    /// The harmonic-balance solution at Ω, evaluated at τ = 0 (falls back to rest, and says
+    /// so, if Newton does not converge).
+    Mhbm,
+    /// All states zero.
+    Rest,
+    /// An explicit state in the layout of [`super::models`].
+    State(Vec<f64>),
+}
+
+/// How the trajectory ended.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "kebab-case", tag = "kind")]
+pub enum Periodicity {
+    /// Two successive periods agree within `period_tol` (and the geometric extrapolation of the
+    /// remaining transient is within it too).
+    Periodic,
+    /// No convergence to a period-P orbit within `max_periods`. `subharmonic` is k where the
+    /// motion repeats after k periods instead (k = 2..4), `None` where it repeats after none of
+    /// them (quasi-periodic or chaotic). Such a response is never summarised into numbers.
+    NotPeriodic {
+        last_difference: f64,
+        subharmonic: Option<usize>,
+    },
+}
+
+/// One period of samples.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PeriodSamples {
+    /// τ of each sample (k·P/N from the start of this period).
+    pub tau: Vec<f64>,
+    pub d1p: Vec<f64>,
+    pub d2: Vec<f64>,
+    pub tf: Vec<f64>,
+    pub excitation: Vec<f64>,
+}
+
+impl PeriodSamples {
+    fn new(n: usize) -> Self {
+        PeriodSamples {
+            tau: vec![0.0; n],
+            d1p: vec![0.0; n],
+            d2: vec![0.0; n],
+            tf: vec![0.0; n],
+            excitation: vec![0.0; n],
+        }
+    }
+}
+
+/// The result of one steady-state integration.
+#[derive(Debug, Clone, Serialize)]
+pub struct SteadyState {
+    pub omega: f64,
+    pub method: Method,
+    /// What the integration started from, in words.
+    pub initial: String,
+    pub initial_state: Vec<f64>,
+    pub periodicity: Periodicity,
+    /// Periods integrated in all.
+    pub periods: usize,
+    /// The largest relative difference between the last two periods.
+    pub difference: f64,
+    pub stats: Stats,
+    /// Stick/slip transitions in the last period (exact Coulomb).
+    pub events_per_period: usize,
+    /// Accepted steps in the last period.
+    pub steps_per_period: usize,
+    /// The last `record_periods` periods, oldest first (τ measured from τ = 0).
+    pub history: Vec<PeriodSamples>,
+    /// The last period with its Fourier coefficients (δ2 by FFT of the N samples).
+    pub waveforms: Waveforms,
+    /// The sweep.csv columns; `None` where the response is not periodic.
+    pub summary: Option<Summary>,
+    pub elapsed_s: f64,
+}
+
+impl SteadyState {
+    pub fn is_periodic(&self) -> bool {
+        self.periodicity == Periodicity::Periodic
+    }
+}
+
+/// Checks everything before any work starts.
+pub fn check_inputs(
+    params: &Params,
+    omega: f64,
+    settings: &HbmSettings,
+    method: Method,
+    cfg: &IntegrationSettings,
+) -> std::result::Result<(), InvalidInput> {
+    if !(omega.is_finite() && omega > 0.0) {
+        return Err(InvalidInput::new("omega", omega, "a finite number > 0"));
+    }
+    params.validate()?;
+    settings.validate()?;
+    cfg.validate()?;
+    if method == Method::Coulomb && !Coulomb::supports(params.system) {
+        return Err(InvalidInput::new(
+            "method",
+            format!("coulomb for system {}", params.system.as_str()),
+            "exact Coulomb friction for torsional, simplified or den-hartog only",
+        ));
+    }
+    Ok(())
+}
+
+/// Solves the harmonic balance at one Ω from a robust start (zeros, eq. 17, σ-homotopy).
+pub fn solve_mhbm(
+    params: &Params,
+    omega: f64,
+    settings: &HbmSettings,
+) -> Result<(Solution, String)> {
+    let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics).sequential();
+    let mut newton = Newton::new(*settings);
+    crate::sweep::robust_start(&mut newton, &mut ev, params, omega)
+}
+
+/// The state at τ = 0 of a harmonic-balance solution, in the layout of [`super::models`].
+pub fn state_from_coeffs(
+    params: &Params,
+    omega: f64,
+    settings: &HbmSettings,
+    coeffs: &[f64],
+) -> Vec<f64> {
+    let w = Waveforms::from_coeffs(params, omega, settings, coeffs);
+    match state_dim(params.system) {
+        3 => {
+            // δ2'(0) = Σ n·Ω·b_sin,n.
+            let b = &w.d2_coeffs;
+            let d2p: f64 = (1..=settings.harmonics)
+                .map(|n| n as f64 * omega * b[2 * n - 1])
+                .sum();
+            vec![w.d1p[0], w.d2[0], d2p]
+        }
+        _ => vec![w.d1p[0], w.d2[0]],
+    }
+}
+
+fn relative_difference(a: &PeriodSamples, b: &PeriodSamples) -> f64 {
+    let peak = |x: &[f64]| x.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-9);
+    let diff = |x: &[f64], y: &[f64]| {
+        x.iter()
+            .zip(y)
+            .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()))
+    };
+    let d1 = diff(&a.d1p, &b.d1p) / peak(&b.d1p);
+    let d2 = diff(&a.d2, &b.d2) / peak(&b.d2);
+    d1.max(d2)
+}
+
+/// Integrates to a periodic steady state at Ω (see the module doc of [`super`]).
+pub fn steady_state(
+    params: &Params,
+    omega: f64,
+    settings: &HbmSettings,
+    method: Method,
+    initial: &Initial,
+    cfg: &IntegrationSettings,
+) -> Result<SteadyState> {
+    check_inputs(params, omega, settings, method, cfg)?;
+    let dim = state_dim(params.system);
+    let (y0, initial_text) = match initial {
+        Initial::Rest => (vec![0.0; dim], "rest".to_string()),
+        Initial::State(s) => {
+            if s.len() != dim {
+                return Err(Error::WrongLength {
+                    what: "initial state",
+                    expected: dim,
+                    found: s.len(),
+                });
+            }
+            if let Some(v) = s.iter().find(|v| !v.is_finite()) {
+                return Err(InvalidInput::new("initial-state", v, "finite numbers").into());
+            }
+            (s.clone(), "explicit state".to_string())
+        }
+        Initial::Mhbm => {
+            let (sol, how) = solve_mhbm(params, omega, settings)?;
+            if sol.converged() {
+                (
+                    state_from_coeffs(params, omega, settings, &sol.coeffs),
+                    format!(
+                        "MHBM solution at tau = 0 (nh = {}, start: {how})",
+                        settings.harmonics
+                    ),
+                )
+            } else {
+                (
+                    vec![0.0; dim],
+                    "rest (the MHBM did not converge at this Omega)".to_string(),
+                )
+            }
+        }
+    };
+    let started = std::time::Instant::now();
+    let period = TAU / omega;
+    let n = settings.samples;
+    let tol = Tolerances {
+        rtol: cfg.rtol,
+        atol: cfg.atol,
+    };
+    // At most a tenth of a period per step, so that the dense output follows the forcing.
+    let h_max = period / 10.0;
+    let mut driver: Box<dyn Driver> = match method {
+        Method::Smooth => Box::new(SmoothDriver::new(
+            Smooth::new(params, omega),
+            0.0,
+            &y0,
+            tol,
+            h_max,
+        )),
+        Method::Coulomb => Box::new(CoulombDriver::new(
+            Coulomb::new(params, omega, Mode::Stick),
+            0.0,
+            &y0,
+            tol,
+            h_max,
+        )),
+    };
+    let keep = cfg.record_periods.max(5);
+    let mut history: VecDeque<PeriodSamples> = VecDeque::with_capacity(keep + 1);
+    let bar = cfg.progress.then(|| {
+        let b = indicatif::ProgressBar::with_draw_target(
+            Some(cfg.max_periods as u64),
+            indicatif::ProgressDrawTarget::stderr(),
+        );
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{prefix} [{elapsed_precise}] {bar:30} period {pos}/{len} {msg}",
+            )
+            .expect("static template"),
+        );
+        b.set_prefix(format!("{} Omega = {omega}", method.label(params.system)));
+        b
+    });
+    let mut times = vec![0.0; n];
+    let mut prev_diff = f64::NAN;
+    let mut diff = f64::NAN;
+    let mut converged = false;
+    let mut periods = 0;
+    let mut steps_before = 0;
+    let mut steps_per_period = 0;
+    let mut events_before = 0;
+    let mut events_per_period = 0;
+    for k in 0..cfg.max_periods {
+        let t0 = k as f64 * period;
+        let t1 = (k + 1) as f64 * period;
+        for (j, t) in times.iter_mut().enumerate() {
+            *t = t0 + period * j as f64 / n as f64;
+        }
+        let mut s = PeriodSamples::new(n);
+        s.tau.copy_from_slice(&times);
+        {
+            let y = driver.state();
+            s.d1p[0] = y[0];
+            s.d2[0] = y[1];
+            s.tf[0] = driver.tf_now();
+        }
+        {
+            let mut sink = |j: usize, y: &[f64], tf: f64| {
+                s.d1p[j] = y[0];
+                s.d2[j] = y[1];
+                s.tf[j] = tf;
+            };
+            driver
+                .advance(t1, &times[1..], &mut |j, y, tf| sink(j + 1, y, tf))
+                .map_err(|e| Error::Other(format!("time integration at Omega = {omega}: {e}")))?;
+        }
+        for (e, t) in s.excitation.iter_mut().zip(&times) {
+            *e = super::models::excitation(params, omega, *t);
+        }
+        periods = k + 1;
+        let st = driver.stats();
+        steps_per_period = st.accepted - steps_before;
+        steps_before = st.accepted;
+        events_per_period = driver.events() - events_before;
+        events_before = driver.events();
+        if let Some(last) = history.back() {
+            if k >= cfg.transient_periods {
+                prev_diff = diff;
+                diff = relative_difference(&s, last);
+            }
+        }
+        history.push_back(s);
+        if history.len() > keep {
+            history.pop_front();
+        }
+        if let Some(b) = &bar {
+            b.set_position(periods as u64);
+            if diff.is_finite() {
+                b.set_message(format!(
+                    "difference {diff:.2e} (tol {:.0e})",
+                    cfg.period_tol
+                ));
+            }
+        }
+        if diff.is_finite() && diff <= cfg.period_tol {
+            // The successive difference of a transient decaying by ρ per period understates
+            // the distance to the orbit by ρ/(1 − ρ) (lightly damped systems: ρ → 1).
+            let rho = diff / prev_diff;
+            let remaining = if rho.is_finite() && rho < 1.0 {
+                diff * rho / (1.0 - rho)
+            } else {
+                f64::INFINITY
+            };
+            if remaining <= cfg.period_tol || diff <= 1e-2 * cfg.period_tol {
+                converged = true;
+                break;
+            }
+        }
+    }
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let periodicity = if converged {
+        Periodicity::Periodic
+    } else {
+        let last = history.back().expect("at least one period");
+        let subharmonic = (2..=4).find(|&k| {
+            history.len() > k
+                && relative_difference(last, &history[history.len() - 1 - k])
+                    <= 10.0 * cfg.period_tol
+        });
+        Periodicity::NotPeriodic {
+            last_difference: diff,
+            subharmonic,
+        }
+    };
+    let last = history.back().expect("at least one period").clone();
+    let aft = Aft::new(n);
+    let mut ws = aft.scratch();
+    let mut d2_coeffs = vec![0.0; settings.n_coeffs()];
+    aft.analyze(&last.d2, &mut d2_coeffs, &mut ws);
+    let mut tf_coeffs = vec![0.0; settings.n_coeffs()];
+    aft.analyze(&last.tf, &mut tf_coeffs, &mut ws);
+    let waveforms = Waveforms {
+        d1p: last.d1p.clone(),
+        d2: last.d2.clone(),
+        tf: last.tf.clone(),
+        excitation: last.excitation.clone(),
+        d2_coeffs,
+        tf_coeffs,
+    };
+    let summary = converged.then(|| {
+        // Exact Coulomb holds δ1' = 0 exactly in stick: count exactly those samples.
+        let threshold = match method {
+            Method::Smooth => Law::of(params).stick_threshold(),
+            Method::Coulomb => f64::MIN_POSITIVE,
+        };
+        Summary::from_samples(
+            &waveforms.d1p,
+            &waveforms.d2,
+            &waveforms.tf,
+            &waveforms.d2_coeffs,
+            threshold,
+            params.system,
+            params.tp,
+        )
+    });
+    let skip = history.len().saturating_sub(cfg.record_periods);
+    Ok(SteadyState {
+        omega,
+        method,
+        initial: initial_text,
+        initial_state: y0,
+        periodicity,
+        periods,
+        difference: diff,
+        stats: driver.stats(),
+        events_per_period,
+        steps_per_period,
+        history: history.into_iter().skip(skip).collect(),
+        waveforms,
+        summary,
+        elapsed_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// Which systems have an exact-Coulomb form.
+pub fn coulomb_supported(system: System) -> bool {
+    Coulomb::supports(system)
+}

@@ -1,0 +1,409 @@
+//! MHBM against the smoothed-law integration against exact Coulomb, at a list of Ω.
+
+use super::steady::{check_inputs, solve_mhbm, state_from_coeffs, steady_state, Initial};
+use super::{IntegrationSettings, Method, Periodicity, SteadyState};
+use crate::error::{InvalidInput, Result};
+use crate::params::{HbmSettings, Params};
+use crate::results::Summary;
+use serde::Serialize;
+
+/// What to validate.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ValidationConfig {
+    pub params: Params,
+    pub settings: HbmSettings,
+    pub omegas: Vec<f64>,
+    pub integration: IntegrationSettings,
+    /// Include exact Coulomb where the system has it.
+    pub coulomb: bool,
+    /// Pass limits of MHBM against the smoothed integration, as relative differences.
+    pub limits: Limits,
+}
+
+/// Relative limits of the verdict (the issue's acceptance criteria).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Limits {
+    pub d1p_max: f64,
+    pub d1p_min: f64,
+    pub d2_rms: f64,
+    pub d2_max: f64,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            d1p_max: 0.02,
+            d1p_min: 0.02,
+            d2_rms: 0.01,
+            d2_max: 0.02,
+        }
+    }
+}
+
+/// One quantity compared: `relative` = |value − reference| / scale, where `scale` is |reference|
+/// for d2_rms and the peak |signal| of the reference for the extrema (a minimum near zero, as in
+/// stick, has no meaningful relative difference of its own).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Difference {
+    pub value: f64,
+    pub reference: f64,
+    pub scale: f64,
+    pub relative: f64,
+}
+
+impl Difference {
+    fn new(value: f64, reference: f64, scale: f64) -> Self {
+        let scale = scale.max(1e-12);
+        Difference {
+            value,
+            reference,
+            scale,
+            relative: (value - reference).abs() / scale,
+        }
+    }
+}
+
+/// `method` against `reference` in the four validated columns.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Comparison {
+    pub d1p_max: Difference,
+    pub d1p_min: Difference,
+    pub d2_rms: Difference,
+    pub d2_max: Difference,
+}
+
+impl Comparison {
+    pub fn new(value: &Summary, reference: &Summary) -> Self {
+        let d1p_peak = reference.d1p_max.abs().max(reference.d1p_min.abs());
+        let d2_peak = reference.d2_max.abs().max(reference.d2_min.abs());
+        Comparison {
+            d1p_max: Difference::new(value.d1p_max, reference.d1p_max, d1p_peak),
+            d1p_min: Difference::new(value.d1p_min, reference.d1p_min, d1p_peak),
+            d2_rms: Difference::new(value.d2_rms, reference.d2_rms, reference.d2_rms.abs()),
+            d2_max: Difference::new(value.d2_max, reference.d2_max, d2_peak),
+        }
+    }
+
+    pub fn within(&self, l: &Limits) -> bool {
+        self.d1p_max.relative <= l.d1p_max
+            && self.d1p_min.relative <= l.d1p_min
+            && self.d2_rms.relative <= l.d2_rms
+            && self.d2_max.relative <= l.d2_max
+    }
+}
+
+/// One method's outcome at one Ω.
+#[derive(Debug, Clone, Serialize)]
+pub struct MethodOutcome {
+    pub method: String,
+    /// converged, not-converged (MHBM), periodic, not-periodic, subharmonic-K, failed.
+    pub status: String,
+    pub summary: Option<Summary>,
+    /// Newton iterations (MHBM) or periods integrated.
+    pub work: usize,
+    pub steps: usize,
+    pub events_per_period: usize,
+    pub elapsed_s: f64,
+}
+
+impl MethodOutcome {
+    fn from_steady(s: &SteadyState, label: &str) -> Self {
+        let status = match &s.periodicity {
+            Periodicity::Periodic => "periodic".to_string(),
+            Periodicity::NotPeriodic {
+                subharmonic: Some(k),
+                ..
+            } => format!("subharmonic-{k}"),
+            Periodicity::NotPeriodic { .. } => "not-periodic".to_string(),
+        };
+        MethodOutcome {
+            method: label.to_string(),
+            status,
+            summary: s.summary.clone(),
+            work: s.periods,
+            steps: s.stats.accepted,
+            events_per_period: s.events_per_period,
+            elapsed_s: s.elapsed_s,
+        }
+    }
+}
+
+/// The verdict at one Ω.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Verdict {
+    /// MHBM and the smoothed integration agree within the limits.
+    Agree,
+    /// They differ by more than a limit.
+    Disagree,
+    /// One of them has no result (not converged or not periodic): nothing to compare.
+    Undecided,
+}
+
+impl Verdict {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Verdict::Agree => "agree",
+            Verdict::Disagree => "DISAGREE",
+            Verdict::Undecided => "undecided",
+        }
+    }
+}
+
+/// Everything at one Ω.
+#[derive(Debug, Clone, Serialize)]
+pub struct ValidationPoint {
+    pub omega: f64,
+    pub mhbm: MethodOutcome,
+    pub smooth: MethodOutcome,
+    pub coulomb: Option<MethodOutcome>,
+    /// MHBM against the smoothed integration (the pass criterion).
+    pub mhbm_vs_smooth: Option<Comparison>,
+    /// Exact Coulomb against the smoothed integration (information: the effect of σ).
+    pub coulomb_vs_smooth: Option<Comparison>,
+    pub verdict: Verdict,
+}
+
+/// The whole validation.
+#[derive(Debug, Clone, Serialize)]
+pub struct ValidationReport {
+    pub version: &'static str,
+    pub config: ValidationConfig,
+    pub points: Vec<ValidationPoint>,
+    pub agree: usize,
+    pub disagree: usize,
+    pub undecided: usize,
+    pub elapsed_s: f64,
+}
+
+/// Runs the three methods at every Ω. The integrations start from the MHBM solution where it
+/// converged (from rest otherwise), after `integration.transient_periods` transient periods.
+pub fn validate(cfg: &ValidationConfig) -> Result<ValidationReport> {
+    if cfg.omegas.is_empty() {
+        return Err(InvalidInput::new("omega", "an empty list", "at least one Omega > 0").into());
+    }
+    for &w in &cfg.omegas {
+        check_inputs(
+            &cfg.params,
+            w,
+            &cfg.settings,
+            Method::Smooth,
+            &cfg.integration,
+        )?;
+    }
+    for (name, v) in [
+        ("limits.d1p_max", cfg.limits.d1p_max),
+        ("limits.d1p_min", cfg.limits.d1p_min),
+        ("limits.d2_rms", cfg.limits.d2_rms),
+        ("limits.d2_max", cfg.limits.d2_max),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(InvalidInput::new(name, v, "a finite number > 0").into());
+        }
+    }
+    let started = std::time::Instant::now();
+    let p = &cfg.params;
+    let sys = p.system;
+    let with_coulomb = cfg.coulomb && super::steady::coulomb_supported(sys);
+    let bar = cfg.integration.progress.then(|| {
+        let b = indicatif::ProgressBar::with_draw_target(
+            Some(cfg.omegas.len() as u64),
+            indicatif::ProgressDrawTarget::stderr(),
+        );
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "validate [{elapsed_precise}] {bar:30} {pos}/{len} Omega {msg}",
+            )
+            .expect("static template"),
+        );
+        b
+    });
+    let mut inner = cfg.integration;
+    inner.progress = false;
+    let mut points = Vec::with_capacity(cfg.omegas.len());
+    for &omega in &cfg.omegas {
+        if let Some(b) = &bar {
+            b.set_message(format!("{omega}"));
+        }
+        let t = std::time::Instant::now();
+        let (sol, _how) = solve_mhbm(p, omega, &cfg.settings)?;
+        let mhbm_summary = sol
+            .converged()
+            .then(|| Summary::from_coeffs(p, omega, &cfg.settings, &sol.coeffs));
+        let mhbm = MethodOutcome {
+            method: "mhbm".into(),
+            status: if sol.converged() {
+                "converged".into()
+            } else {
+                format!("not-converged ({})", sol.reason.as_str())
+            },
+            summary: mhbm_summary.clone(),
+            work: sol.iterations,
+            steps: 0,
+            events_per_period: 0,
+            elapsed_s: t.elapsed().as_secs_f64(),
+        };
+        let initial = if sol.converged() {
+            Initial::State(state_from_coeffs(p, omega, &cfg.settings, &sol.coeffs))
+        } else {
+            Initial::Rest
+        };
+        let smooth_ss = steady_state(p, omega, &cfg.settings, Method::Smooth, &initial, &inner)?;
+        let smooth = MethodOutcome::from_steady(&smooth_ss, Method::Smooth.label(sys));
+        let coulomb = if with_coulomb {
+            let c = steady_state(p, omega, &cfg.settings, Method::Coulomb, &initial, &inner)?;
+            Some(MethodOutcome::from_steady(&c, "coulomb"))
+        } else {
+            None
+        };
+        let mhbm_vs_smooth = match (&mhbm.summary, &smooth.summary) {
+            (Some(a), Some(b)) => Some(Comparison::new(a, b)),
+            _ => None,
+        };
+        let coulomb_vs_smooth = match (
+            coulomb.as_ref().and_then(|c| c.summary.as_ref()),
+            &smooth.summary,
+        ) {
+            (Some(a), Some(b)) => Some(Comparison::new(a, b)),
+            _ => None,
+        };
+        let verdict = match &mhbm_vs_smooth {
+            None => Verdict::Undecided,
+            Some(c) if c.within(&cfg.limits) => Verdict::Agree,
+            Some(_) => Verdict::Disagree,
+        };
+        points.push(ValidationPoint {
+            omega,
+            mhbm,
+            smooth,
+            coulomb,
+            mhbm_vs_smooth,
+            coulomb_vs_smooth,
+            verdict,
+        });
+        if let Some(b) = &bar {
+            b.inc(1);
+        }
+    }
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let count = |v: Verdict| points.iter().filter(|p| p.verdict == v).count();
+    Ok(ValidationReport {
+        version: env!("CARGO_PKG_VERSION"),
+        config: cfg.clone(),
+        agree: count(Verdict::Agree),
+        disagree: count(Verdict::Disagree),
+        undecided: count(Verdict::Undecided),
+        points,
+        elapsed_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+fn pct(d: &Option<Comparison>, f: fn(&Comparison) -> f64) -> String {
+    match d {
+        Some(c) => format!("{:.3} %", 100.0 * f(c)),
+        None => "–".into(),
+    }
+}
+
+fn val(s: &Option<Summary>, f: fn(&Summary) -> f64) -> String {
+    match s {
+        Some(s) => format!("{:.6}", f(s)),
+        None => "–".into(),
+    }
+}
+
+impl ValidationReport {
+    /// The verdict table as markdown (validate.md).
+    pub fn to_markdown(&self) -> String {
+        let c = &self.config;
+        let p = &c.params;
+        let l = &c.limits;
+        let mut s = String::new();
+        s.push_str("# stickslip validate: MHBM against time integration\n\n");
+        s.push_str(&format!(
+            "system {}, friction {}, I1 = {}, zeta = {}, Tm = {}, Tp = {}, sigma = {}; nh = {}, N = {}\n\n",
+            p.system.as_str(), p.friction.as_str(), p.i1, p.zeta, p.tm, p.tp, p.sigma,
+            c.settings.harmonics, c.settings.samples
+        ));
+        s.push_str(&format!(
+            "Integrations: DOPRI5 rtol = {:e}, atol = {:e}; steady when successive periods differ by <= {:e} \
+             (relative to each signal's peak) after {} transient periods, within {} periods; started from the MHBM \
+             solution at tau = 0 (rest where it did not converge).\n\n",
+            c.integration.rtol, c.integration.atol, c.integration.period_tol,
+            c.integration.transient_periods, c.integration.max_periods
+        ));
+        s.push_str(&format!(
+            "Verdict: MHBM against the `tanh` integration of the same equations, limits d1p_max {} %, d1p_min {} %, \
+             d2_rms {} %, d2_max {} %. Extrema are compared relative to the peak |signal|, d2_rms relative to itself. \
+             Exact Coulomb against `tanh` is information (the effect of sigma), not a criterion.\n\n",
+            100.0 * l.d1p_max, 100.0 * l.d1p_min, 100.0 * l.d2_rms, 100.0 * l.d2_max
+        ));
+        s.push_str(&format!(
+            "**{} agree, {} disagree, {} undecided** ({:.2} s)\n\n",
+            self.agree, self.disagree, self.undecided, self.elapsed_s
+        ));
+        s.push_str("| Omega | verdict | MHBM | tanh | d1p_max | d1p_min | d2_rms | d2_max |\n");
+        s.push_str("|---|---|---|---|---|---|---|---|\n");
+        for q in &self.points {
+            s.push_str(&format!(
+                "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
+                q.omega,
+                q.verdict.as_str(),
+                q.mhbm.status,
+                q.smooth.status,
+                pct(&q.mhbm_vs_smooth, |c| c.d1p_max.relative),
+                pct(&q.mhbm_vs_smooth, |c| c.d1p_min.relative),
+                pct(&q.mhbm_vs_smooth, |c| c.d2_rms.relative),
+                pct(&q.mhbm_vs_smooth, |c| c.d2_max.relative),
+            ));
+        }
+        if self.points.iter().any(|q| q.coulomb.is_some()) {
+            s.push_str("\n## Exact Coulomb against tanh (information)\n\n");
+            s.push_str(
+                "| Omega | coulomb | events/period | d1p_max | d1p_min | d2_rms | d2_max |\n",
+            );
+            s.push_str("|---|---|---|---|---|---|---|\n");
+            for q in &self.points {
+                if let Some(cq) = &q.coulomb {
+                    s.push_str(&format!(
+                        "| {} | {} | {} | {} | {} | {} | {} |\n",
+                        q.omega,
+                        cq.status,
+                        cq.events_per_period,
+                        pct(&q.coulomb_vs_smooth, |c| c.d1p_max.relative),
+                        pct(&q.coulomb_vs_smooth, |c| c.d1p_min.relative),
+                        pct(&q.coulomb_vs_smooth, |c| c.d2_rms.relative),
+                        pct(&q.coulomb_vs_smooth, |c| c.d2_max.relative),
+                    ));
+                }
+            }
+        }
+        s.push_str("\n## Values\n\n");
+        s.push_str("| Omega | method | status | d1p_max | d1p_min | d2_rms | d2_max | stick_fraction | periods/iterations | steps | seconds |\n");
+        s.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
+        for q in &self.points {
+            for m in std::iter::once(&q.mhbm)
+                .chain(std::iter::once(&q.smooth))
+                .chain(q.coulomb.iter())
+            {
+                s.push_str(&format!(
+                    "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.3} |\n",
+                    q.omega,
+                    m.method,
+                    m.status,
+                    val(&m.summary, |s| s.d1p_max),
+                    val(&m.summary, |s| s.d1p_min),
+                    val(&m.summary, |s| s.d2_rms),
+                    val(&m.summary, |s| s.d2_max),
+                    val(&m.summary, |s| s.stick_fraction),
+                    m.work,
+                    m.steps,
+                    m.elapsed_s
+                ));
+            }
+        }
+        s
+    }
+}

@@ -1,0 +1,436 @@
+//! Time-domain validation (issue 5): DOPRI5's order, closed forms (eq. 6, 17-18, 36, Den Hartog),
+//! and the MHBM against integrations of the same equations.
+//!
+//! Run with `--nocapture` to see the figures each test reports beside its assertion.
+
+use stickslip::analytic::{den_hartog, linear_means, one_term::one_term, stick::max_stick_torque};
+use stickslip::hbm::aft::Aft;
+use stickslip::integrate::dopri5::{Dopri5, Tolerances};
+use stickslip::integrate::validate::{Limits, Verdict};
+use stickslip::integrate::*;
+use stickslip::results::Summary;
+use stickslip::*;
+
+fn first_harmonic(x: &[f64], nh: usize) -> f64 {
+    let aft = Aft::new(x.len());
+    let mut ws = aft.scratch();
+    let mut c = vec![0.0; 2 * nh + 1];
+    aft.analyze(x, &mut c, &mut ws);
+    c[1].hypot(c[2])
+}
+
+/// Least-squares slope of log(y) against log(x).
+fn log_slope(x: &[f64], y: &[f64]) -> f64 {
+    let lx: Vec<f64> = x.iter().map(|v| v.ln()).collect();
+    let ly: Vec<f64> = y.iter().map(|v| v.ln()).collect();
+    let n = lx.len() as f64;
+    let mx = lx.iter().sum::<f64>() / n;
+    let my = ly.iter().sum::<f64>() / n;
+    let sxy: f64 = lx.iter().zip(&ly).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let sxx: f64 = lx.iter().map(|a| (a - mx).powi(2)).sum();
+    sxy / sxx
+}
+
+#[test]
+fn dopri5_error_falls_at_fifth_order() {
+    // A forced, damped oscillator with a known solution:
+    // x'' + 0.2x' + x = cos(1.3t) with x(0), x'(0) on the particular solution, so
+    // x(t) = Re(e^{1.3it}/(1 − 1.69 + 0.26i)) exactly.
+    let h = num_complex_div(1.0, 0.0, 1.0 - 1.69, 0.26);
+    let exact = |t: f64| {
+        (
+            h.0 * (1.3 * t).cos() - h.1 * (1.3 * t).sin(),
+            -1.3 * (h.0 * (1.3 * t).sin() + h.1 * (1.3 * t).cos()),
+        )
+    };
+    let rhs = (2usize, |t: f64, y: &[f64], dy: &mut [f64]| {
+        dy[0] = y[1];
+        dy[1] = (1.3 * t).cos() - 0.2 * y[1] - y[0];
+    });
+    let t_end = 30.0;
+    let (x0, v0) = exact(0.0);
+    let mut steps = Vec::new();
+    let mut errors = Vec::new();
+    let mut tols = Vec::new();
+    for k in 3..=10 {
+        let tol = 10f64.powi(-k);
+        let mut s = Dopri5::new(
+            &rhs,
+            0.0,
+            &[x0, v0],
+            Tolerances {
+                rtol: tol,
+                atol: tol,
+            },
+            1e9,
+            0.0,
+        );
+        s.advance_to(&rhs, t_end).unwrap();
+        let (xe, ve) = exact(t_end);
+        let err = (s.y[0] - xe).abs().max((s.y[1] - ve).abs());
+        println!(
+            "tol {tol:.0e}: {} steps, {} rejected, global error {err:.3e}",
+            s.stats.accepted, s.stats.rejected
+        );
+        steps.push(s.stats.accepted as f64);
+        errors.push(err);
+        tols.push(tol);
+    }
+    // The error falls with every tightening of the tolerance.
+    for w in errors.windows(2) {
+        assert!(w[1] < w[0], "{errors:?}");
+    }
+    // A 5th-order method: global error ∝ h^5 ∝ steps^-5. The fit over 8 tolerances spans
+    // two decades of steps; ±0.6 allows for the controller's non-asymptotic first steps.
+    let order = -log_slope(&steps, &errors);
+    println!("observed order {order:.3}");
+    assert!((order - 5.0).abs() < 0.6, "observed order {order}");
+    // With local extrapolation the global error is proportional to the tolerance (slope ≈ 1).
+    let slope = log_slope(&tols, &errors);
+    println!("error against tolerance: slope {slope:.3}");
+    assert!(slope > 0.8 && slope < 1.2, "{slope}");
+}
+
+fn num_complex_div(a: f64, b: f64, c: f64, d: f64) -> (f64, f64) {
+    let den = c * c + d * d;
+    ((a * c + b * d) / den, (b * c - a * d) / den)
+}
+
+#[test]
+fn linear_variant_gives_the_means_of_eq_6() {
+    let p = Params {
+        system: System::Linear,
+        i1: 0.01,
+        zeta1: 0.4,
+        zeta: 0.001,
+        tm: 0.5,
+        tp: 4.5,
+        ..Default::default()
+    };
+    let (d1p_mean, d2_mean) = linear_means(&p);
+    let s = HbmSettings::default();
+    // From rest, so that the integration owes nothing to the MHBM.
+    let cfg = IntegrationSettings {
+        period_tol: 1e-8,
+        ..Default::default()
+    };
+    for omega in [0.5, 1.0] {
+        let r = steady_state(&p, omega, &s, Method::Smooth, &Initial::Rest, &cfg).unwrap();
+        let sm = r.summary.as_ref().expect("the linear system is periodic");
+        println!(
+            "Omega {omega}: <d1p> = {:.10} (eq. 6a {d1p_mean}), <d2> = {:.10} (eq. 6b {d2_mean}); {} periods, {} steps/period",
+            sm.d1p_mean, sm.d2_mean, r.periods, r.steps_per_period
+        );
+        // The N-sample mean of a signal with one harmonic is exact, so the only error is the
+        // integration's (rtol 1e-9) and the remaining transient (below 1e-8 of the peak ~6):
+        // both well inside 1e-6.
+        assert!((sm.d1p_mean - d1p_mean).abs() < 1e-6, "{}", sm.d1p_mean);
+        assert!((sm.d2_mean - d2_mean).abs() < 1e-6, "{}", sm.d2_mean);
+    }
+}
+
+#[test]
+fn simplified_system_mhbm_matches_integration_and_eq_17_is_reported() {
+    let p = Params {
+        system: System::Simplified,
+        i1: 0.01,
+        zeta: 0.001,
+        tm: 0.5,
+        tp: 4.5,
+        ..Default::default()
+    };
+    // N = 2048: here δ1' reaches ~1500 and crosses the tanh transition (|v| < 1/σ = 0.02) in
+    // far less than a sample, so ∂f/∂v vanishes at every sample and the MHBM residue is
+    // piecewise constant in the coefficients; with the n = 0 row of A zero (A_0 = I1·Ω·D_0),
+    // the mean slip is fixed only by the sign pattern of the samples. At N = 256 Newton finds no
+    // consistent pattern (line search fails, see the report); at N = 2048 the switching
+    // instants are resolved to P/2048 and it converges to 1e-16.
+    let s = HbmSettings {
+        samples: 2048,
+        ..Default::default()
+    };
+    let cfg = IntegrationSettings::default();
+    for omega in [0.5, 0.9] {
+        let (sol, how) = solve_mhbm(&p, omega, &s).unwrap();
+        assert!(sol.converged(), "MHBM at Omega {omega}: {:?}", sol.reason);
+        let m = Summary::from_coeffs(&p, omega, &s, &sol.coeffs);
+        let mhbm_b = sol.coeffs[1].hypot(sol.coeffs[2]);
+        let r = steady_state(&p, omega, &s, Method::Smooth, &Initial::Mhbm, &cfg).unwrap();
+        let i = r.summary.as_ref().expect("periodic");
+        let int_b = first_harmonic(&r.waveforms.d1p, s.harmonics);
+        let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
+        println!(
+            "Omega {omega} (MHBM start: {how}; integration {} periods, {} steps/period)",
+            r.periods, r.steps_per_period
+        );
+        println!(
+            "  |d1p_1|: MHBM {mhbm_b:.4}, integration {int_b:.4} ({:.4} %)",
+            100.0 * rel(mhbm_b, int_b)
+        );
+        println!(
+            "  d2_max: MHBM {:.6}, integration {:.6} ({:.4} %); d2_min: MHBM {:.6}, integration {:.6} ({:.4} %)",
+            m.d2_max, i.d2_max, 100.0 * rel(m.d2_max, i.d2_max), m.d2_min, i.d2_min, 100.0 * rel(m.d2_min, i.d2_min)
+        );
+        match one_term(&p, omega) {
+            Ok(ot) => {
+                let (mx, mn) = ot.d2_max_min(p.zeta, p.tm, 200, 4096);
+                println!(
+                    "  eq. (17): B = {:.4} ({:.3} % from the integration), eq. (18) with 200 terms: d2_max {mx:.6} ({:.3} %), d2_min {mn:.6} ({:.3} %)",
+                    ot.amplitude,
+                    100.0 * rel(ot.amplitude, int_b),
+                    100.0 * rel(mx, i.d2_max),
+                    100.0 * rel(mn, i.d2_min)
+                );
+            }
+            Err(e) => println!("  eq. (17) does not apply: {e}"),
+        }
+        // The issue's criterion: 0.5 %. Both sides solve the same equations (eq. 7, tanh σ = 50);
+        // what remains is the MHBM's truncation at nh = 12 and the integration's tolerance.
+        assert!(rel(mhbm_b, int_b) < 0.005, "first harmonic of d1p");
+        assert!(rel(m.d2_max, i.d2_max) < 0.005, "d2_max");
+        assert!(rel(m.d2_min, i.d2_min) < 0.005, "d2_min");
+    }
+}
+
+#[test]
+fn paper_case_mhbm_agrees_with_the_tanh_integration() {
+    let cfg = ValidationConfig {
+        params: Params::default(),
+        settings: HbmSettings::default(),
+        omegas: vec![0.25, 0.32, 0.5, 0.8],
+        integration: IntegrationSettings::default(),
+        coulomb: true,
+        limits: Limits::default(),
+    };
+    let rep = validate(&cfg).unwrap();
+    // The report carries exact Coulomb against tanh: information, not a criterion.
+    println!("{}", rep.to_markdown());
+    for q in &rep.points {
+        let c = q.mhbm_vs_smooth.expect("both converged");
+        assert_eq!(q.verdict, Verdict::Agree, "Omega {}: {c:?}", q.omega);
+        // The issue's limits, checked here directly as well as through the verdict.
+        assert!(
+            c.d2_rms.relative < 0.01,
+            "Omega {}: {:?}",
+            q.omega,
+            c.d2_rms
+        );
+        assert!(
+            c.d1p_max.relative < 0.02,
+            "Omega {}: {:?}",
+            q.omega,
+            c.d1p_max
+        );
+        assert!(
+            c.d1p_min.relative < 0.02,
+            "Omega {}: {:?}",
+            q.omega,
+            c.d1p_min
+        );
+        assert!(
+            q.coulomb_vs_smooth.is_some(),
+            "Coulomb periodic at {}",
+            q.omega
+        );
+    }
+}
+
+#[test]
+fn den_hartog_exact_coulomb_matches_the_non_stop_closed_form() {
+    // Eq. (44): ζ = 0, no mean load, T_p = 1.25; the non-stop range is Ω ∈ [0.77, 0.96].
+    let p = Params {
+        system: System::DenHartog,
+        zeta: 0.0,
+        tm: 0.0,
+        tp: 1.25,
+        ..Default::default()
+    };
+    let s = HbmSettings::default();
+    let cfg = IntegrationSettings::default();
+    for omega in [0.8, 0.85, 0.9, 0.95] {
+        let closed = den_hartog::non_stop(p.tp, omega).expect("in the non-stop range");
+        let r = steady_state(&p, omega, &s, Method::Coulomb, &Initial::Rest, &cfg).unwrap();
+        let m = r.summary.as_ref().unwrap().magnification.unwrap();
+        let rel = (m - closed.magnification).abs() / closed.magnification;
+        println!(
+            "Omega {omega}: x0/(Tp/K) {m:.7} vs Den Hartog {:.7} ({:.2e}); {} periods from rest, {} events/period",
+            closed.magnification, rel, r.periods, r.events_per_period
+        );
+        // The closed form is exact; the sampled extremum (N = 256, the peak is a smooth maximum)
+        // is within (2π/256)²/8 ≈ 8e-5 of the true one, and the integration within ~1e-7.
+        assert!(rel < 1e-3, "{rel}");
+        // Non-stop: two reversals per period, no sample in stick.
+        assert_eq!(r.events_per_period, 2);
+        assert_eq!(r.summary.as_ref().unwrap().stick_fraction, 0.0);
+    }
+}
+
+#[test]
+fn exact_coulomb_in_pure_stick_carries_the_torque_of_eq_36() {
+    // The paper's case at Ω = 0.8 is pure stick (eq. 37). There δ1' ≡ 0 and the friction torque
+    // is eq. (36): T_f = T_m + T_p sin Ωτ + I1·Ω²·(δ − T_m), δ from eq. (34).
+    let p = Params::default();
+    let omega = 0.8;
+    let s = HbmSettings::default();
+    let cfg = IntegrationSettings {
+        period_tol: 1e-9,
+        ..Default::default()
+    };
+    let r = steady_state(&p, omega, &s, Method::Coulomb, &Initial::Rest, &cfg).unwrap();
+    let sm = r.summary.as_ref().unwrap();
+    assert_eq!(sm.stick_fraction, 1.0);
+    assert_eq!(r.events_per_period, 0);
+    let den = num_complex_div(
+        p.tp,
+        0.0,
+        1.0 - (1.0 + p.i1) * omega * omega,
+        2.0 * p.zeta * omega,
+    );
+    let mut worst: f64 = 0.0;
+    for (k, &tf) in r.waveforms.tf.iter().enumerate() {
+        let th = std::f64::consts::TAU * k as f64 / s.samples as f64;
+        // Im(T_p e^{iθ} / den) = T_p·(den.re sin θ + den.im cos θ) with den = 1/(...)
+        let dyn_part = den.0 * th.sin() + den.1 * th.cos();
+        let expected = p.tm + p.tp * th.sin() + p.i1 * omega * omega * dyn_part;
+        worst = worst.max((tf - expected).abs());
+        assert!(r.waveforms.d1p[k] == 0.0);
+    }
+    println!(
+        "pure stick: max |T_f − eq. (36)| = {worst:.2e}; max |T_f| {:.6} vs eq. (37) {:.6}; {} periods from rest",
+        sm.tf_max.abs().max(sm.tf_min.abs()),
+        max_stick_torque(&p, omega).unwrap(),
+        r.periods
+    );
+    // The remaining transient is below period_tol = 1e-9 relative (with extrapolation) and the
+    // integration error ~1e-9: 1e-6 leaves margin without hiding a formula error (~1e-1).
+    assert!(worst < 1e-6, "{worst}");
+}
+
+#[test]
+fn a_subharmonic_response_is_detected_and_not_summarised() {
+    // A hardening Duffing oscillator that settles on a period-3 orbit from rest.
+    let p = Params {
+        system: System::Duffing,
+        zeta: 0.025,
+        gamma: 1.0,
+        force: 7.5,
+        ..Default::default()
+    };
+    let cfg = IntegrationSettings {
+        max_periods: 400,
+        ..Default::default()
+    };
+    let r = steady_state(
+        &p,
+        1.0,
+        &HbmSettings::default(),
+        Method::Smooth,
+        &Initial::Rest,
+        &cfg,
+    )
+    .unwrap();
+    println!("{:?} after {} periods", r.periodicity, r.periods);
+    assert!(r.summary.is_none());
+    match r.periodicity {
+        Periodicity::NotPeriodic {
+            last_difference,
+            subharmonic,
+        } => {
+            assert!(last_difference > 1e-2);
+            assert_eq!(subharmonic, Some(3));
+        }
+        Periodicity::Periodic => panic!("a period-3 orbit reported as periodic"),
+    }
+}
+
+#[test]
+fn bad_input_is_refused_before_any_work() {
+    let p = Params::default();
+    let s = HbmSettings::default();
+    let ok = IntegrationSettings::default();
+    let field = |e: stickslip::Error| match e {
+        stickslip::Error::Invalid(i) => i.field,
+        other => panic!("not an InvalidInput: {other}"),
+    };
+    for w in [0.0, -0.3, f64::NAN, f64::INFINITY] {
+        let e = steady_state(&p, w, &s, Method::Smooth, &Initial::Mhbm, &ok).unwrap_err();
+        assert_eq!(field(e), "omega");
+    }
+    let cases: Vec<(IntegrationSettings, &str)> = vec![
+        (IntegrationSettings { rtol: 0.0, ..ok }, "rtol"),
+        (IntegrationSettings { rtol: -1e-6, ..ok }, "rtol"),
+        (IntegrationSettings { atol: 0.0, ..ok }, "atol"),
+        (
+            IntegrationSettings {
+                period_tol: 0.0,
+                ..ok
+            },
+            "period-tol",
+        ),
+        (
+            IntegrationSettings {
+                period_tol: f64::NAN,
+                ..ok
+            },
+            "period-tol",
+        ),
+        (
+            IntegrationSettings {
+                max_periods: 0,
+                ..ok
+            },
+            "max-periods",
+        ),
+        (
+            IntegrationSettings {
+                record_periods: 0,
+                ..ok
+            },
+            "periods",
+        ),
+        (
+            IntegrationSettings {
+                transient_periods: 50,
+                max_periods: 50,
+                ..ok
+            },
+            "transient-periods",
+        ),
+    ];
+    for (cfg, name) in cases {
+        let e = steady_state(&p, 0.5, &s, Method::Smooth, &Initial::Mhbm, &cfg).unwrap_err();
+        let msg = e.to_string();
+        assert_eq!(field(e), name, "{msg}");
+    }
+    let lin = Params {
+        system: System::Linear,
+        ..p
+    };
+    let e = steady_state(&lin, 0.5, &s, Method::Coulomb, &Initial::Rest, &ok).unwrap_err();
+    assert!(e.to_string().contains("coulomb"), "{e}");
+    let e = steady_state(
+        &p,
+        0.5,
+        &s,
+        Method::Smooth,
+        &Initial::State(vec![0.0; 2]),
+        &ok,
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("initial state"), "{e}");
+    let mut v = ValidationConfig {
+        params: p,
+        settings: s,
+        omegas: vec![],
+        integration: ok,
+        coulomb: true,
+        limits: Limits::default(),
+    };
+    assert_eq!(field(validate(&v).unwrap_err()), "omega");
+    // A bad Ω anywhere in the list is refused before the first point is computed.
+    v.omegas = vec![0.3, 0.5, -1.0];
+    assert_eq!(field(validate(&v).unwrap_err()), "omega");
+    v.omegas = vec![0.3];
+    v.limits.d2_rms = 0.0;
+    assert_eq!(field(validate(&v).unwrap_err()), "limits.d2_rms");
+}
