@@ -3,6 +3,8 @@
 pub mod boundary;
 pub mod case;
 pub mod sweep;
+pub mod time;
+pub mod validate;
 
 use crate::error::{Error, Result};
 use crate::eval::{cpu::CpuEvaluator, Evaluator};
@@ -27,6 +29,10 @@ pub enum Commands {
     Sweep(sweep::SweepArgs),
     /// The stick-slip boundaries (eq. 33-37) and the pure-stick intervals
     Boundary(boundary::BoundaryArgs),
+    /// Time histories at one Omega: MHBM, tanh integration, exact Coulomb (DIR/time.csv)
+    Time(time::TimeArgs),
+    /// MHBM against time integration at a list of Omega (DIR/validate.md, DIR/validate.json)
+    Validate(validate::ValidateArgs),
 }
 
 /// Runs a parsed command line.
@@ -34,6 +40,8 @@ pub fn run(cli: &Cli) -> Result<()> {
     match &cli.command {
         Commands::Sweep(a) => sweep::run(a),
         Commands::Boundary(a) => boundary::run(a),
+        Commands::Time(a) => time::run(a),
+        Commands::Validate(a) => validate::run(a),
     }
 }
 
