@@ -434,3 +434,235 @@ fn bad_input_is_refused_before_any_work() {
     v.limits.d2_rms = 0.0;
     assert_eq!(field(validate(&v).unwrap_err()), "limits.d2_rms");
 }
+
+fn stickslip() -> std::process::Command {
+    std::process::Command::new(env!("CARGO_BIN_EXE_stickslip"))
+}
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("stickslip-time-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn time_command_writes_histories_comparable_with_sweep_csv() {
+    let out = tmp("time");
+    let st = stickslip()
+        .args([
+            "time",
+            "--omega",
+            "0.5",
+            "--periods",
+            "2",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let t = stickslip::results::write::Table::read(&out.join("time.csv")).unwrap();
+    assert_eq!(t.header, ["tau", "method", "excitation", "d1p", "tf", "d2"]);
+    let methods = t.str_column("method").unwrap();
+    let tau = t.f64_column("tau").unwrap();
+    let period = std::f64::consts::TAU / 0.5;
+    for m in ["mhbm", "tanh", "coulomb"] {
+        let idx: Vec<usize> = (0..methods.len()).filter(|&i| methods[i] == m).collect();
+        // K = 2 periods of N = 256 samples, τ from 0 in steps of P/N.
+        assert_eq!(idx.len(), 512, "{m}");
+        for (j, &i) in idx.iter().enumerate() {
+            assert!(
+                (tau[i] - j as f64 * period / 256.0).abs() < 1e-9,
+                "{m} row {j}: {}",
+                tau[i]
+            );
+        }
+    }
+    // The same Ω by `sweep`: the tanh integration's columns in time.json are the sweep.csv
+    // columns, and agree within the limits (1 % d2_rms, 2 % of the peak in d1p_max).
+    let sw = tmp("time-sweep");
+    let st = stickslip()
+        .args([
+            "sweep",
+            "--omega",
+            "0.5:0.52:0.02",
+            "--direction",
+            "up",
+            "--no-plots",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&sw)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let s = stickslip::results::write::Table::read(&sw.join("sweep.csv")).unwrap();
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("time.json")).unwrap()).unwrap();
+    let tanh = j["methods"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|m| m["method"] == "tanh")
+        .unwrap();
+    assert_eq!(tanh["status"], "periodic");
+    let sum = &tanh["summary"];
+    let row = 0; // Ω = 0.5
+    assert_eq!(s.f64_column("omega").unwrap()[row], 0.5);
+    for col in [
+        "d1p_max",
+        "d1p_min",
+        "d1p_mean",
+        "d2_max",
+        "d2_min",
+        "d2_mean",
+        "d2_rms",
+        "d2_rms_ac",
+        "tf_max",
+        "tf_min",
+        "stick_fraction",
+    ] {
+        assert!(sum[col].is_f64(), "time.json lacks {col}");
+    }
+    let rel_rms = (sum["d2_rms"].as_f64().unwrap() - s.f64_column("d2_rms").unwrap()[row]).abs()
+        / s.f64_column("d2_rms").unwrap()[row];
+    let peak = sum["d1p_max"]
+        .as_f64()
+        .unwrap()
+        .abs()
+        .max(sum["d1p_min"].as_f64().unwrap().abs());
+    let rel_max =
+        (sum["d1p_max"].as_f64().unwrap() - s.f64_column("d1p_max").unwrap()[row]).abs() / peak;
+    println!(
+        "time vs sweep at 0.5: d2_rms {:.3} %, d1p_max {:.3} %",
+        100.0 * rel_rms,
+        100.0 * rel_max
+    );
+    assert!(rel_rms < 0.01 && rel_max < 0.02);
+}
+
+#[test]
+fn validate_command_writes_the_verdict_and_refuses_bad_input_early() {
+    let out = tmp("validate");
+    let st = stickslip()
+        .args([
+            "validate", "--omega", "0.25,0.8", "--quiet", "--strict", "--out",
+        ])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let md = std::fs::read_to_string(out.join("validate.md")).unwrap();
+    assert!(md.contains("**2 agree, 0 disagree, 0 undecided**"), "{md}");
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("validate.json")).unwrap()).unwrap();
+    assert_eq!(j["points"].as_array().unwrap().len(), 2);
+    assert_eq!(j["points"][0]["verdict"], "agree");
+    for (args, field) in [
+        (vec!["validate", "--omega", "0.3,-1"], "omega"),
+        (
+            vec!["validate", "--omega", "0.3", "--period-tol", "0"],
+            "period-tol",
+        ),
+        (vec!["time", "--omega", "0"], "omega"),
+        (vec!["time", "--omega", "0.5", "--periods", "0"], "periods"),
+        (vec!["time", "--omega", "0.5", "--rtol", "-1e-9"], "rtol"),
+        (
+            vec!["time", "--omega", "0.5", "--max-periods", "0"],
+            "max-periods",
+        ),
+        (
+            vec!["time", "--omega", "0.5", "--initial", "sideways"],
+            "initial",
+        ),
+        (
+            vec![
+                "time",
+                "--system",
+                "linear",
+                "--omega",
+                "0.5",
+                "--methods",
+                "coulomb",
+            ],
+            "methods",
+        ),
+    ] {
+        let bad = tmp("bad");
+        let o = stickslip()
+            .args(&args)
+            .arg("--out")
+            .arg(&bad)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains(&format!("invalid {field} =")),
+            "{args:?}: {err}"
+        );
+        // Refused before any work: not even the output folder exists.
+        assert!(!bad.exists(), "{args:?}");
+    }
+}
+
+#[test]
+fn tanh_stiffness_in_stick_is_the_stability_bound_and_stays_practical() {
+    // The simplified system with I1 = 0.01 sticks 42 % of the period: there ∂f/∂v = σ and the
+    // δ1' equation has the eigenvalue λ = −σ/I1 = −5000, so DOPRI5 (stability boundary
+    // |hλ| ≈ 3.3 on the real axis) needs h ≤ 6.6e-4 whatever the tolerance. The symptom of
+    // stiffness: loosening rtol 1000-fold barely reduces the steps of the tanh integration,
+    // while the exact-Coulomb integration (stick is δ1' = 0 exactly, no fast mode) scales with
+    // the tolerance as a non-stiff problem does.
+    let p = Params {
+        system: System::Simplified,
+        i1: 0.01,
+        zeta: 0.02,
+        tm: 0.5,
+        tp: 1.2,
+        ..Default::default()
+    };
+    let omega = 0.5;
+    let s = HbmSettings::default();
+    let mut steps = std::collections::HashMap::new();
+    let mut stick = 0.0;
+    for rtol in [1e-6, 1e-9] {
+        let cfg = IntegrationSettings {
+            rtol,
+            atol: rtol * 1e-2,
+            ..Default::default()
+        };
+        for m in [Method::Smooth, Method::Coulomb] {
+            let r = steady_state(&p, omega, &s, m, &Initial::Rest, &cfg).unwrap();
+            assert!(r.is_periodic());
+            println!(
+                "rtol {rtol:.0e} {:8} {:6} steps/period, {} rejected of {}",
+                m.label(p.system),
+                r.steps_per_period,
+                r.stats.rejected,
+                r.stats.accepted + r.stats.rejected
+            );
+            if m == Method::Coulomb {
+                stick = r.summary.as_ref().unwrap().stick_fraction;
+            }
+            steps.insert(
+                (m, (rtol.log10().round()) as i32),
+                r.steps_per_period as f64,
+            );
+        }
+    }
+    let period = std::f64::consts::TAU / omega;
+    let bound = stick * period / (3.3 * p.i1 / p.sigma);
+    let tanh_ratio = steps[&(Method::Smooth, -9)] / steps[&(Method::Smooth, -6)];
+    let coulomb_ratio = steps[&(Method::Coulomb, -9)] / steps[&(Method::Coulomb, -6)];
+    println!(
+        "stick fraction {stick:.3}: stability bound {bound:.0} steps/period; tanh steps x{tanh_ratio:.2}, coulomb x{coulomb_ratio:.2} for rtol 1e-6 -> 1e-9"
+    );
+    // The tanh step count at the loose tolerance is the stability bound's order (the slope
+    // ∂f/∂v = σ·sech² is below σ near the stick edges, hence the factor 0.5) ...
+    assert!(steps[&(Method::Smooth, -6)] > 0.5 * bound);
+    // ... and tightening 1000-fold costs less than 2.5x (a non-stiff 5th-order problem: 1000^(1/5) ≈ 4).
+    assert!(tanh_ratio < 2.5, "{tanh_ratio}");
+    assert!(coulomb_ratio > 3.0, "{coulomb_ratio}");
+}

@@ -22,12 +22,21 @@
 //! [`Periodicity::NotPeriodic`] (with a period-k test for subharmonics) and never summarised.
 //!
 //! **Stiffness.** The tanh law at σ = 50 has ∂f/∂v = σ in stick, so the δ1' equation has the
-//! eigenvalue −σ(1 + I1)/I1 (torsional) or −σ/I1 (simplified). DOPRI5's stability boundary,
-//! |hλ| ≈ 3.3, then caps the step at ≈ 0.06 for the paper's I1 = 10 (a few hundred steps per
-//! period, measured in the report of the `time` command) and at ≈ 7e-4 for I1 = 0.01. The
-//! measured step counts (see `examples/stiffness.rs`) stay practical for every case of the
-//! paper, so no implicit method is provided; the exact-Coulomb integration, which is not stiff
-//! at all, is the alternative for long stick phases at small I1.
+//! eigenvalue −σ(1 + I1)/I1 (torsional) or −σ/I1 (simplified), and DOPRI5's stability boundary
+//! (|hλ| ≈ 3.3) caps the step there at ≈ 0.06 for the paper's I1 = 10 and at ≈ 6.6e-4 for
+//! I1 = 0.01. Measured steady states (steps per period, rtol 1e-6 → 1e-9; `tests/time_domain.rs`):
+//!
+//! | case                                   | tanh σ = 50   | exact Coulomb |
+//! |----------------------------------------|---------------|---------------|
+//! | paper case, Ω = 0.25 (54 % stick)      | 397 → 1440    | 77 → 309      |
+//! | paper case, σ = 500, Ω = 0.25          | 1795 → 3901   | 77 → 309      |
+//! | torsional I1 = 0.1, Ω = 0.5            | 957 → 3080    | 63 → 259      |
+//! | simplified I1 = 0.01, T_p = 1.2, Ω = 0.5 (42 % stick) | 5674 → 10269 | 65 → 258 |
+//!
+//! At I1 = 0.01 the tanh count barely moves with the tolerance (stability-limited: the bound is
+//! 8000 steps per period), but even that is ~0.2-0.4 s per steady state on one core, so no
+//! implicit (Rosenbrock/Radau) method is provided; the exact-Coulomb integration, which has no
+//! fast mode at all, is 20-90 times cheaper wherever stick dominates.
 
 pub mod dopri5;
 pub mod drivers;
