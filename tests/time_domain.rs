@@ -666,3 +666,153 @@ fn tanh_stiffness_in_stick_is_the_stability_bound_and_stays_practical() {
     assert!(tanh_ratio < 2.5, "{tanh_ratio}");
     assert!(coulomb_ratio > 3.0, "{coulomb_ratio}");
 }
+
+#[test]
+fn mhbm_converges_to_the_integration_as_harmonics_grow() {
+    // Where nh = 12 is not enough (Den Hartog with stops, a light simplified system), the
+    // MHBM's difference from the integration of the same equations must fall with nh: it is
+    // truncation, not a modelling error. The integration's own error (rtol 1e-9, steady to 1e-8)
+    // is ~1e-7 relative; 5e-4 at nh = 96 is well above it and far below the nh = 12 gap.
+    let cases = [
+        (
+            "den-hartog tanh",
+            Params {
+                system: System::DenHartog,
+                zeta: 0.05,
+                tm: 0.0,
+                tp: 1.25,
+                ..Default::default()
+            },
+            0.9,
+        ),
+        (
+            "simplified I1 = 0.5",
+            Params {
+                system: System::Simplified,
+                i1: 0.5,
+                zeta: 0.02,
+                tm: 0.5,
+                tp: 1.5,
+                ..Default::default()
+            },
+            0.5,
+        ),
+    ];
+    for (name, p, omega) in cases {
+        let reference_settings = HbmSettings {
+            samples: 4096,
+            ..Default::default()
+        };
+        let cfg = IntegrationSettings {
+            period_tol: 1e-8,
+            ..Default::default()
+        };
+        let r = steady_state(
+            &p,
+            omega,
+            &reference_settings,
+            Method::Smooth,
+            &Initial::Rest,
+            &cfg,
+        )
+        .unwrap();
+        let reference = r.summary.unwrap();
+        let mut last = f64::INFINITY;
+        for (nh, n) in [(12usize, 256usize), (24, 512), (48, 1024), (96, 2048)] {
+            let s = HbmSettings::new(nh, n).unwrap();
+            let (sol, _) = solve_mhbm(&p, omega, &s).unwrap();
+            assert!(sol.converged(), "{name} nh {nh}");
+            let m = Summary::from_coeffs(&p, omega, &s, &sol.coeffs);
+            let err = (m.d2_rms - reference.d2_rms).abs() / reference.d2_rms;
+            println!(
+                "{name}, Omega {omega}: nh {nh:3}: d2_rms {:.7} vs integration {:.7} ({:.4} %)",
+                m.d2_rms,
+                reference.d2_rms,
+                100.0 * err
+            );
+            assert!(err < last, "{name}: not decreasing at nh {nh}");
+            last = err;
+        }
+        assert!(last < 5e-4, "{name}: {last}");
+    }
+}
+
+#[test]
+fn every_model_and_law_matches_its_integration() {
+    use stickslip::integrate::validate::Verdict;
+    // One point each for the models the paper-case test does not cover. Viscous and cubic laws
+    // are smooth, so nh = 12 is far more than enough: the MHBM must agree to ~1e-8 (the
+    // integration's tolerance), not merely within the percent limits.
+    let sets = [
+        (
+            Params {
+                friction: FrictionKind::Decaying,
+                mu_k: 0.8,
+                alpha: 2.0,
+                ..Default::default()
+            },
+            0.5,
+            None,
+        ),
+        (
+            Params {
+                system: System::DenHartog,
+                zeta: 0.05,
+                tm: 0.3,
+                tp: 1.25,
+                ..Default::default()
+            },
+            2.0,
+            None,
+        ),
+        (
+            Params {
+                system: System::Duffing,
+                zeta: 0.05,
+                gamma: 0.1,
+                force: 0.5,
+                ..Default::default()
+            },
+            1.5,
+            Some(1e-8),
+        ),
+        (
+            Params {
+                system: System::Linear,
+                ..Default::default()
+            },
+            0.5,
+            Some(1e-8),
+        ),
+    ];
+    for (p, omega, tight) in sets {
+        let cfg = ValidationConfig {
+            params: p,
+            settings: HbmSettings::default(),
+            omegas: vec![omega],
+            integration: IntegrationSettings::default(),
+            coulomb: true,
+            limits: Limits::default(),
+        };
+        let rep = validate(&cfg).unwrap();
+        let q = &rep.points[0];
+        let c = q.mhbm_vs_smooth.expect("both converged");
+        println!(
+            "{} {}: d1p_max {:.2e} d1p_min {:.2e} d2_rms {:.2e} d2_max {:.2e}; coulomb {:?}",
+            p.system.as_str(),
+            p.friction.as_str(),
+            c.d1p_max.relative,
+            c.d1p_min.relative,
+            c.d2_rms.relative,
+            c.d2_max.relative,
+            q.coulomb.as_ref().map(|c| &c.status)
+        );
+        assert_eq!(q.verdict, Verdict::Agree, "{p:?}");
+        if let Some(t) = tight {
+            for d in [c.d1p_max, c.d1p_min, c.d2_rms, c.d2_max] {
+                assert!(d.relative < t, "{p:?}: {d:?}");
+            }
+        }
+        assert_eq!(q.coulomb.is_some(), p.system.has_friction());
+    }
+}

@@ -103,6 +103,8 @@ pub struct MethodOutcome {
     pub work: usize,
     pub steps: usize,
     pub events_per_period: usize,
+    /// The last successive-period difference (integrations; 0 for the MHBM).
+    pub difference: f64,
     pub elapsed_s: f64,
 }
 
@@ -123,6 +125,7 @@ impl MethodOutcome {
             work: s.periods,
             steps: s.stats.accepted,
             events_per_period: s.events_per_period,
+            difference: s.difference,
             elapsed_s: s.elapsed_s,
         }
     }
@@ -241,6 +244,7 @@ pub fn validate(cfg: &ValidationConfig) -> Result<ValidationReport> {
             work: sol.iterations,
             steps: 0,
             events_per_period: 0,
+            difference: 0.0,
             elapsed_s: t.elapsed().as_secs_f64(),
         };
         let initial = if sol.converged() {
