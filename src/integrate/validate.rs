@@ -366,6 +366,10 @@ impl ValidationReport {
         if self.points.iter().any(|q| q.coulomb.is_some()) {
             s.push_str("\n## Exact Coulomb against tanh (information)\n\n");
             s.push_str(
+                "Where the motion sticks, the tanh law creeps (|d1p| below atanh(0.99)/sigma) while exact Coulomb holds \
+                 d1p = 0: there the d1p differences measure that creep.\n\n",
+            );
+            s.push_str(
                 "| Omega | coulomb | events/period | d1p_max | d1p_min | d2_rms | d2_max |\n",
             );
             s.push_str("|---|---|---|---|---|---|---|\n");
