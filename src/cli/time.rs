@@ -18,15 +18,15 @@ use std::path::PathBuf;
 #[derive(Debug, Clone, Args)]
 pub struct IntegrationArgs {
     /// DOPRI5 relative tolerance
-    #[arg(long, default_value_t = 1e-9, allow_hyphen_values = true)]
+    #[arg(long, default_value = "1e-9", allow_hyphen_values = true)]
     pub rtol: f64,
     /// DOPRI5 absolute tolerance
-    #[arg(long, default_value_t = 1e-11, allow_hyphen_values = true)]
+    #[arg(long, default_value = "1e-11", allow_hyphen_values = true)]
     pub atol: f64,
     /// Steady state: largest relative difference between successive periods
     #[arg(
         long = "period-tol",
-        default_value_t = 1e-6,
+        default_value = "1e-6",
         allow_hyphen_values = true
     )]
     pub period_tol: f64,

@@ -362,7 +362,7 @@ impl Dopri5 {
                 // FSAL: k7 is the next k1.
                 std::mem::swap(k1, k7);
                 self.y.copy_from_slice(&self.y1);
-                self.t = if h == h_limit { t + h_limit } else { t + h };
+                self.t = t + h;
                 self.h = hnew;
                 return Ok(&self.dense);
             }
