@@ -816,3 +816,57 @@ fn every_model_and_law_matches_its_integration() {
         assert_eq!(q.coulomb.is_some(), p.system.has_friction());
     }
 }
+
+#[test]
+fn tanh_integration_converges_to_exact_coulomb_as_sigma_grows() {
+    // No closed form exists for stick-slip in the torsional system, but the regularised law
+    // tends to the set-valued one: tanh(σv) differs from sgn(v) only for |v| ≲ 1/σ and the
+    // creep in stick is O(1/σ), so the steady states must approach the event-driven exact
+    // Coulomb solution at a rate ~1/σ. This checks the stick/slip logic of the event-driven
+    // integrator (eq. 4a with δ1'' = 0, break-away at |T_f| = 1) where Den Hartog cannot.
+    let s = HbmSettings::default();
+    let cfg = IntegrationSettings {
+        rtol: 1e-8,
+        atol: 1e-10,
+        ..Default::default()
+    };
+    let sigmas = [50.0, 200.0, 800.0, 3200.0];
+    for omega in [0.32, 0.5] {
+        let exact = steady_state(
+            &Params::default(),
+            omega,
+            &s,
+            Method::Coulomb,
+            &Initial::Rest,
+            &cfg,
+        )
+        .unwrap();
+        let e = exact.summary.unwrap();
+        let mut rms_diff = Vec::new();
+        let mut max_diff = Vec::new();
+        for sigma in sigmas {
+            let p = Params {
+                sigma,
+                ..Default::default()
+            };
+            let r = steady_state(&p, omega, &s, Method::Smooth, &Initial::Rest, &cfg).unwrap();
+            let m = r.summary.unwrap();
+            rms_diff.push((m.d2_rms - e.d2_rms).abs() / e.d2_rms);
+            max_diff.push((m.d1p_max - e.d1p_max).abs() / e.d1p_max);
+            println!(
+                "Omega {omega}, sigma {sigma:6}: d2_rms {:.6} vs Coulomb {:.6} ({:.2e}), d1p_max {:.5} vs {:.5} ({:.2e}), {} steps/period",
+                m.d2_rms, e.d2_rms, rms_diff.last().unwrap(), m.d1p_max, e.d1p_max, max_diff.last().unwrap(), r.steps_per_period
+            );
+        }
+        for d in [&rms_diff, &max_diff] {
+            for w in d.windows(2) {
+                assert!(w[1] < w[0], "Omega {omega}: not decreasing {d:?}");
+            }
+            // Observed rate over σ = 50..3200 (measured ≈ 0.9); [0.7, 1.2] brackets O(1/σ).
+            let rate = -log_slope(&sigmas, d);
+            println!("  rate {rate:.3}");
+            assert!(rate > 0.7 && rate < 1.2, "Omega {omega}: rate {rate}");
+        }
+        assert!(rms_diff[3] < 1e-3, "{rms_diff:?}");
+    }
+}
