@@ -479,6 +479,32 @@ fn time_command_writes_histories_comparable_with_sweep_csv() {
             );
         }
     }
+    // At Ω = 0.8 (pure stick) the tanh integration is steady after 3 periods from the MHBM
+    // start: K = 10 periods must still all be written.
+    let k10 = tmp("time-k10");
+    let st = stickslip()
+        .args([
+            "time",
+            "--omega",
+            "0.8",
+            "--periods",
+            "10",
+            "--methods",
+            "tanh",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&k10)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let t10 = stickslip::results::write::Table::read(&k10.join("time.csv")).unwrap();
+    assert_eq!(t10.rows.len(), 10 * 256);
+    assert!(t10
+        .str_column("method")
+        .unwrap()
+        .iter()
+        .all(|m| *m == "tanh"));
     // The same Ω by `sweep`: the tanh integration's columns in time.json are the sweep.csv
     // columns, and agree within the limits (1 % d2_rms, 2 % of the peak in d1p_max).
     let sw = tmp("time-sweep");

@@ -138,6 +138,13 @@ impl IntegrationSettings {
         if self.record_periods == 0 {
             return Err(InvalidInput::new("periods", 0, "an integer >= 1"));
         }
+        if self.record_periods > self.max_periods {
+            return Err(InvalidInput::new(
+                "periods",
+                self.record_periods,
+                format!("at most max-periods = {}", self.max_periods),
+            ));
+        }
         if self.transient_periods >= self.max_periods {
             return Err(InvalidInput::new(
                 "transient-periods",

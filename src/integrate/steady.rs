@@ -315,7 +315,7 @@ pub fn steady_state(
                 ));
             }
         }
-        if diff.is_finite() && diff <= cfg.period_tol {
+        if !converged && diff.is_finite() && diff <= cfg.period_tol {
             // The successive difference of a transient decaying by ρ per period understates
             // the distance to the orbit by ρ/(1 − ρ) (lightly damped systems: ρ → 1).
             let rho = diff / prev_diff;
@@ -326,8 +326,11 @@ pub fn steady_state(
             };
             if remaining <= cfg.period_tol || diff <= 1e-2 * cfg.period_tol {
                 converged = true;
-                break;
             }
+        }
+        // Once steady, go on only until the K periods asked for are on record.
+        if converged && history.len() >= cfg.record_periods {
+            break;
         }
     }
     if let Some(b) = bar {
