@@ -223,72 +223,20 @@ pub fn validate(cfg: &ValidationConfig) -> Result<ValidationReport> {
     });
     let mut inner = cfg.integration;
     inner.progress = false;
-    let mut points = Vec::with_capacity(cfg.omegas.len());
-    for &omega in &cfg.omegas {
-        if let Some(b) = &bar {
-            b.set_message(format!("{omega}"));
-        }
-        let t = std::time::Instant::now();
-        let (sol, _how) = solve_mhbm(p, omega, &cfg.settings)?;
-        let mhbm_summary = sol
-            .converged()
-            .then(|| Summary::from_coeffs(p, omega, &cfg.settings, &sol.coeffs));
-        let mhbm = MethodOutcome {
-            method: "mhbm".into(),
-            status: if sol.converged() {
-                "converged".into()
-            } else {
-                format!("not-converged ({})", sol.reason.as_str())
-            },
-            summary: mhbm_summary.clone(),
-            work: sol.iterations,
-            steps: 0,
-            events_per_period: 0,
-            difference: 0.0,
-            elapsed_s: t.elapsed().as_secs_f64(),
-        };
-        let initial = if sol.converged() {
-            Initial::State(state_from_coeffs(p, omega, &cfg.settings, &sol.coeffs))
-        } else {
-            Initial::Rest
-        };
-        let smooth_ss = steady_state(p, omega, &cfg.settings, Method::Smooth, &initial, &inner)?;
-        let smooth = MethodOutcome::from_steady(&smooth_ss, Method::Smooth.label(sys));
-        let coulomb = if with_coulomb {
-            let c = steady_state(p, omega, &cfg.settings, Method::Coulomb, &initial, &inner)?;
-            Some(MethodOutcome::from_steady(&c, "coulomb"))
-        } else {
-            None
-        };
-        let mhbm_vs_smooth = match (&mhbm.summary, &smooth.summary) {
-            (Some(a), Some(b)) => Some(Comparison::new(a, b)),
-            _ => None,
-        };
-        let coulomb_vs_smooth = match (
-            coulomb.as_ref().and_then(|c| c.summary.as_ref()),
-            &smooth.summary,
-        ) {
-            (Some(a), Some(b)) => Some(Comparison::new(a, b)),
-            _ => None,
-        };
-        let verdict = match &mhbm_vs_smooth {
-            None => Verdict::Undecided,
-            Some(c) if c.within(&cfg.limits) => Verdict::Agree,
-            Some(_) => Verdict::Disagree,
-        };
-        points.push(ValidationPoint {
-            omega,
-            mhbm,
-            smooth,
-            coulomb,
-            mhbm_vs_smooth,
-            coulomb_vs_smooth,
-            verdict,
-        });
-        if let Some(b) = &bar {
-            b.inc(1);
-        }
-    }
+    // The points are independent: one per rayon task, results in the order of the list.
+    use rayon::prelude::*;
+    let points: Vec<ValidationPoint> = cfg
+        .omegas
+        .par_iter()
+        .map(|&omega| {
+            let q = validate_point(cfg, omega, &inner, with_coulomb);
+            if let Some(b) = &bar {
+                b.set_message(format!("{omega}"));
+                b.inc(1);
+            }
+            q
+        })
+        .collect::<Result<Vec<_>>>()?;
     if let Some(b) = bar {
         b.finish_and_clear();
     }
@@ -301,6 +249,74 @@ pub fn validate(cfg: &ValidationConfig) -> Result<ValidationReport> {
         undecided: count(Verdict::Undecided),
         points,
         elapsed_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// The three methods at one Ω.
+fn validate_point(
+    cfg: &ValidationConfig,
+    omega: f64,
+    inner: &IntegrationSettings,
+    with_coulomb: bool,
+) -> Result<ValidationPoint> {
+    let p = &cfg.params;
+    let sys = p.system;
+    let t = std::time::Instant::now();
+    let (sol, _how) = solve_mhbm(p, omega, &cfg.settings)?;
+    let mhbm_summary = sol
+        .converged()
+        .then(|| Summary::from_coeffs(p, omega, &cfg.settings, &sol.coeffs));
+    let mhbm = MethodOutcome {
+        method: "mhbm".into(),
+        status: if sol.converged() {
+            "converged".into()
+        } else {
+            format!("not-converged ({})", sol.reason.as_str())
+        },
+        summary: mhbm_summary.clone(),
+        work: sol.iterations,
+        steps: 0,
+        events_per_period: 0,
+        difference: 0.0,
+        elapsed_s: t.elapsed().as_secs_f64(),
+    };
+    let initial = if sol.converged() {
+        Initial::State(state_from_coeffs(p, omega, &cfg.settings, &sol.coeffs))
+    } else {
+        Initial::Rest
+    };
+    let smooth_ss = steady_state(p, omega, &cfg.settings, Method::Smooth, &initial, inner)?;
+    let smooth = MethodOutcome::from_steady(&smooth_ss, Method::Smooth.label(sys));
+    let coulomb = if with_coulomb {
+        let c = steady_state(p, omega, &cfg.settings, Method::Coulomb, &initial, inner)?;
+        Some(MethodOutcome::from_steady(&c, "coulomb"))
+    } else {
+        None
+    };
+    let mhbm_vs_smooth = match (&mhbm.summary, &smooth.summary) {
+        (Some(a), Some(b)) => Some(Comparison::new(a, b)),
+        _ => None,
+    };
+    let coulomb_vs_smooth = match (
+        coulomb.as_ref().and_then(|c| c.summary.as_ref()),
+        &smooth.summary,
+    ) {
+        (Some(a), Some(b)) => Some(Comparison::new(a, b)),
+        _ => None,
+    };
+    let verdict = match &mhbm_vs_smooth {
+        None => Verdict::Undecided,
+        Some(c) if c.within(&cfg.limits) => Verdict::Agree,
+        Some(_) => Verdict::Disagree,
+    };
+    Ok(ValidationPoint {
+        omega,
+        mhbm,
+        smooth,
+        coulomb,
+        mhbm_vs_smooth,
+        coulomb_vs_smooth,
+        verdict,
     })
 }
 
