@@ -5,7 +5,10 @@
 //! Newton, the sweeps and everything above them only see this trait; the CPU assembles and
 //! solves the small Newton systems from what it returns.
 
+pub mod backend;
 pub mod cpu;
+#[cfg(feature = "gpu")]
+pub mod gpu;
 
 use crate::error::Result;
 use crate::model::Operators;

@@ -1,0 +1,403 @@
+//! Backend selection (`--backend auto|gpu|cpu`), the CPU fallback when a device fails, and the
+//! f64 polish of single-precision solutions.
+
+use super::cpu::CpuEvaluator;
+use super::{BackendInfo, Batch, Evaluation, Evaluator, Point};
+use crate::error::{Error, InvalidInput, Result, StopReason};
+use crate::newton::{Newton, Solution};
+use crate::params::HbmSettings;
+use serde::Serialize;
+
+/// Which evaluator runs the batches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum BackendKind {
+    /// A hardware GPU adapter when there is one, else the CPU backend.
+    #[default]
+    Auto,
+    /// The CPU twin in f64 (rayon).
+    Cpu,
+    /// Any wgpu adapter, software ones (lavapipe) included; an error when there is none.
+    Gpu,
+}
+
+impl BackendKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            BackendKind::Auto => "auto",
+            BackendKind::Cpu => "cpu",
+            BackendKind::Gpu => "gpu",
+        }
+    }
+
+    pub fn parse(s: &str) -> std::result::Result<Self, InvalidInput> {
+        match s {
+            "auto" => Ok(BackendKind::Auto),
+            "cpu" => Ok(BackendKind::Cpu),
+            "gpu" => Ok(BackendKind::Gpu),
+            _ => Err(InvalidInput::new("backend", s, "one of auto, gpu, cpu")),
+        }
+    }
+}
+
+/// The evaluator for `kind`, for batches of `harmonics` and `samples`.
+///
+/// `auto` takes a hardware adapter (not `DeviceType::Cpu`) and otherwise the CPU backend;
+/// `gpu` takes any adapter, lavapipe included, and fails with a clear message when there is
+/// none (or when the crate was built without the `gpu` feature). A device evaluator comes
+/// wrapped in [`Fallback`], so that a device lost mid-run costs no result.
+pub fn select(kind: BackendKind, samples: usize, harmonics: usize) -> Result<Box<dyn Evaluator>> {
+    let cpu = || CpuEvaluator::new(samples, harmonics);
+    match kind {
+        BackendKind::Cpu => Ok(Box::new(cpu())),
+        BackendKind::Auto => {
+            #[cfg(feature = "gpu")]
+            if samples <= super::gpu::MAX_SAMPLES {
+                match super::gpu::GpuEvaluator::best(false) {
+                    Ok(Some(g)) => return Ok(Box::new(Fallback::new(Box::new(g), cpu()))),
+                    Ok(None) => {}
+                    Err(e) => eprintln!("warning: no usable GPU ({e}); running on the CPU"),
+                }
+            }
+            Ok(Box::new(cpu()))
+        }
+        BackendKind::Gpu => {
+            #[cfg(feature = "gpu")]
+            {
+                if samples > super::gpu::MAX_SAMPLES {
+                    return Err(InvalidInput::new(
+                        "samples",
+                        samples,
+                        format!(
+                            "a power of two <= {} with --backend gpu (or --backend cpu)",
+                            super::gpu::MAX_SAMPLES
+                        ),
+                    )
+                    .into());
+                }
+                match super::gpu::GpuEvaluator::best(true)? {
+                    Some(g) => Ok(Box::new(Fallback::new(Box::new(g), cpu()))),
+                    None => Err(Error::Backend(
+                        "--backend gpu: no GPU adapter found (wgpu saw no Vulkan, GL or other \
+                         adapter). Install a driver, or Mesa's lavapipe \
+                         (apt-get install libvulkan1 mesa-vulkan-drivers), or use --backend cpu"
+                            .into(),
+                    )),
+                }
+            }
+            #[cfg(not(feature = "gpu"))]
+            Err(Error::Backend(
+                "--backend gpu: this build has no GPU support (rebuild with the `gpu` feature), \
+                 use --backend cpu"
+                    .into(),
+            ))
+        }
+    }
+}
+
+/// Runs a primary (device) evaluator and, from its first error on, the CPU twin instead.
+/// The failed batch is rerun on the CPU, so no point is lost; a warning goes to stderr once.
+pub struct Fallback {
+    primary: Option<Box<dyn Evaluator>>,
+    primary_info: BackendInfo,
+    cpu: CpuEvaluator,
+    failure: Option<String>,
+}
+
+impl Fallback {
+    pub fn new(primary: Box<dyn Evaluator>, cpu: CpuEvaluator) -> Fallback {
+        Fallback {
+            primary_info: primary.info(),
+            primary: Some(primary),
+            cpu,
+            failure: None,
+        }
+    }
+
+    /// Why the primary was abandoned, if it was.
+    pub fn failure(&self) -> Option<&str> {
+        self.failure.as_deref()
+    }
+
+    /// The primary evaluator's description, even after a fallback.
+    pub fn primary_info(&self) -> &BackendInfo {
+        &self.primary_info
+    }
+}
+
+impl Evaluator for Fallback {
+    /// The primary's description while it runs; after a failure the CPU's, with the adapter
+    /// and the reason in `driver`, so that the JSON outputs say what really ran.
+    fn info(&self) -> BackendInfo {
+        match &self.failure {
+            None => self.primary_info.clone(),
+            Some(why) => {
+                let mut info = self.cpu.info();
+                info.kind = "cpu (fallback from gpu)".into();
+                info.driver = format!("{} failed: {why}", self.primary_info.name);
+                info
+            }
+        }
+    }
+
+    fn evaluate(&mut self, batch: &Batch, out: &mut Evaluation) -> Result<()> {
+        if let Some(p) = self.primary.as_mut() {
+            match p.evaluate(batch, out) {
+                Ok(()) => return Ok(()),
+                // Bad input is the caller's, not the device's: no fallback hides it.
+                Err(e @ Error::Invalid(_)) | Err(e @ Error::WrongLength { .. }) => return Err(e),
+                Err(e) => {
+                    eprintln!(
+                        "warning: {} failed ({e}); this batch and the remaining ones run on the CPU backend",
+                        self.primary_info.name
+                    );
+                    self.failure = Some(e.to_string());
+                    self.primary = None;
+                }
+            }
+        }
+        self.cpu.evaluate(batch, out)
+    }
+
+    fn needs_polish(&self) -> bool {
+        self.primary.as_ref().is_some_and(|p| p.needs_polish())
+    }
+}
+
+/// ε of eq. (30) for Newton on a single-precision evaluator. The f32 residue has a floor of
+/// about ε_f32 · (the scale of the terms of R) · √(2nh + 1) ≈ 6e-8 · 10 · 5 ≈ 3e-6 at the
+/// paper's case, and the step inherits it through J⁻¹; 1e-4 sits above both floors, so the
+/// device stops in the quadratic basin instead of backtracking on rounding noise.
+pub const DEVICE_TOL: f64 = 1e-4;
+
+/// At most this many f64 Newton steps polish a device solution. From ‖R‖ ≈ 1e-4 Newton's
+/// quadratic convergence reaches 1e-10 in two steps; the third is for the step criterion of
+/// eq. (30), which needs one more step to see that the step itself became small.
+pub const POLISH_MAX_STEPS: usize = 3;
+
+/// The settings of the device's Newton solve: as `settings`, with ε raised to [`DEVICE_TOL`].
+pub fn device_settings(settings: &HbmSettings) -> HbmSettings {
+    HbmSettings {
+        tol: settings.tol.max(DEVICE_TOL),
+        ..*settings
+    }
+}
+
+/// A solution polished in f64, with what the device reported before.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Polished {
+    /// The f64 solution: converged only if eq. (30) holds with the caller's ε in f64.
+    pub solution: Solution,
+    /// ‖R‖ at the device's solution, as the f32 evaluator computed it.
+    pub device_residual: f64,
+    /// The device's Newton steps.
+    pub device_iterations: usize,
+    pub device_reason: StopReason,
+    /// The f64 steps of the polish (0 when no polish ran).
+    pub polish_iterations: usize,
+}
+
+impl Polished {
+    /// ‖R‖ in f64 after polishing.
+    pub fn polished_residual(&self) -> f64 {
+        self.solution.residual
+    }
+    pub fn converged(&self) -> bool {
+        self.solution.converged()
+    }
+}
+
+/// Polishes device solutions: at most [`POLISH_MAX_STEPS`] f64 Newton steps each on `cpu`
+/// (an f64 evaluator), from the device's coefficients. Points whose device result is not
+/// finite are not polished and stay unconverged.
+pub fn polish(
+    cpu: &mut dyn Evaluator,
+    settings: &HbmSettings,
+    points: &[Point],
+    device: &[Solution],
+) -> Result<Vec<Polished>> {
+    if device.len() != points.len() {
+        return Err(Error::WrongLength {
+            what: "device solutions",
+            expected: points.len(),
+            found: device.len(),
+        });
+    }
+    let dim = settings.n_coeffs();
+    let finite: Vec<usize> = (0..points.len())
+        .filter(|&i| {
+            device[i].coeffs.len() == dim && device[i].coeffs.iter().all(|x| x.is_finite())
+        })
+        .collect();
+    let pts: Vec<Point> = finite.iter().map(|&i| points[i]).collect();
+    let guesses: Vec<f64> = finite
+        .iter()
+        .flat_map(|&i| device[i].coeffs.iter().copied())
+        .collect();
+    let mut newton = Newton::new(HbmSettings {
+        max_iterations: POLISH_MAX_STEPS,
+        ..*settings
+    });
+    let mut polished = newton.solve(cpu, &pts, &guesses)?.into_iter();
+    let mut out: Vec<Polished> = device
+        .iter()
+        .map(|d| Polished {
+            // Only the non-finite points keep this: never polished, never converged.
+            solution: Solution {
+                reason: StopReason::NonFinite,
+                ..d.clone()
+            },
+            device_residual: d.residual,
+            device_iterations: d.iterations,
+            device_reason: d.reason,
+            polish_iterations: 0,
+        })
+        .collect();
+    for &i in &finite {
+        let s = polished
+            .next()
+            .expect("one polished solution per finite point");
+        out[i].polish_iterations = s.iterations;
+        out[i].solution = Solution {
+            iterations: device[i].iterations + s.iterations,
+            ..s
+        };
+    }
+    Ok(out)
+}
+
+/// Solves every point with `evaluator`; if it is single precision, on its own with ε raised to
+/// [`DEVICE_TOL`] and then polished in f64 on `cpu`. On an f64 evaluator this is a plain
+/// Newton solve (device fields = the solve's own, no polish).
+pub fn solve_polished(
+    evaluator: &mut dyn Evaluator,
+    cpu: &mut dyn Evaluator,
+    settings: &HbmSettings,
+    points: &[Point],
+    guesses: &[f64],
+) -> Result<Vec<Polished>> {
+    if evaluator.needs_polish() {
+        let device = Newton::new(device_settings(settings)).solve(evaluator, points, guesses)?;
+        polish(cpu, settings, points, &device)
+    } else {
+        let sols = Newton::new(*settings).solve(evaluator, points, guesses)?;
+        Ok(sols
+            .into_iter()
+            .map(|s| Polished {
+                device_residual: s.residual,
+                device_iterations: s.iterations,
+                device_reason: s.reason,
+                polish_iterations: 0,
+                solution: s,
+            })
+            .collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::Operators;
+    use crate::params::Params;
+
+    /// Fails from its `fail_at`-th call on, like a device that is lost mid-run.
+    struct Flaky {
+        inner: CpuEvaluator,
+        calls: usize,
+        fail_at: usize,
+    }
+
+    impl Evaluator for Flaky {
+        fn info(&self) -> BackendInfo {
+            BackendInfo {
+                kind: "gpu".into(),
+                name: "flaky test device".into(),
+                api: "-".into(),
+                driver: "-".into(),
+                precision: "f64".into(),
+            }
+        }
+        fn evaluate(&mut self, batch: &Batch, out: &mut Evaluation) -> Result<()> {
+            self.calls += 1;
+            if self.calls >= self.fail_at {
+                // Leave garbage behind, as a half-finished device batch might.
+                out.resize(batch.len(), batch.settings);
+                out.residues.iter_mut().for_each(|r| *r = f64::NAN);
+                return Err(Error::Backend("device lost (test)".into()));
+            }
+            self.inner.evaluate(batch, out)
+        }
+        fn needs_polish(&self) -> bool {
+            true
+        }
+    }
+
+    #[test]
+    fn a_lost_device_falls_back_without_losing_points() {
+        let settings = HbmSettings::default();
+        let points: Vec<Point> = (0..24)
+            .map(|i| Point {
+                omega: 0.3 + 0.02 * i as f64,
+                params: Params::default(),
+            })
+            .collect();
+        let guesses = vec![0.0; points.len() * settings.n_coeffs()];
+        let reference = Newton::new(settings)
+            .solve(&mut CpuEvaluator::new(256, 12), &points, &guesses)
+            .unwrap();
+        let flaky = Flaky {
+            inner: CpuEvaluator::new(256, 12),
+            calls: 0,
+            fail_at: 3,
+        };
+        let mut ev = Fallback::new(Box::new(flaky), CpuEvaluator::new(256, 12));
+        let sols = Newton::new(settings)
+            .solve(&mut ev, &points, &guesses)
+            .unwrap();
+        assert!(ev.failure().is_some_and(|f| f.contains("device lost")));
+        assert!(ev.info().kind.contains("fallback"));
+        assert!(!ev.needs_polish());
+        // Same iterates as the CPU alone: the failed batch was rerun, not skipped.
+        assert_eq!(sols, reference);
+    }
+
+    #[test]
+    fn bad_input_is_not_hidden_by_the_fallback() {
+        let settings = HbmSettings::default();
+        let p = Point {
+            omega: 0.5,
+            params: Params::default(),
+        };
+        let ops = [Operators::new(&p.params, p.omega, &settings)];
+        let coeffs = vec![0.0; 3]; // wrong length
+        let batch = Batch {
+            settings: &settings,
+            points: &[p],
+            ops: &ops,
+            coeffs: &coeffs,
+        };
+        let flaky = Flaky {
+            inner: CpuEvaluator::new(256, 12),
+            calls: 0,
+            fail_at: 100,
+        };
+        let mut ev = Fallback::new(Box::new(flaky), CpuEvaluator::new(256, 12));
+        let err = ev.evaluate(&batch, &mut Evaluation::default()).unwrap_err();
+        assert!(matches!(err, Error::WrongLength { .. }), "{err}");
+        assert!(ev.failure().is_none());
+    }
+
+    #[test]
+    fn backend_kind_parses_and_names_the_field() {
+        assert_eq!(BackendKind::parse("auto").unwrap(), BackendKind::Auto);
+        assert_eq!(BackendKind::parse("gpu").unwrap(), BackendKind::Gpu);
+        assert_eq!(BackendKind::parse("cpu").unwrap(), BackendKind::Cpu);
+        let e = BackendKind::parse("cuda").unwrap_err();
+        assert_eq!(e.field, "backend");
+        assert!(e.to_string().contains("auto, gpu, cpu"));
+        assert_eq!(
+            select(BackendKind::Cpu, 256, 12).unwrap().info().kind,
+            "cpu"
+        );
+    }
+}

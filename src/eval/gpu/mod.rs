@@ -1,0 +1,603 @@
+//! The WGSL backend: `shaders/residue.wgsl` run by wgpu 30 over a batch, one workgroup per point.
+//!
+//! The device works in f32 (transcendentals too: f64 exp/tanh/sin are not portable, they return
+//! garbage on lavapipe). Its results are polished by f64 Newton steps on the host
+//! ([`crate::eval::backend::polish`]), so that what is written is f64-accurate.
+//!
+//! # Two design choices, and why
+//!
+//! **Operators packed per point, not rebuilt on the device.** The host already builds the
+//! per-harmonic operators A, M, P, Q of every point once per Newton solve (`Operators::new`).
+//! Packed in f32 they are 6(nh + 1) + 2nh + 1 = 103 values (412 bytes) per point at nh = 12,
+//! which is less than the slopes read back (N = 256 values, 1 KiB), so upload is not what the
+//! transfer is made of (see [`bench::throughput`]: upload is below readback at every batch size).
+//! Rebuilding them in WGSL would duplicate `model::Operators::new` for five systems in a
+//! second language, and the kernel would no longer be the line-by-line twin of
+//! `eval::cpu::residue::residue`, which takes the same packed operators.
+//!
+//! **Slopes ∂f/∂v at the N samples are returned, not their harmonics up to 2nh.** Projecting
+//! them on the device (4nh + 1 = 49 values instead of 256) cuts the readback by 5× but costs a
+//! second Δ⁺ of 49 rows × N samples per point, which doubles the projection work of the
+//! kernel (c is 25 rows × N). On lavapipe the kernel dominates the batch time and readback is
+//! a memcpy (measured split in [`bench::throughput`]: device evaluation is several times the
+//! readback), so the projection would cost more than it saves; the host's FFT of the slopes
+//! in f64 costs about a microsecond per point and also keeps the Jacobian's projection in f64.
+//! On a discrete GPU over PCIe the balance may move; `scripts/gpu-bench.sh` measures the split.
+//!
+//! Every device error (validation, out of memory, a lost device, a failed map) surfaces as
+//! `Err(Error::Backend)` from [`GpuEvaluator::evaluate`]; [`crate::eval::backend::Fallback`]
+//! then reruns the batch on the CPU twin.
+
+pub mod bench;
+pub mod layout;
+
+use super::{BackendInfo, Batch, Evaluation, Evaluator};
+use crate::error::{Error, Result};
+use layout::{Dims, LawParams};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+use wgpu::util::DeviceExt;
+
+/// Workgroups per row of the 2-D dispatch (the WebGPU limit per dimension).
+const ROW: usize = 65_535;
+/// Largest N the kernel takes: f[N] lives in workgroup memory (16 KiB guaranteed by WebGPU).
+pub const MAX_SAMPLES: usize = 2048;
+/// Largest batch one dispatch takes (buffers are sized for it; larger batches are chunked).
+const MAX_POINTS_PER_PASS: usize = 1 << 18;
+
+/// The WGSL source of the residue kernel for one (nh, N): the compile-time sizes, then the
+/// shared files, then the kernel.
+pub fn shader_source(harmonics: usize, samples: usize) -> String {
+    format!(
+        "const HARMONICS: u32 = {harmonics}u;\nconst SAMPLES: u32 = {samples}u;\n{}\n{}\n{}",
+        include_str!("../../../shaders/shared/layout.wgsl"),
+        include_str!("../../../shaders/shared/law.wgsl"),
+        include_str!("../../../shaders/residue.wgsl"),
+    )
+}
+
+/// Where the time of the batches since the last [`GpuEvaluator::take_timings`] went, in seconds.
+/// The phases are separated by waits on the device only when profiling is on
+/// ([`GpuEvaluator::set_profiling`]); otherwise everything from upload to readback counts as
+/// `readback`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct GpuTimings {
+    /// f64 → f32 packing of operators, laws and coefficients on the host.
+    pub pack: f64,
+    /// Host → device copies.
+    pub upload: f64,
+    /// The kernel.
+    pub compute: f64,
+    /// Device → host copy and map.
+    pub readback: f64,
+    /// f32 → f64 unpacking on the host.
+    pub unpack: f64,
+    /// Batches (dispatches) counted.
+    pub dispatches: usize,
+}
+
+struct Pipeline {
+    harmonics: usize,
+    samples: usize,
+    pipeline: wgpu::ComputePipeline,
+    twiddles: wgpu::Buffer,
+}
+
+struct Buffers {
+    capacity: usize,
+    harmonics: usize,
+    samples: usize,
+    dims: wgpu::Buffer,
+    laws: wgpu::Buffer,
+    ops: wgpu::Buffer,
+    coeffs: wgpu::Buffer,
+    residues: wgpu::Buffer,
+    slopes: wgpu::Buffer,
+    readback: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+}
+
+/// Evaluates batches with the WGSL residue kernel on one wgpu adapter.
+pub struct GpuEvaluator {
+    info: wgpu::AdapterInfo,
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    layout: wgpu::BindGroupLayout,
+    pipeline_layout: wgpu::PipelineLayout,
+    pipeline: Option<Pipeline>,
+    buffers: Option<Buffers>,
+    max_points_per_pass: usize,
+    lost: Arc<AtomicBool>,
+    lost_message: Arc<Mutex<String>>,
+    profiling: bool,
+    timings: GpuTimings,
+    host_laws: Vec<LawParams>,
+    host_ops: Vec<f32>,
+    host_coeffs: Vec<f32>,
+}
+
+/// The adapters wgpu sees (Vulkan, GL, ... as enabled by `WGPU_BACKEND`), best first:
+/// discrete, integrated, virtual, other, then software (`DeviceType::Cpu`, e.g. lavapipe).
+pub fn adapters() -> Vec<wgpu::Adapter> {
+    let instance =
+        wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+    let mut list = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
+    list.sort_by_key(|a| rank(a.get_info().device_type));
+    list
+}
+
+fn rank(t: wgpu::DeviceType) -> u8 {
+    match t {
+        wgpu::DeviceType::DiscreteGpu => 0,
+        wgpu::DeviceType::IntegratedGpu => 1,
+        wgpu::DeviceType::VirtualGpu => 2,
+        wgpu::DeviceType::Other => 3,
+        wgpu::DeviceType::Cpu => 4,
+    }
+}
+
+/// True for a hardware adapter (not a software rasteriser such as lavapipe or llvmpipe).
+pub fn is_hardware(info: &wgpu::AdapterInfo) -> bool {
+    info.device_type != wgpu::DeviceType::Cpu
+}
+
+fn backend_error(what: &str, e: impl std::fmt::Display) -> Error {
+    Error::Backend(format!("{what}: {e}"))
+}
+
+impl GpuEvaluator {
+    /// The best adapter: a hardware one, or with `allow_software` also lavapipe/llvmpipe.
+    /// `Ok(None)` when there is none.
+    pub fn best(allow_software: bool) -> Result<Option<GpuEvaluator>> {
+        let found = adapters()
+            .into_iter()
+            .find(|a| allow_software || is_hardware(&a.get_info()));
+        match found {
+            Some(a) => GpuEvaluator::new(a).map(Some),
+            None => Ok(None),
+        }
+    }
+
+    /// Opens a device on `adapter` with the adapter's own limits (large storage buffers).
+    pub fn new(adapter: wgpu::Adapter) -> Result<GpuEvaluator> {
+        let info = adapter.get_info();
+        let limits = adapter.limits();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("stickslip"),
+            required_features: wgpu::Features::empty(),
+            required_limits: limits.clone(),
+            ..Default::default()
+        }))
+        .map_err(|e| backend_error(&format!("cannot open a device on {}", info.name), e))?;
+        let lost = Arc::new(AtomicBool::new(false));
+        let lost_message = Arc::new(Mutex::new(String::new()));
+        {
+            let (lost, msg) = (lost.clone(), lost_message.clone());
+            device.set_device_lost_callback(move |reason, text| {
+                lost.store(true, Ordering::SeqCst);
+                if let Ok(mut m) = msg.lock() {
+                    *m = format!("{reason:?}: {text}");
+                }
+            });
+        }
+        // Errors are caught by error scopes around each batch; anything outside them is
+        // reported here instead of wgpu's default panic.
+        device.on_uncaptured_error(Arc::new(|e: wgpu::Error| {
+            eprintln!("warning: uncaptured wgpu error: {e}");
+        }));
+        let storage = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("residue"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+                storage(1, true),
+                storage(2, true),
+                storage(3, true),
+                storage(4, true),
+                storage(5, false),
+                storage(6, false),
+            ],
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("residue"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let binding = limits.max_storage_buffer_binding_size as usize;
+        let buffer = limits.max_buffer_size as usize;
+        // The slopes buffer is the largest per point (N f32); the readback holds slopes + R.
+        let per_point_max = (MAX_SAMPLES + 2 * 512 + 1) * 4;
+        let max_points_per_pass =
+            (binding.min(buffer) / per_point_max).clamp(1, MAX_POINTS_PER_PASS);
+        Ok(GpuEvaluator {
+            info,
+            device,
+            queue,
+            layout,
+            pipeline_layout,
+            pipeline: None,
+            buffers: None,
+            max_points_per_pass,
+            lost,
+            lost_message,
+            profiling: false,
+            timings: GpuTimings::default(),
+            host_laws: Vec::new(),
+            host_ops: Vec::new(),
+            host_coeffs: Vec::new(),
+        })
+    }
+
+    /// The wgpu adapter's description.
+    pub fn adapter_info(&self) -> &wgpu::AdapterInfo {
+        &self.info
+    }
+
+    /// With profiling on, each batch waits on the device between upload, kernel and readback,
+    /// so that [`GpuTimings`] separates them (at the cost of two extra round trips per batch).
+    pub fn set_profiling(&mut self, on: bool) {
+        self.profiling = on;
+    }
+
+    /// The timings accumulated since the last call, and a reset.
+    pub fn take_timings(&mut self) -> GpuTimings {
+        std::mem::take(&mut self.timings)
+    }
+
+    /// Caps the points of one dispatch (tests use it to exercise chunking).
+    pub fn set_max_points_per_pass(&mut self, n: usize) {
+        self.max_points_per_pass = n.clamp(1, MAX_POINTS_PER_PASS);
+    }
+
+    fn check_device(&self) -> Result<()> {
+        if self.lost.load(Ordering::SeqCst) {
+            let msg = self
+                .lost_message
+                .lock()
+                .map(|m| m.clone())
+                .unwrap_or_default();
+            return Err(Error::Backend(format!(
+                "device {} lost ({msg})",
+                self.info.name
+            )));
+        }
+        Ok(())
+    }
+
+    fn ensure_pipeline(&mut self, harmonics: usize, samples: usize) -> Result<()> {
+        if let Some(p) = &self.pipeline {
+            if p.harmonics == harmonics && p.samples == samples {
+                return Ok(());
+            }
+        }
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = self
+            .device
+            .create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("residue.wgsl"),
+                source: wgpu::ShaderSource::Wgsl(shader_source(harmonics, samples).into()),
+            });
+        let pipeline = self
+            .device
+            .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some("residue"),
+                layout: Some(&self.pipeline_layout),
+                module: &module,
+                entry_point: Some("residue"),
+                compilation_options: Default::default(),
+                cache: None,
+            });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(backend_error("residue.wgsl does not compile", e));
+        }
+        let tw = layout::twiddles(samples);
+        let twiddles = self
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("twiddles"),
+                contents: bytemuck::cast_slice(&tw),
+                usage: wgpu::BufferUsages::STORAGE,
+            });
+        self.pipeline = Some(Pipeline {
+            harmonics,
+            samples,
+            pipeline,
+            twiddles,
+        });
+        self.buffers = None;
+        Ok(())
+    }
+
+    fn ensure_buffers(&mut self, points: usize, harmonics: usize, samples: usize) {
+        if let Some(b) = &self.buffers {
+            if b.capacity >= points && b.harmonics == harmonics && b.samples == samples {
+                return;
+            }
+        }
+        let capacity = points
+            .next_power_of_two()
+            .min(self.max_points_per_pass)
+            .max(points);
+        let dim = 2 * harmonics + 1;
+        let buf = |label: &str, bytes: usize, usage: wgpu::BufferUsages| {
+            self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: bytes.max(16) as u64,
+                usage,
+                mapped_at_creation: false,
+            })
+        };
+        use wgpu::BufferUsages as U;
+        let input = U::STORAGE | U::COPY_DST;
+        let output = U::STORAGE | U::COPY_SRC;
+        let dims = buf(
+            "dims",
+            std::mem::size_of::<Dims>(),
+            U::UNIFORM | U::COPY_DST,
+        );
+        let laws = buf("laws", capacity * std::mem::size_of::<LawParams>(), input);
+        let ops = buf("ops", capacity * layout::ops_stride(harmonics) * 4, input);
+        let coeffs = buf("coeffs", capacity * dim * 4, input);
+        let residues = buf("residues", capacity * dim * 4, output);
+        let slopes = buf("slopes", capacity * samples * 4, output);
+        let readback = buf(
+            "readback",
+            capacity * (dim + samples) * 4,
+            U::MAP_READ | U::COPY_DST,
+        );
+        let twiddles = &self.pipeline.as_ref().expect("pipeline first").twiddles;
+        let entries: Vec<wgpu::BindGroupEntry> =
+            [&dims, &laws, &ops, &coeffs, twiddles, &residues, &slopes]
+                .iter()
+                .enumerate()
+                .map(|(i, b)| wgpu::BindGroupEntry {
+                    binding: i as u32,
+                    resource: b.as_entire_binding(),
+                })
+                .collect();
+        let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("residue"),
+            layout: &self.layout,
+            entries: &entries,
+        });
+        self.buffers = Some(Buffers {
+            capacity,
+            harmonics,
+            samples,
+            dims,
+            laws,
+            ops,
+            coeffs,
+            residues,
+            slopes,
+            readback,
+            bind_group,
+        });
+    }
+
+    fn wait(&self) -> Result<()> {
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| backend_error("device poll", e))?;
+        Ok(())
+    }
+
+    /// One dispatch: points `range` of the batch.
+    fn run_chunk(
+        &mut self,
+        batch: &Batch,
+        range: std::ops::Range<usize>,
+        out: &mut Evaluation,
+    ) -> Result<()> {
+        let settings = batch.settings;
+        let (nh, n) = (settings.harmonics, settings.samples);
+        let dim = settings.n_coeffs();
+        let count = range.len();
+        let t0 = Instant::now();
+        self.host_laws.clear();
+        self.host_ops.clear();
+        self.host_coeffs.clear();
+        for i in range.clone() {
+            let ops = &batch.ops[i];
+            if ops.harmonics != nh {
+                return Err(Error::WrongLength {
+                    what: "operator harmonics",
+                    expected: nh,
+                    found: ops.harmonics,
+                });
+            }
+            self.host_laws.push(LawParams::of(&ops.law));
+            layout::pack_ops(ops, &mut self.host_ops);
+        }
+        self.host_coeffs.extend(
+            batch.coeffs[range.start * dim..range.end * dim]
+                .iter()
+                .map(|&x| x as f32),
+        );
+        self.ensure_buffers(count, nh, n);
+        let t1 = Instant::now();
+        self.timings.pack += (t1 - t0).as_secs_f64();
+
+        let b = self.buffers.as_ref().expect("buffers");
+        let p = self.pipeline.as_ref().expect("pipeline");
+        let dims = Dims {
+            points: count as u32,
+            harmonics: nh as u32,
+            samples: n as u32,
+            ops_stride: layout::ops_stride(nh) as u32,
+            row: ROW as u32,
+            pad0: 0,
+            pad1: 0,
+            pad2: 0,
+        };
+        let scope_oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let scope_val = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        self.queue
+            .write_buffer(&b.dims, 0, bytemuck::bytes_of(&dims));
+        self.queue
+            .write_buffer(&b.laws, 0, bytemuck::cast_slice(&self.host_laws));
+        self.queue
+            .write_buffer(&b.ops, 0, bytemuck::cast_slice(&self.host_ops));
+        self.queue
+            .write_buffer(&b.coeffs, 0, bytemuck::cast_slice(&self.host_coeffs));
+        if self.profiling {
+            self.queue.submit([]);
+            self.wait()?;
+        }
+        let t2 = Instant::now();
+        let mut encoder = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("residue"),
+            });
+        {
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("residue"),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(&p.pipeline);
+            pass.set_bind_group(0, &b.bind_group, &[]);
+            let x = count.min(ROW) as u32;
+            let y = count.div_ceil(ROW) as u32;
+            pass.dispatch_workgroups(x, y, 1);
+        }
+        let res_bytes = (count * dim * 4) as u64;
+        let slope_bytes = (count * n * 4) as u64;
+        if self.profiling {
+            self.queue.submit([encoder.finish()]);
+            self.wait()?;
+            encoder = self
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("readback"),
+                });
+        }
+        let t3 = Instant::now();
+        encoder.copy_buffer_to_buffer(&b.residues, 0, &b.readback, 0, res_bytes);
+        encoder.copy_buffer_to_buffer(&b.slopes, 0, &b.readback, res_bytes, slope_bytes);
+        self.queue.submit([encoder.finish()]);
+        let (tx, rx) = std::sync::mpsc::channel();
+        let total = res_bytes + slope_bytes;
+        b.readback
+            .slice(..total)
+            .map_async(wgpu::MapMode::Read, move |r| {
+                let _ = tx.send(r);
+            });
+        self.wait()?;
+        let val = pollster::block_on(scope_val.pop());
+        let oom = pollster::block_on(scope_oom.pop());
+        if let Some(e) = val.or(oom) {
+            return Err(backend_error("residue kernel", e));
+        }
+        self.check_device()?;
+        rx.recv()
+            .map_err(|e| backend_error("readback never mapped", e))?
+            .map_err(|e| backend_error("readback map", e))?;
+        let t4 = Instant::now();
+        {
+            let view = b
+                .readback
+                .get_mapped_range(..total)
+                .map_err(|e| backend_error("readback view", e))?;
+            let data: &[f32] = bytemuck::cast_slice(&view);
+            let (r, g) = data.split_at(count * dim);
+            for (o, &x) in out.residues[range.start * dim..range.end * dim]
+                .iter_mut()
+                .zip(r)
+            {
+                *o = x as f64;
+            }
+            for (o, &x) in out.slopes[range.start * n..range.end * n].iter_mut().zip(g) {
+                *o = x as f64;
+            }
+        }
+        b.readback.unmap();
+        let t5 = Instant::now();
+        if self.profiling {
+            self.timings.upload += (t2 - t1).as_secs_f64();
+            self.timings.compute += (t3 - t2).as_secs_f64();
+            self.timings.readback += (t4 - t3).as_secs_f64();
+        } else {
+            self.timings.readback += (t4 - t1).as_secs_f64();
+        }
+        self.timings.unpack += (t5 - t4).as_secs_f64();
+        self.timings.dispatches += 1;
+        Ok(())
+    }
+}
+
+impl Evaluator for GpuEvaluator {
+    fn info(&self) -> BackendInfo {
+        BackendInfo {
+            kind: "gpu".into(),
+            name: self.info.name.clone(),
+            api: format!("{:?}", self.info.backend),
+            driver: format!("{} {}", self.info.driver, self.info.driver_info)
+                .trim()
+                .to_string(),
+            precision: "f32".into(),
+        }
+    }
+
+    fn evaluate(&mut self, batch: &Batch, out: &mut Evaluation) -> Result<()> {
+        self.check_device()?;
+        let settings = batch.settings;
+        let dim = settings.n_coeffs();
+        if settings.samples > MAX_SAMPLES || !settings.samples.is_power_of_two() {
+            return Err(Error::Invalid(crate::error::InvalidInput::new(
+                "samples",
+                settings.samples,
+                format!("a power of two <= {MAX_SAMPLES} on the GPU backend (or --backend cpu)"),
+            )));
+        }
+        if batch.coeffs.len() != batch.len() * dim {
+            return Err(Error::WrongLength {
+                what: "batch coefficients",
+                expected: batch.len() * dim,
+                found: batch.coeffs.len(),
+            });
+        }
+        if batch.ops.len() != batch.len() {
+            return Err(Error::WrongLength {
+                what: "batch operators",
+                expected: batch.len(),
+                found: batch.ops.len(),
+            });
+        }
+        out.resize(batch.len(), settings);
+        if batch.is_empty() {
+            return Ok(());
+        }
+        self.ensure_pipeline(settings.harmonics, settings.samples)?;
+        let mut start = 0;
+        while start < batch.len() {
+            let end = (start + self.max_points_per_pass).min(batch.len());
+            self.run_chunk(batch, start..end, out)?;
+            start = end;
+        }
+        Ok(())
+    }
+
+    fn needs_polish(&self) -> bool {
+        true
+    }
+}
