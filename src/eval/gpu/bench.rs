@@ -67,9 +67,11 @@ pub fn workload(
     let dim = settings.n_coeffs();
     let base: Vec<Point> = (0..64)
         .map(|i| {
-            let mut params = Params::default();
-            params.tm = 0.3 + 0.004 * i as f64;
-            params.sigma = 40.0 + (i % 5) as f64 * 5.0;
+            let params = Params {
+                tm: 0.3 + 0.004 * i as f64,
+                sigma: 40.0 + (i % 5) as f64 * 5.0,
+                ..Params::default()
+            };
             Point {
                 omega: 0.12 + 0.88 * i as f64 / 63.0,
                 params,

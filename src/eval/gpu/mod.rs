@@ -4,25 +4,34 @@
 //! garbage on lavapipe). Its results are polished by f64 Newton steps on the host
 //! ([`crate::eval::backend::polish`]), so that what is written is f64-accurate.
 //!
-//! # Two design choices, and why
+//! # Design choices, and the measurements behind them
+//!
+//! Figures are medians on lavapipe (llvmpipe, LLVM 15, 256 bits) on the 2-core development
+//! machine under load, nh = 12, N = 256, from [`bench::throughput`]; at 16,384 points a batch
+//! split into: pack 12 ms, upload 17 ms, kernel 316 ms, readback 12 ms, unpack 15 ms.
+//!
+//! **One point per invocation.** One workgroup of 64 lanes per point (synthesis and
+//! projection split over the lanes, three barriers) took 99 ms of kernel time for 1,024 points;
+//! one point per lane took 27 ms with a table load for every nθ_k and 19 ms with the angle
+//! recurrence now in `shaders/residue.wgsl`. The lanes walk k and n in lockstep, so there are
+//! no barriers and no cross-lane reductions.
 //!
 //! **Operators packed per point, not rebuilt on the device.** The host already builds the
 //! per-harmonic operators A, M, P, Q of every point once per Newton solve (`Operators::new`).
 //! Packed in f32 they are 6(nh + 1) + 2nh + 1 = 103 values (412 bytes) per point at nh = 12,
-//! which is less than the slopes read back (N = 256 values, 1 KiB), so upload is not what the
-//! transfer is made of (see [`bench::throughput`]: upload is below readback at every batch size).
-//! Rebuilding them in WGSL would duplicate `model::Operators::new` for five systems in a
-//! second language, and the kernel would no longer be the line-by-line twin of
-//! `eval::cpu::residue::residue`, which takes the same packed operators.
+//! less than the slopes read back (N = 256 values, 1 KiB): the whole upload is 5 % of the
+//! kernel time. Rebuilding them in WGSL would save part of those 5 % but duplicate
+//! `model::Operators::new` for five systems in a second language, and the kernel would no
+//! longer be the twin of `eval::cpu::residue::residue`, which takes the same packed operators.
 //!
-//! **Slopes ∂f/∂v at the N samples are returned, not their harmonics up to 2nh.** Projecting
-//! them on the device (4nh + 1 = 49 values instead of 256) cuts the readback by 5× but costs a
-//! second Δ⁺ of 49 rows × N samples per point, which doubles the projection work of the
-//! kernel (c is 25 rows × N). On lavapipe the kernel dominates the batch time and readback is
-//! a memcpy (measured split in [`bench::throughput`]: device evaluation is several times the
-//! readback), so the projection would cost more than it saves; the host's FFT of the slopes
-//! in f64 costs about a microsecond per point and also keeps the Jacobian's projection in f64.
-//! On a discrete GPU over PCIe the balance may move; `scripts/gpu-bench.sh` measures the split.
+//! **The slopes ∂f/∂v at the N samples are returned, not their harmonics up to 2nh.**
+//! Projecting them on the device (4nh + 1 = 49 values instead of 256) would cut readback and
+//! unpacking (27 ms together at 16,384 points) by at most 80 %, about 22 ms, but adds 49
+//! multiply-adds per sample to the 2·12 of the projection of c and the ~6·12 of the synthesis,
+//! i.e. roughly half the kernel time again (~150 ms). Transfer is not the bottleneck; compute
+//! is. The host's f64 FFT of the slopes is part of its assembly (`AssemblyScratch::jacobian`),
+//! and keeps that projection in f64. On a discrete GPU over PCIe the balance may move:
+//! `scripts/gpu-bench.sh` measures the same split there.
 //!
 //! Every device error (validation, out of memory, a lost device, a failed map) surfaces as
 //! `Err(Error::Backend)` from [`GpuEvaluator::evaluate`]; [`crate::eval::backend::Fallback`]
@@ -41,6 +50,8 @@ use wgpu::util::DeviceExt;
 
 /// Workgroups per row of the 2-D dispatch (the WebGPU limit per dimension).
 const ROW: usize = 65_535;
+/// Invocations per workgroup (`WG` in residue.wgsl), one point each.
+const WORKGROUP: usize = 64;
 /// Largest N the kernel takes: f[N] lives in workgroup memory (16 KiB guaranteed by WebGPU).
 pub const MAX_SAMPLES: usize = 2048;
 /// Largest batch one dispatch takes (buffers are sized for it; larger batches are chunked).
@@ -476,8 +487,9 @@ impl GpuEvaluator {
             });
             pass.set_pipeline(&p.pipeline);
             pass.set_bind_group(0, &b.bind_group, &[]);
-            let x = count.min(ROW) as u32;
-            let y = count.div_ceil(ROW) as u32;
+            let groups = count.div_ceil(WORKGROUP);
+            let x = groups.min(ROW) as u32;
+            let y = groups.div_ceil(ROW) as u32;
             pass.dispatch_workgroups(x, y, 1);
         }
         let res_bytes = (count * dim * 4) as u64;
