@@ -74,6 +74,25 @@ fn main() {
                 r.host_assembly_solve_ms
             );
         }
+        println!();
+        println!("one Newton round (evaluation + host assembly and LU solves), ms per batch:");
+        println!(
+            "{:>7} {:>11} {:>11} {:>14} {:>14} {:>12}",
+            "batch", "host only", "cpu round", "gpu sequential", "gpu overlapped", "vs host bound"
+        );
+        for r in &rows {
+            println!(
+                "{:>7} {:>11.3} {:>11.3} {:>14} {:>14} {:>12}",
+                r.batch,
+                r.host_assembly_solve_ms,
+                r.cpu_round_ms,
+                o(r.gpu_round_sequential_ms),
+                o(r.gpu_round_overlapped_ms),
+                r.gpu_round_overlapped_ms
+                    .map(|v| format!("{:.0} %", 100.0 * r.host_assembly_solve_ms / v))
+                    .unwrap_or_else(|| "-".into())
+            );
+        }
         if std::env::var("STICKSLIP_BENCH_JSON").is_ok() {
             println!("{}", serde_json::to_string_pretty(&rows).expect("json"));
         }

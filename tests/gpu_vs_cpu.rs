@@ -12,20 +12,27 @@ use stickslip::eval::{Batch, Evaluation, Evaluator, Point};
 use stickslip::model::Operators;
 use stickslip::{CpuEvaluator, FrictionKind, HbmSettings, Newton, Params, System};
 
+/// Printed past libtest's capture (which takes only the print macros), so a skip is visible in
+/// a plain `cargo test`.
+fn notice(msg: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "notice: {msg}");
+}
+
 fn gpu() -> Option<GpuEvaluator> {
     let required = std::env::var("STICKSLIP_REQUIRE_GPU").is_ok_and(|v| v == "1");
     match GpuEvaluator::best(true) {
         Ok(Some(g)) => Some(g),
         Ok(None) if !required => {
-            eprintln!(
-                "notice: no wgpu adapter found, GPU test skipped \
-                 (install libvulkan1 mesa-vulkan-drivers; STICKSLIP_REQUIRE_GPU=1 makes this fail)"
+            notice(
+                "no wgpu adapter found, GPU test skipped \
+                 (install libvulkan1 mesa-vulkan-drivers; STICKSLIP_REQUIRE_GPU=1 makes this fail)",
             );
             None
         }
         Ok(None) => panic!("STICKSLIP_REQUIRE_GPU=1 but no wgpu adapter was found"),
         Err(e) if !required => {
-            eprintln!("notice: GPU unusable ({e}), GPU test skipped");
+            notice(&format!("GPU unusable ({e}), GPU test skipped"));
             None
         }
         Err(e) => panic!("STICKSLIP_REQUIRE_GPU=1 but the GPU is unusable: {e}"),
@@ -267,6 +274,22 @@ fn other_sizes_and_chunked_dispatches_agree() {
         g.set_max_points_per_pass(usize::MAX);
         assert_eq!(whole.residues, chunked.residues);
         assert_eq!(whole.slopes, chunked.slopes);
+        // Double buffering: the host sees every part once, in order, already evaluated, while
+        // the next part is on the device; the results are those of one plain evaluation.
+        let mut overlapped = Evaluation::default();
+        let mut seen = Vec::new();
+        g.evaluate_overlapped(&batch, 3, &mut overlapped, |range, ev| {
+            let r = &ev.residues[range.start * dim..range.end * dim];
+            assert_eq!(r, &whole.residues[range.start * dim..range.end * dim]);
+            seen.push(range);
+        })
+        .unwrap();
+        assert_eq!(seen.len(), 3);
+        assert_eq!(seen.first().unwrap().start, 0);
+        assert_eq!(seen.last().unwrap().end, c.points.len());
+        assert!(seen.windows(2).all(|w| w[0].end == w[1].start));
+        assert_eq!(overlapped.residues, whole.residues);
+        assert_eq!(overlapped.slopes, whole.slopes);
         for i in 0..c.points.len() {
             let a = &c.coeffs[i * dim..(i + 1) * dim];
             let scale = term_scale(&c.ops[i], a, &settings);

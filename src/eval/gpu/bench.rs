@@ -36,6 +36,13 @@ pub struct Row {
     /// The host's part of a Newton iteration on the batch: friction Jacobian from the slopes
     /// (FFT + fast form), assembly of J and its LU solve, on all host threads.
     pub host_assembly_solve_ms: f64,
+    /// One Newton round on the CPU backend: evaluation, then assembly + solves.
+    pub cpu_round_ms: f64,
+    /// One Newton round with the GPU evaluator, evaluation then host work, one after the other.
+    pub gpu_round_sequential_ms: Option<f64>,
+    /// The same, double-buffered in two halves: the device evaluates half 2 while the host
+    /// assembles and solves half 1 ([`GpuEvaluator::evaluate_overlapped`]).
+    pub gpu_round_overlapped_ms: Option<f64>,
     pub adapter: Option<String>,
 }
 
@@ -119,26 +126,26 @@ pub fn throughput(
         };
         let mut out = Evaluation::default();
         let (cpu_ms, repeats) = time_ms(budget_s, || cpu.evaluate(&batch, &mut out))?;
-        // Host part of one Newton iteration, from the CPU's slopes and residues.
-        let (host_ms, _) = time_ms(budget_s, || {
+        // Host part of one Newton iteration, from the slopes and residues in `ev`.
+        let host = |range: std::ops::Range<usize>, ev: &Evaluation| {
             let work = |ws: &mut (AssemblyScratch, Vec<f64>), i: usize| {
                 let (scratch, dir) = ws;
                 scratch.newton_step(
                     &aft,
                     &ops[i],
-                    &out.slopes[i * ns..(i + 1) * ns],
-                    &out.residues[i * dim..(i + 1) * dim],
+                    &ev.slopes[i * ns..(i + 1) * ns],
+                    &ev.residues[i * dim..(i + 1) * dim],
                     dir,
                 );
             };
-            if n < 8 {
+            if range.len() < 8 {
                 let mut ws = (
                     AssemblyScratch::new(&aft, settings.harmonics),
                     vec![0.0; dim],
                 );
-                (0..n).for_each(|i| work(&mut ws, i));
+                range.for_each(|i| work(&mut ws, i));
             } else {
-                (0..n).into_par_iter().for_each_init(
+                range.into_par_iter().for_each_init(
                     || {
                         (
                             AssemblyScratch::new(&aft, settings.harmonics),
@@ -148,6 +155,14 @@ pub fn throughput(
                     work,
                 );
             }
+        };
+        let (host_ms, _) = time_ms(budget_s, || {
+            host(0..n, &out);
+            Ok(())
+        })?;
+        let (cpu_round_ms, _) = time_ms(budget_s, || {
+            cpu.evaluate(&batch, &mut out)?;
+            host(0..n, &out);
             Ok(())
         })?;
         let mut row = Row {
@@ -165,6 +180,9 @@ pub fn throughput(
             gpu_readback_ms: None,
             gpu_unpack_ms: None,
             host_assembly_solve_ms: host_ms,
+            cpu_round_ms,
+            gpu_round_sequential_ms: None,
+            gpu_round_overlapped_ms: None,
             adapter: None,
         };
         if let Some(g) = gpu.as_mut() {
@@ -180,6 +198,16 @@ pub fn throughput(
                 Ok(())
             })?;
             g.set_profiling(false);
+            let (seq, _) = time_ms(budget_s, || {
+                g.evaluate(&batch, &mut gout)?;
+                host(0..n, &gout);
+                Ok(())
+            })?;
+            let (ovl, _) = time_ms(budget_s, || {
+                g.evaluate_overlapped(&batch, 2, &mut gout, host)
+            })?;
+            row.gpu_round_sequential_ms = Some(seq);
+            row.gpu_round_overlapped_ms = Some(ovl);
             let med = |f: fn(&super::GpuTimings) -> f64| {
                 Some(median(splits.iter().map(|t| f(t) * 1e3).collect()))
             };

@@ -70,8 +70,8 @@ pub fn shader_source(harmonics: usize, samples: usize) -> String {
 
 /// Where the time of the batches since the last [`GpuEvaluator::take_timings`] went, in seconds.
 /// The phases are separated by waits on the device only when profiling is on
-/// ([`GpuEvaluator::set_profiling`]); otherwise everything from upload to readback counts as
-/// `readback`.
+/// ([`GpuEvaluator::set_profiling`]); otherwise `readback` is the whole wait for the device
+/// after submission (kernel and copy back).
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct GpuTimings {
     /// f64 → f32 packing of operators, laws and coefficients on the host.
@@ -117,7 +117,8 @@ pub struct GpuEvaluator {
     layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
     pipeline: Option<Pipeline>,
-    buffers: Option<Buffers>,
+    /// Two sets, so that one batch can be in flight while the host works on the other.
+    buffers: [Option<Buffers>; 2],
     max_points_per_pass: usize,
     lost: Arc<AtomicBool>,
     lost_message: Arc<Mutex<String>>,
@@ -246,7 +247,7 @@ impl GpuEvaluator {
             layout,
             pipeline_layout,
             pipeline: None,
-            buffers: None,
+            buffers: [None, None],
             max_points_per_pass,
             lost,
             lost_message,
@@ -334,12 +335,12 @@ impl GpuEvaluator {
             pipeline,
             twiddles,
         });
-        self.buffers = None;
+        self.buffers = [None, None];
         Ok(())
     }
 
-    fn ensure_buffers(&mut self, points: usize, harmonics: usize, samples: usize) {
-        if let Some(b) = &self.buffers {
+    fn ensure_buffers(&mut self, slot: usize, points: usize, harmonics: usize, samples: usize) {
+        if let Some(b) = &self.buffers[slot] {
             if b.capacity >= points && b.harmonics == harmonics && b.samples == samples {
                 return;
             }
@@ -390,7 +391,7 @@ impl GpuEvaluator {
             layout: &self.layout,
             entries: &entries,
         });
-        self.buffers = Some(Buffers {
+        self.buffers[slot] = Some(Buffers {
             capacity,
             harmonics,
             samples,
@@ -412,13 +413,14 @@ impl GpuEvaluator {
         Ok(())
     }
 
-    /// One dispatch: points `range` of the batch.
-    fn run_chunk(
+    /// Starts one dispatch on buffer set `slot` for points `range` of the batch: packs,
+    /// uploads, dispatches and requests the readback, without waiting for the device.
+    fn begin(
         &mut self,
+        slot: usize,
         batch: &Batch,
         range: std::ops::Range<usize>,
-        out: &mut Evaluation,
-    ) -> Result<()> {
+    ) -> Result<InFlight> {
         let settings = batch.settings;
         let (nh, n) = (settings.harmonics, settings.samples);
         let dim = settings.n_coeffs();
@@ -444,11 +446,11 @@ impl GpuEvaluator {
                 .iter()
                 .map(|&x| x as f32),
         );
-        self.ensure_buffers(count, nh, n);
+        self.ensure_buffers(slot, count, nh, n);
         let t1 = Instant::now();
         self.timings.pack += (t1 - t0).as_secs_f64();
 
-        let b = self.buffers.as_ref().expect("buffers");
+        let b = self.buffers[slot].as_ref().expect("buffers");
         let p = self.pipeline.as_ref().expect("pipeline");
         let dims = Dims {
             points: count as u32,
@@ -470,9 +472,11 @@ impl GpuEvaluator {
             .write_buffer(&b.ops, 0, bytemuck::cast_slice(&self.host_ops));
         self.queue
             .write_buffer(&b.coeffs, 0, bytemuck::cast_slice(&self.host_coeffs));
+        let mut split = [0.0; 2];
         if self.profiling {
             self.queue.submit([]);
             self.wait()?;
+            split[0] = t1.elapsed().as_secs_f64();
         }
         let t2 = Instant::now();
         let mut encoder = self
@@ -497,13 +501,13 @@ impl GpuEvaluator {
         if self.profiling {
             self.queue.submit([encoder.finish()]);
             self.wait()?;
+            split[1] = t2.elapsed().as_secs_f64();
             encoder = self
                 .device
                 .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                     label: Some("readback"),
                 });
         }
-        let t3 = Instant::now();
         encoder.copy_buffer_to_buffer(&b.residues, 0, &b.readback, 0, res_bytes);
         encoder.copy_buffer_to_buffer(&b.slopes, 0, &b.readback, res_bytes, slope_bytes);
         self.queue.submit([encoder.finish()]);
@@ -514,24 +518,48 @@ impl GpuEvaluator {
             .map_async(wgpu::MapMode::Read, move |r| {
                 let _ = tx.send(r);
             });
-        self.wait()?;
+        // Validation and allocation errors are raised at submission on native backends.
         let val = pollster::block_on(scope_val.pop());
         let oom = pollster::block_on(scope_oom.pop());
         if let Some(e) = val.or(oom) {
             return Err(backend_error("residue kernel", e));
         }
+        Ok(InFlight {
+            slot,
+            range,
+            total,
+            mapped: rx,
+            started: Instant::now(),
+            split,
+        })
+    }
+
+    /// Waits for a dispatch started by [`Self::begin`] and writes its residues and slopes
+    /// into `out` (sized for the whole batch) at the dispatch's points.
+    fn end(
+        &mut self,
+        job: InFlight,
+        settings: &crate::params::HbmSettings,
+        out: &mut Evaluation,
+    ) -> Result<()> {
+        let (dim, n) = (settings.n_coeffs(), settings.samples);
+        let count = job.range.len();
+        self.wait()?;
         self.check_device()?;
-        rx.recv()
+        job.mapped
+            .recv()
             .map_err(|e| backend_error("readback never mapped", e))?
             .map_err(|e| backend_error("readback map", e))?;
         let t4 = Instant::now();
+        let b = self.buffers[job.slot].as_ref().expect("buffers");
         {
             let view = b
                 .readback
-                .get_mapped_range(..total)
+                .get_mapped_range(..job.total)
                 .map_err(|e| backend_error("readback view", e))?;
             let data: &[f32] = bytemuck::cast_slice(&view);
             let (r, g) = data.split_at(count * dim);
+            let range = job.range;
             for (o, &x) in out.residues[range.start * dim..range.end * dim]
                 .iter_mut()
                 .zip(r)
@@ -543,34 +571,19 @@ impl GpuEvaluator {
             }
         }
         b.readback.unmap();
-        let t5 = Instant::now();
+        let waited = (t4 - job.started).as_secs_f64();
         if self.profiling {
-            self.timings.upload += (t2 - t1).as_secs_f64();
-            self.timings.compute += (t3 - t2).as_secs_f64();
-            self.timings.readback += (t4 - t3).as_secs_f64();
-        } else {
-            self.timings.readback += (t4 - t1).as_secs_f64();
+            self.timings.upload += job.split[0];
+            self.timings.compute += job.split[1];
         }
-        self.timings.unpack += (t5 - t4).as_secs_f64();
+        self.timings.readback += waited;
+        self.timings.unpack += t4.elapsed().as_secs_f64();
         self.timings.dispatches += 1;
         Ok(())
     }
-}
 
-impl Evaluator for GpuEvaluator {
-    fn info(&self) -> BackendInfo {
-        BackendInfo {
-            kind: "gpu".into(),
-            name: self.info.name.clone(),
-            api: format!("{:?}", self.info.backend),
-            driver: format!("{} {}", self.info.driver, self.info.driver_info)
-                .trim()
-                .to_string(),
-            precision: "f32".into(),
-        }
-    }
-
-    fn evaluate(&mut self, batch: &Batch, out: &mut Evaluation) -> Result<()> {
+    /// Checks a batch before any work: sizes, lengths, and the pipeline for its (nh, N).
+    fn prepare(&mut self, batch: &Batch, out: &mut Evaluation) -> Result<()> {
         self.check_device()?;
         let settings = batch.settings;
         let dim = settings.n_coeffs();
@@ -596,14 +609,75 @@ impl Evaluator for GpuEvaluator {
             });
         }
         out.resize(batch.len(), settings);
-        if batch.is_empty() {
+        if !batch.is_empty() {
+            self.ensure_pipeline(settings.harmonics, settings.samples)?;
+        }
+        Ok(())
+    }
+
+    /// Double buffering: evaluates `batch` in `parts` consecutive parts and calls
+    /// `host(range, out)` on part k while the device evaluates part k + 1. `host` sees the
+    /// residues and slopes of its part's points in `out` (sized for the whole batch).
+    pub fn evaluate_overlapped(
+        &mut self,
+        batch: &Batch,
+        parts: usize,
+        out: &mut Evaluation,
+        mut host: impl FnMut(std::ops::Range<usize>, &Evaluation),
+    ) -> Result<()> {
+        self.prepare(batch, out)?;
+        let len = batch.len();
+        if len == 0 {
             return Ok(());
         }
-        self.ensure_pipeline(settings.harmonics, settings.samples)?;
+        let per = len.div_ceil(parts.max(1)).min(self.max_points_per_pass);
+        let ranges: Vec<_> = (0..len.div_ceil(per))
+            .map(|k| k * per..((k + 1) * per).min(len))
+            .collect();
+        let mut pending = Some(self.begin(0, batch, ranges[0].clone())?);
+        for k in 0..ranges.len() {
+            let job = pending.take().expect("a dispatch in flight");
+            self.end(job, batch.settings, out)?;
+            if k + 1 < ranges.len() {
+                pending = Some(self.begin((k + 1) % 2, batch, ranges[k + 1].clone())?);
+            }
+            host(ranges[k].clone(), out);
+        }
+        Ok(())
+    }
+}
+
+/// A dispatch submitted but not yet read back.
+struct InFlight {
+    slot: usize,
+    range: std::ops::Range<usize>,
+    total: u64,
+    mapped: std::sync::mpsc::Receiver<std::result::Result<(), wgpu::BufferAsyncError>>,
+    started: Instant,
+    /// Upload and kernel seconds, when profiling.
+    split: [f64; 2],
+}
+
+impl Evaluator for GpuEvaluator {
+    fn info(&self) -> BackendInfo {
+        BackendInfo {
+            kind: "gpu".into(),
+            name: self.info.name.clone(),
+            api: format!("{:?}", self.info.backend),
+            driver: format!("{} {}", self.info.driver, self.info.driver_info)
+                .trim()
+                .to_string(),
+            precision: "f32".into(),
+        }
+    }
+
+    fn evaluate(&mut self, batch: &Batch, out: &mut Evaluation) -> Result<()> {
+        self.prepare(batch, out)?;
         let mut start = 0;
         while start < batch.len() {
             let end = (start + self.max_points_per_pass).min(batch.len());
-            self.run_chunk(batch, start..end, out)?;
+            let job = self.begin(0, batch, start..end)?;
+            self.end(job, batch.settings, out)?;
             start = end;
         }
         Ok(())
