@@ -395,3 +395,73 @@ fn backend_selection_records_the_adapter() {
     };
     assert!(err.contains("samples") && err.contains("2048"), "{err}");
 }
+
+/// Fails on its `lose_at`-th evaluation by destroying the real device first, as a lost GPU.
+struct LosesDevice {
+    gpu: GpuEvaluator,
+    calls: usize,
+    lose_at: usize,
+}
+
+impl Evaluator for LosesDevice {
+    fn info(&self) -> stickslip::eval::BackendInfo {
+        self.gpu.info()
+    }
+    fn evaluate(&mut self, batch: &Batch, out: &mut Evaluation) -> stickslip::Result<()> {
+        self.calls += 1;
+        if self.calls == self.lose_at {
+            self.gpu.destroy_device();
+        }
+        self.gpu.evaluate(batch, out)
+    }
+    fn needs_polish(&self) -> bool {
+        true
+    }
+}
+
+#[test]
+fn a_lost_device_falls_back_to_the_cpu_and_no_point_is_lost() {
+    let Some(g) = gpu() else { return };
+    let settings = HbmSettings::default();
+    let dim = settings.n_coeffs();
+    let pts = points_of(&Params::default(), 40);
+    let zeros = vec![0.0; pts.len() * dim];
+    let mut cpu = CpuEvaluator::new(settings.samples, settings.harmonics);
+    let reference = Newton::new(settings).solve(&mut cpu, &pts, &zeros).unwrap();
+    let lossy = LosesDevice {
+        gpu: g,
+        calls: 0,
+        lose_at: 3,
+    };
+    let mut ev = Fallback::new(Box::new(lossy), CpuEvaluator::new(256, 12));
+    let polished = backend::solve_polished(&mut ev, &mut cpu, &settings, &pts, &zeros).unwrap();
+    let why = ev.failure().expect("the destroyed device was noticed");
+    assert!(ev.info().kind.contains("fallback"), "{:?}", ev.info());
+    eprintln!("fallback after: {why}");
+    assert_eq!(polished.len(), pts.len());
+    let mut compared = 0;
+    for (i, (r, p)) in reference.iter().zip(&polished).enumerate() {
+        // No point is lost: every point the CPU solves is solved (Newton from zeros may also
+        // reach a root along the device's slightly different path where the CPU's did not;
+        // such a point is still an f64 root, its polished ‖R‖ ≤ ε).
+        if p.converged() {
+            assert!(p.polished_residual() <= settings.tol, "point {i}");
+        }
+        if r.converged() {
+            assert!(p.converged(), "point {i} was lost: {p:?}");
+            let d: Vec<f64> = r
+                .coeffs
+                .iter()
+                .zip(&p.solution.coeffs)
+                .map(|(x, y)| x - y)
+                .collect();
+            // As in the device test above: both meet ε = 1e-10 at the same root.
+            assert!(
+                inf_norm(&d) / (1.0 + inf_norm(&r.coeffs)) <= 1e-8,
+                "point {i}"
+            );
+            compared += 1;
+        }
+    }
+    assert!(compared >= 20, "only {compared} points compared");
+}

@@ -9,7 +9,7 @@
 struct Dims {
     // Points in this dispatch.
     points: u32,
-    // nh and N, repeated so that a mismatch with the compiled constants can be checked.
+    // nh and N, for inspection in a debugger: the kernel uses its compiled constants.
     harmonics: u32,
     samples: u32,
     // f32 values per point in `ops`: 6(nh + 1) + 2nh + 1.

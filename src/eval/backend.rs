@@ -186,7 +186,8 @@ pub fn device_settings(settings: &HbmSettings) -> HbmSettings {
 /// A solution polished in f64, with what the device reported before.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Polished {
-    /// The f64 solution: converged only if eq. (30) holds with the caller's ε in f64.
+    /// The f64 solution: converged only if eq. (30) holds with the caller's ε in f64. Its
+    /// `iterations` count the device's steps and the polish's together.
     pub solution: Solution,
     /// ‖R‖ at the device's solution, as the f32 evaluator computed it.
     pub device_residual: f64,

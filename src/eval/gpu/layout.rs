@@ -12,9 +12,9 @@ use bytemuck::{Pod, Zeroable};
 pub struct Dims {
     /// Points in this dispatch.
     pub points: u32,
-    /// nh, eq. (19) (also compiled into the pipeline as a constant).
+    /// nh, eq. (19), for inspection: the kernel uses the constant compiled into its pipeline.
     pub harmonics: u32,
-    /// N, eq. (22) (also compiled in).
+    /// N, eq. (22), likewise.
     pub samples: u32,
     /// f32 values per point in the ops buffer: 6(nh + 1) + 2nh + 1.
     pub ops_stride: u32,

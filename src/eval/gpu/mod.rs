@@ -275,6 +275,13 @@ impl GpuEvaluator {
         std::mem::take(&mut self.timings)
     }
 
+    /// Destroys the device now, as a driver reset or an unplugged GPU would: every later
+    /// evaluation fails with `Error::Backend` (so [`crate::eval::backend::Fallback`] moves to
+    /// the CPU). For releasing a GPU early, and to exercise that path end to end.
+    pub fn destroy_device(&self) {
+        self.device.destroy();
+    }
+
     /// Caps the points of one dispatch (tests use it to exercise chunking).
     pub fn set_max_points_per_pass(&mut self, n: usize) {
         self.max_points_per_pass = n.clamp(1, MAX_POINTS_PER_PASS);
