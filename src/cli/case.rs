@@ -145,37 +145,37 @@ pub struct ProblemArgs {
     #[arg(long)]
     pub system: Option<String>,
     /// I1 = Ī1/Ī2, eq. (2b)
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub i1: Option<f64>,
     /// ζ, eq. (2d)
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub zeta: Option<f64>,
     /// ζ1 of the linear variant, eq. (5)
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub zeta1: Option<f64>,
     /// T_m, mean torque / T_sf, eq. (2e)
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub tm: Option<f64>,
     /// T_p, pulsating torque / T_sf, eq. (2f)
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub tp: Option<f64>,
     /// tanh (eq. 31) | decaying (eq. 40)
     #[arg(long)]
     pub friction: Option<String>,
     /// σ, the conditioning factor of eq. (31)
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub sigma: Option<f64>,
     /// μk of eq. (40), in (0, 1]
-    #[arg(long = "mu-k", allow_negative_numbers = true)]
+    #[arg(long = "mu-k", allow_hyphen_values = true)]
     pub mu_k: Option<f64>,
     /// α of eq. (40), >= 0
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub alpha: Option<f64>,
     /// γ, cubic stiffness (duffing)
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub gamma: Option<f64>,
     /// F, forcing amplitude (duffing)
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub force: Option<f64>,
     /// nh, the number of harmonics (default 12)
     #[arg(long)]
@@ -184,7 +184,7 @@ pub struct ProblemArgs {
     #[arg(long)]
     pub samples: Option<usize>,
     /// ε of eq. (30) (default 1e-10)
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub tol: Option<f64>,
     /// Newton iterations before a point is declared failed (default 60)
     #[arg(long = "max-iterations")]
