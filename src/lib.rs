@@ -38,6 +38,7 @@ pub mod cli;
 pub mod error;
 pub mod eval;
 pub mod hbm;
+pub mod integrate;
 pub mod linalg;
 pub mod model;
 pub mod newton;
