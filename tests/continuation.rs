@@ -1,6 +1,8 @@
 //! Arclength continuation and stability against independent references: the one-term Duffing
 //! closed form, the monodromy matrix, long time integrations, and the grid sweep.
 
+use stickslip::integrate::dopri5::{Dopri5, Tolerances};
+use stickslip::integrate::models::Smooth;
 use stickslip::stability::monodromy::{initial_state, integrate, monodromy};
 use stickslip::stability::{self, Complex};
 use stickslip::sweep::arclength::*;
@@ -282,22 +284,47 @@ fn time_integration_leaves_an_unstable_point_and_stays_on_a_stable_one() {
         .unwrap();
     assert!(stable.stability.as_ref().unwrap().stable);
     let periods = 150;
-    // RK4 with 1024 steps per period: local error ~(h/T)^4·T ≈ 1e-12 per period.
-    let run = |q: &ContinuationPoint| -> (f64, f64) {
-        let z0 = initial_state(&p, q.omega, &settings, &q.coeffs);
-        let states = integrate(&p, q.omega, &z0, periods, 1024);
-        let scale = z0.iter().map(|x| x * x).sum::<f64>().sqrt();
-        let dev = states
+    // Two integrators of two codings of the equations: the project's DOPRI5 on the
+    // integrate module's state equations (state [x', x]), at rtol 1e-11; and this module's
+    // RK4 (1024 steps per period, local error ~1e-12 per period) on its own (x, x').
+    let deviation = |states: &[Vec<f64>], z0: &[f64]| {
+        states
             .iter()
             .map(|z| {
                 z.iter()
-                    .zip(&z0)
+                    .zip(z0)
                     .map(|(a, b)| (a - b).powi(2))
                     .sum::<f64>()
                     .sqrt()
             })
-            .fold(0.0, f64::max);
-        (dev, scale)
+            .fold(0.0, f64::max)
+    };
+    let run = |q: &ContinuationPoint| -> (f64, f64) {
+        let z0 = initial_state(&p, q.omega, &settings, &q.coeffs);
+        let scale = z0.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let rk4 = deviation(&integrate(&p, q.omega, &z0, periods, 1024), &z0);
+        let rhs = Smooth::new(&p, q.omega);
+        let y0 = [z0[1], z0[0]];
+        let period = std::f64::consts::TAU / q.omega;
+        let tol = Tolerances {
+            rtol: 1e-11,
+            atol: 1e-13,
+        };
+        let mut stepper = Dopri5::new(&rhs, 0.0, &y0, tol, period / 16.0, 0.0);
+        let mut states = vec![y0.to_vec()];
+        for k in 1..=periods {
+            stepper.advance_to(&rhs, k as f64 * period).unwrap();
+            states.push(stepper.y.clone());
+        }
+        let dopri = deviation(&states, &y0);
+        // Both integrators give the same verdict (and, while on the orbit, the same numbers).
+        assert_eq!(
+            rk4 < 1e-5 * scale,
+            dopri < 1e-5 * scale,
+            "Omega = {}: RK4 {rk4:.3e}, DOPRI5 {dopri:.3e}",
+            q.omega
+        );
+        (dopri, scale)
     };
     let (dev_s, scale_s) = run(stable);
     // Stable: the orbit returns to its start each period, to the HB truncation error of
