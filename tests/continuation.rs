@@ -668,3 +668,61 @@ fn cli_writes_the_curve_with_s_stability_and_labels() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("ds"));
     std::fs::remove_dir_all(&out).unwrap();
 }
+
+/// An evaluator that returns the CPU's numbers rounded to f32, as a device backend does.
+struct SinglePrecision(CpuEvaluator);
+
+impl stickslip::Evaluator for SinglePrecision {
+    fn info(&self) -> stickslip::eval::BackendInfo {
+        self.0.info()
+    }
+    fn evaluate(
+        &mut self,
+        batch: &stickslip::eval::Batch,
+        out: &mut stickslip::eval::Evaluation,
+    ) -> stickslip::Result<()> {
+        self.0.evaluate(batch, out)?;
+        for x in out.residues.iter_mut().chain(out.slopes.iter_mut()) {
+            *x = *x as f32 as f64;
+        }
+        Ok(())
+    }
+    fn needs_polish(&self) -> bool {
+        true
+    }
+}
+
+#[test]
+fn a_single_precision_evaluator_is_polished_to_the_same_curve() {
+    let settings = HbmSettings::new(3, 32).unwrap();
+    let range = OmegaRange::new(0.5, 2.0, 0.01).unwrap();
+    let cfg = ArclengthSettings::default();
+    let spec = CurveSpec {
+        params: duffing(),
+        omega: 0.5,
+        direction: Branch::Up,
+        start: None,
+    };
+    let f64_curve = trace(
+        &mut CpuEvaluator::new(32, 3),
+        &settings,
+        &range,
+        &cfg,
+        &spec,
+    )
+    .unwrap();
+    let mut device = SinglePrecision(CpuEvaluator::new(32, 3));
+    let f32_curve = trace(&mut device, &settings, &range, &cfg, &spec).unwrap();
+    assert_eq!(f32_curve.end, EndReason::LeftRange);
+    // Every point polished in f64 to eq. (30)'s ε.
+    assert!(f32_curve.points.iter().all(|p| p.residual <= settings.tol));
+    let folds =
+        |c: &Curve| -> Vec<f64> { fold_indices(c).iter().map(|&i| c.points[i].omega).collect() };
+    let (a, b) = (folds(&f64_curve), folds(&f32_curve));
+    assert_eq!(a.len(), 2);
+    assert_eq!(b.len(), 2);
+    for (x, y) in a.iter().zip(&b) {
+        // The fold of the same f64 equations, located from slightly different points.
+        assert!((x - y).abs() < 1e-8, "{x} vs {y}");
+    }
+}

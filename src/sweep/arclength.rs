@@ -42,6 +42,8 @@
 
 use crate::analytic::stick;
 use crate::error::{Error, InvalidInput, Result};
+use crate::eval::backend::{DEVICE_TOL, POLISH_MAX_STEPS};
+use crate::eval::cpu::CpuEvaluator;
 use crate::eval::{Batch, Evaluation, Evaluator, Point};
 use crate::hbm::aft::Aft;
 use crate::linalg::{lu_factor, lu_solve, norm};
@@ -345,6 +347,8 @@ struct Job {
     slopes: Vec<f64>,
     /// The tangent orientation for the tangent solve at the end.
     reference: Vec<f64>,
+    /// Eq. (30) is tested only after this many steps (one more f64 step after a device solve).
+    min_iterations: usize,
 }
 
 /// The host's share of the bordered Newton: ∂R/∂Ω, J, and their small dense solves.
@@ -526,18 +530,46 @@ impl Host {
     }
 }
 
-/// The corrector for a batch of jobs, every iteration one evaluator batch.
+/// The corrector: on an f64 evaluator to the settings' ε; on a single-precision one
+/// ([`Evaluator::needs_polish`]) to [`DEVICE_TOL`] there, then polished in f64 by `polisher`
+/// (at most [`POLISH_MAX_STEPS`] more steps, at least one).
 fn correct(
     ev: &mut dyn Evaluator,
+    polisher: &mut Option<CpuEvaluator>,
     host: &mut Host,
     eval: &mut Evaluation,
     jobs: &mut [Job],
     max_iterations: usize,
 ) -> Result<usize> {
+    let tol = host.settings.tol;
+    match polisher {
+        None => correct_once(ev, host, eval, jobs, max_iterations, tol),
+        Some(cpu) => {
+            let mut n = correct_once(ev, host, eval, jobs, max_iterations, tol.max(DEVICE_TOL))?;
+            for j in jobs.iter_mut().filter(|j| j.outcome == Some(true)) {
+                j.outcome = None;
+                j.r_norm = f64::INFINITY;
+                j.min_iterations = j.iterations + 1;
+            }
+            let cap = max_iterations + POLISH_MAX_STEPS;
+            n += correct_once(cpu, host, eval, jobs, cap, tol)?;
+            Ok(n)
+        }
+    }
+}
+
+/// One bordered-Newton loop for a batch of jobs, every iteration one evaluator batch.
+fn correct_once(
+    ev: &mut dyn Evaluator,
+    host: &mut Host,
+    eval: &mut Evaluation,
+    jobs: &mut [Job],
+    max_iterations: usize,
+    tol: f64,
+) -> Result<usize> {
     let settings = host.settings;
     let dim = settings.n_coeffs();
     let n = settings.samples;
-    let tol = settings.tol;
     let mut evaluations = 0;
     loop {
         let active: Vec<usize> = (0..jobs.len())
@@ -582,7 +614,10 @@ fn correct(
                 continue;
             }
             // Eq. (30) on the extended unknowns: the step and the residue, both.
-            if job.iterations > 0 && job.last_step <= tol * (1.0 + norm(&job.y)) && rn <= tol {
+            if job.iterations >= job.min_iterations
+                && job.last_step <= tol * (1.0 + norm(&job.y))
+                && rn <= tol
+            {
                 job.r_norm = rn;
                 job.slopes.clear();
                 job.slopes.extend_from_slice(g);
@@ -665,6 +700,10 @@ pub fn trace_batch(
     let beta = cfg.omega_scale.unwrap_or(range.stop - range.start);
     let mut host = Host::new(*settings);
     let mut newton = Newton::new(*settings);
+    // A single-precision evaluator solves on the device and is polished in f64 on the host.
+    let mut polisher = ev
+        .needs_polish()
+        .then(|| CpuEvaluator::new(settings.samples, settings.harmonics));
     let mut eval = Evaluation::default();
     let (lo, hi) = (range.start, range.stop);
     let cos_max = cfg.max_turn_deg.to_radians().cos();
@@ -684,7 +723,12 @@ pub fn trace_batch(
                 })
             }
             None => {
-                let (s, _) = robust_start(&mut newton, ev, &spec.params, spec.omega)?;
+                // The start in f64 (the polisher where the evaluator is single precision).
+                let start_ev: &mut dyn Evaluator = match polisher.as_mut() {
+                    Some(cpu) => cpu,
+                    None => &mut *ev,
+                };
+                let (s, _) = robust_start(&mut newton, start_ev, &spec.params, spec.omega)?;
                 s.converged().then_some(s.coeffs)
             }
         };
@@ -726,6 +770,7 @@ pub fn trace_batch(
                         r_norm: f64::INFINITY,
                         outcome: None,
                         slopes: Vec::new(),
+                        min_iterations: 1,
                         reference,
                     },
                 ));
@@ -740,6 +785,7 @@ pub fn trace_batch(
             .collect();
         correct(
             ev,
+            &mut polisher,
             &mut host,
             &mut eval,
             &mut jobs,
@@ -822,11 +868,13 @@ pub fn trace_batch(
                 r_norm: f64::INFINITY,
                 outcome: None,
                 slopes: Vec::new(),
+                min_iterations: 1,
                 reference: last.tangent.clone(),
             });
         }
         correct(
             ev,
+            &mut polisher,
             &mut host,
             &mut eval,
             &mut jobs,
@@ -914,6 +962,7 @@ pub fn trace_batch(
                                 r_norm: f64::INFINITY,
                                 outcome: None,
                                 slopes: Vec::new(),
+                                min_iterations: 1,
                                 reference: p.tangent.clone(),
                             },
                         ));
@@ -944,6 +993,7 @@ pub fn trace_batch(
                 .collect();
             correct(
                 ev,
+                &mut polisher,
                 &mut host,
                 &mut eval,
                 &mut jobs,
@@ -1002,7 +1052,15 @@ pub fn trace_batch(
             iterations: lane.iterations,
         };
         finish_curve(
-            ev, &mut host, &mut eval, settings, cfg, beta, lane.alpha, &mut curve,
+            ev,
+            &mut polisher,
+            &mut host,
+            &mut eval,
+            settings,
+            cfg,
+            beta,
+            lane.alpha,
+            &mut curve,
         )?;
         curves.push(curve);
     }
@@ -1019,6 +1077,7 @@ fn dummy_job() -> Job {
         r_norm: 0.0,
         outcome: Some(false),
         slopes: Vec::new(),
+        min_iterations: 1,
         reference: Vec::new(),
     }
 }
@@ -1038,6 +1097,7 @@ pub fn trace(
 #[allow(clippy::too_many_arguments)]
 fn finish_curve(
     ev: &mut dyn Evaluator,
+    polisher: &mut Option<CpuEvaluator>,
     host: &mut Host,
     eval: &mut Evaluation,
     settings: &HbmSettings,
@@ -1057,7 +1117,18 @@ fn finish_curve(
         let (a, b) = (&curve.points[i], &curve.points[i + 1]);
         if a.d_omega_ds * b.d_omega_ds < 0.0 {
             let p = if cfg.refine_folds {
-                locate_fold(ev, host, eval, settings, cfg, &curve.params, a, b, &w2)?
+                locate_fold(
+                    ev,
+                    polisher,
+                    host,
+                    eval,
+                    settings,
+                    cfg,
+                    &curve.params,
+                    a,
+                    b,
+                    &w2,
+                )?
             } else {
                 None
             };
@@ -1121,6 +1192,7 @@ fn recompute_s(points: &mut [ContinuationPoint], w2: &[f64]) {
 #[allow(clippy::too_many_arguments)]
 fn locate_fold(
     ev: &mut dyn Evaluator,
+    polisher: &mut Option<CpuEvaluator>,
     host: &mut Host,
     eval: &mut Evaluation,
     settings: &HbmSettings,
@@ -1177,9 +1249,17 @@ fn locate_fold(
             r_norm: f64::INFINITY,
             outcome: None,
             slopes: Vec::new(),
+            min_iterations: 1,
             reference: a.tangent.clone(),
         }];
-        correct(ev, host, eval, &mut jobs, cfg.max_corrector_iterations)?;
+        correct(
+            ev,
+            polisher,
+            host,
+            eval,
+            &mut jobs,
+            cfg.max_corrector_iterations,
+        )?;
         let [job] = jobs;
         if job.outcome != Some(true) {
             return Ok(best);
