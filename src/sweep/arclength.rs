@@ -1633,6 +1633,64 @@ mod tests {
         }
     }
 
+    /// Two halves traced down and up from a start inside the range, joined, give the curve
+    /// traced from the low end: same folds, s increasing, labels on the fold points.
+    #[test]
+    fn halves_join_into_one_curve() {
+        let settings = HbmSettings::new(1, 16).unwrap();
+        let range = OmegaRange::new(0.5, 2.0, 0.01).unwrap();
+        let cfg = ArclengthSettings::default();
+        let params = Params {
+            system: System::Duffing,
+            zeta: 0.05,
+            gamma: 0.1,
+            force: 0.5,
+            ..Params::default()
+        };
+        let mut ev = CpuEvaluator::new(16, 1);
+        let spec = |omega: f64, direction: Branch| CurveSpec {
+            params,
+            omega,
+            direction,
+            start: None,
+        };
+        // Ω = 1.8: above both folds, on the single (lower) branch.
+        let mut halves = trace_batch(
+            &mut ev,
+            &settings,
+            &range,
+            &cfg,
+            &[spec(1.8, Branch::Down), spec(1.8, Branch::Up)],
+        )
+        .unwrap();
+        let up = halves.pop().unwrap();
+        let down = halves.pop().unwrap();
+        let joined = join(down, up, &settings, &cfg, &range);
+        let whole = trace(&mut ev, &settings, &range, &cfg, &spec(0.5, Branch::Up)).unwrap();
+        assert_eq!(joined.points.first().unwrap().omega, 0.5);
+        assert_eq!(joined.points.last().unwrap().omega, 2.0);
+        assert!(joined.points.windows(2).all(|w| w[1].s > w[0].s));
+        let folds = |c: &Curve| -> Vec<f64> {
+            c.labels
+                .iter()
+                .filter(|l| l.kind == LabelKind::Fold)
+                .map(|l| {
+                    // The label points at the fold point itself.
+                    assert_eq!(c.points[l.index].omega, l.omega);
+                    l.omega
+                })
+                .collect()
+        };
+        let (a, b) = (folds(&joined), folds(&whole));
+        assert_eq!(a.len(), 2);
+        for (x, y) in a.iter().zip(&b) {
+            // The same folds located from different points: agreement to the refinement's tolerance.
+            assert!((x - y).abs() < 1e-8, "{x} vs {y}");
+        }
+        // Orientation: Ω increases along the joined curve at its start, as along the whole.
+        assert!(joined.points[0].d_omega_ds > 0.0);
+    }
+
     #[test]
     fn settings_are_validated_with_the_field_name() {
         let bad = ArclengthSettings {
