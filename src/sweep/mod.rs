@@ -6,6 +6,9 @@
 //! in σ are tried. A grid point that fails is retried from the last converged point with the
 //! step subdivided; a point that still fails is kept, with converged = false.
 
+pub mod atlas;
+pub mod coarse_fine;
+
 use crate::analytic::{one_term::one_term, stick};
 use crate::error::Result;
 use crate::eval::{Evaluator, Point};

@@ -1,0 +1,882 @@
+//! Parameter atlases: Ω × one parameter, every cell a converged MHBM solution (or marked not).
+//!
+//! Lanes are the values of the varied parameter. Each lane runs the sequential sweep's
+//! continuation in Ω (the same legs, predictor and retries as [`crate::sweep::sweep`], through
+//! [`Tracker`]); all active lanes of a lane group advance together, one Newton batch per Ω step.
+//! A lane whose step fails repairs it alone (previous solution, then a subdivided step).
+//!
+//! Output streams to disk group by group, so memory stays bounded whatever the atlas size:
+//! `atlas.csv` (long format) and one `.npy` grid per column grow as hidden partial files beside
+//! their targets, a progress file records how many lanes are durable and the byte length of
+//! every partial file, and at the end each partial file is renamed over its target (atomic).
+//! `resume` truncates the partial files to the recorded lengths and goes on with the next group.
+
+use crate::error::{Error, InvalidInput, Result};
+use crate::eval::{BackendInfo, Evaluator, Point};
+use crate::newton::{Newton, Solution};
+use crate::params::{FrictionKind, HbmSettings, OmegaRange, Params, System};
+use crate::results::npy::{self, Dtype, NpyStream};
+use crate::results::write::{num, result_columns, result_values, temp_path, write_json};
+use crate::results::Summary;
+use crate::sweep::coarse_fine::{plan, Segment, Tracker};
+use crate::sweep::{robust_start, Direction};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::fs::{File, OpenOptions};
+use std::io::{BufWriter, Seek, SeekFrom, Write};
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The parameters an atlas can vary: the numeric flags of `sweep`, without dashes.
+pub const VARY_NAMES: [&str; 8] = ["tm", "tp", "i1", "zeta", "zeta1", "mu-k", "alpha", "sigma"];
+
+/// At most this many lanes.
+const MAX_LANES: usize = 1_000_000;
+
+/// Default cells per lane group: bounds the memory of one group (about 0.5 kB per cell for
+/// the solutions and their columns, so ~35 MB) while keeping batches large.
+pub const DEFAULT_GROUP_CELLS: usize = 65_536;
+
+/// The varied parameter and its values START:STOP:STEP (STOP included when on the grid).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Vary {
+    /// The flag name (`tm`, `tp`, `i1`, `zeta`, `zeta1`, `mu-k`, `alpha`, `sigma`).
+    pub name: String,
+    pub start: f64,
+    pub stop: f64,
+    pub step: f64,
+}
+
+impl Vary {
+    /// Parses `NAME=START:STOP:STEP` and checks every value against `base` (the problem the
+    /// atlas varies): a name that does not act on `base`'s system is refused too.
+    pub fn parse(spec: &str, base: &Params) -> Result<Vary, InvalidInput> {
+        let allowed_names = format!(
+            "NAME=START:STOP:STEP with NAME one of {}",
+            VARY_NAMES.join(", ")
+        );
+        let (name, range) = spec
+            .split_once('=')
+            .ok_or_else(|| InvalidInput::new("vary", spec, allowed_names.clone()))?;
+        let name = name.trim();
+        if !VARY_NAMES.contains(&name) {
+            return Err(InvalidInput::new("vary", name, allowed_names));
+        }
+        let bad = || {
+            InvalidInput::new(
+                "vary",
+                spec,
+                "NAME=START:STOP:STEP with START <= STOP and STEP > 0 (finite numbers)",
+            )
+        };
+        let parts: Vec<&str> = range.split(':').collect();
+        if parts.len() != 3 {
+            return Err(bad());
+        }
+        let mut v = [0.0; 3];
+        for (x, p) in v.iter_mut().zip(&parts) {
+            *x = p.trim().parse::<f64>().map_err(|_| bad())?;
+        }
+        let vary = Vary {
+            name: name.to_string(),
+            start: v[0],
+            stop: v[1],
+            step: v[2],
+        };
+        vary.validate(base)?;
+        Ok(vary)
+    }
+
+    /// Checks the range, the name's relevance to `base` and every value.
+    pub fn validate(&self, base: &Params) -> Result<(), InvalidInput> {
+        let text = format!("{}={}:{}:{}", self.name, self.start, self.stop, self.step);
+        if !VARY_NAMES.contains(&self.name.as_str()) {
+            return Err(InvalidInput::new(
+                "vary",
+                &self.name,
+                format!("one of {}", VARY_NAMES.join(", ")),
+            ));
+        }
+        if !(self.start.is_finite() && self.stop.is_finite() && self.step.is_finite()) {
+            return Err(InvalidInput::new(
+                "vary",
+                text,
+                "finite numbers START:STOP:STEP",
+            ));
+        }
+        if self.stop < self.start {
+            return Err(InvalidInput::new("vary", text, "START <= STOP"));
+        }
+        if self.step <= 0.0 {
+            return Err(InvalidInput::new("vary", text, "STEP > 0"));
+        }
+        if (self.stop - self.start) / self.step >= MAX_LANES as f64 {
+            return Err(InvalidInput::new(
+                "vary",
+                text,
+                format!("at most {MAX_LANES} values"),
+            ));
+        }
+        if let Some(why) = irrelevant(&self.name, base) {
+            return Err(InvalidInput::new("vary", text, why));
+        }
+        for v in self.values() {
+            let mut p = *base;
+            p.set_by_name(&self.name, v)
+                .map_err(|e| InvalidInput::new("vary", format!("{text} (value {v})"), e.allowed))?;
+        }
+        Ok(())
+    }
+
+    /// The lane values, ascending, rounded to 12 significant digits like the Ω grid.
+    pub fn values(&self) -> Vec<f64> {
+        let n = ((self.stop - self.start) / self.step + 1e-9).floor() as usize;
+        (0..=n)
+            .map(|i| {
+                let x = self.start + i as f64 * self.step;
+                (x * 1e12).round() / 1e12
+            })
+            .collect()
+    }
+}
+
+/// Why varying `name` would not change `base`'s problem (None where it does).
+fn irrelevant(name: &str, base: &Params) -> Option<String> {
+    let sys = base.system;
+    let need = |ok: bool, what: &str| (!ok).then(|| what.to_string());
+    match name {
+        "tm" | "tp" => need(
+            sys != System::Duffing,
+            "tm and tp act on the driveline and Den Hartog systems, not on duffing",
+        ),
+        "i1" => need(
+            matches!(sys, System::Torsional | System::Simplified | System::Linear),
+            "i1 acts on the torsional, simplified and linear systems only",
+        ),
+        "zeta1" => need(
+            sys == System::Linear,
+            "zeta1 acts on the linear system only",
+        ),
+        "sigma" => need(
+            sys.has_friction(),
+            "sigma acts on the friction systems only",
+        ),
+        "mu-k" | "alpha" => need(
+            sys.has_friction() && base.friction == FrictionKind::Decaying,
+            "mu-k and alpha act with --friction decaying only",
+        ),
+        _ => None,
+    }
+}
+
+/// What an atlas needs.
+#[derive(Debug, Clone)]
+pub struct AtlasConfig {
+    /// The base problem; `vary.name` is overwritten per lane.
+    pub params: Params,
+    pub settings: HbmSettings,
+    pub omega: OmegaRange,
+    /// auto, up or down (one solution per cell).
+    pub direction: Direction,
+    pub vary: Vary,
+    pub out_dir: PathBuf,
+    /// Continue a partial atlas in `out_dir` made with the same settings.
+    pub resume: bool,
+    /// Lanes per group (None: as many as fit [`DEFAULT_GROUP_CELLS`]).
+    pub group_lanes: Option<usize>,
+}
+
+impl AtlasConfig {
+    /// Checks everything before any work or output.
+    pub fn validate(&self) -> Result<(), InvalidInput> {
+        self.params.validate()?;
+        self.settings.validate()?;
+        self.omega.validate("omega")?;
+        self.vary.validate(&self.params)?;
+        if self.direction == Direction::Both {
+            return Err(InvalidInput::new(
+                "direction",
+                "both",
+                "auto, up or down for an atlas (one solution per cell)",
+            ));
+        }
+        if self.group_lanes == Some(0) {
+            return Err(InvalidInput::new("group-lanes", 0, "an integer >= 1"));
+        }
+        Ok(())
+    }
+
+    /// Lanes per group.
+    pub fn lanes_per_group(&self) -> usize {
+        let lanes = self.vary.values().len();
+        let n_omega = self.omega.points().len();
+        self.group_lanes
+            .unwrap_or((DEFAULT_GROUP_CELLS / n_omega).max(1))
+            .min(lanes)
+    }
+
+    fn magnification(&self) -> bool {
+        self.params.system == System::DenHartog
+    }
+
+    /// The atlas.csv header.
+    pub fn csv_header(&self) -> Vec<String> {
+        let mut h = vec![
+            "omega".to_string(),
+            self.vary.name.clone(),
+            "converged".into(),
+            "iterations".into(),
+        ];
+        h.extend(result_columns(
+            self.settings.harmonics,
+            self.magnification(),
+        ));
+        h
+    }
+
+    /// What must match for `resume` to continue a partial atlas.
+    fn fingerprint(&self) -> serde_json::Value {
+        serde_json::json!({
+            "version": env!("CARGO_PKG_VERSION"),
+            "params": self.params,
+            "settings": self.settings,
+            "omega": self.omega,
+            "direction": self.direction,
+            "vary": self.vary,
+            "group_lanes": self.lanes_per_group(),
+            "columns": self.csv_header(),
+        })
+    }
+}
+
+/// Progress reported to the caller after every Ω step and every written group.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AtlasProgress {
+    pub cells_done: usize,
+    pub cells_total: usize,
+    /// Lanes durably written (all rows of their group flushed and synced).
+    pub lanes_written: usize,
+    pub lanes_total: usize,
+    /// True right after a group was written: breaking here loses nothing.
+    pub group_written: bool,
+}
+
+/// Counts of a finished atlas.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct AtlasCounts {
+    pub cells: usize,
+    pub converged: usize,
+    pub failed: usize,
+    pub lanes: usize,
+    pub lane_groups: usize,
+    /// Lanes taken from a previous, interrupted run (`resume`).
+    pub lanes_resumed: usize,
+    /// Newton batches (one per Ω step per group), and their mean size.
+    pub batches: usize,
+    pub mean_batch: f64,
+    /// Steps that needed a subdivided Ω step.
+    pub subdivided: usize,
+    /// Cells where a lane had to start afresh (its start, or no converged point yet, failed
+    /// from zeros and took the robust start's other methods).
+    pub robust_starts: usize,
+}
+
+/// Wall times, in seconds (this run only, not a resumed part).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct AtlasTimings {
+    /// Newton batches and the lanes' own retries.
+    pub solve_s: f64,
+    /// The result columns of every cell.
+    pub columns_s: f64,
+    /// Formatting and writing.
+    pub write_s: f64,
+    pub total_s: f64,
+}
+
+/// The outcome of [`run_atlas`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub enum AtlasOutcome {
+    /// Every file is complete.
+    Finished {
+        counts: AtlasCounts,
+        timings: AtlasTimings,
+    },
+    /// The caller stopped the run; `lanes_written` lanes are on disk for `resume`.
+    Interrupted { lanes_written: usize },
+}
+
+/// atlas.json.
+#[derive(Debug, Serialize)]
+struct AtlasJson<'a> {
+    version: &'static str,
+    axes: serde_json::Value,
+    params: &'a Params,
+    settings: &'a HbmSettings,
+    direction: Direction,
+    backend: BackendInfo,
+    files: Vec<String>,
+    counts: &'a AtlasCounts,
+    timings: &'a AtlasTimings,
+}
+
+/// The progress file beside the partial outputs.
+#[derive(Debug, Serialize, Deserialize)]
+struct ProgressFile {
+    fingerprint: serde_json::Value,
+    lanes_written: usize,
+    /// Byte length of each partial file after `lanes_written` lanes.
+    lengths: BTreeMap<String, u64>,
+    /// Counts so far (summed into the final ones).
+    converged: usize,
+    batches: usize,
+    batch_points: usize,
+    subdivided: usize,
+    robust_starts: usize,
+}
+
+const PROGRESS: &str = ".atlas.progress.json";
+
+/// One output file that grows while the atlas runs.
+struct Partial {
+    name: String,
+    target: PathBuf,
+    partial: PathBuf,
+    out: BufWriter<File>,
+}
+
+impl Partial {
+    fn path(dir: &Path, name: &str) -> (PathBuf, PathBuf) {
+        let target = dir.join(name);
+        let partial = dir.join(format!(".{name}.partial"));
+        (target, partial)
+    }
+
+    fn create(dir: &Path, name: &str, head: &[u8]) -> Result<Partial> {
+        let (target, partial) = Partial::path(dir, name);
+        let f = File::create(&partial).map_err(|e| Error::io(&partial, e))?;
+        let mut out = BufWriter::with_capacity(1 << 16, f);
+        out.write_all(head).map_err(|e| Error::io(&partial, e))?;
+        Ok(Partial {
+            name: name.to_string(),
+            target,
+            partial,
+            out,
+        })
+    }
+
+    /// Opens a partial file and cuts it to `len` (what was durable at the last group).
+    fn reopen(dir: &Path, name: &str, len: u64) -> Result<Partial> {
+        let (target, partial) = Partial::path(dir, name);
+        let mut f = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .open(&partial)
+            .map_err(|e| Error::io(&partial, e))?;
+        f.set_len(len).map_err(|e| Error::io(&partial, e))?;
+        f.seek(SeekFrom::End(0))
+            .map_err(|e| Error::io(&partial, e))?;
+        Ok(Partial {
+            name: name.to_string(),
+            target,
+            partial,
+            out: BufWriter::with_capacity(1 << 16, f),
+        })
+    }
+
+    /// Flushes and syncs; returns the durable length.
+    fn sync(&mut self) -> Result<u64> {
+        self.out.flush().map_err(|e| Error::io(&self.partial, e))?;
+        let f = self.out.get_ref();
+        f.sync_data().map_err(|e| Error::io(&self.partial, e))?;
+        let len = f.metadata().map_err(|e| Error::io(&self.partial, e))?.len();
+        Ok(len)
+    }
+
+    fn finish(mut self) -> Result<()> {
+        self.sync()?;
+        std::fs::rename(&self.partial, &self.target).map_err(|e| Error::io(&self.target, e))
+    }
+}
+
+/// The .npy grid of each column: `converged.npy`, `iterations.npy`, then the result columns.
+fn npy_fields(cfg: &AtlasConfig) -> Vec<(String, Dtype)> {
+    let mut f = vec![
+        ("converged".to_string(), Dtype::Bool),
+        ("iterations".to_string(), Dtype::U32),
+    ];
+    f.extend(
+        result_columns(cfg.settings.harmonics, cfg.magnification())
+            .into_iter()
+            .map(|c| (c, Dtype::F64)),
+    );
+    f
+}
+
+/// One lane: a parameter value and its continuation in Ω.
+struct Lane {
+    params: Params,
+    segments: Vec<Segment>,
+    seg: usize,
+    pos: usize,
+    tracker: Tracker,
+    cells: Vec<Option<Solution>>,
+}
+
+/// What a lane asks of the next batch.
+enum Request {
+    /// The first point of a leg, or no converged point yet: zeros first (the robust start's
+    /// first method), its other methods alone where zeros fail.
+    Start,
+    /// The predicted step.
+    Step,
+}
+
+impl Lane {
+    fn done(&self) -> bool {
+        self.seg >= self.segments.len()
+    }
+
+    fn index(&self) -> usize {
+        self.segments[self.seg].indices[self.pos]
+    }
+
+    fn request(&self, grid: &[f64], dim: usize) -> (Request, Vec<f64>) {
+        let w = grid[self.index()];
+        if self.pos == 0 {
+            return (Request::Start, vec![0.0; dim]);
+        }
+        match self.tracker.predict(w) {
+            Some(g) => (Request::Step, g),
+            None => (Request::Start, vec![0.0; dim]),
+        }
+    }
+
+    /// Completes the step with the batch's solution. Returns (subdivided, robust start used).
+    fn complete(
+        &mut self,
+        kind: Request,
+        sol: Solution,
+        grid: &[f64],
+        newton: &mut Newton,
+        ev: &mut dyn Evaluator,
+    ) -> Result<(usize, bool)> {
+        let i = self.index();
+        let w = grid[i];
+        let mut subdivided = 0;
+        let mut robust = false;
+        let sol = match kind {
+            Request::Start => {
+                let sol = if sol.converged() {
+                    sol
+                } else {
+                    robust = true;
+                    robust_start(newton, ev, &self.params, w)?.0
+                };
+                if self.pos == 0 {
+                    self.tracker = Tracker::start(w, &sol);
+                } else {
+                    self.tracker.record(w, &sol);
+                }
+                sol
+            }
+            Request::Step => {
+                let sol = self
+                    .tracker
+                    .repair(newton, ev, &self.params, w, sol, &mut subdivided)?;
+                self.tracker.record(w, &sol);
+                sol
+            }
+        };
+        // A cell on two legs (the start of `auto`) keeps its first solution, as in sweep.csv
+        // order the first row.
+        if self.cells[i].is_none() {
+            self.cells[i] = Some(sol);
+        }
+        self.pos += 1;
+        if self.pos == self.segments[self.seg].indices.len() {
+            self.seg += 1;
+            self.pos = 0;
+        }
+        Ok((subdivided, robust))
+    }
+}
+
+/// Solves the lanes of one group; every lane advances one Ω step per Newton batch.
+struct GroupStats {
+    batches: usize,
+    batch_points: usize,
+    subdivided: usize,
+    robust_starts: usize,
+}
+
+fn solve_group(
+    ev: &mut dyn Evaluator,
+    newton: &mut Newton,
+    lanes: &mut [Lane],
+    grid: &[f64],
+    mut on_step: impl FnMut(usize) -> ControlFlow<()>,
+) -> Result<ControlFlow<(), GroupStats>> {
+    let dim = newton.settings.n_coeffs();
+    let mut stats = GroupStats {
+        batches: 0,
+        batch_points: 0,
+        subdivided: 0,
+        robust_starts: 0,
+    };
+    loop {
+        let mut who = Vec::new();
+        let mut kinds = Vec::new();
+        let mut points = Vec::new();
+        let mut guesses = Vec::new();
+        for (l, lane) in lanes.iter().enumerate() {
+            if lane.done() {
+                continue;
+            }
+            let (kind, g) = lane.request(grid, dim);
+            who.push(l);
+            kinds.push(kind);
+            points.push(Point {
+                omega: grid[lane.index()],
+                params: lane.params,
+            });
+            guesses.extend(g);
+        }
+        if who.is_empty() {
+            return Ok(ControlFlow::Continue(stats));
+        }
+        let sols = newton.solve(ev, &points, &guesses)?;
+        stats.batches += 1;
+        stats.batch_points += points.len();
+        for ((l, kind), sol) in who.iter().zip(kinds).zip(sols) {
+            let (sub, robust) = lanes[*l].complete(kind, sol, grid, newton, ev)?;
+            stats.subdivided += sub;
+            stats.robust_starts += robust as usize;
+        }
+        if on_step(who.len()).is_break() {
+            return Ok(ControlFlow::Break(()));
+        }
+    }
+}
+
+/// Computes and runs an atlas; see the module documentation. `observer` sees the progress
+/// and may stop the run (after a written group nothing is lost; `resume` goes on from there).
+pub fn run_atlas(
+    ev: &mut dyn Evaluator,
+    cfg: &AtlasConfig,
+    observer: &mut dyn FnMut(AtlasProgress) -> ControlFlow<()>,
+) -> Result<AtlasOutcome> {
+    cfg.validate()?;
+    let t_all = Instant::now();
+    let grid = cfg.omega.points();
+    let values = cfg.vary.values();
+    let n_omega = grid.len();
+    let n_lanes = values.len();
+    let per_group = cfg.lanes_per_group();
+    let dir = &cfg.out_dir;
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let fields = npy_fields(cfg);
+    let magnification = cfg.magnification();
+    let shape = [n_lanes, n_omega];
+    let fingerprint = cfg.fingerprint();
+    let progress_path = dir.join(PROGRESS);
+
+    // Resume where the fingerprint matches and every partial file is there; else start afresh.
+    let mut names: Vec<String> = vec!["atlas.csv".to_string()];
+    names.extend(fields.iter().map(|(f, _)| format!("{f}.npy")));
+    let previous: Option<ProgressFile> = if cfg.resume {
+        std::fs::read_to_string(&progress_path)
+            .ok()
+            .and_then(|s| serde_json::from_str::<ProgressFile>(&s).ok())
+            .filter(|p| p.fingerprint == fingerprint)
+            .filter(|p| {
+                names
+                    .iter()
+                    .all(|n| p.lengths.contains_key(n) && Partial::path(dir, n).1.is_file())
+            })
+    } else {
+        None
+    };
+    let (mut files, mut state) = match previous {
+        Some(p) => {
+            let files = names
+                .iter()
+                .map(|n| Partial::reopen(dir, n, p.lengths[n]))
+                .collect::<Result<Vec<_>>>()?;
+            (files, p)
+        }
+        None => {
+            let mut files = Vec::with_capacity(names.len());
+            let mut head = cfg.csv_header().join(",");
+            head.push('\n');
+            files.push(Partial::create(dir, "atlas.csv", head.as_bytes())?);
+            for (f, dtype) in &fields {
+                files.push(Partial::create(
+                    dir,
+                    &format!("{f}.npy"),
+                    &npy::header(*dtype, &shape),
+                )?);
+            }
+            let mut lengths = BTreeMap::new();
+            for f in &mut files {
+                lengths.insert(f.name.clone(), f.sync()?);
+            }
+            let p = ProgressFile {
+                fingerprint: fingerprint.clone(),
+                lanes_written: 0,
+                lengths,
+                converged: 0,
+                batches: 0,
+                batch_points: 0,
+                subdivided: 0,
+                robust_starts: 0,
+            };
+            write_json(&progress_path, &p)?;
+            (files, p)
+        }
+    };
+    let lanes_resumed = state.lanes_written;
+
+    let mut newton = Newton::new(cfg.settings);
+    let mut timings = AtlasTimings::default();
+    let cells_total = n_lanes * n_omega;
+    let mut cells_done = state.lanes_written * n_omega;
+    let settings = cfg.settings;
+    while state.lanes_written < n_lanes {
+        let l0 = state.lanes_written;
+        let l1 = (l0 + per_group).min(n_lanes);
+        let t = Instant::now();
+        let mut lanes: Vec<Lane> = values[l0..l1]
+            .iter()
+            .map(|&v| {
+                let mut p = cfg.params;
+                p.set_by_name(&cfg.vary.name, v)
+                    .expect("every value was validated");
+                Lane {
+                    params: p,
+                    segments: plan(cfg.direction, &grid, &p),
+                    seg: 0,
+                    pos: 0,
+                    tracker: Tracker::default(),
+                    cells: vec![None; n_omega],
+                }
+            })
+            .collect();
+        let lanes_written = state.lanes_written;
+        let flow = solve_group(ev, &mut newton, &mut lanes, &grid, |k| {
+            cells_done += k;
+            observer(AtlasProgress {
+                cells_done: cells_done.min(cells_total),
+                cells_total,
+                lanes_written,
+                lanes_total: n_lanes,
+                group_written: false,
+            })
+        })?;
+        let stats = match flow {
+            ControlFlow::Continue(s) => s,
+            ControlFlow::Break(()) => {
+                return Ok(AtlasOutcome::Interrupted {
+                    lanes_written: state.lanes_written,
+                })
+            }
+        };
+        timings.solve_s += t.elapsed().as_secs_f64();
+
+        // The result columns of every cell, in parallel (NaN where not converged).
+        let t = Instant::now();
+        let summaries: Vec<Option<Summary>> = lanes
+            .par_iter()
+            .flat_map_iter(|lane| {
+                grid.iter().zip(&lane.cells).map(move |(&w, c)| {
+                    c.as_ref()
+                        .filter(|s| s.converged())
+                        .map(|s| Summary::from_coeffs(&lane.params, w, &settings, &s.coeffs))
+                })
+            })
+            .collect();
+        timings.columns_s += t.elapsed().as_secs_f64();
+
+        // Rows lane by lane, Ω ascending; the same order in every file.
+        let t = Instant::now();
+        let n_cols = result_columns(settings.harmonics, magnification).len();
+        let nan_values = vec!["nan".to_string(); n_cols];
+        let mut csv = String::with_capacity(summaries.len() * 64 * n_cols / 4);
+        let mut columns: Vec<Vec<f64>> = vec![Vec::with_capacity(summaries.len()); fields.len()];
+        for (lane_no, lane) in lanes.iter().enumerate() {
+            let value = values[l0 + lane_no];
+            for (i, (&w, cell)) in grid.iter().zip(&lane.cells).enumerate() {
+                let sol = cell.as_ref().expect("every cell of a lane is solved");
+                let summary = &summaries[lane_no * n_omega + i];
+                let conv = summary.is_some();
+                csv.push_str(&num(w));
+                csv.push(',');
+                csv.push_str(&num(value));
+                csv.push(',');
+                csv.push_str(if conv { "true" } else { "false" });
+                csv.push(',');
+                csv.push_str(&sol.iterations.to_string());
+                let vals = match summary {
+                    Some(s) => result_values(s, magnification),
+                    None => nan_values.clone(),
+                };
+                for v in &vals {
+                    csv.push(',');
+                    csv.push_str(v);
+                }
+                csv.push('\n');
+                columns[0].push(conv as u8 as f64);
+                columns[1].push(sol.iterations as f64);
+                match summary {
+                    Some(s) => {
+                        for (k, x) in summary_numbers(s, magnification).into_iter().enumerate() {
+                            columns[2 + k].push(x);
+                        }
+                    }
+                    None => {
+                        for c in columns.iter_mut().skip(2) {
+                            c.push(f64::NAN);
+                        }
+                    }
+                }
+                state.converged += conv as usize;
+            }
+        }
+        files[0]
+            .out
+            .write_all(csv.as_bytes())
+            .map_err(|e| Error::io(&files[0].partial, e))?;
+        for ((file, (_, dtype)), col) in files[1..].iter_mut().zip(&fields).zip(&columns) {
+            let path = file.partial.clone();
+            let mut s = NpyStream::resume(&mut file.out, *dtype);
+            for &x in col {
+                s.push(x).map_err(|e| Error::io(&path, e))?;
+            }
+        }
+        for f in &mut files {
+            let len = f.sync()?;
+            state.lengths.insert(f.name.clone(), len);
+        }
+        state.lanes_written = l1;
+        state.batches += stats.batches;
+        state.batch_points += stats.batch_points;
+        state.subdivided += stats.subdivided;
+        state.robust_starts += stats.robust_starts;
+        write_json(&progress_path, &state)?;
+        timings.write_s += t.elapsed().as_secs_f64();
+        let flow = observer(AtlasProgress {
+            cells_done: l1 * n_omega,
+            cells_total,
+            lanes_written: l1,
+            lanes_total: n_lanes,
+            group_written: true,
+        });
+        if flow.is_break() && l1 < n_lanes {
+            return Ok(AtlasOutcome::Interrupted { lanes_written: l1 });
+        }
+    }
+
+    // Complete every file: rename the partials, then the axes and the sidecar.
+    let t = Instant::now();
+    let mut written: Vec<String> = Vec::new();
+    for f in files {
+        written.push(f.name.clone());
+        f.finish()?;
+    }
+    let axis_omega = "axis_omega.npy".to_string();
+    let axis_vary = format!("axis_{}.npy", cfg.vary.name);
+    npy::write_f64(&dir.join(&axis_omega), &[n_omega], &grid)?;
+    npy::write_f64(&dir.join(&axis_vary), &[n_lanes], &values)?;
+    written.push(axis_omega);
+    written.push(axis_vary);
+    let counts = AtlasCounts {
+        cells: cells_total,
+        converged: state.converged,
+        failed: cells_total - state.converged,
+        lanes: n_lanes,
+        lane_groups: n_lanes.div_ceil(per_group),
+        lanes_resumed,
+        batches: state.batches,
+        mean_batch: if state.batches > 0 {
+            state.batch_points as f64 / state.batches as f64
+        } else {
+            0.0
+        },
+        subdivided: state.subdivided,
+        robust_starts: state.robust_starts,
+    };
+    timings.write_s += t.elapsed().as_secs_f64();
+    timings.total_s = t_all.elapsed().as_secs_f64();
+    let axes = serde_json::json!({
+        "layout": format!("grids are [{}, omega]: row j is {} = values[j], column i is omega[i]; atlas.csv rows follow the same order", cfg.vary.name, cfg.vary.name),
+        "omega": { "range": cfg.omega, "points": n_omega, "values_file": "axis_omega.npy" },
+        "vary": { "name": cfg.vary.name, "start": cfg.vary.start, "stop": cfg.vary.stop, "step": cfg.vary.step, "points": n_lanes, "values": values },
+    });
+    write_json(
+        &dir.join("atlas.json"),
+        &AtlasJson {
+            version: env!("CARGO_PKG_VERSION"),
+            axes,
+            params: &cfg.params,
+            settings: &cfg.settings,
+            direction: cfg.direction,
+            backend: ev.info(),
+            files: written,
+            counts: &counts,
+            timings: &timings,
+        },
+    )?;
+    let _ = std::fs::remove_file(&progress_path);
+    // No temporary of write_json may stay behind if it was interrupted before.
+    let _ = std::fs::remove_file(temp_path(&progress_path));
+    Ok(AtlasOutcome::Finished { counts, timings })
+}
+
+/// The result columns as numbers, in the order of [`result_columns`].
+pub fn summary_numbers(s: &Summary, magnification: bool) -> Vec<f64> {
+    let mut v = vec![
+        s.d1p_max,
+        s.d1p_min,
+        s.d1p_mean,
+        s.d2_max,
+        s.d2_min,
+        s.d2_mean,
+        s.d2_rms,
+        s.d2_rms_ac,
+        s.tf_max,
+        s.tf_min,
+        s.stick_fraction,
+    ];
+    v.extend_from_slice(&s.d2_amp);
+    if magnification {
+        v.push(s.magnification.unwrap_or(f64::NAN));
+    }
+    v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn vary_parses_and_refuses() {
+        let p = Params::default();
+        let v = Vary::parse("tm=0:0.8:0.01", &p).unwrap();
+        assert_eq!(v.values().len(), 81);
+        assert_eq!(*v.values().last().unwrap(), 0.8);
+        for bad in [
+            "tm",
+            "xx=0:1:0.1",
+            "tm=1:0:0.1",
+            "tm=0:1:0",
+            "tm=0:1",
+            "i1=-1:1:0.5",
+            "mu-k=0.5:1:0.1",
+            "tm=0:nan:0.1",
+        ] {
+            let e = Vary::parse(bad, &p).unwrap_err();
+            assert_eq!(e.field, "vary", "{bad}");
+        }
+    }
+}

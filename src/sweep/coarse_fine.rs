@@ -1,0 +1,677 @@
+//! Fine 1-D sweeps as a few large batches: a coarse continuation, then every fine point at once.
+//!
+//! 1. **Coarse**: the sequential sweep ([`crate::sweep::sweep`]'s algorithm) on every k-th
+//!    point of the fine grid, plus probe sweeps up and down the whole coarse grid, which find
+//!    the branches of hysteresis regions.
+//! 2. **Batch**: every fine point in one Newton batch, each from a guess interpolated linearly
+//!    between the two bracketing coarse solutions of its branch.
+//! 3. **Replay**: the sequential sweep is replayed on the fine grid. Its step at point j is a
+//!    Newton solve from the secant through the two previous converged points; wherever those
+//!    points coincide with the batch solutions, that predictor is known before the replay, so
+//!    all those solves run as one more batch. The replay then walks the grid in order and takes
+//!    a batched solve only where its predictor equals, to 1e-9, the one the sequential sweep
+//!    would form; elsewhere (a point the batch did not converge, or where the branch left the
+//!    batch's) it solves the point itself, with the sweep's retries (the previous solution,
+//!    then subdivided steps). So the primary result is the sequential sweep's, point by point.
+//! 4. **Multiplicity**: wherever a converged batch or probe solution differs from the primary
+//!    one at the same Ω (‖Δa‖ > 1e-6·(1 + ‖a‖)), both are solutions of the harmonic balance:
+//!    the other one is kept as an `alternate` and the Ω intervals are listed as multiplicities.
+//!    Nothing is dropped silently.
+
+use crate::analytic::stick;
+use crate::error::Result;
+use crate::eval::{Evaluator, Point};
+use crate::linalg::norm;
+use crate::newton::{Newton, Solution};
+use crate::params::Params;
+use crate::sweep::{
+    robust_start, Branch, Direction, StartInfo, SweepConfig, SweepPoint, SweepResult,
+};
+use serde::Serialize;
+use std::time::Instant;
+
+/// Two solutions at one Ω are the same where ‖a − b‖ ≤ SAME_SOLUTION·(1 + ‖a‖). Newton stops
+/// at ‖Δa‖ ≤ tol·(1 + ‖a‖) with tol = 1e-10 by default, so two converged runs to one solution
+/// differ by ~1e-10; distinct branches of the paper's cases differ by 1e-2 and more.
+pub const SAME_SOLUTION: f64 = 1e-6;
+
+/// Predictors equal to this relative distance give the same Newton solve (to ~1e-10): the
+/// batched replay solve is then the sequential sweep's own.
+const SAME_PREDICTOR: f64 = 1e-9;
+
+/// One leg of a sweep: the grid indices in the order they are solved.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Segment {
+    pub branch: Branch,
+    pub indices: Vec<usize>,
+}
+
+/// The legs [`crate::sweep::sweep`] runs for `direction` on `grid` (ascending): the same
+/// choice of start (an end, or the middle of the widest pure-stick run for `auto`).
+pub fn plan(direction: Direction, grid: &[f64], params: &Params) -> Vec<Segment> {
+    let n = grid.len();
+    let up = || Segment {
+        branch: Branch::Up,
+        indices: (0..n).collect(),
+    };
+    let down = || Segment {
+        branch: Branch::Down,
+        indices: (0..n).rev().collect(),
+    };
+    match direction {
+        Direction::Up => vec![up()],
+        Direction::Down => vec![down()],
+        Direction::Both => vec![up(), down()],
+        Direction::Auto => {
+            let stuck: Vec<bool> = grid
+                .iter()
+                .map(|&w| stick::is_pure_stick(params, w))
+                .collect();
+            if stuck[n - 1] {
+                vec![down()]
+            } else if stuck[0] {
+                vec![up()]
+            } else if let Some(i) = middle_of_longest_run(&stuck) {
+                vec![
+                    Segment {
+                        branch: Branch::Down,
+                        indices: (0..=i).rev().collect(),
+                    },
+                    Segment {
+                        branch: Branch::Up,
+                        indices: (i..n).collect(),
+                    },
+                ]
+            } else {
+                vec![down()]
+            }
+        }
+    }
+}
+
+/// The middle index of the longest run of `true` (the first of equal runs).
+fn middle_of_longest_run(stuck: &[bool]) -> Option<usize> {
+    let mut best: Option<(usize, usize)> = None;
+    let mut i = 0;
+    while i < stuck.len() {
+        if stuck[i] {
+            let j0 = i;
+            while i < stuck.len() && stuck[i] {
+                i += 1;
+            }
+            if best.is_none_or(|(a, b)| i - j0 > b - a) {
+                best = Some((j0, i));
+            }
+        } else {
+            i += 1;
+        }
+    }
+    best.map(|(a, b)| (a + b - 1) / 2)
+}
+
+/// Solves one point from one guess.
+pub fn solve_one(
+    newton: &mut Newton,
+    ev: &mut dyn Evaluator,
+    params: &Params,
+    omega: f64,
+    guess: &[f64],
+) -> Result<Solution> {
+    let pt = [Point {
+        omega,
+        params: *params,
+    }];
+    Ok(newton.solve(ev, &pt, guess)?.remove(0))
+}
+
+/// The state of a continuation along one leg: the last two converged points. It reproduces
+/// [`crate::sweep::continue_branch`] one step at a time, so that many legs can share batches.
+#[derive(Debug, Clone, Default)]
+pub struct Tracker {
+    prev: Option<(f64, Vec<f64>)>,
+    last: Option<(f64, Vec<f64>)>,
+}
+
+impl Tracker {
+    /// The state after the leg's first point.
+    pub fn start(omega: f64, sol: &Solution) -> Tracker {
+        Tracker {
+            prev: None,
+            last: sol.converged().then(|| (omega, sol.coeffs.clone())),
+        }
+    }
+
+    /// True once a point of the leg has converged (the predictor exists).
+    pub fn has_last(&self) -> bool {
+        self.last.is_some()
+    }
+
+    /// The secant predictor at `omega` (the last solution when only one point is known).
+    /// None while no point has converged: the step is then a fresh robust start.
+    pub fn predict(&self, omega: f64) -> Option<Vec<f64>> {
+        let (w_last, a_last) = self.last.as_ref()?;
+        Some(match &self.prev {
+            Some((w_prev, a_prev)) if (w_last - w_prev).abs() > 0.0 => {
+                let t = (omega - w_last) / (w_last - w_prev);
+                a_last
+                    .iter()
+                    .zip(a_prev)
+                    .map(|(l, p)| l + t * (l - p))
+                    .collect()
+            }
+            _ => a_last.clone(),
+        })
+    }
+
+    /// The sweep's retries for a step whose predicted solve `sol` failed: the last solution
+    /// itself as the guess, then the step from the last converged point in 2, 4, ... 64 parts.
+    /// `subdivided` counts the steps that needed the subdivision.
+    pub fn repair(
+        &self,
+        newton: &mut Newton,
+        ev: &mut dyn Evaluator,
+        params: &Params,
+        omega: f64,
+        mut sol: Solution,
+        subdivided: &mut usize,
+    ) -> Result<Solution> {
+        if sol.converged() {
+            return Ok(sol);
+        }
+        let Some((w_last, a_last)) = &self.last else {
+            return Ok(sol);
+        };
+        if self.prev.is_some() {
+            sol = solve_one(newton, ev, params, omega, a_last)?;
+        }
+        if !sol.converged() {
+            *subdivided += 1;
+            'depth: for depth in 1..=6 {
+                let parts = 1usize << depth;
+                let mut a = a_last.clone();
+                let mut s_last = None;
+                for k in 1..=parts {
+                    let wk = w_last + (omega - w_last) * k as f64 / parts as f64;
+                    let s = solve_one(newton, ev, params, wk, &a)?;
+                    if !s.converged() {
+                        continue 'depth;
+                    }
+                    a = s.coeffs.clone();
+                    s_last = Some(s);
+                }
+                if let Some(s) = s_last {
+                    sol = s;
+                    break;
+                }
+            }
+        }
+        Ok(sol)
+    }
+
+    /// Takes the step's final solution into the state.
+    pub fn record(&mut self, omega: f64, sol: &Solution) {
+        if sol.converged() {
+            self.prev = self.last.take();
+            self.last = Some((omega, sol.coeffs.clone()));
+        }
+    }
+}
+
+/// Settings of a coarse-fine sweep.
+#[derive(Debug, Clone, Copy)]
+pub struct CoarseFineConfig {
+    /// The problem and the fine grid (`range`) with the direction of the sequential sweep.
+    pub sweep: SweepConfig,
+    /// The coarse grid takes every `coarse_factor`-th fine point (and the last one).
+    pub coarse_factor: usize,
+    /// Whether to run the probe sweeps up and down the coarse grid that look for other
+    /// branches (hysteresis). Without them only the batch can reveal a second solution.
+    pub probes: bool,
+}
+
+impl CoarseFineConfig {
+    /// The default coarse step: every 10th fine point.
+    pub fn new(sweep: SweepConfig) -> Self {
+        CoarseFineConfig {
+            sweep,
+            coarse_factor: 10,
+            probes: true,
+        }
+    }
+}
+
+/// A closed Ω interval where two or more solutions were found.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Multiplicity {
+    pub omega_start: f64,
+    pub omega_stop: f64,
+    /// Fine grid points in the interval with an alternate solution.
+    pub points: usize,
+}
+
+/// Wall times of the stages, in seconds.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct CoarseFineTimings {
+    pub coarse_s: f64,
+    pub batch_s: f64,
+    pub replay_s: f64,
+    pub probes_s: f64,
+    pub total_s: f64,
+}
+
+/// Counts that say how much of the work went through batches.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct CoarseFineCounts {
+    pub fine_points: usize,
+    pub coarse_points: usize,
+    /// Points whose interpolated guess converged in the first batch.
+    pub batch_converged: usize,
+    /// Replay steps taken from the batched predictor solves.
+    pub replay_batched: usize,
+    /// Replay steps solved one at a time (the batch's predictor did not apply, or it failed).
+    pub replay_sequential: usize,
+    /// Fine points with an alternate solution.
+    pub alternates: usize,
+    /// Newton iterations summed over the first batch, and over the replay's batch.
+    pub batch_iterations: usize,
+    pub replay_iterations: usize,
+}
+
+/// A finished coarse-fine sweep.
+#[derive(Debug, Clone, Serialize)]
+pub struct CoarseFineResult {
+    /// The primary results: the sequential sweep's, in its order (legs concatenated).
+    pub sweep: SweepResult,
+    /// Other converged solutions at the same Ω as a primary point (another branch).
+    pub alternates: Vec<SweepPoint>,
+    /// The Ω intervals with alternates, merged over contiguous fine points.
+    pub multiplicities: Vec<Multiplicity>,
+    pub counts: CoarseFineCounts,
+    pub timings: CoarseFineTimings,
+}
+
+/// The coarse indices: every k-th fine index, and the last.
+fn coarse_indices(n: usize, k: usize) -> Vec<usize> {
+    let mut idx: Vec<usize> = (0..n).step_by(k.max(1)).collect();
+    if *idx.last().expect("n >= 1") != n - 1 {
+        idx.push(n - 1);
+    }
+    idx
+}
+
+/// Runs the sequential algorithm along `segments` of `grid`, one point at a time. Returns, per
+/// grid index, the solutions found (one per leg through it) with their branch.
+fn sequential_legs(
+    newton: &mut Newton,
+    ev: &mut dyn Evaluator,
+    params: &Params,
+    grid: &[f64],
+    segments: &[Segment],
+) -> Result<Vec<Vec<(Branch, Solution)>>> {
+    let mut out: Vec<Vec<(Branch, Solution)>> = vec![Vec::new(); grid.len()];
+    let mut subdivided = 0;
+    for seg in segments {
+        let w0 = grid[seg.indices[0]];
+        let (s0, _) = robust_start(newton, ev, params, w0)?;
+        let mut tr = Tracker::start(w0, &s0);
+        out[seg.indices[0]].push((seg.branch, s0));
+        for &i in &seg.indices[1..] {
+            let w = grid[i];
+            let sol = match tr.predict(w) {
+                Some(g) => {
+                    let s = solve_one(newton, ev, params, w, &g)?;
+                    tr.repair(newton, ev, params, w, s, &mut subdivided)?
+                }
+                None => robust_start(newton, ev, params, w)?.0,
+            };
+            tr.record(w, &sol);
+            out[i].push((seg.branch, sol));
+        }
+    }
+    Ok(out)
+}
+
+/// Linear interpolation at fine index `i` between converged coarse solutions, preferring
+/// those of `branch`. None where no coarse solution converged on either side.
+fn interpolate(
+    grid: &[f64],
+    coarse_idx: &[usize],
+    coarse: &[Vec<(Branch, Solution)>],
+    branch: Option<Branch>,
+    i: usize,
+) -> Option<Vec<f64>> {
+    let pick = |c: usize| -> Option<&Solution> {
+        let sols = &coarse[c];
+        let of_branch = branch.and_then(|b| {
+            sols.iter()
+                .find(|(bb, s)| *bb == b && s.converged())
+                .map(|(_, s)| s)
+        });
+        of_branch.or_else(|| sols.iter().find(|(_, s)| s.converged()).map(|(_, s)| s))
+    };
+    // The coarse position of fine index i.
+    let pos = coarse_idx.partition_point(|&c| c <= i);
+    let left = (0..pos).rev().find_map(|c| pick(c).map(|s| (c, s)));
+    let right = (pos.saturating_sub(1)..coarse_idx.len())
+        .filter(|&c| coarse_idx[c] >= i)
+        .find_map(|c| pick(c).map(|s| (c, s)));
+    match (left, right) {
+        (Some((cl, sl)), Some((cr, sr))) if coarse_idx[cr] != coarse_idx[cl] => {
+            let (wl, wr) = (grid[coarse_idx[cl]], grid[coarse_idx[cr]]);
+            let t = (grid[i] - wl) / (wr - wl);
+            Some(
+                sl.coeffs
+                    .iter()
+                    .zip(&sr.coeffs)
+                    .map(|(a, b)| a + t * (b - a))
+                    .collect(),
+            )
+        }
+        (Some((_, s)), _) | (None, Some((_, s))) => Some(s.coeffs.clone()),
+        (None, None) => None,
+    }
+}
+
+fn distance(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// True where `a` and `b` are the same solution (see [`SAME_SOLUTION`]).
+pub fn same_solution(a: &[f64], b: &[f64]) -> bool {
+    distance(a, b) <= SAME_SOLUTION * (1.0 + norm(a))
+}
+
+/// A fine sweep through batches; see the module documentation.
+pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<CoarseFineResult> {
+    let t_all = Instant::now();
+    let params = cfg.sweep.params;
+    let settings = cfg.sweep.settings;
+    let mut newton = Newton::new(settings);
+    let grid = cfg.sweep.range.points();
+    let n = grid.len();
+    let mut timings = CoarseFineTimings::default();
+    let mut counts = CoarseFineCounts {
+        fine_points: n,
+        ..Default::default()
+    };
+
+    // 1. The coarse continuation (the sequential algorithm on the coarse grid) and the probes.
+    let t = Instant::now();
+    let coarse_idx = coarse_indices(n, cfg.coarse_factor);
+    let coarse_grid: Vec<f64> = coarse_idx.iter().map(|&i| grid[i]).collect();
+    counts.coarse_points = coarse_grid.len();
+    let coarse_segments = plan(cfg.sweep.direction, &coarse_grid, &params);
+    let coarse = sequential_legs(&mut newton, ev, &params, &coarse_grid, &coarse_segments)?;
+    timings.coarse_s = t.elapsed().as_secs_f64();
+
+    // 2. Every fine point of every leg in one batch, from the interpolated coarse branch.
+    let t = Instant::now();
+    let segments = plan(cfg.sweep.direction, &grid, &params);
+    let mut jobs: Vec<(usize, usize)> = Vec::new(); // (leg, fine index)
+    let mut points = Vec::new();
+    let mut guesses = Vec::new();
+    for (s, seg) in segments.iter().enumerate() {
+        for &i in &seg.indices {
+            if let Some(g) = interpolate(&grid, &coarse_idx, &coarse, Some(seg.branch), i) {
+                jobs.push((s, i));
+                points.push(Point {
+                    omega: grid[i],
+                    params,
+                });
+                guesses.extend(g);
+            }
+        }
+    }
+    let sols = newton.solve(ev, &points, &guesses)?;
+    // batch[leg][fine index]
+    let mut batch: Vec<Vec<Option<Solution>>> = vec![vec![None; n]; segments.len()];
+    for ((s, i), sol) in jobs.into_iter().zip(sols) {
+        if sol.converged() {
+            counts.batch_converged += 1;
+        }
+        counts.batch_iterations += sol.iterations;
+        batch[s][i] = Some(sol);
+    }
+
+    // 3a. The replay's predictors, formed from the batch solutions, all solved in one batch.
+    let mut pred_jobs: Vec<(usize, usize)> = Vec::new(); // (leg, position in the leg)
+    let mut pred_guesses: Vec<Vec<f64>> = Vec::new();
+    let mut points = Vec::new();
+    let mut guesses = Vec::new();
+    for (s, seg) in segments.iter().enumerate() {
+        let conv = |i: usize| batch[s][i].as_ref().filter(|x| x.converged());
+        for j in 1..seg.indices.len() {
+            let i = seg.indices[j];
+            // The tracker as it would stand if the batch solutions were the sweep's.
+            let mut tr = Tracker::default();
+            let from = j.saturating_sub(2);
+            let mut ok = true;
+            for &k in &seg.indices[from..j] {
+                match conv(k) {
+                    Some(sol) => tr.record(grid[k], sol),
+                    None => ok = false,
+                }
+            }
+            if !ok {
+                continue;
+            }
+            let g = tr.predict(grid[i]).expect("a converged point was recorded");
+            pred_jobs.push((s, j));
+            points.push(Point {
+                omega: grid[i],
+                params,
+            });
+            guesses.extend_from_slice(&g);
+            pred_guesses.push(g);
+        }
+    }
+    let pred_sols = newton.solve(ev, &points, &guesses)?;
+    counts.replay_iterations = pred_sols.iter().map(|s| s.iterations).sum();
+    let mut predicted: Vec<Vec<Option<(Vec<f64>, Solution)>>> = segments
+        .iter()
+        .map(|seg| vec![None; seg.indices.len()])
+        .collect();
+    for (((s, j), g), sol) in pred_jobs.into_iter().zip(pred_guesses).zip(pred_sols) {
+        predicted[s][j] = Some((g, sol));
+    }
+    timings.batch_s = t.elapsed().as_secs_f64();
+
+    // 3b. The replay: the sequential sweep, taking the batched solves where they apply.
+    let t = Instant::now();
+    let mut result_points: Vec<SweepPoint> = Vec::with_capacity(n + 1);
+    let mut starts = Vec::new();
+    let mut subdivided = 0;
+    let mut primary: Vec<Vec<(Branch, Vec<f64>)>> = vec![Vec::new(); n];
+    let mut alternates: Vec<SweepPoint> = Vec::new();
+    let mut alt_at: Vec<bool> = vec![false; n];
+    for (s, seg) in segments.iter().enumerate() {
+        let i0 = seg.indices[0];
+        let w0 = grid[i0];
+        let (s0, method) = robust_start(&mut newton, ev, &params, w0)?;
+        starts.push(StartInfo {
+            branch: seg.branch,
+            omega: w0,
+            in_pure_stick: stick::is_pure_stick(&params, w0),
+            method,
+        });
+        let mut tr = Tracker::start(w0, &s0);
+        let mut sols: Vec<Solution> = Vec::with_capacity(seg.indices.len());
+        sols.push(s0);
+        for j in 1..seg.indices.len() {
+            let w = grid[seg.indices[j]];
+            let sol = match tr.predict(w) {
+                Some(g) => {
+                    let batched = predicted[s][j]
+                        .take()
+                        .filter(|(gb, _)| distance(gb, &g) <= SAME_PREDICTOR * (1.0 + norm(&g)));
+                    let first = match batched {
+                        Some((_, sol)) => {
+                            counts.replay_batched += 1;
+                            sol
+                        }
+                        None => {
+                            counts.replay_sequential += 1;
+                            solve_one(&mut newton, ev, &params, w, &g)?
+                        }
+                    };
+                    tr.repair(&mut newton, ev, &params, w, first, &mut subdivided)?
+                }
+                None => {
+                    counts.replay_sequential += 1;
+                    robust_start(&mut newton, ev, &params, w)?.0
+                }
+            };
+            tr.record(w, &sol);
+            sols.push(sol);
+        }
+        for (&i, sol) in seg.indices.iter().zip(sols) {
+            if sol.converged() {
+                primary[i].push((seg.branch, sol.coeffs.clone()));
+            }
+            // The batch's own solution, where it is another one.
+            if let Some(b) = batch[s][i].take() {
+                if b.converged() && sol.converged() && !same_solution(&sol.coeffs, &b.coeffs) {
+                    alternates.push(SweepPoint {
+                        omega: grid[i],
+                        branch: seg.branch,
+                        solution: b,
+                    });
+                    alt_at[i] = true;
+                }
+            }
+            result_points.push(SweepPoint {
+                omega: grid[i],
+                branch: seg.branch,
+                solution: sol,
+            });
+        }
+    }
+    timings.replay_s = t.elapsed().as_secs_f64();
+
+    // 4. The probes: coarse sweeps up and down the whole grid; where a probe's branch is not a
+    //    primary one, the fine points around it are solved from that branch.
+    if cfg.probes {
+        let t = Instant::now();
+        let mut jobs = Vec::new();
+        let mut points = Vec::new();
+        let mut guesses = Vec::new();
+        for dir in [Direction::Up, Direction::Down] {
+            let probe_segments = plan(dir, &coarse_grid, &params);
+            if probe_segments == coarse_segments {
+                continue; // the primary coarse sweep already is this probe
+            }
+            let probe = sequential_legs(&mut newton, ev, &params, &coarse_grid, &probe_segments)?;
+            let branch = probe_segments[0].branch;
+            // Coarse points where the probe found a solution that is no primary one.
+            let differs: Vec<bool> = (0..coarse_idx.len())
+                .map(|c| {
+                    probe[c].iter().any(|(_, p)| {
+                        p.converged()
+                            && !coarse[c]
+                                .iter()
+                                .any(|(_, q)| q.converged() && same_solution(&q.coeffs, &p.coeffs))
+                    })
+                })
+                .collect();
+            for c in 0..coarse_idx.len() {
+                if !differs[c] {
+                    continue;
+                }
+                // The fine points of the coarse intervals on either side.
+                let lo = coarse_idx[c.saturating_sub(1)];
+                let hi = coarse_idx[(c + 1).min(coarse_idx.len() - 1)];
+                for i in lo..=hi {
+                    if let Some(g) = interpolate(&grid, &coarse_idx, &probe, Some(branch), i) {
+                        jobs.push((i, branch));
+                        points.push(Point {
+                            omega: grid[i],
+                            params,
+                        });
+                        guesses.extend(g);
+                    }
+                }
+            }
+        }
+        if !points.is_empty() {
+            let sols = newton.solve(ev, &points, &guesses)?;
+            for ((i, branch), sol) in jobs.into_iter().zip(sols) {
+                if !sol.converged() {
+                    continue;
+                }
+                let known = primary[i]
+                    .iter()
+                    .any(|(_, a)| same_solution(a, &sol.coeffs))
+                    || alternates.iter().any(|p| {
+                        p.omega == grid[i] && same_solution(&p.solution.coeffs, &sol.coeffs)
+                    });
+                if !known && !primary[i].is_empty() {
+                    alternates.push(SweepPoint {
+                        omega: grid[i],
+                        branch,
+                        solution: sol,
+                    });
+                    alt_at[i] = true;
+                }
+            }
+        }
+        timings.probes_s = t.elapsed().as_secs_f64();
+    }
+    alternates.sort_by(|a, b| a.omega.total_cmp(&b.omega));
+    counts.alternates = alt_at.iter().filter(|&&x| x).count();
+
+    // Merge the fine points with alternates into intervals.
+    let mut multiplicities = Vec::new();
+    let mut i = 0;
+    while i < n {
+        if alt_at[i] {
+            let j0 = i;
+            while i < n && alt_at[i] {
+                i += 1;
+            }
+            multiplicities.push(Multiplicity {
+                omega_start: grid[j0],
+                omega_stop: grid[i - 1],
+                points: i - j0,
+            });
+        } else {
+            i += 1;
+        }
+    }
+    timings.total_s = t_all.elapsed().as_secs_f64();
+    Ok(CoarseFineResult {
+        sweep: SweepResult {
+            points: result_points,
+            starts,
+            subdivided,
+        },
+        alternates,
+        multiplicities,
+        counts,
+        timings,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn coarse_indices_keep_both_ends() {
+        assert_eq!(coarse_indices(11, 5), vec![0, 5, 10]);
+        assert_eq!(coarse_indices(12, 5), vec![0, 5, 10, 11]);
+        assert_eq!(coarse_indices(1, 5), vec![0]);
+    }
+
+    #[test]
+    fn longest_run_middle() {
+        assert_eq!(
+            middle_of_longest_run(&[false, true, true, true, false, true]),
+            Some(2)
+        );
+        assert_eq!(middle_of_longest_run(&[false, false]), None);
+    }
+}
