@@ -96,6 +96,8 @@ pub struct CaseFile {
     pub omega_list: Option<Vec<f64>>,
     pub direction: Option<String>,
     pub backend: Option<String>,
+    /// The atlas's second axis, "NAME=START:STOP:STEP" (`stickslip atlas`; others ignore it).
+    pub vary: Option<String>,
     pub physical: Option<CasePhysical>,
     /// Overlaid series (figures that compare nh, T_m, μk, ...): each overrides the case's keys.
     #[serde(default)]

@@ -1,7 +1,9 @@
 //! The command line: one file per command; `main` only parses and maps errors to exit codes.
 
+pub mod atlas;
 pub mod boundary;
 pub mod case;
+pub mod harmonics;
 pub mod sweep;
 
 use crate::error::{Error, Result};
@@ -27,6 +29,10 @@ pub enum Commands {
     Sweep(sweep::SweepArgs),
     /// The stick-slip boundaries (eq. 33-37) and the pure-stick intervals
     Boundary(boundary::BoundaryArgs),
+    /// Omega x one parameter (--vary NAME=START:STOP:STEP): DIR/atlas.csv, DIR/*.npy, DIR/atlas.json
+    Atlas(atlas::AtlasArgs),
+    /// The harmonic map of Fig. 16 on a fine grid: DIR/harmonics.csv, .npy, .json
+    Harmonics(harmonics::HarmonicsArgs),
 }
 
 /// Runs a parsed command line.
@@ -34,6 +40,8 @@ pub fn run(cli: &Cli) -> Result<()> {
     match &cli.command {
         Commands::Sweep(a) => sweep::run(a),
         Commands::Boundary(a) => boundary::run(a),
+        Commands::Atlas(a) => atlas::run(a),
+        Commands::Harmonics(a) => harmonics::run(a),
     }
 }
 

@@ -7,7 +7,7 @@ use crate::eval::BackendInfo;
 use crate::params::System;
 use crate::results::write::{num, result_columns, result_values, write_atomic, write_json};
 use crate::results::Summary;
-use crate::sweep::{sweep, StartInfo, SweepConfig, SweepResult};
+use crate::sweep::{StartInfo, SweepConfig, SweepResult};
 use clap::Args;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -26,6 +26,9 @@ pub struct SweepArgs {
     /// No progress output
     #[arg(long)]
     pub quiet: bool,
+    /// sequential, or coarse-fine: a coarse continuation, then every point in batches
+    #[arg(long, value_enum, default_value_t)]
+    pub strategy: crate::sweep::coarse_fine::Strategy,
 }
 
 /// A failed point, as listed in sweep.json.
@@ -148,7 +151,13 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         );
     }
     let t0 = Instant::now();
-    let result = sweep(evaluator.as_mut(), &cfg)?;
+    let result = crate::sweep::coarse_fine::run_strategy(
+        args.strategy,
+        evaluator.as_mut(),
+        &cfg,
+        &args.out,
+        args.quiet,
+    )?;
     let solve_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
     let (columns, csv) = sweep_csv(&problem, &result);

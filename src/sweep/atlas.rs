@@ -3,7 +3,7 @@
 //! Lanes are the values of the varied parameter. Each lane runs the sequential sweep's
 //! continuation in Ω (the same legs, predictor and retries as [`crate::sweep::sweep`], through
 //! [`Tracker`]); all active lanes of a lane group advance together, one Newton batch per Ω step.
-//! A lane whose step fails repairs it alone (previous solution, then a subdivided step).
+//! A lane whose step fails repairs it alone (previous solution, a subdivided step, a restart).
 //!
 //! Output streams to disk group by group, so memory stays bounded whatever the atlas size:
 //! `atlas.csv` (long format) and one `.npy` grid per column grow as hidden partial files beside
@@ -13,10 +13,12 @@
 
 use crate::error::{Error, InvalidInput, Result};
 use crate::eval::{BackendInfo, Evaluator, Point};
+use crate::hbm::aft::{Aft, AftScratch};
+use crate::model::{Law, Operators};
 use crate::newton::{Newton, Solution};
 use crate::params::{FrictionKind, HbmSettings, OmegaRange, Params, System};
-use crate::results::npy::{self, Dtype, NpyStream};
-use crate::results::write::{num, result_columns, result_values, temp_path, write_json};
+use crate::results::npy::{self, Dtype};
+use crate::results::write::{num, result_columns, temp_path, write_json};
 use crate::results::Summary;
 use crate::sweep::coarse_fine::{plan, Segment, Tracker};
 use crate::sweep::{robust_start, Direction};
@@ -281,6 +283,9 @@ pub struct AtlasCounts {
     /// Cells where a lane had to start afresh (its start, or no converged point yet, failed
     /// from zeros and took the robust start's other methods).
     pub robust_starts: usize,
+    /// Steps where continuation failed even subdivided and the point was solved afresh: a
+    /// fold or a jump between branches lies there (possible hysteresis).
+    pub restarts: usize,
 }
 
 /// Wall times, in seconds (this run only, not a resumed part).
@@ -334,6 +339,7 @@ struct ProgressFile {
     batch_points: usize,
     subdivided: usize,
     robust_starts: usize,
+    restarts: usize,
 }
 
 const PROGRESS: &str = ".atlas.progress.json";
@@ -394,9 +400,17 @@ impl Partial {
         Ok(len)
     }
 
+    /// Renames the partial file over its target (its data were synced with the last group).
     fn finish(mut self) -> Result<()> {
-        self.sync()?;
+        self.out.flush().map_err(|e| Error::io(&self.partial, e))?;
         std::fs::rename(&self.partial, &self.target).map_err(|e| Error::io(&self.target, e))
+    }
+
+    /// Flushes what is buffered; returns the length written so far.
+    fn flush(&mut self) -> Result<u64> {
+        self.out.flush().map_err(|e| Error::io(&self.partial, e))?;
+        let f = self.out.get_ref();
+        Ok(f.metadata().map_err(|e| Error::io(&self.partial, e))?.len())
     }
 }
 
@@ -422,6 +436,8 @@ struct Lane {
     pos: usize,
     tracker: Tracker,
     cells: Vec<Option<Solution>>,
+    /// Steps where continuation failed and the point was solved afresh (a fold).
+    restarts: usize,
 }
 
 /// What a lane asks of the next batch.
@@ -477,16 +493,17 @@ impl Lane {
                 if self.pos == 0 {
                     self.tracker = Tracker::start(w, &sol);
                 } else {
-                    self.tracker.record(w, &sol);
+                    self.tracker.record(w, &sol, true);
                 }
                 sol
             }
             Request::Step => {
-                let sol = self
-                    .tracker
-                    .repair(newton, ev, &self.params, w, sol, &mut subdivided)?;
-                self.tracker.record(w, &sol);
-                sol
+                let step =
+                    self.tracker
+                        .repair(newton, ev, &self.params, w, sol, &mut subdivided)?;
+                self.restarts += step.restarted as usize;
+                self.tracker.record(w, &step.solution, step.restarted);
+                step.solution
             }
         };
         // A cell on two legs (the start of `auto`) keeps its first solution, as in sweep.csv
@@ -618,9 +635,10 @@ pub fn run_atlas(
                     &npy::header(*dtype, &shape),
                 )?);
             }
+            // The headers need no sync: the first group's sync covers them.
             let mut lengths = BTreeMap::new();
             for f in &mut files {
-                lengths.insert(f.name.clone(), f.sync()?);
+                lengths.insert(f.name.clone(), f.flush()?);
             }
             let p = ProgressFile {
                 fingerprint: fingerprint.clone(),
@@ -631,6 +649,7 @@ pub fn run_atlas(
                 batch_points: 0,
                 subdivided: 0,
                 robust_starts: 0,
+                restarts: 0,
             };
             write_json(&progress_path, &p)?;
             (files, p)
@@ -660,6 +679,7 @@ pub fn run_atlas(
                     pos: 0,
                     tracker: Tracker::default(),
                     cells: vec![None; n_omega],
+                    restarts: 0,
                 }
             })
             .collect();
@@ -684,85 +704,94 @@ pub fn run_atlas(
         };
         timings.solve_s += t.elapsed().as_secs_f64();
 
-        // The result columns of every cell, in parallel (NaN where not converged).
+        // The result columns of every cell, in parallel (None where not converged).
         let t = Instant::now();
         let summaries: Vec<Option<Summary>> = lanes
             .par_iter()
-            .flat_map_iter(|lane| {
-                grid.iter().zip(&lane.cells).map(move |(&w, c)| {
-                    c.as_ref()
-                        .filter(|s| s.converged())
-                        .map(|s| Summary::from_coeffs(&lane.params, w, &settings, &s.coeffs))
-                })
-            })
+            .map_init(
+                || ColumnScratch::new(&settings),
+                |ws, lane| {
+                    grid.iter()
+                        .zip(&lane.cells)
+                        .map(|(&w, c)| {
+                            c.as_ref()
+                                .filter(|s| s.converged())
+                                .map(|s| ws.summary(&lane.params, w, &settings, &s.coeffs))
+                        })
+                        .collect::<Vec<_>>()
+                },
+            )
+            .flatten_iter()
             .collect();
         timings.columns_s += t.elapsed().as_secs_f64();
 
-        // Rows lane by lane, Ω ascending; the same order in every file.
+        // Rows lane by lane, Ω ascending; the same order in every file. Each lane's text and
+        // bytes are formatted in parallel, then written in order.
         let t = Instant::now();
-        let n_cols = result_columns(settings.harmonics, magnification).len();
-        let nan_values = vec!["nan".to_string(); n_cols];
-        let mut csv = String::with_capacity(summaries.len() * 64 * n_cols / 4);
-        let mut columns: Vec<Vec<f64>> = vec![Vec::with_capacity(summaries.len()); fields.len()];
-        for (lane_no, lane) in lanes.iter().enumerate() {
-            let value = values[l0 + lane_no];
-            for (i, (&w, cell)) in grid.iter().zip(&lane.cells).enumerate() {
-                let sol = cell.as_ref().expect("every cell of a lane is solved");
-                let summary = &summaries[lane_no * n_omega + i];
-                let conv = summary.is_some();
-                csv.push_str(&num(w));
-                csv.push(',');
-                csv.push_str(&num(value));
-                csv.push(',');
-                csv.push_str(if conv { "true" } else { "false" });
-                csv.push(',');
-                csv.push_str(&sol.iterations.to_string());
-                let vals = match summary {
-                    Some(s) => result_values(s, magnification),
-                    None => nan_values.clone(),
-                };
-                for v in &vals {
+        let formatted: Vec<(String, Vec<Vec<u8>>, usize)> = lanes
+            .par_iter()
+            .enumerate()
+            .map(|(lane_no, lane)| {
+                let value = num(values[l0 + lane_no]);
+                let mut csv = String::with_capacity(n_omega * 24 * (fields.len() + 2));
+                let mut bytes: Vec<Vec<u8>> = fields
+                    .iter()
+                    .map(|(_, d)| Vec::with_capacity(n_omega * d.size()))
+                    .collect();
+                let mut converged = 0;
+                for (i, (&w, cell)) in grid.iter().zip(&lane.cells).enumerate() {
+                    let sol = cell.as_ref().expect("every cell of a lane is solved");
+                    let summary = &summaries[lane_no * n_omega + i];
+                    let conv = summary.is_some();
+                    converged += conv as usize;
+                    let numbers = match summary {
+                        Some(s) => summary_numbers(s, magnification),
+                        None => vec![f64::NAN; fields.len() - 2],
+                    };
+                    csv.push_str(&num(w));
                     csv.push(',');
-                    csv.push_str(v);
-                }
-                csv.push('\n');
-                columns[0].push(conv as u8 as f64);
-                columns[1].push(sol.iterations as f64);
-                match summary {
-                    Some(s) => {
-                        for (k, x) in summary_numbers(s, magnification).into_iter().enumerate() {
-                            columns[2 + k].push(x);
-                        }
+                    csv.push_str(&value);
+                    csv.push_str(if conv { ",true," } else { ",false," });
+                    csv.push_str(&sol.iterations.to_string());
+                    for &x in &numbers {
+                        csv.push(',');
+                        csv.push_str(&num(x));
                     }
-                    None => {
-                        for c in columns.iter_mut().skip(2) {
-                            c.push(f64::NAN);
-                        }
+                    csv.push('\n');
+                    bytes[0].push(conv as u8);
+                    bytes[1].extend_from_slice(&(sol.iterations as u32).to_le_bytes());
+                    for (b, x) in bytes[2..].iter_mut().zip(&numbers) {
+                        b.extend_from_slice(&x.to_le_bytes());
                     }
                 }
-                state.converged += conv as usize;
+                (csv, bytes, converged)
+            })
+            .collect();
+        for (csv, bytes, converged) in &formatted {
+            files[0]
+                .out
+                .write_all(csv.as_bytes())
+                .map_err(|e| Error::io(&files[0].partial, e))?;
+            for (file, b) in files[1..].iter_mut().zip(bytes) {
+                file.out
+                    .write_all(b)
+                    .map_err(|e| Error::io(&file.partial, e))?;
             }
+            state.converged += converged;
         }
-        files[0]
-            .out
-            .write_all(csv.as_bytes())
-            .map_err(|e| Error::io(&files[0].partial, e))?;
-        for ((file, (_, dtype)), col) in files[1..].iter_mut().zip(&fields).zip(&columns) {
-            let path = file.partial.clone();
-            let mut s = NpyStream::resume(&mut file.out, *dtype);
-            for &x in col {
-                s.push(x).map_err(|e| Error::io(&path, e))?;
-            }
-        }
-        for f in &mut files {
-            let len = f.sync()?;
-            state.lengths.insert(f.name.clone(), len);
+        drop(formatted);
+        // Durable before the progress file says so; the syncs run in parallel (they wait on
+        // the disk, not the CPU).
+        let lengths: Vec<Result<u64>> = files.par_iter_mut().map(|f| f.sync()).collect();
+        for (f, len) in files.iter().zip(lengths) {
+            state.lengths.insert(f.name.clone(), len?);
         }
         state.lanes_written = l1;
         state.batches += stats.batches;
         state.batch_points += stats.batch_points;
         state.subdivided += stats.subdivided;
         state.robust_starts += stats.robust_starts;
+        state.restarts += lanes.iter().map(|l| l.restarts).sum::<usize>();
         write_json(&progress_path, &state)?;
         timings.write_s += t.elapsed().as_secs_f64();
         let flow = observer(AtlasProgress {
@@ -805,6 +834,7 @@ pub fn run_atlas(
         },
         subdivided: state.subdivided,
         robust_starts: state.robust_starts,
+        restarts: state.restarts,
     };
     timings.write_s += t.elapsed().as_secs_f64();
     timings.total_s = t_all.elapsed().as_secs_f64();
@@ -831,6 +861,72 @@ pub fn run_atlas(
     // No temporary of write_json may stay behind if it was interrupted before.
     let _ = std::fs::remove_file(temp_path(&progress_path));
     Ok(AtlasOutcome::Finished { counts, timings })
+}
+
+/// Reused buffers for the result columns of many cells: the same computation as
+/// [`Summary::from_coeffs`] (through [`crate::results::Waveforms::from_coeffs`]), without
+/// planning an FFT and allocating per cell. The atlas test pins the two to each other.
+struct ColumnScratch {
+    aft: Aft,
+    ws: AftScratch,
+    tmp: Vec<f64>,
+    c: Vec<f64>,
+    b: Vec<f64>,
+    v: Vec<f64>,
+    tf: Vec<f64>,
+    d1p: Vec<f64>,
+    d2: Vec<f64>,
+}
+
+impl ColumnScratch {
+    fn new(settings: &HbmSettings) -> Self {
+        let aft = Aft::new(settings.samples);
+        let ws = aft.scratch();
+        let (dim, n) = (settings.n_coeffs(), settings.samples);
+        ColumnScratch {
+            aft,
+            ws,
+            tmp: vec![0.0; dim],
+            c: vec![0.0; dim],
+            b: vec![0.0; dim],
+            v: vec![0.0; n],
+            tf: vec![0.0; n],
+            d1p: vec![0.0; n],
+            d2: vec![0.0; n],
+        }
+    }
+
+    fn summary(
+        &mut self,
+        params: &Params,
+        omega: f64,
+        settings: &HbmSettings,
+        coeffs: &[f64],
+    ) -> Summary {
+        let ops = Operators::new(params, omega, settings);
+        // v = Δ·P·a and T_f = f(v); c = Δ⁺ T_f.
+        Operators::apply(&ops.p, coeffs, &mut self.tmp);
+        self.aft.synthesize(&self.tmp, &mut self.v, &mut self.ws);
+        for (t, &x) in self.tf.iter_mut().zip(&self.v) {
+            *t = ops.law.force(x);
+        }
+        self.aft.analyze(&self.tf, &mut self.c, &mut self.ws);
+        // d1p = V·a; δ2 = S·a + T·c.
+        Operators::apply(&ops.d1p, coeffs, &mut self.tmp);
+        self.aft.synthesize(&self.tmp, &mut self.d1p, &mut self.ws);
+        Operators::apply(&ops.s, coeffs, &mut self.b);
+        Operators::apply_add(&ops.t, &self.c, &mut self.b);
+        self.aft.synthesize(&self.b, &mut self.d2, &mut self.ws);
+        Summary::from_samples(
+            &self.d1p,
+            &self.d2,
+            &self.tf,
+            &self.b,
+            Law::of(params).stick_threshold(),
+            params.system,
+            params.tp,
+        )
+    }
 }
 
 /// The result columns as numbers, in the order of [`result_columns`].

@@ -164,7 +164,8 @@ impl Tracker {
     }
 
     /// The sweep's retries for a step whose predicted solve `sol` failed: the last solution
-    /// itself as the guess, then the step from the last converged point in 2, 4, ... 64 parts.
+    /// itself as the guess, then the step from the last converged point in 2, 4, ... 64 parts,
+    /// then a fresh robust start at Ω (a jump off a fold: `restarted`).
     /// `subdivided` counts the steps that needed the subdivision.
     pub fn repair(
         &self,
@@ -174,12 +175,18 @@ impl Tracker {
         omega: f64,
         mut sol: Solution,
         subdivided: &mut usize,
-    ) -> Result<Solution> {
+    ) -> Result<Step> {
         if sol.converged() {
-            return Ok(sol);
+            return Ok(Step {
+                solution: sol,
+                restarted: false,
+            });
         }
         let Some((w_last, a_last)) = &self.last else {
-            return Ok(sol);
+            return Ok(Step {
+                solution: sol,
+                restarted: false,
+            });
         };
         if self.prev.is_some() {
             sol = solve_one(newton, ev, params, omega, a_last)?;
@@ -205,16 +212,37 @@ impl Tracker {
                 }
             }
         }
-        Ok(sol)
+        let mut restarted = false;
+        if !sol.converged() {
+            let (s, _) = robust_start(newton, ev, params, omega)?;
+            if s.converged() {
+                sol = s;
+                restarted = true;
+            }
+        }
+        Ok(Step {
+            solution: sol,
+            restarted,
+        })
     }
 
-    /// Takes the step's final solution into the state.
-    pub fn record(&mut self, omega: f64, sol: &Solution) {
+    /// Takes the step's final solution into the state. After a restart the secant through
+    /// the old branch would mislead, so only the new point is kept.
+    pub fn record(&mut self, omega: f64, sol: &Solution, restarted: bool) {
         if sol.converged() {
-            self.prev = self.last.take();
+            let last = self.last.take();
+            self.prev = if restarted { None } else { last };
             self.last = Some((omega, sol.coeffs.clone()));
         }
     }
+}
+
+/// The outcome of one continuation step.
+#[derive(Debug, Clone)]
+pub struct Step {
+    pub solution: Solution,
+    /// Continuation failed and the point was solved afresh ([`SweepPoint::restarted`]).
+    pub restarted: bool,
 }
 
 /// Settings of a coarse-fine sweep.
@@ -282,7 +310,8 @@ pub struct CoarseFineCounts {
 pub struct CoarseFineResult {
     /// The primary results: the sequential sweep's, in its order (legs concatenated).
     pub sweep: SweepResult,
-    /// Other converged solutions at the same Ω as a primary point (another branch).
+    /// Other converged solutions at the same Ω as a primary point (another branch), sorted by
+    /// Ω; `branch` is the direction of the leg or probe that found them.
     pub alternates: Vec<SweepPoint>,
     /// The Ω intervals with alternates, merged over contiguous fine points.
     pub multiplicities: Vec<Multiplicity>,
@@ -317,15 +346,18 @@ fn sequential_legs(
         out[seg.indices[0]].push((seg.branch, s0));
         for &i in &seg.indices[1..] {
             let w = grid[i];
-            let sol = match tr.predict(w) {
+            let step = match tr.predict(w) {
                 Some(g) => {
                     let s = solve_one(newton, ev, params, w, &g)?;
                     tr.repair(newton, ev, params, w, s, &mut subdivided)?
                 }
-                None => robust_start(newton, ev, params, w)?.0,
+                None => Step {
+                    solution: robust_start(newton, ev, params, w)?.0,
+                    restarted: true,
+                },
             };
-            tr.record(w, &sol);
-            out[i].push((seg.branch, sol));
+            tr.record(w, &step.solution, step.restarted);
+            out[i].push((seg.branch, step.solution));
         }
     }
     Ok(out)
@@ -452,7 +484,7 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
             let mut ok = true;
             for &k in &seg.indices[from..j] {
                 match conv(k) {
-                    Some(sol) => tr.record(grid[k], sol),
+                    Some(sol) => tr.record(grid[k], sol, false),
                     None => ok = false,
                 }
             }
@@ -499,11 +531,14 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
             method,
         });
         let mut tr = Tracker::start(w0, &s0);
-        let mut sols: Vec<Solution> = Vec::with_capacity(seg.indices.len());
-        sols.push(s0);
+        let mut sols: Vec<Step> = Vec::with_capacity(seg.indices.len());
+        sols.push(Step {
+            solution: s0,
+            restarted: false,
+        });
         for j in 1..seg.indices.len() {
             let w = grid[seg.indices[j]];
-            let sol = match tr.predict(w) {
+            let step = match tr.predict(w) {
                 Some(g) => {
                     let batched = predicted[s][j]
                         .take()
@@ -522,13 +557,20 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
                 }
                 None => {
                     counts.replay_sequential += 1;
-                    robust_start(&mut newton, ev, &params, w)?.0
+                    Step {
+                        solution: robust_start(&mut newton, ev, &params, w)?.0,
+                        restarted: true,
+                    }
                 }
             };
-            tr.record(w, &sol);
-            sols.push(sol);
+            tr.record(w, &step.solution, step.restarted);
+            sols.push(step);
         }
-        for (&i, sol) in seg.indices.iter().zip(sols) {
+        for (&i, step) in seg.indices.iter().zip(sols) {
+            let Step {
+                solution: sol,
+                restarted,
+            } = step;
             if sol.converged() {
                 primary[i].push((seg.branch, sol.coeffs.clone()));
             }
@@ -539,6 +581,7 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
                         omega: grid[i],
                         branch: seg.branch,
                         solution: b,
+                        restarted: false,
                     });
                     alt_at[i] = true;
                 }
@@ -547,6 +590,7 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
                 omega: grid[i],
                 branch: seg.branch,
                 solution: sol,
+                restarted,
             });
         }
     }
@@ -613,6 +657,7 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
                         omega: grid[i],
                         branch,
                         solution: sol,
+                        restarted: false,
                     });
                     alt_at[i] = true;
                 }
@@ -653,6 +698,74 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
         counts,
         timings,
     })
+}
+
+/// How `stickslip sweep` solves its grid.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Strategy {
+    /// One point after the other ([`crate::sweep::sweep`]).
+    #[default]
+    Sequential,
+    /// A coarse continuation, then every fine point in batches ([`coarse_fine`]).
+    CoarseFine,
+}
+
+/// DIR/coarse_fine.json: how the batches went and where more than one solution was found.
+#[derive(Debug, Serialize)]
+struct CoarseFineReport<'a> {
+    coarse_factor: usize,
+    counts: &'a CoarseFineCounts,
+    timings: &'a CoarseFineTimings,
+    multiplicities: &'a [Multiplicity],
+    /// The rows of sweep.csv after the primary ones: other solutions at the same Ω.
+    alternate_rows: usize,
+    note: &'static str,
+}
+
+/// Runs a sweep with `strategy`. For coarse-fine, the alternates (other converged solutions at
+/// the same Ω) follow the primary rows, `DIR/coarse_fine.json` lists the multiplicities, and a
+/// warning names them on stderr (unless `quiet`).
+pub fn run_strategy(
+    strategy: Strategy,
+    ev: &mut dyn Evaluator,
+    cfg: &SweepConfig,
+    out_dir: &std::path::Path,
+    quiet: bool,
+) -> Result<SweepResult> {
+    match strategy {
+        Strategy::Sequential => crate::sweep::sweep(ev, cfg),
+        Strategy::CoarseFine => {
+            let cf_cfg = CoarseFineConfig::new(*cfg);
+            let r = coarse_fine(ev, &cf_cfg)?;
+            if !quiet && !r.multiplicities.is_empty() {
+                eprintln!(
+                    "sweep: warning: {} Omega interval(s) with two or more solutions (rows after the primary ones in sweep.csv; see coarse_fine.json):",
+                    r.multiplicities.len()
+                );
+                for m in &r.multiplicities {
+                    eprintln!(
+                        "  Omega {} .. {} ({} points)",
+                        m.omega_start, m.omega_stop, m.points
+                    );
+                }
+            }
+            crate::results::write::write_json(
+                &out_dir.join("coarse_fine.json"),
+                &CoarseFineReport {
+                    coarse_factor: cf_cfg.coarse_factor,
+                    counts: &r.counts,
+                    timings: &r.timings,
+                    multiplicities: &r.multiplicities,
+                    alternate_rows: r.alternates.len(),
+                    note: "primary rows are the sequential sweep's, point by point; alternate rows are other converged solutions at the same Omega, labelled with the direction of the leg or probe that found them",
+                },
+            )?;
+            let mut sweep = r.sweep;
+            sweep.points.extend(r.alternates);
+            Ok(sweep)
+        }
+    }
 }
 
 #[cfg(test)]

@@ -1,0 +1,135 @@
+//! `stickslip atlas`: Ω × one parameter, every cell a converged MHBM solution.
+//!
+//! Writes DIR/atlas.csv (long format), one DIR/<column>.npy grid per column ([lanes, Ω]),
+//! DIR/axis_omega.npy, DIR/axis_<name>.npy and DIR/atlas.json. See [`crate::sweep::atlas`].
+
+use super::case::{CaseFile, Problem, ProblemArgs};
+use crate::error::{Error, InvalidInput, Result};
+use crate::sweep::atlas::{run_atlas, AtlasConfig, AtlasOutcome, Vary};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::ops::ControlFlow;
+use std::path::PathBuf;
+
+#[derive(Debug, Clone, Args)]
+pub struct AtlasArgs {
+    #[command(flatten)]
+    pub problem: ProblemArgs,
+    /// The second axis, NAME=START:STOP:STEP with NAME one of tm, tp, i1, zeta, zeta1, mu-k,
+    /// alpha, sigma (or `vary` in the case file)
+    #[arg(long, allow_hyphen_values = true)]
+    pub vary: Option<String>,
+    /// Output folder: DIR/atlas.csv, DIR/<column>.npy, DIR/atlas.json
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Continue an interrupted atlas in DIR (made with the same settings): the lanes already
+    /// written are kept
+    #[arg(long)]
+    pub resume: bool,
+    /// Lanes per group: each group is solved as one batch per Omega step and written before
+    /// the next (default: as many as make about 65,536 cells)
+    #[arg(long = "group-lanes")]
+    pub group_lanes: Option<usize>,
+    /// No progress bar
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Resolves and validates the flags into an atlas configuration (no output yet).
+pub fn config(args: &AtlasArgs) -> Result<(AtlasConfig, Problem)> {
+    let problem = args.problem.resolve()?;
+    let omega = problem.range()?;
+    let from_case = match &problem.case {
+        Some(p) => CaseFile::read(p)?.vary,
+        None => None,
+    };
+    let spec = args.vary.clone().or(from_case).ok_or_else(|| {
+        InvalidInput::new(
+            "vary",
+            "missing",
+            "--vary NAME=START:STOP:STEP or `vary` in the case file",
+        )
+    })?;
+    let vary = Vary::parse(&spec, &problem.params)?;
+    let cfg = AtlasConfig {
+        params: problem.params,
+        settings: problem.settings,
+        omega,
+        direction: problem.direction,
+        vary,
+        out_dir: args.out.clone(),
+        resume: args.resume,
+        group_lanes: args.group_lanes,
+    };
+    cfg.validate()?;
+    Ok((cfg, problem))
+}
+
+pub fn run(args: &AtlasArgs) -> Result<()> {
+    let (cfg, problem) = config(args)?;
+    // Before any output: a backend that cannot start is refused here.
+    let mut evaluator = super::make_evaluator(problem.backend, &problem.settings)?;
+    let n_omega = cfg.omega.points().len();
+    let lanes = cfg.vary.values().len();
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        eprintln!(
+            "atlas: {} | Omega {} ({n_omega}) x {} {}:{}:{} ({lanes}) | {} lanes per group | backend {}",
+            problem.caption(),
+            cfg.omega,
+            cfg.vary.name,
+            cfg.vary.start,
+            cfg.vary.stop,
+            cfg.vary.step,
+            cfg.lanes_per_group(),
+            evaluator.info().name
+        );
+        let b = ProgressBar::with_draw_target(
+            Some((n_omega * lanes) as u64),
+            ProgressDrawTarget::stderr(),
+        );
+        b.set_style(
+            ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:40}] {pos}/{len} cells ({per_sec}, eta {eta}) {msg}",
+            )
+            .map_err(|e| Error::Other(e.to_string()))?
+            .progress_chars("=> "),
+        );
+        b
+    };
+    let outcome = run_atlas(evaluator.as_mut(), &cfg, &mut |p| {
+        bar.set_position(p.cells_done as u64);
+        if p.group_written {
+            bar.set_message(format!(
+                "{}/{} lanes written",
+                p.lanes_written, p.lanes_total
+            ));
+        }
+        ControlFlow::Continue(())
+    })?;
+    bar.finish_and_clear();
+    if let AtlasOutcome::Finished { counts, timings } = outcome {
+        if !args.quiet {
+            eprintln!(
+                "atlas: {} cells, {} converged, {} failed ({} lanes resumed) in {:.3} s (solve {:.3} s, columns {:.3} s, write {:.3} s) -> {}",
+                counts.cells,
+                counts.converged,
+                counts.failed,
+                counts.lanes_resumed,
+                timings.total_s,
+                timings.solve_s,
+                timings.columns_s,
+                timings.write_s,
+                cfg.out_dir.display()
+            );
+            if counts.restarts > 0 {
+                eprintln!(
+                    "atlas: {} steps restarted after a failed continuation (folds: the response may be multi-valued there)",
+                    counts.restarts
+                );
+            }
+        }
+    }
+    Ok(())
+}
