@@ -417,6 +417,9 @@ pub fn same_solution(a: &[f64], b: &[f64]) -> bool {
     distance(a, b) <= SAME_SOLUTION * (1.0 + norm(a))
 }
 
+/// A batched replay step: the predictor it was solved from, and the solution.
+type Predicted = (Vec<f64>, Solution);
+
 /// A fine sweep through batches; see the module documentation.
 pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<CoarseFineResult> {
     let t_all = Instant::now();
@@ -503,7 +506,7 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
     }
     let pred_sols = newton.solve(ev, &points, &guesses)?;
     counts.replay_iterations = pred_sols.iter().map(|s| s.iterations).sum();
-    let mut predicted: Vec<Vec<Option<(Vec<f64>, Solution)>>> = segments
+    let mut predicted: Vec<Vec<Option<Predicted>>> = segments
         .iter()
         .map(|seg| vec![None; seg.indices.len()])
         .collect();
