@@ -577,3 +577,93 @@ fn the_commands_end_to_end() {
         std::fs::remove_dir_all(&d).unwrap();
     }
 }
+
+/// The same atlas and coarse-fine sweep through the WGSL evaluator (f32, polished in f64 on
+/// the host): where no adapter exists this prints a notice and passes, unless
+/// STICKSLIP_REQUIRE_GPU=1 (CI, with Mesa's lavapipe).
+#[cfg(feature = "gpu")]
+#[test]
+fn atlas_and_coarse_fine_through_the_gpu_evaluator() {
+    use std::io::Write;
+    let required = std::env::var("STICKSLIP_REQUIRE_GPU").is_ok_and(|v| v == "1");
+    let mut gpu = match stickslip::eval::gpu::GpuEvaluator::best(true) {
+        Ok(Some(g)) => g,
+        Ok(None) => {
+            assert!(
+                !required,
+                "STICKSLIP_REQUIRE_GPU=1 but no wgpu adapter was found"
+            );
+            let _ = writeln!(
+                std::io::stderr(),
+                "notice: no wgpu adapter, GPU atlas test skipped"
+            );
+            return;
+        }
+        Err(e) => {
+            assert!(
+                !required,
+                "STICKSLIP_REQUIRE_GPU=1 but the GPU is unusable: {e}"
+            );
+            let _ = writeln!(
+                std::io::stderr(),
+                "notice: GPU unusable ({e}), test skipped"
+            );
+            return;
+        }
+    };
+    assert!(gpu.needs_polish());
+    let dir_cpu = tmp("gpu-ref");
+    let dir_gpu = tmp("gpu");
+    run(&small_atlas(&dir_cpu, None, false));
+    let AtlasOutcome::Finished { counts, .. } =
+        run_atlas(&mut gpu, &small_atlas(&dir_gpu, None, false), &mut |_| {
+            ControlFlow::Continue(())
+        })
+        .unwrap()
+    else {
+        panic!("not interrupted")
+    };
+    assert_eq!(counts.converged, 205);
+    let a = Table::read(&dir_cpu.join("atlas.csv")).unwrap();
+    let b = Table::read(&dir_gpu.join("atlas.csv")).unwrap();
+    for name in ["d2_rms", "d1p_max", "d2_amp_1", "tf_min"] {
+        let (x, y) = (a.f64_column(name).unwrap(), b.f64_column(name).unwrap());
+        for (i, (p, q)) in x.iter().zip(&y).enumerate() {
+            // Both are f64 Newton solutions to ε = 1e-10 (the device's polished in f64 on the
+            // host) of the same branch: the 1e-8 for polished solutions.
+            assert!(
+                (p - q).abs() <= 1e-8 * (1.0 + p.abs()),
+                "{name} row {i}: cpu {p}, gpu {q}"
+            );
+        }
+    }
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir_gpu.join("atlas.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["backend"]["kind"], "gpu");
+
+    let cfg = SweepConfig {
+        params: Params::default(),
+        settings: HbmSettings::default(),
+        range: OmegaRange::new(0.12, 1.0, 0.002).unwrap(),
+        direction: Direction::Auto,
+    };
+    let seq = sweep(&mut CpuEvaluator::new(256, 12), &cfg).unwrap();
+    let cf = coarse_fine(&mut gpu, &CoarseFineConfig::new(cfg)).unwrap();
+    let grid = cfg.range.points();
+    for ((w, x), y) in grid
+        .iter()
+        .zip(by_grid(&seq, &grid))
+        .zip(by_grid(&cf.sweep, &grid))
+    {
+        assert!(
+            (x.d2_rms - y.d2_rms).abs() <= 1e-6,
+            "Ω = {w}: {} vs {}",
+            x.d2_rms,
+            y.d2_rms
+        );
+    }
+    for d in [dir_cpu, dir_gpu] {
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+}

@@ -12,6 +12,7 @@
 //! `resume` truncates the partial files to the recorded lengths and goes on with the next group.
 
 use crate::error::{Error, InvalidInput, Result};
+use crate::eval::cpu::CpuEvaluator;
 use crate::eval::{BackendInfo, Evaluator, Point};
 use crate::hbm::aft::{Aft, AftScratch};
 use crate::model::{Law, Operators};
@@ -20,7 +21,7 @@ use crate::params::{FrictionKind, HbmSettings, OmegaRange, Params, System};
 use crate::results::npy::{self, Dtype};
 use crate::results::write::{num, result_columns, temp_path, write_json};
 use crate::results::Summary;
-use crate::sweep::coarse_fine::{plan, Segment, Tracker};
+use crate::sweep::coarse_fine::{plan, single_point_evaluator, solve_batch, Segment, Tracker};
 use crate::sweep::{robust_start, Direction};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -530,6 +531,7 @@ struct GroupStats {
 
 fn solve_group(
     ev: &mut dyn Evaluator,
+    cpu: &mut CpuEvaluator,
     newton: &mut Newton,
     lanes: &mut [Lane],
     grid: &[f64],
@@ -563,11 +565,12 @@ fn solve_group(
         if who.is_empty() {
             return Ok(ControlFlow::Continue(stats));
         }
-        let sols = newton.solve(ev, &points, &guesses)?;
+        let sols = solve_batch(newton, &mut *ev, cpu, &points, &guesses)?;
         stats.batches += 1;
         stats.batch_points += points.len();
+        let one = single_point_evaluator(&mut *ev, cpu);
         for ((l, kind), sol) in who.iter().zip(kinds).zip(sols) {
-            let (sub, robust) = lanes[*l].complete(kind, sol, grid, newton, ev)?;
+            let (sub, robust) = lanes[*l].complete(kind, sol, grid, newton, &mut *one)?;
             stats.subdivided += sub;
             stats.robust_starts += robust as usize;
         }
@@ -658,6 +661,8 @@ pub fn run_atlas(
     let lanes_resumed = state.lanes_written;
 
     let mut newton = Newton::new(cfg.settings);
+    // The f64 twin for single-point retries and the polish of a single-precision evaluator.
+    let mut cpu = CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics);
     let mut timings = AtlasTimings::default();
     let cells_total = n_lanes * n_omega;
     let mut cells_done = state.lanes_written * n_omega;
@@ -684,7 +689,7 @@ pub fn run_atlas(
             })
             .collect();
         let lanes_written = state.lanes_written;
-        let flow = solve_group(ev, &mut newton, &mut lanes, &grid, |k| {
+        let flow = solve_group(ev, &mut cpu, &mut newton, &mut lanes, &grid, |k| {
             cells_done += k;
             observer(AtlasProgress {
                 cells_done: cells_done.min(cells_total),

@@ -20,6 +20,8 @@
 
 use crate::analytic::stick;
 use crate::error::Result;
+use crate::eval::backend::solve_polished;
+use crate::eval::cpu::CpuEvaluator;
 use crate::eval::{Evaluator, Point};
 use crate::linalg::norm;
 use crate::newton::{Newton, Solution};
@@ -122,6 +124,41 @@ pub fn solve_one(
         params: *params,
     }];
     Ok(newton.solve(ev, &pt, guess)?.remove(0))
+}
+
+/// One Newton batch on `ev`. A single-precision (device) evaluator solves with ε raised to
+/// [`crate::eval::backend::DEVICE_TOL`] and its solutions are polished in f64 on `cpu`
+/// ([`crate::eval::backend::solve_polished`]), so that what is kept is f64-accurate.
+pub fn solve_batch(
+    newton: &mut Newton,
+    ev: &mut dyn Evaluator,
+    cpu: &mut CpuEvaluator,
+    points: &[Point],
+    guesses: &[f64],
+) -> Result<Vec<Solution>> {
+    if ev.needs_polish() {
+        let settings = newton.settings;
+        Ok(solve_polished(ev, cpu, &settings, points, guesses)?
+            .into_iter()
+            .map(|p| p.solution)
+            .collect())
+    } else {
+        newton.solve(ev, points, guesses)
+    }
+}
+
+/// The evaluator for single-point work (starts, retries, the coarse legs): `ev` itself in
+/// f64, the CPU twin where `ev` is single precision (one point is no work for a device, and
+/// the sequential sweep's own steps are f64).
+pub fn single_point_evaluator<'a>(
+    ev: &'a mut dyn Evaluator,
+    cpu: &'a mut CpuEvaluator,
+) -> &'a mut dyn Evaluator {
+    if ev.needs_polish() {
+        cpu
+    } else {
+        ev
+    }
 }
 
 /// The state of a continuation along one leg: the last two converged points. It reproduces
@@ -426,6 +463,13 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
     let params = cfg.sweep.params;
     let settings = cfg.sweep.settings;
     let mut newton = Newton::new(settings);
+    let mut cpu = CpuEvaluator::new(settings.samples, settings.harmonics);
+    // Single-point work; reborrowed per call so that `ev` stays free for the batches.
+    macro_rules! one {
+        () => {
+            single_point_evaluator(&mut *ev, &mut cpu)
+        };
+    }
     let grid = cfg.sweep.range.points();
     let n = grid.len();
     let mut timings = CoarseFineTimings::default();
@@ -440,7 +484,7 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
     let coarse_grid: Vec<f64> = coarse_idx.iter().map(|&i| grid[i]).collect();
     counts.coarse_points = coarse_grid.len();
     let coarse_segments = plan(cfg.sweep.direction, &coarse_grid, &params);
-    let coarse = sequential_legs(&mut newton, ev, &params, &coarse_grid, &coarse_segments)?;
+    let coarse = sequential_legs(&mut newton, one!(), &params, &coarse_grid, &coarse_segments)?;
     timings.coarse_s = t.elapsed().as_secs_f64();
 
     // 2. Every fine point of every leg in one batch, from the interpolated coarse branch.
@@ -461,7 +505,7 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
             }
         }
     }
-    let sols = newton.solve(ev, &points, &guesses)?;
+    let sols = solve_batch(&mut newton, ev, &mut cpu, &points, &guesses)?;
     // batch[leg][fine index]
     let mut batch: Vec<Vec<Option<Solution>>> = vec![vec![None; n]; segments.len()];
     for ((s, i), sol) in jobs.into_iter().zip(sols) {
@@ -504,7 +548,7 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
             pred_guesses.push(g);
         }
     }
-    let pred_sols = newton.solve(ev, &points, &guesses)?;
+    let pred_sols = solve_batch(&mut newton, ev, &mut cpu, &points, &guesses)?;
     counts.replay_iterations = pred_sols.iter().map(|s| s.iterations).sum();
     let mut predicted: Vec<Vec<Option<Predicted>>> = segments
         .iter()
@@ -526,7 +570,7 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
     for (s, seg) in segments.iter().enumerate() {
         let i0 = seg.indices[0];
         let w0 = grid[i0];
-        let (s0, method) = robust_start(&mut newton, ev, &params, w0)?;
+        let (s0, method) = robust_start(&mut newton, one!(), &params, w0)?;
         starts.push(StartInfo {
             branch: seg.branch,
             omega: w0,
@@ -553,15 +597,15 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
                         }
                         None => {
                             counts.replay_sequential += 1;
-                            solve_one(&mut newton, ev, &params, w, &g)?
+                            solve_one(&mut newton, one!(), &params, w, &g)?
                         }
                     };
-                    tr.repair(&mut newton, ev, &params, w, first, &mut subdivided)?
+                    tr.repair(&mut newton, one!(), &params, w, first, &mut subdivided)?
                 }
                 None => {
                     counts.replay_sequential += 1;
                     Step {
-                        solution: robust_start(&mut newton, ev, &params, w)?.0,
+                        solution: robust_start(&mut newton, one!(), &params, w)?.0,
                         restarted: true,
                     }
                 }
@@ -611,7 +655,8 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
             if probe_segments == coarse_segments {
                 continue; // the primary coarse sweep already is this probe
             }
-            let probe = sequential_legs(&mut newton, ev, &params, &coarse_grid, &probe_segments)?;
+            let probe =
+                sequential_legs(&mut newton, one!(), &params, &coarse_grid, &probe_segments)?;
             let branch = probe_segments[0].branch;
             // Coarse points where the probe found a solution that is no primary one.
             let differs: Vec<bool> = (0..coarse_idx.len())
@@ -644,7 +689,7 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
             }
         }
         if !points.is_empty() {
-            let sols = newton.solve(ev, &points, &guesses)?;
+            let sols = solve_batch(&mut newton, ev, &mut cpu, &points, &guesses)?;
             for ((i, branch), sol) in jobs.into_iter().zip(sols) {
                 if !sol.converged() {
                     continue;
