@@ -26,6 +26,7 @@ use crate::sweep::{robust_start, Direction};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
+use std::fmt::Write as _;
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::ops::ControlFlow;
@@ -753,14 +754,14 @@ pub fn run_atlas(
                         Some(s) => summary_numbers(s, magnification),
                         None => vec![f64::NAN; fields.len() - 2],
                     };
-                    csv.push_str(&num(w));
+                    push_num(&mut csv, w);
                     csv.push(',');
                     csv.push_str(&value);
                     csv.push_str(if conv { ",true," } else { ",false," });
-                    csv.push_str(&sol.iterations.to_string());
+                    let _ = write!(csv, "{}", sol.iterations);
                     for &x in &numbers {
                         csv.push(',');
-                        csv.push_str(&num(x));
+                        push_num(&mut csv, x);
                     }
                     csv.push('\n');
                     bytes[0].push(conv as u8);
@@ -934,6 +935,15 @@ impl ColumnScratch {
     }
 }
 
+/// Appends [`num`]`(x)` without allocating: the same text as sweep.csv's numbers.
+fn push_num(out: &mut String, x: f64) {
+    if x.is_finite() {
+        let _ = write!(out, "{x:?}");
+    } else {
+        out.push_str("nan");
+    }
+}
+
 /// The result columns as numbers, in the order of [`result_columns`].
 pub fn summary_numbers(s: &Summary, magnification: bool) -> Vec<f64> {
     let mut v = vec![
@@ -959,6 +969,24 @@ pub fn summary_numbers(s: &Summary, magnification: bool) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn numbers_print_as_in_sweep_csv() {
+        for x in [
+            0.0,
+            -0.0,
+            1.0,
+            0.1 + 0.2,
+            1e-7,
+            123456.789,
+            f64::NAN,
+            f64::INFINITY,
+        ] {
+            let mut s = String::new();
+            push_num(&mut s, x);
+            assert_eq!(s, num(x));
+        }
+    }
 
     #[test]
     fn vary_parses_and_refuses() {
