@@ -5,6 +5,8 @@ pub mod boundary;
 pub mod case;
 pub mod harmonics;
 pub mod sweep;
+pub mod time;
+pub mod validate;
 
 use crate::error::{Error, Result};
 use crate::eval::{cpu::CpuEvaluator, Evaluator};
@@ -29,6 +31,10 @@ pub enum Commands {
     Sweep(sweep::SweepArgs),
     /// The stick-slip boundaries (eq. 33-37) and the pure-stick intervals
     Boundary(boundary::BoundaryArgs),
+    /// Time histories at one Omega: MHBM, tanh integration, exact Coulomb (DIR/time.csv)
+    Time(time::TimeArgs),
+    /// MHBM against time integration at a list of Omega (DIR/validate.md, DIR/validate.json)
+    Validate(validate::ValidateArgs),
     /// Omega x one parameter (--vary NAME=START:STOP:STEP): DIR/atlas.csv, DIR/*.npy, DIR/atlas.json
     Atlas(atlas::AtlasArgs),
     /// The harmonic map of Fig. 16 on a fine grid: DIR/harmonics.csv, .npy, .json
@@ -40,6 +46,8 @@ pub fn run(cli: &Cli) -> Result<()> {
     match &cli.command {
         Commands::Sweep(a) => sweep::run(a),
         Commands::Boundary(a) => boundary::run(a),
+        Commands::Time(a) => time::run(a),
+        Commands::Validate(a) => validate::run(a),
         Commands::Atlas(a) => atlas::run(a),
         Commands::Harmonics(a) => harmonics::run(a),
     }
