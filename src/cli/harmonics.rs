@@ -35,7 +35,7 @@ pub struct HarmonicsArgs {
     /// Output folder: DIR/harmonics.csv, DIR/harmonics.npy, DIR/harmonics.json
     #[arg(long)]
     pub out: PathBuf,
-    /// The coarse continuation takes every K-th point of the grid (default 10)
+    /// The coarse continuation takes every K-th point of the grid
     #[arg(long = "coarse-factor", default_value_t = 10)]
     pub coarse_factor: usize,
     /// No progress output
