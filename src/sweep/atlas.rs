@@ -971,6 +971,29 @@ mod tests {
     use super::*;
 
     #[test]
+    fn columns_equal_summary_from_coeffs_for_every_system() {
+        // A pure function of (params, Ω, a): the reused-buffer form must be the same numbers.
+        let settings = HbmSettings::default();
+        let mut ws = ColumnScratch::new(&settings);
+        let coeffs: Vec<f64> = (0..settings.n_coeffs())
+            .map(|i| ((i * 7919) % 13) as f64 * 0.05 - 0.3)
+            .collect();
+        for system in System::ALL {
+            for friction in [FrictionKind::Tanh, FrictionKind::Decaying] {
+                let p = Params {
+                    system,
+                    friction,
+                    mu_k: 0.7,
+                    ..Params::default()
+                };
+                let a = ws.summary(&p, 0.37, &settings, &coeffs);
+                let b = Summary::from_coeffs(&p, 0.37, &settings, &coeffs);
+                assert_eq!(a, b, "{system:?} {friction:?}");
+            }
+        }
+    }
+
+    #[test]
     fn numbers_print_as_in_sweep_csv() {
         for x in [
             0.0,
