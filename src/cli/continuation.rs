@@ -46,18 +46,18 @@ impl Continuation {
 /// The continuation flags of `sweep`.
 #[derive(Debug, Clone, Default, Args)]
 pub struct ContinuationArgs {
-    /// arclength (default: traces folds and every branch, with stability) | grid (the fixed
-    /// Ω grid of the paper, each point from the previous one)
+    /// grid (default: the fixed Ω grid of --omega, each point from the previous one, jumps at
+    /// folds reported) | arclength (traces folds and unstable branches; implied by --ds etc.)
     #[arg(long)]
     pub continuation: Option<String>,
     /// Arclength: the first step, in the scaled arclength (Ω range and amplitude both ~1)
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub ds: Option<f64>,
     /// Arclength: the smallest step before the curve is given up
-    #[arg(long = "ds-min", allow_negative_numbers = true)]
+    #[arg(long = "ds-min", allow_hyphen_values = true)]
     pub ds_min: Option<f64>,
     /// Arclength: the largest step (sets the density of the output curve)
-    #[arg(long = "ds-max", allow_negative_numbers = true)]
+    #[arg(long = "ds-max", allow_hyphen_values = true)]
     pub ds_max: Option<f64>,
     /// Arclength: tangent | secant
     #[arg(long)]
@@ -73,7 +73,19 @@ pub struct ContinuationArgs {
 impl ContinuationArgs {
     /// The continuation and its settings, validated.
     pub fn resolve(&self) -> std::result::Result<(Continuation, ArclengthSettings), InvalidInput> {
-        let kind = Continuation::parse(self.continuation.as_deref().unwrap_or("arclength"))?;
+        let arclength_flags = self.ds.is_some()
+            || self.ds_min.is_some()
+            || self.ds_max.is_some()
+            || self.predictor.is_some()
+            || self.max_steps.is_some();
+        // The grid is the default: its rows land on the user's Ω grid (one per direction and Ω,
+        // the sweep.csv contract), it reports where continuation had to jump at a fold, and
+        // arclength is one flag away for tracing those folds.
+        let kind = Continuation::parse(self.continuation.as_deref().unwrap_or(if arclength_flags {
+            "arclength"
+        } else {
+            "grid"
+        }))?;
         let mut s = ArclengthSettings::default();
         if let Some(v) = self.ds_max {
             s.ds_max = v;

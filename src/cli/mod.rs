@@ -1,8 +1,10 @@
 //! The command line: one file per command; `main` only parses and maps errors to exit codes.
 
+pub mod atlas;
 pub mod boundary;
 pub mod case;
 pub mod continuation;
+pub mod harmonics;
 pub mod sweep;
 pub mod time;
 pub mod validate;
@@ -34,6 +36,10 @@ pub enum Commands {
     Time(time::TimeArgs),
     /// MHBM against time integration at a list of Omega (DIR/validate.md, DIR/validate.json)
     Validate(validate::ValidateArgs),
+    /// Omega x one parameter (--vary NAME=START:STOP:STEP): DIR/atlas.csv, DIR/*.npy, DIR/atlas.json
+    Atlas(atlas::AtlasArgs),
+    /// The harmonic map of Fig. 16 on a fine grid: DIR/harmonics.csv, .npy, .json
+    Harmonics(harmonics::HarmonicsArgs),
 }
 
 /// Runs a parsed command line.
@@ -43,6 +49,8 @@ pub fn run(cli: &Cli) -> Result<()> {
         Commands::Boundary(a) => boundary::run(a),
         Commands::Time(a) => time::run(a),
         Commands::Validate(a) => validate::run(a),
+        Commands::Atlas(a) => atlas::run(a),
+        Commands::Harmonics(a) => harmonics::run(a),
     }
 }
 

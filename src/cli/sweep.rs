@@ -8,7 +8,7 @@ use crate::eval::BackendInfo;
 use crate::params::System;
 use crate::results::write::{num, result_columns, result_values, write_atomic, write_json};
 use crate::results::Summary;
-use crate::sweep::{sweep, StartInfo, SweepConfig, SweepResult};
+use crate::sweep::{StartInfo, SweepConfig, SweepResult};
 use clap::Args;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -29,6 +29,9 @@ pub struct SweepArgs {
     /// No progress output
     #[arg(long)]
     pub quiet: bool,
+    /// sequential, or coarse-fine: a coarse continuation, then every point in batches
+    #[arg(long, value_enum, default_value_t)]
+    pub strategy: crate::sweep::coarse_fine::Strategy,
 }
 
 /// A failed point, as listed in sweep.json.
@@ -214,7 +217,13 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         );
     }
     let t0 = Instant::now();
-    let result = sweep(evaluator.as_mut(), &cfg)?;
+    let result = crate::sweep::coarse_fine::run_strategy(
+        args.strategy,
+        evaluator.as_mut(),
+        &cfg,
+        &args.out,
+        args.quiet,
+    )?;
     let (stability, stability_report) = if arclength_settings.stability {
         let (s, r) = cont::grid_stability(&problem, &result);
         (Some(s), Some(r))
@@ -248,6 +257,18 @@ pub fn run(args: &SweepArgs) -> Result<()> {
             solve_s,
             args.out.display()
         );
+        if !report.restarts.is_empty() {
+            let at: Vec<String> = report
+                .restarts
+                .iter()
+                .map(|r| format!("{} ({})", r.omega, r.direction))
+                .collect();
+            eprintln!(
+                "sweep: note: continuation jumped at Omega = {}: a fold or another branch lies \
+                 there; --continuation arclength traces it, --direction both shows the hysteresis",
+                at.join(", ")
+            );
+        }
     }
     let _ = args.no_plots;
     Ok(())

@@ -7,6 +7,8 @@
 //! step subdivided; a point that still fails is kept, with converged = false.
 
 pub mod arclength;
+pub mod atlas;
+pub mod coarse_fine;
 
 use crate::analytic::{one_term::one_term, stick};
 use crate::error::Result;
