@@ -34,6 +34,7 @@
 //! [`eval::Evaluator`] trait is the only place where the backend differs.
 
 pub mod analytic;
+pub mod bench;
 pub mod error;
 pub mod eval;
 pub mod hbm;

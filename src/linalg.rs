@@ -3,8 +3,37 @@
 
 /// Factors `a` (n×n, row-major) in place as P·A = L·U; `piv` receives the row order.
 /// Returns false when a pivot is zero or not finite (singular to working precision).
+///
+/// Runs an AVX2 build of the same code where the CPU has it (detected once at run time), so
+/// the row updates go four lanes wide without asking users for `-C target-cpu`.
 pub fn lu_factor(a: &mut [f64], n: usize, piv: &mut [usize]) -> bool {
-    debug_assert_eq!(a.len(), n * n);
+    assert!(a.len() >= n * n && piv.len() >= n, "lu_factor: buffers too short for n = {n}");
+    #[cfg(target_arch = "x86_64")]
+    {
+        if avx2() {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            return unsafe { lu_factor_avx2(a, n, piv) };
+        }
+    }
+    lu_factor_generic(a, n, piv)
+}
+
+/// Whether the running CPU has AVX2 (cached by the standard library after the first call).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+pub(crate) fn avx2() -> bool {
+    std::arch::is_x86_feature_detected!("avx2")
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn lu_factor_avx2(a: &mut [f64], n: usize, piv: &mut [usize]) -> bool {
+    lu_factor_generic(a, n, piv)
+}
+
+#[inline(always)]
+fn lu_factor_generic(a: &mut [f64], n: usize, piv: &mut [usize]) -> bool {
+    let a = &mut a[..n * n];
     for (i, p) in piv.iter_mut().enumerate().take(n) {
         *p = i;
     }
@@ -31,21 +60,21 @@ pub fn lu_factor(a: &mut [f64], n: usize, piv: &mut [usize]) -> bool {
             return false;
         }
         if p != k {
-            for j in 0..n {
-                a.swap(k * n + j, p * n + j);
-            }
+            let (top, bottom) = a.split_at_mut(p * n);
+            top[k * n..k * n + n].swap_with_slice(&mut bottom[..n]);
             piv.swap(k, p);
         }
         let inv = 1.0 / a[k * n + k];
         let (top, bottom) = a.split_at_mut((k + 1) * n);
-        let row_k = &top[k * n..k * n + n];
-        for i in 0..n - k - 1 {
-            let row_i = &mut bottom[i * n..i * n + n];
+        // Only the columns right of k change: slicing them once lets the loop vectorise
+        // without bounds checks.
+        let row_k = &top[k * n + k + 1..k * n + n];
+        for row_i in bottom.chunks_exact_mut(n) {
             let l = row_i[k] * inv;
             row_i[k] = l;
             if l != 0.0 {
-                for j in k + 1..n {
-                    row_i[j] -= l * row_k[j];
+                for (x, &u) in row_i[k + 1..].iter_mut().zip(row_k) {
+                    *x -= l * u;
                 }
             }
         }
@@ -55,22 +84,19 @@ pub fn lu_factor(a: &mut [f64], n: usize, piv: &mut [usize]) -> bool {
 
 /// Solves A·x = b with the factors of [`lu_factor`]; `x` receives the solution.
 pub fn lu_solve(lu: &[f64], n: usize, piv: &[usize], b: &[f64], x: &mut [f64]) {
-    for i in 0..n {
-        x[i] = b[piv[i]];
+    let x = &mut x[..n];
+    for (xi, &p) in x.iter_mut().zip(&piv[..n]) {
+        *xi = b[p];
     }
-    for i in 0..n {
-        let mut s = x[i];
-        for j in 0..i {
-            s -= lu[i * n + j] * x[j];
-        }
-        x[i] = s;
+    for i in 1..n {
+        let row = &lu[i * n..i * n + i];
+        let s: f64 = row.iter().zip(&x[..i]).map(|(l, y)| l * y).sum();
+        x[i] -= s;
     }
     for i in (0..n).rev() {
-        let mut s = x[i];
-        for j in i + 1..n {
-            s -= lu[i * n + j] * x[j];
-        }
-        x[i] = s / lu[i * n + i];
+        let row = &lu[i * n + i + 1..i * n + n];
+        let s: f64 = row.iter().zip(&x[i + 1..]).map(|(u, y)| u * y).sum();
+        x[i] = (x[i] - s) / lu[i * n + i];
     }
 }
 

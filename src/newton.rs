@@ -9,7 +9,7 @@
 use crate::error::{Result, StopReason};
 use crate::eval::{Batch, Evaluation, Evaluator, Point};
 use crate::hbm::aft::{Aft, AftScratch};
-use crate::hbm::jacobian::{assemble, friction_matrix_fast};
+use crate::hbm::jacobian::{jacobian_direct, jacobian_fast, jacobian_scratch_len};
 use crate::linalg::{lu_factor, lu_solve, norm};
 use crate::model::Operators;
 use crate::params::HbmSettings;
@@ -40,11 +40,52 @@ impl Solution {
 const LAMBDA_MIN: f64 = 1.0 / 1024.0;
 /// Below this many points the host work runs on the calling thread.
 const PARALLEL_THRESHOLD: usize = 8;
+/// Batches up to this size keep one LU factorisation per point, so that it can be reused
+/// (5 KB per point at nh = 12; larger batches, as on a GPU, refactor every step).
+const REUSE_MAX_BATCH: usize = 4096;
+/// A factorisation is reused for the next step when the last full Newton step cut ‖R‖ by at
+/// least this factor: the iterate is then in the quadratic regime and J has moved by
+/// O(‖Δa‖), so the chord step J_old⁻¹·R contracts about as well as a fresh one.
+const REUSE_CONTRACTION: f64 = 1e-3;
+
+/// How the Jacobian of a Newton step is formed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum JacobianForm {
+    /// The fast form from the harmonics of ∂f/∂v (one FFT + O(nh²)), the default.
+    #[default]
+    Fast,
+    /// Eq. (27) as written (O(N·nh²) dense products): the reference, and benchmark (e).
+    Direct,
+}
+
+/// Counters of a [`Newton`], summed over all its solves (for benchmarks and reports).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct NewtonStats {
+    /// Points solved.
+    pub points: usize,
+    /// Residue evaluations (trial points sent to the evaluator).
+    pub evaluations: usize,
+    /// Jacobians formed and factorised.
+    pub factorizations: usize,
+    /// Steps that reused the previous factorisation of their point.
+    pub reused: usize,
+}
+
+impl NewtonStats {
+    /// Adds the counters of `other` (e.g. of the Newtons of parallel segments).
+    pub fn add(&mut self, other: &NewtonStats) {
+        self.points += other.points;
+        self.evaluations += other.evaluations;
+        self.factorizations += other.factorizations;
+        self.reused += other.reused;
+    }
+}
 
 /// Host-side buffers for the assembly and solve of one point.
 pub struct AssemblyScratch {
     gh: Vec<f64>,
-    gmat: Vec<f64>,
+    gtab: Vec<f64>,
     jac: Vec<f64>,
     piv: Vec<usize>,
     aft: AftScratch,
@@ -55,7 +96,7 @@ impl AssemblyScratch {
         let dim = 2 * nh + 1;
         AssemblyScratch {
             gh: vec![0.0; 4 * nh + 1],
-            gmat: vec![0.0; dim * dim],
+            gtab: vec![0.0; jacobian_scratch_len(nh)],
             jac: vec![0.0; dim * dim],
             piv: vec![0; dim],
             aft: aft.scratch(),
@@ -64,10 +105,8 @@ impl AssemblyScratch {
 
     /// J = A + M·G·P from the slopes ∂f/∂v at the samples. Returns the Jacobian (row-major).
     pub fn jacobian(&mut self, aft: &Aft, ops: &Operators, slopes: &[f64]) -> &[f64] {
-        let nh = ops.harmonics;
         aft.analyze(slopes, &mut self.gh, &mut self.aft);
-        friction_matrix_fast(&self.gh, nh, &mut self.gmat);
-        assemble(ops, &self.gmat, &mut self.jac);
+        jacobian_fast(ops, &self.gh, &mut self.gtab, &mut self.jac);
         &self.jac
     }
 
@@ -80,14 +119,41 @@ impl AssemblyScratch {
         r: &[f64],
         x: &mut [f64],
     ) -> bool {
-        let dim = r.len();
-        self.jacobian(aft, ops, slopes);
-        if !lu_factor(&mut self.jac, dim, &mut self.piv) {
-            return false;
-        }
-        lu_solve(&self.jac, dim, &self.piv, r, x);
-        x.iter().all(|v| v.is_finite())
+        let mut jac = std::mem::take(&mut self.jac);
+        let mut piv = std::mem::take(&mut self.piv);
+        let ok = self.factor_into(aft, ops, slopes, JacobianForm::Fast, &mut jac, &mut piv)
+            && solve_finite(&jac, &piv, r, x);
+        self.jac = jac;
+        self.piv = piv;
+        ok
     }
+
+    /// Forms J in `lu` and factors it there. False when J is singular.
+    fn factor_into(
+        &mut self,
+        aft: &Aft,
+        ops: &Operators,
+        slopes: &[f64],
+        form: JacobianForm,
+        lu: &mut [f64],
+        piv: &mut [usize],
+    ) -> bool {
+        let dim = 2 * ops.harmonics + 1;
+        match form {
+            JacobianForm::Fast => {
+                aft.analyze(slopes, &mut self.gh, &mut self.aft);
+                jacobian_fast(ops, &self.gh, &mut self.gtab, lu);
+            }
+            JacobianForm::Direct => lu.copy_from_slice(&jacobian_direct(ops, slopes)),
+        }
+        lu_factor(lu, dim, piv)
+    }
+}
+
+/// x = LU⁻¹·r; false where the result is not finite.
+fn solve_finite(lu: &[f64], piv: &[usize], r: &[f64], x: &mut [f64]) -> bool {
+    lu_solve(lu, r.len(), piv, r, x);
+    x.iter().all(|v| v.is_finite())
 }
 
 struct Slot {
@@ -101,14 +167,193 @@ struct Slot {
     last_step: f64,
     initial: bool,
     finished: Option<StopReason>,
+    /// This point's own LU factors (empty when the batch is too large to keep them).
+    lu: Vec<f64>,
+    piv: Vec<usize>,
+    /// `lu` holds the factors of J at an earlier iterate of this solve.
+    has_factor: bool,
+    /// ‖R‖ at the iterate the current step started from.
+    r_step_start: f64,
+    factorizations: usize,
+    reused: usize,
 }
 
-/// Batched Newton with reusable buffers.
+impl Slot {
+    fn empty() -> Slot {
+        Slot {
+            original: 0,
+            cur: Vec::new(),
+            r_norm: f64::INFINITY,
+            dir: Vec::new(),
+            lambda: 1.0,
+            iterations: 0,
+            evaluations: 0,
+            last_step: 0.0,
+            initial: true,
+            finished: None,
+            lu: Vec::new(),
+            piv: Vec::new(),
+            has_factor: false,
+            r_step_start: f64::INFINITY,
+            factorizations: 0,
+            reused: 0,
+        }
+    }
+
+    /// Resets for a new solve from `guess`, keeping the buffers.
+    fn reset(&mut self, original: usize, guess: &[f64], keep_factors: bool) {
+        let dim = guess.len();
+        self.original = original;
+        self.cur.clear();
+        self.cur.extend_from_slice(guess);
+        self.r_norm = f64::INFINITY;
+        self.dir.clear();
+        self.dir.resize(dim, 0.0);
+        self.lambda = 1.0;
+        self.iterations = 0;
+        self.evaluations = 0;
+        self.last_step = 0.0;
+        self.initial = true;
+        self.finished = None;
+        if keep_factors {
+            self.lu.resize(dim * dim, 0.0);
+            self.piv.resize(dim, 0);
+        } else {
+            self.lu = Vec::new();
+            self.piv = Vec::new();
+        }
+        self.has_factor = false;
+        self.r_step_start = f64::INFINITY;
+        self.factorizations = 0;
+        self.reused = 0;
+    }
+}
+
+/// What the host needs to process one point, shared by all points of a round.
+#[derive(Clone, Copy)]
+struct Rules {
+    tol: f64,
+    max_it: usize,
+    form: JacobianForm,
+    reuse: bool,
+}
+
+/// What the host does with one point after an evaluation: accept or backtrack, test eq. (30),
+/// then take the next step (fresh Jacobian, or the point's previous factorisation).
+fn process(
+    slot: &mut Slot,
+    op: &Operators,
+    trial: &mut [f64],
+    r: &[f64],
+    g: &[f64],
+    ws: &mut AssemblyScratch,
+    aft: &Aft,
+    rules: Rules,
+) {
+    let tol = rules.tol;
+    slot.evaluations += 1;
+    let rn = norm(r);
+    let finite = rn.is_finite();
+    let accept = if slot.initial {
+        true
+    } else {
+        finite && (rn <= (1.0 - 1e-4 * slot.lambda) * slot.r_norm || rn <= tol)
+    };
+    if !accept {
+        // Damp: halve the step from the accepted iterate. The factorisation that gave this
+        // direction is not trusted for the next step.
+        slot.has_factor = false;
+        slot.lambda *= 0.5;
+        if slot.lambda < LAMBDA_MIN {
+            slot.finished = Some(if finite {
+                StopReason::LineSearchFailed
+            } else {
+                StopReason::NonFinite
+            });
+            return;
+        }
+        for ((t, c), d) in trial.iter_mut().zip(&slot.cur).zip(&slot.dir) {
+            *t = c - slot.lambda * d;
+        }
+        return;
+    }
+    if !finite {
+        slot.finished = Some(StopReason::NonFinite);
+        return;
+    }
+    let full_step = !slot.initial && slot.lambda == 1.0;
+    if !slot.initial {
+        slot.last_step = slot.lambda * norm(&slot.dir);
+        slot.iterations += 1;
+    }
+    slot.cur.copy_from_slice(trial);
+    slot.r_norm = rn;
+    let was_initial = slot.initial;
+    slot.initial = false;
+    // Eq. (30): the step and the residue, both.
+    if !was_initial && slot.last_step <= tol * (1.0 + norm(&slot.cur)) && rn <= tol {
+        slot.finished = Some(StopReason::Converged);
+        return;
+    }
+    if slot.iterations >= rules.max_it {
+        slot.finished = Some(StopReason::MaxIterations);
+        return;
+    }
+    let reuse = rules.reuse
+        && slot.has_factor
+        && full_step
+        && rn <= REUSE_CONTRACTION * slot.r_step_start;
+    slot.r_step_start = rn;
+    let ok = if reuse {
+        slot.reused += 1;
+        solve_finite(&slot.lu, &slot.piv, r, &mut slot.dir)
+    } else {
+        slot.factorizations += 1;
+        if slot.lu.is_empty() {
+            let mut jac = std::mem::take(&mut ws.jac);
+            let mut piv = std::mem::take(&mut ws.piv);
+            let ok = ws.factor_into(aft, op, g, rules.form, &mut jac, &mut piv)
+                && solve_finite(&jac, &piv, r, &mut slot.dir);
+            ws.jac = jac;
+            ws.piv = piv;
+            ok
+        } else {
+            let ok = ws.factor_into(aft, op, g, rules.form, &mut slot.lu, &mut slot.piv)
+                && solve_finite(&slot.lu, &slot.piv, r, &mut slot.dir);
+            slot.has_factor = ok;
+            ok
+        }
+    };
+    if !ok {
+        slot.finished = Some(StopReason::SingularJacobian);
+        return;
+    }
+    slot.lambda = 1.0;
+    for ((t, c), d) in trial.iter_mut().zip(&slot.cur).zip(&slot.dir) {
+        *t = c - d;
+    }
+}
+
+/// Batched Newton with reusable buffers: after the first solve of a given size, solving
+/// allocates only the returned [`Solution`]s.
 pub struct Newton {
     pub settings: HbmSettings,
+    /// How Jacobians are formed ([`JacobianForm::Fast`] unless set).
+    pub jacobian: JacobianForm,
+    /// Reuse a point's factorisation for the next step once Newton converges quadratically
+    /// (see `REUSE_CONTRACTION`); true unless set. The convergence test (eq. 30) is the same
+    /// either way.
+    pub reuse_factorization: bool,
     aft: Aft,
     scratch: AssemblyScratch,
     eval: Evaluation,
+    stats: NewtonStats,
+    ops: Vec<Operators>,
+    spare_ops: Vec<Operators>,
+    pts: Vec<Point>,
+    trial: Vec<f64>,
+    slots: Vec<Slot>,
+    spare_slots: Vec<Slot>,
 }
 
 impl Newton {
@@ -117,10 +362,24 @@ impl Newton {
         let scratch = AssemblyScratch::new(&aft, settings.harmonics);
         Newton {
             settings,
+            jacobian: JacobianForm::Fast,
+            reuse_factorization: true,
             aft,
             scratch,
             eval: Evaluation::default(),
+            stats: NewtonStats::default(),
+            ops: Vec::new(),
+            spare_ops: Vec::new(),
+            pts: Vec::new(),
+            trial: Vec::new(),
+            slots: Vec::new(),
+            spare_slots: Vec::new(),
         }
+    }
+
+    /// The counters summed over every solve so far.
+    pub fn stats(&self) -> NewtonStats {
+        self.stats
     }
 
     /// Solves R(a) = 0 at every point from its guess (`guesses`: one row of 2nh+1 per point).
@@ -130,11 +389,31 @@ impl Newton {
         points: &[Point],
         guesses: &[f64],
     ) -> Result<Vec<Solution>> {
-        let ops: Vec<Operators> = points
-            .iter()
-            .map(|p| Operators::new(&p.params, p.omega, &self.settings))
-            .collect();
-        self.solve_with_ops(evaluator, points, ops, guesses)
+        let settings = self.settings;
+        self.ops.clear();
+        for p in points {
+            match self.spare_ops.pop() {
+                Some(mut op) => {
+                    op.set(&p.params, p.omega, &settings);
+                    self.ops.push(op);
+                }
+                None => self.ops.push(Operators::new(&p.params, p.omega, &settings)),
+            }
+        }
+        self.run(evaluator, points, guesses)
+    }
+
+    /// One point from one guess: [`Newton::solve`] for a batch of one.
+    pub fn solve_one(
+        &mut self,
+        evaluator: &mut dyn Evaluator,
+        point: Point,
+        guess: &[f64],
+    ) -> Result<Solution> {
+        Ok(self
+            .solve(evaluator, std::slice::from_ref(&point), guess)?
+            .pop()
+            .expect("one point gives one solution"))
     }
 
     /// As [`Newton::solve`], with operators built by the caller.
@@ -142,169 +421,137 @@ impl Newton {
         &mut self,
         evaluator: &mut dyn Evaluator,
         points: &[Point],
-        mut ops: Vec<Operators>,
+        ops: Vec<Operators>,
+        guesses: &[f64],
+    ) -> Result<Vec<Solution>> {
+        if ops.len() != points.len() {
+            return Err(crate::error::Error::WrongLength {
+                what: "operators",
+                expected: points.len(),
+                found: ops.len(),
+            });
+        }
+        self.spare_ops.append(&mut self.ops);
+        self.ops = ops;
+        self.run(evaluator, points, guesses)
+    }
+
+    /// The solve proper, on `self.ops` (one per point, already built).
+    fn run(
+        &mut self,
+        evaluator: &mut dyn Evaluator,
+        points: &[Point],
         guesses: &[f64],
     ) -> Result<Vec<Solution>> {
         let settings = self.settings;
         let dim = settings.n_coeffs();
         let n_samples = settings.samples;
         if guesses.len() != points.len() * dim {
+            self.spare_ops.append(&mut self.ops);
             return Err(crate::error::Error::WrongLength {
                 what: "initial guesses",
                 expected: points.len() * dim,
                 found: guesses.len(),
             });
         }
-        let tol = settings.tol;
-        let max_it = settings.max_iterations;
-        let mut pts: Vec<Point> = points.to_vec();
-        let mut trial: Vec<f64> = guesses.to_vec();
-        let mut slots: Vec<Slot> = (0..points.len())
-            .map(|i| Slot {
-                original: i,
-                cur: guesses[i * dim..(i + 1) * dim].to_vec(),
-                r_norm: f64::INFINITY,
-                dir: vec![0.0; dim],
-                lambda: 1.0,
-                iterations: 0,
-                evaluations: 0,
-                last_step: 0.0,
-                initial: true,
-                finished: None,
-            })
-            .collect();
+        let rules = Rules {
+            tol: settings.tol,
+            max_it: settings.max_iterations,
+            form: self.jacobian,
+            reuse: self.reuse_factorization,
+        };
+        let keep_factors = self.reuse_factorization && points.len() <= REUSE_MAX_BATCH;
+        self.pts.clear();
+        self.pts.extend_from_slice(points);
+        self.trial.clear();
+        self.trial.extend_from_slice(guesses);
+        self.spare_slots.append(&mut self.slots);
+        for i in 0..points.len() {
+            let mut slot = self.spare_slots.pop().unwrap_or_else(Slot::empty);
+            slot.reset(i, &guesses[i * dim..(i + 1) * dim], keep_factors);
+            self.slots.push(slot);
+        }
         let mut results: Vec<Option<Solution>> = vec![None; points.len()];
 
-        // What the host does with one point after an evaluation.
-        let process = |slot: &mut Slot,
-                       op: &Operators,
-                       trial: &mut [f64],
-                       r: &[f64],
-                       g: &[f64],
-                       ws: &mut AssemblyScratch,
-                       aft: &Aft| {
-            slot.evaluations += 1;
-            let rn = norm(r);
-            let finite = rn.is_finite();
-            let accept = if slot.initial {
-                true
-            } else {
-                finite && (rn <= (1.0 - 1e-4 * slot.lambda) * slot.r_norm || rn <= tol)
-            };
-            if !accept {
-                // Damp: halve the step from the accepted iterate.
-                slot.lambda *= 0.5;
-                if slot.lambda < LAMBDA_MIN {
-                    slot.finished = Some(if finite {
-                        StopReason::LineSearchFailed
-                    } else {
-                        StopReason::NonFinite
-                    });
-                    return;
-                }
-                for ((t, c), d) in trial.iter_mut().zip(&slot.cur).zip(&slot.dir) {
-                    *t = c - slot.lambda * d;
-                }
-                return;
+        let outcome = loop {
+            if self.slots.is_empty() {
+                break Ok(());
             }
-            if !finite {
-                slot.finished = Some(StopReason::NonFinite);
-                return;
-            }
-            if !slot.initial {
-                slot.last_step = slot.lambda * norm(&slot.dir);
-                slot.iterations += 1;
-            }
-            slot.cur.copy_from_slice(trial);
-            slot.r_norm = rn;
-            let was_initial = slot.initial;
-            slot.initial = false;
-            // Eq. (30): the step and the residue, both.
-            if !was_initial && slot.last_step <= tol * (1.0 + norm(&slot.cur)) && rn <= tol {
-                slot.finished = Some(StopReason::Converged);
-                return;
-            }
-            if slot.iterations >= max_it {
-                slot.finished = Some(StopReason::MaxIterations);
-                return;
-            }
-            if !ws.newton_step(aft, op, g, r, &mut slot.dir) {
-                slot.finished = Some(StopReason::SingularJacobian);
-                return;
-            }
-            slot.lambda = 1.0;
-            for ((t, c), d) in trial.iter_mut().zip(&slot.cur).zip(&slot.dir) {
-                *t = c - d;
-            }
-        };
-
-        while !slots.is_empty() {
-            let n_active = slots.len();
+            let n_active = self.slots.len();
             {
                 let batch = Batch {
                     settings: &self.settings,
-                    points: &pts,
-                    ops: &ops,
-                    coeffs: &trial,
+                    points: &self.pts,
+                    ops: &self.ops,
+                    coeffs: &self.trial,
                 };
-                evaluator.evaluate(&batch, &mut self.eval)?;
+                if let Err(e) = evaluator.evaluate(&batch, &mut self.eval) {
+                    break Err(e);
+                }
             }
+            self.stats.evaluations += n_active;
             let aft = &self.aft;
             let residues = &self.eval.residues[..n_active * dim];
             let slopes = &self.eval.slopes[..n_active * n_samples];
             if n_active < PARALLEL_THRESHOLD {
-                for (i, slot) in slots.iter_mut().enumerate() {
+                for (i, slot) in self.slots.iter_mut().enumerate() {
                     process(
                         slot,
-                        &ops[i],
-                        &mut trial[i * dim..(i + 1) * dim],
+                        &self.ops[i],
+                        &mut self.trial[i * dim..(i + 1) * dim],
                         &residues[i * dim..(i + 1) * dim],
                         &slopes[i * n_samples..(i + 1) * n_samples],
                         &mut self.scratch,
                         aft,
+                        rules,
                     );
                 }
             } else {
                 let nh = settings.harmonics;
-                slots
+                self.slots
                     .par_iter_mut()
-                    .zip(ops.par_iter())
-                    .zip(trial.par_chunks_mut(dim))
+                    .zip(self.ops.par_iter())
+                    .zip(self.trial.par_chunks_mut(dim))
                     .zip(residues.par_chunks(dim))
                     .zip(slopes.par_chunks(n_samples))
                     .for_each_init(
                         || AssemblyScratch::new(aft, nh),
-                        |ws, ((((slot, op), t), r), g)| process(slot, op, t, r, g, ws, aft),
+                        |ws, ((((slot, op), t), r), g)| process(slot, op, t, r, g, ws, aft, rules),
                     );
             }
             // Finished points leave the batch (swap-remove keeps the arrays contiguous).
             let mut i = 0;
-            while i < slots.len() {
-                if let Some(reason) = slots[i].finished {
-                    let last = slots.len() - 1;
-                    slots.swap(i, last);
-                    pts.swap(i, last);
-                    ops.swap(i, last);
+            while i < self.slots.len() {
+                if let Some(reason) = self.slots[i].finished {
+                    let last = self.slots.len() - 1;
                     if i != last {
-                        let (a, b) = trial.split_at_mut(last * dim);
+                        let (a, b) = self.trial.split_at_mut(last * dim);
                         a[i * dim..(i + 1) * dim].swap_with_slice(&mut b[..dim]);
                     }
-                    let s = slots.pop().expect("non-empty");
-                    pts.pop();
-                    ops.pop();
-                    trial.truncate(last * dim);
+                    let s = self.slots.swap_remove(i);
+                    self.pts.swap_remove(i);
+                    self.spare_ops.push(self.ops.swap_remove(i));
+                    self.trial.truncate(last * dim);
+                    self.stats.points += 1;
+                    self.stats.factorizations += s.factorizations;
+                    self.stats.reused += s.reused;
                     results[s.original] = Some(Solution {
-                        coeffs: s.cur,
+                        coeffs: s.cur.clone(),
                         iterations: s.iterations,
                         residual: s.r_norm,
                         step: s.last_step,
                         reason,
                     });
+                    self.spare_slots.push(s);
                 } else {
                     i += 1;
                 }
             }
-        }
+        };
+        // Whatever is left (after an evaluator error) goes back to the pools.
+        self.spare_ops.append(&mut self.ops);
+        self.spare_slots.append(&mut self.slots);
+        outcome?;
         Ok(results
             .into_iter()
             .map(|s| s.expect("every point finishes"))

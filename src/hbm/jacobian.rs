@@ -66,6 +66,122 @@ pub fn friction_matrix_fast(gh: &[f64], nh: usize, out: &mut [f64]) {
     }
 }
 
+/// The length of the scratch that [`jacobian_fast`] needs for nh harmonics.
+pub fn jacobian_scratch_len(nh: usize) -> usize {
+    2 * (4 * nh + 1)
+}
+
+/// J = A + M·G·P in one pass, written straight into `jac` (the LU buffer), from `gh`, the
+/// coefficients of g = ∂f/∂v up to harmonic 2nh (as for [`friction_matrix_fast`]).
+///
+/// Same entries as [`friction_matrix_fast`] followed by [`assemble`], computed 2×2 block by
+/// 2×2 block: J_mn = M_m·G_mn·P_n (+ A_m on the diagonal). The products with M or P are
+/// skipped where the model has M = 1 (simplified, Den Hartog, Duffing) or P = 1 (the
+/// torsional systems), which is exact. `scratch` has [`jacobian_scratch_len`] entries.
+pub fn jacobian_fast(ops: &Operators, gh: &[f64], scratch: &mut [f64], jac: &mut [f64]) {
+    let nh = ops.harmonics;
+    let one = |z: &rustfft::num_complex::Complex64| z.re == 1.0 && z.im == 0.0;
+    let m_one = ops.m[1..].iter().all(one);
+    let p_one = ops.p[1..].iter().all(one);
+    match (m_one, p_one) {
+        (true, true) => jacobian_blocks::<false, false>(ops, gh, nh, scratch, jac),
+        (true, false) => jacobian_blocks::<false, true>(ops, gh, nh, scratch, jac),
+        (false, true) => jacobian_blocks::<true, false>(ops, gh, nh, scratch, jac),
+        (false, false) => jacobian_blocks::<true, true>(ops, gh, nh, scratch, jac),
+    }
+}
+
+#[inline(always)]
+fn jacobian_blocks<const USE_M: bool, const USE_P: bool>(
+    ops: &Operators,
+    gh: &[f64],
+    nh: usize,
+    scratch: &mut [f64],
+    jac: &mut [f64],
+) {
+    let dim = 2 * nh + 1;
+    let k = 2 * nh;
+    assert!(gh.len() > 4 * nh && jac.len() >= dim * dim && scratch.len() >= 2 * (2 * k + 1));
+    // gc and gs over j = −2nh..=2nh: gc even, gs odd (sgn(j)·gs_|j|), so the sign factors of
+    // the block formulas become plain indexing. gc_0 = 2·g0, gs_0 = 0.
+    let (gce, gso) = scratch.split_at_mut(2 * k + 1);
+    gce[k] = 2.0 * gh[0];
+    gso[k] = 0.0;
+    for j in 1..=k {
+        gce[k + j] = gh[2 * j];
+        gce[k - j] = gh[2 * j];
+        gso[k + j] = gh[2 * j - 1];
+        gso[k - j] = -gh[2 * j - 1];
+    }
+    let m0 = ops.m[0].re;
+    let p0 = ops.p[0].re;
+    // Row 0: m0·[g0, gs_n/2, gc_n/2]·P.
+    jac[0] = m0 * gh[0] * p0 + ops.a[0].re;
+    for n in 1..=nh {
+        let x = 0.5 * m0 * gso[k + n];
+        let y = 0.5 * m0 * gce[k + n];
+        let (xs, xc) = if USE_P {
+            let p = ops.p[n];
+            (x * p.re + y * p.im, -x * p.im + y * p.re)
+        } else {
+            (x, y)
+        };
+        jac[si(n)] = xs;
+        jac[ci(n)] = xc;
+    }
+    for m in 1..=nh {
+        let (rs, rc) = (si(m) * dim, ci(m) * dim);
+        let mm = ops.m[m];
+        // Column 0: M_m·[gs_m, gc_m]·p0.
+        let (s, c) = (gso[k + m], gce[k + m]);
+        let (s, c) = if USE_M {
+            (mm.re * s - mm.im * c, mm.im * s + mm.re * c)
+        } else {
+            (s, c)
+        };
+        jac[rs] = s * p0;
+        jac[rc] = c * p0;
+        for n in 1..=nh {
+            let (gd_c, gd_s) = (gce[k + m - n], gso[k + m - n]);
+            let (gp_c, gp_s) = (gce[k + m + n], gso[k + m + n]);
+            let ss = 0.5 * (gd_c - gp_c);
+            let sc = 0.5 * (gp_s + gd_s);
+            let cs = 0.5 * (gp_s - gd_s);
+            let cc = 0.5 * (gd_c + gp_c);
+            let (x00, x01, x10, x11) = if USE_M {
+                (
+                    mm.re * ss - mm.im * cs,
+                    mm.re * sc - mm.im * cc,
+                    mm.im * ss + mm.re * cs,
+                    mm.im * sc + mm.re * cc,
+                )
+            } else {
+                (ss, sc, cs, cc)
+            };
+            let (y00, y01, y10, y11) = if USE_P {
+                let p = ops.p[n];
+                (
+                    x00 * p.re + x01 * p.im,
+                    -x00 * p.im + x01 * p.re,
+                    x10 * p.re + x11 * p.im,
+                    -x10 * p.im + x11 * p.re,
+                )
+            } else {
+                (x00, x01, x10, x11)
+            };
+            jac[rs + si(n)] = y00;
+            jac[rs + ci(n)] = y01;
+            jac[rc + si(n)] = y10;
+            jac[rc + ci(n)] = y11;
+        }
+        let a = ops.a[m];
+        jac[rs + si(m)] += a.re;
+        jac[rs + ci(m)] -= a.im;
+        jac[rc + si(m)] += a.im;
+        jac[rc + ci(m)] += a.re;
+    }
+}
+
 /// Δ⁺·diag(g)·Δ as written in eq. (27)-(28): O(N·nh²). The reference for the fast form.
 pub fn friction_matrix_direct(g: &[f64], nh: usize, out: &mut [f64]) {
     let dim = 2 * nh + 1;

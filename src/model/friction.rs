@@ -51,7 +51,7 @@ impl Law {
             }
             Law::Decaying { sigma, mu_k, alpha } => {
                 let t = tanh_fast(sigma * v);
-                let e = (-alpha * v.abs()).exp();
+                let e = exp_fast(-alpha * v.abs());
                 let m = mu_k + (1.0 - mu_k) * e;
                 let sgn = if v > 0.0 {
                     1.0
@@ -83,22 +83,101 @@ impl Law {
     }
 }
 
-/// tanh(x) = 1 − 2/(e^{2x} + 1), exact to a few ulps and cheaper than libm's tanh;
-/// saturates cleanly for |x| > 20 where tanh is 1 to double precision.
-#[inline]
-pub fn tanh_fast(x: f64) -> f64 {
-    if x > 20.0 {
-        1.0
-    } else if x < -20.0 {
-        -1.0
-    } else if x.abs() < 1e-3 {
-        // Near zero the subtraction would lose digits: use the series to O(x^7).
-        let x2 = x * x;
-        x * (1.0 - x2 / 3.0 * (1.0 - 0.4 * x2 * (1.0 - 17.0 / 42.0 * x2)))
-    } else {
-        let e = (2.0 * x).exp();
-        1.0 - 2.0 / (e + 1.0)
+impl Law {
+    /// f and ∂f/∂v at every sample: `f[k], g[k] = eval(v[k])`, the hot loop of the residue.
+    ///
+    /// The law is resolved once, outside the loop, and the loop body is branch-free
+    /// ([`tanh_fast`], [`exp_fast`]), so it vectorises; an AVX2 build of the same code
+    /// runs where the CPU has it. Results equal [`Law::eval`] sample by sample.
+    pub fn eval_slice(&self, v: &[f64], f: &mut [f64], g: &mut [f64]) {
+        assert!(f.len() >= v.len() && g.len() >= v.len());
+        #[cfg(target_arch = "x86_64")]
+        {
+            if crate::linalg::avx2() {
+                // SAFETY: AVX2 is present (checked just above).
+                unsafe { eval_slice_avx2(self, v, f, g) };
+                return;
+            }
+        }
+        eval_slice_generic(self, v, f, g);
     }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn eval_slice_avx2(law: &Law, v: &[f64], f: &mut [f64], g: &mut [f64]) {
+    eval_slice_generic(law, v, f, g)
+}
+
+#[inline(always)]
+fn eval_slice_generic(law: &Law, v: &[f64], f: &mut [f64], g: &mut [f64]) {
+    let (f, g) = (&mut f[..v.len()], &mut g[..v.len()]);
+    match *law {
+        Law::Tanh { sigma } => {
+            for ((&x, fo), go) in v.iter().zip(f.iter_mut()).zip(g.iter_mut()) {
+                let t = tanh_fast(sigma * x);
+                *fo = t;
+                *go = sigma * (1.0 - t * t);
+            }
+        }
+        Law::Decaying { .. } | Law::Viscous { .. } | Law::Cubic { .. } => {
+            for ((&x, fo), go) in v.iter().zip(f.iter_mut()).zip(g.iter_mut()) {
+                (*fo, *go) = law.eval(x);
+            }
+        }
+    }
+}
+
+/// e^x for x ≤ 0 (the only use here: e^(−2|x|) and e^(−α|v|)), branch-free so that loops over
+/// samples vectorise. Cody–Waite reduction x = k·ln2 + r, |r| ≤ ln2/2, and the Taylor
+/// polynomial of degree 13 (truncation < 5e-18 relative); 2^k is put into the exponent bits.
+/// Inputs below −700 are clamped (e^−700 ≈ 1e-304, far below anything that matters here).
+#[inline(always)]
+pub fn exp_fast(x: f64) -> f64 {
+    const LOG2E: f64 = std::f64::consts::LOG2_E;
+    // ln 2 split so that k·LN2_HI is exact for |k| < 2^11.
+    const LN2_HI: f64 = 6.931_471_803_691_238_2e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    // 1.5·2^52: adding it rounds to an integer held in the low mantissa bits.
+    const SHIFTER: f64 = 6_755_399_441_055_744.0;
+    let x = x.clamp(-700.0, 0.0);
+    let y = x * LOG2E + SHIFTER;
+    let kf = y - SHIFTER;
+    let r = (x - kf * LN2_HI) - kf * LN2_LO;
+    // Horner for Σ r^j/j!, j = 0..=13.
+    // Plain multiply-adds (no `mul_add`): without FMA hardware `mul_add` is a libm call, and
+    // these roundings already stay within an ulp or two.
+    let mut p = 1.0 / 6_227_020_800.0;
+    p = p * r + 1.0 / 479_001_600.0;
+    p = p * r + 1.0 / 39_916_800.0;
+    p = p * r + 1.0 / 3_628_800.0;
+    p = p * r + 1.0 / 362_880.0;
+    p = p * r + 1.0 / 40_320.0;
+    p = p * r + 1.0 / 5_040.0;
+    p = p * r + 1.0 / 720.0;
+    p = p * r + 1.0 / 120.0;
+    p = p * r + 1.0 / 24.0;
+    p = p * r + 1.0 / 6.0;
+    p = p * r + 0.5;
+    p = p * r + 1.0;
+    p = p * r + 1.0;
+    // 2^k: k sits in the low bits of y; (k + 1023) << 52 is its biased exponent (k ≥ −1010).
+    let scale = f64::from_bits(y.to_bits().wrapping_add(1023) << 52);
+    p * scale
+}
+
+/// tanh(x), exact to a few ulps (within 4e-16 absolute of libm's) and branch-free:
+/// with e = e^(−2|x|) ∈ (0, 1], tanh|x| = (1 − e)/(1 + e), where 1 − e is exact for e ≥ 1/2;
+/// near zero (|x| < 1e-3) the series to O(x⁹) keeps the relative accuracy. Saturates to ±1.
+#[inline(always)]
+pub fn tanh_fast(x: f64) -> f64 {
+    let ax = x.abs().min(20.0);
+    let e = exp_fast(-2.0 * ax);
+    let big = (1.0 - e) / (1.0 + e);
+    let x2 = ax * ax;
+    let small = ax * (1.0 - x2 / 3.0 * (1.0 - 0.4 * x2 * (1.0 - 17.0 / 42.0 * x2)));
+    let t = if ax < 1e-3 { small } else { big };
+    t.copysign(x)
 }
 
 #[cfg(test)]
@@ -111,6 +190,39 @@ mod tests {
             let x = i as f64 * 0.01 + 0.000_37;
             let d = (tanh_fast(x) - x.tanh()).abs();
             assert!(d < 4e-16 * (1.0 + x.tanh().abs()), "x = {x}: {d}");
+        }
+    }
+
+    #[test]
+    fn exp_fast_matches_std() {
+        for i in 0..=70_000 {
+            let x = -(i as f64) * 0.01 - 0.000_37 * (i % 7) as f64;
+            let (a, b) = (exp_fast(x), x.exp());
+            // A few ulps: Taylor truncation < 5e-18, Horner and scaling roundings ~2 ulp.
+            assert!((a - b).abs() <= 4e-16 * b, "x = {x}: {a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn eval_slice_equals_eval() {
+        let laws = [
+            Law::Tanh { sigma: 50.0 },
+            Law::Decaying {
+                sigma: 50.0,
+                mu_k: 0.9,
+                alpha: 2.0,
+            },
+            Law::Viscous { zeta1: 0.4 },
+            Law::Cubic { gamma: 0.1 },
+        ];
+        let v: Vec<f64> = (0..1001).map(|i| (i as f64 - 500.0) * 0.0013).collect();
+        for law in laws {
+            let (mut f, mut g) = (vec![0.0; v.len()], vec![0.0; v.len()]);
+            law.eval_slice(&v, &mut f, &mut g);
+            for k in 0..v.len() {
+                // Same arithmetic in both paths (no FMA contraction): bitwise equal.
+                assert_eq!((f[k], g[k]), law.eval(v[k]), "{law:?} at v = {}", v[k]);
+            }
         }
     }
 

@@ -60,20 +60,42 @@ pub fn h_block(n: usize, omega: f64, zeta: f64) -> Complex64 {
 
 impl Operators {
     pub fn new(params: &Params, omega: f64, settings: &HbmSettings) -> Operators {
+        let mut ops = Operators {
+            harmonics: 0,
+            a: Vec::new(),
+            m: Vec::new(),
+            p: Vec::new(),
+            d1p: Vec::new(),
+            s: Vec::new(),
+            t: Vec::new(),
+            q: Vec::new(),
+            law: Law::of(params),
+        };
+        ops.set(params, omega, settings);
+        ops
+    }
+
+    /// Rebuilds these operators in place for another point, reusing their buffers (the hot
+    /// paths solve one point after another and should not allocate for each).
+    pub fn set(&mut self, params: &Params, omega: f64, settings: &HbmSettings) {
         let nh = settings.harmonics;
         let zero = Complex64::new(0.0, 0.0);
         let one = Complex64::new(1.0, 0.0);
-        let mut ops = Operators {
-            harmonics: nh,
-            a: vec![zero; nh + 1],
-            m: vec![one; nh + 1],
-            p: vec![one; nh + 1],
-            d1p: vec![one; nh + 1],
-            s: vec![zero; nh + 1],
-            t: vec![zero; nh + 1],
-            q: vec![0.0; 2 * nh + 1],
-            law: Law::of(params),
+        let refill = |v: &mut Vec<Complex64>, x: Complex64| {
+            v.clear();
+            v.resize(nh + 1, x);
         };
+        let ops = self;
+        ops.harmonics = nh;
+        refill(&mut ops.a, zero);
+        refill(&mut ops.m, one);
+        refill(&mut ops.p, one);
+        refill(&mut ops.d1p, one);
+        refill(&mut ops.s, zero);
+        refill(&mut ops.t, zero);
+        ops.q.clear();
+        ops.q.resize(2 * nh + 1, 0.0);
+        ops.law = Law::of(params);
         let i1 = params.i1;
         for n in 0..=nh {
             let h = h_block(n, omega, params.zeta);
@@ -115,7 +137,6 @@ impl Operators {
                 }
             }
         }
-        ops
     }
 
     /// Applies a per-harmonic operator to a real-layout vector: y = op·x.

@@ -3,7 +3,7 @@
 //! Both the harmonic balance and the time integrations fill these through
 //! [`Summary::from_samples`], so their columns are comparable one to one.
 
-use crate::hbm::aft::Aft;
+use crate::hbm::aft::{Aft, AftScratch};
 use crate::model::{Law, Operators};
 use crate::params::{HbmSettings, Params, System};
 use serde::Serialize;
@@ -154,15 +154,26 @@ impl Summary {
         }
     }
 
-    /// The columns of a harmonic-balance solution.
+    /// The columns of a harmonic-balance solution. Uses a per-thread [`SummaryWorkspace`], so
+    /// that calling it once per sweep point neither re-plans the FFT nor allocates buffers.
     pub fn from_coeffs(
         params: &Params,
         omega: f64,
         settings: &HbmSettings,
         coeffs: &[f64],
     ) -> Summary {
-        let w = Waveforms::from_coeffs(params, omega, settings, coeffs);
-        Summary::from_waveforms(params, &w)
+        thread_local! {
+            static WORKSPACE: std::cell::RefCell<Option<SummaryWorkspace>> =
+                const { std::cell::RefCell::new(None) };
+        }
+        WORKSPACE.with(|cell| {
+            let mut slot = cell.borrow_mut();
+            let ws = match slot.as_mut() {
+                Some(ws) if ws.fits(settings) => ws,
+                _ => slot.insert(SummaryWorkspace::new(settings)),
+            };
+            ws.summary(params, omega, coeffs)
+        })
     }
 
     pub fn from_waveforms(params: &Params, w: &Waveforms) -> Summary {
@@ -172,6 +183,97 @@ impl Summary {
             &w.tf,
             &w.d2_coeffs,
             Law::of(params).stick_threshold(),
+            params.system,
+            params.tp,
+        )
+    }
+}
+
+/// Buffers and FFT plans for [`Summary`]s of harmonic-balance solutions, made once and reused
+/// (the sweep.csv columns are computed for every point, so this is on the hot path).
+///
+/// Same arithmetic as [`Waveforms::from_coeffs`] + [`Summary::from_waveforms`], without the
+/// excitation waveform, which no column needs.
+pub struct SummaryWorkspace {
+    settings: HbmSettings,
+    aft: Aft,
+    scratch: AftScratch,
+    ops: Option<Operators>,
+    tmp: Vec<f64>,
+    c: Vec<f64>,
+    b: Vec<f64>,
+    v: Vec<f64>,
+    tf: Vec<f64>,
+    slope: Vec<f64>,
+    d1p: Vec<f64>,
+    d2: Vec<f64>,
+}
+
+impl SummaryWorkspace {
+    pub fn new(settings: &HbmSettings) -> SummaryWorkspace {
+        let aft = Aft::new(settings.samples);
+        let scratch = aft.scratch();
+        let (n, dim) = (settings.samples, settings.n_coeffs());
+        SummaryWorkspace {
+            settings: *settings,
+            aft,
+            scratch,
+            ops: None,
+            tmp: vec![0.0; dim],
+            c: vec![0.0; dim],
+            b: vec![0.0; dim],
+            v: vec![0.0; n],
+            tf: vec![0.0; n],
+            slope: vec![0.0; n],
+            d1p: vec![0.0; n],
+            d2: vec![0.0; n],
+        }
+    }
+
+    /// Whether this workspace serves `settings` (same nh and N).
+    pub fn fits(&self, settings: &HbmSettings) -> bool {
+        self.settings.harmonics == settings.harmonics && self.settings.samples == settings.samples
+    }
+
+    /// The columns of the solution `coeffs` at Ω = `omega`.
+    pub fn summary(&mut self, params: &Params, omega: f64, coeffs: &[f64]) -> Summary {
+        if !self.fits(&HbmSettings {
+            harmonics: (coeffs.len().max(1) - 1) / 2,
+            ..self.settings
+        }) {
+            // A solution of another size: plan for it (rare; never inside one sweep).
+            *self = SummaryWorkspace::new(&HbmSettings {
+                harmonics: (coeffs.len().max(1) - 1) / 2,
+                ..self.settings
+            });
+        }
+        let settings = self.settings;
+        let ops = match self.ops.as_mut() {
+            Some(ops) => {
+                ops.set(params, omega, &settings);
+                ops
+            }
+            None => self.ops.insert(Operators::new(params, omega, &settings)),
+        };
+        let (aft, ws) = (&self.aft, &mut self.scratch);
+        // The nonlinearity's argument and force.
+        Operators::apply(&ops.p, coeffs, &mut self.tmp);
+        aft.synthesize(&self.tmp, &mut self.v, ws);
+        ops.law.eval_slice(&self.v, &mut self.tf, &mut self.slope);
+        aft.analyze(&self.tf, &mut self.c, ws);
+        // d1p = V·a.
+        Operators::apply(&ops.d1p, coeffs, &mut self.tmp);
+        aft.synthesize(&self.tmp, &mut self.d1p, ws);
+        // δ2 = S·a + T·c.
+        Operators::apply(&ops.s, coeffs, &mut self.b);
+        Operators::apply_add(&ops.t, &self.c, &mut self.b);
+        aft.synthesize(&self.b, &mut self.d2, ws);
+        Summary::from_samples(
+            &self.d1p,
+            &self.d2,
+            &self.tf,
+            &self.b,
+            ops.law.stick_threshold(),
             params.system,
             params.tp,
         )

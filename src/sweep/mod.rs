@@ -9,9 +9,12 @@
 use crate::analytic::{one_term::one_term, stick};
 use crate::error::Result;
 use crate::eval::{Evaluator, Point};
-use crate::newton::{Newton, Solution};
+use crate::newton::{Newton, NewtonStats, Solution};
 use crate::params::{FrictionKind, HbmSettings, OmegaRange, Params, System};
 use serde::Serialize;
+
+mod parallel;
+pub use parallel::{parallel_segments, parallel_segments_with_stats, SegmentOptions};
 
 /// The order in which the grid is swept.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -113,11 +116,16 @@ fn solve_one(
     omega: f64,
     guess: &[f64],
 ) -> Result<Solution> {
-    let pt = [Point {
-        omega,
-        params: *params,
-    }];
-    Ok(newton.solve(ev, &pt, guess)?.remove(0))
+    // Newton keeps its operators and buffers between calls: nothing is rebuilt per point
+    // but the operators' values.
+    newton.solve_one(
+        ev,
+        Point {
+            omega,
+            params: *params,
+        },
+        guess,
+    )
 }
 
 /// The one-term guess of eq. (17) for the torsional-type systems, where it applies.
@@ -300,65 +308,18 @@ pub fn continue_branch(
     Ok(out)
 }
 
-/// Runs a sweep with the chosen direction.
-pub fn sweep(ev: &mut dyn Evaluator, cfg: &SweepConfig) -> Result<SweepResult> {
-    let mut newton = Newton::new(cfg.settings);
+/// The branches a sweep runs, in order: each a grid in sweep order (its first point is where
+/// the branch starts) and its direction. `auto` starts inside pure stick (eq. 37) where the
+/// grid has some and sweeps away from it; without pure stick it sweeps down from the top.
+pub fn plan_branches(cfg: &SweepConfig) -> Vec<(Vec<f64>, Branch)> {
     let grid = cfg.range.points();
     let params = &cfg.params;
-    let mut points = Vec::new();
-    let mut starts = Vec::new();
-    let mut subdivided = 0;
-
-    let mut run = |grid: Vec<f64>,
-                   branch: Branch,
-                   newton: &mut Newton,
-                   ev: &mut dyn Evaluator,
-                   points: &mut Vec<SweepPoint>,
-                   starts: &mut Vec<StartInfo>|
-     -> Result<()> {
-        let w0 = grid[0];
-        let (s, method) = robust_start(newton, ev, params, w0)?;
-        starts.push(StartInfo {
-            branch,
-            omega: w0,
-            in_pure_stick: stick::is_pure_stick(params, w0),
-            method,
-        });
-        points.extend(continue_branch(
-            newton,
-            ev,
-            params,
-            &grid,
-            s,
-            branch,
-            &mut subdivided,
-        )?);
-        Ok(())
-    };
-
     let up: Vec<f64> = grid.clone();
     let down: Vec<f64> = grid.iter().rev().copied().collect();
     match cfg.direction {
-        Direction::Up => run(up, Branch::Up, &mut newton, ev, &mut points, &mut starts)?,
-        Direction::Down => run(
-            down,
-            Branch::Down,
-            &mut newton,
-            ev,
-            &mut points,
-            &mut starts,
-        )?,
-        Direction::Both => {
-            run(up, Branch::Up, &mut newton, ev, &mut points, &mut starts)?;
-            run(
-                down,
-                Branch::Down,
-                &mut newton,
-                ev,
-                &mut points,
-                &mut starts,
-            )?;
-        }
+        Direction::Up => vec![(up, Branch::Up)],
+        Direction::Down => vec![(down, Branch::Down)],
+        Direction::Both => vec![(up, Branch::Up), (down, Branch::Down)],
         Direction::Auto => {
             let stuck: Vec<bool> = grid
                 .iter()
@@ -366,54 +327,64 @@ pub fn sweep(ev: &mut dyn Evaluator, cfg: &SweepConfig) -> Result<SweepResult> {
                 .collect();
             let n = grid.len();
             if stuck[n - 1] {
-                run(
-                    down,
-                    Branch::Down,
-                    &mut newton,
-                    ev,
-                    &mut points,
-                    &mut starts,
-                )?;
+                vec![(down, Branch::Down)]
             } else if stuck[0] {
-                run(up, Branch::Up, &mut newton, ev, &mut points, &mut starts)?;
+                vec![(up, Branch::Up)]
             } else if let Some(i) = middle_of_longest_stick_run(&stuck) {
                 // Start in the middle of the widest stick interval and sweep away both ways.
                 let down_part: Vec<f64> = grid[..=i].iter().rev().copied().collect();
                 let up_part: Vec<f64> = grid[i..].to_vec();
-                run(
-                    down_part,
-                    Branch::Down,
-                    &mut newton,
-                    ev,
-                    &mut points,
-                    &mut starts,
-                )?;
-                run(
-                    up_part,
-                    Branch::Up,
-                    &mut newton,
-                    ev,
-                    &mut points,
-                    &mut starts,
-                )?;
+                vec![(down_part, Branch::Down), (up_part, Branch::Up)]
             } else {
                 // No pure stick in range: sweep down from the top with a robust start.
-                run(
-                    down,
-                    Branch::Down,
-                    &mut newton,
-                    ev,
-                    &mut points,
-                    &mut starts,
-                )?;
+                vec![(down, Branch::Down)]
             }
         }
     }
-    Ok(SweepResult {
-        points,
-        starts,
-        subdivided,
-    })
+}
+
+/// Runs a sweep with the chosen direction.
+pub fn sweep(ev: &mut dyn Evaluator, cfg: &SweepConfig) -> Result<SweepResult> {
+    Ok(sweep_with_stats(ev, cfg)?.0)
+}
+
+/// [`sweep`], also returning its Newton counters (evaluations, factorisations).
+pub fn sweep_with_stats(
+    ev: &mut dyn Evaluator,
+    cfg: &SweepConfig,
+) -> Result<(SweepResult, NewtonStats)> {
+    let mut newton = Newton::new(cfg.settings);
+    let params = &cfg.params;
+    let mut points = Vec::new();
+    let mut starts = Vec::new();
+    let mut subdivided = 0;
+    for (grid, branch) in plan_branches(cfg) {
+        let w0 = grid[0];
+        let (s, method) = robust_start(&mut newton, ev, params, w0)?;
+        starts.push(StartInfo {
+            branch,
+            omega: w0,
+            in_pure_stick: stick::is_pure_stick(params, w0),
+            method,
+        });
+        points.extend(continue_branch(
+            &mut newton,
+            ev,
+            params,
+            &grid,
+            s,
+            branch,
+            &mut subdivided,
+        )?);
+    }
+    Ok((
+        SweepResult {
+            points,
+            starts,
+            subdivided,
+        },
+        newton.stats(),
+    ))
 }
 
 fn middle_of_longest_stick_run(stuck: &[bool]) -> Option<usize> {

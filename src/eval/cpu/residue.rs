@@ -40,12 +40,7 @@ pub fn residue(
     Operators::apply(&ops.p, coeffs, &mut ws.v_coeffs);
     aft.synthesize(&ws.v_coeffs, &mut ws.v, &mut ws.aft);
     // f and ∂f/∂v at each sample, eq. (31) / (40).
-    let law = ops.law;
-    for ((v, f), g) in ws.v.iter().zip(ws.f.iter_mut()).zip(slopes.iter_mut()) {
-        let (fv, gv) = law.eval(*v);
-        *f = fv;
-        *g = gv;
-    }
+    ops.law.eval_slice(&ws.v, &mut ws.f, slopes);
     // c = Δ⁺ f.
     aft.analyze(&ws.f, &mut ws.c, &mut ws.aft);
     // R = A·a + M·c − Q.

@@ -1,0 +1,592 @@
+//! The fixed workloads of `stickslip bench` (issue 6), as a library so that tests, the CLI
+//! and scripts run the same code.
+//!
+//! Every workload is timed over several repeats and reports the median; "µs per point" is
+//! the wall time of a repeat over the points that converged in it (a point that did not
+//! converge is work done for nothing, so it is not counted as a result). Timing belongs
+//! here, never in asserting tests.
+//!
+//! - (a) the paper's sweep (Ω 1.0 → 0.12 step 0.002, nh = 12, N = 256, σ = 50) on one thread,
+//!   continuation and the sweep.csv columns included;
+//! - (b) the same on all cores with [`crate::sweep::parallel_segments`];
+//! - (c) the 441 × 81 (Ω × T_m) atlas as a lane-batched continuation: at each Ω all T_m lanes
+//!   go to [`Newton::solve`] as one batch (the path a batched atlas and the GPU use);
+//! - (d) the evaluator's batch throughput through the [`Evaluator`] trait;
+//! - (e) the friction Jacobian of eq. (27) as written against the fast form, same slopes.
+
+use crate::error::{Error, Result};
+use crate::eval::cpu::CpuEvaluator;
+use crate::eval::{BackendInfo, Batch, Evaluation, Evaluator, Point};
+use crate::hbm::aft::Aft;
+use crate::hbm::jacobian::{jacobian_direct, jacobian_fast, jacobian_scratch_len};
+use crate::model::Operators;
+use crate::newton::{Newton, NewtonStats, Solution};
+use crate::params::{HbmSettings, OmegaRange, Params};
+use crate::results::summary::{Summary, SummaryWorkspace};
+use crate::sweep::{self, parallel_segments_with_stats, Direction, SegmentOptions, SweepConfig};
+use serde::Serialize;
+use std::time::Instant;
+
+/// What to run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BenchOptions {
+    /// Fewer repeats and a smaller atlas and batch (for CI smoke runs); the figures are then
+    /// noisier but the same quantities.
+    pub quick: bool,
+    /// Threads for the multi-core workloads (b)-(d); `None`: all cores.
+    pub threads: Option<usize>,
+}
+
+/// The machine a report was measured on.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Machine {
+    pub cpu_model: String,
+    /// Logical cores available to this process.
+    pub cores: usize,
+    /// Threads used by the multi-core workloads.
+    pub threads: usize,
+    pub os: String,
+    pub arch: String,
+    /// Whether the AVX2 builds of the kernels ran.
+    pub avx2: bool,
+}
+
+/// The figures of one workload (medians over `repeats`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Workload {
+    /// "a" … "e".
+    pub id: String,
+    pub name: String,
+    pub threads: usize,
+    pub points: usize,
+    pub converged: usize,
+    pub repeats: usize,
+    /// Median wall time of one repeat.
+    pub median_ms: f64,
+    /// Median over repeats of wall time / converged points.
+    pub us_per_point: f64,
+    pub points_per_second: f64,
+    /// Accepted Newton steps per converged point (0 where no Newton runs).
+    pub iterations_per_point: f64,
+    /// Residue evaluations per point.
+    pub evaluations_per_point: f64,
+    /// Jacobian factorisations per point (the rest of the steps reuse one).
+    pub factorizations_per_point: f64,
+    /// Smallest and largest repeat, for the spread.
+    pub min_ms: f64,
+    pub max_ms: f64,
+}
+
+/// Workload (e): the two forms of the friction Jacobian on the same slopes.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct JacobianComparison {
+    pub harmonics: usize,
+    pub samples: usize,
+    /// Median µs to form J = A + M·G·P by eq. (27) as written (dense, O(N·nh²)).
+    pub direct_us: f64,
+    /// Median µs for the fast form (one FFT of ∂f/∂v + O(nh²)).
+    pub fast_us: f64,
+    /// direct_us / fast_us.
+    pub speedup: f64,
+    /// max |J_direct − J_fast| over the entries, relative to max |J|.
+    pub max_relative_difference: f64,
+}
+
+/// A whole `bench` run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BenchReport {
+    pub version: String,
+    /// UTC, ISO 8601.
+    pub date: String,
+    pub machine: Machine,
+    /// The evaluator that ran (d).
+    pub adapter: BackendInfo,
+    pub workloads: Vec<Workload>,
+    pub jacobian: JacobianComparison,
+}
+
+/// The paper's case of workload (a): I1 = 10, ζ = 0.02, T_m = 0.5, T_p = 1.5, σ = 50, tanh;
+/// Ω from 1.0 down to 0.12 in steps of 0.002 (441 points), nh = 12, N = 256.
+pub fn paper_sweep() -> SweepConfig {
+    SweepConfig {
+        params: Params::default(),
+        settings: HbmSettings::default(),
+        range: OmegaRange::new(0.12, 1.0, 0.002).expect("a valid range"),
+        direction: Direction::Auto,
+    }
+}
+
+/// The T_m lanes of the atlas (c): 81 values from 0.1 to 0.9 (all below T_p, so every lane
+/// has stick and slip somewhere in Ω).
+pub fn atlas_tm(lanes: usize) -> Vec<f64> {
+    let lanes = lanes.max(2);
+    (0..lanes)
+        .map(|i| 0.1 + 0.8 * i as f64 / (lanes - 1) as f64)
+        .collect()
+}
+
+/// Runs every workload.
+pub fn run(options: &BenchOptions) -> Result<BenchReport> {
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    let threads = options.threads.unwrap_or(cores).max(1);
+    let repeats = if options.quick { 3 } else { 9 };
+    let pool = |n: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .map_err(|e| Error::Other(format!("thread pool: {e}")))
+    };
+    let one = pool(1)?;
+    let all = pool(threads)?;
+    let cfg = paper_sweep();
+    let mut workloads = Vec::new();
+
+    workloads.push(one.install(|| {
+        measure("a", "paper sweep, 1 thread", 1, repeats, || {
+            sweep_with_columns(&cfg, false)
+        })
+    })?);
+    workloads.push(all.install(|| {
+        measure(
+            "b",
+            &format!("paper sweep, {threads} threads (parallel segments)"),
+            threads,
+            repeats,
+            || sweep_with_columns(&cfg, true),
+        )
+    })?);
+    let (lanes, atlas_repeats) = if options.quick { (21, 1) } else { (81, 3) };
+    workloads.push(all.install(|| {
+        measure(
+            "c",
+            &format!("atlas 441 x {lanes} (Omega x T_m), lane-batched Newton"),
+            threads,
+            atlas_repeats,
+            || atlas_lanes(&cfg, &atlas_tm(lanes)),
+        )
+    })?);
+    let batch = if options.quick { 2048 } else { 16384 };
+    let mut evaluator = CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics);
+    let adapter = evaluator.info();
+    workloads.push(all.install(|| {
+        measure(
+            "d",
+            &format!("evaluator batch of {batch} ({})", adapter.kind),
+            threads,
+            repeats,
+            || evaluator_throughput(&mut evaluator, &cfg, batch),
+        )
+    })?);
+    let jacobian = one.install(|| jacobian_comparison(&cfg, if options.quick { 50 } else { 400 }));
+
+    Ok(BenchReport {
+        version: env!("CARGO_PKG_VERSION").to_string(),
+        date: utc_now(),
+        machine: Machine {
+            cpu_model: crate::eval::cpu_model(),
+            cores,
+            threads,
+            os: std::env::consts::OS.to_string(),
+            arch: std::env::consts::ARCH.to_string(),
+            avx2: avx2(),
+        },
+        adapter,
+        workloads,
+        jacobian,
+    })
+}
+
+fn avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        crate::linalg::avx2()
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// What one repeat of a workload did.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RunCount {
+    pub points: usize,
+    pub converged: usize,
+    pub stats: NewtonStats,
+}
+
+fn measure(
+    id: &str,
+    name: &str,
+    threads: usize,
+    repeats: usize,
+    mut f: impl FnMut() -> Result<RunCount>,
+) -> Result<Workload> {
+    // One untimed run warms caches, pools and plans.
+    f()?;
+    let mut times = Vec::with_capacity(repeats);
+    let mut count = RunCount::default();
+    for _ in 0..repeats.max(1) {
+        let t = Instant::now();
+        count = f()?;
+        times.push(t.elapsed().as_secs_f64());
+    }
+    let med = median(&mut times.clone());
+    let conv = count.converged.max(1) as f64;
+    let s = count.stats;
+    Ok(Workload {
+        id: id.into(),
+        name: name.into(),
+        threads,
+        points: count.points,
+        converged: count.converged,
+        repeats: times.len(),
+        median_ms: med * 1e3,
+        us_per_point: med * 1e6 / conv,
+        points_per_second: conv / med,
+        iterations_per_point: (s.factorizations + s.reused) as f64 / conv,
+        evaluations_per_point: s.evaluations as f64 / conv,
+        factorizations_per_point: s.factorizations as f64 / conv,
+        min_ms: times.iter().cloned().fold(f64::INFINITY, f64::min) * 1e3,
+        max_ms: times.iter().cloned().fold(0.0, f64::max) * 1e3,
+    })
+}
+
+fn median(x: &mut [f64]) -> f64 {
+    x.sort_by(|a, b| a.total_cmp(b));
+    let n = x.len();
+    if n == 0 {
+        f64::NAN
+    } else if n % 2 == 1 {
+        x[n / 2]
+    } else {
+        0.5 * (x[n / 2 - 1] + x[n / 2])
+    }
+}
+
+/// The sweep of (a)/(b) with the sweep.csv columns of every converged point.
+pub fn sweep_with_columns(cfg: &SweepConfig, parallel: bool) -> Result<RunCount> {
+    let (result, stats) = if parallel {
+        parallel_segments_with_stats(cfg, SegmentOptions::for_current_pool(), || {
+            Ok(CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics).sequential())
+        })?
+    } else {
+        let mut ev = CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics).sequential();
+        sweep::sweep_with_stats(&mut ev, cfg)?
+    };
+    let columns = |p: &sweep::SweepPoint, ws: &mut SummaryWorkspace| {
+        p.solution
+            .converged()
+            .then(|| ws.summary(&cfg.params, p.omega, &p.solution.coeffs))
+    };
+    let summaries: Vec<Option<Summary>> = if parallel {
+        use rayon::prelude::*;
+        result
+            .points
+            .par_iter()
+            .map_init(|| SummaryWorkspace::new(&cfg.settings), |ws, p| columns(p, ws))
+            .collect()
+    } else {
+        let mut ws = SummaryWorkspace::new(&cfg.settings);
+        result.points.iter().map(|p| columns(p, &mut ws)).collect()
+    };
+    std::hint::black_box(&summaries);
+    Ok(RunCount {
+        points: result.points.len(),
+        converged: result.converged(),
+        stats,
+    })
+}
+
+/// The atlas (c) as a lane-batched continuation: every lane (one T_m) sweeps Ω down from the
+/// top of the paper's grid; at each Ω the lanes go to [`Newton::solve`] as one batch from
+/// their secant predictions. A lane that fails there is retried alone from its last
+/// converged point with the step subdivided, as the sequential sweep does. The sweep.csv
+/// columns of every converged cell are computed too.
+pub fn atlas_lanes(cfg: &SweepConfig, tms: &[f64]) -> Result<RunCount> {
+    use rayon::prelude::*;
+    let settings = cfg.settings;
+    let dim = settings.n_coeffs();
+    let omegas: Vec<f64> = cfg.range.points().into_iter().rev().collect();
+    let lane_params: Vec<Params> = tms
+        .iter()
+        .map(|&tm| Params { tm, ..cfg.params })
+        .collect();
+    let mut newton = Newton::new(settings);
+    let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics);
+    // Per lane: the last two converged (Ω, a).
+    let mut last: Vec<Option<(f64, Vec<f64>)>> = vec![None; tms.len()];
+    let mut prev: Vec<Option<(f64, Vec<f64>)>> = vec![None; tms.len()];
+    let mut converged = 0;
+    let mut cells = 0;
+    let mut guesses = vec![0.0; tms.len() * dim];
+    let mut points = Vec::with_capacity(tms.len());
+    for (step, &w) in omegas.iter().enumerate() {
+        points.clear();
+        for (lane, p) in lane_params.iter().enumerate() {
+            points.push(Point {
+                omega: w,
+                params: *p,
+            });
+            let g = &mut guesses[lane * dim..(lane + 1) * dim];
+            match (&last[lane], &prev[lane]) {
+                (Some((wl, al)), Some((wp, ap))) if (wl - wp).abs() > 0.0 => {
+                    let t = (w - wl) / (wl - wp);
+                    for ((gi, l), p) in g.iter_mut().zip(al).zip(ap) {
+                        *gi = l + t * (l - p);
+                    }
+                }
+                (Some((_, al)), _) => g.copy_from_slice(al),
+                (None, _) => g.fill(0.0),
+            }
+        }
+        let mut sols = if step == 0 {
+            // Robust starts, lane by lane (zeros, one-term, homotopies).
+            let mut v = Vec::with_capacity(tms.len());
+            for p in &lane_params {
+                v.push(sweep::robust_start(&mut newton, &mut ev, p, w)?.0);
+            }
+            v
+        } else {
+            newton.solve(&mut ev, &points, &guesses)?
+        };
+        for (lane, sol) in sols.iter_mut().enumerate() {
+            if !sol.converged() && step > 0 {
+                *sol = retry_lane(&mut newton, &mut ev, &lane_params[lane], &last[lane], w)?;
+            }
+        }
+        let summaries: Vec<Option<Summary>> = sols
+            .par_iter()
+            .zip(lane_params.par_iter())
+            .map_init(
+                || SummaryWorkspace::new(&settings),
+                |ws, (s, p)| s.converged().then(|| ws.summary(p, w, &s.coeffs)),
+            )
+            .collect();
+        std::hint::black_box(&summaries);
+        for (lane, sol) in sols.into_iter().enumerate() {
+            cells += 1;
+            if sol.converged() {
+                converged += 1;
+                prev[lane] = last[lane].take();
+                last[lane] = Some((w, sol.coeffs));
+            }
+        }
+    }
+    Ok(RunCount {
+        points: cells,
+        converged,
+        stats: newton.stats(),
+    })
+}
+
+/// A lane that failed in the batch: the previous solution as the guess, then the step from
+/// the last converged point subdivided (halves down to 1/64), as in the sequential sweep.
+fn retry_lane(
+    newton: &mut Newton,
+    ev: &mut dyn Evaluator,
+    params: &Params,
+    last: &Option<(f64, Vec<f64>)>,
+    w: f64,
+) -> Result<Solution> {
+    let Some((w_last, a_last)) = last else {
+        return Ok(sweep::robust_start(newton, ev, params, w)?.0);
+    };
+    let grid = [*w_last, w];
+    let start = newton.solve_one(
+        ev,
+        Point {
+            omega: *w_last,
+            params: *params,
+        },
+        a_last,
+    )?;
+    let mut sub = 0;
+    let pts = sweep::continue_branch(newton, ev, params, &grid, start, sweep::Branch::Down, &mut sub)?;
+    Ok(pts.into_iter().last().expect("two grid points").solution)
+}
+
+/// Workload (d): one batch of `batch` points near the paper's solutions through the trait.
+pub fn evaluator_throughput(
+    evaluator: &mut dyn Evaluator,
+    cfg: &SweepConfig,
+    batch: usize,
+) -> Result<RunCount> {
+    let settings = cfg.settings;
+    let dim = settings.n_coeffs();
+    let (points, ops, coeffs) = evaluator_batch(cfg, batch);
+    let b = Batch {
+        settings: &settings,
+        points: &points,
+        ops: &ops,
+        coeffs: &coeffs,
+    };
+    let mut out = Evaluation::default();
+    evaluator.evaluate(&b, &mut out)?;
+    std::hint::black_box(&out);
+    debug_assert_eq!(out.residues.len(), batch * dim);
+    Ok(RunCount {
+        points: batch,
+        converged: batch,
+        stats: NewtonStats::default(),
+    })
+}
+
+/// A batch of `n` points spread over the paper's Ω range, each with a smooth coefficient
+/// vector of the size of the paper's solutions (deterministic).
+fn evaluator_batch(cfg: &SweepConfig, n: usize) -> (Vec<Point>, Vec<Operators>, Vec<f64>) {
+    let dim = cfg.settings.n_coeffs();
+    let points: Vec<Point> = (0..n)
+        .map(|i| Point {
+            omega: 0.12 + 0.88 * i as f64 / n.max(2) as f64,
+            params: cfg.params,
+        })
+        .collect();
+    let ops = points
+        .iter()
+        .map(|p| Operators::new(&p.params, p.omega, &cfg.settings))
+        .collect();
+    let coeffs = (0..n * dim)
+        .map(|k| {
+            let (i, j) = (k / dim, k % dim);
+            0.1 * ((i * 31 + j * 17) % 23) as f64 / 23.0 / (1 + j / 2) as f64
+        })
+        .collect();
+    (points, ops, coeffs)
+}
+
+/// Workload (e): J by eq. (27) as written and by the fast form, from the same slopes.
+pub fn jacobian_comparison(cfg: &SweepConfig, reps: usize) -> JacobianComparison {
+    let settings = cfg.settings;
+    let (nh, n) = (settings.harmonics, settings.samples);
+    let dim = settings.n_coeffs();
+    let (points, ops, coeffs) = evaluator_batch(cfg, 1);
+    let mut ev = CpuEvaluator::new(n, nh).sequential();
+    let mut out = Evaluation::default();
+    let b = Batch {
+        settings: &settings,
+        points: &points,
+        ops: &ops,
+        coeffs: &coeffs,
+    };
+    ev.evaluate(&b, &mut out)
+        .expect("the CPU evaluator takes any batch of its size");
+    let slopes = &out.slopes[..n];
+    let aft = Aft::new(n);
+    let mut ws = aft.scratch();
+    let mut gh = vec![0.0; 4 * nh + 1];
+    let mut tab = vec![0.0; jacobian_scratch_len(nh)];
+    let mut fast = vec![0.0; dim * dim];
+    let time = |f: &mut dyn FnMut()| {
+        let mut t = Vec::with_capacity(7);
+        for _ in 0..7 {
+            let s = Instant::now();
+            for _ in 0..reps {
+                f();
+            }
+            t.push(s.elapsed().as_secs_f64() * 1e6 / reps as f64);
+        }
+        median(&mut t)
+    };
+    let mut direct = Vec::new();
+    let direct_us = time(&mut || {
+        direct = jacobian_direct(&ops[0], std::hint::black_box(slopes));
+    });
+    let fast_us = time(&mut || {
+        aft.analyze(std::hint::black_box(slopes), &mut gh, &mut ws);
+        jacobian_fast(&ops[0], &gh, &mut tab, &mut fast);
+    });
+    let scale = direct.iter().fold(0.0f64, |m, x| m.max(x.abs())).max(1e-300);
+    let diff = direct
+        .iter()
+        .zip(&fast)
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()))
+        / scale;
+    JacobianComparison {
+        harmonics: nh,
+        samples: n,
+        direct_us,
+        fast_us,
+        speedup: direct_us / fast_us,
+        max_relative_difference: diff,
+    }
+}
+
+impl BenchReport {
+    /// The human-readable table printed by `stickslip bench`.
+    pub fn to_text(&self) -> String {
+        use std::fmt::Write;
+        let m = &self.machine;
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "stickslip {} bench, {} UTC\nmachine: {} ({} cores, {} threads used, {} {}, AVX2 {})\nadapter: {} {} [{}] {}",
+            self.version,
+            self.date,
+            m.cpu_model,
+            m.cores,
+            m.threads,
+            m.os,
+            m.arch,
+            if m.avx2 { "yes" } else { "no" },
+            self.adapter.kind,
+            self.adapter.name,
+            self.adapter.api,
+            self.adapter.precision,
+        );
+        let _ = writeln!(
+            s,
+            "{:<3} {:<52} {:>7} {:>10} {:>11} {:>12} {:>8} {:>8} {:>10}",
+            "", "workload", "threads", "points", "us/point", "points/s", "its/pt", "LU/pt", "median ms"
+        );
+        for w in &self.workloads {
+            let _ = writeln!(
+                s,
+                "({}) {:<52} {:>7} {:>10} {:>11.2} {:>12.0} {:>8.2} {:>8.2} {:>10.2}",
+                w.id,
+                w.name,
+                w.threads,
+                format!("{}/{}", w.converged, w.points),
+                w.us_per_point,
+                w.points_per_second,
+                w.iterations_per_point,
+                w.factorizations_per_point,
+                w.median_ms,
+            );
+        }
+        let j = &self.jacobian;
+        let _ = writeln!(
+            s,
+            "(e) friction Jacobian, nh = {}, N = {}: eq. (27) dense {:.2} us, fast form {:.2} us, {:.1}x; max relative difference {:.1e}",
+            j.harmonics, j.samples, j.direct_us, j.fast_us, j.speedup, j.max_relative_difference
+        );
+        s
+    }
+}
+
+/// The current UTC time as ISO 8601 (no time-zone crate needed for a timestamp).
+fn utc_now() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    let (days, rem) = (secs / 86_400, secs % 86_400);
+    // Days since 1970-01-01 to a civil date (H. Hinnant's algorithm).
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + if m <= 2 { 1 } else { 0 };
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem / 60 % 60,
+        rem % 60
+    )
+}
