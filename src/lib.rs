@@ -35,6 +35,7 @@
 
 pub mod analytic;
 pub mod bench;
+pub mod cli;
 pub mod error;
 pub mod eval;
 pub mod hbm;

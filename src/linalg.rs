@@ -56,7 +56,7 @@ fn lu_factor_generic(a: &mut [f64], n: usize, piv: &mut [usize]) -> bool {
                 p = i;
             }
         }
-        if !(best > tiny) {
+        if best.is_nan() || best <= tiny {
             return false;
         }
         if p != k {
