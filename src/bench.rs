@@ -28,13 +28,21 @@ use serde::Serialize;
 use std::time::Instant;
 
 /// What to run.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct BenchOptions {
     /// Fewer repeats and a smaller atlas and batch (for CI smoke runs); the figures are then
     /// noisier but the same quantities.
     pub quick: bool,
     /// Threads for the multi-core workloads (b)-(d); `None`: all cores.
     pub threads: Option<usize>,
+    /// Run only these workloads ("a" … "e"); empty: all.
+    pub only: Vec<String>,
+}
+
+impl BenchOptions {
+    fn wants(&self, id: &str) -> bool {
+        self.only.is_empty() || self.only.iter().any(|w| w == id)
+    }
 }
 
 /// The machine a report was measured on.
@@ -75,6 +83,11 @@ pub struct Workload {
     /// Smallest and largest repeat, for the spread.
     pub min_ms: f64,
     pub max_ms: f64,
+    /// Median CPU time of one repeat (all threads of the process). On a loaded machine this
+    /// is steadier than the wall time; on one thread it is the work itself.
+    pub cpu_median_ms: f64,
+    /// Median over repeats of CPU time / converged points.
+    pub cpu_us_per_point: f64,
 }
 
 /// Workload (e): the two forms of the friction Jacobian on the same slopes.
@@ -102,7 +115,8 @@ pub struct BenchReport {
     /// The evaluator that ran (d).
     pub adapter: BackendInfo,
     pub workloads: Vec<Workload>,
-    pub jacobian: JacobianComparison,
+    /// Workload (e), where it ran.
+    pub jacobian: Option<JacobianComparison>,
 }
 
 /// The paper's case of workload (a): I1 = 10, ζ = 0.02, T_m = 0.5, T_p = 1.5, σ = 50, tanh;
@@ -143,43 +157,53 @@ pub fn run(options: &BenchOptions) -> Result<BenchReport> {
     let cfg = paper_sweep();
     let mut workloads = Vec::new();
 
-    workloads.push(one.install(|| {
-        measure("a", "paper sweep, 1 thread", 1, repeats, || {
-            sweep_with_columns(&cfg, false)
-        })
-    })?);
-    workloads.push(all.install(|| {
-        measure(
-            "b",
-            &format!("paper sweep, {threads} threads (parallel segments)"),
-            threads,
-            repeats,
-            || sweep_with_columns(&cfg, true),
-        )
-    })?);
+    if options.wants("a") {
+        workloads.push(one.install(|| {
+            measure("a", "paper sweep, 1 thread", 1, repeats, || {
+                sweep_with_columns(&cfg, false)
+            })
+        })?);
+    }
+    if options.wants("b") {
+        workloads.push(all.install(|| {
+            measure(
+                "b",
+                &format!("paper sweep, {threads} threads (parallel segments)"),
+                threads,
+                repeats,
+                || sweep_with_columns(&cfg, true),
+            )
+        })?);
+    }
     let (lanes, atlas_repeats) = if options.quick { (21, 1) } else { (81, 3) };
-    workloads.push(all.install(|| {
-        measure(
-            "c",
-            &format!("atlas 441 x {lanes} (Omega x T_m), lane-batched Newton"),
-            threads,
-            atlas_repeats,
-            || atlas_lanes(&cfg, &atlas_tm(lanes)),
-        )
-    })?);
+    if options.wants("c") {
+        workloads.push(all.install(|| {
+            measure(
+                "c",
+                &format!("atlas 441 x {lanes} (Omega x T_m), lane-batched Newton"),
+                threads,
+                atlas_repeats,
+                || atlas_lanes(&cfg, &atlas_tm(lanes)),
+            )
+        })?);
+    }
     let batch = if options.quick { 2048 } else { 16384 };
     let mut evaluator = CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics);
     let adapter = evaluator.info();
-    workloads.push(all.install(|| {
-        measure(
-            "d",
-            &format!("evaluator batch of {batch} ({})", adapter.kind),
-            threads,
-            repeats,
-            || evaluator_throughput(&mut evaluator, &cfg, batch),
-        )
-    })?);
-    let jacobian = one.install(|| jacobian_comparison(&cfg, if options.quick { 50 } else { 400 }));
+    if options.wants("d") {
+        workloads.push(all.install(|| {
+            measure(
+                "d",
+                &format!("evaluator batch of {batch} ({})", adapter.kind),
+                threads,
+                repeats,
+                || evaluator_throughput(&mut evaluator, &cfg, batch),
+            )
+        })?);
+    }
+    let jacobian = options
+        .wants("e")
+        .then(|| one.install(|| jacobian_comparison(&cfg, if options.quick { 50 } else { 400 })));
 
     Ok(BenchReport {
         version: env!("CARGO_PKG_VERSION").to_string(),
@@ -227,13 +251,17 @@ fn measure(
     // One untimed run warms caches, pools and plans.
     f()?;
     let mut times = Vec::with_capacity(repeats);
+    let mut cpu = Vec::with_capacity(repeats);
     let mut count = RunCount::default();
     for _ in 0..repeats.max(1) {
+        let c = cpu_seconds();
         let t = Instant::now();
         count = f()?;
         times.push(t.elapsed().as_secs_f64());
+        cpu.push(cpu_seconds() - c);
     }
     let med = median(&mut times.clone());
+    let cpu_med = median(&mut cpu);
     let conv = count.converged.max(1) as f64;
     let s = count.stats;
     Ok(Workload {
@@ -249,9 +277,28 @@ fn measure(
         iterations_per_point: (s.factorizations + s.reused) as f64 / conv,
         evaluations_per_point: s.evaluations as f64 / conv,
         factorizations_per_point: s.factorizations as f64 / conv,
+        cpu_median_ms: cpu_med * 1e3,
+        cpu_us_per_point: cpu_med * 1e6 / count.converged.max(1) as f64,
         min_ms: times.iter().cloned().fold(f64::INFINITY, f64::min) * 1e3,
         max_ms: times.iter().cloned().fold(0.0, f64::max) * 1e3,
     })
+}
+
+/// CPU time of this process so far, in seconds (NaN where the clock is not available).
+pub fn cpu_seconds() -> f64 {
+    #[cfg(unix)]
+    {
+        let mut ts = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: a valid pointer to a timespec; the clock id is a constant of the platform.
+        let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
+        if rc == 0 {
+            return ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9;
+        }
+    }
+    f64::NAN
 }
 
 fn median(x: &mut [f64]) -> f64 {
@@ -286,7 +333,10 @@ pub fn sweep_with_columns(cfg: &SweepConfig, parallel: bool) -> Result<RunCount>
         result
             .points
             .par_iter()
-            .map_init(|| SummaryWorkspace::new(&cfg.settings), |ws, p| columns(p, ws))
+            .map_init(
+                || SummaryWorkspace::new(&cfg.settings),
+                |ws, p| columns(p, ws),
+            )
             .collect()
     } else {
         let mut ws = SummaryWorkspace::new(&cfg.settings);
@@ -310,10 +360,7 @@ pub fn atlas_lanes(cfg: &SweepConfig, tms: &[f64]) -> Result<RunCount> {
     let settings = cfg.settings;
     let dim = settings.n_coeffs();
     let omegas: Vec<f64> = cfg.range.points().into_iter().rev().collect();
-    let lane_params: Vec<Params> = tms
-        .iter()
-        .map(|&tm| Params { tm, ..cfg.params })
-        .collect();
+    let lane_params: Vec<Params> = tms.iter().map(|&tm| Params { tm, ..cfg.params }).collect();
     let mut newton = Newton::new(settings);
     let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics);
     // Per lane: the last two converged (Ω, a).
@@ -404,7 +451,15 @@ fn retry_lane(
         a_last,
     )?;
     let mut sub = 0;
-    let pts = sweep::continue_branch(newton, ev, params, &grid, start, sweep::Branch::Down, &mut sub)?;
+    let pts = sweep::continue_branch(
+        newton,
+        ev,
+        params,
+        &grid,
+        start,
+        sweep::Branch::Down,
+        &mut sub,
+    )?;
     Ok(pts.into_iter().last().expect("two grid points").solution)
 }
 
@@ -498,7 +553,10 @@ pub fn jacobian_comparison(cfg: &SweepConfig, reps: usize) -> JacobianComparison
         aft.analyze(std::hint::black_box(slopes), &mut gh, &mut ws);
         jacobian_fast(&ops[0], &gh, &mut tab, &mut fast);
     });
-    let scale = direct.iter().fold(0.0f64, |m, x| m.max(x.abs())).max(1e-300);
+    let scale = direct
+        .iter()
+        .fold(0.0f64, |m, x| m.max(x.abs()))
+        .max(1e-300);
     let diff = direct
         .iter()
         .zip(&fast)
@@ -538,30 +596,41 @@ impl BenchReport {
         );
         let _ = writeln!(
             s,
-            "{:<3} {:<52} {:>7} {:>10} {:>11} {:>12} {:>8} {:>8} {:>10}",
-            "", "workload", "threads", "points", "us/point", "points/s", "its/pt", "LU/pt", "median ms"
+            "{:<3} {:<52} {:>7} {:>10} {:>9} {:>10} {:>9} {:>6} {:>6} {:>9}",
+            "",
+            "workload",
+            "threads",
+            "points",
+            "us/point",
+            "points/s",
+            "cpu us/pt",
+            "its/pt",
+            "LU/pt",
+            "median ms"
         );
         for w in &self.workloads {
             let _ = writeln!(
                 s,
-                "({}) {:<52} {:>7} {:>10} {:>11.2} {:>12.0} {:>8.2} {:>8.2} {:>10.2}",
+                "({}) {:<52} {:>7} {:>10} {:>9.2} {:>10.0} {:>9.2} {:>6.2} {:>6.2} {:>9.2}",
                 w.id,
                 w.name,
                 w.threads,
                 format!("{}/{}", w.converged, w.points),
                 w.us_per_point,
                 w.points_per_second,
+                w.cpu_us_per_point,
                 w.iterations_per_point,
                 w.factorizations_per_point,
                 w.median_ms,
             );
         }
-        let j = &self.jacobian;
-        let _ = writeln!(
+        if let Some(j) = &self.jacobian {
+            let _ = writeln!(
             s,
             "(e) friction Jacobian, nh = {}, N = {}: eq. (27) dense {:.2} us, fast form {:.2} us, {:.1}x; max relative difference {:.1e}",
             j.harmonics, j.samples, j.direct_us, j.fast_us, j.speedup, j.max_relative_difference
-        );
+            );
+        }
         s
     }
 }

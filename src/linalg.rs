@@ -1,21 +1,43 @@
 //! A small dense LU with partial pivoting, in place, allocation-free: the (2nh+1)-square
 //! Newton systems are too small for a general-purpose library to pay off per call.
+//!
+//! The factorisation works on rows with a stride `ld` ≥ n ([`padded_stride`] rounds n + 3 up
+//! to a multiple of four): then every row update of the trailing matrix is a whole number of
+//! four-lane vectors, with no scalar remainder, because the padding columns absorb the
+//! overhang. Padding entries may hold anything and are never read as results. The Newton
+//! hot path assembles its Jacobian straight into such a padded buffer.
+
+/// The row stride for an n×n matrix that [`lu_factor_strided`] updates four lanes at a time.
+pub fn padded_stride(n: usize) -> usize {
+    (n + 3).div_ceil(4) * 4
+}
 
 /// Factors `a` (n×n, row-major) in place as P·A = L·U; `piv` receives the row order.
 /// Returns false when a pivot is zero or not finite (singular to working precision).
-///
-/// Runs an AVX2 build of the same code where the CPU has it (detected once at run time), so
-/// the row updates go four lanes wide without asking users for `-C target-cpu`.
 pub fn lu_factor(a: &mut [f64], n: usize, piv: &mut [usize]) -> bool {
-    assert!(a.len() >= n * n && piv.len() >= n, "lu_factor: buffers too short for n = {n}");
+    assert!(
+        a.len() >= n * n && piv.len() >= n,
+        "lu_factor: buffers too short for n = {n}"
+    );
+    lu_factor_generic(a, n, n, piv)
+}
+
+/// [`lu_factor`] on rows of stride `ld` (entry (i, j) at `a[i·ld + j]`). Where
+/// `ld >= padded_stride(n)` and the CPU has AVX2 (detected at run time, so users need no
+/// `-C target-cpu`), the row updates run as whole four-lane vectors.
+pub fn lu_factor_strided(a: &mut [f64], n: usize, ld: usize, piv: &mut [usize]) -> bool {
+    assert!(
+        ld >= n && a.len() >= n.saturating_sub(1) * ld + n && piv.len() >= n,
+        "lu_factor_strided: buffers too short for n = {n}, ld = {ld}"
+    );
     #[cfg(target_arch = "x86_64")]
     {
-        if avx2() {
-            // SAFETY: the CPU supports AVX2 (checked just above).
-            return unsafe { lu_factor_avx2(a, n, piv) };
+        if ld >= padded_stride(n) && a.len() >= n * ld && avx2() {
+            // SAFETY: AVX2 is present; every row has ld >= padded_stride(n) entries in `a`.
+            return unsafe { lu_factor_avx2(a, n, ld, piv) };
         }
     }
-    lu_factor_generic(a, n, piv)
+    lu_factor_generic(a, n, ld, piv)
 }
 
 /// Whether the running CPU has AVX2 (cached by the standard library after the first call).
@@ -25,56 +47,101 @@ pub(crate) fn avx2() -> bool {
     std::arch::is_x86_feature_detected!("avx2")
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn lu_factor_avx2(a: &mut [f64], n: usize, piv: &mut [usize]) -> bool {
-    lu_factor_generic(a, n, piv)
+/// Pivot search, row swap and the test for singularity, shared by both builds. Returns the
+/// reciprocal pivot, or None when singular.
+#[inline(always)]
+fn pivot(a: &mut [f64], n: usize, ld: usize, k: usize, tiny: f64, piv: &mut [usize]) -> Option<f64> {
+    let mut p = k;
+    let mut best = a[k * ld + k].abs();
+    for i in k + 1..n {
+        let v = a[i * ld + k].abs();
+        if v > best {
+            best = v;
+            p = i;
+        }
+    }
+    if best.is_nan() || best <= tiny {
+        return None;
+    }
+    if p != k {
+        let (top, bottom) = a.split_at_mut(p * ld);
+        top[k * ld..k * ld + n].swap_with_slice(&mut bottom[..n]);
+        piv.swap(k, p);
+    }
+    Some(1.0 / a[k * ld + k])
 }
 
+/// The largest |a_ij| (zero or non-finite: singular), and the pivot threshold from it.
 #[inline(always)]
-fn lu_factor_generic(a: &mut [f64], n: usize, piv: &mut [usize]) -> bool {
-    let a = &mut a[..n * n];
+fn start(a: &[f64], n: usize, ld: usize, piv: &mut [usize]) -> Option<f64> {
     for (i, p) in piv.iter_mut().enumerate().take(n) {
         *p = i;
     }
     let mut scale = 0.0f64;
-    for x in a.iter() {
-        scale = scale.max(x.abs());
+    for i in 0..n {
+        for &x in &a[i * ld..i * ld + n] {
+            let v = x.abs();
+            // NaN compares false: caught by the finiteness test below through `bad`.
+            scale = if v > scale || v.is_nan() { v } else { scale };
+        }
     }
-    if !scale.is_finite() || scale == 0.0 {
+    (scale.is_finite() && scale > 0.0).then_some(scale * 1e-300)
+}
+
+fn lu_factor_generic(a: &mut [f64], n: usize, ld: usize, piv: &mut [usize]) -> bool {
+    let Some(tiny) = start(a, n, ld, piv) else {
         return false;
-    }
-    let tiny = scale * 1e-300;
+    };
     for k in 0..n {
-        // Pivot: the largest |a[i][k]| for i >= k.
-        let mut p = k;
-        let mut best = a[k * n + k].abs();
-        for i in k + 1..n {
-            let v = a[i * n + k].abs();
-            if v > best {
-                best = v;
-                p = i;
-            }
-        }
-        if best.is_nan() || best <= tiny {
+        let Some(inv) = pivot(a, n, ld, k, tiny, piv) else {
             return false;
-        }
-        if p != k {
-            let (top, bottom) = a.split_at_mut(p * n);
-            top[k * n..k * n + n].swap_with_slice(&mut bottom[..n]);
-            piv.swap(k, p);
-        }
-        let inv = 1.0 / a[k * n + k];
-        let (top, bottom) = a.split_at_mut((k + 1) * n);
-        // Only the columns right of k change: slicing them once lets the loop vectorise
-        // without bounds checks.
-        let row_k = &top[k * n + k + 1..k * n + n];
-        for row_i in bottom.chunks_exact_mut(n) {
+        };
+        let (top, bottom) = a.split_at_mut((k + 1) * ld);
+        let row_k = &top[k * ld + k + 1..k * ld + n];
+        for i in 0..n - k - 1 {
+            let row_i = &mut bottom[i * ld..i * ld + n];
             let l = row_i[k] * inv;
             row_i[k] = l;
             if l != 0.0 {
-                for (x, &u) in row_i[k + 1..].iter_mut().zip(row_k) {
+                for (x, u) in row_i[k + 1..].iter_mut().zip(row_k) {
                     *x -= l * u;
+                }
+            }
+        }
+    }
+    true
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn lu_factor_avx2(a: &mut [f64], n: usize, ld: usize, piv: &mut [usize]) -> bool {
+    use std::arch::x86_64::*;
+    let Some(tiny) = start(a, n, ld, piv) else {
+        return false;
+    };
+    for k in 0..n {
+        let Some(inv) = pivot(a, n, ld, k, tiny, piv) else {
+            return false;
+        };
+        // Columns k+1 .. k+1+4·nv: the last vector runs into the padding (k+1+4nv <= n+3 <= ld).
+        let nv = (n - k - 1).div_ceil(4);
+        let base = a.as_mut_ptr();
+        for i in k + 1..n {
+            // SAFETY: rows i, k < n and columns < k+1+4nv <= ld lie inside `a` (len >= n·ld);
+            // row i != row k, so the loads of row k never alias the stores to row i.
+            unsafe {
+                let ri = base.add(i * ld);
+                let rk = base.add(k * ld);
+                let l = *ri.add(k) * inv;
+                *ri.add(k) = l;
+                if l != 0.0 {
+                    let lv = _mm256_set1_pd(l);
+                    for v in 0..nv {
+                        let j = k + 1 + 4 * v;
+                        let x = _mm256_loadu_pd(ri.add(j));
+                        let u = _mm256_loadu_pd(rk.add(j));
+                        _mm256_storeu_pd(ri.add(j), _mm256_sub_pd(x, _mm256_mul_pd(lv, u)));
+                    }
                 }
             }
         }
@@ -84,19 +151,24 @@ fn lu_factor_generic(a: &mut [f64], n: usize, piv: &mut [usize]) -> bool {
 
 /// Solves A·x = b with the factors of [`lu_factor`]; `x` receives the solution.
 pub fn lu_solve(lu: &[f64], n: usize, piv: &[usize], b: &[f64], x: &mut [f64]) {
+    lu_solve_strided(lu, n, n, piv, b, x)
+}
+
+/// [`lu_solve`] for factors of [`lu_factor_strided`] with row stride `ld`.
+pub fn lu_solve_strided(lu: &[f64], n: usize, ld: usize, piv: &[usize], b: &[f64], x: &mut [f64]) {
     let x = &mut x[..n];
     for (xi, &p) in x.iter_mut().zip(&piv[..n]) {
         *xi = b[p];
     }
     for i in 1..n {
-        let row = &lu[i * n..i * n + i];
+        let row = &lu[i * ld..i * ld + i];
         let s: f64 = row.iter().zip(&x[..i]).map(|(l, y)| l * y).sum();
         x[i] -= s;
     }
     for i in (0..n).rev() {
-        let row = &lu[i * n + i + 1..i * n + n];
+        let row = &lu[i * ld + i + 1..i * ld + n];
         let s: f64 = row.iter().zip(&x[i + 1..]).map(|(u, y)| u * y).sum();
-        x[i] = (x[i] - s) / lu[i * n + i];
+        x[i] = (x[i] - s) / lu[i * ld + i];
     }
 }
 
@@ -125,6 +197,35 @@ mod tests {
         for i in 0..n {
             let r: f64 = (0..n).map(|j| a0[i * n + j] * x[j]).sum::<f64>() - b[i];
             assert!(r.abs() < 1e-10, "row {i}: {r}");
+        }
+    }
+
+    #[test]
+    fn strided_and_plain_factors_agree() {
+        // The padded AVX2 path and the plain one do the same operations in the same order:
+        // their factors and solutions are equal to rounding (here: bitwise, no FMA).
+        for n in [1, 2, 3, 5, 8, 13, 25, 49] {
+            let a: Vec<f64> = (0..n * n)
+                .map(|i| (((i * 2_654_435_761usize) % 1000) as f64) / 500.0 - 1.0)
+                .collect();
+            let ld = padded_stride(n);
+            let mut s = vec![f64::NAN; n * ld];
+            for i in 0..n {
+                s[i * ld..i * ld + n].copy_from_slice(&a[i * n..i * n + n]);
+            }
+            let mut p = a.clone();
+            let (mut pp, mut ps) = (vec![0; n], vec![0; n]);
+            assert!(lu_factor(&mut p, n, &mut pp));
+            assert!(lu_factor_strided(&mut s, n, ld, &mut ps));
+            assert_eq!(pp, ps, "n = {n}");
+            for i in 0..n {
+                assert_eq!(&p[i * n..i * n + n], &s[i * ld..i * ld + n], "n = {n}, row {i}");
+            }
+            let b: Vec<f64> = (0..n).map(|i| i as f64 - 3.0).collect();
+            let (mut x, mut y) = (vec![0.0; n], vec![0.0; n]);
+            lu_solve(&p, n, &pp, &b, &mut x);
+            lu_solve_strided(&s, n, ld, &ps, &b, &mut y);
+            assert_eq!(x, y);
         }
     }
 

@@ -9,8 +9,8 @@
 use crate::error::{Result, StopReason};
 use crate::eval::{Batch, Evaluation, Evaluator, Point};
 use crate::hbm::aft::{Aft, AftScratch};
-use crate::hbm::jacobian::{jacobian_direct, jacobian_fast, jacobian_scratch_len};
-use crate::linalg::{lu_factor, lu_solve, norm};
+use crate::hbm::jacobian::{jacobian_direct, jacobian_fast_strided, jacobian_scratch_len};
+use crate::linalg::{lu_factor_strided, lu_solve_strided, norm, padded_stride};
 use crate::model::Operators;
 use crate::params::HbmSettings;
 use rayon::prelude::*;
@@ -86,8 +86,11 @@ impl NewtonStats {
 pub struct AssemblyScratch {
     gh: Vec<f64>,
     gtab: Vec<f64>,
+    /// A padded LU buffer for points that keep no factors of their own.
     jac: Vec<f64>,
     piv: Vec<usize>,
+    /// The unpadded Jacobian returned by [`AssemblyScratch::jacobian`].
+    dense: Vec<f64>,
     aft: AftScratch,
 }
 
@@ -97,17 +100,21 @@ impl AssemblyScratch {
         AssemblyScratch {
             gh: vec![0.0; 4 * nh + 1],
             gtab: vec![0.0; jacobian_scratch_len(nh)],
-            jac: vec![0.0; dim * dim],
+            jac: vec![0.0; dim * padded_stride(dim)],
             piv: vec![0; dim],
+            dense: Vec::new(),
             aft: aft.scratch(),
         }
     }
 
-    /// J = A + M·G·P from the slopes ∂f/∂v at the samples. Returns the Jacobian (row-major).
+    /// J = A + M·G·P from the slopes ∂f/∂v at the samples. Returns the Jacobian (row-major,
+    /// (2nh+1)², unpadded).
     pub fn jacobian(&mut self, aft: &Aft, ops: &Operators, slopes: &[f64]) -> &[f64] {
+        let dim = 2 * ops.harmonics + 1;
         aft.analyze(slopes, &mut self.gh, &mut self.aft);
-        jacobian_fast(ops, &self.gh, &mut self.gtab, &mut self.jac);
-        &self.jac
+        self.dense.resize(dim * dim, 0.0);
+        jacobian_fast_strided(ops, &self.gh, &mut self.gtab, &mut self.dense, dim);
+        &self.dense
     }
 
     /// Solves J·x = r for the Jacobian built from `slopes`. False when J is singular.
@@ -139,20 +146,27 @@ impl AssemblyScratch {
         piv: &mut [usize],
     ) -> bool {
         let dim = 2 * ops.harmonics + 1;
+        let ld = padded_stride(dim);
         match form {
             JacobianForm::Fast => {
                 aft.analyze(slopes, &mut self.gh, &mut self.aft);
-                jacobian_fast(ops, &self.gh, &mut self.gtab, lu);
+                jacobian_fast_strided(ops, &self.gh, &mut self.gtab, lu, ld);
             }
-            JacobianForm::Direct => lu.copy_from_slice(&jacobian_direct(ops, slopes)),
+            JacobianForm::Direct => {
+                let j = jacobian_direct(ops, slopes);
+                for (row, src) in lu.chunks_mut(ld).zip(j.chunks(dim)) {
+                    row[..dim].copy_from_slice(src);
+                }
+            }
         }
-        lu_factor(lu, dim, piv)
+        lu_factor_strided(lu, dim, ld, piv)
     }
 }
 
-/// x = LU⁻¹·r; false where the result is not finite.
+/// x = LU⁻¹·r (factors with rows of stride `padded_stride`); false where x is not finite.
 fn solve_finite(lu: &[f64], piv: &[usize], r: &[f64], x: &mut [f64]) -> bool {
-    lu_solve(lu, r.len(), piv, r, x);
+    let dim = r.len();
+    lu_solve_strided(lu, dim, padded_stride(dim), piv, r, x);
     x.iter().all(|v| v.is_finite())
 }
 
@@ -216,7 +230,7 @@ impl Slot {
         self.initial = true;
         self.finished = None;
         if keep_factors {
-            self.lu.resize(dim * dim, 0.0);
+            self.lu.resize(dim * padded_stride(dim), 0.0);
             self.piv.resize(dim, 0);
         } else {
             self.lu = Vec::new();
@@ -299,10 +313,8 @@ fn process(
         slot.finished = Some(StopReason::MaxIterations);
         return;
     }
-    let reuse = rules.reuse
-        && slot.has_factor
-        && full_step
-        && rn <= REUSE_CONTRACTION * slot.r_step_start;
+    let reuse =
+        rules.reuse && slot.has_factor && full_step && rn <= REUSE_CONTRACTION * slot.r_step_start;
     slot.r_step_start = rn;
     let ok = if reuse {
         slot.reused += 1;

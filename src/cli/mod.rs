@@ -1,5 +1,6 @@
 //! The command line: one file per command; `main` only parses and maps errors to exit codes.
 
+pub mod bench;
 pub mod boundary;
 pub mod case;
 pub mod sweep;
@@ -27,6 +28,8 @@ pub enum Commands {
     Sweep(sweep::SweepArgs),
     /// The stick-slip boundaries (eq. 33-37) and the pure-stick intervals
     Boundary(boundary::BoundaryArgs),
+    /// Performance workloads: us per converged point, iterations, points per second
+    Bench(bench::BenchArgs),
 }
 
 /// Runs a parsed command line.
@@ -34,6 +37,7 @@ pub fn run(cli: &Cli) -> Result<()> {
     match &cli.command {
         Commands::Sweep(a) => sweep::run(a),
         Commands::Boundary(a) => boundary::run(a),
+        Commands::Bench(a) => bench::run(a),
     }
 }
 

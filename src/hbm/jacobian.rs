@@ -79,15 +79,27 @@ pub fn jacobian_scratch_len(nh: usize) -> usize {
 /// skipped where the model has M = 1 (simplified, Den Hartog, Duffing) or P = 1 (the
 /// torsional systems), which is exact. `scratch` has [`jacobian_scratch_len`] entries.
 pub fn jacobian_fast(ops: &Operators, gh: &[f64], scratch: &mut [f64], jac: &mut [f64]) {
+    jacobian_fast_strided(ops, gh, scratch, jac, 2 * ops.harmonics + 1)
+}
+
+/// [`jacobian_fast`] into rows of stride `ld` ≥ 2nh + 1 (entry (i, j) at `jac[i·ld + j]`), the
+/// padded layout of [`crate::linalg::lu_factor_strided`]. Padding entries are not written.
+pub fn jacobian_fast_strided(
+    ops: &Operators,
+    gh: &[f64],
+    scratch: &mut [f64],
+    jac: &mut [f64],
+    ld: usize,
+) {
     let nh = ops.harmonics;
     let one = |z: &rustfft::num_complex::Complex64| z.re == 1.0 && z.im == 0.0;
     let m_one = ops.m[1..].iter().all(one);
     let p_one = ops.p[1..].iter().all(one);
     match (m_one, p_one) {
-        (true, true) => jacobian_blocks::<false, false>(ops, gh, nh, scratch, jac),
-        (true, false) => jacobian_blocks::<false, true>(ops, gh, nh, scratch, jac),
-        (false, true) => jacobian_blocks::<true, false>(ops, gh, nh, scratch, jac),
-        (false, false) => jacobian_blocks::<true, true>(ops, gh, nh, scratch, jac),
+        (true, true) => jacobian_blocks::<false, false>(ops, gh, nh, scratch, jac, ld),
+        (true, false) => jacobian_blocks::<false, true>(ops, gh, nh, scratch, jac, ld),
+        (false, true) => jacobian_blocks::<true, false>(ops, gh, nh, scratch, jac, ld),
+        (false, false) => jacobian_blocks::<true, true>(ops, gh, nh, scratch, jac, ld),
     }
 }
 
@@ -98,10 +110,16 @@ fn jacobian_blocks<const USE_M: bool, const USE_P: bool>(
     nh: usize,
     scratch: &mut [f64],
     jac: &mut [f64],
+    ld: usize,
 ) {
     let dim = 2 * nh + 1;
     let k = 2 * nh;
-    assert!(gh.len() > 4 * nh && jac.len() >= dim * dim && scratch.len() >= 2 * (2 * k + 1));
+    assert!(
+        ld >= dim
+            && gh.len() > 4 * nh
+            && jac.len() >= (dim - 1) * ld + dim
+            && scratch.len() >= 2 * (2 * k + 1)
+    );
     // gc and gs over j = −2nh..=2nh: gc even, gs odd (sgn(j)·gs_|j|), so the sign factors of
     // the block formulas become plain indexing. gc_0 = 2·g0, gs_0 = 0.
     let (gce, gso) = scratch.split_at_mut(2 * k + 1);
@@ -130,7 +148,7 @@ fn jacobian_blocks<const USE_M: bool, const USE_P: bool>(
         jac[ci(n)] = xc;
     }
     for m in 1..=nh {
-        let (rs, rc) = (si(m) * dim, ci(m) * dim);
+        let (rs, rc) = (si(m) * ld, ci(m) * ld);
         let mm = ops.m[m];
         // Column 0: M_m·[gs_m, gc_m]·p0.
         let (s, c) = (gso[k + m], gce[k + m]);

@@ -104,8 +104,10 @@ fn max_min_mean(x: &[f64]) -> (f64, f64, f64) {
     let mut mn = f64::INFINITY;
     let mut s = 0.0;
     for &v in x {
-        mx = mx.max(v);
-        mn = mn.min(v);
+        // Plain comparisons (NaN is skipped, as by f64::max) compile to vector max/min;
+        // f64::max's NaN rules keep the loop scalar, and this runs for every sweep point.
+        mx = if v > mx { v } else { mx };
+        mn = if v < mn { v } else { mn };
         s += v;
     }
     (mx, mn, s / x.len() as f64)
@@ -237,11 +239,8 @@ impl SummaryWorkspace {
 
     /// The columns of the solution `coeffs` at Ω = `omega`.
     pub fn summary(&mut self, params: &Params, omega: f64, coeffs: &[f64]) -> Summary {
-        if !self.fits(&HbmSettings {
-            harmonics: (coeffs.len().max(1) - 1) / 2,
-            ..self.settings
-        }) {
-            // A solution of another size: plan for it (rare; never inside one sweep).
+        if coeffs.len() != self.settings.n_coeffs() {
+            // A solution with another nh: re-plan for it (never inside one sweep).
             *self = SummaryWorkspace::new(&HbmSettings {
                 harmonics: (coeffs.len().max(1) - 1) / 2,
                 ..self.settings

@@ -179,7 +179,10 @@ where
                 branch,
                 &mut coarse_sub,
             )?;
-            let last = pts.into_iter().last().expect("the coarse grid is not empty");
+            let last = pts
+                .into_iter()
+                .last()
+                .expect("the coarse grid is not empty");
             if !last.solution.converged() {
                 // No start here: the pending segment runs on through b.
                 continue;

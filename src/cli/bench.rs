@@ -1,0 +1,54 @@
+//! `stickslip bench`: the fixed performance workloads of [`crate::bench`].
+
+use crate::bench::{self, BenchOptions};
+use crate::error::{InvalidInput, Result};
+use crate::results::write::write_json;
+use clap::Args;
+use std::path::PathBuf;
+
+#[derive(Debug, Clone, Args)]
+pub struct BenchArgs {
+    /// Print the report as JSON instead of a table
+    #[arg(long)]
+    pub json: bool,
+    /// Fewer repeats, a 441 x 21 atlas and a batch of 2048 (a smoke run; noisier figures)
+    #[arg(long)]
+    pub quick: bool,
+    /// Threads for the multi-core workloads (default: all cores)
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Also write the JSON report to this file (written whole or not at all)
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Run only these workloads, e.g. --only a,e (a: sweep 1 thread, b: all cores,
+    /// c: atlas, d: evaluator throughput, e: Jacobian forms)
+    #[arg(long, value_delimiter = ',')]
+    pub only: Vec<String>,
+}
+
+pub fn run(args: &BenchArgs) -> Result<()> {
+    if args.threads == Some(0) {
+        return Err(InvalidInput::new("threads", 0, "an integer >= 1").into());
+    }
+    for w in &args.only {
+        if !matches!(w.as_str(), "a" | "b" | "c" | "d" | "e") {
+            return Err(
+                InvalidInput::new("only", w, "a comma-separated list of a, b, c, d, e").into(),
+            );
+        }
+    }
+    let report = bench::run(&BenchOptions {
+        quick: args.quick,
+        threads: args.threads,
+        only: args.only.clone(),
+    })?;
+    if let Some(path) = &args.out {
+        write_json(path, &report)?;
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print!("{}", report.to_text());
+    }
+    Ok(())
+}
