@@ -387,13 +387,24 @@ pub fn sweep_with_stats(
     cfg: &SweepConfig,
 ) -> Result<(SweepResult, NewtonStats)> {
     let mut newton = Newton::new(cfg.settings);
+    let r = sweep_with_newton(&mut newton, ev, cfg)?;
+    Ok((r, newton.stats()))
+}
+
+/// [`sweep`] with a caller's [`Newton`] (e.g. with the reference Jacobian of eq. (27), or
+/// without factorisation reuse). Its settings must be `cfg.settings`.
+pub fn sweep_with_newton(
+    newton: &mut Newton,
+    ev: &mut dyn Evaluator,
+    cfg: &SweepConfig,
+) -> Result<SweepResult> {
     let params = &cfg.params;
     let mut points = Vec::new();
     let mut starts = Vec::new();
     let mut subdivided = 0;
     for (grid, branch) in plan_branches(cfg) {
         let w0 = grid[0];
-        let (s, method) = robust_start(&mut newton, ev, params, w0)?;
+        let (s, method) = robust_start(newton, ev, params, w0)?;
         starts.push(StartInfo {
             branch,
             omega: w0,
@@ -401,7 +412,7 @@ pub fn sweep_with_stats(
             method,
         });
         points.extend(continue_branch(
-            &mut newton,
+            newton,
             ev,
             params,
             &grid,
@@ -410,14 +421,11 @@ pub fn sweep_with_stats(
             &mut subdivided,
         )?);
     }
-    Ok((
-        SweepResult {
-            points,
-            starts,
-            subdivided,
-        },
-        newton.stats(),
-    ))
+    Ok(SweepResult {
+        points,
+        starts,
+        subdivided,
+    })
 }
 
 fn middle_of_longest_stick_run(stuck: &[bool]) -> Option<usize> {

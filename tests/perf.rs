@@ -1,0 +1,226 @@
+//! The optimisations of issue 6 keep the results: the fast Jacobian (padded, as the Newton
+//! hot path forms it) equals eq. (27) as written for every model and law; the optimised sweep
+//! gives the reference path's sweep.csv columns; parallel segments and the lane-batched
+//! atlas agree with the sequential sweep. No timing is asserted here (see `stickslip bench`).
+
+mod problems;
+
+use problems::all_models;
+use stickslip::eval::{Batch, Evaluation, Evaluator, Point};
+use stickslip::hbm::aft::Aft;
+use stickslip::hbm::jacobian::{
+    jacobian_direct, jacobian_fast, jacobian_fast_strided, jacobian_scratch_len,
+};
+use stickslip::linalg::padded_stride;
+use stickslip::model::Operators;
+use stickslip::newton::{JacobianForm, Newton};
+use stickslip::results::summary::{Summary, SummaryWorkspace, Waveforms};
+use stickslip::sweep::{
+    parallel_segments, sweep, sweep_with_newton, Direction, SegmentOptions, SweepConfig,
+    SweepResult,
+};
+use stickslip::{CpuEvaluator, HbmSettings, OmegaRange, Params};
+
+fn slopes_at(p: &Params, w: f64, s: &HbmSettings, a: &[f64]) -> Vec<f64> {
+    let pts = [Point {
+        omega: w,
+        params: *p,
+    }];
+    let ops = [Operators::new(p, w, s)];
+    let mut ev = CpuEvaluator::new(s.samples, s.harmonics).sequential();
+    let mut out = Evaluation::default();
+    ev.evaluate(
+        &Batch {
+            settings: s,
+            points: &pts,
+            ops: &ops,
+            coeffs: a,
+        },
+        &mut out,
+    )
+    .unwrap();
+    out.slopes
+}
+
+/// The fast form, compact and padded (as Newton factors it in place), against eq. (27).
+#[test]
+fn fast_jacobian_equals_direct_eq27_for_every_model_and_law() {
+    for nh in [1, 5, 12] {
+        let s = HbmSettings::new(nh, (4 * nh + 1).next_power_of_two().max(16)).unwrap();
+        let dim = s.n_coeffs();
+        for (name, p, w) in all_models() {
+            // A point away from any solution, with every harmonic present, so every block of
+            // G and every product with M and P is exercised.
+            let a: Vec<f64> = (0..dim)
+                .map(|i| 0.05 * (1.0 + i as f64).sin() / (1 + i / 2) as f64 + 0.01)
+                .collect();
+            let g = slopes_at(&p, w, &s, &a);
+            let ops = Operators::new(&p, w, &s);
+            let direct = jacobian_direct(&ops, &g);
+            let aft = Aft::new(s.samples);
+            let mut ws = aft.scratch();
+            let mut gh = vec![0.0; 4 * nh + 1];
+            aft.analyze(&g, &mut gh, &mut ws);
+            let mut tab = vec![0.0; jacobian_scratch_len(nh)];
+            let mut compact = vec![0.0; dim * dim];
+            jacobian_fast(&ops, &gh, &mut tab, &mut compact);
+            let ld = padded_stride(dim);
+            let mut padded = vec![f64::NAN; dim * ld];
+            jacobian_fast_strided(&ops, &gh, &mut tab, &mut padded, ld);
+            let scale = direct.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            for i in 0..dim {
+                for j in 0..dim {
+                    let d = direct[i * dim + j];
+                    // The same sums in another order (FFT vs direct quadrature): rounding
+                    // only, ~N·ε relative to the largest entry; 1e-12 leaves a margin of 20.
+                    for (form, f) in [("compact", compact[i * dim + j]), ("padded", padded[i * ld + j])] {
+                        assert!(
+                            (f - d).abs() <= 1e-12 * scale,
+                            "{name}, nh = {nh}, {form} ({i}, {j}): fast {f} vs direct {d}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The sweep.csv numbers of a point: every column of [`Summary`] that is a number.
+fn columns(s: &Summary) -> Vec<f64> {
+    let mut v = vec![
+        s.d1p_max,
+        s.d1p_min,
+        s.d1p_mean,
+        s.d2_max,
+        s.d2_min,
+        s.d2_mean,
+        s.d2_rms,
+        s.d2_rms_ac,
+        s.tf_max,
+        s.tf_min,
+        s.stick_fraction,
+    ];
+    v.extend(&s.d2_amp);
+    v.extend(s.magnification);
+    v
+}
+
+/// The optimised path (fast padded Jacobian, factorisation reuse, pooled buffers, summary
+/// workspace) against the reference path (eq. (27) as written, a fresh Jacobian every step,
+/// summaries through the full waveforms), on the paper's case.
+#[test]
+fn optimised_sweep_gives_the_reference_columns() {
+    let (params, settings, range) = problems::paper_case();
+    let cfg = SweepConfig {
+        params,
+        settings,
+        range,
+        direction: Direction::Auto,
+    };
+    let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics).sequential();
+    let fast = sweep(&mut ev, &cfg).unwrap();
+    let mut reference_newton = Newton::new(settings);
+    reference_newton.jacobian = JacobianForm::Direct;
+    reference_newton.reuse_factorization = false;
+    let reference = sweep_with_newton(&mut reference_newton, &mut ev, &cfg).unwrap();
+    assert_eq!(fast.points.len(), reference.points.len());
+    assert_eq!(fast.converged(), fast.points.len(), "the paper's sweep converges everywhere");
+    let mut ws = SummaryWorkspace::new(&settings);
+    for (f, r) in fast.points.iter().zip(&reference.points) {
+        assert_eq!((f.omega, f.branch), (r.omega, r.branch));
+        assert_eq!(f.solution.converged(), r.solution.converged(), "Ω = {}", f.omega);
+        let a = columns(&ws.summary(&params, f.omega, &f.solution.coeffs));
+        let b = columns(&Summary::from_waveforms(
+            &params,
+            &Waveforms::from_coeffs(&params, r.omega, &settings, &r.solution.coeffs),
+        ));
+        for (k, (x, y)) in a.iter().zip(&b).enumerate() {
+            // Both solutions satisfy eq. (30) with ε = 1e-10, so they differ by at most
+            // ~cond(J)·ε in the coefficients; the columns are O(1)-Lipschitz in them. 1e-9 is
+            // that bound with the paper's well-conditioned J (observed differences ~1e-12).
+            assert!((x - y).abs() <= 1e-9, "Ω = {}, column {k}: {x} vs {y}", f.omega);
+        }
+    }
+}
+
+fn assert_same_sweep(a: &SweepResult, b: &SweepResult, what: &str) {
+    assert_eq!(a.points.len(), b.points.len(), "{what}");
+    assert_eq!(a.starts, b.starts, "{what}");
+    for (p, q) in a.points.iter().zip(&b.points) {
+        assert_eq!((p.omega, p.branch), (q.omega, q.branch), "{what}");
+        assert_eq!(p.solution.converged(), q.solution.converged(), "{what} at Ω = {}", p.omega);
+        let d = p
+            .solution
+            .coeffs
+            .iter()
+            .zip(&q.solution.coeffs)
+            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        // Two converged solves of the same point from different guesses: within the
+        // eq. (30) ball of ε = 1e-10 each, times cond(J); 1e-8 bounds that comfortably.
+        assert!(d <= 1e-8, "{what} at Ω = {}: coefficients differ by {d}", p.omega);
+    }
+}
+
+/// Parallel segments give the sequential sweep's points, for the paper's case (one branch
+/// down from pure stick) and an up-and-down sweep, with coarse steps of several sizes.
+#[test]
+fn parallel_segments_agree_with_the_sequential_sweep() {
+    let (params, settings, range) = problems::paper_case();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    for direction in [Direction::Auto, Direction::Both] {
+        let cfg = SweepConfig {
+            params,
+            settings,
+            range,
+            direction,
+        };
+        let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics).sequential();
+        let sequential = sweep(&mut ev, &cfg).unwrap();
+        for (segments, coarse_stride) in [(2, 20), (5, 7), (3, 60)] {
+            let parallel = pool.install(|| {
+                parallel_segments(
+                    &cfg,
+                    SegmentOptions {
+                        segments,
+                        coarse_stride,
+                    },
+                    || Ok(CpuEvaluator::new(settings.samples, settings.harmonics).sequential()),
+                )
+                .unwrap()
+            });
+            assert_same_sweep(
+                &parallel,
+                &sequential,
+                &format!("{direction:?}, {segments} segments, stride {coarse_stride}"),
+            );
+        }
+    }
+}
+
+/// The lane-batched atlas of `bench` (c) solves what per-lane sequential sweeps solve.
+#[test]
+fn lane_batched_atlas_converges_where_sequential_lanes_do() {
+    let (params, settings, _) = problems::paper_case();
+    let cfg = SweepConfig {
+        params,
+        settings,
+        range: OmegaRange::new(0.2, 1.0, 0.01).unwrap(),
+        direction: Direction::Down,
+    };
+    let tms = stickslip::bench::atlas_tm(5);
+    let atlas = stickslip::bench::atlas_lanes(&cfg, &tms).unwrap();
+    let mut expected = 0;
+    for &tm in &tms {
+        let lane = SweepConfig {
+            params: Params { tm, ..params },
+            ..cfg
+        };
+        let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics).sequential();
+        expected += sweep(&mut ev, &lane).unwrap().converged();
+    }
+    assert_eq!(atlas.points, tms.len() * cfg.range.points().len());
+    assert_eq!(atlas.converged, expected);
+}
