@@ -1,15 +1,15 @@
 //! A small dense LU with partial pivoting, in place, allocation-free: the (2nh+1)-square
 //! Newton systems are too small for a general-purpose library to pay off per call.
 //!
-//! The factorisation works on rows with a stride `ld` ≥ n ([`padded_stride`] rounds n + 3 up
-//! to a multiple of four): then every row update of the trailing matrix is a whole number of
-//! four-lane vectors, with no scalar remainder, because the padding columns absorb the
-//! overhang. Padding entries may hold anything and are never read as results. The Newton
-//! hot path assembles its Jacobian straight into such a padded buffer.
+//! The factorisation also works on rows with a stride `ld` ≥ n ([`padded_stride`] rounds n up
+//! to a multiple of four, so rows start on 32-byte boundaries relative to the buffer).
+//! Padding entries may hold anything and are never read. The Newton hot path assembles its
+//! Jacobian straight into such a buffer, the point's own LU storage.
 
-/// The row stride for an n×n matrix that [`lu_factor_strided`] updates four lanes at a time.
+/// The padded row stride for an n×n matrix in [`lu_factor_strided`]:
+/// n rounded up to a multiple of four.
 pub fn padded_stride(n: usize) -> usize {
-    (n + 3).div_ceil(4) * 4
+    n.div_ceil(4) * 4
 }
 
 /// Factors `a` (n×n, row-major) in place as P·A = L·U; `piv` receives the row order.
@@ -22,21 +22,17 @@ pub fn lu_factor(a: &mut [f64], n: usize, piv: &mut [usize]) -> bool {
     lu_factor_generic(a, n, n, piv)
 }
 
-/// [`lu_factor`] on rows of stride `ld` (entry (i, j) at `a[i·ld + j]`). Where
-/// `ld >= padded_stride(n)` and the CPU has AVX2 (detected at run time, so users need no
-/// `-C target-cpu`), the row updates run as whole four-lane vectors.
+/// [`lu_factor`] on rows of stride `ld` (entry (i, j) at `a[i·ld + j]`).
+///
+/// An explicit AVX2 kernel (whole four-lane row updates at fixed column offsets in the
+/// padded layout) was measured against this code at n = 25 and was 20 % slower: the small
+/// factorisation is bound by the pivot search and the dependency from one column to the
+/// next, not by the width of the row updates (see BENCHMARKS.md).
 pub fn lu_factor_strided(a: &mut [f64], n: usize, ld: usize, piv: &mut [usize]) -> bool {
     assert!(
         ld >= n && a.len() >= n.saturating_sub(1) * ld + n && piv.len() >= n,
         "lu_factor_strided: buffers too short for n = {n}, ld = {ld}"
     );
-    #[cfg(target_arch = "x86_64")]
-    {
-        if ld >= padded_stride(n) && a.len() >= n * ld && avx2() {
-            // SAFETY: AVX2 is present; every row has ld >= padded_stride(n) entries in `a`.
-            return unsafe { lu_factor_avx2(a, n, ld, piv) };
-        }
-    }
     lu_factor_generic(a, n, ld, piv)
 }
 
@@ -105,43 +101,6 @@ fn lu_factor_generic(a: &mut [f64], n: usize, ld: usize, piv: &mut [usize]) -> b
             if l != 0.0 {
                 for (x, u) in row_i[k + 1..].iter_mut().zip(row_k) {
                     *x -= l * u;
-                }
-            }
-        }
-    }
-    true
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn lu_factor_avx2(a: &mut [f64], n: usize, ld: usize, piv: &mut [usize]) -> bool {
-    use std::arch::x86_64::*;
-    let Some(tiny) = start(a, n, ld, piv) else {
-        return false;
-    };
-    for k in 0..n {
-        let Some(inv) = pivot(a, n, ld, k, tiny, piv) else {
-            return false;
-        };
-        // Columns k+1 .. k+1+4·nv: the last vector runs into the padding (k+1+4nv <= n+3 <= ld).
-        let nv = (n - k - 1).div_ceil(4);
-        let base = a.as_mut_ptr();
-        for i in k + 1..n {
-            // SAFETY: rows i, k < n and columns < k+1+4nv <= ld lie inside `a` (len >= n·ld);
-            // row i != row k, so the loads of row k never alias the stores to row i.
-            unsafe {
-                let ri = base.add(i * ld);
-                let rk = base.add(k * ld);
-                let l = *ri.add(k) * inv;
-                *ri.add(k) = l;
-                if l != 0.0 {
-                    let lv = _mm256_set1_pd(l);
-                    for v in 0..nv {
-                        let j = k + 1 + 4 * v;
-                        let x = _mm256_loadu_pd(ri.add(j));
-                        let u = _mm256_loadu_pd(rk.add(j));
-                        _mm256_storeu_pd(ri.add(j), _mm256_sub_pd(x, _mm256_mul_pd(lv, u)));
-                    }
                 }
             }
         }

@@ -120,7 +120,24 @@ fn eval_slice_generic(law: &Law, v: &[f64], f: &mut [f64], g: &mut [f64]) {
                 *go = sigma * (1.0 - t * t);
             }
         }
-        Law::Decaying { .. } | Law::Viscous { .. } | Law::Cubic { .. } => {
+        Law::Decaying { sigma, mu_k, alpha } => {
+            // The arithmetic of `eval`, with the law's numbers hoisted out of the loop.
+            for ((&x, fo), go) in v.iter().zip(f.iter_mut()).zip(g.iter_mut()) {
+                let t = tanh_fast(sigma * x);
+                let e = exp_fast(-alpha * x.abs());
+                let m = mu_k + (1.0 - mu_k) * e;
+                let sgn = if x > 0.0 {
+                    1.0
+                } else if x < 0.0 {
+                    -1.0
+                } else {
+                    0.0
+                };
+                *fo = m * t;
+                *go = sigma * m * (1.0 - t * t) - alpha * (1.0 - mu_k) * e * sgn * t;
+            }
+        }
+        Law::Viscous { .. } | Law::Cubic { .. } => {
             for ((&x, fo), go) in v.iter().zip(f.iter_mut()).zip(g.iter_mut()) {
                 (*fo, *go) = law.eval(x);
             }
