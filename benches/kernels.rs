@@ -103,7 +103,14 @@ fn kernels(c: &mut Criterion) {
     let (mut r, mut s) = (vec![0.0; dim], vec![0.0; n]);
     c.bench_function("newton step (residue + jacobian + LU solve)", |b| {
         b.iter(|| {
-            residue(&k.ops, &k.aft, black_box(&k.coeffs), &mut rws, &mut r, &mut s);
+            residue(
+                &k.ops,
+                &k.aft,
+                black_box(&k.coeffs),
+                &mut rws,
+                &mut r,
+                &mut s,
+            );
             assert!(asm.newton_step(&k.aft, &k.ops, &s, &r, &mut dx));
         })
     });

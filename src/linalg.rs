@@ -46,7 +46,14 @@ pub(crate) fn avx2() -> bool {
 /// Pivot search, row swap and the test for singularity, shared by both builds. Returns the
 /// reciprocal pivot, or None when singular.
 #[inline(always)]
-fn pivot(a: &mut [f64], n: usize, ld: usize, k: usize, tiny: f64, piv: &mut [usize]) -> Option<f64> {
+fn pivot(
+    a: &mut [f64],
+    n: usize,
+    ld: usize,
+    k: usize,
+    tiny: f64,
+    piv: &mut [usize],
+) -> Option<f64> {
     let mut p = k;
     let mut best = a[k * ld + k].abs();
     for i in k + 1..n {
@@ -178,7 +185,11 @@ mod tests {
             assert!(lu_factor_strided(&mut s, n, ld, &mut ps));
             assert_eq!(pp, ps, "n = {n}");
             for i in 0..n {
-                assert_eq!(&p[i * n..i * n + n], &s[i * ld..i * ld + n], "n = {n}, row {i}");
+                assert_eq!(
+                    &p[i * n..i * n + n],
+                    &s[i * ld..i * ld + n],
+                    "n = {n}, row {i}"
+                );
             }
             let b: Vec<f64> = (0..n).map(|i| i as f64 - 3.0).collect();
             let (mut x, mut y) = (vec![0.0; n], vec![0.0; n]);

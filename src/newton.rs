@@ -46,7 +46,7 @@ const REUSE_MAX_BATCH: usize = 4096;
 /// A factorisation is reused for the next step when the last full Newton step cut ‖R‖ by at
 /// least this factor: the iterate is then in the quadratic regime and J has moved by
 /// O(‖Δa‖), so the chord step J_old⁻¹·R contracts about as well as a fresh one.
-const REUSE_CONTRACTION: f64 = 1e-3;
+const REUSE_CONTRACTION: f64 = 1e-2;
 
 /// How the Jacobian of a Newton step is formed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]

@@ -73,7 +73,10 @@ fn fast_jacobian_equals_direct_eq27_for_every_model_and_law() {
                     let d = direct[i * dim + j];
                     // The same sums in another order (FFT vs direct quadrature): rounding
                     // only, ~N·ε relative to the largest entry; 1e-12 leaves a margin of 20.
-                    for (form, f) in [("compact", compact[i * dim + j]), ("padded", padded[i * ld + j])] {
+                    for (form, f) in [
+                        ("compact", compact[i * dim + j]),
+                        ("padded", padded[i * ld + j]),
+                    ] {
                         assert!(
                             (f - d).abs() <= 1e-12 * scale,
                             "{name}, nh = {nh}, {form} ({i}, {j}): fast {f} vs direct {d}"
@@ -124,11 +127,20 @@ fn optimised_sweep_gives_the_reference_columns() {
     reference_newton.reuse_factorization = false;
     let reference = sweep_with_newton(&mut reference_newton, &mut ev, &cfg).unwrap();
     assert_eq!(fast.points.len(), reference.points.len());
-    assert_eq!(fast.converged(), fast.points.len(), "the paper's sweep converges everywhere");
+    assert_eq!(
+        fast.converged(),
+        fast.points.len(),
+        "the paper's sweep converges everywhere"
+    );
     let mut ws = SummaryWorkspace::new(&settings);
     for (f, r) in fast.points.iter().zip(&reference.points) {
         assert_eq!((f.omega, f.branch), (r.omega, r.branch));
-        assert_eq!(f.solution.converged(), r.solution.converged(), "Ω = {}", f.omega);
+        assert_eq!(
+            f.solution.converged(),
+            r.solution.converged(),
+            "Ω = {}",
+            f.omega
+        );
         let a = columns(&ws.summary(&params, f.omega, &f.solution.coeffs));
         let b = columns(&Summary::from_waveforms(
             &params,
@@ -138,7 +150,11 @@ fn optimised_sweep_gives_the_reference_columns() {
             // Both solutions satisfy eq. (30) with ε = 1e-10, so they differ by at most
             // ~cond(J)·ε in the coefficients; the columns are O(1)-Lipschitz in them. 1e-9 is
             // that bound with the paper's well-conditioned J (observed differences ~1e-12).
-            assert!((x - y).abs() <= 1e-9, "Ω = {}, column {k}: {x} vs {y}", f.omega);
+            assert!(
+                (x - y).abs() <= 1e-9,
+                "Ω = {}, column {k}: {x} vs {y}",
+                f.omega
+            );
         }
     }
 }
@@ -148,7 +164,12 @@ fn assert_same_sweep(a: &SweepResult, b: &SweepResult, what: &str) {
     assert_eq!(a.starts, b.starts, "{what}");
     for (p, q) in a.points.iter().zip(&b.points) {
         assert_eq!((p.omega, p.branch), (q.omega, q.branch), "{what}");
-        assert_eq!(p.solution.converged(), q.solution.converged(), "{what} at Ω = {}", p.omega);
+        assert_eq!(
+            p.solution.converged(),
+            q.solution.converged(),
+            "{what} at Ω = {}",
+            p.omega
+        );
         let d = p
             .solution
             .coeffs
@@ -157,7 +178,11 @@ fn assert_same_sweep(a: &SweepResult, b: &SweepResult, what: &str) {
             .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
         // Two converged solves of the same point from different guesses: within the
         // eq. (30) ball of ε = 1e-10 each, times cond(J); 1e-8 bounds that comfortably.
-        assert!(d <= 1e-8, "{what} at Ω = {}: coefficients differ by {d}", p.omega);
+        assert!(
+            d <= 1e-8,
+            "{what} at Ω = {}: coefficients differ by {d}",
+            p.omega
+        );
     }
 }
 
