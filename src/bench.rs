@@ -15,6 +15,7 @@
 //! - (e) the friction Jacobian of eq. (27) as written against the fast form, same slopes.
 
 use crate::error::{Error, Result};
+use crate::eval::backend::BackendKind;
 use crate::eval::cpu::CpuEvaluator;
 use crate::eval::{BackendInfo, Batch, Evaluation, Evaluator, Point};
 use crate::hbm::aft::Aft;
@@ -112,7 +113,8 @@ pub struct BenchReport {
     /// UTC, ISO 8601.
     pub date: String,
     pub machine: Machine,
-    /// The evaluator that ran (d).
+    /// The adapter `--backend auto` picks, which ran (d) (the CPU backend runs it too where
+    /// this is a GPU).
     pub adapter: BackendInfo,
     pub workloads: Vec<Workload>,
     /// Workload (e), where it ran.
@@ -188,18 +190,31 @@ pub fn run(options: &BenchOptions) -> Result<BenchReport> {
         })?);
     }
     let batch = if options.quick { 2048 } else { 16384 };
-    let mut evaluator = CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics);
-    let adapter = evaluator.info();
+    // (d) on the adapter that `--backend auto` would pick (a hardware GPU where there is one),
+    // and on the CPU backend beside it when that adapter is not the CPU.
+    let (s_n, s_h) = (cfg.settings.samples, cfg.settings.harmonics);
+    let mut evaluators: Vec<Box<dyn Evaluator>> =
+        vec![crate::eval::backend::select(BackendKind::Auto, s_n, s_h)?];
+    let adapter = evaluators[0].info();
+    if adapter.kind != "cpu" {
+        evaluators.push(Box::new(CpuEvaluator::new(s_n, s_h)));
+    }
     if options.wants("d") {
-        workloads.push(all.install(|| {
-            measure(
-                "d",
-                &format!("evaluator batch of {batch} ({})", adapter.kind),
-                threads,
-                repeats,
-                || evaluator_throughput(&mut evaluator, &cfg, batch),
-            )
-        })?);
+        for evaluator in &mut evaluators {
+            let info = evaluator.info();
+            workloads.push(all.install(|| {
+                measure(
+                    "d",
+                    &format!(
+                        "evaluator batch of {batch} ({}: {}, {})",
+                        info.kind, info.name, info.precision
+                    ),
+                    threads,
+                    repeats,
+                    || evaluator_throughput(evaluator.as_mut(), &cfg, batch),
+                )
+            })?);
+        }
     }
     let jacobian = options
         .wants("e")

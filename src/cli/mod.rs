@@ -4,6 +4,8 @@ pub mod bench;
 pub mod boundary;
 pub mod case;
 pub mod sweep;
+pub mod time;
+pub mod validate;
 
 use crate::error::{Error, Result};
 use crate::eval::{cpu::CpuEvaluator, Evaluator};
@@ -30,6 +32,10 @@ pub enum Commands {
     Boundary(boundary::BoundaryArgs),
     /// Performance workloads: us per converged point, iterations, points per second
     Bench(bench::BenchArgs),
+    /// Time histories at one Omega: MHBM, tanh integration, exact Coulomb (DIR/time.csv)
+    Time(time::TimeArgs),
+    /// MHBM against time integration at a list of Omega (DIR/validate.md, DIR/validate.json)
+    Validate(validate::ValidateArgs),
 }
 
 /// Runs a parsed command line.
@@ -38,6 +44,8 @@ pub fn run(cli: &Cli) -> Result<()> {
         Commands::Sweep(a) => sweep::run(a),
         Commands::Boundary(a) => boundary::run(a),
         Commands::Bench(a) => bench::run(a),
+        Commands::Time(a) => time::run(a),
+        Commands::Validate(a) => validate::run(a),
     }
 }
 
