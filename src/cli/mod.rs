@@ -1,6 +1,7 @@
 //! The command line: one file per command; `main` only parses and maps errors to exit codes.
 
 pub mod atlas;
+pub mod bench;
 pub mod boundary;
 pub mod case;
 pub mod continuation;
@@ -32,6 +33,8 @@ pub enum Commands {
     Sweep(sweep::SweepArgs),
     /// The stick-slip boundaries (eq. 33-37) and the pure-stick intervals
     Boundary(boundary::BoundaryArgs),
+    /// Performance workloads: us per converged point, iterations, points per second
+    Bench(bench::BenchArgs),
     /// Time histories at one Omega: MHBM, tanh integration, exact Coulomb (DIR/time.csv)
     Time(time::TimeArgs),
     /// MHBM against time integration at a list of Omega (DIR/validate.md, DIR/validate.json)
@@ -47,6 +50,7 @@ pub fn run(cli: &Cli) -> Result<()> {
     match &cli.command {
         Commands::Sweep(a) => sweep::run(a),
         Commands::Boundary(a) => boundary::run(a),
+        Commands::Bench(a) => bench::run(a),
         Commands::Time(a) => time::run(a),
         Commands::Validate(a) => validate::run(a),
         Commands::Atlas(a) => atlas::run(a),
