@@ -28,6 +28,10 @@ pub struct Solution {
     /// ‖Δa‖ of the last accepted step.
     pub step: f64,
     pub reason: StopReason,
+    /// ‖R‖ that a single-precision (device) evaluator reported before the f64 polish; `None`
+    /// where the solve ran in f64 throughout.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub device_residual: Option<f64>,
 }
 
 impl Solution {
@@ -553,6 +557,7 @@ impl Newton {
                         residual: s.r_norm,
                         step: s.last_step,
                         reason,
+                        device_residual: None,
                     });
                     self.spare_slots.push(s);
                 } else {

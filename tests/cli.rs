@@ -166,3 +166,48 @@ fn bad_input_is_refused_before_any_work() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `sweep --backend gpu`: the device solves in f32, the host polishes in f64, and sweep.json
+/// carries both residuals and the adapter. Skips with a notice where no adapter exists, and
+/// fails instead under STICKSLIP_REQUIRE_GPU=1 (as CI sets).
+#[test]
+fn sweep_on_the_gpu_backend_polishes_and_records_both_residuals() {
+    let out = tmp("gpu");
+    let o = stickslip()
+        .args([
+            "sweep",
+            "cases/table1.toml",
+            "--omega",
+            "0.30:0.36:0.01",
+            "--backend",
+            "gpu",
+            "--no-stability",
+            "--no-plots",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    if !o.status.success() {
+        let err = String::from_utf8_lossy(&o.stderr);
+        if std::env::var("STICKSLIP_REQUIRE_GPU").as_deref() != Ok("1") && err.contains("adapter") {
+            eprintln!("NOTICE: no GPU adapter, skipping the GPU sweep test: {err}");
+            return;
+        }
+        panic!("sweep --backend gpu failed: {err}");
+    }
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
+    assert_eq!(json["backend"]["kind"], "gpu");
+    assert_eq!(json["backend"]["precision"], "f32");
+    assert_eq!(json["counts"]["converged"], 7);
+    let d = json["device_residuals"].as_array().unwrap();
+    assert_eq!(d.len(), 7);
+    for x in d {
+        // The device stops at its f32 tolerance (1e-4); the polish reaches ε = 1e-10 in f64.
+        assert!(x["device_residual"].as_f64().unwrap() <= 1e-4);
+        assert!(x["residual"].as_f64().unwrap() <= 1e-10);
+    }
+    std::fs::remove_dir_all(&out).unwrap();
+}

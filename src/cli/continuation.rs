@@ -81,11 +81,12 @@ impl ContinuationArgs {
         // The grid is the default: its rows land on the user's Ω grid (one per direction and Ω,
         // the sweep.csv contract), it reports where continuation had to jump at a fold, and
         // arclength is one flag away for tracing those folds.
-        let kind = Continuation::parse(self.continuation.as_deref().unwrap_or(if arclength_flags {
-            "arclength"
-        } else {
-            "grid"
-        }))?;
+        let kind =
+            Continuation::parse(self.continuation.as_deref().unwrap_or(if arclength_flags {
+                "arclength"
+            } else {
+                "grid"
+            }))?;
         let mut s = ArclengthSettings::default();
         if let Some(v) = self.ds_max {
             s.ds_max = v;

@@ -10,8 +10,8 @@ pub mod sweep;
 pub mod time;
 pub mod validate;
 
-use crate::error::{Error, Result};
-use crate::eval::{cpu::CpuEvaluator, Evaluator};
+use crate::error::Result;
+use crate::eval::Evaluator;
 use crate::params::HbmSettings;
 use case::BackendChoice;
 use clap::{Parser, Subcommand};
@@ -58,15 +58,12 @@ pub fn run(cli: &Cli) -> Result<()> {
     }
 }
 
-/// The evaluator for a backend choice, chosen once here.
+/// The evaluator for a backend choice, chosen once here (see `eval::backend::select`).
 pub fn make_evaluator(choice: BackendChoice, settings: &HbmSettings) -> Result<Box<dyn Evaluator>> {
-    match choice {
-        BackendChoice::Cpu | BackendChoice::Auto => Ok(Box::new(CpuEvaluator::new(
-            settings.samples,
-            settings.harmonics,
-        ))),
-        BackendChoice::Gpu => Err(Error::Backend(
-            "the gpu backend is not built yet; use --backend cpu or auto".into(),
-        )),
-    }
+    let kind = match choice {
+        BackendChoice::Auto => crate::eval::backend::BackendKind::Auto,
+        BackendChoice::Cpu => crate::eval::backend::BackendKind::Cpu,
+        BackendChoice::Gpu => crate::eval::backend::BackendKind::Gpu,
+    };
+    crate::eval::backend::select(kind, settings.samples, settings.harmonics)
 }

@@ -69,6 +69,10 @@ pub struct SweepReport {
     /// Where continuation broke off and the point was solved afresh: a fold or a jump between
     /// branches lies just before it (possible hysteresis; compare `--direction both`).
     pub restarts: Vec<Restart>,
+    /// With a single-precision (device) backend: per point, the f32 ‖R‖ the device reached
+    /// and the f64 ‖R‖ after the polish (`residual`, also in the csv).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub device_residuals: Vec<DeviceResidual>,
     /// Whether N resolves the smoothed friction reversal (see `results::summary::samples_per_reversal`).
     pub regularisation: Regularisation,
     pub timings: Timings,
@@ -89,6 +93,16 @@ pub struct Regularisation {
     /// Points where a reversal is narrower than one sample: lower σ or raise N there.
     pub under_resolved_points: usize,
     pub advice: Option<String>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct DeviceResidual {
+    pub omega: f64,
+    pub direction: String,
+    /// ‖R‖ in f32 on the device.
+    pub device_residual: f64,
+    /// ‖R‖ in f64 after the polish.
+    pub residual: f64,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -332,6 +346,18 @@ fn build_report(
             newton_iterations: result.points.iter().map(|x| x.solution.iterations).sum(),
         },
         failed,
+        device_residuals: result
+            .points
+            .iter()
+            .filter_map(|x| {
+                x.solution.device_residual.map(|d| DeviceResidual {
+                    omega: x.omega,
+                    direction: x.branch.as_str().into(),
+                    device_residual: d,
+                    residual: x.solution.residual,
+                })
+            })
+            .collect(),
         restarts: result
             .restarts()
             .into_iter()

@@ -246,6 +246,7 @@ pub fn polish(
             // Only the non-finite points keep this: never polished, never converged.
             solution: Solution {
                 reason: StopReason::NonFinite,
+                device_residual: Some(d.residual),
                 ..d.clone()
             },
             device_residual: d.residual,
@@ -261,6 +262,7 @@ pub fn polish(
         out[i].polish_iterations = s.iterations;
         out[i].solution = Solution {
             iterations: device[i].iterations + s.iterations,
+            device_residual: Some(device[i].residual),
             ..s
         };
     }

@@ -135,16 +135,21 @@ fn solve_one(
     omega: f64,
     guess: &[f64],
 ) -> Result<Solution> {
+    let point = Point {
+        omega,
+        params: *params,
+    };
+    if ev.needs_polish() {
+        // A single-precision device: solve there to its own tolerance, then polish in f64 on
+        // the CPU twin so that what is written is f64-accurate (the device's ‖R‖ is kept).
+        let s = newton.settings;
+        let mut cpu = crate::eval::cpu::CpuEvaluator::new(s.samples, s.harmonics).sequential();
+        let mut p = crate::eval::backend::solve_polished(ev, &mut cpu, &s, &[point], guess)?;
+        return Ok(p.remove(0).solution);
+    }
     // Newton keeps its operators and buffers between calls: nothing is rebuilt per point
     // but the operators' values.
-    newton.solve_one(
-        ev,
-        Point {
-            omega,
-            params: *params,
-        },
-        guess,
-    )
+    newton.solve_one(ev, point, guess)
 }
 
 /// The one-term guess of eq. (17) for the torsional-type systems, where it applies.
