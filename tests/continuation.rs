@@ -600,6 +600,8 @@ fn cli_writes_the_curve_with_s_stability_and_labels() {
             "0.5:2:0.01",
             "--direction",
             "up",
+            "--continuation",
+            "arclength",
             "--no-plots",
             "--quiet",
             "--out",
