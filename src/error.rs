@@ -81,6 +81,8 @@ pub enum Error {
     },
     #[error("JSON: {0}")]
     Json(#[from] serde_json::Error),
+    #[error("rendering {path}: {message}")]
+    Render { path: String, message: String },
     #[error("{0}")]
     Other(String),
 }

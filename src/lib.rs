@@ -41,6 +41,7 @@ pub mod linalg;
 pub mod model;
 pub mod newton;
 pub mod params;
+pub mod render;
 pub mod results;
 pub mod sweep;
 

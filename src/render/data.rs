@@ -1,0 +1,353 @@
+//! What the plots draw, read from the CSV files our commands write or built in memory.
+//!
+//! - sweep.csv / harmonics.csv: `omega, [direction,] converged, ...columns` ([`SweepData`]);
+//! - atlas.csv: long format `omega, <param>, converged, iterations, ...` ([`AtlasData`]);
+//! - time histories: `tau, method, excitation, d1p, tf, d2` ([`TimeHistoryData`]).
+
+use crate::error::{Error, InvalidInput, Result};
+use crate::params::{HbmSettings, Params};
+use crate::results::write::Table;
+use crate::results::Summary;
+use crate::sweep::SweepResult;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+fn missing(path: &Path, column: &str, what: &str) -> Error {
+    Error::CaseFile {
+        path: path.display().to_string(),
+        message: format!("no column `{column}`: a {what} needs it"),
+    }
+}
+
+fn parse_bool(s: &str) -> bool {
+    matches!(s, "true" | "1" | "yes")
+}
+
+/// A frequency response: one row per (branch, Ω).
+#[derive(Debug, Clone, Default)]
+pub struct SweepData {
+    pub omega: Vec<f64>,
+    /// The `direction` column ("up"/"down"); empty strings where the file has none.
+    pub branch: Vec<String>,
+    pub converged: Vec<bool>,
+    /// Every other numeric column by name.
+    pub columns: BTreeMap<String, Vec<f64>>,
+    /// nh: the number of d2_amp_n columns minus one.
+    pub harmonics: usize,
+}
+
+impl SweepData {
+    /// Reads a sweep.csv-shaped table (also harmonics.csv). `omega` and `converged` are required.
+    pub fn from_table(t: &Table, path: &Path) -> Result<SweepData> {
+        let omega = t
+            .f64_column("omega")
+            .ok_or_else(|| missing(path, "omega", "frequency response"))?;
+        let converged: Vec<bool> = t
+            .str_column("converged")
+            .ok_or_else(|| missing(path, "converged", "frequency response"))?
+            .into_iter()
+            .map(parse_bool)
+            .collect();
+        let branch = t
+            .str_column("direction")
+            .map(|v| v.into_iter().map(str::to_string).collect())
+            .unwrap_or_else(|| vec![String::new(); omega.len()]);
+        let mut columns = BTreeMap::new();
+        for name in &t.header {
+            if matches!(name.as_str(), "omega" | "converged" | "direction") {
+                continue;
+            }
+            if let Some(c) = t.f64_column(name) {
+                columns.insert(name.clone(), c);
+            }
+        }
+        let harmonics = (0..)
+            .take_while(|n| columns.contains_key(&format!("d2_amp_{n}")))
+            .count()
+            .saturating_sub(1);
+        Ok(SweepData {
+            omega,
+            branch,
+            converged,
+            columns,
+            harmonics,
+        })
+    }
+
+    /// The columns of a finished sweep, computed through [`Summary`] as sweep.csv's are.
+    pub fn from_sweep(r: &SweepResult, params: &Params, settings: &HbmSettings) -> SweepData {
+        let mut d = SweepData {
+            harmonics: settings.harmonics,
+            ..Default::default()
+        };
+        let names = crate::results::write::result_columns(settings.harmonics, true);
+        for n in names.iter().chain(["iterations".to_string(), "residual".to_string()].iter()) {
+            d.columns.insert(n.clone(), Vec::with_capacity(r.points.len()));
+        }
+        for p in &r.points {
+            d.omega.push(p.omega);
+            d.branch.push(p.branch.as_str().to_string());
+            d.converged.push(p.solution.converged());
+            let s = Summary::from_coeffs(params, p.omega, settings, &p.solution.coeffs);
+            let vals = summary_values(&s);
+            for (n, v) in names.iter().zip(vals) {
+                d.columns.get_mut(n).expect("column").push(v);
+            }
+            d.columns.get_mut("iterations").expect("column").push(p.solution.iterations as f64);
+            d.columns.get_mut("residual").expect("column").push(p.solution.residual);
+        }
+        d
+    }
+
+    /// A column by name, or an error naming it.
+    pub fn column(&self, name: &str) -> Result<&[f64]> {
+        self.columns.get(name).map(|v| v.as_slice()).ok_or_else(|| {
+            Error::from(InvalidInput::new(
+                "column",
+                name,
+                format!(
+                    "one of the file's columns: {}",
+                    self.columns.keys().cloned().collect::<Vec<_>>().join(", ")
+                ),
+            ))
+        })
+    }
+
+    /// Row indices per branch, each sorted by Ω ascending. One unnamed branch when the file has
+    /// no direction column.
+    pub fn branches(&self) -> Vec<(String, Vec<usize>)> {
+        let mut names: Vec<String> = Vec::new();
+        for b in &self.branch {
+            if !names.contains(b) {
+                names.push(b.clone());
+            }
+        }
+        names
+            .into_iter()
+            .map(|name| {
+                let mut idx: Vec<usize> = (0..self.omega.len())
+                    .filter(|&i| self.branch[i] == name)
+                    .collect();
+                idx.sort_by(|&a, &b| self.omega[a].total_cmp(&self.omega[b]));
+                (name, idx)
+            })
+            .collect()
+    }
+
+    /// The Ω span of the data.
+    pub fn omega_span(&self) -> (f64, f64) {
+        span(&self.omega)
+    }
+}
+
+/// The values of [`crate::results::write::result_columns`] (with magnification) as numbers.
+fn summary_values(s: &Summary) -> Vec<f64> {
+    let mut v = vec![
+        s.d1p_max,
+        s.d1p_min,
+        s.d1p_mean,
+        s.d2_max,
+        s.d2_min,
+        s.d2_mean,
+        s.d2_rms,
+        s.d2_rms_ac,
+        s.tf_max,
+        s.tf_min,
+        s.stick_fraction,
+    ];
+    v.extend(&s.d2_amp);
+    v.push(s.magnification.unwrap_or(f64::NAN));
+    v
+}
+
+pub(crate) fn span(x: &[f64]) -> (f64, f64) {
+    let lo = x.iter().copied().filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
+    let hi = x.iter().copied().filter(|v| v.is_finite()).fold(f64::NEG_INFINITY, f64::max);
+    if lo.is_finite() {
+        (lo, hi)
+    } else {
+        (0.0, 1.0)
+    }
+}
+
+/// An Ω × parameter atlas, in long format.
+#[derive(Debug, Clone)]
+pub struct AtlasData {
+    /// The parameter's name (atlas.csv's second column: tm, tp, i1, zeta, mu-k, sigma).
+    pub param: String,
+    pub omega: Vec<f64>,
+    pub value: Vec<f64>,
+    pub converged: Vec<bool>,
+    /// The drawn field (d2_rms by default).
+    pub field: String,
+    pub z: Vec<f64>,
+}
+
+impl AtlasData {
+    /// Reads atlas.csv: `omega, <param>, converged, ...`; `field` picks the coloured column.
+    pub fn from_table(t: &Table, path: &Path, field: &str) -> Result<AtlasData> {
+        if t.header.len() < 3 || t.header[0] != "omega" {
+            return Err(Error::CaseFile {
+                path: path.display().to_string(),
+                message: "an atlas.csv starts with the columns omega, <parameter>, converged".into(),
+            });
+        }
+        let param = t.header[1].clone();
+        Ok(AtlasData {
+            omega: t.f64_column("omega").expect("checked"),
+            value: t.f64_column(&param).expect("header"),
+            converged: t
+                .str_column("converged")
+                .ok_or_else(|| missing(path, "converged", "atlas"))?
+                .into_iter()
+                .map(parse_bool)
+                .collect(),
+            z: t.f64_column(field)
+                .ok_or_else(|| missing(path, field, "atlas heat map"))?,
+            field: field.to_string(),
+            param,
+        })
+    }
+}
+
+/// Time histories, one or more methods (mhbm, tanh, coulomb, analytic, ...).
+#[derive(Debug, Clone, Default)]
+pub struct TimeHistoryData {
+    /// The excitation frequency, when known (for τ in periods and the spectrum's orders).
+    pub omega: Option<f64>,
+    pub series: Vec<TimeSeries>,
+}
+
+/// One method's time history.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TimeSeries {
+    pub method: String,
+    pub tau: Vec<f64>,
+    pub excitation: Vec<f64>,
+    pub d1p: Vec<f64>,
+    pub tf: Vec<f64>,
+    pub d2: Vec<f64>,
+}
+
+impl TimeSeries {
+    /// The MHBM solution over `periods` periods, from its waveforms at N samples.
+    pub fn from_waveforms(method: &str, omega: f64, w: &crate::results::Waveforms, periods: usize) -> TimeSeries {
+        let n = w.d1p.len();
+        let period = std::f64::consts::TAU / omega;
+        let mut s = TimeSeries {
+            method: method.to_string(),
+            ..Default::default()
+        };
+        for p in 0..periods {
+            for k in 0..n {
+                s.tau.push((p as f64 + k as f64 / n as f64) * period);
+                s.excitation.push(w.excitation[k]);
+                s.d1p.push(w.d1p[k]);
+                s.tf.push(w.tf[k]);
+                s.d2.push(w.d2[k]);
+            }
+        }
+        // Close the last period so the curve spans whole periods.
+        s.tau.push(periods as f64 * period);
+        s.excitation.push(w.excitation[0]);
+        s.d1p.push(w.d1p[0]);
+        s.tf.push(w.tf[0]);
+        s.d2.push(w.d2[0]);
+        s
+    }
+}
+
+impl TimeHistoryData {
+    /// Reads `tau, method, excitation, d1p, tf, d2` (the `time` command's CSV). Ω is taken
+    /// from an `omega` column when present.
+    pub fn from_table(t: &Table, path: &Path) -> Result<TimeHistoryData> {
+        let get = |c: &str| t.f64_column(c).ok_or_else(|| missing(path, c, "time history"));
+        let tau = get("tau")?;
+        let excitation = get("excitation")?;
+        let d1p = get("d1p")?;
+        let tf = get("tf")?;
+        let d2 = get("d2")?;
+        let method = t
+            .str_column("method")
+            .ok_or_else(|| missing(path, "method", "time history"))?;
+        let omega = t.f64_column("omega").and_then(|v| v.first().copied());
+        let mut out = TimeHistoryData {
+            omega,
+            series: Vec::new(),
+        };
+        for i in 0..tau.len() {
+            let m = method[i];
+            let pos = match out.series.iter().position(|s| s.method == m) {
+                Some(p) => p,
+                None => {
+                    out.series.push(TimeSeries {
+                        method: m.to_string(),
+                        ..Default::default()
+                    });
+                    out.series.len() - 1
+                }
+            };
+            let s = &mut out.series[pos];
+            s.tau.push(tau[i]);
+            s.excitation.push(excitation[i]);
+            s.d1p.push(d1p[i]);
+            s.tf.push(tf[i]);
+            s.d2.push(d2[i]);
+        }
+        if out.omega.is_none() {
+            out.omega = omega_from_json(path);
+        }
+        Ok(out)
+    }
+
+    /// The CSV text of these series (`tau,method,excitation,d1p,tf,d2`).
+    pub fn to_csv(&self) -> String {
+        use crate::results::write::num;
+        let mut s = String::from("tau,method,excitation,d1p,tf,d2\n");
+        for ser in &self.series {
+            for i in 0..ser.tau.len() {
+                s.push_str(&format!(
+                    "{},{},{},{},{},{}\n",
+                    num(ser.tau[i]),
+                    ser.method,
+                    num(ser.excitation[i]),
+                    num(ser.d1p[i]),
+                    num(ser.tf[i]),
+                    num(ser.d2[i])
+                ));
+            }
+        }
+        s
+    }
+}
+
+fn sibling_json(path: &Path) -> Option<serde_json::Value> {
+    let dir = path.parent()?;
+    for name in ["sweep.json", "atlas.json", "time.json", "harmonics.json"] {
+        let p = dir.join(name);
+        if let Ok(text) = std::fs::read_to_string(&p) {
+            if let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) {
+                return Some(v);
+            }
+        }
+    }
+    None
+}
+
+/// The parameters recorded in the JSON next to a CSV (sweep.json, atlas.json, ...), if any.
+pub fn sibling_params(path: &Path) -> Option<Params> {
+    let v = sibling_json(path)?;
+    serde_json::from_value(v.get("params")?.clone()).ok()
+}
+
+fn omega_from_json(path: &Path) -> Option<f64> {
+    sibling_json(path)?.get("omega")?.as_f64()
+}
+
+/// A title for a re-rendered file: its parameters when the sibling JSON has them, else its name.
+pub fn title_for(path: &Path) -> String {
+    match sibling_params(path) {
+        Some(p) => crate::render::style::params_title(&p, 0),
+        None => path.display().to_string(),
+    }
+}

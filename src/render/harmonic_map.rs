@@ -1,0 +1,247 @@
+//! Kind 6: the 3-D harmonic map of δ2, harmonic order n × Ω × |b_n| (Figs. 16, 19), drawn two
+//! ways: a 3-D waterfall (one curve per n, receding in depth) and a 2-D heat map with a linear
+//! or log colour scale. Both take thousands of Ω.
+
+use super::colormap::{ColorScale, MISSING};
+use super::data::SweepData;
+use super::{perr, render_png, style, Area, PanelMap, RenderInfo};
+use crate::error::{InvalidInput, Result};
+use plotters::prelude::*;
+use std::path::Path;
+
+/// |b_n| of δ2 for n = 0..=nh over an ascending Ω grid.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HarmonicMap {
+    pub omega: Vec<f64>,
+    pub converged: Vec<bool>,
+    /// amplitudes[i][n] = |b_n| at omega[i].
+    pub amplitudes: Vec<Vec<f64>>,
+}
+
+impl HarmonicMap {
+    /// From the d2_amp_n columns of a sweep.csv or harmonics.csv (first branch, sorted by Ω).
+    pub fn from_sweep(d: &SweepData) -> Result<HarmonicMap> {
+        if d.harmonics == 0 && !d.columns.contains_key("d2_amp_0") {
+            return Err(InvalidInput::new("columns", "no d2_amp_n", "d2_amp_0..d2_amp_<nh> (sweep.csv or harmonics.csv)").into());
+        }
+        let cols: Vec<&[f64]> = (0..=d.harmonics)
+            .map(|n| d.column(&format!("d2_amp_{n}")))
+            .collect::<Result<_>>()?;
+        let (_, idx) = d.branches().into_iter().next().unwrap_or_default();
+        Ok(HarmonicMap {
+            omega: idx.iter().map(|&i| d.omega[i]).collect(),
+            converged: idx.iter().map(|&i| d.converged[i]).collect(),
+            amplitudes: idx.iter().map(|&i| cols.iter().map(|c| c[i]).collect()).collect(),
+        })
+    }
+
+    pub fn harmonics(&self) -> usize {
+        self.amplitudes.first().map(|a| a.len() - 1).unwrap_or(0)
+    }
+
+    /// The edges of the Ω cells: midpoints between neighbours, half a step beyond the ends.
+    pub fn omega_edges(&self) -> Vec<f64> {
+        cell_edges(&self.omega)
+    }
+
+    /// The harmonics-CSV text of this map (`omega,converged,d2_amp_0..nh`).
+    pub fn to_csv(&self) -> String {
+        use crate::results::write::num;
+        let nh = self.harmonics();
+        let mut s = String::from("omega,converged");
+        for n in 0..=nh {
+            s.push_str(&format!(",d2_amp_{n}"));
+        }
+        s.push('\n');
+        for i in 0..self.omega.len() {
+            s.push_str(&format!("{},{}", num(self.omega[i]), self.converged[i]));
+            for a in &self.amplitudes[i] {
+                s.push(',');
+                s.push_str(&num(*a));
+            }
+            s.push('\n');
+        }
+        s
+    }
+}
+
+/// Cell edges of an ascending grid.
+pub fn cell_edges(x: &[f64]) -> Vec<f64> {
+    let n = x.len();
+    if n == 1 {
+        return vec![x[0] - 0.5, x[0] + 0.5];
+    }
+    let mut e = Vec::with_capacity(n + 1);
+    e.push(x[0] - 0.5 * (x[1] - x[0]));
+    for i in 1..n {
+        e.push(0.5 * (x[i - 1] + x[i]));
+    }
+    e.push(x[n - 1] + 0.5 * (x[n - 1] - x[n - 2]));
+    e
+}
+
+/// The heat map: Ω across, n up, colour = |b_n|. Returns the map's panel.
+pub fn draw_heat(area: &Area, m: &HarmonicMap, title: &str, log: bool) -> Result<PanelMap> {
+    if m.omega.is_empty() {
+        return Err(InvalidInput::new("harmonic map", "no points", "at least one Ω").into());
+    }
+    let nh = m.harmonics();
+    let scale = ColorScale::of(
+        m.amplitudes.iter().zip(&m.converged).filter(|(_, &ok)| ok).flat_map(|(a, _)| a.iter().copied()),
+        log,
+    );
+    let w = area.dim_in_pixel().0;
+    let (main, bar) = area.split_horizontally(w - 190);
+    let edges = m.omega_edges();
+    let (x0, x1) = (edges[0], edges[edges.len() - 1]);
+    let (y0, y1) = (-0.5, nh as f64 + 0.5);
+    let mut chart = ChartBuilder::on(&main)
+        .caption(title, (style::FONT, style::TITLE_SIZE))
+        .margin(18)
+        .x_label_area_size(70)
+        .y_label_area_size(100)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(perr)?;
+    let xfmt = |v: &f64| style::g(*v);
+    let yfmt = |v: &f64| format!("{}", v.round() as i64);
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc(style::OMEGA_LABEL)
+        .y_desc("n (harmonic order of δ₂)")
+        .axis_desc_style((style::FONT, style::LABEL_SIZE))
+        .label_style((style::FONT, style::TICK_SIZE))
+        .x_labels(10)
+        .y_labels((nh + 1).min(13))
+        .x_label_formatter(&xfmt)
+        .y_label_formatter(&yfmt)
+        .draw()
+        .map_err(perr)?;
+    chart
+        .draw_series((0..m.omega.len()).flat_map(|i| {
+            let (a, b) = (edges[i], edges[i + 1]);
+            let scale = &scale;
+            (0..=nh).map(move |n| {
+                let c = if m.converged[i] && m.amplitudes[i][n].is_finite() {
+                    scale.color(m.amplitudes[i][n])
+                } else {
+                    MISSING
+                };
+                Rectangle::new([(a, n as f64 - 0.5), (b, n as f64 + 0.5)], c.filled())
+            })
+        }))
+        .map_err(perr)?;
+    // Ω = 1/n guides, thin and light so the cells stay readable.
+    for n in super::omega_plot::Annotations::guides_in(x0, x1) {
+        let w = 1.0 / n as f64;
+        chart
+            .draw_series(DashedLineSeries::new(vec![(w, y0), (w, y1)], 6, 6, WHITE.mix(0.7).stroke_width(1)))
+            .map_err(perr)?;
+    }
+    let label = if log { "|b_n| (log scale)" } else { "|b_n|" };
+    scale.draw_bar(&bar, label)?;
+    let coord = chart.as_coord_spec().clone();
+    let (l, b) = coord.translate(&(x0, y0));
+    let (r, t) = coord.translate(&(x1, y1));
+    Ok(PanelMap {
+        x_range: (x0, x1),
+        y_range: (y0, y1),
+        log_x: false,
+        log_y: false,
+        pixels: (l, t, r, b),
+    })
+}
+
+pub fn render_heat(path: &Path, m: &HarmonicMap, title: &str, log: bool) -> Result<RenderInfo> {
+    render_png(path, style::PANEL, |a| Ok(vec![draw_heat(a, m, title, log)?]))
+}
+
+/// The waterfall: one |b_n|(Ω) curve per harmonic, n receding in depth, each filled to its
+/// base so the nearer curves hide the farther ones (Figs. 16, 19).
+pub fn draw_waterfall(area: &Area, m: &HarmonicMap, title: &str) -> Result<()> {
+    if m.omega.is_empty() {
+        return Err(InvalidInput::new("harmonic map", "no points", "at least one Ω").into());
+    }
+    let nh = m.harmonics();
+    let (x0, x1) = super::data::span(&m.omega);
+    let top = m
+        .amplitudes
+        .iter()
+        .zip(&m.converged)
+        .filter(|(_, &ok)| ok)
+        .flat_map(|(a, _)| a.iter().copied())
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, f64::max)
+        .max(1e-12)
+        * 1.05;
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, (style::FONT, style::TITLE_SIZE))
+        .margin(30)
+        .build_cartesian_3d(x0..x1, 0.0..top, 0.0..nh as f64)
+        .map_err(perr)?;
+    chart.with_projection(|mut p| {
+        p.yaw = 0.62;
+        p.pitch = 0.42;
+        p.scale = 0.78;
+        p.into_matrix()
+    });
+    let xfmt = |v: &f64| style::g(*v);
+    chart
+        .configure_axes()
+        .light_grid_style(RGBColor(235, 235, 235))
+        .bold_grid_style(RGBColor(215, 215, 215))
+        .max_light_lines(1)
+        .label_style((style::FONT, style::TICK_SIZE - 2))
+        .x_formatter(&xfmt)
+        .y_formatter(&xfmt)
+        .z_formatter(&|v: &f64| format!("{}", v.round() as i64))
+        .z_labels(nh.min(12) + 1)
+        .draw()
+        .map_err(perr)?;
+    // Farthest (largest n) first, so nearer curves are painted over it.
+    for n in (0..=nh).rev() {
+        let z = n as f64;
+        let c = style::color(n % 6 + 1);
+        let c = if n == 0 { style::color(0) } else { c };
+        let mut seg: Vec<(f64, f64, f64)> = Vec::new();
+        let flush = |seg: &mut Vec<(f64, f64, f64)>, chart: &mut ChartContext<_, _>| -> Result<()> {
+            if seg.len() >= 2 {
+                let mut poly = seg.clone();
+                poly.push((seg[seg.len() - 1].0, 0.0, z));
+                poly.push((seg[0].0, 0.0, z));
+                chart.draw_series(std::iter::once(Polygon::new(poly, WHITE.mix(0.85).filled()))).map_err(perr)?;
+                chart.draw_series(LineSeries::new(seg.clone(), c.stroke_width(2))).map_err(perr)?;
+            }
+            seg.clear();
+            Ok(())
+        };
+        for i in 0..m.omega.len() {
+            let a = m.amplitudes[i][n];
+            if m.converged[i] && a.is_finite() {
+                seg.push((m.omega[i], a, z));
+            } else {
+                flush(&mut seg, &mut chart)?;
+            }
+        }
+        flush(&mut seg, &mut chart)?;
+    }
+    // Axis titles beside the axes (plotters' 3-D axes carry ticks only).
+    let coord = chart.as_coord_spec().clone();
+    let (bx, by) = area.get_base_pixel();
+    let put = |p: (f64, f64, f64), text: &str, dx: i32, dy: i32| -> Result<()> {
+        let (x, y) = coord.translate(&p);
+        area.draw(&Text::new(text.to_string(), (x - bx + dx, y - by + dy), (style::FONT, style::LABEL_SIZE).into_font()))
+            .map_err(perr)
+    };
+    put((0.5 * (x0 + x1), 0.0, 0.0), "Ω (excitation frequency)", -120, 40)?;
+    put((x1, 0.0, 0.5 * nh as f64), "n (harmonic order)", 40, 10)?;
+    put((x0, top, 0.0), "|b_n| of δ₂", -60, -40)?;
+    Ok(())
+}
+
+pub fn render_waterfall(path: &Path, m: &HarmonicMap, title: &str) -> Result<RenderInfo> {
+    render_png(path, (1200, 900), |a| {
+        draw_waterfall(a, m, title)?;
+        Ok(vec![])
+    })
+}

@@ -1,0 +1,303 @@
+//! Response maps rendered off-screen to PNG, like journal figures.
+//!
+//! No display and no system fonts: DejaVu Sans is bundled (`assets/fonts/`) and registered with
+//! plotters' ab_glyph backend on first use. One file per plot kind:
+//!
+//! | kind | file | what |
+//! |------|------|------|
+//! | 1 `velocity-band` | [`velocity_band`] | max–mean–min of δ1' against Ω (Figs. 3a, 7a, 12a) |
+//! | 2 `displacement-band` | [`displacement_band`] | max–min of δ2 against Ω (Figs. 3b, 7b) |
+//! | 3 `rms` | [`rms`] | δ2 rms against Ω, several series overlaid (Figs. 12b, 14b, 17b) |
+//! | 4 `time` | [`time_history`] | T_e, δ1', T_f, δ2 over periods, methods overlaid (Figs. 6, 10, 13) |
+//! | 5 `spectrum` | [`spectrum`] | FFT of δ2 as amplitude per harmonic (Fig. 15) |
+//! | 6 `harmonic-map` | [`harmonic_map`] | n × Ω × |b_n|: waterfall and heat map (Figs. 16, 19) |
+//! | 7 `atlas` | [`atlas`] | Ω × a parameter heat map with colour bar (the GPU issue's atlas) |
+//! | 8 `den-hartog` | [`den_hartog`] | magnification, MHBM nh = 12, 24, 48 against the closed form (Fig. 18) |
+//!
+//! Every drawing function returns the pixel geometry of its panels ([`PanelMap`]), so tests
+//! can map a data point to its pixel and check what was drawn there.
+
+pub mod atlas;
+pub mod colormap;
+pub mod data;
+pub mod den_hartog;
+pub mod displacement_band;
+pub mod harmonic_map;
+pub mod omega_plot;
+pub mod rms;
+pub mod spectrum;
+pub mod style;
+pub mod time_history;
+pub mod velocity_band;
+
+pub use data::{AtlasData, SweepData, TimeHistoryData};
+pub use omega_plot::{Annotations, Curve, CurveStyle};
+
+use crate::error::{Error, Result};
+use crate::results::write::write_atomic;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+
+/// The drawing surface every kind draws on.
+pub type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+
+/// Where a panel's data land in pixels: for tests and for overlays.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct PanelMap {
+    /// Data range of the x axis (as drawn; log10 of the data when `log_x`).
+    pub x_range: (f64, f64),
+    pub y_range: (f64, f64),
+    pub log_x: bool,
+    pub log_y: bool,
+    /// Pixel box of the plotting area: (left, top, right, bottom), inclusive, in image pixels.
+    pub pixels: (i32, i32, i32, i32),
+}
+
+impl PanelMap {
+    /// The pixel of a data point (x, y), or None when it lies outside the axes.
+    pub fn to_pixel(&self, x: f64, y: f64) -> Option<(i32, i32)> {
+        let tx = if self.log_x { x.log10() } else { x };
+        let ty = if self.log_y { y.log10() } else { y };
+        let (l, t, r, b) = self.pixels;
+        let fx = (tx - self.x_range.0) / (self.x_range.1 - self.x_range.0);
+        let fy = (ty - self.y_range.0) / (self.y_range.1 - self.y_range.0);
+        if !(0.0..=1.0).contains(&fx) || !(0.0..=1.0).contains(&fy) {
+            return None;
+        }
+        Some((
+            l + (fx * (r - l) as f64).round() as i32,
+            b - (fy * (b - t) as f64).round() as i32,
+        ))
+    }
+}
+
+/// What a render call produced.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct RenderInfo {
+    pub path: PathBuf,
+    pub width: u32,
+    pub height: u32,
+    pub panels: Vec<PanelMap>,
+}
+
+/// Turns any plotters error into a render error naming the output.
+pub(crate) fn draw_err<E: std::fmt::Debug>(path: &Path) -> impl Fn(E) -> Error + '_ {
+    move |e| Error::Render {
+        path: path.display().to_string(),
+        message: format!("{e:?}"),
+    }
+}
+
+/// A plotters error without a path (inside drawing code); the caller adds the path.
+pub(crate) fn perr<E: std::fmt::Debug>(e: E) -> Error {
+    Error::Render {
+        path: String::new(),
+        message: format!("{e:?}"),
+    }
+}
+
+/// Renders into an RGB buffer of `size`, then writes the PNG whole (atomically).
+pub fn render_png(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&Area) -> Result<Vec<PanelMap>>,
+) -> Result<RenderInfo> {
+    style::ensure_fonts();
+    let (w, h) = size;
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    let panels = {
+        let backend = BitMapBackend::with_buffer(&mut buf, (w, h));
+        let area = backend.into_drawing_area();
+        area.fill(&WHITE).map_err(draw_err(path))?;
+        let panels = draw(&area).map_err(|e| match e {
+            Error::Render { message, .. } => Error::Render {
+                path: path.display().to_string(),
+                message,
+            },
+            e => e,
+        })?;
+        area.present().map_err(draw_err(path))?;
+        panels
+    };
+    let img = image::RgbImage::from_raw(w, h, buf).ok_or_else(|| Error::Render {
+        path: path.display().to_string(),
+        message: "buffer size".into(),
+    })?;
+    let mut png = Vec::new();
+    img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .map_err(draw_err(path))?;
+    write_atomic(path, &png)?;
+    Ok(RenderInfo {
+        path: path.to_path_buf(),
+        width: w,
+        height: h,
+        panels,
+    })
+}
+
+/// The plot kinds of `stickslip plot --kind`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Kind {
+    VelocityBand,
+    DisplacementBand,
+    Rms,
+    Time,
+    Spectrum,
+    HarmonicMap,
+    HarmonicWaterfall,
+    Atlas,
+    DenHartog,
+}
+
+impl Kind {
+    pub const ALL: [Kind; 9] = [
+        Kind::VelocityBand,
+        Kind::DisplacementBand,
+        Kind::Rms,
+        Kind::Time,
+        Kind::Spectrum,
+        Kind::HarmonicMap,
+        Kind::HarmonicWaterfall,
+        Kind::Atlas,
+        Kind::DenHartog,
+    ];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Kind::VelocityBand => "velocity-band",
+            Kind::DisplacementBand => "displacement-band",
+            Kind::Rms => "rms",
+            Kind::Time => "time",
+            Kind::Spectrum => "spectrum",
+            Kind::HarmonicMap => "harmonic-map",
+            Kind::HarmonicWaterfall => "harmonic-waterfall",
+            Kind::Atlas => "atlas",
+            Kind::DenHartog => "den-hartog",
+        }
+    }
+
+    /// Accepts the name or the issue's number (1-8; 6 is the heat map, `harmonic-waterfall`
+    /// its 3-D twin).
+    pub fn parse(s: &str) -> std::result::Result<Kind, crate::error::InvalidInput> {
+        let by_number = match s {
+            "1" => Some(Kind::VelocityBand),
+            "2" => Some(Kind::DisplacementBand),
+            "3" => Some(Kind::Rms),
+            "4" => Some(Kind::Time),
+            "5" => Some(Kind::Spectrum),
+            "6" => Some(Kind::HarmonicMap),
+            "7" => Some(Kind::Atlas),
+            "8" => Some(Kind::DenHartog),
+            _ => None,
+        };
+        by_number
+            .or_else(|| Kind::ALL.into_iter().find(|k| k.as_str() == s))
+            .ok_or_else(|| {
+                crate::error::InvalidInput::new(
+                    "kind",
+                    s,
+                    "1-8 or one of velocity-band, displacement-band, rms, time, spectrum, \
+                     harmonic-map, harmonic-waterfall, atlas, den-hartog",
+                )
+            })
+    }
+}
+
+/// Options of `plot`.
+#[derive(Debug, Clone, Default)]
+pub struct PlotOptions {
+    /// Log scale: of the colour for heat maps, of the amplitude axis otherwise.
+    pub log: bool,
+    /// A title; by default one is made from the parameters in the sibling JSON, or the file name.
+    pub title: Option<String>,
+}
+
+/// Renders any written result file again (`stickslip plot FILE.csv --kind K`).
+pub fn plot_file(input: &Path, kind: Kind, out: &Path, opts: &PlotOptions) -> Result<RenderInfo> {
+    let table = crate::results::write::Table::read(input)?;
+    let title = opts
+        .title
+        .clone()
+        .unwrap_or_else(|| data::title_for(input));
+    match kind {
+        Kind::VelocityBand | Kind::DisplacementBand | Kind::Rms | Kind::DenHartog => {
+            let d = SweepData::from_table(&table, input)?;
+            let params = data::sibling_params(input);
+            let ann = Annotations::for_sweep(&d, params.as_ref());
+            match kind {
+                Kind::VelocityBand => velocity_band::render(out, &d, &ann, &title),
+                Kind::DisplacementBand => displacement_band::render(out, &d, &ann, &title),
+                Kind::Rms => rms::render(
+                    out,
+                    &[rms::RmsSeries::from_sweep(&d, "MHBM", CurveStyle::line(0))],
+                    &ann,
+                    &title,
+                    opts.log,
+                ),
+                _ => den_hartog::render(
+                    out,
+                    &[den_hartog::MagnificationSeries::from_sweep(
+                        &d,
+                        &format!("MHBM, nh = {}", d.harmonics),
+                        CurveStyle::line(0),
+                    )?],
+                    params.map(|p| p.tp).unwrap_or(1.25),
+                    &title,
+                ),
+            }
+        }
+        Kind::HarmonicMap | Kind::HarmonicWaterfall => {
+            let d = SweepData::from_table(&table, input)?;
+            let m = harmonic_map::HarmonicMap::from_sweep(&d)?;
+            if kind == Kind::HarmonicMap {
+                harmonic_map::render_heat(out, &m, &title, opts.log)
+            } else {
+                harmonic_map::render_waterfall(out, &m, &title)
+            }
+        }
+        Kind::Atlas => {
+            let a = AtlasData::from_table(&table, input, "d2_rms")?;
+            let params = data::sibling_params(input);
+            atlas::render(out, &a, params.as_ref(), &title, opts.log)
+        }
+        Kind::Time => {
+            let t = TimeHistoryData::from_table(&table, input)?;
+            time_history::render(out, &t, &title)
+        }
+        Kind::Spectrum => {
+            let t = TimeHistoryData::from_table(&table, input)?;
+            spectrum::render(out, &t, &title, 12)
+        }
+    }
+}
+
+/// Renders kinds 1, 3 and 6 next to a sweep.csv: `velocity_band.png`, `rms.png`,
+/// `harmonic_map.png` in `dir`. The `sweep` command calls this unless `--no-plots`.
+pub fn standard_maps(
+    dir: &Path,
+    data: &SweepData,
+    params: &crate::params::Params,
+) -> Result<Vec<RenderInfo>> {
+    let title = style::params_title(params, data.harmonics);
+    let ann = Annotations::for_sweep(data, Some(params));
+    let mut out = vec![
+        velocity_band::render(&dir.join("velocity_band.png"), data, &ann, &title)?,
+        rms::render(
+            &dir.join("rms.png"),
+            &[rms::RmsSeries::from_sweep(data, "MHBM", CurveStyle::line(0))],
+            &ann,
+            &title,
+            false,
+        )?,
+    ];
+    let map = harmonic_map::HarmonicMap::from_sweep(data)?;
+    out.push(harmonic_map::render_heat(
+        &dir.join("harmonic_map.png"),
+        &map,
+        &title,
+        true,
+    )?);
+    Ok(out)
+}

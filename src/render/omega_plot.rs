@@ -1,0 +1,661 @@
+//! The frequency-response panel shared by kinds 1, 2, 3 and 8: curves and bands against Ω with
+//! the annotations of the issue — guide lines at Ω = 1/n, shading of pure stick (eq. 37),
+//! peak markers classified by [`crate::results::peaks`], and points that did not converge
+//! marked apart (as × on the Ω axis), never joined to their neighbours.
+
+use super::data::SweepData;
+use super::{perr, style, Area, PanelMap};
+use crate::analytic::stick::stick_boundary;
+use crate::error::Result;
+use crate::params::{OmegaRange, Params};
+use crate::results::peaks::{data_boundaries, find_peaks, Peak, PeakKind, PeakSettings};
+use plotters::prelude::*;
+
+/// A point marker.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Marker {
+    Circle,
+    Cross,
+    Square,
+    Triangle,
+    Plus,
+}
+
+/// How a curve is drawn.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CurveStyle {
+    pub color: RGBColor,
+    pub width: u32,
+    pub line: bool,
+    pub dashed: bool,
+    pub marker: Option<Marker>,
+    pub marker_size: u32,
+}
+
+impl CurveStyle {
+    /// A solid line in palette colour `i`.
+    pub fn line(i: usize) -> CurveStyle {
+        CurveStyle {
+            color: style::color(i),
+            width: 2,
+            line: true,
+            dashed: false,
+            marker: None,
+            marker_size: 5,
+        }
+    }
+    /// A dashed line.
+    pub fn dashed(i: usize) -> CurveStyle {
+        CurveStyle {
+            dashed: true,
+            ..CurveStyle::line(i)
+        }
+    }
+    /// Markers only (e.g. time integration at a few Ω).
+    pub fn markers(i: usize, m: Marker) -> CurveStyle {
+        CurveStyle {
+            line: false,
+            marker: Some(m),
+            ..CurveStyle::line(i)
+        }
+    }
+    pub fn with_marker(mut self, m: Marker) -> CurveStyle {
+        self.marker = Some(m);
+        self
+    }
+    pub fn with_width(mut self, w: u32) -> CurveStyle {
+        self.width = w;
+        self
+    }
+}
+
+/// One series against Ω. Points with `ok = false` (not converged) are never joined.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Curve {
+    pub label: String,
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub ok: Vec<bool>,
+    pub style: CurveStyle,
+}
+
+impl Curve {
+    pub fn new(label: impl Into<String>, x: Vec<f64>, y: Vec<f64>, ok: Vec<bool>, style: CurveStyle) -> Curve {
+        Curve {
+            label: label.into(),
+            x,
+            y,
+            ok,
+            style,
+        }
+    }
+
+    /// All points solved (analytic series).
+    pub fn solved(label: impl Into<String>, x: Vec<f64>, y: Vec<f64>, style: CurveStyle) -> Curve {
+        let ok = vec![true; x.len()];
+        Curve::new(label, x, y, ok, style)
+    }
+
+    /// A column of a sweep, one curve per branch (sorted by Ω). A second branch is dashed.
+    pub fn from_sweep(d: &SweepData, column: &str, label: &str, style: CurveStyle) -> Result<Vec<Curve>> {
+        let col = d.column(column)?;
+        let branches = d.branches();
+        let many = branches.len() > 1;
+        Ok(branches
+            .into_iter()
+            .enumerate()
+            .map(|(k, (name, idx))| {
+                let mut s = style;
+                if k > 0 {
+                    s.dashed = true;
+                }
+                let label = if many {
+                    format!("{label} ({name} sweep)")
+                } else {
+                    label.to_string()
+                };
+                Curve::new(
+                    label,
+                    idx.iter().map(|&i| d.omega[i]).collect(),
+                    idx.iter().map(|&i| col[i]).collect(),
+                    idx.iter().map(|&i| d.converged[i]).collect(),
+                    s,
+                )
+            })
+            .collect())
+    }
+
+    /// Runs of consecutive drawable points (ok and finite).
+    pub fn segments(&self) -> Vec<Vec<(f64, f64)>> {
+        let mut out = Vec::new();
+        let mut cur = Vec::new();
+        for i in 0..self.x.len() {
+            if self.ok[i] && self.x[i].is_finite() && self.y[i].is_finite() {
+                cur.push((self.x[i], self.y[i]));
+            } else if !cur.is_empty() {
+                out.push(std::mem::take(&mut cur));
+            }
+        }
+        if !cur.is_empty() {
+            out.push(cur);
+        }
+        out
+    }
+}
+
+/// A filled band between two curves (e.g. the max–min of δ1').
+#[derive(Debug, Clone, PartialEq)]
+pub struct Band {
+    pub label: String,
+    pub x: Vec<f64>,
+    pub lo: Vec<f64>,
+    pub hi: Vec<f64>,
+    pub ok: Vec<bool>,
+    pub color: RGBColor,
+}
+
+/// The annotations of an Ω panel.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Annotations {
+    /// Orders n with a guide line at Ω = 1/n.
+    pub guides: Vec<usize>,
+    /// Intervals of pure stick.
+    pub stick_intervals: Vec<[f64; 2]>,
+    /// Where the stick intervals came from (for the legend).
+    pub stick_source: String,
+    /// Peaks of d2_rms.
+    pub peaks: Vec<Peak>,
+}
+
+impl Annotations {
+    /// Guides at every 1/n inside [lo, hi], n ≤ 12.
+    pub fn guides_in(lo: f64, hi: f64) -> Vec<usize> {
+        (1..=12).filter(|&n| (lo..=hi).contains(&(1.0 / n as f64))).collect()
+    }
+
+    /// The annotations of a sweep: stick intervals from eq. (37) when the parameters are known
+    /// (else from the data: runs with stick_fraction = 1), and the classified peaks of d2_rms.
+    pub fn for_sweep(d: &SweepData, params: Option<&Params>) -> Annotations {
+        let (lo, hi) = d.omega_span();
+        let mut ann = Annotations {
+            guides: Annotations::guides_in(lo, hi),
+            ..Default::default()
+        };
+        let mut boundaries = Vec::new();
+        if let (Some(p), Ok(range)) = (params, OmegaRange::new(lo, hi.max(lo * (1.0 + 1e-9)), ((hi - lo) / 2000.0).max(1e-9))) {
+            if p.system.has_friction() {
+                let sb = stick_boundary(p, &range);
+                boundaries = sb.boundaries;
+                ann.stick_intervals = sb.stick_intervals;
+                ann.stick_source = "pure stick (eq. 37)".into();
+            }
+        }
+        if let Ok(sf) = d.column("stick_fraction") {
+            for (_, idx) in d.branches() {
+                let w: Vec<f64> = idx.iter().map(|&i| d.omega[i]).collect();
+                let s: Vec<f64> = idx.iter().map(|&i| sf[i]).collect();
+                let ok: Vec<bool> = idx.iter().map(|&i| d.converged[i]).collect();
+                if params.is_none() {
+                    ann.stick_intervals.extend(stick_runs(&w, &s, &ok));
+                    ann.stick_source = "pure stick (stick fraction = 1)".into();
+                    boundaries.extend(data_boundaries(&w, &s, &ok));
+                }
+            }
+        }
+        if let Ok(rms) = d.column("d2_rms") {
+            for (_, idx) in d.branches() {
+                let w: Vec<f64> = idx.iter().map(|&i| d.omega[i]).collect();
+                let v: Vec<f64> = idx.iter().map(|&i| rms[i]).collect();
+                let ok: Vec<bool> = idx.iter().map(|&i| d.converged[i]).collect();
+                for mut p in find_peaks(&w, &v, &ok, &boundaries, &PeakSettings::default()) {
+                    p.index = idx[p.index];
+                    // Both branches find the same peak where the response is unique: keep one.
+                    if !ann.peaks.iter().any(|q| (q.omega - p.omega).abs() < 1e-9) {
+                        ann.peaks.push(p);
+                    }
+                }
+            }
+        }
+        ann.peaks.sort_by(|a, b| a.omega.total_cmp(&b.omega));
+        ann
+    }
+}
+
+/// Runs of converged points with stick_fraction = 1, widened by half a grid step each side.
+pub fn stick_runs(omega: &[f64], stick_fraction: &[f64], ok: &[bool]) -> Vec<[f64; 2]> {
+    let mut out = Vec::new();
+    let n = omega.len();
+    let mut i = 0;
+    while i < n {
+        if ok[i] && stick_fraction[i] >= 1.0 - 1e-12 {
+            let a = i;
+            while i < n && ok[i] && stick_fraction[i] >= 1.0 - 1e-12 {
+                i += 1;
+            }
+            let b = i - 1;
+            let half_lo = if a > 0 { 0.5 * (omega[a] - omega[a - 1]) } else { 0.0 };
+            let half_hi = if b + 1 < n { 0.5 * (omega[b + 1] - omega[b]) } else { 0.0 };
+            out.push([omega[a] - half_lo, omega[b] + half_hi]);
+        } else {
+            i += 1;
+        }
+    }
+    out
+}
+
+/// Where a panel's legend sits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LegendAt {
+    UpperRight,
+    UpperLeft,
+    LowerRight,
+    LowerLeft,
+}
+
+impl LegendAt {
+    fn position(self) -> SeriesLabelPosition {
+        match self {
+            LegendAt::UpperRight => SeriesLabelPosition::UpperRight,
+            LegendAt::UpperLeft => SeriesLabelPosition::UpperLeft,
+            LegendAt::LowerRight => SeriesLabelPosition::LowerRight,
+            LegendAt::LowerLeft => SeriesLabelPosition::LowerLeft,
+        }
+    }
+}
+
+/// An Ω panel.
+#[derive(Debug, Clone, Default)]
+pub struct OmegaPlot {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub curves: Vec<Curve>,
+    pub bands: Vec<Band>,
+    pub annotations: Annotations,
+    /// Peaks drawn at their (Ω, value) (d2_rms panels); elsewhere as ticks on the top edge.
+    pub peaks_on_curve: bool,
+    pub log_y: bool,
+    pub x_range: Option<(f64, f64)>,
+    pub y_range: Option<(f64, f64)>,
+    /// Where the legend goes.
+    pub legend_pos: Option<LegendAt>,
+}
+
+fn ty(log: bool, v: f64) -> f64 {
+    if log {
+        if v > 0.0 {
+            v.log10()
+        } else {
+            f64::NAN
+        }
+    } else {
+        v
+    }
+}
+
+/// The strokes and fill of a marker of half-size `s` centred on (0, 0): two polylines and a
+/// filled polygon (empty or transparent where unused), so every marker has one element type.
+type MarkerShape = (Vec<(i32, i32)>, Vec<(i32, i32)>, Vec<(i32, i32)>);
+
+fn marker_shape(m: Marker, s: i32) -> MarkerShape {
+    match m {
+        Marker::Circle => (
+            (0..=20)
+                .map(|k| {
+                    let a = std::f64::consts::TAU * k as f64 / 20.0;
+                    ((s as f64 * a.cos()).round() as i32, (s as f64 * a.sin()).round() as i32)
+                })
+                .collect(),
+            vec![],
+            vec![],
+        ),
+        Marker::Square => (vec![(-s, -s), (s, -s), (s, s), (-s, s), (-s, -s)], vec![], vec![]),
+        Marker::Cross => (vec![(-s, -s), (s, s)], vec![(-s, s), (s, -s)], vec![]),
+        Marker::Plus => (vec![(-s, 0), (s, 0)], vec![(0, -s), (0, s)], vec![]),
+        Marker::Triangle => (vec![(0, -s), (-s, s), (s, s), (0, -s)], vec![], vec![(0, -s), (-s, s), (s, s)]),
+    }
+}
+
+/// A marker as one element at `at` (in the coordinates of the area it is drawn on).
+fn marker_element<'a, DB: DrawingBackend + 'a>(
+    at: (i32, i32),
+    m: Marker,
+    s: i32,
+    c: RGBColor,
+) -> impl IntoDynElement<'a, DB, (i32, i32)> {
+    legend_parts(at, (vec![], vec![]), c.stroke_width(2), Some(m), s, c)
+}
+
+/// A line sample (two polylines) and a marker, as one element at `at`.
+fn legend_parts<'a, DB: DrawingBackend + 'a>(
+    at: (i32, i32),
+    lines: (Vec<(i32, i32)>, Vec<(i32, i32)>),
+    ls: ShapeStyle,
+    m: Option<Marker>,
+    s: i32,
+    c: RGBColor,
+) -> impl IntoDynElement<'a, DB, (i32, i32)> {
+    let (p1, p2, fill) = match m {
+        Some(m) => marker_shape(m, s),
+        None => (vec![], vec![], vec![]),
+    };
+    let dx = if lines.0.is_empty() { 0 } else { 11 };
+    let sh = |v: Vec<(i32, i32)>| v.into_iter().map(|(x, y)| (x + dx, y)).collect::<Vec<_>>();
+    let st = c.stroke_width(2);
+    let fill_style = if fill.is_empty() { TRANSPARENT.filled() } else { c.filled() };
+    let fill = if fill.is_empty() { vec![(0, 0), (0, 0), (0, 0)] } else { sh(fill) };
+    EmptyElement::at(at)
+        + PathElement::new(lines.0, ls)
+        + PathElement::new(lines.1, ls)
+        + PathElement::new(sh(p1), st)
+        + PathElement::new(sh(p2), st)
+        + Polygon::new(fill, fill_style)
+}
+
+/// Draws a marker at the absolute pixel `abs` on `area` (which may be shifted in a figure).
+fn mark(area: &Area, abs: (i32, i32), m: Marker, size: i32, c: RGBColor) -> Result<()> {
+    let (bx, by) = area.get_base_pixel();
+    let (p1, p2, fill) = marker_shape(m, size);
+    let st = c.stroke_width(2);
+    let at = (abs.0 - bx, abs.1 - by);
+    let sh = |v: Vec<(i32, i32)>| v.into_iter().map(|(x, y)| (x + at.0, y + at.1)).collect::<Vec<_>>();
+    area.draw(&PathElement::new(sh(p1), st)).map_err(perr)?;
+    area.draw(&PathElement::new(sh(p2), st)).map_err(perr)?;
+    if !fill.is_empty() {
+        area.draw(&Polygon::new(sh(fill), c.filled())).map_err(perr)?;
+    }
+    Ok(())
+}
+
+/// Draws the panel into `area` and returns its pixel map.
+pub fn draw(area: &Area, plot: &OmegaPlot) -> Result<PanelMap> {
+    let log = plot.log_y;
+    // Ranges from the drawable data.
+    let mut xs: Vec<f64> = Vec::new();
+    let mut ys: Vec<f64> = Vec::new();
+    for c in &plot.curves {
+        for i in 0..c.x.len() {
+            xs.push(c.x[i]);
+            if c.ok[i] {
+                ys.push(ty(log, c.y[i]));
+            }
+        }
+    }
+    for b in &plot.bands {
+        xs.extend(&b.x);
+        for i in 0..b.x.len() {
+            if b.ok[i] {
+                ys.push(ty(log, b.lo[i]));
+                ys.push(ty(log, b.hi[i]));
+            }
+        }
+    }
+    let (x0, x1) = plot.x_range.unwrap_or_else(|| super::data::span(&xs));
+    let (mut y0, mut y1) = plot
+        .y_range
+        .map(|(a, b)| (ty(log, a), ty(log, b)))
+        .unwrap_or_else(|| super::data::span(&ys));
+    if plot.y_range.is_none() {
+        let pad = if y1 > y0 { 0.06 * (y1 - y0) } else { 0.5 };
+        y0 -= pad;
+        // Head room for the legend and the 1/n labels.
+        y1 += 2.5 * pad;
+    }
+    let (x0, x1) = if x1 > x0 { (x0, x1) } else { (x0 - 0.5, x0 + 0.5) };
+
+    let mut chart = ChartBuilder::on(area)
+        .caption(&plot.title, (style::FONT, style::TITLE_SIZE))
+        .margin(18)
+        .margin_right(30)
+        .x_label_area_size(70)
+        .y_label_area_size(100)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(perr)?;
+    let yfmt = move |v: &f64| {
+        if log {
+            style::g(10f64.powf(*v))
+        } else {
+            style::g(*v)
+        }
+    };
+    let xfmt = |v: &f64| style::g(*v);
+    chart
+        .configure_mesh()
+        .x_desc(if plot.x_label.is_empty() { style::OMEGA_LABEL } else { &plot.x_label })
+        .y_desc(&plot.y_label)
+        .axis_desc_style((style::FONT, style::LABEL_SIZE))
+        .label_style((style::FONT, style::TICK_SIZE))
+        .x_labels(10)
+        .y_labels(8)
+        .x_label_formatter(&xfmt)
+        .y_label_formatter(&yfmt)
+        .bold_line_style(RGBColor(232, 232, 232))
+        .light_line_style(TRANSPARENT)
+        .axis_style(BLACK.stroke_width(1))
+        .draw()
+        .map_err(perr)?;
+
+    // Pure stick first, under everything.
+    let ann = &plot.annotations;
+    let mut shade_labelled = false;
+    for iv in &ann.stick_intervals {
+        let (a, b) = (iv[0].max(x0), iv[1].min(x1));
+        if b <= a {
+            continue;
+        }
+        let s = chart
+            .draw_series(std::iter::once(Rectangle::new([(a, y0), (b, y1)], style::STICK_SHADE.filled())))
+            .map_err(perr)?;
+        if !shade_labelled {
+            s.label(if ann.stick_source.is_empty() { "pure stick" } else { &ann.stick_source })
+                .legend(|(x, y)| Rectangle::new([(x, y - 8), (x + 22, y + 8)], style::STICK_SHADE.filled()));
+            shade_labelled = true;
+        }
+    }
+
+    // Guide lines at Ω = 1/n, labelled along the top where there is room.
+    let mut last_label_px = i32::MIN;
+    let coord = chart.as_coord_spec().clone();
+    let mut guides: Vec<usize> = ann.guides.clone();
+    guides.sort();
+    for &n in &guides {
+        let w = 1.0 / n as f64;
+        if !(x0..=x1).contains(&w) {
+            continue;
+        }
+        chart
+            .draw_series(DashedLineSeries::new(vec![(w, y0), (w, y1)], 6, 5, style::GUIDE.stroke_width(1)))
+            .map_err(perr)?;
+        let px = coord.translate(&(w, y1)).0;
+        if (px - last_label_px).abs() > 34 {
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    format!("1/{n}"),
+                    (w, y1),
+                    (style::FONT, style::LEGEND_SIZE - 2).into_font().color(&style::GUIDE).pos(plotters::style::text_anchor::Pos::new(
+                        plotters::style::text_anchor::HPos::Center,
+                        plotters::style::text_anchor::VPos::Top,
+                    )),
+                )))
+                .map_err(perr)?;
+            last_label_px = px;
+        }
+    }
+
+    // Bands.
+    for b in &plot.bands {
+        let curve = Curve::new("", b.x.clone(), b.lo.clone(), b.ok.clone(), CurveStyle::line(0));
+        let mut labelled = false;
+        let mut start = 0;
+        for seg in curve.segments() {
+            // Find the indices of this segment in b (segments are in order).
+            let n = seg.len();
+            while !(b.ok[start] && b.x[start] == seg[0].0) {
+                start += 1;
+            }
+            let idx = start..start + n;
+            start += n;
+            let mut poly: Vec<(f64, f64)> = idx.clone().map(|i| (b.x[i], ty(log, b.hi[i]))).collect();
+            poly.extend(idx.rev().map(|i| (b.x[i], ty(log, b.lo[i]))));
+            let c = b.color.mix(0.22);
+            let s = chart.draw_series(std::iter::once(Polygon::new(poly, c.filled()))).map_err(perr)?;
+            if !labelled && !b.label.is_empty() {
+                s.label(&b.label)
+                    .legend(move |(x, y)| Rectangle::new([(x, y - 8), (x + 22, y + 8)], c.filled()));
+                labelled = true;
+            }
+        }
+    }
+
+    // Curves.
+    let mut failed: Vec<f64> = Vec::new();
+    for c in &plot.curves {
+        let st = c.style;
+        let mut labelled = c.label.is_empty();
+        for i in 0..c.x.len() {
+            if !c.ok[i] {
+                failed.push(c.x[i]);
+            }
+        }
+        for seg in c.segments() {
+            let pts: Vec<(f64, f64)> = seg.iter().map(|&(x, y)| (x, ty(log, y))).filter(|p| p.1.is_finite()).collect();
+            if st.line {
+                let ls = st.color.stroke_width(st.width);
+                let anno = if st.dashed {
+                    chart.draw_series(DashedLineSeries::new(pts.clone(), 10, 6, ls)).map_err(perr)?
+                } else {
+                    chart.draw_series(LineSeries::new(pts.clone(), ls)).map_err(perr)?
+                };
+                if !labelled {
+                    let m = st.marker;
+                    anno.label(&c.label).legend(move |(x, y)| legend_glyph(x, y, st, m));
+                    labelled = true;
+                }
+            }
+            if let Some(m) = st.marker {
+                let sz = st.marker_size as i32;
+                for &p in &pts {
+                    mark(area, coord.translate(&p), m, sz, st.color)?;
+                }
+                if !labelled {
+                    let anno = chart.draw_series(std::iter::empty::<Circle<(f64, f64), i32>>()).map_err(perr)?;
+                    anno.label(&c.label).legend(move |(x, y)| legend_glyph(x, y, st, Some(m)));
+                    labelled = true;
+                }
+            }
+        }
+        if !labelled {
+            // Nothing drawable (every point failed): still list the series.
+            let anno = chart.draw_series(std::iter::empty::<Circle<(f64, f64), i32>>()).map_err(perr)?;
+            anno.label(format!("{} (no converged point)", c.label)).legend(move |(x, y)| legend_glyph(x, y, st, st.marker));
+        }
+    }
+
+    // Peaks.
+    for p in &ann.peaks {
+        if !(x0..=x1).contains(&p.omega) {
+            continue;
+        }
+        let (color, m) = peak_style(&p.kind);
+        let at = if plot.peaks_on_curve {
+            let y = ty(log, p.value);
+            let (px, py) = coord.translate(&(p.omega, y));
+            (px, py - 14)
+        } else {
+            let (px, py) = coord.translate(&(p.omega, y1));
+            (px, py + 30)
+        };
+        mark(area, at, m, 7, color)?;
+        let (bx, by) = area.get_base_pixel();
+        area.draw(&Text::new(
+            p.kind.label(),
+            (at.0 + 9 - bx, at.1 - 22 - by),
+            (style::FONT, style::LEGEND_SIZE - 2).into_font().color(&color),
+        ))
+        .map_err(perr)?;
+    }
+    if ann.peaks.iter().any(|p| matches!(p.kind, PeakKind::Transitional { .. })) {
+        legend_only(&mut chart, "transitional peak (T)", style::PEAK_TRANSITIONAL)?;
+    }
+    if ann.peaks.iter().any(|p| matches!(p.kind, PeakKind::SuperHarmonic { .. } | PeakKind::Primary { .. })) {
+        legend_only(&mut chart, "resonant peak at Ω ≈ 1/n", style::PEAK_RESONANT)?;
+    }
+
+    // Points that did not converge: × on the Ω axis, never joined.
+    if !failed.is_empty() {
+        for &w in &failed {
+            let (px, py) = coord.translate(&(w, y0));
+            mark(area, (px, py - 8), Marker::Cross, 5, style::NOT_CONVERGED)?;
+        }
+        let n = failed.len();
+        let anno = chart.draw_series(std::iter::empty::<Circle<(f64, f64), i32>>()).map_err(perr)?;
+        anno.label(format!("not converged ({n} points, not drawn)")).legend(|(x, y)| marker_element((x + 11, y), Marker::Cross, 5, style::NOT_CONVERGED));
+    }
+
+    chart
+        .configure_series_labels()
+        .position(plot.legend_pos.unwrap_or(LegendAt::UpperRight).position())
+        .margin(14)
+        .label_font((style::FONT, style::LEGEND_SIZE))
+        .background_style(WHITE.mix(0.9))
+        .border_style(RGBColor(120, 120, 120))
+        .draw()
+        .map_err(perr)?;
+
+    let (l, b) = coord.translate(&(x0, y0));
+    let (r, t) = coord.translate(&(x1, y1));
+    let (ox, oy) = area.get_base_pixel();
+    let _ = (ox, oy);
+    Ok(PanelMap {
+        x_range: (x0, x1),
+        y_range: (y0, y1),
+        log_x: false,
+        log_y: log,
+        pixels: (l, t, r, b),
+    })
+}
+
+fn peak_style(k: &PeakKind) -> (RGBColor, Marker) {
+    match k {
+        PeakKind::Transitional { .. } => (style::PEAK_TRANSITIONAL, Marker::Square),
+        PeakKind::SuperHarmonic { .. } | PeakKind::Primary { .. } => (style::PEAK_RESONANT, Marker::Triangle),
+        PeakKind::Unclassified => (style::PEAK_OTHER, Marker::Circle),
+    }
+}
+
+fn legend_only<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>,
+    label: &str,
+    color: RGBColor,
+) -> Result<()> {
+    let m = if color == style::PEAK_TRANSITIONAL { Marker::Square } else { Marker::Triangle };
+    let anno = chart.draw_series(std::iter::empty::<Circle<(f64, f64), i32>>()).map_err(perr)?;
+    anno.label(label).legend(move |(x, y)| {
+        legend_glyph(
+            x,
+            y,
+            CurveStyle {
+                color,
+                width: 2,
+                line: false,
+                dashed: false,
+                marker: Some(m),
+                marker_size: 6,
+            },
+            Some(m),
+        )
+    });
+    Ok(())
+}
+
+/// The legend's sample of a series: a short line (solid or dashed) and its marker.
+fn legend_glyph<'a, DB: DrawingBackend + 'a>(x: i32, y: i32, st: CurveStyle, m: Option<Marker>) -> impl IntoDynElement<'a, DB, (i32, i32)> {
+    let ls = st.color.stroke_width(st.width);
+    let lines = match (st.line, st.dashed) {
+        (true, false) => (vec![(0, 0), (22, 0)], vec![]),
+        (true, true) => (vec![(0, 0), (8, 0)], vec![(14, 0), (22, 0)]),
+        _ => (vec![], vec![]),
+    };
+    let (x, m) = if st.line { (x, m) } else { (x + 11, m) };
+    legend_parts((x, y), lines, ls, m, 5, st.color)
+}

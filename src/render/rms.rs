@@ -1,0 +1,51 @@
+//! Kind 3: the rms of δ2 against Ω with several series overlaid (Figs. 12b, 14b, 17b): nh = 3
+//! against 12, T_m = 0 against 0.2, μk = 1, 0.95, 0.9, analytic against MHBM against time
+//! integration (the last as markers). Peaks of the first series are marked and classified.
+
+use super::data::SweepData;
+use super::omega_plot::{self, Annotations, Curve, CurveStyle, OmegaPlot};
+use super::{render_png, style, Area, PanelMap, RenderInfo};
+use crate::error::Result;
+use std::path::Path;
+
+/// One overlaid series: curves of d2_rms (one per branch).
+#[derive(Debug, Clone)]
+pub struct RmsSeries {
+    pub curves: Vec<Curve>,
+}
+
+impl RmsSeries {
+    /// The d2_rms column of a sweep.
+    pub fn from_sweep(d: &SweepData, label: &str, st: CurveStyle) -> RmsSeries {
+        RmsSeries {
+            curves: Curve::from_sweep(d, "d2_rms", label, st).unwrap_or_default(),
+        }
+    }
+    /// Points known to be solved (analytic values, time integration at a few Ω).
+    pub fn points(label: &str, omega: Vec<f64>, rms: Vec<f64>, st: CurveStyle) -> RmsSeries {
+        RmsSeries {
+            curves: vec![Curve::solved(label, omega, rms, st)],
+        }
+    }
+}
+
+pub fn plot(series: &[RmsSeries], ann: &Annotations, title: &str, log: bool) -> OmegaPlot {
+    OmegaPlot {
+        title: title.to_string(),
+        y_label: style::column_label("d2_rms"),
+        curves: series.iter().flat_map(|s| s.curves.clone()).collect(),
+        annotations: ann.clone(),
+        peaks_on_curve: true,
+        log_y: log,
+        ..Default::default()
+    }
+}
+
+pub fn draw(area: &Area, series: &[RmsSeries], ann: &Annotations, title: &str, log: bool) -> Result<PanelMap> {
+    omega_plot::draw(area, &plot(series, ann, title, log))
+}
+
+pub fn render(path: &Path, series: &[RmsSeries], ann: &Annotations, title: &str, log: bool) -> Result<RenderInfo> {
+    let p = plot(series, ann, title, log);
+    render_png(path, style::PANEL, |a| Ok(vec![omega_plot::draw(a, &p)?]))
+}

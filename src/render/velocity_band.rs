@@ -1,0 +1,67 @@
+//! Kind 1: the max–mean–min band of δ1' against Ω (Figs. 3a, 7a, 12a).
+
+use super::data::SweepData;
+use super::omega_plot::{self, Annotations, Band, Curve, CurveStyle, OmegaPlot};
+use super::{render_png, style, Area, PanelMap, RenderInfo};
+use crate::error::Result;
+use std::path::Path;
+
+/// The max and min of `prefix` (d1p or d2) as curves of one style, and the mean dashed when
+/// `mean`. Labels: "<label> max/min", "<label> mean".
+pub fn extreme_curves(d: &SweepData, prefix: &str, label: &str, st: CurveStyle, mean: bool) -> Result<Vec<Curve>> {
+    let mut out = Vec::new();
+    let mx = Curve::from_sweep(d, &format!("{prefix}_max"), &format!("{label} max / min"), st)?;
+    let mut mn = Curve::from_sweep(d, &format!("{prefix}_min"), "", st)?;
+    for c in &mut mn {
+        c.label.clear();
+    }
+    out.extend(mx);
+    out.extend(mn);
+    if mean {
+        let mut ms = st;
+        ms.dashed = true;
+        ms.width = st.width.max(2);
+        out.extend(Curve::from_sweep(d, &format!("{prefix}_mean"), &format!("{label} mean"), ms)?);
+    }
+    Ok(out)
+}
+
+/// The filled band between max and min of `prefix`, one per branch.
+pub fn band(d: &SweepData, prefix: &str, label: &str, color: plotters::style::RGBColor) -> Result<Vec<Band>> {
+    let hi = d.column(&format!("{prefix}_max"))?;
+    let lo = d.column(&format!("{prefix}_min"))?;
+    Ok(d
+        .branches()
+        .into_iter()
+        .enumerate()
+        .map(|(k, (_, idx))| Band {
+            label: if k == 0 { label.to_string() } else { String::new() },
+            x: idx.iter().map(|&i| d.omega[i]).collect(),
+            lo: idx.iter().map(|&i| lo[i]).collect(),
+            hi: idx.iter().map(|&i| hi[i]).collect(),
+            ok: idx.iter().map(|&i| d.converged[i]).collect(),
+            color,
+        })
+        .collect())
+}
+
+/// The panel of kind 1 for one sweep.
+pub fn plot(d: &SweepData, ann: &Annotations, title: &str) -> Result<OmegaPlot> {
+    Ok(OmegaPlot {
+        title: title.to_string(),
+        y_label: style::column_label("d1p"),
+        curves: extreme_curves(d, "d1p", "δ₁′", CurveStyle::line(1), true)?,
+        bands: band(d, "d1p", "δ₁′ range over a period", style::color(1))?,
+        annotations: ann.clone(),
+        ..Default::default()
+    })
+}
+
+pub fn draw(area: &Area, d: &SweepData, ann: &Annotations, title: &str) -> Result<PanelMap> {
+    omega_plot::draw(area, &plot(d, ann, title)?)
+}
+
+pub fn render(path: &Path, d: &SweepData, ann: &Annotations, title: &str) -> Result<RenderInfo> {
+    let p = plot(d, ann, title)?;
+    render_png(path, style::PANEL, |a| Ok(vec![omega_plot::draw(a, &p)?]))
+}
