@@ -2,6 +2,8 @@
 
 pub mod boundary;
 pub mod case;
+pub mod paper;
+pub mod plot;
 pub mod sweep;
 
 use crate::error::{Error, Result};
@@ -27,6 +29,10 @@ pub enum Commands {
     Sweep(sweep::SweepArgs),
     /// The stick-slip boundaries (eq. 33-37) and the pure-stick intervals
     Boundary(boundary::BoundaryArgs),
+    /// Regenerates every computational figure of the paper: figNN.png, data, index.md
+    Paper(paper::PaperArgs),
+    /// Renders a written result (sweep.csv, atlas.csv, harmonics.csv, time CSV) again
+    Plot(plot::PlotArgs),
 }
 
 /// Runs a parsed command line.
@@ -34,6 +40,8 @@ pub fn run(cli: &Cli) -> Result<()> {
     match &cli.command {
         Commands::Sweep(a) => sweep::run(a),
         Commands::Boundary(a) => boundary::run(a),
+        Commands::Paper(a) => paper::run(a),
+        Commands::Plot(a) => plot::run(a),
     }
 }
 

@@ -73,6 +73,7 @@ pub fn nh_style(k: usize) -> CurveStyle {
     let mut s = CurveStyle::line(k + 1).with_marker(m);
     s.width = 1;
     s.marker_size = 4;
+    s.marker_every = 3;
     s
 }
 

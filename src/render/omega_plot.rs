@@ -30,6 +30,8 @@ pub struct CurveStyle {
     pub dashed: bool,
     pub marker: Option<Marker>,
     pub marker_size: u32,
+    /// Draw a marker at every k-th point only (dense analytic curves stay readable).
+    pub marker_every: usize,
 }
 
 impl CurveStyle {
@@ -42,6 +44,7 @@ impl CurveStyle {
             dashed: false,
             marker: None,
             marker_size: 5,
+            marker_every: 1,
         }
     }
     /// A dashed line.
@@ -61,6 +64,10 @@ impl CurveStyle {
     }
     pub fn with_marker(mut self, m: Marker) -> CurveStyle {
         self.marker = Some(m);
+        self
+    }
+    pub fn every(mut self, k: usize) -> CurveStyle {
+        self.marker_every = k.max(1);
         self
     }
     pub fn with_width(mut self, w: u32) -> CurveStyle {
@@ -534,7 +541,7 @@ pub fn draw(area: &Area, plot: &OmegaPlot) -> Result<PanelMap> {
             }
             if let Some(m) = st.marker {
                 let sz = st.marker_size as i32;
-                for &p in &pts {
+                for &p in pts.iter().step_by(st.marker_every.max(1)) {
                     mark(area, coord.translate(&p), m, sz, st.color)?;
                 }
                 if !labelled {
@@ -641,6 +648,7 @@ fn legend_only<'a, DB: DrawingBackend + 'a>(
                 dashed: false,
                 marker: Some(m),
                 marker_size: 6,
+                marker_every: 1,
             },
             Some(m),
         )

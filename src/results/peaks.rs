@@ -60,9 +60,11 @@ pub struct PeakSettings {
     /// stiffness and inertia move the resonance; the paper's own 1/3 and 1/4 peaks sit at
     /// Ω ≈ 0.32 and 0.23, i.e. n·Ω = 0.96 and 0.92.
     pub max_detuning: f64,
-    /// A peak within this relative distance of a stick-slip boundary, |Ω − Ω_b| ≤ w·Ω_b, or
-    /// within two grid steps of it, is transitional. 3%: the response jumps at the boundary and
-    /// the peak sits on its first slipping points.
+    /// A peak within this relative distance of a stick-slip boundary, |Ω − Ω_b| ≤ w·Ω_b (or
+    /// two grid steps), is transitional — in [`find_peaks`] only when the curve falls
+    /// monotonically from the peak to the boundary, i.e. the peak is the first maximum met on
+    /// leaving pure stick. 10%: in the paper's case the stick-slip motion just outside the
+    /// boundary (Ω_b ≈ 0.535) peaks at Ω ≈ 0.51, which the paper calls transitional (Fig. 12).
     pub boundary_window: f64,
     /// The largest order n tried for Ω ≈ 1/n.
     pub max_order: usize,
@@ -73,7 +75,7 @@ impl Default for PeakSettings {
         PeakSettings {
             min_relative_prominence: 0.02,
             max_detuning: 0.1,
-            boundary_window: 0.03,
+            boundary_window: 0.1,
             max_order: 24,
         }
     }
@@ -142,15 +144,23 @@ fn prominence(run: &[f64], k: usize, e: usize) -> f64 {
 /// also sits near 1/n, as the paper's peak at Ω = 1/2 of Fig. 12), then resonant, then
 /// unclassified. `grid_step` is the local spacing of the Ω grid.
 pub fn classify(omega: f64, boundaries: &[f64], grid_step: f64, s: &PeakSettings) -> PeakKind {
-    let nearest = boundaries
+    if let Some(b) = boundaries
         .iter()
         .copied()
-        .min_by(|a, b| (a - omega).abs().total_cmp(&(b - omega).abs()));
-    if let Some(b) = nearest {
-        if (omega - b).abs() <= (s.boundary_window * b).max(2.0 * grid_step.abs()) {
-            return PeakKind::Transitional { boundary: b };
-        }
+        .filter(|&b| near_boundary(omega, b, grid_step, s))
+        .min_by(|a, b| (a - omega).abs().total_cmp(&(b - omega).abs()))
+    {
+        return PeakKind::Transitional { boundary: b };
     }
+    resonance(omega, s)
+}
+
+fn near_boundary(omega: f64, b: f64, grid_step: f64, s: &PeakSettings) -> bool {
+    (omega - b).abs() <= (s.boundary_window * b).max(2.0 * grid_step.abs())
+}
+
+/// The resonant class of a peak at Ω: the order n with the smallest |nΩ − 1| within the limit.
+pub fn resonance(omega: f64, s: &PeakSettings) -> PeakKind {
     let mut best: Option<(usize, f64)> = None;
     for n in 1..=s.max_order {
         let d = n as f64 * omega - 1.0;
@@ -209,15 +219,45 @@ pub fn find_peaks(
             } else {
                 omega[i] - omega[i - 1]
             };
+            // Transitional: near a boundary and falling monotonically towards it.
+            let flank = boundaries
+                .iter()
+                .copied()
+                .filter(|&b| near_boundary(omega[i], b, step, settings) && falls_to(omega, value, converged, i, b))
+                .min_by(|a, b| (a - omega[i]).abs().total_cmp(&(b - omega[i]).abs()));
             Peak {
                 omega: omega[i],
                 value: value[i],
                 prominence: p,
                 index: i,
-                kind: classify(omega[i], boundaries, step, settings),
+                kind: match flank {
+                    Some(b) => PeakKind::Transitional { boundary: b },
+                    None => resonance(omega[i], settings),
+                },
             }
         })
         .collect()
+}
+
+/// True where `value` does not rise between the peak at index `i` and Ω = b (every point on the
+/// way converged).
+fn falls_to(omega: &[f64], value: &[f64], ok: &[bool], i: usize, b: f64) -> bool {
+    let ascending = omega.len() < 2 || omega[omega.len() - 1] >= omega[0];
+    let towards_higher = (b > omega[i]) == ascending;
+    let mut k = i;
+    loop {
+        let next = if towards_higher { k + 1 } else { k.wrapping_sub(1) };
+        if next >= omega.len() {
+            return true;
+        }
+        if (omega[next] - b) * (omega[i] - b) <= 0.0 {
+            return true; // crossed the boundary
+        }
+        if !ok[next] || !(value[next] <= value[k] * (1.0 + 1e-9)) {
+            return false;
+        }
+        k = next;
+    }
 }
 
 #[cfg(test)]
@@ -278,6 +318,28 @@ mod tests {
         ));
         // 0.7: 2·0.7 − 1 = 0.4, 0.7 − 1 = −0.3: nothing within 10%.
         assert_eq!(classify(0.7, &[], 0.002, &s), PeakKind::Unclassified);
+    }
+
+    #[test]
+    fn transitional_needs_a_monotone_flank_to_the_boundary() {
+        // A peak at 0.51 falling to a boundary at 0.535: transitional.
+        let omega: Vec<f64> = (0..=50).map(|i| 0.40 + 0.004 * i as f64).collect();
+        let value: Vec<f64> = omega
+            .iter()
+            .map(|&w| if w < 0.51 { 1.0 - (0.51 - w) } else { 1.0 - 4.0 * (w - 0.51) })
+            .collect();
+        let ok = vec![true; omega.len()];
+        let p = find_peaks(&omega, &value, &ok, &[0.535], &PeakSettings::default());
+        assert_eq!(p.len(), 1, "{p:?}");
+        assert!(matches!(p[0].kind, PeakKind::Transitional { .. }), "{p:?}");
+        // A dip between the peak and the boundary: the peak is resonant, not transitional.
+        let mut v2 = value.clone();
+        let j = omega.iter().position(|&w| w > 0.52).unwrap();
+        v2[j] = 0.5;
+        v2[j + 1] = 0.9;
+        let p = find_peaks(&omega, &v2, &ok, &[0.535], &PeakSettings::default());
+        let at = p.iter().find(|q| (q.omega - 0.508).abs() < 0.005).unwrap();
+        assert!(matches!(at.kind, PeakKind::SuperHarmonic { order: 2, .. }), "{p:?}");
     }
 
     #[test]

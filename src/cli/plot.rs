@@ -1,0 +1,56 @@
+//! `stickslip plot FILE.csv --kind KIND [--out PNG] [--log]`: renders a written result again.
+
+use crate::error::Result;
+use crate::render::{plot_file, Kind, PlotOptions};
+use clap::Args;
+use std::path::PathBuf;
+
+#[derive(Debug, Clone, Args)]
+pub struct PlotArgs {
+    /// A result file: sweep.csv, atlas.csv, harmonics.csv or a time-history CSV
+    #[arg(value_name = "FILE.csv")]
+    pub input: PathBuf,
+    /// 1 velocity-band | 2 displacement-band | 3 rms | 4 time | 5 spectrum | 6 harmonic-map |
+    /// harmonic-waterfall | 7 atlas | 8 den-hartog
+    #[arg(long)]
+    pub kind: String,
+    /// Output PNG (default: FILE's folder, named after the kind)
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Log scale: the colour of heat maps, the amplitude axis of the others
+    #[arg(long)]
+    pub log: bool,
+    /// A title instead of the one made from the parameters in the sibling JSON
+    #[arg(long)]
+    pub title: Option<String>,
+}
+
+pub fn run(args: &PlotArgs) -> Result<()> {
+    // Validate everything before reading or drawing anything.
+    let kind = Kind::parse(&args.kind)?;
+    if !args.input.is_file() {
+        return Err(crate::error::InvalidInput::new("FILE.csv", args.input.display(), "an existing CSV file written by stickslip").into());
+    }
+    let out = match &args.out {
+        Some(o) => {
+            if o.extension().and_then(|e| e.to_str()) != Some("png") {
+                return Err(crate::error::InvalidInput::new("out", o.display(), "a path ending in .png").into());
+            }
+            o.clone()
+        }
+        None => args
+            .input
+            .with_file_name(format!("{}.png", kind.as_str().replace('-', "_"))),
+    };
+    let info = plot_file(
+        &args.input,
+        kind,
+        &out,
+        &PlotOptions {
+            log: args.log,
+            title: args.title.clone(),
+        },
+    )?;
+    eprintln!("plot: {} ({}×{})", info.path.display(), info.width, info.height);
+    Ok(())
+}
