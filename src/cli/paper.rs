@@ -14,7 +14,9 @@ use crate::eval::cpu::CpuEvaluator;
 use crate::params::{HbmSettings, OmegaRange, Params};
 use crate::render::data::{SweepData, TimeHistoryData, TimeSeries};
 use crate::render::harmonic_map::HarmonicMap;
-use crate::render::omega_plot::{self, Annotations, Curve, CurveStyle, LegendAt, Marker, OmegaPlot};
+use crate::render::omega_plot::{
+    self, Annotations, Curve, CurveStyle, LegendAt, Marker, OmegaPlot,
+};
 use crate::render::style::{self, g};
 use crate::render::{self as rd, render_png, spectrum, time_history};
 use crate::results::peaks::{data_boundaries, find_peaks, Peak, PeakKind, PeakSettings};
@@ -113,7 +115,12 @@ impl Ctx<'_> {
 }
 
 /// Solves a sweep through the library and returns its columns.
-fn solve(params: &Params, settings: &HbmSettings, range: OmegaRange, direction: Direction) -> Result<SweepData> {
+fn solve(
+    params: &Params,
+    settings: &HbmSettings,
+    range: OmegaRange,
+    direction: Direction,
+) -> Result<SweepData> {
     let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics);
     let cfg = SweepConfig {
         params: *params,
@@ -133,7 +140,12 @@ const MAX_SAMPLES: usize = 8192;
 /// 10^3, so tanh(σ·δ1') switches within ~1/(σ·|δ1'|) of a period and 256 samples miss the
 /// switch; Newton then has no friction Jacobian to work with. Returns the data, the settings
 /// used and a note for the index when N was raised.
-fn solve_resolved(params: &Params, settings: &HbmSettings, range: OmegaRange, direction: Direction) -> Result<(SweepData, HbmSettings, Option<String>)> {
+fn solve_resolved(
+    params: &Params,
+    settings: &HbmSettings,
+    range: OmegaRange,
+    direction: Direction,
+) -> Result<(SweepData, HbmSettings, Option<String>)> {
     let failed = |d: &SweepData| d.converged.iter().filter(|c| !**c).count();
     let mut best = (solve(params, settings, range, direction)?, *settings);
     let first_failed = failed(&best.0);
@@ -159,13 +171,22 @@ fn solve_resolved(params: &Params, settings: &HbmSettings, range: OmegaRange, di
 
 /// One point's waveforms on the branch of the figure's sweep: a sweep in the figure's direction
 /// that ends at Ω (from pure stick where the paper starts there), else a robust start at Ω.
-fn point(params: &Params, settings: &HbmSettings, omega: f64, range: Option<OmegaRange>, direction: Direction) -> Result<(Waveforms, bool)> {
+fn point(
+    params: &Params,
+    settings: &HbmSettings,
+    omega: f64,
+    range: Option<OmegaRange>,
+    direction: Direction,
+) -> Result<(Waveforms, bool)> {
     if let Some(r) = range {
         if r.start < omega && omega < r.stop {
             let (sub, dir) = match direction {
                 Direction::Up => {
                     let k = ((omega - r.start) / r.step).floor();
-                    (OmegaRange::new(omega - k * r.step, omega, r.step), Direction::Up)
+                    (
+                        OmegaRange::new(omega - k * r.step, omega, r.step),
+                        Direction::Up,
+                    )
                 }
                 _ => (OmegaRange::new(omega, r.stop, r.step), Direction::Down),
             };
@@ -180,7 +201,10 @@ fn point(params: &Params, settings: &HbmSettings, omega: f64, range: Option<Omeg
                 let res = sweep(&mut ev, &cfg)?;
                 if let Some(p) = res.points.iter().find(|p| (p.omega - omega).abs() < 1e-9) {
                     if p.solution.converged() {
-                        return Ok((Waveforms::from_coeffs(params, omega, settings, &p.solution.coeffs), true));
+                        return Ok((
+                            Waveforms::from_coeffs(params, omega, settings, &p.solution.coeffs),
+                            true,
+                        ));
                     }
                 }
             }
@@ -189,7 +213,10 @@ fn point(params: &Params, settings: &HbmSettings, omega: f64, range: Option<Omeg
     let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics);
     let mut newton = crate::newton::Newton::new(*settings);
     let (s, _) = crate::sweep::robust_start(&mut newton, &mut ev, params, omega)?;
-    Ok((Waveforms::from_coeffs(params, omega, settings, &s.coeffs), s.converged()))
+    Ok((
+        Waveforms::from_coeffs(params, omega, settings, &s.coeffs),
+        s.converged(),
+    ))
 }
 
 /// A few decimals for CSV data (7 significant digits keeps the gallery small).
@@ -213,7 +240,12 @@ fn write_columns(path: &Path, d: &SweepData, cols: &[&str]) -> Result<()> {
     s.push('\n');
     let data: Vec<&[f64]> = cols.iter().map(|c| d.column(c)).collect::<Result<_>>()?;
     for i in 0..d.omega.len() {
-        s.push_str(&format!("{},{},{}", short(d.omega[i]), d.branch[i], d.converged[i]));
+        s.push_str(&format!(
+            "{},{},{}",
+            short(d.omega[i]),
+            d.branch[i],
+            d.converged[i]
+        ));
         for c in &data {
             s.push(',');
             s.push_str(&short(c[i]));
@@ -241,7 +273,9 @@ fn peaks_of(d: &SweepData, column: &str, params: &Params) -> Vec<Peak> {
             boundaries = analytic::stick::stick_boundary(params, &r).boundaries;
         }
     }
-    let Ok(col) = d.column(column) else { return vec![] };
+    let Ok(col) = d.column(column) else {
+        return vec![];
+    };
     let mut out: Vec<Peak> = Vec::new();
     for (_, idx) in d.branches() {
         let w: Vec<f64> = idx.iter().map(|&i| d.omega[i]).collect();
@@ -264,7 +298,9 @@ fn describe_peaks(p: &[Peak]) -> String {
     p.iter()
         .map(|p| {
             let k = match p.kind {
-                PeakKind::Transitional { boundary } => format!("transitional, boundary Ω_b = {:.4}", boundary),
+                PeakKind::Transitional { boundary } => {
+                    format!("transitional, boundary Ω_b = {:.4}", boundary)
+                }
                 PeakKind::SuperHarmonic { order, .. } => format!("super-harmonic 1/{order}"),
                 PeakKind::Primary { .. } => "primary".into(),
                 PeakKind::Unclassified => "unclassified".into(),
@@ -290,7 +326,10 @@ fn failed_note(d: &SweepData) -> String {
     if n == 0 {
         format!("all {} points converged", d.omega.len())
     } else {
-        format!("{n} of {} points did not converge (marked ×, not drawn)", d.omega.len())
+        format!(
+            "{n} of {} points did not converge (marked ×, not drawn)",
+            d.omega.len()
+        )
     }
 }
 
@@ -298,7 +337,10 @@ fn failed_note(d: &SweepData) -> String {
 fn two_panels(path: &Path, a: &OmegaPlot, b: &OmegaPlot) -> Result<()> {
     render_png(path, (1200, 1400), |area| {
         let (top, bottom) = area.split_vertically(700);
-        Ok(vec![omega_plot::draw(&top, a)?, omega_plot::draw(&bottom, b)?])
+        Ok(vec![
+            omega_plot::draw(&top, a)?,
+            omega_plot::draw(&bottom, b)?,
+        ])
     })?;
     Ok(())
 }
@@ -308,11 +350,22 @@ fn ann_for(d: &SweepData, params: &Params) -> Annotations {
 }
 
 /// Extreme curves (max and min in one style, mean dashed when asked).
-fn extremes(d: &SweepData, prefix: &str, label: &str, st: CurveStyle, mean: bool) -> Result<Vec<Curve>> {
+fn extremes(
+    d: &SweepData,
+    prefix: &str,
+    label: &str,
+    st: CurveStyle,
+    mean: bool,
+) -> Result<Vec<Curve>> {
     rd::velocity_band::extreme_curves(d, prefix, label, st, mean)
 }
 
-fn analytic_extremes(p: &Params, omegas: &[f64], which: &str, terms: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+fn analytic_extremes(
+    p: &Params,
+    omegas: &[f64],
+    which: &str,
+    terms: usize,
+) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let mut mx = Vec::new();
     let mut mn = Vec::new();
     let mut me = Vec::new();
@@ -339,7 +392,13 @@ fn analytic_extremes(p: &Params, omegas: &[f64], which: &str, terms: usize) -> (
     (mx, mn, me)
 }
 
-fn analytic_curves(label: &str, w: &[f64], v: (Vec<f64>, Vec<f64>, Vec<f64>), st: CurveStyle, mean: bool) -> Vec<Curve> {
+fn analytic_curves(
+    label: &str,
+    w: &[f64],
+    v: (Vec<f64>, Vec<f64>, Vec<f64>),
+    st: CurveStyle,
+    mean: bool,
+) -> Vec<Curve> {
     let mut out = vec![
         Curve::solved(format!("{label} max / min"), w.to_vec(), v.0, st),
         Curve::solved("", w.to_vec(), v.1, st),
@@ -354,7 +413,12 @@ fn analytic_curves(label: &str, w: &[f64], v: (Vec<f64>, Vec<f64>, Vec<f64>), st
 
 /// Max relative difference |a − b| / max|b| over converged points where both exist.
 fn rel_diff(a: &[f64], b: &[f64], ok: &[bool]) -> f64 {
-    let scale = b.iter().zip(ok).filter(|(v, &o)| o && v.is_finite()).map(|(v, _)| v.abs()).fold(0.0f64, f64::max);
+    let scale = b
+        .iter()
+        .zip(ok)
+        .filter(|(v, &o)| o && v.is_finite())
+        .map(|(v, _)| v.abs())
+        .fold(0.0f64, f64::max);
     a.iter()
         .zip(b)
         .zip(ok)
@@ -377,14 +441,42 @@ fn fig03(c: &Ctx) -> Result<FigureEntry> {
         guides: Annotations::guides_in(lo, hi),
         ..Default::default()
     };
-    let mut a = rd::velocity_band::plot(&d, &ann, &sub("a", &style::params_title(&p, pb.settings.harmonics)))?;
-    a.curves.push(Curve::solved("⟨δ₁′⟩ = T_m/(2ζ₁), eq. (6a)", vec![lo, hi], vec![m1, m1], CurveStyle::dashed(2).with_width(2)));
+    let mut a = rd::velocity_band::plot(
+        &d,
+        &ann,
+        &sub("a", &style::params_title(&p, pb.settings.harmonics)),
+    )?;
+    a.curves.push(Curve::solved(
+        "⟨δ₁′⟩ = T_m/(2ζ₁), eq. (6a)",
+        vec![lo, hi],
+        vec![m1, m1],
+        CurveStyle::dashed(2).with_width(2),
+    ));
     let mut b = rd::displacement_band::plot(&d, &ann, &sub("b", "max–min of δ₂"))?;
-    b.curves.push(Curve::solved("⟨δ₂⟩ = T_m, eq. (6b)", vec![lo, hi], vec![m2, m2], CurveStyle::dashed(1).with_width(2)));
+    b.curves.push(Curve::solved(
+        "⟨δ₂⟩ = T_m, eq. (6b)",
+        vec![lo, hi],
+        vec![m2, m2],
+        CurveStyle::dashed(1).with_width(2),
+    ));
     two_panels(&c.path("fig03.png"), &a, &b)?;
-    write_columns(&c.path("fig03.csv"), &d, &["d1p_max", "d1p_mean", "d1p_min", "d2_max", "d2_mean", "d2_min"])?;
-    let dev1 = d.column("d1p_mean")?.iter().map(|v| (v - m1).abs()).fold(0.0f64, f64::max);
-    let dev2 = d.column("d2_mean")?.iter().map(|v| (v - m2).abs()).fold(0.0f64, f64::max);
+    write_columns(
+        &c.path("fig03.csv"),
+        &d,
+        &[
+            "d1p_max", "d1p_mean", "d1p_min", "d2_max", "d2_mean", "d2_min",
+        ],
+    )?;
+    let dev1 = d
+        .column("d1p_mean")?
+        .iter()
+        .map(|v| (v - m1).abs())
+        .fold(0.0f64, f64::max);
+    let dev2 = d
+        .column("d2_mean")?
+        .iter()
+        .map(|v| (v - m2).abs())
+        .fold(0.0f64, f64::max);
     let peaks = peaks_of(&d, "d2_max", &p);
     Ok(FigureEntry {
         id: "fig03".into(),
@@ -415,7 +507,11 @@ fn fig03(c: &Ctx) -> Result<FigureEntry> {
 fn fig_simplified_time(c: &Ctx, id: &str, title: &str) -> Result<FigureEntry> {
     let pb = c.problem(id)?;
     let p = pb.params;
-    let omegas = if pb.omega_list.is_empty() { vec![0.5, 0.9] } else { pb.omega_list.clone() };
+    let omegas = if pb.omega_list.is_empty() {
+        vec![0.5, 0.9]
+    } else {
+        pb.omega_list.clone()
+    };
     let mut datas = Vec::new();
     let mut claims = Vec::new();
     let mut files = Vec::new();
@@ -431,11 +527,15 @@ fn fig_simplified_time(c: &Ctx, id: &str, title: &str) -> Result<FigureEntry> {
         if used.samples != pb.settings.samples {
             claims.push(Claim {
                 paper: "—".into(),
-                computed: format!("Ω = {w}: N = {} samples used (the case's N = {} did not converge)", used.samples, pb.settings.samples),
+                computed: format!(
+                    "Ω = {w}: N = {} samples used (the case's N = {} did not converge)",
+                    used.samples, pb.settings.samples
+                ),
                 agrees: None,
             });
         }
-        let mhbm = TimeSeries::from_waveforms(&format!("MHBM, nh = {}", pb.settings.harmonics), w, &wf, 1);
+        let mhbm =
+            TimeSeries::from_waveforms(&format!("MHBM, nh = {}", pb.settings.harmonics), w, &wf, 1);
         let mut th = TimeHistoryData {
             omega: Some(w),
             series: vec![],
@@ -461,7 +561,9 @@ fn fig_simplified_time(c: &Ctx, id: &str, title: &str) -> Result<FigureEntry> {
                     .map(|k| (s.velocity(per * k as f64 / n as f64) - wf.d1p[k]).abs())
                     .fold(0.0f64, f64::max);
                 claims.push(Claim {
-                    paper: format!("Ω = {w}: the analytic δ₁′ matches the numerical solution closely"),
+                    paper: format!(
+                        "Ω = {w}: the analytic δ₁′ matches the numerical solution closely"
+                    ),
                     computed: format!(
                         "max |δ₁′(eq. 17) − δ₁′(MHBM)| = {:.3} = {:.1}% of max |δ₁′|",
                         diff,
@@ -481,7 +583,9 @@ fn fig_simplified_time(c: &Ctx, id: &str, title: &str) -> Result<FigureEntry> {
         if !ok {
             claims.push(Claim {
                 paper: String::new(),
-                computed: format!("the MHBM did not converge at Ω = {w}: its curve is not a solution"),
+                computed: format!(
+                    "the MHBM did not converge at Ω = {w}: its curve is not a solution"
+                ),
                 agrees: Some(false),
             });
         }
@@ -533,8 +637,20 @@ fn fig_simplified_freq(c: &Ctx, id: &str, title: &str) -> Result<FigureEntry> {
     let applies = an1.0.iter().filter(|v| v.is_finite()).count();
     let mut mhbm1 = extremes(&d, "d1p", "MHBM", CurveStyle::line(1), true)?;
     let mut mhbm2 = extremes(&d, "d2", "MHBM", CurveStyle::line(1), false)?;
-    let mut a_curves = analytic_curves("one-term eq. (17)", &w, an1.clone(), CurveStyle::line(2).with_marker(Marker::Circle), true);
-    let mut b_curves = analytic_curves("one-term eq. (17–18)", &w, an2.clone(), CurveStyle::line(2).with_marker(Marker::Circle), false);
+    let mut a_curves = analytic_curves(
+        "one-term eq. (17)",
+        &w,
+        an1.clone(),
+        CurveStyle::line(2).with_marker(Marker::Circle),
+        true,
+    );
+    let mut b_curves = analytic_curves(
+        "one-term eq. (17–18)",
+        &w,
+        an2.clone(),
+        CurveStyle::line(2).with_marker(Marker::Circle),
+        false,
+    );
     for c in a_curves.iter_mut().chain(b_curves.iter_mut()) {
         c.style.marker_size = 4;
         c.style.width = 1;
@@ -549,19 +665,33 @@ fn fig_simplified_freq(c: &Ctx, id: &str, title: &str) -> Result<FigureEntry> {
         if let Some(s) = c.integrator.steady_period(&p, x) {
             let s = s?;
             num.0.push(x);
-            num.1.push(s.d1p.iter().copied().fold(f64::NEG_INFINITY, f64::max));
-            num.2.push(s.d1p.iter().copied().fold(f64::INFINITY, f64::min));
-            num.3.push(s.d2.iter().copied().fold(f64::NEG_INFINITY, f64::max));
-            num.4.push(s.d2.iter().copied().fold(f64::INFINITY, f64::min));
+            num.1
+                .push(s.d1p.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+            num.2
+                .push(s.d1p.iter().copied().fold(f64::INFINITY, f64::min));
+            num.3
+                .push(s.d2.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+            num.4
+                .push(s.d2.iter().copied().fold(f64::INFINITY, f64::min));
         }
     }
     if !num.0.is_empty() {
         pending.clear();
         let st = CurveStyle::markers(0, Marker::Cross);
         let name = c.integrator.name();
-        a_curves.push(Curve::solved(format!("{name} max / min"), num.0.clone(), num.1, st));
+        a_curves.push(Curve::solved(
+            format!("{name} max / min"),
+            num.0.clone(),
+            num.1,
+            st,
+        ));
         a_curves.push(Curve::solved("", num.0.clone(), num.2, st));
-        b_curves.push(Curve::solved(format!("{name} max / min"), num.0.clone(), num.3, st));
+        b_curves.push(Curve::solved(
+            format!("{name} max / min"),
+            num.0.clone(),
+            num.3,
+            st,
+        ));
         b_curves.push(Curve::solved("", num.0, num.4, st));
     }
     let a = OmegaPlot {
@@ -580,17 +710,42 @@ fn fig_simplified_freq(c: &Ctx, id: &str, title: &str) -> Result<FigureEntry> {
         ..Default::default()
     };
     two_panels(&c.path(&format!("{id}.png")), &a, &b)?;
-    write_columns(&c.path(&format!("{id}.csv")), &d, &["d1p_max", "d1p_mean", "d1p_min", "d2_max", "d2_min", "stick_fraction"])?;
+    write_columns(
+        &c.path(&format!("{id}.csv")),
+        &d,
+        &[
+            "d1p_max",
+            "d1p_mean",
+            "d1p_min",
+            "d2_max",
+            "d2_min",
+            "stick_fraction",
+        ],
+    )?;
     // The analytic series as their own CSV.
     let mut s = String::from("omega,d1p_max,d1p_mean,d1p_min,d2_max,d2_min\n");
-    for i in 0..w.len() {
-        s.push_str(&format!("{},{},{},{},{},{}\n", short(w[i]), short(an1.0[i]), short(an1.2[i]), short(an1.1[i]), short(an2.0[i]), short(an2.1[i])));
+    for (i, wi) in w.iter().enumerate() {
+        s.push_str(&format!(
+            "{},{},{},{},{},{}\n",
+            short(*wi),
+            short(an1.0[i]),
+            short(an1.2[i]),
+            short(an1.1[i]),
+            short(an2.0[i]),
+            short(an2.1[i])
+        ));
     }
     write_atomic(&c.path(&format!("{id}_one_term.csv")), s.as_bytes())?;
     let mut claims = Vec::new();
     let peaks = peaks_of(&d, "d2_max", &p);
     if id == "fig07" {
-        let ok: Vec<bool> = an2.0.iter().map(|v| v.is_finite()).zip(&d.converged).map(|(a, b)| a && *b).collect();
+        let ok: Vec<bool> = an2
+            .0
+            .iter()
+            .map(|v| v.is_finite())
+            .zip(&d.converged)
+            .map(|(a, b)| a && *b)
+            .collect();
         let rd2 = rel_diff(&an2.0, d.column("d2_max")?, &ok);
         let rd1 = rel_diff(&an1.0, d.column("d1p_max")?, &ok);
         let o = orders(&peaks);
@@ -606,7 +761,12 @@ fn fig_simplified_freq(c: &Ctx, id: &str, title: &str) -> Result<FigureEntry> {
         });
     } else {
         let sf = d.column("stick_fraction")?;
-        let max_sf = sf.iter().zip(&d.converged).filter(|(_, &o)| o).map(|(v, _)| *v).fold(0.0f64, f64::max);
+        let max_sf = sf
+            .iter()
+            .zip(&d.converged)
+            .filter(|(_, &o)| o)
+            .map(|(v, _)| *v)
+            .fold(0.0f64, f64::max);
         claims.push(Claim {
             paper: "The one-term analytic solution is not accurate here: significant stick-slip occurs".into(),
             computed: format!(
@@ -660,18 +820,38 @@ fn fig08(c: &Ctx) -> Result<FigureEntry> {
     for (k, (label, p, s)) in pb.series.iter().enumerate() {
         let (d, used, note) = solve_resolved(p, s, pb.range()?, Direction::Down)?;
         if let Some(n) = note {
-            claims.push(Claim { paper: format!("({label})"), computed: n, agrees: None });
+            claims.push(Claim {
+                paper: format!("({label})"),
+                computed: n,
+                agrees: None,
+            });
         }
         let _ = used;
         let w = d.omega.clone();
         let an1 = analytic_extremes(p, &w, "d1p", 60);
         let an2 = analytic_extremes(p, &w, "d2", 60);
-        let st_an = CurveStyle::line(2 * k + 1).with_marker(if k == 0 { Marker::Circle } else { Marker::Plus });
+        let st_an = CurveStyle::line(2 * k + 1).with_marker(if k == 0 {
+            Marker::Circle
+        } else {
+            Marker::Plus
+        });
         let mut st_an = st_an.every(12);
         st_an.width = 1;
         st_an.marker_size = 4;
-        a_curves.extend(analytic_curves(&format!("{label}, eq. (17)"), &w, an1, st_an, false));
-        b_curves.extend(analytic_curves(&format!("{label}, eq. (18)"), &w, an2.clone(), st_an, false));
+        a_curves.extend(analytic_curves(
+            &format!("{label}, eq. (17)"),
+            &w,
+            an1,
+            st_an,
+            false,
+        ));
+        b_curves.extend(analytic_curves(
+            &format!("{label}, eq. (18)"),
+            &w,
+            an2.clone(),
+            st_an,
+            false,
+        ));
         let st = CurveStyle::line(2 * k + 2);
         a_curves.extend(extremes(&d, "d1p", &format!("{label}, MHBM"), st, false)?);
         b_curves.extend(extremes(&d, "d2", &format!("{label}, MHBM"), st, false)?);
@@ -682,12 +862,18 @@ fn fig08(c: &Ctx) -> Result<FigureEntry> {
             paper: if p.tm == 0.0 {
                 "T_m = 0: symmetric slip, only odd super-harmonic orders (1/3, 1/5, …)".into()
             } else {
-                format!("T_m = {}: even orders appear, e.g. the 1/2 resonance at Ω = 0.5", g(p.tm))
+                format!(
+                    "T_m = {}: even orders appear, e.g. the 1/2 resonance at Ω = 0.5",
+                    g(p.tm)
+                )
             },
             computed: format!("peaks of δ₂ max (MHBM): {}", describe_peaks(&peaks)),
             agrees: Some(if p.tm == 0.0 { !even } else { o.contains(&2) }),
         });
-        let f = format!("fig08_{}.csv", label.replace([' ', '='], "").replace('.', "p"));
+        let f = format!(
+            "fig08_{}.csv",
+            label.replace([' ', '='], "").replace('.', "p")
+        );
         write_columns(&c.path(&f), &d, &["d1p_max", "d1p_min", "d2_max", "d2_min"])?;
         files.push(f);
         if first_ann.is_none() {
@@ -697,7 +883,15 @@ fn fig08(c: &Ctx) -> Result<FigureEntry> {
     let ann = first_ann.unwrap_or_default();
     let p0 = pb.params;
     let a = OmegaPlot {
-        title: sub("a", &format!("simplified: I₁ = {}, ζ = {}, T_p = {}, T_m = 0 and 0.2", g(p0.i1), g(p0.zeta), g(p0.tp))),
+        title: sub(
+            "a",
+            &format!(
+                "simplified: I₁ = {}, ζ = {}, T_p = {}, T_m = 0 and 0.2",
+                g(p0.i1),
+                g(p0.zeta),
+                g(p0.tp)
+            ),
+        ),
         y_label: style::column_label("d1p"),
         curves: a_curves,
         annotations: ann.clone(),
@@ -724,7 +918,15 @@ fn fig08(c: &Ctx) -> Result<FigureEntry> {
     })
 }
 
-fn fig_time(c: &Ctx, id: &str, pb: &Problem, omegas: &[f64], quantities: &[time_history::Quantity], title: &str, spectra: bool) -> Result<(FigureEntry, Vec<TimeHistoryData>)> {
+fn fig_time(
+    c: &Ctx,
+    id: &str,
+    pb: &Problem,
+    omegas: &[f64],
+    quantities: &[time_history::Quantity],
+    title: &str,
+    spectra: bool,
+) -> Result<(FigureEntry, Vec<TimeHistoryData>)> {
     let p = pb.params;
     let mut datas = Vec::new();
     let mut files = Vec::new();
@@ -734,10 +936,17 @@ fn fig_time(c: &Ctx, id: &str, pb: &Problem, omegas: &[f64], quantities: &[time_
         let (wf, ok) = point(&p, &pb.settings, w, pb.range().ok(), pb.direction)?;
         let mut th = TimeHistoryData {
             omega: Some(w),
-            series: vec![TimeSeries::from_waveforms(&format!("MHBM, nh = {}", pb.settings.harmonics), w, &wf, 2)],
+            series: vec![TimeSeries::from_waveforms(
+                &format!("MHBM, nh = {}", pb.settings.harmonics),
+                w,
+                &wf,
+                2,
+            )],
         };
         if !ok {
-            return Err(Error::Other(format!("{id}: the MHBM did not converge at Omega = {w}")));
+            return Err(Error::Other(format!(
+                "{id}: the MHBM did not converge at Omega = {w}"
+            )));
         }
         match c.integrator.steady_period(&p, w) {
             Some(s) => th.series.push(s?),
@@ -756,14 +965,33 @@ fn fig_time(c: &Ctx, id: &str, pb: &Problem, omegas: &[f64], quantities: &[time_
             let mut maps = Vec::new();
             for (k, (a, th)) in cols.iter().zip(&datas).enumerate() {
                 let label = (b'a' + k as u8) as char;
-                maps.extend(spectrum::draw(a, th, &format!("({label}) δ₂ at Ω = {}: last period and spectrum", g(th.omega.unwrap_or(0.0))), 12)?);
+                maps.extend(spectrum::draw(
+                    a,
+                    th,
+                    &format!(
+                        "({label}) δ₂ at Ω = {}: last period and spectrum",
+                        g(th.omega.unwrap_or(0.0))
+                    ),
+                    12,
+                )?);
             }
             Ok(maps)
         })?;
     } else {
         let th = &datas[0];
         let h = 120 + 380 * quantities.len() as u32;
-        render_png(&path, (1200, h), |a| time_history::draw(a, th, quantities, &format!("{}, Ω = {}", style::params_title(&p, pb.settings.harmonics), g(omegas[0]))))?;
+        render_png(&path, (1200, h), |a| {
+            time_history::draw(
+                a,
+                th,
+                quantities,
+                &format!(
+                    "{}, Ω = {}",
+                    style::params_title(&p, pb.settings.harmonics),
+                    g(omegas[0])
+                ),
+            )
+        })?;
     }
     Ok((
         FigureEntry {
@@ -782,10 +1010,17 @@ fn fig_time(c: &Ctx, id: &str, pb: &Problem, omegas: &[f64], quantities: &[time_
 }
 
 /// Figs. 12, 14, 17: the driveline's (a) max–min of δ1' and (b) rms of δ2, several series.
-fn fig_driveline(c: &Ctx, id: &str, title: &str) -> Result<(FigureEntry, Vec<(String, Params, SweepData)>)> {
+/// The solved series of a figure: (label, parameters, data).
+type Solved = Vec<(String, Params, SweepData)>;
+
+fn fig_driveline(c: &Ctx, id: &str, title: &str) -> Result<(FigureEntry, Solved)> {
     let pb = c.problem(id)?;
     let series: Vec<(String, Params, HbmSettings)> = if pb.series.is_empty() {
-        vec![(format!("MHBM, nh = {}", pb.settings.harmonics), pb.params, pb.settings)]
+        vec![(
+            format!("MHBM, nh = {}", pb.settings.harmonics),
+            pb.params,
+            pb.settings,
+        )]
     } else {
         pb.series.clone()
     };
@@ -804,11 +1039,24 @@ fn fig_driveline(c: &Ctx, id: &str, title: &str) -> Result<(FigureEntry, Vec<(St
             st = CurveStyle::dashed(k);
             st.width = 2;
         }
-        let lab = if label.starts_with("MHBM") { label.clone() } else { format!("MHBM, {label}") };
+        let lab = if label.starts_with("MHBM") {
+            label.clone()
+        } else {
+            format!("MHBM, {label}")
+        };
         a_curves.extend(extremes(&d, "d1p", &lab, st, false)?);
         b_curves.extend(Curve::from_sweep(&d, "d2_rms", &lab, st)?);
-        let f = format!("{id}_{}.csv", label.replace([' ', '='], "").replace(',', "_").replace('.', "p"));
-        let mut cols: Vec<String> = ["d1p_max", "d1p_min", "d2_rms", "stick_fraction"].iter().map(|s| s.to_string()).collect();
+        let f = format!(
+            "{id}_{}.csv",
+            label
+                .replace([' ', '='], "")
+                .replace(',', "_")
+                .replace('.', "p")
+        );
+        let mut cols: Vec<String> = ["d1p_max", "d1p_min", "d2_rms", "stick_fraction"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
         cols.extend(amp_cols(s.harmonics));
         let cols: Vec<&str> = cols.iter().map(|s| s.as_str()).collect();
         write_columns(&c.path(&f), &d, &cols)?;
@@ -823,9 +1071,12 @@ fn fig_driveline(c: &Ctx, id: &str, title: &str) -> Result<(FigureEntry, Vec<(St
             if let Some(s) = c.integrator.steady_period(&pb.params, x) {
                 let s = s?;
                 num.0.push(x);
-                num.1.push(s.d1p.iter().copied().fold(f64::NEG_INFINITY, f64::max));
-                num.2.push(s.d1p.iter().copied().fold(f64::INFINITY, f64::min));
-                num.3.push((s.d2.iter().map(|v| v * v).sum::<f64>() / s.d2.len() as f64).sqrt());
+                num.1
+                    .push(s.d1p.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+                num.2
+                    .push(s.d1p.iter().copied().fold(f64::INFINITY, f64::min));
+                num.3
+                    .push((s.d2.iter().map(|v| v * v).sum::<f64>() / s.d2.len() as f64).sqrt());
             }
         }
         if num.0.is_empty() {
@@ -833,7 +1084,12 @@ fn fig_driveline(c: &Ctx, id: &str, title: &str) -> Result<(FigureEntry, Vec<(St
         } else {
             let st = CurveStyle::markers(2, Marker::Cross);
             let name = c.integrator.name();
-            a_curves.push(Curve::solved(format!("{name} max / min"), num.0.clone(), num.1, st));
+            a_curves.push(Curve::solved(
+                format!("{name} max / min"),
+                num.0.clone(),
+                num.1,
+                st,
+            ));
             a_curves.push(Curve::solved("", num.0.clone(), num.2, st));
             b_curves.push(Curve::solved(name, num.0, num.3, st));
         }
@@ -881,8 +1137,12 @@ fn fig_driveline(c: &Ctx, id: &str, title: &str) -> Result<(FigureEntry, Vec<(St
     ))
 }
 
-fn fig12(c: &Ctx) -> Result<(FigureEntry, Vec<(String, Params, SweepData)>)> {
-    let (mut e, solved) = fig_driveline(c, "fig12", "Fig. 12: the driveline under significant stick-slip, 12 against 3 harmonics")?;
+fn fig12(c: &Ctx) -> Result<(FigureEntry, Solved)> {
+    let (mut e, solved) = fig_driveline(
+        c,
+        "fig12",
+        "Fig. 12: the driveline under significant stick-slip, 12 against 3 harmonics",
+    )?;
     let (_, p, d12) = &solved[0];
     let peaks = peaks_of(d12, "d2_rms", p);
     let o = orders(&peaks);
@@ -895,7 +1155,11 @@ fn fig12(c: &Ctx) -> Result<(FigureEntry, Vec<(String, Params, SweepData)>)> {
         agrees: Some(found.len() == want.len()),
     });
     if found.len() != want.len() {
-        let missing: Vec<String> = want.iter().filter(|n| !o.contains(n)).map(|n| format!("1/{n}")).collect();
+        let missing: Vec<String> = want
+            .iter()
+            .filter(|n| !o.contains(n))
+            .map(|n| format!("1/{n}"))
+            .collect();
         e.claims.push(Claim {
             paper: "(the same list)".into(),
             computed: format!("not found as a separate peak: {}", missing.join(", ")),
@@ -903,9 +1167,15 @@ fn fig12(c: &Ctx) -> Result<(FigureEntry, Vec<(String, Params, SweepData)>)> {
         });
     }
     e.claims.push(Claim {
-        paper: "The peak at Ω ≈ 1/2 is transitional (a stick-to-slip transition), not super-harmonic".into(),
+        paper:
+            "The peak at Ω ≈ 1/2 is transitional (a stick-to-slip transition), not super-harmonic"
+                .into(),
         computed: match near_half {
-            Some(q) => format!("peak at Ω = {:.3}: {}", q.omega, describe_peaks(std::slice::from_ref(q))),
+            Some(q) => format!(
+                "peak at Ω = {:.3}: {}",
+                q.omega,
+                describe_peaks(std::slice::from_ref(q))
+            ),
             None => "no peak within 0.04 of Ω = 0.5".into(),
         },
         agrees: Some(near_half.is_some_and(|q| matches!(q.kind, PeakKind::Transitional { .. }))),
@@ -913,7 +1183,12 @@ fn fig12(c: &Ctx) -> Result<(FigureEntry, Vec<(String, Params, SweepData)>)> {
     if solved.len() > 1 {
         let d3 = &solved[1].2;
         // Same grid and direction: compare point by point.
-        let ok: Vec<bool> = d12.converged.iter().zip(&d3.converged).map(|(a, b)| *a && *b).collect();
+        let ok: Vec<bool> = d12
+            .converged
+            .iter()
+            .zip(&d3.converged)
+            .map(|(a, b)| *a && *b)
+            .collect();
         let r = rel_diff(d3.column("d2_rms")?, d12.column("d2_rms")?, &ok);
         e.claims.push(Claim {
             paper: "Three harmonic terms are not sufficient under significant stick-slip".into(),
@@ -925,7 +1200,12 @@ fn fig12(c: &Ctx) -> Result<(FigureEntry, Vec<(String, Params, SweepData)>)> {
         paper: "The primary resonance (Ω ≈ 1) is not excited: the interface sticks there".into(),
         computed: format!(
             "stick fraction at the top of the range: {:.2}; {}",
-            d12.column("stick_fraction")?.iter().zip(&d12.omega).filter(|(_, w)| **w > 0.95).map(|(v, _)| *v).fold(1.0f64, f64::min),
+            d12.column("stick_fraction")?
+                .iter()
+                .zip(&d12.omega)
+                .filter(|(_, w)| **w > 0.95)
+                .map(|(v, _)| *v)
+                .fold(1.0f64, f64::min),
             failed_note(d12)
         ),
         agrees: Some(!o.contains(&1)),
@@ -936,19 +1216,37 @@ fn fig12(c: &Ctx) -> Result<(FigureEntry, Vec<(String, Params, SweepData)>)> {
 fn fig11(c: &Ctx, solved: &[(String, Params, SweepData)]) -> Result<FigureEntry> {
     let (_, p, d) = &solved[0];
     let ann = ann_for(d, p);
-    let curves = Curve::from_sweep(d, "d2_rms", "δ₂ rms, MHBM nh = 12", CurveStyle::line(0).with_width(3))?;
+    let curves = Curve::from_sweep(
+        d,
+        "d2_rms",
+        "δ₂ rms, MHBM nh = 12",
+        CurveStyle::line(0).with_width(3),
+    )?;
     let plot = OmegaPlot {
-        title: format!("A generic map like Fig. 11, from the Fig. 12 case ({})", style::params_title(p, 0)),
+        title: format!(
+            "A generic map like Fig. 11, from the Fig. 12 case ({})",
+            style::params_title(p, 0)
+        ),
         y_label: style::column_label("d2_rms"),
         curves,
         annotations: ann.clone(),
         peaks_on_curve: true,
         ..Default::default()
     };
-    render_png(&c.path("fig11.png"), style::PANEL, |a| Ok(vec![omega_plot::draw(a, &plot)?]))?;
+    render_png(&c.path("fig11.png"), style::PANEL, |a| {
+        Ok(vec![omega_plot::draw(a, &plot)?])
+    })?;
     write_json(&c.path("fig11_peaks.json"), &ann.peaks)?;
-    let nt = ann.peaks.iter().filter(|q| matches!(q.kind, PeakKind::Transitional { .. })).count();
-    let nr = ann.peaks.iter().filter(|q| matches!(q.kind, PeakKind::SuperHarmonic { .. })).count();
+    let nt = ann
+        .peaks
+        .iter()
+        .filter(|q| matches!(q.kind, PeakKind::Transitional { .. }))
+        .count();
+    let nr = ann
+        .peaks
+        .iter()
+        .filter(|q| matches!(q.kind, PeakKind::SuperHarmonic { .. }))
+        .count();
     Ok(FigureEntry {
         id: "fig11".into(),
         title: "Fig. 11: the generic map of δ₂ under stick-slip, drawn from a real case".into(),
@@ -969,11 +1267,24 @@ fn fig11(c: &Ctx, solved: &[(String, Params, SweepData)]) -> Result<FigureEntry>
 fn fig13(c: &Ctx) -> Result<FigureEntry> {
     let pb = c.problem("fig13")?;
     let w = pb.omega_list.first().copied().unwrap_or(0.23);
-    let q = [time_history::Quantity::Excitation, time_history::Quantity::D1p, time_history::Quantity::Tf];
-    let (mut e, datas) = fig_time(c, "fig13", &pb, &[w], &q, "Fig. 13: time histories of the driveline at Ω = 0.23", false)?;
+    let q = [
+        time_history::Quantity::Excitation,
+        time_history::Quantity::D1p,
+        time_history::Quantity::Tf,
+    ];
+    let (mut e, datas) = fig_time(
+        c,
+        "fig13",
+        &pb,
+        &[w],
+        &q,
+        "Fig. 13: time histories of the driveline at Ω = 0.23",
+        false,
+    )?;
     let s = &datas[0].series[0];
     let stuck = s.d1p.iter().filter(|v| v.abs() < 1e-2).count() as f64 / s.d1p.len() as f64;
-    e.shows = format!("(a) the excitation torque, (b) δ₁′ and (c) T_f over two periods at Ω = {w}.");
+    e.shows =
+        format!("(a) the excitation torque, (b) δ₁′ and (c) T_f over two periods at Ω = {w}.");
     e.claims.push(Claim {
         paper: "The semi-analytical (MHBM) solution matches the numerical one; T_f shows the Gibbs phenomenon".into(),
         computed: format!(
@@ -988,24 +1299,55 @@ fn fig13(c: &Ctx) -> Result<FigureEntry> {
 
 fn fig15(c: &Ctx) -> Result<FigureEntry> {
     let pb = c.problem("fig15")?;
-    let omegas = if pb.omega_list.is_empty() { vec![0.32, 0.23] } else { pb.omega_list.clone() };
-    let (mut e, datas) = fig_time(c, "fig15", &pb, &omegas, &[], "Fig. 15: δ₂ and its spectrum at the 1/3 and 1/4 peaks", true)?;
+    let omegas = if pb.omega_list.is_empty() {
+        vec![0.32, 0.23]
+    } else {
+        pb.omega_list.clone()
+    };
+    let (mut e, datas) = fig_time(
+        c,
+        "fig15",
+        &pb,
+        &omegas,
+        &[],
+        "Fig. 15: δ₂ and its spectrum at the 1/3 and 1/4 peaks",
+        true,
+    )?;
     e.shows = "δ₂ over its last period and the FFT amplitude of each harmonic (rustfft, 1024 samples of the period).".into();
-    let paper = ["dictated by the first four harmonics and the mean (n = 0)", "dictated by the first five harmonics and the mean"];
+    let paper = [
+        "dictated by the first four harmonics and the mean (n = 0)",
+        "dictated by the first five harmonics and the mean",
+    ];
     for (k, th) in datas.iter().enumerate() {
         let s = &th.series[0];
         let w = th.omega.unwrap_or(0.0);
         let a = spectrum::harmonic_amplitudes(&s.tau, &s.d2, w, 12)?;
         let top = a.iter().copied().fold(0.0f64, f64::max);
-        let sig: Vec<String> = a.iter().enumerate().filter(|(_, v)| **v >= 0.1 * top).map(|(n, _)| n.to_string()).collect();
-        let highest = a.iter().enumerate().skip(1).filter(|(_, v)| **v >= 0.1 * top).map(|(n, _)| n).max().unwrap_or(0);
+        let sig: Vec<String> = a
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| **v >= 0.1 * top)
+            .map(|(n, _)| n.to_string())
+            .collect();
+        let highest = a
+            .iter()
+            .enumerate()
+            .skip(1)
+            .filter(|(_, v)| **v >= 0.1 * top)
+            .map(|(n, _)| n)
+            .max()
+            .unwrap_or(0);
         let expect = if k == 0 { 4 } else { 5 };
         e.claims.push(Claim {
             paper: format!("Ω = {w}: {}", paper.get(k).unwrap_or(&"")),
             computed: format!(
                 "harmonics with |b_n| ≥ 10% of the largest: n = {}; |b_0..4| = {}",
                 sig.join(", "),
-                a.iter().take(5).map(|v| format!("{v:.3}")).collect::<Vec<_>>().join(", ")
+                a.iter()
+                    .take(5)
+                    .map(|v| format!("{v:.3}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
             ),
             agrees: Some(highest <= expect + 1 && highest + 1 >= expect),
         });
@@ -1019,8 +1361,17 @@ fn fig_map(c: &Ctx, id: &str, title: &str) -> Result<FigureEntry> {
     let (d, _, note) = solve_resolved(&p, &pb.settings, pb.range()?, pb.direction)?;
     let m = HarmonicMap::from_sweep(&d)?;
     let t = style::params_title(&p, pb.settings.harmonics);
-    rd::harmonic_map::render_waterfall(&c.path(&format!("{id}.png")), &m, &format!("3-D harmonic map of δ₂: {t}"))?;
-    rd::harmonic_map::render_heat(&c.path(&format!("{id}_heatmap.png")), &m, &format!("|b_n| of δ₂, log colour: {t}"), true)?;
+    rd::harmonic_map::render_waterfall(
+        &c.path(&format!("{id}.png")),
+        &m,
+        &format!("3-D harmonic map of δ₂: {t}"),
+    )?;
+    rd::harmonic_map::render_heat(
+        &c.path(&format!("{id}_heatmap.png")),
+        &m,
+        &format!("|b_n| of δ₂, log colour: {t}"),
+        true,
+    )?;
     let f = format!("{id}_harmonics.csv");
     let mut s = String::from("omega,converged");
     for n in 0..=m.harmonics() {
@@ -1053,7 +1404,13 @@ fn fig_map(c: &Ctx, id: &str, title: &str) -> Result<FigureEntry> {
     for s in &mut share {
         *s /= count.max(1.0);
     }
-    let shares = share.iter().take(6).enumerate().map(|(n, s)| format!("n = {n}: {:.1}%", 100.0 * s)).collect::<Vec<_>>().join(", ");
+    let shares = share
+        .iter()
+        .take(6)
+        .enumerate()
+        .map(|(n, s)| format!("n = {n}: {:.1}%", 100.0 * s))
+        .collect::<Vec<_>>()
+        .join(", ");
     let claim = if id == "fig16" {
         Claim {
             paper: "n = 0, 1 and 2 contribute most over the whole range; more super-harmonics join as Ω falls".into(),
@@ -1107,7 +1464,11 @@ fn fig18(c: &Ctx) -> Result<FigureEntry> {
     let grid = range.points();
     let cf: Vec<f64> = grid
         .iter()
-        .map(|&w| analytic::den_hartog::non_stop(pb.params.tp, w).map(|s| s.magnification).unwrap_or(f64::NAN))
+        .map(|&w| {
+            analytic::den_hartog::non_stop(pb.params.tp, w)
+                .map(|s| s.magnification)
+                .unwrap_or(f64::NAN)
+        })
         .collect();
     for (k, (label, p, s)) in list.iter().enumerate() {
         let mut s = *s;
@@ -1116,9 +1477,17 @@ fn fig18(c: &Ctx) -> Result<FigureEntry> {
             s.samples = (4 * s.harmonics + 1).next_power_of_two();
         }
         let d = solve(p, &s, range, Direction::Down)?;
-        series.push(rd::den_hartog::MagnificationSeries::from_sweep(&d, &format!("MHBM, {label}"), rd::den_hartog::nh_style(k))?);
+        series.push(rd::den_hartog::MagnificationSeries::from_sweep(
+            &d,
+            &format!("MHBM, {label}"),
+            rd::den_hartog::nh_style(k),
+        )?);
         let f = format!("fig18_{}.csv", label.replace([' ', '='], ""));
-        write_columns(&c.path(&f), &d, &["magnification", "d2_max", "d2_min", "stick_fraction"])?;
+        write_columns(
+            &c.path(&f),
+            &d,
+            &["magnification", "d2_max", "d2_min", "stick_fraction"],
+        )?;
         files.push(f);
         // Against the closed form on its valid range (the grid is the same, swept down).
         let mag = d.column("magnification")?;
@@ -1145,8 +1514,14 @@ fn fig18(c: &Ctx) -> Result<FigureEntry> {
             .zip(&d.converged)
             .filter(|(_, &ok)| ok)
             .map(|((w, m), _)| (*w, *m))
-            .fold((0.0, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
-        let cf_peak = grid.iter().zip(&cf).filter(|(_, v)| v.is_finite()).fold((0.0, f64::NEG_INFINITY), |a, (w, v)| if *v > a.1 { (*w, *v) } else { a });
+            .fold(
+                (0.0, f64::NEG_INFINITY),
+                |a, b| if b.1 > a.1 { b } else { a },
+            );
+        let cf_peak = grid.iter().zip(&cf).filter(|(_, v)| v.is_finite()).fold(
+            (0.0, f64::NEG_INFINITY),
+            |a, (w, v)| if *v > a.1 { (*w, *v) } else { a },
+        );
         let peak_err = (peak.1 - cf_peak.1).abs() / cf_peak.1;
         claims.push(Claim {
             paper: format!("MHBM {label}: a good match of the magnification factor and the peak frequency; minor differences near the peak, reduced by more harmonics"),
@@ -1158,19 +1533,30 @@ fn fig18(c: &Ctx) -> Result<FigureEntry> {
         });
     }
     let iv = analytic::den_hartog::valid_intervals(pb.params.tp, &grid);
-    let cf_peak = grid.iter().zip(&cf).filter(|(_, v)| v.is_finite()).fold((0.0, f64::NEG_INFINITY), |a, (w, v)| if *v > a.1 { (*w, *v) } else { a });
+    let cf_peak = grid.iter().zip(&cf).filter(|(_, v)| v.is_finite()).fold(
+        (0.0, f64::NEG_INFINITY),
+        |a, (w, v)| if *v > a.1 { (*w, *v) } else { a },
+    );
     claims.push(Claim {
         paper: "Den Hartog's closed form (non-stop motion)".into(),
         computed: format!(
             "holds for Ω in {}; its largest value on the grid is {:.3} at Ω = {:.3}",
-            iv.iter().map(|i| format!("[{:.3}, {:.3}]", i[0], i[1])).collect::<Vec<_>>().join(", "),
+            iv.iter()
+                .map(|i| format!("[{:.3}, {:.3}]", i[0], i[1]))
+                .collect::<Vec<_>>()
+                .join(", "),
             cf_peak.1,
             cf_peak.0
         ),
         agrees: None,
     });
     let t = style::params_title(&pb.params, 0);
-    rd::den_hartog::render(&c.path("fig18.png"), &series, pb.params.tp, &format!("Fig. 18 — {t}"))?;
+    rd::den_hartog::render(
+        &c.path("fig18.png"),
+        &series,
+        pb.params.tp,
+        &format!("Fig. 18 — {t}"),
+    )?;
     Ok(FigureEntry {
         id: "fig18".into(),
         title: "Fig. 18: Den Hartog's friction damper, MHBM against the closed form".into(),
@@ -1207,7 +1593,14 @@ fn atlas_tm(c: &Ctx) -> Result<FigureEntry> {
             value.push(tm);
             conv.push(d.converged[i]);
             z.push(rms[i]);
-            csv.push_str(&format!("{},{},{},{},{}\n", short(d.omega[i]), short(tm), d.converged[i], short(rms[i]), short(sf[i])));
+            csv.push_str(&format!(
+                "{},{},{},{},{}\n",
+                short(d.omega[i]),
+                short(tm),
+                d.converged[i],
+                short(rms[i]),
+                short(sf[i])
+            ));
         }
     }
     write_atomic(&c.path("atlas_tm.csv"), csv.as_bytes())?;
@@ -1219,7 +1612,14 @@ fn atlas_tm(c: &Ctx) -> Result<FigureEntry> {
         field: "d2_rms".into(),
         z,
     };
-    let t = format!("Atlas of δ₂ rms over Ω × T_m: I₁ = {}, ζ = {}, T_p = {}, σ = {}, nh = {}", g(base.i1), g(base.zeta), g(base.tp), g(base.sigma), settings.harmonics);
+    let t = format!(
+        "Atlas of δ₂ rms over Ω × T_m: I₁ = {}, ζ = {}, T_p = {}, σ = {}, nh = {}",
+        g(base.i1),
+        g(base.zeta),
+        g(base.tp),
+        g(base.sigma),
+        settings.harmonics
+    );
     rd::atlas::render(&c.path("atlas_tm.png"), &a, Some(&base), &t, true)?;
     let failed = conv.iter().filter(|c| !**c).count();
     Ok(FigureEntry {
@@ -1240,7 +1640,11 @@ fn atlas_tm(c: &Ctx) -> Result<FigureEntry> {
 }
 
 fn fig14(c: &Ctx) -> Result<FigureEntry> {
-    let (mut e, solved) = fig_driveline(c, "fig14", "Fig. 14: the driveline without mean torque (T_m = 0, T_p = 1)")?;
+    let (mut e, solved) = fig_driveline(
+        c,
+        "fig14",
+        "Fig. 14: the driveline without mean torque (T_m = 0, T_p = 1)",
+    )?;
     let (_, p, d) = &solved[0];
     let peaks = peaks_of(d, "d2_rms", p);
     let o = orders(&peaks);
@@ -1266,23 +1670,37 @@ fn fig14(c: &Ctx) -> Result<FigureEntry> {
 }
 
 fn fig17(c: &Ctx) -> Result<FigureEntry> {
-    let (mut e, solved) = fig_driveline(c, "fig17", "Fig. 17: negative-slope friction (eq. 40), μk = 1, 0.95, 0.9")?;
+    let (mut e, solved) = fig_driveline(
+        c,
+        "fig17",
+        "Fig. 17: negative-slope friction (eq. 40), μk = 1, 0.95, 0.9",
+    )?;
     let mut bounds = Vec::new();
     for (label, p, d) in &solved {
         let mut b = Vec::new();
         for (_, idx) in d.branches() {
             let w: Vec<f64> = idx.iter().map(|&i| d.omega[i]).collect();
-            let s: Vec<f64> = idx.iter().map(|&i| d.column("stick_fraction").unwrap()[i]).collect();
+            let s: Vec<f64> = idx
+                .iter()
+                .map(|&i| d.column("stick_fraction").unwrap()[i])
+                .collect();
             let ok: Vec<bool> = idx.iter().map(|&i| d.converged[i]).collect();
             b.extend(data_boundaries(&w, &s, &ok));
         }
         let top = b.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let peaks = peaks_of(d, "d2_rms", p);
         let big = peaks.iter().map(|q| q.value).fold(0.0f64, f64::max);
-        bounds.push((label.clone(), top, big, describe_peaks(&peaks), failed_note(d)));
+        bounds.push((
+            label.clone(),
+            top,
+            big,
+            describe_peaks(&peaks),
+            failed_note(d),
+        ));
     }
     let tops: Vec<f64> = bounds.iter().map(|b| b.1).collect();
-    let spread = tops.iter().copied().fold(f64::NEG_INFINITY, f64::max) - tops.iter().copied().fold(f64::INFINITY, f64::min);
+    let spread = tops.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+        - tops.iter().copied().fold(f64::INFINITY, f64::min);
     e.claims.push(Claim {
         paper: "The stick-to-slip transition frequencies are almost identical for all μk (set by μs = 1)".into(),
         computed: format!(
@@ -1294,14 +1712,23 @@ fn fig17(c: &Ctx) -> Result<FigureEntry> {
     });
     e.claims.push(Claim {
         paper: "δ₂ rms is sensitive to μk, especially at the resonant peaks".into(),
-        computed: bounds.iter().map(|b| format!("{}: largest peak {:.3}; peaks {}; {}", b.0, b.2, b.3, b.4)).collect::<Vec<_>>().join(" | "),
+        computed: bounds
+            .iter()
+            .map(|b| format!("{}: largest peak {:.3}; peaks {}; {}", b.0, b.2, b.3, b.4))
+            .collect::<Vec<_>>()
+            .join(" | "),
         agrees: None,
     });
     Ok(e)
 }
 
 /// Runs every figure; returns the index entries.
-pub fn regenerate(out: &Path, cases: &Path, integrator: &dyn Integrator, quiet: bool) -> Result<Vec<FigureEntry>> {
+pub fn regenerate(
+    out: &Path,
+    cases: &Path,
+    integrator: &dyn Integrator,
+    quiet: bool,
+) -> Result<Vec<FigureEntry>> {
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let c = Ctx {
         out: out.to_path_buf(),
@@ -1325,11 +1752,31 @@ pub fn regenerate(out: &Path, cases: &Path, integrator: &dyn Integrator, quiet: 
         Ok(())
     };
     timed("fig03", &mut || Ok(vec![fig03(&c)?]))?;
-    timed("fig06", &mut || Ok(vec![fig_simplified_time(&c, "fig06", "Fig. 6: time histories of the simplified system (I₁ = 0.01, T_p = 4.5)")?]))?;
-    timed("fig07", &mut || Ok(vec![fig_simplified_freq(&c, "fig07", "Fig. 7: frequency response of the simplified system, continuous slip")?]))?;
+    timed("fig06", &mut || {
+        Ok(vec![fig_simplified_time(
+            &c,
+            "fig06",
+            "Fig. 6: time histories of the simplified system (I₁ = 0.01, T_p = 4.5)",
+        )?])
+    })?;
+    timed("fig07", &mut || {
+        Ok(vec![fig_simplified_freq(
+            &c,
+            "fig07",
+            "Fig. 7: frequency response of the simplified system, continuous slip",
+        )?])
+    })?;
     timed("fig08", &mut || Ok(vec![fig08(&c)?]))?;
-    timed("fig09", &mut || Ok(vec![fig_simplified_freq(&c, "fig09", "Fig. 9: frequency response of the simplified system with stick-slip (I₁ = 0.04, T_p = 1)")?]))?;
-    timed("fig10", &mut || Ok(vec![fig_simplified_time(&c, "fig10", "Fig. 10: time histories of the simplified system with stick-slip")?]))?;
+    timed("fig09", &mut || {
+        Ok(vec![fig_simplified_freq(&c, "fig09", "Fig. 9: frequency response of the simplified system with stick-slip (I₁ = 0.04, T_p = 1)")?])
+    })?;
+    timed("fig10", &mut || {
+        Ok(vec![fig_simplified_time(
+            &c,
+            "fig10",
+            "Fig. 10: time histories of the simplified system with stick-slip",
+        )?])
+    })?;
     let mut fig12_solved = Vec::new();
     timed("fig12 + fig11", &mut || {
         let (e, solved) = fig12(&c)?;
@@ -1341,10 +1788,22 @@ pub fn regenerate(out: &Path, cases: &Path, integrator: &dyn Integrator, quiet: 
     timed("fig13", &mut || Ok(vec![fig13(&c)?]))?;
     timed("fig14", &mut || Ok(vec![fig14(&c)?]))?;
     timed("fig15", &mut || Ok(vec![fig15(&c)?]))?;
-    timed("fig16", &mut || Ok(vec![fig_map(&c, "fig16", "Fig. 16: the 3-D harmonic map of the driveline")?]))?;
+    timed("fig16", &mut || {
+        Ok(vec![fig_map(
+            &c,
+            "fig16",
+            "Fig. 16: the 3-D harmonic map of the driveline",
+        )?])
+    })?;
     timed("fig17", &mut || Ok(vec![fig17(&c)?]))?;
     timed("fig18", &mut || Ok(vec![fig18(&c)?]))?;
-    timed("fig19", &mut || Ok(vec![fig_map(&c, "fig19", "Fig. 19: the 3-D harmonic map of Den Hartog's damper")?]))?;
+    timed("fig19", &mut || {
+        Ok(vec![fig_map(
+            &c,
+            "fig19",
+            "Fig. 19: the 3-D harmonic map of Den Hartog's damper",
+        )?])
+    })?;
     timed("atlas", &mut || Ok(vec![atlas_tm(&c)?]))?;
     entries.sort_by(|a, b| a.id.cmp(&b.id));
     Ok(entries)
@@ -1362,10 +1821,22 @@ pub fn index_markdown(entries: &[FigureEntry], total_s: f64) -> String {
          so. Peaks are found and classified by `results::peaks` (transitional: within 3% of a \
          stick-slip boundary of eq. 37; resonant: |nΩ − 1| ≤ 0.1).\n\n",
     );
-    s.push_str(&format!("Total wall time: {total_s:.1} s (CPU backend).\n\n"));
-    let agree = entries.iter().flat_map(|e| &e.claims).filter(|c| c.agrees == Some(true)).count();
-    let disagree = entries.iter().flat_map(|e| &e.claims).filter(|c| c.agrees == Some(false)).count();
-    s.push_str(&format!("Claims checked: {agree} agree, {disagree} disagree (listed with ✗ below).\n\n"));
+    s.push_str(&format!(
+        "Total wall time: {total_s:.1} s (CPU backend).\n\n"
+    ));
+    let agree = entries
+        .iter()
+        .flat_map(|e| &e.claims)
+        .filter(|c| c.agrees == Some(true))
+        .count();
+    let disagree = entries
+        .iter()
+        .flat_map(|e| &e.claims)
+        .filter(|c| c.agrees == Some(false))
+        .count();
+    s.push_str(&format!(
+        "Claims checked: {agree} agree, {disagree} disagree (listed with ✗ below).\n\n"
+    ));
     for e in entries {
         s.push_str(&format!("## {}\n\n", e.title));
         for img in &e.images {
@@ -1373,7 +1844,14 @@ pub fn index_markdown(entries: &[FigureEntry], total_s: f64) -> String {
         }
         s.push_str(&format!("- **Parameters:** {}\n", e.parameters));
         s.push_str(&format!("- **Shows:** {}\n", e.shows));
-        s.push_str(&format!("- **Data:** {}\n", e.data.iter().map(|d| format!("[`{d}`]({d})")).collect::<Vec<_>>().join(", ")));
+        s.push_str(&format!(
+            "- **Data:** {}\n",
+            e.data
+                .iter()
+                .map(|d| format!("[`{d}`]({d})"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
         s.push_str(&format!("- **Time:** {:.2} s\n\n", e.seconds));
         if !e.claims.is_empty() {
             s.push_str("| | The paper | Computed |\n|---|---|---|\n");
@@ -1383,7 +1861,11 @@ pub fn index_markdown(entries: &[FigureEntry], total_s: f64) -> String {
                     Some(false) => "✗ **disagrees**",
                     None => "·",
                 };
-                s.push_str(&format!("| {mark} | {} | {} |\n", c.paper.replace('|', "\\|"), c.computed.replace('|', "\\|")));
+                s.push_str(&format!(
+                    "| {mark} | {} | {} |\n",
+                    c.paper.replace('|', "\\|"),
+                    c.computed.replace('|', "\\|")
+                ));
             }
             s.push('\n');
         }
@@ -1397,20 +1879,35 @@ pub fn index_markdown(entries: &[FigureEntry], total_s: f64) -> String {
 /// Runs `stickslip paper`.
 pub fn run(args: &PaperArgs) -> Result<()> {
     if !args.cases.is_dir() {
-        return Err(crate::error::InvalidInput::new("cases", args.cases.display(), "a folder holding the case files figNN.toml").into());
+        return Err(crate::error::InvalidInput::new(
+            "cases",
+            args.cases.display(),
+            "a folder holding the case files figNN.toml",
+        )
+        .into());
     }
     let t = Instant::now();
     let entries = regenerate(&args.out, &args.cases, &NoIntegrator, args.quiet)?;
     let total = t.elapsed().as_secs_f64();
-    write_atomic(&args.out.join("index.md"), index_markdown(&entries, total).as_bytes())?;
-    write_json(&args.out.join("paper.json"), &serde_json::json!({
-        "program": "stickslip",
-        "version": env!("CARGO_PKG_VERSION"),
-        "total_seconds": total,
-        "figures": entries,
-    }))?;
+    write_atomic(
+        &args.out.join("index.md"),
+        index_markdown(&entries, total).as_bytes(),
+    )?;
+    write_json(
+        &args.out.join("paper.json"),
+        &serde_json::json!({
+            "program": "stickslip",
+            "version": env!("CARGO_PKG_VERSION"),
+            "total_seconds": total,
+            "figures": entries,
+        }),
+    )?;
     if !args.quiet {
-        eprintln!("paper: {} figures in {total:.1} s -> {}", entries.len(), args.out.display());
+        eprintln!(
+            "paper: {} figures in {total:.1} s -> {}",
+            entries.len(),
+            args.out.display()
+        );
     }
     Ok(())
 }

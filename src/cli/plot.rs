@@ -29,12 +29,22 @@ pub fn run(args: &PlotArgs) -> Result<()> {
     // Validate everything before reading or drawing anything.
     let kind = Kind::parse(&args.kind)?;
     if !args.input.is_file() {
-        return Err(crate::error::InvalidInput::new("FILE.csv", args.input.display(), "an existing CSV file written by stickslip").into());
+        return Err(crate::error::InvalidInput::new(
+            "FILE.csv",
+            args.input.display(),
+            "an existing CSV file written by stickslip",
+        )
+        .into());
     }
     let out = match &args.out {
         Some(o) => {
             if o.extension().and_then(|e| e.to_str()) != Some("png") {
-                return Err(crate::error::InvalidInput::new("out", o.display(), "a path ending in .png").into());
+                return Err(crate::error::InvalidInput::new(
+                    "out",
+                    o.display(),
+                    "a path ending in .png",
+                )
+                .into());
             }
             o.clone()
         }
@@ -51,6 +61,11 @@ pub fn run(args: &PlotArgs) -> Result<()> {
             title: args.title.clone(),
         },
     )?;
-    eprintln!("plot: {} ({}×{})", info.path.display(), info.width, info.height);
+    eprintln!(
+        "plot: {} ({}×{})",
+        info.path.display(),
+        info.width,
+        info.height
+    );
     Ok(())
 }

@@ -156,7 +156,13 @@ pub fn run(args: &SweepArgs) -> Result<()> {
             args.out.display()
         );
     }
-    let _ = args.no_plots;
+    if !args.no_plots {
+        crate::render::standard_maps(
+            &args.out,
+            &crate::render::SweepData::from_sweep(&result, &problem.params, &problem.settings),
+            &problem.params,
+        )?;
+    }
     Ok(())
 }
 

@@ -37,7 +37,14 @@ pub fn param_label(name: &str) -> String {
 
 /// Points (Ω_b, value) of the stick-slip boundary for `params` with `name` varied over
 /// [lo, hi] (200 values), in the Ω span [w0, w1].
-pub fn boundary_points(params: &Params, name: &str, lo: f64, hi: f64, w0: f64, w1: f64) -> Vec<(f64, f64)> {
+pub fn boundary_points(
+    params: &Params,
+    name: &str,
+    lo: f64,
+    hi: f64,
+    w0: f64,
+    w1: f64,
+) -> Vec<(f64, f64)> {
     let mut out = Vec::new();
     let Ok(range) = OmegaRange::new(w0, w1, (w1 - w0) / 1000.0) else {
         return out;
@@ -55,17 +62,31 @@ pub fn boundary_points(params: &Params, name: &str, lo: f64, hi: f64, w0: f64, w
     out
 }
 
-pub fn draw(area: &Area, a: &AtlasData, params: Option<&Params>, title: &str, log: bool) -> Result<PanelMap> {
+pub fn draw(
+    area: &Area,
+    a: &AtlasData,
+    params: Option<&Params>,
+    title: &str,
+    log: bool,
+) -> Result<PanelMap> {
     let ws = uniq(&a.omega);
     let vs = uniq(&a.value);
     if ws.is_empty() || vs.is_empty() {
-        return Err(InvalidInput::new("atlas", "no cells", "rows of omega, parameter, converged, ...").into());
+        return Err(InvalidInput::new(
+            "atlas",
+            "no cells",
+            "rows of omega, parameter, converged, ...",
+        )
+        .into());
     }
     let we = cell_edges(&ws);
     let ve = cell_edges(&vs);
     let find = |u: &[f64], x: f64| u.partition_point(|&v| v < x - 1e-12 * (1.0 + x.abs()));
     let scale = ColorScale::of(
-        a.z.iter().zip(&a.converged).filter(|(_, &ok)| ok).map(|(z, _)| *z),
+        a.z.iter()
+            .zip(&a.converged)
+            .filter(|(_, &ok)| ok)
+            .map(|(z, _)| *z),
         log,
     );
     let w = area.dim_in_pixel().0;
@@ -98,25 +119,43 @@ pub fn draw(area: &Area, a: &AtlasData, params: Option<&Params>, title: &str, lo
         .draw_series((0..a.omega.len()).map(|k| {
             let i = find(&ws, a.omega[k]);
             let j = find(&vs, a.value[k]);
-            let c = if a.converged[k] && a.z[k].is_finite() { scale.color(a.z[k]) } else { MISSING };
+            let c = if a.converged[k] && a.z[k].is_finite() {
+                scale.color(a.z[k])
+            } else {
+                MISSING
+            };
             Rectangle::new([(we[i], ve[j]), (we[i + 1], ve[j + 1])], c.filled())
         }))
         .map_err(perr)?;
     for n in super::omega_plot::Annotations::guides_in(x0, x1) {
         let w = 1.0 / n as f64;
         chart
-            .draw_series(DashedLineSeries::new(vec![(w, y0), (w, y1)], 6, 6, WHITE.mix(0.75).stroke_width(1)))
+            .draw_series(DashedLineSeries::new(
+                vec![(w, y0), (w, y1)],
+                6,
+                6,
+                WHITE.mix(0.75).stroke_width(1),
+            ))
             .map_err(perr)?;
         chart
             .draw_series(std::iter::once(Text::new(
                 format!("1/{n}"),
                 (w, y1),
-                (style::FONT, style::LEGEND_SIZE - 3).into_font().color(&WHITE),
+                (style::FONT, style::LEGEND_SIZE - 3)
+                    .into_font()
+                    .color(&WHITE),
             )))
             .map_err(perr)?;
     }
     if let Some(p) = params {
-        let pts = boundary_points(p, &a.param, y0.max(vs[0]), y1.min(vs[vs.len() - 1]), ws[0], ws[ws.len() - 1]);
+        let pts = boundary_points(
+            p,
+            &a.param,
+            y0.max(vs[0]),
+            y1.min(vs[vs.len() - 1]),
+            ws[0],
+            ws[ws.len() - 1],
+        );
         if !pts.is_empty() {
             chart
                 .draw_series(pts.iter().map(|&q| Circle::new(q, 3, BLACK.filled())))
@@ -136,7 +175,11 @@ pub fn draw(area: &Area, a: &AtlasData, params: Option<&Params>, title: &str, lo
                 .map_err(perr)?;
         }
     }
-    let label = format!("{}{}", style::column_label(&a.field), if log { ", log scale" } else { "" });
+    let label = format!(
+        "{}{}",
+        style::column_label(&a.field),
+        if log { ", log scale" } else { "" }
+    );
     scale.draw_bar(&bar, &label)?;
     let coord = chart.as_coord_spec().clone();
     let (l, b) = coord.translate(&(x0, y0));
@@ -150,6 +193,14 @@ pub fn draw(area: &Area, a: &AtlasData, params: Option<&Params>, title: &str, lo
     })
 }
 
-pub fn render(path: &Path, a: &AtlasData, params: Option<&Params>, title: &str, log: bool) -> Result<RenderInfo> {
-    render_png(path, style::PANEL, |ar| Ok(vec![draw(ar, a, params, title, log)?]))
+pub fn render(
+    path: &Path,
+    a: &AtlasData,
+    params: Option<&Params>,
+    title: &str,
+    log: bool,
+) -> Result<RenderInfo> {
+    render_png(path, style::PANEL, |ar| {
+        Ok(vec![draw(ar, a, params, title, log)?])
+    })
 }

@@ -25,7 +25,11 @@ pub const MISSING: RGBColor = RGBColor(190, 190, 190);
 
 /// Viridis at t in [0, 1] (clamped).
 pub fn viridis(t: f64) -> RGBColor {
-    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 };
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let x = t * 10.0;
     let i = (x.floor() as usize).min(9);
     let f = x - i as f64;

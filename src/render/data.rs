@@ -81,8 +81,12 @@ impl SweepData {
             ..Default::default()
         };
         let names = crate::results::write::result_columns(settings.harmonics, true);
-        for n in names.iter().chain(["iterations".to_string(), "residual".to_string()].iter()) {
-            d.columns.insert(n.clone(), Vec::with_capacity(r.points.len()));
+        for n in names
+            .iter()
+            .chain(["iterations".to_string(), "residual".to_string()].iter())
+        {
+            d.columns
+                .insert(n.clone(), Vec::with_capacity(r.points.len()));
         }
         for p in &r.points {
             d.omega.push(p.omega);
@@ -93,8 +97,14 @@ impl SweepData {
             for (n, v) in names.iter().zip(vals) {
                 d.columns.get_mut(n).expect("column").push(v);
             }
-            d.columns.get_mut("iterations").expect("column").push(p.solution.iterations as f64);
-            d.columns.get_mut("residual").expect("column").push(p.solution.residual);
+            d.columns
+                .get_mut("iterations")
+                .expect("column")
+                .push(p.solution.iterations as f64);
+            d.columns
+                .get_mut("residual")
+                .expect("column")
+                .push(p.solution.residual);
         }
         d
     }
@@ -161,8 +171,16 @@ fn summary_values(s: &Summary) -> Vec<f64> {
 }
 
 pub(crate) fn span(x: &[f64]) -> (f64, f64) {
-    let lo = x.iter().copied().filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
-    let hi = x.iter().copied().filter(|v| v.is_finite()).fold(f64::NEG_INFINITY, f64::max);
+    let lo = x
+        .iter()
+        .copied()
+        .filter(|v| v.is_finite())
+        .fold(f64::INFINITY, f64::min);
+    let hi = x
+        .iter()
+        .copied()
+        .filter(|v| v.is_finite())
+        .fold(f64::NEG_INFINITY, f64::max);
     if lo.is_finite() {
         (lo, hi)
     } else {
@@ -189,7 +207,8 @@ impl AtlasData {
         if t.header.len() < 3 || t.header[0] != "omega" {
             return Err(Error::CaseFile {
                 path: path.display().to_string(),
-                message: "an atlas.csv starts with the columns omega, <parameter>, converged".into(),
+                message: "an atlas.csv starts with the columns omega, <parameter>, converged"
+                    .into(),
             });
         }
         let param = t.header[1].clone();
@@ -231,7 +250,12 @@ pub struct TimeSeries {
 
 impl TimeSeries {
     /// The MHBM solution over `periods` periods, from its waveforms at N samples.
-    pub fn from_waveforms(method: &str, omega: f64, w: &crate::results::Waveforms, periods: usize) -> TimeSeries {
+    pub fn from_waveforms(
+        method: &str,
+        omega: f64,
+        w: &crate::results::Waveforms,
+        periods: usize,
+    ) -> TimeSeries {
         let n = w.d1p.len();
         let period = std::f64::consts::TAU / omega;
         let mut s = TimeSeries {
@@ -261,7 +285,10 @@ impl TimeHistoryData {
     /// Reads `tau, method, excitation, d1p, tf, d2` (the `time` command's CSV). Ω is taken
     /// from an `omega` column when present.
     pub fn from_table(t: &Table, path: &Path) -> Result<TimeHistoryData> {
-        let get = |c: &str| t.f64_column(c).ok_or_else(|| missing(path, c, "time history"));
+        let get = |c: &str| {
+            t.f64_column(c)
+                .ok_or_else(|| missing(path, c, "time history"))
+        };
         let tau = get("tau")?;
         let excitation = get("excitation")?;
         let d1p = get("d1p")?;

@@ -81,7 +81,12 @@ pub fn draw(area: &Area, series: &[MagnificationSeries], tp: f64, title: &str) -
     omega_plot::draw(area, &plot(series, tp, title))
 }
 
-pub fn render(path: &Path, series: &[MagnificationSeries], tp: f64, title: &str) -> Result<RenderInfo> {
+pub fn render(
+    path: &Path,
+    series: &[MagnificationSeries],
+    tp: f64,
+    title: &str,
+) -> Result<RenderInfo> {
     let p = plot(series, tp, title);
     render_png(path, style::PANEL, |a| Ok(vec![omega_plot::draw(a, &p)?]))
 }

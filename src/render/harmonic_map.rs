@@ -22,7 +22,12 @@ impl HarmonicMap {
     /// From the d2_amp_n columns of a sweep.csv or harmonics.csv (first branch, sorted by Ω).
     pub fn from_sweep(d: &SweepData) -> Result<HarmonicMap> {
         if d.harmonics == 0 && !d.columns.contains_key("d2_amp_0") {
-            return Err(InvalidInput::new("columns", "no d2_amp_n", "d2_amp_0..d2_amp_<nh> (sweep.csv or harmonics.csv)").into());
+            return Err(InvalidInput::new(
+                "columns",
+                "no d2_amp_n",
+                "d2_amp_0..d2_amp_<nh> (sweep.csv or harmonics.csv)",
+            )
+            .into());
         }
         let cols: Vec<&[f64]> = (0..=d.harmonics)
             .map(|n| d.column(&format!("d2_amp_{n}")))
@@ -31,7 +36,10 @@ impl HarmonicMap {
         Ok(HarmonicMap {
             omega: idx.iter().map(|&i| d.omega[i]).collect(),
             converged: idx.iter().map(|&i| d.converged[i]).collect(),
-            amplitudes: idx.iter().map(|&i| cols.iter().map(|c| c[i]).collect()).collect(),
+            amplitudes: idx
+                .iter()
+                .map(|&i| cols.iter().map(|c| c[i]).collect())
+                .collect(),
         })
     }
 
@@ -87,7 +95,11 @@ pub fn draw_heat(area: &Area, m: &HarmonicMap, title: &str, log: bool) -> Result
     }
     let nh = m.harmonics();
     let scale = ColorScale::of(
-        m.amplitudes.iter().zip(&m.converged).filter(|(_, &ok)| ok).flat_map(|(a, _)| a.iter().copied()),
+        m.amplitudes
+            .iter()
+            .zip(&m.converged)
+            .filter(|(_, &ok)| ok)
+            .flat_map(|(a, _)| a.iter().copied()),
         log,
     );
     let w = area.dim_in_pixel().0;
@@ -135,7 +147,12 @@ pub fn draw_heat(area: &Area, m: &HarmonicMap, title: &str, log: bool) -> Result
     for n in super::omega_plot::Annotations::guides_in(x0, x1) {
         let w = 1.0 / n as f64;
         chart
-            .draw_series(DashedLineSeries::new(vec![(w, y0), (w, y1)], 6, 6, WHITE.mix(0.7).stroke_width(1)))
+            .draw_series(DashedLineSeries::new(
+                vec![(w, y0), (w, y1)],
+                6,
+                6,
+                WHITE.mix(0.7).stroke_width(1),
+            ))
             .map_err(perr)?;
     }
     let label = if log { "|b_n| (log scale)" } else { "|b_n|" };
@@ -153,7 +170,9 @@ pub fn draw_heat(area: &Area, m: &HarmonicMap, title: &str, log: bool) -> Result
 }
 
 pub fn render_heat(path: &Path, m: &HarmonicMap, title: &str, log: bool) -> Result<RenderInfo> {
-    render_png(path, style::PANEL, |a| Ok(vec![draw_heat(a, m, title, log)?]))
+    render_png(path, style::PANEL, |a| {
+        Ok(vec![draw_heat(a, m, title, log)?])
+    })
 }
 
 /// The waterfall: one |b_n|(Ω) curve per harmonic, n receding in depth, each filled to its
@@ -204,17 +223,25 @@ pub fn draw_waterfall(area: &Area, m: &HarmonicMap, title: &str) -> Result<()> {
         let c = style::color(n % 6 + 1);
         let c = if n == 0 { style::color(0) } else { c };
         let mut seg: Vec<(f64, f64, f64)> = Vec::new();
-        let flush = |seg: &mut Vec<(f64, f64, f64)>, chart: &mut ChartContext<_, _>| -> Result<()> {
-            if seg.len() >= 2 {
-                let mut poly = seg.clone();
-                poly.push((seg[seg.len() - 1].0, 0.0, z));
-                poly.push((seg[0].0, 0.0, z));
-                chart.draw_series(std::iter::once(Polygon::new(poly, WHITE.mix(0.85).filled()))).map_err(perr)?;
-                chart.draw_series(LineSeries::new(seg.clone(), c.stroke_width(2))).map_err(perr)?;
-            }
-            seg.clear();
-            Ok(())
-        };
+        let flush =
+            |seg: &mut Vec<(f64, f64, f64)>, chart: &mut ChartContext<_, _>| -> Result<()> {
+                if seg.len() >= 2 {
+                    let mut poly = seg.clone();
+                    poly.push((seg[seg.len() - 1].0, 0.0, z));
+                    poly.push((seg[0].0, 0.0, z));
+                    chart
+                        .draw_series(std::iter::once(Polygon::new(
+                            poly,
+                            WHITE.mix(0.85).filled(),
+                        )))
+                        .map_err(perr)?;
+                    chart
+                        .draw_series(LineSeries::new(seg.clone(), c.stroke_width(2)))
+                        .map_err(perr)?;
+                }
+                seg.clear();
+                Ok(())
+            };
         for i in 0..m.omega.len() {
             let a = m.amplitudes[i][n];
             if m.converged[i] && a.is_finite() {
@@ -230,10 +257,19 @@ pub fn draw_waterfall(area: &Area, m: &HarmonicMap, title: &str) -> Result<()> {
     let (bx, by) = area.get_base_pixel();
     let put = |p: (f64, f64, f64), text: &str, dx: i32, dy: i32| -> Result<()> {
         let (x, y) = coord.translate(&p);
-        area.draw(&Text::new(text.to_string(), (x - bx + dx, y - by + dy), (style::FONT, style::LABEL_SIZE).into_font()))
-            .map_err(perr)
+        area.draw(&Text::new(
+            text.to_string(),
+            (x - bx + dx, y - by + dy),
+            (style::FONT, style::LABEL_SIZE).into_font(),
+        ))
+        .map_err(perr)
     };
-    put((0.5 * (x0 + x1), 0.0, 0.0), "Ω (excitation frequency)", -120, 40)?;
+    put(
+        (0.5 * (x0 + x1), 0.0, 0.0),
+        "Ω (excitation frequency)",
+        -120,
+        40,
+    )?;
     put((x1, 0.0, 0.5 * nh as f64), "n (harmonic order)", 40, 10)?;
     put((x0, top, 0.0), "|b_n| of δ₂", -60, -40)?;
     Ok(())

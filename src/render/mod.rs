@@ -217,10 +217,7 @@ pub struct PlotOptions {
 /// Renders any written result file again (`stickslip plot FILE.csv --kind K`).
 pub fn plot_file(input: &Path, kind: Kind, out: &Path, opts: &PlotOptions) -> Result<RenderInfo> {
     let table = crate::results::write::Table::read(input)?;
-    let title = opts
-        .title
-        .clone()
-        .unwrap_or_else(|| data::title_for(input));
+    let title = opts.title.clone().unwrap_or_else(|| data::title_for(input));
     match kind {
         Kind::VelocityBand | Kind::DisplacementBand | Kind::Rms | Kind::DenHartog => {
             let d = SweepData::from_table(&table, input)?;
@@ -241,7 +238,7 @@ pub fn plot_file(input: &Path, kind: Kind, out: &Path, opts: &PlotOptions) -> Re
                     &[den_hartog::MagnificationSeries::from_sweep(
                         &d,
                         &format!("MHBM, nh = {}", d.harmonics),
-                        CurveStyle::line(0),
+                        den_hartog::nh_style(0),
                     )?],
                     params.map(|p| p.tp).unwrap_or(1.25),
                     &title,
@@ -286,7 +283,11 @@ pub fn standard_maps(
         velocity_band::render(&dir.join("velocity_band.png"), data, &ann, &title)?,
         rms::render(
             &dir.join("rms.png"),
-            &[rms::RmsSeries::from_sweep(data, "MHBM", CurveStyle::line(0))],
+            &[rms::RmsSeries::from_sweep(
+                data,
+                "MHBM",
+                CurveStyle::line(0),
+            )],
             &ann,
             &title,
             false,

@@ -87,7 +87,13 @@ pub struct Curve {
 }
 
 impl Curve {
-    pub fn new(label: impl Into<String>, x: Vec<f64>, y: Vec<f64>, ok: Vec<bool>, style: CurveStyle) -> Curve {
+    pub fn new(
+        label: impl Into<String>,
+        x: Vec<f64>,
+        y: Vec<f64>,
+        ok: Vec<bool>,
+        style: CurveStyle,
+    ) -> Curve {
         Curve {
             label: label.into(),
             x,
@@ -104,7 +110,12 @@ impl Curve {
     }
 
     /// A column of a sweep, one curve per branch (sorted by Ω). A second branch is dashed.
-    pub fn from_sweep(d: &SweepData, column: &str, label: &str, style: CurveStyle) -> Result<Vec<Curve>> {
+    pub fn from_sweep(
+        d: &SweepData,
+        column: &str,
+        label: &str,
+        style: CurveStyle,
+    ) -> Result<Vec<Curve>> {
         let col = d.column(column)?;
         let branches = d.branches();
         let many = branches.len() > 1;
@@ -177,7 +188,9 @@ pub struct Annotations {
 impl Annotations {
     /// Guides at every 1/n inside [lo, hi], n ≤ 12.
     pub fn guides_in(lo: f64, hi: f64) -> Vec<usize> {
-        (1..=12).filter(|&n| (lo..=hi).contains(&(1.0 / n as f64))).collect()
+        (1..=12)
+            .filter(|&n| (lo..=hi).contains(&(1.0 / n as f64)))
+            .collect()
     }
 
     /// The annotations of a sweep: stick intervals from eq. (37) when the parameters are known
@@ -189,7 +202,14 @@ impl Annotations {
             ..Default::default()
         };
         let mut boundaries = Vec::new();
-        if let (Some(p), Ok(range)) = (params, OmegaRange::new(lo, hi.max(lo * (1.0 + 1e-9)), ((hi - lo) / 2000.0).max(1e-9))) {
+        if let (Some(p), Ok(range)) = (
+            params,
+            OmegaRange::new(
+                lo,
+                hi.max(lo * (1.0 + 1e-9)),
+                ((hi - lo) / 2000.0).max(1e-9),
+            ),
+        ) {
             if p.system.has_friction() {
                 let sb = stick_boundary(p, &range);
                 boundaries = sb.boundaries;
@@ -240,8 +260,16 @@ pub fn stick_runs(omega: &[f64], stick_fraction: &[f64], ok: &[bool]) -> Vec<[f6
                 i += 1;
             }
             let b = i - 1;
-            let half_lo = if a > 0 { 0.5 * (omega[a] - omega[a - 1]) } else { 0.0 };
-            let half_hi = if b + 1 < n { 0.5 * (omega[b + 1] - omega[b]) } else { 0.0 };
+            let half_lo = if a > 0 {
+                0.5 * (omega[a] - omega[a - 1])
+            } else {
+                0.0
+            };
+            let half_hi = if b + 1 < n {
+                0.5 * (omega[b + 1] - omega[b])
+            } else {
+                0.0
+            };
             out.push([omega[a] - half_lo, omega[b] + half_hi]);
         } else {
             i += 1;
@@ -303,6 +331,8 @@ fn ty(log: bool, v: f64) -> f64 {
 /// The strokes and fill of a marker of half-size `s` centred on (0, 0): two polylines and a
 /// filled polygon (empty or transparent where unused), so every marker has one element type.
 type MarkerShape = (Vec<(i32, i32)>, Vec<(i32, i32)>, Vec<(i32, i32)>);
+/// Two polylines of a legend's line sample (the second empty unless dashed).
+type LineSample = (Vec<(i32, i32)>, Vec<(i32, i32)>);
 
 fn marker_shape(m: Marker, s: i32) -> MarkerShape {
     match m {
@@ -310,16 +340,27 @@ fn marker_shape(m: Marker, s: i32) -> MarkerShape {
             (0..=20)
                 .map(|k| {
                     let a = std::f64::consts::TAU * k as f64 / 20.0;
-                    ((s as f64 * a.cos()).round() as i32, (s as f64 * a.sin()).round() as i32)
+                    (
+                        (s as f64 * a.cos()).round() as i32,
+                        (s as f64 * a.sin()).round() as i32,
+                    )
                 })
                 .collect(),
             vec![],
             vec![],
         ),
-        Marker::Square => (vec![(-s, -s), (s, -s), (s, s), (-s, s), (-s, -s)], vec![], vec![]),
+        Marker::Square => (
+            vec![(-s, -s), (s, -s), (s, s), (-s, s), (-s, -s)],
+            vec![],
+            vec![],
+        ),
         Marker::Cross => (vec![(-s, -s), (s, s)], vec![(-s, s), (s, -s)], vec![]),
         Marker::Plus => (vec![(-s, 0), (s, 0)], vec![(0, -s), (0, s)], vec![]),
-        Marker::Triangle => (vec![(0, -s), (-s, s), (s, s), (0, -s)], vec![], vec![(0, -s), (-s, s), (s, s)]),
+        Marker::Triangle => (
+            vec![(0, -s), (-s, s), (s, s), (0, -s)],
+            vec![],
+            vec![(0, -s), (-s, s), (s, s)],
+        ),
     }
 }
 
@@ -336,7 +377,7 @@ fn marker_element<'a, DB: DrawingBackend + 'a>(
 /// A line sample (two polylines) and a marker, as one element at `at`.
 fn legend_parts<'a, DB: DrawingBackend + 'a>(
     at: (i32, i32),
-    lines: (Vec<(i32, i32)>, Vec<(i32, i32)>),
+    lines: LineSample,
     ls: ShapeStyle,
     m: Option<Marker>,
     s: i32,
@@ -349,8 +390,16 @@ fn legend_parts<'a, DB: DrawingBackend + 'a>(
     let dx = if lines.0.is_empty() { 0 } else { 11 };
     let sh = |v: Vec<(i32, i32)>| v.into_iter().map(|(x, y)| (x + dx, y)).collect::<Vec<_>>();
     let st = c.stroke_width(2);
-    let fill_style = if fill.is_empty() { TRANSPARENT.filled() } else { c.filled() };
-    let fill = if fill.is_empty() { vec![(0, 0), (0, 0), (0, 0)] } else { sh(fill) };
+    let fill_style = if fill.is_empty() {
+        TRANSPARENT.filled()
+    } else {
+        c.filled()
+    };
+    let fill = if fill.is_empty() {
+        vec![(0, 0), (0, 0), (0, 0)]
+    } else {
+        sh(fill)
+    };
     EmptyElement::at(at)
         + PathElement::new(lines.0, ls)
         + PathElement::new(lines.1, ls)
@@ -365,11 +414,16 @@ fn mark(area: &Area, abs: (i32, i32), m: Marker, size: i32, c: RGBColor) -> Resu
     let (p1, p2, fill) = marker_shape(m, size);
     let st = c.stroke_width(2);
     let at = (abs.0 - bx, abs.1 - by);
-    let sh = |v: Vec<(i32, i32)>| v.into_iter().map(|(x, y)| (x + at.0, y + at.1)).collect::<Vec<_>>();
+    let sh = |v: Vec<(i32, i32)>| {
+        v.into_iter()
+            .map(|(x, y)| (x + at.0, y + at.1))
+            .collect::<Vec<_>>()
+    };
     area.draw(&PathElement::new(sh(p1), st)).map_err(perr)?;
     area.draw(&PathElement::new(sh(p2), st)).map_err(perr)?;
     if !fill.is_empty() {
-        area.draw(&Polygon::new(sh(fill), c.filled())).map_err(perr)?;
+        area.draw(&Polygon::new(sh(fill), c.filled()))
+            .map_err(perr)?;
     }
     Ok(())
 }
@@ -408,7 +462,11 @@ pub fn draw(area: &Area, plot: &OmegaPlot) -> Result<PanelMap> {
         // Head room for the legend and the 1/n labels.
         y1 += 2.5 * pad;
     }
-    let (x0, x1) = if x1 > x0 { (x0, x1) } else { (x0 - 0.5, x0 + 0.5) };
+    let (x0, x1) = if x1 > x0 {
+        (x0, x1)
+    } else {
+        (x0 - 0.5, x0 + 0.5)
+    };
 
     let mut chart = ChartBuilder::on(area)
         .caption(&plot.title, (style::FONT, style::TITLE_SIZE))
@@ -428,7 +486,11 @@ pub fn draw(area: &Area, plot: &OmegaPlot) -> Result<PanelMap> {
     let xfmt = |v: &f64| style::g(*v);
     chart
         .configure_mesh()
-        .x_desc(if plot.x_label.is_empty() { style::OMEGA_LABEL } else { &plot.x_label })
+        .x_desc(if plot.x_label.is_empty() {
+            style::OMEGA_LABEL
+        } else {
+            &plot.x_label
+        })
         .y_desc(&plot.y_label)
         .axis_desc_style((style::FONT, style::LABEL_SIZE))
         .label_style((style::FONT, style::TICK_SIZE))
@@ -451,11 +513,20 @@ pub fn draw(area: &Area, plot: &OmegaPlot) -> Result<PanelMap> {
             continue;
         }
         let s = chart
-            .draw_series(std::iter::once(Rectangle::new([(a, y0), (b, y1)], style::STICK_SHADE.filled())))
+            .draw_series(std::iter::once(Rectangle::new(
+                [(a, y0), (b, y1)],
+                style::STICK_SHADE.filled(),
+            )))
             .map_err(perr)?;
         if !shade_labelled {
-            s.label(if ann.stick_source.is_empty() { "pure stick" } else { &ann.stick_source })
-                .legend(|(x, y)| Rectangle::new([(x, y - 8), (x + 22, y + 8)], style::STICK_SHADE.filled()));
+            s.label(if ann.stick_source.is_empty() {
+                "pure stick"
+            } else {
+                &ann.stick_source
+            })
+            .legend(|(x, y)| {
+                Rectangle::new([(x, y - 8), (x + 22, y + 8)], style::STICK_SHADE.filled())
+            });
             shade_labelled = true;
         }
     }
@@ -471,18 +542,27 @@ pub fn draw(area: &Area, plot: &OmegaPlot) -> Result<PanelMap> {
             continue;
         }
         chart
-            .draw_series(DashedLineSeries::new(vec![(w, y0), (w, y1)], 6, 5, style::GUIDE.stroke_width(1)))
+            .draw_series(DashedLineSeries::new(
+                vec![(w, y0), (w, y1)],
+                6,
+                5,
+                style::GUIDE.stroke_width(1),
+            ))
             .map_err(perr)?;
         let px = coord.translate(&(w, y1)).0;
-        if (px - last_label_px).abs() > 34 {
+        let (left, right) = (coord.translate(&(x0, y1)).0, coord.translate(&(x1, y1)).0);
+        if (px - last_label_px).abs() > 34 && px - left > 16 && right - px > 16 {
             chart
                 .draw_series(std::iter::once(Text::new(
                     format!("1/{n}"),
                     (w, y1),
-                    (style::FONT, style::LEGEND_SIZE - 2).into_font().color(&style::GUIDE).pos(plotters::style::text_anchor::Pos::new(
-                        plotters::style::text_anchor::HPos::Center,
-                        plotters::style::text_anchor::VPos::Top,
-                    )),
+                    (style::FONT, style::LEGEND_SIZE - 2)
+                        .into_font()
+                        .color(&style::GUIDE)
+                        .pos(plotters::style::text_anchor::Pos::new(
+                            plotters::style::text_anchor::HPos::Center,
+                            plotters::style::text_anchor::VPos::Top,
+                        )),
                 )))
                 .map_err(perr)?;
             last_label_px = px;
@@ -491,7 +571,13 @@ pub fn draw(area: &Area, plot: &OmegaPlot) -> Result<PanelMap> {
 
     // Bands.
     for b in &plot.bands {
-        let curve = Curve::new("", b.x.clone(), b.lo.clone(), b.ok.clone(), CurveStyle::line(0));
+        let curve = Curve::new(
+            "",
+            b.x.clone(),
+            b.lo.clone(),
+            b.ok.clone(),
+            CurveStyle::line(0),
+        );
         let mut labelled = false;
         let mut start = 0;
         for seg in curve.segments() {
@@ -502,13 +588,17 @@ pub fn draw(area: &Area, plot: &OmegaPlot) -> Result<PanelMap> {
             }
             let idx = start..start + n;
             start += n;
-            let mut poly: Vec<(f64, f64)> = idx.clone().map(|i| (b.x[i], ty(log, b.hi[i]))).collect();
+            let mut poly: Vec<(f64, f64)> =
+                idx.clone().map(|i| (b.x[i], ty(log, b.hi[i]))).collect();
             poly.extend(idx.rev().map(|i| (b.x[i], ty(log, b.lo[i]))));
             let c = b.color.mix(0.22);
-            let s = chart.draw_series(std::iter::once(Polygon::new(poly, c.filled()))).map_err(perr)?;
+            let s = chart
+                .draw_series(std::iter::once(Polygon::new(poly, c.filled())))
+                .map_err(perr)?;
             if !labelled && !b.label.is_empty() {
-                s.label(&b.label)
-                    .legend(move |(x, y)| Rectangle::new([(x, y - 8), (x + 22, y + 8)], c.filled()));
+                s.label(&b.label).legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 8), (x + 22, y + 8)], c.filled())
+                });
                 labelled = true;
             }
         }
@@ -525,17 +615,26 @@ pub fn draw(area: &Area, plot: &OmegaPlot) -> Result<PanelMap> {
             }
         }
         for seg in c.segments() {
-            let pts: Vec<(f64, f64)> = seg.iter().map(|&(x, y)| (x, ty(log, y))).filter(|p| p.1.is_finite()).collect();
+            let pts: Vec<(f64, f64)> = seg
+                .iter()
+                .map(|&(x, y)| (x, ty(log, y)))
+                .filter(|p| p.1.is_finite())
+                .collect();
             if st.line {
                 let ls = st.color.stroke_width(st.width);
                 let anno = if st.dashed {
-                    chart.draw_series(DashedLineSeries::new(pts.clone(), 10, 6, ls)).map_err(perr)?
+                    chart
+                        .draw_series(DashedLineSeries::new(pts.clone(), 10, 6, ls))
+                        .map_err(perr)?
                 } else {
-                    chart.draw_series(LineSeries::new(pts.clone(), ls)).map_err(perr)?
+                    chart
+                        .draw_series(LineSeries::new(pts.clone(), ls))
+                        .map_err(perr)?
                 };
                 if !labelled {
                     let m = st.marker;
-                    anno.label(&c.label).legend(move |(x, y)| legend_glyph(x, y, st, m));
+                    anno.label(&c.label)
+                        .legend(move |(x, y)| legend_glyph(x, y, st, m));
                     labelled = true;
                 }
             }
@@ -545,16 +644,22 @@ pub fn draw(area: &Area, plot: &OmegaPlot) -> Result<PanelMap> {
                     mark(area, coord.translate(&p), m, sz, st.color)?;
                 }
                 if !labelled {
-                    let anno = chart.draw_series(std::iter::empty::<Circle<(f64, f64), i32>>()).map_err(perr)?;
-                    anno.label(&c.label).legend(move |(x, y)| legend_glyph(x, y, st, Some(m)));
+                    let anno = chart
+                        .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+                        .map_err(perr)?;
+                    anno.label(&c.label)
+                        .legend(move |(x, y)| legend_glyph(x, y, st, Some(m)));
                     labelled = true;
                 }
             }
         }
         if !labelled {
             // Nothing drawable (every point failed): still list the series.
-            let anno = chart.draw_series(std::iter::empty::<Circle<(f64, f64), i32>>()).map_err(perr)?;
-            anno.label(format!("{} (no converged point)", c.label)).legend(move |(x, y)| legend_glyph(x, y, st, st.marker));
+            let anno = chart
+                .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+                .map_err(perr)?;
+            anno.label(format!("{} (no converged point)", c.label))
+                .legend(move |(x, y)| legend_glyph(x, y, st, st.marker));
         }
     }
 
@@ -577,26 +682,46 @@ pub fn draw(area: &Area, plot: &OmegaPlot) -> Result<PanelMap> {
         area.draw(&Text::new(
             p.kind.label(),
             (at.0 + 9 - bx, at.1 - 22 - by),
-            (style::FONT, style::LEGEND_SIZE - 2).into_font().color(&color),
+            (style::FONT, style::LEGEND_SIZE - 2)
+                .into_font()
+                .color(&color),
         ))
         .map_err(perr)?;
     }
-    if ann.peaks.iter().any(|p| matches!(p.kind, PeakKind::Transitional { .. })) {
-        legend_only(&mut chart, "transitional peak (T)", style::PEAK_TRANSITIONAL)?;
+    if ann
+        .peaks
+        .iter()
+        .any(|p| matches!(p.kind, PeakKind::Transitional { .. }))
+    {
+        legend_only(
+            &mut chart,
+            "transitional peak (T)",
+            style::PEAK_TRANSITIONAL,
+        )?;
     }
-    if ann.peaks.iter().any(|p| matches!(p.kind, PeakKind::SuperHarmonic { .. } | PeakKind::Primary { .. })) {
+    if ann.peaks.iter().any(|p| {
+        matches!(
+            p.kind,
+            PeakKind::SuperHarmonic { .. } | PeakKind::Primary { .. }
+        )
+    }) {
         legend_only(&mut chart, "resonant peak at Ω ≈ 1/n", style::PEAK_RESONANT)?;
     }
 
     // Points that did not converge: × on the Ω axis, never joined.
+    failed.sort_by(f64::total_cmp);
+    failed.dedup();
     if !failed.is_empty() {
         for &w in &failed {
             let (px, py) = coord.translate(&(w, y0));
             mark(area, (px, py - 8), Marker::Cross, 5, style::NOT_CONVERGED)?;
         }
         let n = failed.len();
-        let anno = chart.draw_series(std::iter::empty::<Circle<(f64, f64), i32>>()).map_err(perr)?;
-        anno.label(format!("not converged ({n} points, not drawn)")).legend(|(x, y)| marker_element((x + 11, y), Marker::Cross, 5, style::NOT_CONVERGED));
+        let anno = chart
+            .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+            .map_err(perr)?;
+        anno.label(format!("not converged ({n} points, not drawn)"))
+            .legend(|(x, y)| marker_element((x + 11, y), Marker::Cross, 5, style::NOT_CONVERGED));
     }
 
     chart
@@ -625,18 +750,30 @@ pub fn draw(area: &Area, plot: &OmegaPlot) -> Result<PanelMap> {
 fn peak_style(k: &PeakKind) -> (RGBColor, Marker) {
     match k {
         PeakKind::Transitional { .. } => (style::PEAK_TRANSITIONAL, Marker::Square),
-        PeakKind::SuperHarmonic { .. } | PeakKind::Primary { .. } => (style::PEAK_RESONANT, Marker::Triangle),
+        PeakKind::SuperHarmonic { .. } | PeakKind::Primary { .. } => {
+            (style::PEAK_RESONANT, Marker::Triangle)
+        }
         PeakKind::Unclassified => (style::PEAK_OTHER, Marker::Circle),
     }
 }
 
 fn legend_only<'a, DB: DrawingBackend + 'a>(
-    chart: &mut ChartContext<'a, DB, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>,
+    chart: &mut ChartContext<
+        'a,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
     label: &str,
     color: RGBColor,
 ) -> Result<()> {
-    let m = if color == style::PEAK_TRANSITIONAL { Marker::Square } else { Marker::Triangle };
-    let anno = chart.draw_series(std::iter::empty::<Circle<(f64, f64), i32>>()).map_err(perr)?;
+    let m = if color == style::PEAK_TRANSITIONAL {
+        Marker::Square
+    } else {
+        Marker::Triangle
+    };
+    let anno = chart
+        .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+        .map_err(perr)?;
     anno.label(label).legend(move |(x, y)| {
         legend_glyph(
             x,
@@ -657,7 +794,12 @@ fn legend_only<'a, DB: DrawingBackend + 'a>(
 }
 
 /// The legend's sample of a series: a short line (solid or dashed) and its marker.
-fn legend_glyph<'a, DB: DrawingBackend + 'a>(x: i32, y: i32, st: CurveStyle, m: Option<Marker>) -> impl IntoDynElement<'a, DB, (i32, i32)> {
+fn legend_glyph<'a, DB: DrawingBackend + 'a>(
+    x: i32,
+    y: i32,
+    st: CurveStyle,
+    m: Option<Marker>,
+) -> impl IntoDynElement<'a, DB, (i32, i32)> {
     let ls = st.color.stroke_width(st.width);
     let lines = match (st.line, st.dashed) {
         (true, false) => (vec![(0, 0), (22, 0)], vec![]),

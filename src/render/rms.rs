@@ -41,11 +41,23 @@ pub fn plot(series: &[RmsSeries], ann: &Annotations, title: &str, log: bool) -> 
     }
 }
 
-pub fn draw(area: &Area, series: &[RmsSeries], ann: &Annotations, title: &str, log: bool) -> Result<PanelMap> {
+pub fn draw(
+    area: &Area,
+    series: &[RmsSeries],
+    ann: &Annotations,
+    title: &str,
+    log: bool,
+) -> Result<PanelMap> {
     omega_plot::draw(area, &plot(series, ann, title, log))
 }
 
-pub fn render(path: &Path, series: &[RmsSeries], ann: &Annotations, title: &str, log: bool) -> Result<RenderInfo> {
+pub fn render(
+    path: &Path,
+    series: &[RmsSeries],
+    ann: &Annotations,
+    title: &str,
+    log: bool,
+) -> Result<RenderInfo> {
     let p = plot(series, ann, title, log);
     render_png(path, style::PANEL, |a| Ok(vec![omega_plot::draw(a, &p)?]))
 }

@@ -19,10 +19,17 @@ const SAMPLES: usize = 1024;
 /// |b_n| = 2|X_n|/N, so that b·sin(nΩτ) has amplitude b.
 pub fn harmonic_amplitudes(tau: &[f64], x: &[f64], omega: f64, n_max: usize) -> Result<Vec<f64>> {
     if !(omega > 0.0 && omega.is_finite()) {
-        return Err(InvalidInput::new("omega", omega, "a number > 0 (the spectrum needs the period)").into());
+        return Err(InvalidInput::new(
+            "omega",
+            omega,
+            "a number > 0 (the spectrum needs the period)",
+        )
+        .into());
     }
     let period = std::f64::consts::TAU / omega;
-    let end = *tau.last().ok_or_else(|| InvalidInput::new("time history", "empty", "at least two samples"))?;
+    let end = *tau
+        .last()
+        .ok_or_else(|| InvalidInput::new("time history", "empty", "at least two samples"))?;
     let start = end - period;
     if tau[0] > start + 1e-9 * period {
         return Err(InvalidInput::new(
@@ -38,7 +45,9 @@ pub fn harmonic_amplitudes(tau: &[f64], x: &[f64], omega: f64, n_max: usize) -> 
             Complex64::new(interp(tau, x, t), 0.0)
         })
         .collect();
-    FftPlanner::new().plan_fft_forward(SAMPLES).process(&mut buf);
+    FftPlanner::new()
+        .plan_fft_forward(SAMPLES)
+        .process(&mut buf);
     Ok((0..=n_max.min(SAMPLES / 2 - 1))
         .map(|n| {
             let a = buf[n].norm() / SAMPLES as f64;
@@ -68,13 +77,29 @@ fn interp(t: &[f64], x: &[f64], at: f64) -> f64 {
 
 /// The bar chart of |b_n|, one bar colour per method.
 pub fn draw_bars(area: &Area, d: &TimeHistoryData, n_max: usize, title: &str) -> Result<PanelMap> {
-    let omega = d.omega.ok_or_else(|| InvalidInput::new("omega", "unknown", "the excitation frequency of the time history"))?;
+    let omega = d.omega.ok_or_else(|| {
+        InvalidInput::new(
+            "omega",
+            "unknown",
+            "the excitation frequency of the time history",
+        )
+    })?;
     let amps: Vec<(String, Vec<f64>)> = d
         .series
         .iter()
-        .map(|s: &TimeSeries| Ok((s.method.clone(), harmonic_amplitudes(&s.tau, &s.d2, omega, n_max)?)))
+        .map(|s: &TimeSeries| {
+            Ok((
+                s.method.clone(),
+                harmonic_amplitudes(&s.tau, &s.d2, omega, n_max)?,
+            ))
+        })
         .collect::<Result<_>>()?;
-    let top = amps.iter().flat_map(|a| a.1.iter().copied()).fold(0.0f64, f64::max).max(1e-12) * 1.15;
+    let top = amps
+        .iter()
+        .flat_map(|a| a.1.iter().copied())
+        .fold(0.0f64, f64::max)
+        .max(1e-12)
+        * 1.15;
     let (x0, x1) = (-0.6, n_max as f64 + 0.6);
     let mut chart = ChartBuilder::on(area)
         .caption(title, (style::FONT, style::TITLE_SIZE))
@@ -151,7 +176,9 @@ pub fn last_period(d: &TimeHistoryData) -> TimeHistoryData {
     let mut out = d.clone();
     for s in &mut out.series {
         let end = s.tau.last().copied().unwrap_or(0.0);
-        let keep: Vec<usize> = (0..s.tau.len()).filter(|&i| s.tau[i] >= end - p * (1.0 + 1e-9)).collect();
+        let keep: Vec<usize> = (0..s.tau.len())
+            .filter(|&i| s.tau[i] >= end - p * (1.0 + 1e-9))
+            .collect();
         let pick = |v: &Vec<f64>| keep.iter().map(|&i| v[i]).collect::<Vec<f64>>();
         let t0 = s.tau[keep[0]];
         // Time from the start of the drawn period, so methods line up.
@@ -166,7 +193,9 @@ pub fn last_period(d: &TimeHistoryData) -> TimeHistoryData {
 
 pub fn render(path: &Path, d: &TimeHistoryData, title: &str, n_max: usize) -> Result<RenderInfo> {
     if d.series.is_empty() {
-        return Err(InvalidInput::new("time history", "no rows", "at least one method's series").into());
+        return Err(
+            InvalidInput::new("time history", "no rows", "at least one method's series").into(),
+        );
     }
     render_png(path, (1200, 1100), |a| draw(a, d, title, n_max))
 }

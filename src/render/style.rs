@@ -72,8 +72,10 @@ pub fn column_label(column: &str) -> String {
         "tf_max" | "tf_min" | "tf" => "T_f (friction torque / T_sf)".into(),
         "stick_fraction" => "stick fraction (share of the period in stick)".into(),
         "magnification" => "x₀/(T_p/K) (magnification factor)".into(),
-        "excitation" => "T_e = T_m + T_p·sin Ωτ (excitation torque)".into(),
-        c if c.starts_with("d2_amp_") => format!("|b_{}| (amplitude of harmonic {} of δ₂)", &c[7..], &c[7..]),
+        "excitation" => "T_e (excitation torque / T_sf)".into(),
+        c if c.starts_with("d2_amp_") => {
+            format!("|b_{}| (amplitude of harmonic {} of δ₂)", &c[7..], &c[7..])
+        }
         c => c.to_string(),
     }
 }
@@ -149,6 +151,9 @@ mod tests {
         assert_eq!(g(10.0), "10");
         assert_eq!(g(1.5), "1.5");
         let t = params_title(&Params::default(), 12);
-        assert!(t.contains("I₁ = 10") && t.contains("T_p = 1.5") && t.contains("nh = 12"), "{t}");
+        assert!(
+            t.contains("I₁ = 10") && t.contains("T_p = 1.5") && t.contains("nh = 12"),
+            "{t}"
+        );
     }
 }

@@ -17,7 +17,12 @@ pub enum Quantity {
 }
 
 impl Quantity {
-    pub const ALL: [Quantity; 4] = [Quantity::Excitation, Quantity::D1p, Quantity::Tf, Quantity::D2];
+    pub const ALL: [Quantity; 4] = [
+        Quantity::Excitation,
+        Quantity::D1p,
+        Quantity::Tf,
+        Quantity::D2,
+    ];
     pub fn column(self) -> &'static str {
         match self {
             Quantity::Excitation => "excitation",
@@ -46,7 +51,11 @@ impl Quantity {
 
 /// The style of the k-th method: the first solid, the others dashed, in palette order.
 pub fn method_style(k: usize) -> CurveStyle {
-    let mut s = if k == 0 { CurveStyle::line(0) } else { CurveStyle::dashed(k) };
+    let mut s = if k == 0 {
+        CurveStyle::line(0)
+    } else {
+        CurveStyle::dashed(k)
+    };
     s.width = if k == 0 { 2 } else { 3 };
     s
 }
@@ -55,7 +64,10 @@ pub fn method_style(k: usize) -> CurveStyle {
 fn time_axis(d: &TimeHistoryData, s: &TimeSeries) -> (Vec<f64>, String) {
     match d.omega {
         Some(w) if w > 0.0 => (
-            s.tau.iter().map(|t| t * w / std::f64::consts::TAU).collect(),
+            s.tau
+                .iter()
+                .map(|t| t * w / std::f64::consts::TAU)
+                .collect(),
             style::TAU_LABEL.into(),
         ),
         _ => (s.tau.clone(), "τ (dimensionless time)".into()),
@@ -78,7 +90,11 @@ pub fn plot(d: &TimeHistoryData, q: Quantity, title: &str) -> OmegaPlot {
     OmegaPlot {
         title: title.to_string(),
         x_label,
-        y_label: format!("{} ", q.short()) + style::column_label(q.column()).split_once(' ').map(|x| x.1).unwrap_or(""),
+        y_label: format!("{} ", q.short())
+            + style::column_label(q.column())
+                .split_once(' ')
+                .map(|x| x.1)
+                .unwrap_or(""),
         curves,
         legend_pos: Some(omega_plot::LegendAt::UpperRight),
         ..Default::default()
@@ -86,7 +102,12 @@ pub fn plot(d: &TimeHistoryData, q: Quantity, title: &str) -> OmegaPlot {
 }
 
 /// Stacked panels of the chosen quantities; the title goes on the first.
-pub fn draw(area: &Area, d: &TimeHistoryData, quantities: &[Quantity], title: &str) -> Result<Vec<PanelMap>> {
+pub fn draw(
+    area: &Area,
+    d: &TimeHistoryData,
+    quantities: &[Quantity],
+    title: &str,
+) -> Result<Vec<PanelMap>> {
     let parts = area.split_evenly((quantities.len(), 1));
     let mut maps = Vec::new();
     for (i, (a, &q)) in parts.iter().zip(quantities).enumerate() {
@@ -97,9 +118,16 @@ pub fn draw(area: &Area, d: &TimeHistoryData, quantities: &[Quantity], title: &s
 }
 
 /// Renders the chosen quantities (all four by default) stacked.
-pub fn render_quantities(path: &Path, d: &TimeHistoryData, quantities: &[Quantity], title: &str) -> Result<RenderInfo> {
+pub fn render_quantities(
+    path: &Path,
+    d: &TimeHistoryData,
+    quantities: &[Quantity],
+    title: &str,
+) -> Result<RenderInfo> {
     if d.series.is_empty() {
-        return Err(InvalidInput::new("time history", "no rows", "at least one method's series").into());
+        return Err(
+            InvalidInput::new("time history", "no rows", "at least one method's series").into(),
+        );
     }
     let h = 120 + 430 * quantities.len() as u32;
     render_png(path, (1200, h), |a| draw(a, d, quantities, title))

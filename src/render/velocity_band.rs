@@ -8,9 +8,20 @@ use std::path::Path;
 
 /// The max and min of `prefix` (d1p or d2) as curves of one style, and the mean dashed when
 /// `mean`. Labels: "<label> max/min", "<label> mean".
-pub fn extreme_curves(d: &SweepData, prefix: &str, label: &str, st: CurveStyle, mean: bool) -> Result<Vec<Curve>> {
+pub fn extreme_curves(
+    d: &SweepData,
+    prefix: &str,
+    label: &str,
+    st: CurveStyle,
+    mean: bool,
+) -> Result<Vec<Curve>> {
     let mut out = Vec::new();
-    let mx = Curve::from_sweep(d, &format!("{prefix}_max"), &format!("{label} max / min"), st)?;
+    let mx = Curve::from_sweep(
+        d,
+        &format!("{prefix}_max"),
+        &format!("{label} max / min"),
+        st,
+    )?;
     let mut mn = Curve::from_sweep(d, &format!("{prefix}_min"), "", st)?;
     for c in &mut mn {
         c.label.clear();
@@ -21,21 +32,34 @@ pub fn extreme_curves(d: &SweepData, prefix: &str, label: &str, st: CurveStyle, 
         let mut ms = st;
         ms.dashed = true;
         ms.width = st.width.max(2);
-        out.extend(Curve::from_sweep(d, &format!("{prefix}_mean"), &format!("{label} mean"), ms)?);
+        out.extend(Curve::from_sweep(
+            d,
+            &format!("{prefix}_mean"),
+            &format!("{label} mean"),
+            ms,
+        )?);
     }
     Ok(out)
 }
 
 /// The filled band between max and min of `prefix`, one per branch.
-pub fn band(d: &SweepData, prefix: &str, label: &str, color: plotters::style::RGBColor) -> Result<Vec<Band>> {
+pub fn band(
+    d: &SweepData,
+    prefix: &str,
+    label: &str,
+    color: plotters::style::RGBColor,
+) -> Result<Vec<Band>> {
     let hi = d.column(&format!("{prefix}_max"))?;
     let lo = d.column(&format!("{prefix}_min"))?;
-    Ok(d
-        .branches()
+    Ok(d.branches()
         .into_iter()
         .enumerate()
         .map(|(k, (_, idx))| Band {
-            label: if k == 0 { label.to_string() } else { String::new() },
+            label: if k == 0 {
+                label.to_string()
+            } else {
+                String::new()
+            },
             x: idx.iter().map(|&i| d.omega[i]).collect(),
             lo: idx.iter().map(|&i| lo[i]).collect(),
             hi: idx.iter().map(|&i| hi[i]).collect(),

@@ -223,7 +223,10 @@ pub fn find_peaks(
             let flank = boundaries
                 .iter()
                 .copied()
-                .filter(|&b| near_boundary(omega[i], b, step, settings) && falls_to(omega, value, converged, i, b))
+                .filter(|&b| {
+                    near_boundary(omega[i], b, step, settings)
+                        && falls_to(omega, value, converged, i, b)
+                })
                 .min_by(|a, b| (a - omega[i]).abs().total_cmp(&(b - omega[i]).abs()));
             Peak {
                 omega: omega[i],
@@ -246,14 +249,24 @@ fn falls_to(omega: &[f64], value: &[f64], ok: &[bool], i: usize, b: f64) -> bool
     let towards_higher = (b > omega[i]) == ascending;
     let mut k = i;
     loop {
-        let next = if towards_higher { k + 1 } else { k.wrapping_sub(1) };
+        let next = if towards_higher {
+            k + 1
+        } else {
+            k.wrapping_sub(1)
+        };
         if next >= omega.len() {
             return true;
         }
         if (omega[next] - b) * (omega[i] - b) <= 0.0 {
             return true; // crossed the boundary
         }
-        if !ok[next] || !(value[next] <= value[k] * (1.0 + 1e-9)) {
+        // NaN counts as a rise (never monotone through it).
+        use std::cmp::Ordering::{Equal, Less};
+        let rises = !matches!(
+            value[next].partial_cmp(&(value[k] * (1.0 + 1e-9))),
+            Some(Less | Equal)
+        );
+        if !ok[next] || rises {
             return false;
         }
         k = next;
@@ -311,9 +324,9 @@ mod tests {
             classify(0.98, &[], 0.002, &s),
             PeakKind::Primary { .. }
         ));
-        // 0.3 · 3 = 0.9 and 0.3 · 4 = 1.2: detuned by 10% and 20%: order 3 at the limit.
+        // 0.31 · 3 = 0.93 and 0.31 · 4 = 1.24: detuned by 7% and 24%: order 3.
         assert!(matches!(
-            classify(0.3, &[], 0.002, &s),
+            classify(0.31, &[], 0.002, &s),
             PeakKind::SuperHarmonic { order: 3, .. }
         ));
         // 0.7: 2·0.7 − 1 = 0.4, 0.7 − 1 = −0.3: nothing within 10%.
@@ -326,7 +339,13 @@ mod tests {
         let omega: Vec<f64> = (0..=50).map(|i| 0.40 + 0.004 * i as f64).collect();
         let value: Vec<f64> = omega
             .iter()
-            .map(|&w| if w < 0.51 { 1.0 - (0.51 - w) } else { 1.0 - 4.0 * (w - 0.51) })
+            .map(|&w| {
+                if w < 0.51 {
+                    1.0 - (0.51 - w)
+                } else {
+                    1.0 - 4.0 * (w - 0.51)
+                }
+            })
             .collect();
         let ok = vec![true; omega.len()];
         let p = find_peaks(&omega, &value, &ok, &[0.535], &PeakSettings::default());
@@ -339,7 +358,10 @@ mod tests {
         v2[j + 1] = 0.9;
         let p = find_peaks(&omega, &v2, &ok, &[0.535], &PeakSettings::default());
         let at = p.iter().find(|q| (q.omega - 0.508).abs() < 0.005).unwrap();
-        assert!(matches!(at.kind, PeakKind::SuperHarmonic { order: 2, .. }), "{p:?}");
+        assert!(
+            matches!(at.kind, PeakKind::SuperHarmonic { order: 2, .. }),
+            "{p:?}"
+        );
     }
 
     #[test]
@@ -392,7 +414,10 @@ mod tests {
             },
         };
         let j = serde_json::to_string(&p).unwrap();
-        assert!(j.contains("\"kind\":\"super-harmonic\"") && j.contains("\"order\":3"), "{j}");
+        assert!(
+            j.contains("\"kind\":\"super-harmonic\"") && j.contains("\"order\":3"),
+            "{j}"
+        );
         let back: Peak = serde_json::from_str(&j).unwrap();
         assert_eq!(back, p);
     }

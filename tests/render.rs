@@ -1,0 +1,455 @@
+//! Every plot kind rendered from a tiny known CSV into a temporary folder: the PNG decodes, has
+//! the expected size, is not blank, and the data drawn are the data in the CSV — checked at the
+//! pixels where known points map (through the `PanelMap` each render returns).
+//!
+//! Colour checks allow a distance of 40 (sum over RGB) and search a radius of 3 pixels: lines
+//! are 2 pixels wide and plotters rounds coordinates, so the exact pixel may sit one or two off.
+
+use image::RgbImage;
+use std::path::Path;
+use stickslip::render::colormap::{ColorScale, MISSING};
+use stickslip::render::{self, plot_file, style, Kind, PanelMap, PlotOptions, RenderInfo};
+
+fn load(info: &RenderInfo) -> RgbImage {
+    let img = image::open(&info.path).expect("PNG decodes").to_rgb8();
+    assert_eq!(
+        (img.width(), img.height()),
+        (info.width, info.height),
+        "size of {}",
+        info.path.display()
+    );
+    // Not blank: a journal figure has text, axes and data: well over 2% non-white pixels.
+    let ink = img.pixels().filter(|p| p.0 != [255, 255, 255]).count();
+    assert!(
+        ink as f64 > 0.02 * (img.width() * img.height()) as f64,
+        "{} is nearly blank ({ink} pixels)",
+        info.path.display()
+    );
+    img
+}
+
+fn dist(a: [u8; 3], b: [u8; 3]) -> i32 {
+    (0..3).map(|i| (a[i] as i32 - b[i] as i32).abs()).sum()
+}
+
+/// True where a pixel within `r` of `at` has colour `c` (within 40).
+fn near(img: &RgbImage, at: (i32, i32), r: i32, c: [u8; 3]) -> bool {
+    for dy in -r..=r {
+        for dx in -r..=r {
+            let (x, y) = (at.0 + dx, at.1 + dy);
+            if x >= 0
+                && y >= 0
+                && (x as u32) < img.width()
+                && (y as u32) < img.height()
+                && dist(img.get_pixel(x as u32, y as u32).0, c) <= 40
+            {
+                return true;
+            }
+        }
+    }
+    false
+}
+
+fn px(p: &PanelMap, x: f64, y: f64) -> (i32, i32) {
+    p.to_pixel(x, y)
+        .unwrap_or_else(|| panic!("({x}, {y}) outside {p:?}"))
+}
+
+fn rgb(c: plotters::style::RGBColor) -> [u8; 3] {
+    [c.0, c.1, c.2]
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn plot(input: &Path, kind: &str, out: &Path, log: bool) -> RenderInfo {
+    plot_file(
+        input,
+        Kind::parse(kind).unwrap(),
+        out,
+        &PlotOptions {
+            log,
+            title: Some(format!("test {kind}")),
+        },
+    )
+    .unwrap()
+}
+
+/// A sweep.csv (contract header, nh = 2) with a point at Ω = 0.5 that did not converge and holds
+/// a wild value: it must neither be drawn nor stretch the axes.
+fn sweep_csv(dir: &Path) -> std::path::PathBuf {
+    let mut s = String::from("omega,direction,converged,iterations,residual,d1p_max,d1p_min,d1p_mean,d2_max,d2_min,d2_mean,d2_rms,d2_rms_ac,tf_max,tf_min,stick_fraction,d2_amp_0,d2_amp_1,d2_amp_2\n");
+    for (w, ok) in [
+        (0.2, true),
+        (0.3, true),
+        (0.4, true),
+        (0.5, false),
+        (0.6, true),
+        (0.7, true),
+        (0.8, true),
+    ] {
+        let wild = if ok { 1.0 } else { 50.0 };
+        s.push_str(&format!(
+            "{w},up,{ok},5,1e-12,{},{},0.5,{},{},0.25,{},0.5,1,-1,0,0.25,{},{}\n",
+            2.0 * wild,
+            -wild,
+            1.5 * wild,
+            -wild,
+            0.8 * wild,
+            0.6 * wild,
+            0.1 * wild,
+        ));
+    }
+    write(dir, "sweep.csv", &s)
+}
+
+#[test]
+fn kind1_velocity_band_draws_the_csv_and_leaves_a_gap_at_a_failed_point() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = sweep_csv(dir.path());
+    let info = plot(&csv, "1", &dir.path().join("k1.png"), false);
+    let img = load(&info);
+    assert_eq!((info.width, info.height), style::PANEL);
+    let p = &info.panels[0];
+    // The unconverged 50 and -50 did not stretch the axis.
+    assert!(p.y_range.1 < 5.0 && p.y_range.0 > -3.0, "{p:?}");
+    let blue = rgb(style::color(1));
+    // The max line between converged points 0.2 and 0.3 at d1p_max = 2, and the min at -1.
+    assert!(near(&img, px(p, 0.25, 2.0), 3, blue));
+    assert!(near(&img, px(p, 0.25, -1.0), 3, blue));
+    // Between 0.4 and 0.6 the failed point 0.5 splits the curve: nothing joins them.
+    assert!(
+        !near(&img, px(p, 0.47, 2.0), 1, blue),
+        "a failed point was joined to its neighbours"
+    );
+    // It is marked as a red × on the Ω axis instead.
+    let (x, y) = px(p, 0.5, p.y_range.0);
+    assert!(near(&img, (x, y - 8), 4, rgb(style::NOT_CONVERGED)));
+}
+
+#[test]
+fn kind2_displacement_band_draws_max_and_min_of_d2() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = sweep_csv(dir.path());
+    let info = plot(&csv, "displacement-band", &dir.path().join("k2.png"), false);
+    let img = load(&info);
+    let p = &info.panels[0];
+    let c = rgb(style::color(2));
+    // (0.28, ·): clear of the legend (upper right) and of the 1/4 and 1/3 guides.
+    assert!(near(&img, px(p, 0.28, 1.5), 3, c));
+    assert!(near(&img, px(p, 0.28, -1.0), 3, c));
+    assert!(!near(&img, px(p, 0.53, 1.5), 1, c));
+}
+
+/// d2_rms with a Lorentzian peak at Ω = 1/3 on a 0.01 grid.
+fn peaked_csv(dir: &Path) -> std::path::PathBuf {
+    let mut s = String::from("omega,direction,converged,d2_rms,stick_fraction,d2_amp_0,d2_amp_1\n");
+    for i in 0..=80 {
+        let w = 0.2 + 0.01 * i as f64;
+        let v = 0.5 + 1.0 / (1.0 + ((w - 1.0 / 3.0) / 0.01).powi(2));
+        s.push_str(&format!("{w},down,true,{v},0.5,0.5,{v}\n"));
+    }
+    write(dir, "sweep.csv", &s)
+}
+
+#[test]
+fn kind3_rms_draws_the_curve_and_marks_the_classified_peak() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = peaked_csv(dir.path());
+    let info = plot(&csv, "rms", &dir.path().join("k3.png"), false);
+    let img = load(&info);
+    let p = &info.panels[0];
+    let v = |w: f64| 0.5 + 1.0 / (1.0 + ((w - 1.0f64 / 3.0) / 0.01).powi(2));
+    assert!(near(&img, px(p, 0.6, v(0.6)), 3, [0, 0, 0]));
+    assert!(near(&img, px(p, 0.25, v(0.25)), 3, [0, 0, 0]));
+    // The peak finder (library) finds the 1/3 super-harmonic; the plot marks it above the curve.
+    let data =
+        render::SweepData::from_table(&stickslip::results::write::Table::read(&csv).unwrap(), &csv)
+            .unwrap();
+    let ann = render::Annotations::for_sweep(&data, None);
+    assert_eq!(ann.peaks.len(), 1, "{:?}", ann.peaks);
+    assert_eq!(ann.peaks[0].kind.label(), "1/3");
+    let (x, y) = px(p, ann.peaks[0].omega, ann.peaks[0].value);
+    assert!(near(&img, (x, y - 14), 4, rgb(style::PEAK_RESONANT)));
+    // The Ω = 1/n guides of the range are 1/2, 1/3, 1/4, 1/5 (dashed grey at 1/2).
+    assert_eq!(ann.guides, vec![1, 2, 3, 4, 5]);
+    // A log axis renders too, with the same data at log-mapped pixels.
+    let info = plot(&csv, "rms", &dir.path().join("k3log.png"), true);
+    let img = load(&info);
+    assert!(info.panels[0].log_y);
+    assert!(near(&img, px(&info.panels[0], 0.6, v(0.6)), 3, [0, 0, 0]));
+}
+
+#[test]
+fn kind4_time_history_stacks_the_four_quantities() {
+    let dir = tempfile::tempdir().unwrap();
+    let w = 0.5;
+    let period = std::f64::consts::TAU / w;
+    let mut s = String::from("tau,method,excitation,d1p,tf,d2\n");
+    for (m, amp) in [("mhbm", 1.0), ("tanh", 0.8)] {
+        for k in 0..=200 {
+            let t = period * k as f64 / 200.0;
+            let th = w * t;
+            s.push_str(&format!(
+                "{t},{m},{},{},{},{}\n",
+                0.5 + 1.5 * th.sin(),
+                amp * th.cos(),
+                (amp * th.cos() * 50.0).tanh(),
+                amp * 2.0 * th.sin()
+            ));
+        }
+    }
+    let csv = write(dir.path(), "time.csv", &s);
+    write(dir.path(), "time.json", "{\"omega\": 0.5}");
+    let info = plot(&csv, "time", &dir.path().join("k4.png"), false);
+    let img = load(&info);
+    assert_eq!(info.panels.len(), 4);
+    // τ/P axis: the first method (black) at a quarter period in each panel.
+    let q = 0.125f64;
+    let th = std::f64::consts::TAU * q;
+    let values = [
+        0.5 + 1.5 * th.sin(),
+        th.cos(),
+        (th.cos() * 50.0).tanh(),
+        2.0 * th.sin(),
+    ];
+    // Excitation and T_f (saturated at 1 here) are the same for both methods: the dashed
+    // second one may lie on the first there.
+    let blue = rgb(style::color(1));
+    for (k, (p, v)) in info.panels.iter().zip(values).enumerate() {
+        let at = px(p, q, v);
+        let black = near(&img, at, 3, [0, 0, 0]);
+        assert!(
+            black || (k % 2 == 0 && near(&img, at, 3, blue)),
+            "panel {k} at {v}"
+        );
+    }
+    // The second method is dashed: some of its points land on dashes.
+    let c = rgb(style::color(1));
+    let hits = (0..20)
+        .filter(|k| {
+            let q = 0.05 * *k as f64;
+            let th = std::f64::consts::TAU * q;
+            near(&img, px(&info.panels[3], q, 1.6 * th.sin()), 2, c)
+        })
+        .count();
+    assert!(hits >= 8, "only {hits} of 20 dashed points found");
+}
+
+#[test]
+fn kind5_spectrum_bars_are_the_fft_amplitudes() {
+    let dir = tempfile::tempdir().unwrap();
+    let w = 0.32;
+    let period = std::f64::consts::TAU / w;
+    let mut s = String::from("tau,method,excitation,d1p,tf,d2\n");
+    // Two periods, uneven steps (as an adaptive integrator writes them).
+    let mut t = 0.0;
+    let mut k = 0;
+    while t <= 2.0 * period + 1e-12 {
+        let th = w * t;
+        s.push_str(&format!(
+            "{t},rk45,0,0,0,{}\n",
+            0.5 + th.sin() + 0.3 * (3.0 * th).cos()
+        ));
+        t += period / 300.0 * if k % 2 == 0 { 0.7 } else { 1.3 };
+        k += 1;
+    }
+    let csv = write(dir.path(), "time.csv", &s);
+    write(dir.path(), "time.json", "{\"omega\": 0.32}");
+    let data = render::TimeHistoryData::from_table(
+        &stickslip::results::write::Table::read(&csv).unwrap(),
+        &csv,
+    )
+    .unwrap();
+    let ser = &data.series[0];
+    let a = render::spectrum::harmonic_amplitudes(&ser.tau, &ser.d2, w, 5).unwrap();
+    // Linear resampling of ~300 steps a period: amplitudes to 1e-3 (error ~ (Ωh)²/8 per harmonic).
+    for (n, want) in [(0, 0.5), (1, 1.0), (2, 0.0), (3, 0.3), (4, 0.0)] {
+        assert!((a[n] - want).abs() < 1e-3, "n = {n}: {} vs {want}", a[n]);
+    }
+    let info = plot(&csv, "5", &dir.path().join("k5.png"), false);
+    let img = load(&info);
+    let bars = &info.panels[1];
+    let c = rgb(style::color(1));
+    assert!(near(&img, px(bars, 0.95, 0.5), 1, c), "bar n = 1");
+    assert!(near(&img, px(bars, 2.95, 0.15), 1, c), "bar n = 3");
+    assert!(!near(&img, px(bars, 1.95, 0.15), 1, c), "n = 2 has no bar");
+    assert!(
+        !near(&img, px(bars, 2.95, 0.45), 1, c),
+        "bar n = 3 is 0.3 high, not 0.45"
+    );
+}
+
+fn harmonics_csv(dir: &Path) -> (std::path::PathBuf, Vec<(f64, bool, [f64; 3])>) {
+    let mut rows = Vec::new();
+    let mut s = String::from("omega,converged,d2_amp_0,d2_amp_1,d2_amp_2\n");
+    for i in 0..10 {
+        let w = 0.1 + 0.1 * i as f64;
+        let ok = i != 6;
+        let a = [0.5, 1e-3 * 10f64.powi(i % 4), 0.01 * i as f64];
+        s.push_str(&format!("{w},{ok},{},{},{}\n", a[0], a[1], a[2]));
+        rows.push((w, ok, a));
+    }
+    (write(dir, "harmonics.csv", &s), rows)
+}
+
+#[test]
+fn kind6_heat_map_cells_carry_the_csv_values_in_linear_and_log_colour() {
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, rows) = harmonics_csv(dir.path());
+    for log in [false, true] {
+        let info = plot(
+            &csv,
+            "harmonic-map",
+            &dir.path().join(format!("k6_{log}.png")),
+            log,
+        );
+        let img = load(&info);
+        let p = &info.panels[0];
+        let scale = ColorScale::of(rows.iter().filter(|r| r.1).flat_map(|r| r.2), log);
+        for (w, ok, a) in &rows {
+            for (n, v) in a.iter().enumerate() {
+                let want = if *ok {
+                    rgb(scale.color(*v))
+                } else {
+                    rgb(MISSING)
+                };
+                let (x, y) = px(p, *w + 0.02, n as f64 + 0.25);
+                let got = img.get_pixel(x as u32, y as u32).0;
+                assert!(
+                    dist(got, want) <= 6,
+                    "log {log}: Ω = {w}, n = {n}: {got:?} vs {want:?}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn kind6_waterfall_draws_one_curve_per_harmonic() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = peaked_csv(dir.path());
+    let info = plot(
+        &csv,
+        "harmonic-waterfall",
+        &dir.path().join("k6w.png"),
+        false,
+    );
+    let img = load(&info);
+    // n = 0 is black, n = 1 palette colour 2: both curves present.
+    let count = |c: [u8; 3]| img.pixels().filter(|p| dist(p.0, c) <= 30).count();
+    assert!(count(rgb(style::color(2))) > 200, "the n = 1 curve");
+    assert!(count([0, 0, 0]) > 200, "the n = 0 curve and the text");
+}
+
+#[test]
+fn kind7_atlas_cells_colour_bar_and_boundary() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = String::from("omega,tm,converged,iterations,d2_rms\n");
+    let mut cells = Vec::new();
+    for i in 0..6 {
+        for j in 0..4 {
+            let w = 0.2 + 0.15 * i as f64;
+            let tm = 0.1 * j as f64;
+            let ok = !(i == 2 && j == 1);
+            let v = 0.1 + w * (1.0 + tm);
+            s.push_str(&format!("{w},{tm},{ok},4,{v}\n"));
+            cells.push((w, tm, ok, v));
+        }
+    }
+    let csv = write(dir.path(), "atlas.csv", &s);
+    let info = plot(&csv, "atlas", &dir.path().join("k7.png"), false);
+    let img = load(&info);
+    let p = &info.panels[0];
+    let scale = ColorScale::of(cells.iter().filter(|c| c.2).map(|c| c.3), false);
+    for (w, tm, ok, v) in &cells {
+        let want = if *ok {
+            rgb(scale.color(*v))
+        } else {
+            rgb(MISSING)
+        };
+        let (x, y) = px(p, w + 0.03, tm + 0.02);
+        assert!(
+            dist(img.get_pixel(x as u32, y as u32).0, want) <= 6,
+            "Ω = {w}, T_m = {tm}"
+        );
+    }
+    // With the parameters beside it (atlas.json), the stick-slip boundary is overlaid: the
+    // paper's case has Ω_b ≈ 0.535 at T_m = 0.5 and moves with T_m; white dots edged black.
+    let params = serde_json::to_string(&stickslip::Params::default()).unwrap();
+    write(
+        dir.path(),
+        "atlas.json",
+        &format!("{{\"params\": {params}}}"),
+    );
+    let info = plot(&csv, "7", &dir.path().join("k7b.png"), true);
+    let img = load(&info);
+    let p = &info.panels[0];
+    let mut tm_ = stickslip::Params::default();
+    tm_.set_tm(0.2).unwrap();
+    let r = stickslip::OmegaRange::new(0.2, 0.95, 0.001).unwrap();
+    let b = stickslip::analytic::stick::stick_boundary(&tm_, &r).boundaries;
+    assert!(!b.is_empty());
+    assert!(
+        near(&img, px(p, b[b.len() - 1], 0.2), 3, [255, 255, 255]),
+        "boundary at Ω = {b:?}"
+    );
+}
+
+#[test]
+fn kind8_den_hartog_draws_the_mhbm_and_the_closed_form_where_it_holds() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = String::from("omega,direction,converged,magnification,d2_amp_0\n");
+    for i in 0..=20 {
+        let w = 0.7 + 0.015 * i as f64;
+        s.push_str(&format!("{w},down,true,{},0\n", 0.5 + w));
+    }
+    let csv = write(dir.path(), "sweep.csv", &s);
+    let info = plot(&csv, "den-hartog", &dir.path().join("k8.png"), false);
+    let img = load(&info);
+    let p = &info.panels[0];
+    assert!(near(&img, px(p, 0.79, 1.29), 3, rgb(style::color(1))));
+    let cf = stickslip::analytic::den_hartog::non_stop(1.25, 0.9)
+        .unwrap()
+        .magnification;
+    assert!(
+        near(&img, px(p, 0.9, cf), 2, [0, 0, 0]),
+        "closed form at Ω = 0.9: {cf}"
+    );
+    // Where the closed form does not hold (stops, Ω = 0.72), it is not drawn.
+    assert!(stickslip::analytic::den_hartog::non_stop(1.25, 0.72).is_err());
+}
+
+#[test]
+fn standard_maps_write_kinds_1_3_and_6_next_to_the_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = sweep_csv(dir.path());
+    let data =
+        render::SweepData::from_table(&stickslip::results::write::Table::read(&csv).unwrap(), &csv)
+            .unwrap();
+    let infos = render::standard_maps(dir.path(), &data, &stickslip::Params::default()).unwrap();
+    let names: Vec<String> = infos
+        .iter()
+        .map(|i| i.path.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, ["velocity_band.png", "rms.png", "harmonic_map.png"]);
+    for i in &infos {
+        load(i);
+    }
+}
+
+#[test]
+fn bad_input_is_refused_with_the_field_named() {
+    let e = Kind::parse("pie").unwrap_err();
+    assert_eq!(e.field, "kind");
+    let dir = tempfile::tempdir().unwrap();
+    let csv = write(dir.path(), "x.csv", "omega,converged,d2_rms\n0.1,true,1\n");
+    let out = dir.path().join("x.png");
+    let err = plot_file(&csv, Kind::VelocityBand, &out, &PlotOptions::default()).unwrap_err();
+    assert!(err.to_string().contains("d1p_max"), "{err}");
+    // Nothing was written.
+    assert!(!out.exists());
+}
