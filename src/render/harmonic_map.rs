@@ -217,8 +217,8 @@ pub fn draw_waterfall(area: &Area, m: &HarmonicMap, title: &str) -> Result<()> {
         .z_labels(nh.min(12) + 1)
         .draw()
         .map_err(perr)?;
-    // Farthest (largest n) first, so nearer curves are painted over it.
-    for n in (0..=nh).rev() {
+    // Farthest (n = 0, at the back in this projection) first, so nearer curves paint over it.
+    for n in 0..=nh {
         let z = n as f64;
         let c = style::color(n % 6 + 1);
         let c = if n == 0 { style::color(0) } else { c };
@@ -265,13 +265,13 @@ pub fn draw_waterfall(area: &Area, m: &HarmonicMap, title: &str) -> Result<()> {
         .map_err(perr)
     };
     put(
-        (0.5 * (x0 + x1), 0.0, 0.0),
+        (0.5 * (x0 + x1), 0.0, nh as f64),
         "Ω (excitation frequency)",
-        -120,
+        -200,
         40,
     )?;
     put((x1, 0.0, 0.5 * nh as f64), "n (harmonic order)", 40, 10)?;
-    put((x0, top, 0.0), "|b_n| of δ₂", -60, -40)?;
+    put((x0, top, nh as f64), "|b_n| of δ₂", -50, -40)?;
     Ok(())
 }
 

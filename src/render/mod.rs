@@ -124,9 +124,14 @@ pub fn render_png(
         path: path.display().to_string(),
         message: "buffer size".into(),
     })?;
+    // Best compression: the figures are mostly flat colour and get committed to the gallery.
     let mut png = Vec::new();
-    img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-        .map_err(draw_err(path))?;
+    let enc = image::codecs::png::PngEncoder::new_with_quality(
+        &mut png,
+        image::codecs::png::CompressionType::Best,
+        image::codecs::png::FilterType::Adaptive,
+    );
+    img.write_with_encoder(enc).map_err(draw_err(path))?;
     write_atomic(path, &png)?;
     Ok(RenderInfo {
         path: path.to_path_buf(),
