@@ -1620,13 +1620,13 @@ fn atlas_tm(c: &Ctx) -> Result<FigureEntry> {
         g(base.sigma),
         settings.harmonics
     );
-    rd::atlas::render(&c.path("atlas_tm.png"), &a, Some(&base), &t, true)?;
+    rd::atlas::render(&c.path("atlas_tm.png"), &a, Some(&base), &t, false)?;
     let failed = conv.iter().filter(|c| !**c).count();
     Ok(FigureEntry {
         id: "atlas_tm".into(),
         title: "Beyond the paper: an Ω × T_m atlas (kind 7)".into(),
         parameters: format!("{t}; Ω = {range}, T_m = 0:0.8:0.02"),
-        shows: "δ₂ rms (log colour) over the plane, the Ω = 1/n lines and the stick-slip boundary of eq. (37) as a curve: how the peaks of Figs. 12 and 14 move with the mean torque.".into(),
+        shows: "δ₂ rms over the plane, the Ω = 1/n lines and the stick-slip boundary of eq. (37) as a curve: how the peaks of Figs. 12 and 14 move with the mean torque.".into(),
         images: vec!["atlas_tm.png".into()],
         data: vec!["atlas_tm.csv".into()],
         claims: vec![Claim {

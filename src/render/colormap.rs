@@ -102,7 +102,7 @@ impl ColorScale {
         let log = self.log;
         let fmt = move |v: &f64| {
             if log {
-                style::g(10f64.powf(*v))
+                style::g2(10f64.powf(*v))
             } else {
                 style::g(*v)
             }

@@ -478,7 +478,7 @@ pub fn draw(area: &Area, plot: &OmegaPlot) -> Result<PanelMap> {
         .map_err(perr)?;
     let yfmt = move |v: &f64| {
         if log {
-            style::g(10f64.powf(*v))
+            style::g2(10f64.powf(*v))
         } else {
             style::g(*v)
         }
@@ -707,6 +707,13 @@ pub fn draw(area: &Area, plot: &OmegaPlot) -> Result<PanelMap> {
     }) {
         legend_only(&mut chart, "resonant peak at Ω ≈ 1/n", style::PEAK_RESONANT)?;
     }
+    if ann
+        .peaks
+        .iter()
+        .any(|p| matches!(p.kind, PeakKind::Unclassified))
+    {
+        legend_only(&mut chart, "peak, neither (?)", style::PEAK_OTHER)?;
+    }
 
     // Points that did not converge: × on the Ω axis, never joined.
     failed.sort_by(f64::total_cmp);
@@ -768,6 +775,8 @@ fn legend_only<'a, DB: DrawingBackend + 'a>(
 ) -> Result<()> {
     let m = if color == style::PEAK_TRANSITIONAL {
         Marker::Square
+    } else if color == style::PEAK_OTHER {
+        Marker::Circle
     } else {
         Marker::Triangle
     };

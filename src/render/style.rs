@@ -64,7 +64,7 @@ pub const TAU_LABEL: &str = "τ/P (time in excitation periods)";
 pub fn column_label(column: &str) -> String {
     match column {
         "d1p_max" | "d1p_min" | "d1p_mean" | "d1p" => {
-            "δ₁′ (relative slip velocity across the friction interface)".into()
+            "δ₁′ (slip velocity at the friction interface)".into()
         }
         "d2_max" | "d2_min" | "d2_mean" | "d2" => "δ₂ (downstream relative displacement)".into(),
         "d2_rms" => "δ₂ rms (root mean square of δ₂)".into(),
@@ -89,6 +89,25 @@ pub fn g(x: f64) -> String {
         let s = format!("{x:.4}");
         let s = s.trim_end_matches('0').trim_end_matches('.');
         s.to_string()
+    } else {
+        format!("{x:.1e}")
+    }
+}
+
+/// Two significant digits (log-scale ticks: 0.63, 0.04, 2.5e-5).
+pub fn g2(x: f64) -> String {
+    if x <= 0.0 || !x.is_finite() {
+        return g(x);
+    }
+    let e = x.log10().floor() as i32;
+    if (-3..5).contains(&e) {
+        let d = (1 - e).max(0) as usize;
+        let s = format!("{x:.d$}");
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
     } else {
         format!("{x:.1e}")
     }
