@@ -1805,7 +1805,8 @@ pub fn regenerate(
         )?])
     })?;
     timed("atlas", &mut || Ok(vec![atlas_tm(&c)?]))?;
-    entries.sort_by(|a, b| a.id.cmp(&b.id));
+    // The paper's figures in order, then the extras.
+    entries.sort_by_key(|e| (!e.id.starts_with("fig"), e.id.clone()));
     Ok(entries)
 }
 
@@ -1818,8 +1819,10 @@ pub fn index_markdown(entries: &[FigureEntry], total_s: f64) -> String {
          `stickslip paper` from the case files in `cases/`, through the library (MHBM sweeps, the \
          closed forms of `analytic`, `Summary`). Each figure has its data beside it (CSV). \
          Claims of the paper are set beside what was computed; where they disagree the entry says \
-         so. Peaks are found and classified by `results::peaks` (transitional: within 3% of a \
-         stick-slip boundary of eq. 37; resonant: |nΩ − 1| ≤ 0.1).\n\n",
+         so. Peaks are found and classified by `results::peaks`: transitional where the curve \
+         falls monotonically from the peak to a stick-slip boundary of eq. (37) within 10% of it; \
+         resonant where |nΩ − 1| ≤ 0.1; otherwise unclassified (?). Time-domain series appear \
+         where an integrator is plugged in; where none is, each entry says what is not drawn.\n\n",
     );
     s.push_str(&format!(
         "Total wall time: {total_s:.1} s (CPU backend).\n\n"
