@@ -5,6 +5,8 @@ pub mod case;
 pub mod paper;
 pub mod plot;
 pub mod sweep;
+pub mod time;
+pub mod validate;
 
 use crate::error::{Error, Result};
 use crate::eval::{cpu::CpuEvaluator, Evaluator};
@@ -33,6 +35,10 @@ pub enum Commands {
     Paper(paper::PaperArgs),
     /// Renders a written result (sweep.csv, atlas.csv, harmonics.csv, time CSV) again
     Plot(plot::PlotArgs),
+    /// Time histories at one Omega: MHBM, tanh integration, exact Coulomb (DIR/time.csv)
+    Time(time::TimeArgs),
+    /// MHBM against time integration at a list of Omega (DIR/validate.md, DIR/validate.json)
+    Validate(validate::ValidateArgs),
 }
 
 /// Runs a parsed command line.
@@ -42,6 +48,8 @@ pub fn run(cli: &Cli) -> Result<()> {
         Commands::Boundary(a) => boundary::run(a),
         Commands::Paper(a) => paper::run(a),
         Commands::Plot(a) => plot::run(a),
+        Commands::Time(a) => time::run(a),
+        Commands::Validate(a) => validate::run(a),
     }
 }
 

@@ -11,6 +11,8 @@ use super::case::{Problem, ProblemArgs};
 use crate::analytic::{self, one_term::one_term};
 use crate::error::{Error, Result};
 use crate::eval::cpu::CpuEvaluator;
+use crate::integrate::models::Coulomb;
+use crate::integrate::{steady_state, Initial, IntegrationSettings, Method};
 use crate::params::{HbmSettings, OmegaRange, Params};
 use crate::render::data::{SweepData, TimeHistoryData, TimeSeries};
 use crate::render::harmonic_map::HarmonicMap;
@@ -62,6 +64,66 @@ impl Integrator for NoIntegrator {
     }
 }
 
+/// The time-domain issue's integrators: DOPRI5 on the smoothed law, or exact Coulomb (event
+/// driven, torsional and den-hartog only), from the MHBM state, to a periodic steady state.
+pub struct TimeDomain {
+    pub method: Method,
+}
+
+impl Integrator for TimeDomain {
+    fn name(&self) -> String {
+        match self.method {
+            Method::Smooth => "tanh integration (DOPRI5)".into(),
+            Method::Coulomb => "exact Coulomb (event-driven)".into(),
+        }
+    }
+    fn steady_period(&self, params: &Params, omega: f64) -> Option<Result<TimeSeries>> {
+        if self.method == Method::Coulomb && !Coulomb::supports(params.system) {
+            return None;
+        }
+        let settings = HbmSettings::default();
+        let r = steady_state(
+            params,
+            omega,
+            &settings,
+            self.method,
+            &Initial::Mhbm,
+            &IntegrationSettings::default(),
+        );
+        Some(r.and_then(|s| {
+            if !s.is_periodic() {
+                return Err(Error::Other(format!(
+                    "no periodic steady state within {} periods ({:?}): not drawn",
+                    s.periods, s.periodicity
+                )));
+            }
+            let w = &s.waveforms;
+            let n = w.d1p.len();
+            let period = std::f64::consts::TAU / omega;
+            let mut t = TimeSeries {
+                method: self.name(),
+                tau: (0..=n).map(|k| period * k as f64 / n as f64).collect(),
+                excitation: w.excitation.clone(),
+                d1p: w.d1p.clone(),
+                tf: w.tf.clone(),
+                d2: w.d2.clone(),
+            };
+            // Close the period (the samples are periodic) so the series spans a whole period.
+            t.excitation.push(w.excitation[0]);
+            t.d1p.push(w.d1p[0]);
+            t.tf.push(w.tf[0]);
+            t.d2.push(w.d2[0]);
+            Ok(t)
+        }))
+    }
+}
+
+/// rms over one closed period (the closing sample repeats the first and is left out).
+fn rms_of_period(x: &[f64]) -> f64 {
+    let n = x.len().saturating_sub(1).max(1);
+    (x[..n].iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt()
+}
+
 /// One claim of the paper beside what was computed.
 #[derive(Debug, Clone, Serialize)]
 pub struct Claim {
@@ -89,7 +151,10 @@ pub struct FigureEntry {
 struct Ctx<'a> {
     out: PathBuf,
     cases: PathBuf,
+    /// The integrator of the "numerical solution" markers (the paper's RK on the smoothed law).
     integrator: &'a dyn Integrator,
+    /// Every integrator drawn in the time histories (tanh, exact Coulomb).
+    all: &'a [&'a dyn Integrator],
     quiet: bool,
 }
 
@@ -589,9 +654,12 @@ fn fig_simplified_time(c: &Ctx, id: &str, title: &str) -> Result<FigureEntry> {
                 agrees: Some(false),
             });
         }
-        match c.integrator.steady_period(&p, w) {
-            Some(s) => th.series.push(s?),
-            None => pending.push(c.pending_integration(&format!("Ω = {w}"))),
+        for ig in c.all {
+            match ig.steady_period(&p, w) {
+                Some(Ok(s)) => th.series.push(s),
+                Some(Err(e)) => pending.push(format!("Ω = {w}: {}: {e}", ig.name())),
+                None => pending.push(c.pending_integration(&format!("Ω = {w}"))),
+            }
         }
         let csv = format!("{id}_omega{w}.csv");
         write_atomic(&c.path(&csv), th.to_csv().as_bytes())?;
@@ -663,7 +731,9 @@ fn fig_simplified_freq(c: &Ctx, id: &str, title: &str) -> Result<FigureEntry> {
     let mut num = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for &x in &markers_at {
         if let Some(s) = c.integrator.steady_period(&p, x) {
-            let s = s?;
+            let Ok(s) = s.map_err(|e| pending.push(format!("Ω = {x}: {e}"))) else {
+                continue;
+            };
             num.0.push(x);
             num.1
                 .push(s.d1p.iter().copied().fold(f64::NEG_INFINITY, f64::max));
@@ -676,7 +746,7 @@ fn fig_simplified_freq(c: &Ctx, id: &str, title: &str) -> Result<FigureEntry> {
         }
     }
     if !num.0.is_empty() {
-        pending.clear();
+        pending.retain(|p| !p.contains("not available"));
         let st = CurveStyle::markers(0, Marker::Cross);
         let name = c.integrator.name();
         a_curves.push(Curve::solved(
@@ -948,9 +1018,12 @@ fn fig_time(
                 "{id}: the MHBM did not converge at Omega = {w}"
             )));
         }
-        match c.integrator.steady_period(&p, w) {
-            Some(s) => th.series.push(s?),
-            None => pending.push(c.pending_integration(&format!("Ω = {w}"))),
+        for ig in c.all {
+            match ig.steady_period(&p, w) {
+                Some(Ok(s)) => th.series.push(s),
+                Some(Err(e)) => pending.push(format!("Ω = {w}: {}: {e}", ig.name())),
+                None => pending.push(c.pending_integration(&format!("Ω = {w}"))),
+            }
         }
         let csv = format!("{id}_omega{w}.csv");
         write_atomic(&c.path(&csv), th.to_csv().as_bytes())?;
@@ -1069,14 +1142,15 @@ fn fig_driveline(c: &Ctx, id: &str, title: &str) -> Result<(FigureEntry, Solved)
         let mut num = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for &x in &markers_at {
             if let Some(s) = c.integrator.steady_period(&pb.params, x) {
-                let s = s?;
+                let Ok(s) = s.map_err(|e| pending.push(format!("Ω = {x}: {e}"))) else {
+                    continue;
+                };
                 num.0.push(x);
                 num.1
                     .push(s.d1p.iter().copied().fold(f64::NEG_INFINITY, f64::max));
                 num.2
                     .push(s.d1p.iter().copied().fold(f64::INFINITY, f64::min));
-                num.3
-                    .push((s.d2.iter().map(|v| v * v).sum::<f64>() / s.d2.len() as f64).sqrt());
+                num.3.push(rms_of_period(&s.d2));
             }
         }
         if num.0.is_empty() {
@@ -1288,7 +1362,7 @@ fn fig13(c: &Ctx) -> Result<FigureEntry> {
     e.claims.push(Claim {
         paper: "The semi-analytical (MHBM) solution matches the numerical one; T_f shows the Gibbs phenomenon".into(),
         computed: format!(
-            "MHBM drawn (T_f evaluated from the friction law at the samples, so without Gibbs overshoot: max |T_f| = {:.3}); |δ₁′| < 0.01 for {:.0}% of the period (stick phases)",
+            "the MHBM T_f (the friction law applied to the 12-harmonic δ₁′) ripples where the integrations are smooth — the truncation the paper calls the Gibbs phenomenon; max |T_f| = {:.3}; |δ₁′| < 0.01 for {:.0}% of the period (stick phases); see the figure for the tanh and exact-Coulomb curves",
             s.tf.iter().map(|v| v.abs()).fold(0.0f64, f64::max),
             100.0 * stuck
         ),
@@ -1726,14 +1800,17 @@ fn fig17(c: &Ctx) -> Result<FigureEntry> {
 pub fn regenerate(
     out: &Path,
     cases: &Path,
-    integrator: &dyn Integrator,
+    integrators: &[&dyn Integrator],
     quiet: bool,
 ) -> Result<Vec<FigureEntry>> {
+    let none = NoIntegrator;
+    let integrator: &dyn Integrator = integrators.first().copied().unwrap_or(&none);
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let c = Ctx {
         out: out.to_path_buf(),
         cases: cases.to_path_buf(),
         integrator,
+        all: integrators,
         quiet,
     };
     let mut entries = Vec::new();
@@ -1890,7 +1967,13 @@ pub fn run(args: &PaperArgs) -> Result<()> {
         .into());
     }
     let t = Instant::now();
-    let entries = regenerate(&args.out, &args.cases, &NoIntegrator, args.quiet)?;
+    let tanh = TimeDomain {
+        method: Method::Smooth,
+    };
+    let coulomb = TimeDomain {
+        method: Method::Coulomb,
+    };
+    let entries = regenerate(&args.out, &args.cases, &[&tanh, &coulomb], args.quiet)?;
     let total = t.elapsed().as_secs_f64();
     write_atomic(
         &args.out.join("index.md"),
