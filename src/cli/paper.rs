@@ -724,6 +724,11 @@ fn fig_simplified_freq(c: &Ctx, id: &str, title: &str) -> Result<FigureEntry> {
         c.style.width = 1;
         c.style.marker_every = 12;
     }
+    if applies == 0 {
+        // Eq. (17) holds nowhere here: no empty analytic series in the legend.
+        a_curves.clear();
+        b_curves.clear();
+    }
     a_curves.append(&mut mhbm1);
     b_curves.append(&mut mhbm2);
     let mut pending = vec![c.pending_integration("the numerical-solution markers (xxx)")];
@@ -1099,6 +1104,7 @@ fn fig_driveline(c: &Ctx, id: &str, title: &str) -> Result<(FigureEntry, Solved)
     };
     let mut solved = Vec::new();
     let mut notes: Vec<String> = Vec::new();
+    let mut checks: Vec<Claim> = Vec::new();
     let mut a_curves = Vec::new();
     let mut b_curves = Vec::new();
     let mut files = Vec::new();
@@ -1165,6 +1171,32 @@ fn fig_driveline(c: &Ctx, id: &str, title: &str) -> Result<(FigureEntry, Solved)
                 st,
             ));
             a_curves.push(Curve::solved("", num.0.clone(), num.2, st));
+            // MHBM (first series) against the integration at the marker frequencies.
+            let (_, _, d) = &solved[0];
+            let rms = d.column("d2_rms")?;
+            let mut worst = (0.0f64, 0.0);
+            for (k, &x) in num.0.iter().enumerate() {
+                if let Some(i) = d.omega.iter().position(|w| (w - x).abs() < 1e-9) {
+                    if d.converged[i] {
+                        let r = (rms[i] - num.3[k]).abs() / num.3[k];
+                        if r > worst.0 {
+                            worst = (r, x);
+                        }
+                    }
+                }
+            }
+            checks.push(Claim {
+                paper:
+                    "The semi-analytical (MHBM, nh = 12) solution matches the numerical solution"
+                        .into(),
+                computed: format!(
+                    "δ₂ rms, MHBM against {name} at {} Ω: largest difference {:.2}% (at Ω = {})",
+                    num.0.len(),
+                    100.0 * worst.0,
+                    worst.1
+                ),
+                agrees: Some(worst.0 < 0.01),
+            });
             b_curves.push(Curve::solved(name, num.0, num.3, st));
         }
     }
@@ -1196,13 +1228,13 @@ fn fig_driveline(c: &Ctx, id: &str, title: &str) -> Result<(FigureEntry, Solved)
             shows: "(a) max–min of δ₁′ and (b) rms of δ₂ against Ω, with pure stick shaded (eq. 37), Ω = 1/n guides and the classified peaks of d2_rms.".into(),
             images: vec![format!("{id}.png")],
             data: files,
-            claims: notes
+            claims: checks
                 .into_iter()
-                .map(|n| Claim {
+                .chain(notes.into_iter().map(|n| Claim {
                     paper: "—".into(),
                     computed: n,
                     agrees: None,
-                })
+                }))
                 .collect(),
             pending,
             seconds: 0.0,

@@ -658,7 +658,7 @@ pub fn draw(area: &Area, plot: &OmegaPlot) -> Result<PanelMap> {
             let anno = chart
                 .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
                 .map_err(perr)?;
-            anno.label(format!("{} (no converged point)", c.label))
+            anno.label(format!("{} (no point to draw)", c.label))
                 .legend(move |(x, y)| legend_glyph(x, y, st, st.marker));
         }
     }
