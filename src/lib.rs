@@ -44,6 +44,7 @@ pub mod linalg;
 pub mod model;
 pub mod newton;
 pub mod params;
+pub mod render;
 pub mod results;
 pub mod stability;
 pub mod sweep;

@@ -6,6 +6,8 @@ pub mod boundary;
 pub mod case;
 pub mod continuation;
 pub mod harmonics;
+pub mod paper;
+pub mod plot;
 pub mod sweep;
 pub mod time;
 pub mod validate;
@@ -35,6 +37,10 @@ pub enum Commands {
     Boundary(boundary::BoundaryArgs),
     /// Performance workloads: us per converged point, iterations, points per second
     Bench(bench::BenchArgs),
+    /// Regenerates every computational figure of the paper: figNN.png, data, index.md
+    Paper(paper::PaperArgs),
+    /// Renders a written result (sweep.csv, atlas.csv, harmonics.csv, time CSV) again
+    Plot(plot::PlotArgs),
     /// Time histories at one Omega: MHBM, tanh integration, exact Coulomb (DIR/time.csv)
     Time(time::TimeArgs),
     /// MHBM against time integration at a list of Omega (DIR/validate.md, DIR/validate.json)
@@ -51,6 +57,8 @@ pub fn run(cli: &Cli) -> Result<()> {
         Commands::Sweep(a) => sweep::run(a),
         Commands::Boundary(a) => boundary::run(a),
         Commands::Bench(a) => bench::run(a),
+        Commands::Paper(a) => paper::run(a),
+        Commands::Plot(a) => plot::run(a),
         Commands::Time(a) => time::run(a),
         Commands::Validate(a) => validate::run(a),
         Commands::Atlas(a) => atlas::run(a),

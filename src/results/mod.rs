@@ -1,6 +1,7 @@
 //! Results: the per-point columns, peaks and their classification, and the writers.
 
 pub mod npy;
+pub mod peaks;
 pub mod summary;
 pub mod write;
 
