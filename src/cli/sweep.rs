@@ -84,6 +84,63 @@ pub struct SweepReport {
     pub stability: Option<cont::StabilityReport>,
     /// The curves of an arclength sweep: how each ended, steps taken and refused.
     pub arclength: Option<cont::ArclengthReport>,
+    /// The peaks of d2_rms per branch and their classification (transitional at a stick-slip
+    /// boundary of eq. 37, or resonant near Ω ≈ 1/n), as marked on rms.png.
+    pub peaks: Option<crate::results::peaks::PeakReport>,
+}
+
+/// The sweep as the plots read it (from the csv text just written, so the plots, the peaks and
+/// the file agree), with the stability labels of the report.
+fn written_data(csv: &str, report: &SweepReport) -> Result<crate::render::SweepData> {
+    let table =
+        crate::results::write::Table::parse(csv).map_err(|m| crate::error::Error::Render {
+            path: "sweep.csv".into(),
+            message: m,
+        })?;
+    let mut d = crate::render::SweepData::from_table(&table, Path::new("sweep.csv"))?;
+    if let Some(st) = &report.stability {
+        d.labels = st
+            .labels
+            .iter()
+            .map(crate::render::SpecialPoint::from_label)
+            .collect();
+    }
+    Ok(d)
+}
+
+/// The peak list of sweep.json, found as the plots find them.
+fn peak_report(
+    d: &crate::render::SweepData,
+    params: &crate::params::Params,
+) -> Option<crate::results::peaks::PeakReport> {
+    use crate::results::peaks::{branch_peaks, PeakReport, PeakSettings};
+    let rms = d.column("d2_rms").ok()?;
+    let ann = crate::render::Annotations::for_sweep(d, Some(params));
+    let settings = PeakSettings::default();
+    Some(PeakReport {
+        quantity: "d2_rms".into(),
+        branches: branch_peaks(
+            &d.branches(),
+            &d.omega,
+            rms,
+            &d.converged,
+            &ann.boundaries,
+            &settings,
+        ),
+        boundaries: ann.boundaries,
+        settings,
+    })
+}
+
+/// Fills in the peaks, writes sweep.json, then the standard maps unless `--no-plots`.
+fn finish(args: &SweepArgs, problem: &Problem, csv: &str, report: &mut SweepReport) -> Result<()> {
+    let data = written_data(csv, report)?;
+    report.peaks = peak_report(&data, &problem.params);
+    write_json(&args.out.join("sweep.json"), report)?;
+    if !args.no_plots {
+        crate::render::standard_maps(&args.out, &data, &problem.params)?;
+    }
+    Ok(())
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -261,7 +318,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         t1,
     );
     report.stability = stability_report;
-    write_json(&args.out.join("sweep.json"), &report)?;
+    finish(args, &problem, &csv, &mut report)?;
     if !args.quiet {
         eprintln!(
             "sweep: {} points, {} converged, {} failed in {:.3} s -> {}",
@@ -283,13 +340,6 @@ pub fn run(args: &SweepArgs) -> Result<()> {
                 at.join(", ")
             );
         }
-    }
-    if !args.no_plots {
-        crate::render::standard_maps(
-            &args.out,
-            &crate::render::SweepData::from_sweep(&result, &problem.params, &problem.settings),
-            &problem.params,
-        )?;
     }
     Ok(())
 }
@@ -382,6 +432,7 @@ fn build_report(
         continuation: Continuation::Grid,
         stability: None,
         arclength: None,
+        peaks: None,
     }
 }
 
@@ -464,7 +515,7 @@ fn run_arclength(
     let (stab, arc) = cont::arclength_reports(&result, al);
     report.stability = stab;
     report.arclength = Some(arc);
-    write_json(&args.out.join("sweep.json"), &report)?;
+    finish(args, problem, &csv, &mut report)?;
     if !args.quiet {
         for (i, c) in result.curves.iter().enumerate() {
             let lo = c

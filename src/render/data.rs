@@ -8,6 +8,7 @@ use crate::error::{Error, InvalidInput, Result};
 use crate::params::{HbmSettings, Params};
 use crate::results::write::Table;
 use crate::results::Summary;
+use crate::sweep::arclength::LabelKind;
 use crate::sweep::SweepResult;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -34,6 +35,72 @@ pub struct SweepData {
     pub columns: BTreeMap<String, Vec<f64>>,
     /// nh: the number of d2_amp_n columns minus one.
     pub harmonics: usize,
+    /// The `stable` column (Floquet, issue 7): `None` where it is `nan` or absent.
+    pub stable: Vec<Option<bool>>,
+    /// The rows are an arclength curve (an `s` column): drawn in row order, never sorted by Ω,
+    /// because the curve turns back at folds.
+    pub arclength: bool,
+    /// Folds, period doublings, Neimark–Sacker and branch points (sweep.json's
+    /// `stability.labels`).
+    pub labels: Vec<SpecialPoint>,
+}
+
+/// A labelled point of a curve, as sweep.json's `stability.labels` lists it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpecialPoint {
+    pub kind: LabelKind,
+    pub omega: f64,
+    /// The arclength there (0 on a grid sweep).
+    pub s: f64,
+}
+
+impl SpecialPoint {
+    /// From the labels of a continuation.
+    pub fn from_label(l: &crate::sweep::arclength::Label) -> SpecialPoint {
+        SpecialPoint {
+            kind: l.kind,
+            omega: l.omega,
+            s: l.s,
+        }
+    }
+}
+
+fn label_kind(s: &str) -> Option<LabelKind> {
+    [
+        LabelKind::Fold,
+        LabelKind::PeriodDoubling,
+        LabelKind::NeimarkSacker,
+        LabelKind::BranchPoint,
+    ]
+    .into_iter()
+    .find(|k| k.as_str() == s)
+}
+
+/// The labels recorded in the sweep.json next to a sweep.csv (none when it has none).
+pub fn sibling_labels(path: &Path) -> Vec<SpecialPoint> {
+    let Some(dir) = path.parent() else {
+        return Vec::new();
+    };
+    let Ok(text) = std::fs::read_to_string(dir.join("sweep.json")) else {
+        return Vec::new();
+    };
+    let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
+        return Vec::new();
+    };
+    v.pointer("/stability/labels")
+        .and_then(|l| l.as_array())
+        .map(|a| {
+            a.iter()
+                .filter_map(|l| {
+                    Some(SpecialPoint {
+                        kind: label_kind(l.get("kind")?.as_str()?)?,
+                        omega: l.get("omega")?.as_f64()?,
+                        s: l.get("s").and_then(|s| s.as_f64()).unwrap_or(0.0),
+                    })
+                })
+                .collect()
+        })
+        .unwrap_or_default()
 }
 
 impl SweepData {
@@ -52,9 +119,23 @@ impl SweepData {
             .str_column("direction")
             .map(|v| v.into_iter().map(str::to_string).collect())
             .unwrap_or_else(|| vec![String::new(); omega.len()]);
+        let stable = match t.str_column("stable") {
+            Some(v) => v
+                .into_iter()
+                .map(|x| match x {
+                    "true" => Some(true),
+                    "false" => Some(false),
+                    _ => None,
+                })
+                .collect(),
+            None => vec![None; omega.len()],
+        };
         let mut columns = BTreeMap::new();
         for name in &t.header {
-            if matches!(name.as_str(), "omega" | "converged" | "direction") {
+            if matches!(
+                name.as_str(),
+                "omega" | "converged" | "direction" | "stable"
+            ) {
                 continue;
             }
             if let Some(c) = t.f64_column(name) {
@@ -66,11 +147,14 @@ impl SweepData {
             .count()
             .saturating_sub(1);
         Ok(SweepData {
+            arclength: columns.contains_key("s"),
             omega,
             branch,
             converged,
             columns,
             harmonics,
+            stable,
+            labels: Vec::new(),
         })
     }
 
@@ -92,6 +176,7 @@ impl SweepData {
             d.omega.push(p.omega);
             d.branch.push(p.branch.as_str().to_string());
             d.converged.push(p.solution.converged());
+            d.stable.push(None);
             let s = Summary::from_coeffs(params, p.omega, settings, &p.solution.coeffs);
             let vals = summary_values(&s);
             for (n, v) in names.iter().zip(vals) {
@@ -124,8 +209,32 @@ impl SweepData {
     }
 
     /// Row indices per branch, each sorted by Ω ascending. One unnamed branch when the file has
-    /// no direction column.
+    /// no direction column. An arclength file's branches are its curves, in row order (a new
+    /// curve starts where `s` falls back), named "curve k" when there are several.
     pub fn branches(&self) -> Vec<(String, Vec<usize>)> {
+        if self.arclength {
+            let s = &self.columns["s"];
+            let mut curves: Vec<Vec<usize>> = Vec::new();
+            for i in 0..self.omega.len() {
+                if i == 0 || s[i] < s[i - 1] {
+                    curves.push(Vec::new());
+                }
+                curves.last_mut().expect("pushed").push(i);
+            }
+            let many = curves.len() > 1;
+            return curves
+                .into_iter()
+                .enumerate()
+                .map(|(k, idx)| {
+                    let name = if many {
+                        format!("curve {}", k + 1)
+                    } else {
+                        String::new()
+                    };
+                    (name, idx)
+                })
+                .collect();
+        }
         let mut names: Vec<String> = Vec::new();
         for b in &self.branch {
             if !names.contains(b) {

@@ -15,6 +15,8 @@ pub fn plot(d: &SweepData, ann: &Annotations, title: &str) -> Result<OmegaPlot> 
         curves: extreme_curves(d, "d2", "δ₂", CurveStyle::line(2), true)?,
         bands: band(d, "d2", "δ₂ range over a period", style::color(2))?,
         annotations: ann.clone(),
+        // Bifurcation symbols on the upper edge of the band.
+        specials: omega_plot::special_marks(d, &ann.labels, "d2_max"),
         ..Default::default()
     })
 }

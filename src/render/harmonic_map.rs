@@ -32,7 +32,13 @@ impl HarmonicMap {
         let cols: Vec<&[f64]> = (0..=d.harmonics)
             .map(|n| d.column(&format!("d2_amp_{n}")))
             .collect::<Result<_>>()?;
-        let (_, idx) = d.branches().into_iter().next().unwrap_or_default();
+        let (_, mut idx) = d.branches().into_iter().next().unwrap_or_default();
+        if d.arclength {
+            // An arclength curve is multi-valued in Ω: the map shows its stable points (the
+            // physical response) in Ω order.
+            idx.retain(|&i| d.stable.get(i).copied().flatten() != Some(false));
+            idx.sort_by(|&a, &b| d.omega[a].total_cmp(&d.omega[b]));
+        }
         Ok(HarmonicMap {
             omega: idx.iter().map(|&i| d.omega[i]).collect(),
             converged: idx.iter().map(|&i| d.converged[i]).collect(),

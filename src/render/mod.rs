@@ -30,7 +30,7 @@ pub mod style;
 pub mod time_history;
 pub mod velocity_band;
 
-pub use data::{AtlasData, SweepData, TimeHistoryData};
+pub use data::{AtlasData, SpecialPoint, SweepData, TimeHistoryData};
 pub use omega_plot::{Annotations, Curve, CurveStyle};
 
 use crate::error::{Error, Result};
@@ -225,7 +225,8 @@ pub fn plot_file(input: &Path, kind: Kind, out: &Path, opts: &PlotOptions) -> Re
     let title = opts.title.clone().unwrap_or_else(|| data::title_for(input));
     match kind {
         Kind::VelocityBand | Kind::DisplacementBand | Kind::Rms | Kind::DenHartog => {
-            let d = SweepData::from_table(&table, input)?;
+            let mut d = SweepData::from_table(&table, input)?;
+            d.labels = data::sibling_labels(input);
             let params = data::sibling_params(input);
             let ann = Annotations::for_sweep(&d, params.as_ref());
             match kind {

@@ -3,12 +3,13 @@
 //! peak markers classified by [`crate::results::peaks`], and points that did not converge
 //! marked apart (as × on the Ω axis), never joined to their neighbours.
 
-use super::data::SweepData;
+use super::data::{SpecialPoint, SweepData};
 use super::{perr, style, Area, PanelMap};
 use crate::analytic::stick::stick_boundary;
 use crate::error::Result;
 use crate::params::{OmegaRange, Params};
-use crate::results::peaks::{data_boundaries, find_peaks, Peak, PeakKind, PeakSettings};
+use crate::results::peaks::{branch_peaks, data_boundaries, Peak, PeakKind, PeakSettings};
+use crate::sweep::arclength::LabelKind;
 use plotters::prelude::*;
 
 /// A point marker.
@@ -19,6 +20,9 @@ pub enum Marker {
     Square,
     Triangle,
     Plus,
+    /// Bifurcation symbols (folds, branch points): filled.
+    Diamond,
+    InvertedTriangle,
 }
 
 /// How a curve is drawn.
@@ -84,6 +88,17 @@ pub struct Curve {
     pub y: Vec<f64>,
     pub ok: Vec<bool>,
     pub style: CurveStyle,
+    /// Floquet stability per point (issue 7): `Some(false)` stretches are drawn dashed. Empty or
+    /// `None`: unknown, drawn in the curve's own style.
+    pub stable: Vec<Option<bool>>,
+}
+
+/// A drawable run of a curve in one line style.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Segment {
+    /// The run is Floquet-unstable (drawn dashed).
+    pub unstable: bool,
+    pub points: Vec<(f64, f64)>,
 }
 
 impl Curve {
@@ -100,7 +115,60 @@ impl Curve {
             y,
             ok,
             style,
+            stable: Vec::new(),
         }
+    }
+
+    /// With stability flags per point.
+    pub fn with_stability(mut self, stable: Vec<Option<bool>>) -> Curve {
+        self.stable = stable;
+        self
+    }
+
+    fn unstable_at(&self, i: usize) -> bool {
+        self.stable.get(i).copied().flatten() == Some(false)
+    }
+
+    /// The drawable runs (see [`Curve::segments`]) cut where the stability changes. The cut sits
+    /// midway between the last point of one kind and the first of the other, and both pieces
+    /// reach it, so the line stays continuous where only its dash changes.
+    pub fn styled_segments(&self) -> Vec<Segment> {
+        let mut out = Vec::new();
+        let drawable = |i: usize| self.ok[i] && self.x[i].is_finite() && self.y[i].is_finite();
+        let mut i = 0;
+        let n = self.x.len();
+        while i < n {
+            if !drawable(i) {
+                i += 1;
+                continue;
+            }
+            let mut cur = Segment {
+                unstable: self.unstable_at(i),
+                points: vec![(self.x[i], self.y[i])],
+            };
+            i += 1;
+            while i < n && drawable(i) {
+                let u = self.unstable_at(i);
+                if u != cur.unstable {
+                    let mid = (
+                        0.5 * (self.x[i - 1] + self.x[i]),
+                        0.5 * (self.y[i - 1] + self.y[i]),
+                    );
+                    cur.points.push(mid);
+                    out.push(std::mem::replace(
+                        &mut cur,
+                        Segment {
+                            unstable: u,
+                            points: vec![mid],
+                        },
+                    ));
+                }
+                cur.points.push((self.x[i], self.y[i]));
+                i += 1;
+            }
+            out.push(cur);
+        }
+        out
     }
 
     /// All points solved (analytic series).
@@ -109,7 +177,8 @@ impl Curve {
         Curve::new(label, x, y, ok, style)
     }
 
-    /// A column of a sweep, one curve per branch (sorted by Ω). A second branch is dashed.
+    /// A column of a sweep, one curve per branch (sorted by Ω; an arclength curve in row
+    /// order), with the rows' stability. A second grid branch is dashed.
     pub fn from_sweep(
         d: &SweepData,
         column: &str,
@@ -124,13 +193,16 @@ impl Curve {
             .enumerate()
             .map(|(k, (name, idx))| {
                 let mut s = style;
-                if k > 0 {
+                // Arclength curves are one solution curve cut only by the range: same style.
+                if k > 0 && !d.arclength {
                     s.dashed = true;
                 }
-                let label = if many {
-                    format!("{label} ({name} sweep)")
-                } else {
+                let label = if !many || label.is_empty() {
                     label.to_string()
+                } else if d.arclength {
+                    format!("{label} ({name})")
+                } else {
+                    format!("{label} ({name} sweep)")
                 };
                 Curve::new(
                     label,
@@ -138,6 +210,11 @@ impl Curve {
                     idx.iter().map(|&i| col[i]).collect(),
                     idx.iter().map(|&i| d.converged[i]).collect(),
                     s,
+                )
+                .with_stability(
+                    idx.iter()
+                        .map(|&i| d.stable.get(i).copied().flatten())
+                        .collect(),
                 )
             })
             .collect())
@@ -183,6 +260,101 @@ pub struct Annotations {
     pub stick_source: String,
     /// Peaks of d2_rms.
     pub peaks: Vec<Peak>,
+    /// Bifurcation labels of the sweep (placed on each panel's curve by [`special_marks`]).
+    pub labels: Vec<SpecialPoint>,
+    /// The stick-slip boundaries the peaks were classified against.
+    pub boundaries: Vec<f64>,
+}
+
+/// A bifurcation symbol at a point (Ω, y) of a panel's curve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpecialMark {
+    pub kind: LabelKind,
+    pub omega: f64,
+    pub y: f64,
+}
+
+/// The symbol and colour of a label kind.
+pub fn label_style(k: LabelKind) -> (Marker, RGBColor, &'static str) {
+    match k {
+        LabelKind::Fold => (Marker::Diamond, RGBColor(20, 20, 20), "fold"),
+        LabelKind::PeriodDoubling => (
+            Marker::InvertedTriangle,
+            RGBColor(200, 0, 160),
+            "period doubling (μ through −1)",
+        ),
+        LabelKind::NeimarkSacker => (
+            Marker::Circle,
+            RGBColor(0, 140, 140),
+            "Neimark–Sacker (complex pair)",
+        ),
+        LabelKind::BranchPoint => (Marker::Plus, RGBColor(150, 80, 0), "branch point"),
+    }
+}
+
+/// Places each of `d.labels` on the curve of `column`: on an arclength curve between the two
+/// rows whose s brackets the label's s (the pair whose Ω there is nearest the label's Ω, as
+/// curves restart s at 0); on a grid between the two rows of a branch that bracket its Ω,
+/// preferring the pair whose stability differs (the label sits where it changes). y is
+/// interpolated linearly between the pair.
+pub fn special_marks(d: &SweepData, labels: &[SpecialPoint], column: &str) -> Vec<SpecialMark> {
+    let Ok(col) = d.column(column) else {
+        return Vec::new();
+    };
+    let s = d.columns.get("s");
+    let branches = d.branches();
+    let mut out = Vec::new();
+    for l in labels {
+        // (score, y): lower score wins.
+        let mut best: Option<(f64, f64)> = None;
+        for (_, idx) in &branches {
+            for w in idx.windows(2) {
+                let (a, b) = (w[0], w[1]);
+                if !(d.converged[a] && d.converged[b]) {
+                    continue;
+                }
+                let (ya, yb) = (col[a], col[b]);
+                let (t, score) = match (d.arclength, s) {
+                    (true, Some(s)) => {
+                        let (sa, sb) = (s[a], s[b]);
+                        if !(sa <= l.s && l.s <= sb) || sb <= sa {
+                            continue;
+                        }
+                        let t = (l.s - sa) / (sb - sa);
+                        let w = d.omega[a] + t * (d.omega[b] - d.omega[a]);
+                        (t, (w - l.omega).abs())
+                    }
+                    _ => {
+                        let (wa, wb) = (d.omega[a], d.omega[b]);
+                        if !(wa.min(wb) <= l.omega && l.omega <= wa.max(wb)) {
+                            continue;
+                        }
+                        let t = if wb != wa {
+                            (l.omega - wa) / (wb - wa)
+                        } else {
+                            0.0
+                        };
+                        let changes = d.stable[a].is_some()
+                            && d.stable[b].is_some()
+                            && d.stable[a] != d.stable[b];
+                        (t, if changes { 0.0 } else { 1.0 })
+                    }
+                };
+                let y = ya + t * (yb - ya);
+                if y.is_finite() && best.is_none_or(|(sc, _)| score < sc) {
+                    best = Some((score, y));
+                }
+            }
+        }
+        if let Some((_, y)) = best {
+            out.push(SpecialMark {
+                kind: l.kind,
+                omega: l.omega,
+                y,
+            });
+        }
+    }
+    out
 }
 
 impl Annotations {
@@ -230,19 +402,23 @@ impl Annotations {
             }
         }
         if let Ok(rms) = d.column("d2_rms") {
-            for (_, idx) in d.branches() {
-                let w: Vec<f64> = idx.iter().map(|&i| d.omega[i]).collect();
-                let v: Vec<f64> = idx.iter().map(|&i| rms[i]).collect();
-                let ok: Vec<bool> = idx.iter().map(|&i| d.converged[i]).collect();
-                for mut p in find_peaks(&w, &v, &ok, &boundaries, &PeakSettings::default()) {
-                    p.index = idx[p.index];
-                    // Both branches find the same peak where the response is unique: keep one.
-                    if !ann.peaks.iter().any(|q| (q.omega - p.omega).abs() < 1e-9) {
-                        ann.peaks.push(p);
-                    }
+            let per_branch = branch_peaks(
+                &d.branches(),
+                &d.omega,
+                rms,
+                &d.converged,
+                &boundaries,
+                &PeakSettings::default(),
+            );
+            for p in per_branch.into_iter().flat_map(|b| b.peaks) {
+                // Both branches find the same peak where the response is unique: keep one.
+                if !ann.peaks.iter().any(|q| (q.omega - p.omega).abs() < 1e-9) {
+                    ann.peaks.push(p);
                 }
             }
         }
+        ann.labels = d.labels.clone();
+        ann.boundaries = boundaries;
         ann.peaks.sort_by(|a, b| a.omega.total_cmp(&b.omega));
         ann
     }
@@ -277,6 +453,9 @@ pub fn stick_runs(omega: &[f64], stick_fraction: &[f64], ok: &[bool]) -> Vec<[f6
     }
     out
 }
+
+/// The (dash, gap) in pixels of an unstable stretch of a solid curve.
+pub const UNSTABLE_DASH: (u32, u32) = (5, 5);
 
 /// Where a panel's legend sits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -314,6 +493,8 @@ pub struct OmegaPlot {
     pub y_range: Option<(f64, f64)>,
     /// Where the legend goes.
     pub legend_pos: Option<LegendAt>,
+    /// Bifurcation symbols on the curves (folds, period doublings, ...).
+    pub specials: Vec<SpecialMark>,
 }
 
 fn ty(log: bool, v: f64) -> f64 {
@@ -360,6 +541,16 @@ fn marker_shape(m: Marker, s: i32) -> MarkerShape {
             vec![(0, -s), (-s, s), (s, s), (0, -s)],
             vec![],
             vec![(0, -s), (-s, s), (s, s)],
+        ),
+        Marker::InvertedTriangle => (
+            vec![(0, s), (-s, -s), (s, -s), (0, s)],
+            vec![],
+            vec![(0, s), (-s, -s), (s, -s)],
+        ),
+        Marker::Diamond => (
+            vec![(0, -s), (s, 0), (0, s), (-s, 0), (0, -s)],
+            vec![],
+            vec![(0, -s), (s, 0), (0, s), (-s, 0)],
         ),
     }
 }
@@ -606,6 +797,8 @@ pub fn draw(area: &Area, plot: &OmegaPlot) -> Result<PanelMap> {
 
     // Curves.
     let mut failed: Vec<f64> = Vec::new();
+    let mut any_unstable = false;
+    let mut unstable_span = (f64::INFINITY, f64::NEG_INFINITY);
     for c in &plot.curves {
         let st = c.style;
         let mut labelled = c.label.is_empty();
@@ -614,23 +807,42 @@ pub fn draw(area: &Area, plot: &OmegaPlot) -> Result<PanelMap> {
                 failed.push(c.x[i]);
             }
         }
-        for seg in c.segments() {
+        for seg in c.styled_segments() {
             let pts: Vec<(f64, f64)> = seg
+                .points
                 .iter()
                 .map(|&(x, y)| (x, ty(log, y)))
                 .filter(|p| p.1.is_finite())
                 .collect();
             if st.line {
                 let ls = st.color.stroke_width(st.width);
-                let anno = if st.dashed {
-                    chart
-                        .draw_series(DashedLineSeries::new(pts.clone(), 10, 6, ls))
-                        .map_err(perr)?
-                } else {
-                    chart
+                // Unstable: short dashes, or dots on a curve that is dashed already.
+                let anno = match (seg.unstable, st.dashed) {
+                    (false, false) => chart
                         .draw_series(LineSeries::new(pts.clone(), ls))
-                        .map_err(perr)?
+                        .map_err(perr)?,
+                    (false, true) => chart
+                        .draw_series(DashedLineSeries::new(pts.clone(), 10, 6, ls))
+                        .map_err(perr)?,
+                    (true, false) => chart
+                        .draw_series(DashedLineSeries::new(
+                            pts.clone(),
+                            UNSTABLE_DASH.0,
+                            UNSTABLE_DASH.1,
+                            ls,
+                        ))
+                        .map_err(perr)?,
+                    (true, true) => chart
+                        .draw_series(DashedLineSeries::new(pts.clone(), 2, 5, ls))
+                        .map_err(perr)?,
                 };
+                if seg.unstable && pts.len() > 1 {
+                    any_unstable = true;
+                    for p in &pts {
+                        unstable_span.0 = unstable_span.0.min(p.0);
+                        unstable_span.1 = unstable_span.1.max(p.0);
+                    }
+                }
                 if !labelled {
                     let m = st.marker;
                     anno.label(&c.label)
@@ -661,6 +873,50 @@ pub fn draw(area: &Area, plot: &OmegaPlot) -> Result<PanelMap> {
             anno.label(format!("{} (no point to draw)", c.label))
                 .legend(move |(x, y)| legend_glyph(x, y, st, st.marker));
         }
+    }
+
+    if any_unstable {
+        let anno = chart
+            .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+            .map_err(perr)?;
+        // A stretch too narrow to see on the axis is named by its Ω span.
+        let label = if unstable_span.1 - unstable_span.0 < 0.02 * (x1 - x0) {
+            format!(
+                "unstable (Floquet |μ| > 1): dashed; Ω ∈ [{:.4}, {:.4}]",
+                unstable_span.0, unstable_span.1
+            )
+        } else {
+            "unstable (Floquet |μ| > 1): dashed".to_string()
+        };
+        anno.label(label).legend(|(x, y)| {
+            EmptyElement::at((x, y))
+                + PathElement::new(vec![(0, 0), (5, 0)], BLACK.stroke_width(2))
+                + PathElement::new(vec![(9, 0), (14, 0)], BLACK.stroke_width(2))
+                + PathElement::new(vec![(18, 0), (22, 0)], BLACK.stroke_width(2))
+        });
+    }
+
+    // Bifurcation symbols on the curve, one legend entry per kind present.
+    let mut kinds_seen: Vec<LabelKind> = Vec::new();
+    for sp in &plot.specials {
+        let y = ty(log, sp.y);
+        if !(x0..=x1).contains(&sp.omega) || !y.is_finite() {
+            continue;
+        }
+        let (m, color, _) = label_style(sp.kind);
+        let (px, py) = coord.translate(&(sp.omega, y));
+        mark(area, (px, py), m, 7, color)?;
+        if !kinds_seen.contains(&sp.kind) {
+            kinds_seen.push(sp.kind);
+        }
+    }
+    for k in kinds_seen {
+        let (m, color, name) = label_style(k);
+        let anno = chart
+            .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+            .map_err(perr)?;
+        anno.label(name)
+            .legend(move |(x, y)| marker_element((x + 11, y), m, 6, color));
     }
 
     // Peaks.

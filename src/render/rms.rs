@@ -12,6 +12,8 @@ use std::path::Path;
 #[derive(Debug, Clone)]
 pub struct RmsSeries {
     pub curves: Vec<Curve>,
+    /// The sweep's bifurcation labels on its d2_rms curve.
+    pub specials: Vec<omega_plot::SpecialMark>,
 }
 
 impl RmsSeries {
@@ -19,12 +21,14 @@ impl RmsSeries {
     pub fn from_sweep(d: &SweepData, label: &str, st: CurveStyle) -> RmsSeries {
         RmsSeries {
             curves: Curve::from_sweep(d, "d2_rms", label, st).unwrap_or_default(),
+            specials: omega_plot::special_marks(d, &d.labels, "d2_rms"),
         }
     }
     /// Points known to be solved (analytic values, time integration at a few Ω).
     pub fn points(label: &str, omega: Vec<f64>, rms: Vec<f64>, st: CurveStyle) -> RmsSeries {
         RmsSeries {
             curves: vec![Curve::solved(label, omega, rms, st)],
+            specials: Vec::new(),
         }
     }
 }
@@ -37,6 +41,7 @@ pub fn plot(series: &[RmsSeries], ann: &Annotations, title: &str, log: bool) -> 
         annotations: ann.clone(),
         peaks_on_curve: true,
         log_y: log,
+        specials: series.iter().flat_map(|s| s.specials.clone()).collect(),
         ..Default::default()
     }
 }

@@ -77,6 +77,8 @@ pub fn plot(d: &SweepData, ann: &Annotations, title: &str) -> Result<OmegaPlot> 
         curves: extreme_curves(d, "d1p", "δ₁′", CurveStyle::line(1), true)?,
         bands: band(d, "d1p", "δ₁′ range over a period", style::color(1))?,
         annotations: ann.clone(),
+        // Bifurcation symbols on the upper edge of the band.
+        specials: omega_plot::special_marks(d, &ann.labels, "d1p_max"),
         ..Default::default()
     })
 }

@@ -422,3 +422,55 @@ mod tests {
         assert_eq!(back, p);
     }
 }
+
+/// The peaks of one branch (or arclength curve) of a sweep.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BranchPeaks {
+    /// The `direction` of its rows ("up"/"down"), "curve k" on an arclength sweep, or "".
+    pub branch: String,
+    /// Peak `index` is the row of the csv (0 = the first data row).
+    pub peaks: Vec<Peak>,
+}
+
+/// The peaks of a sweep's d2_rms and their classification, as sweep.json lists them (issue 4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PeakReport {
+    /// The curve searched (d2_rms).
+    pub quantity: String,
+    /// The stick-slip boundaries Ω_b a transitional peak is tested against (eq. 37).
+    pub boundaries: Vec<f64>,
+    pub settings: PeakSettings,
+    pub branches: Vec<BranchPeaks>,
+}
+
+/// [`find_peaks`] on each branch: `branches` are (name, row indices in curve order); the peaks'
+/// `index` is mapped back to the row. The rows of a branch must be monotone in Ω or in
+/// arclength order (a curve through a fold: its peaks are maxima along the curve).
+pub fn branch_peaks(
+    branches: &[(String, Vec<usize>)],
+    omega: &[f64],
+    value: &[f64],
+    converged: &[bool],
+    boundaries: &[f64],
+    settings: &PeakSettings,
+) -> Vec<BranchPeaks> {
+    branches
+        .iter()
+        .map(|(name, idx)| {
+            let w: Vec<f64> = idx.iter().map(|&i| omega[i]).collect();
+            let v: Vec<f64> = idx.iter().map(|&i| value[i]).collect();
+            let ok: Vec<bool> = idx.iter().map(|&i| converged[i]).collect();
+            let peaks = find_peaks(&w, &v, &ok, boundaries, settings)
+                .into_iter()
+                .map(|mut p| {
+                    p.index = idx[p.index];
+                    p
+                })
+                .collect();
+            BranchPeaks {
+                branch: name.clone(),
+                peaks,
+            }
+        })
+        .collect()
+}
