@@ -453,3 +453,189 @@ fn bad_input_is_refused_with_the_field_named() {
     // Nothing was written.
     assert!(!out.exists());
 }
+
+/// A sweep.csv row in the contract layout (nh = 2) with `stable` and `max_multiplier`, d2_rms =
+/// `rms`, and an `s` cell when given (arclength).
+fn stability_row(w: f64, dir: &str, rms: f64, stable: &str, s: Option<f64>) -> String {
+    let mu = match stable {
+        "true" => "0.9",
+        "false" => "1.3",
+        _ => "nan",
+    };
+    let mut r = format!(
+        "{w},{dir},true,4,1e-12,1,-1,0,1,-1,0,{rms},{rms},1,-1,0,0.1,{rms},0.01,{stable},{mu}"
+    );
+    if let Some(s) = s {
+        r.push_str(&format!(",{s}"));
+    }
+    r.push('\n');
+    r
+}
+
+const STABILITY_HEADER: &str = "omega,direction,converged,iterations,residual,d1p_max,d1p_min,d1p_mean,d2_max,d2_min,d2_mean,d2_rms,d2_rms_ac,tf_max,tf_min,stick_fraction,d2_amp_0,d2_amp_1,d2_amp_2,stable,max_multiplier";
+
+/// The fraction of pixel columns in [a, b] (in Ω) where colour `c` lies within 2 pixels of
+/// the line y = f(Ω). A solid 2-pixel line covers every column; the unstable dash
+/// (`UNSTABLE_DASH` = 5 on, 5 off along the line) about half of them.
+fn coverage(
+    img: &RgbImage,
+    p: &PanelMap,
+    a: f64,
+    b: f64,
+    f: impl Fn(f64) -> f64,
+    c: [u8; 3],
+) -> f64 {
+    let (xa, _) = px(p, a, f(a));
+    let (xb, _) = px(p, b, f(b));
+    let mut hit = 0;
+    for x in xa..=xb {
+        // Ω of this pixel column, through the panel's linear map.
+        let (l, _, r, _) = p.pixels;
+        let w = p.x_range.0 + (x - l) as f64 / (r - l) as f64 * (p.x_range.1 - p.x_range.0);
+        let (_, y) = px(p, w, f(w));
+        if (-2..=2).any(|dy| dist(img.get_pixel(x as u32, (y + dy) as u32).0, c) <= 40) {
+            hit += 1;
+        }
+    }
+    hit as f64 / (xb - xa + 1) as f64
+}
+
+#[test]
+fn unstable_stretches_are_dashed_and_bifurcations_marked() {
+    // d2_rms = 2 − 0.5 Ω on Ω = 0.60..1.40: stability unknown (nan) below 0.70, unstable on
+    // (0.90, 1.10), stable elsewhere; a period doubling at 0.905 and a Neimark–Sacker point at
+    // 1.105 in sweep.json, where the stability changes.
+    let dir = tempfile::tempdir().unwrap();
+    let f = |w: f64| 2.0 - 0.5 * w;
+    let mut s = format!("{STABILITY_HEADER}\n");
+    for k in 0..=80 {
+        let w = 0.6 + 0.01 * k as f64;
+        let st = if w < 0.695 {
+            "nan"
+        } else if w > 0.905 && w < 1.095 {
+            "false"
+        } else {
+            "true"
+        };
+        s.push_str(&stability_row(w, "up", f(w), st, None));
+    }
+    let csv = write(dir.path(), "sweep.csv", &s);
+    write(
+        dir.path(),
+        "sweep.json",
+        r#"{"stability": {"labels": [
+            {"kind": "period-doubling", "omega": 0.905, "s": 0.0, "index": 31, "multiplier": {"re": -1.0, "im": 0.0}},
+            {"kind": "neimark-sacker", "omega": 1.105, "s": 0.0, "index": 51, "multiplier": null}]}}"#,
+    );
+    for kind in ["rms", "displacement-band"] {
+        let info = plot(&csv, kind, &dir.path().join(format!("{kind}.png")), false);
+        let img = load(&info);
+        let p = &info.panels[0];
+        // The line drawn: d2_rms on kind 3, d2_max = 1 on kind 2 (the band's upper edge).
+        let (line, c): (Box<dyn Fn(f64) -> f64>, [u8; 3]) = if kind == "rms" {
+            (Box::new(f), rgb(style::color(0)))
+        } else {
+            (Box::new(|_| 1.0), rgb(style::color(2)))
+        };
+        let solid = coverage(&img, p, 0.72, 0.88, &line, c);
+        let unknown = coverage(&img, p, 0.61, 0.68, &line, c);
+        let dashed = coverage(&img, p, 0.93, 1.07, &line, c);
+        assert!(solid > 0.97, "{kind}: stable stretch solid: {solid}");
+        assert!(
+            unknown > 0.97,
+            "{kind}: unknown stability drawn as before: {unknown}"
+        );
+        // Dashes 5 on, 5 off: about half; well below solid and well above nothing.
+        assert!(
+            (0.3..0.8).contains(&dashed),
+            "{kind}: unstable stretch dashed: {dashed}"
+        );
+        // Each label's symbol on the curve, at the interpolated point, and once more in the legend.
+        for (w, colour) in [
+            (0.905, style::PERIOD_DOUBLING),
+            (1.105, style::NEIMARK_SACKER),
+        ] {
+            let at = px(p, w, line(w));
+            assert!(near(&img, at, 4, rgb(colour)), "{kind}: symbol at Ω = {w}");
+            let elsewhere = img.enumerate_pixels().any(|(x, y, q)| {
+                ((x as i32 - at.0).pow(2) + (y as i32 - at.1).pow(2)) > 400
+                    && dist(q.0, rgb(colour)) <= 40
+            });
+            assert!(elsewhere, "{kind}: legend entry for the symbol at Ω = {w}");
+        }
+        // No fold here, so no fold symbol anywhere.
+        assert!(
+            !img.pixels().any(|q| dist(q.0, rgb(style::FOLD)) <= 40),
+            "{kind}: a fold symbol without a fold"
+        );
+    }
+}
+
+#[test]
+fn arclength_curves_are_drawn_in_row_order_through_their_folds() {
+    // An S-curve in row order t ∈ [0, 1]: Ω rises 0.6 → 1.2, falls back to 0.8 (unstable),
+    // rises to 1.4, while d2_rms = 0.5 + 2t climbs. The `direction` column flips with dΩ/ds
+    // as our arclength csv does; `s` is the arclength.
+    let dir = tempfile::tempdir().unwrap();
+    let omega_of = |t: f64| {
+        if t <= 1.0 / 3.0 {
+            0.6 + 1.8 * t
+        } else if t <= 2.0 / 3.0 {
+            1.2 - 1.2 * (t - 1.0 / 3.0)
+        } else {
+            0.8 + 1.8 * (t - 2.0 / 3.0)
+        }
+    };
+    let mut s = format!("{STABILITY_HEADER},s\n");
+    for k in 0..=90 {
+        let t = k as f64 / 90.0;
+        let middle = k > 30 && k < 60;
+        s.push_str(&stability_row(
+            omega_of(t),
+            if middle { "down" } else { "up" },
+            0.5 + 2.0 * t,
+            if middle { "false" } else { "true" },
+            Some(t),
+        ));
+    }
+    let csv = write(dir.path(), "sweep.csv", &s);
+    write(
+        dir.path(),
+        "sweep.json",
+        r#"{"stability": {"labels": [
+            {"kind": "fold", "omega": 1.2, "s": 0.333333333, "index": 30, "multiplier": null},
+            {"kind": "fold", "omega": 0.8, "s": 0.666666667, "index": 60, "multiplier": null}]}}"#,
+    );
+    let info = plot(&csv, "rms", &dir.path().join("arc.png"), false);
+    let img = load(&info);
+    let p = &info.panels[0];
+    let black = rgb(style::color(0));
+    // At Ω = 1 the curve passes three times: t = 2/9, 1/2 (the unstable middle) and 7/9.
+    for (t, r) in [(2.0 / 9.0, 3), (0.5, 6), (7.0 / 9.0, 3)] {
+        assert!(
+            near(&img, px(p, 1.0, 0.5 + 2.0 * t), r, black),
+            "branch at t = {t}"
+        );
+    }
+    // Between the branches nothing: sorted by Ω, consecutive rows would alternate between
+    // branches and fill this column with near-vertical strokes.
+    for y in [1.22, 1.78] {
+        assert!(
+            !near(&img, px(p, 1.0, y), 2, black),
+            "a stroke between branches at y = {y}"
+        );
+    }
+    // The middle branch is dashed, the outer ones solid (along each, as a function of Ω).
+    let upper = |w: f64| 0.5 + 2.0 * (2.0 / 3.0 + (w - 0.8) / 1.8);
+    let middle = |w: f64| 0.5 + 2.0 * (1.0 / 3.0 + (1.2 - w) / 1.2);
+    assert!(coverage(&img, p, 0.9, 1.1, upper, black) > 0.97);
+    let d = coverage(&img, p, 0.9, 1.1, middle, black);
+    assert!((0.3..0.8).contains(&d), "middle branch dashed: {d}");
+    // Both folds marked at their point of the curve.
+    for (w, t) in [(1.2, 1.0 / 3.0), (0.8, 2.0 / 3.0)] {
+        assert!(
+            near(&img, px(p, w, 0.5 + 2.0 * t), 4, rgb(style::FOLD)),
+            "fold symbol at Ω = {w}"
+        );
+    }
+}

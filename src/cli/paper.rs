@@ -1091,6 +1091,53 @@ fn fig_time(
 /// The solved series of a figure: (label, parameters, data).
 type Solved = Vec<(String, Params, SweepData)>;
 
+/// The parameter line of a figure whose series vary some parameters: each varied one lists the
+/// series' values ("μk = 1, 0.95, 0.9") instead of claiming the base case's value.
+fn series_title(
+    base: &Params,
+    harmonics: usize,
+    series: &[(String, Params, HbmSettings)],
+) -> String {
+    let mut t = style::params_title(base, harmonics);
+    let fields: [(&str, fn(&Params, &HbmSettings) -> f64); 8] = [
+        ("μk = ", |p, _| p.mu_k),
+        ("T_m = ", |p, _| p.tm),
+        ("T_p = ", |p, _| p.tp),
+        ("I₁ = ", |p, _| p.i1),
+        ("ζ = ", |p, _| p.zeta),
+        ("σ = ", |p, _| p.sigma),
+        ("α = ", |p, _| p.alpha),
+        ("nh = ", |_, s| s.harmonics as f64),
+    ];
+    let base_settings = HbmSettings {
+        harmonics,
+        ..HbmSettings::default()
+    };
+    for (prefix, get) in fields {
+        let mut values: Vec<f64> = Vec::new();
+        for (_, p, s) in series {
+            let v = get(p, s);
+            if !values.contains(&v) {
+                values.push(v);
+            }
+        }
+        if values.len() < 2 {
+            continue;
+        }
+        let one = format!("{prefix}{}", style::g(get(base, &base_settings)));
+        let all = format!(
+            "{prefix}{}",
+            values
+                .iter()
+                .map(|&v| style::g(v))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        t = t.replacen(&one, &all, 1);
+    }
+    t
+}
+
 fn fig_driveline(c: &Ctx, id: &str, title: &str) -> Result<(FigureEntry, Solved)> {
     let pb = c.problem(id)?;
     let series: Vec<(String, Params, HbmSettings)> = if pb.series.is_empty() {
@@ -1204,8 +1251,9 @@ fn fig_driveline(c: &Ctx, id: &str, title: &str) -> Result<(FigureEntry, Solved)
     let ann = ann_for(d0, p0);
     let mut a_ann = ann.clone();
     a_ann.peaks.clear();
+    let parameters = series_title(&pb.params, pb.settings.harmonics, &series);
     let a = OmegaPlot {
-        title: sub("a", &style::params_title(&pb.params, pb.settings.harmonics)),
+        title: sub("a", &parameters),
         y_label: style::column_label("d1p"),
         curves: a_curves,
         annotations: a_ann,
@@ -1224,7 +1272,7 @@ fn fig_driveline(c: &Ctx, id: &str, title: &str) -> Result<(FigureEntry, Solved)
         FigureEntry {
             id: id.into(),
             title: title.into(),
-            parameters: style::params_title(&pb.params, pb.settings.harmonics),
+            parameters,
             shows: "(a) max–min of δ₁′ and (b) rms of δ₂ against Ω, with pure stick shaded (eq. 37), Ω = 1/n guides and the classified peaks of d2_rms.".into(),
             images: vec![format!("{id}.png")],
             data: files,

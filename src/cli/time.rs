@@ -85,9 +85,12 @@ pub struct TimeArgs {
     /// auto = all that apply to the system
     #[arg(long, default_value = "auto")]
     pub methods: String,
-    /// Output folder: DIR/time.csv, DIR/time.json
+    /// Output folder: DIR/time.csv, DIR/time.json, DIR/time.png (the methods overlaid)
     #[arg(long)]
     pub out: PathBuf,
+    /// Skip time.png
+    #[arg(long = "no-plots")]
+    pub no_plots: bool,
 }
 
 /// One method's entry in time.json.
@@ -373,8 +376,6 @@ pub fn run(args: &TimeArgs) -> Result<()> {
         });
     }
     write_atomic(&args.out.join("time.csv"), csv.as_bytes())?;
-    // TODO(lead): overlay PNG (time.png) once src/render/ lands: one panel each for d1p, tf and
-    // d2 against tau, one line per `method` of time.csv.
     let report = TimeReport {
         program: "stickslip time",
         version: env!("CARGO_PKG_VERSION"),
@@ -390,6 +391,27 @@ pub fn run(args: &TimeArgs) -> Result<()> {
         columns: vec!["tau", "method", "excitation", "d1p", "tf", "d2"],
     };
     write_json(&args.out.join("time.json"), &report)?;
+    if !args.no_plots && csv.lines().count() <= 1 {
+        if !quiet {
+            eprintln!("time: no method produced a time history: time.png not drawn");
+        }
+    } else if !args.no_plots {
+        // Kind 4 from the csv text just written, so the picture is the file's data: one panel
+        // each for T_e, δ1', T_f and δ2 against τ, one line per method.
+        let table = crate::results::write::Table::parse(&csv).map_err(|m| Error::Render {
+            path: "time.csv".into(),
+            message: m,
+        })?;
+        let mut data =
+            crate::render::TimeHistoryData::from_table(&table, std::path::Path::new("time.csv"))?;
+        data.omega = Some(omega);
+        let title = format!(
+            "{}, Ω = {}",
+            crate::render::style::params_title(&p, s.harmonics),
+            crate::render::style::g(omega)
+        );
+        crate::render::time_history::render(&args.out.join("time.png"), &data, &title)?;
+    }
     if !quiet {
         eprintln!("time: wrote {}", args.out.join("time.csv").display());
     }

@@ -277,18 +277,18 @@ pub struct SpecialMark {
 /// The symbol and colour of a label kind.
 pub fn label_style(k: LabelKind) -> (Marker, RGBColor, &'static str) {
     match k {
-        LabelKind::Fold => (Marker::Diamond, RGBColor(20, 20, 20), "fold"),
+        LabelKind::Fold => (Marker::Diamond, style::FOLD, "fold"),
         LabelKind::PeriodDoubling => (
             Marker::InvertedTriangle,
-            RGBColor(200, 0, 160),
+            style::PERIOD_DOUBLING,
             "period doubling (μ through −1)",
         ),
         LabelKind::NeimarkSacker => (
             Marker::Circle,
-            RGBColor(0, 140, 140),
+            style::NEIMARK_SACKER,
             "Neimark–Sacker (complex pair)",
         ),
-        LabelKind::BranchPoint => (Marker::Plus, RGBColor(150, 80, 0), "branch point"),
+        LabelKind::BranchPoint => (Marker::Plus, style::BRANCH_POINT, "branch point"),
     }
 }
 

@@ -55,6 +55,12 @@ pub const NOT_CONVERGED: RGBColor = RGBColor(200, 0, 0);
 pub const PEAK_TRANSITIONAL: RGBColor = RGBColor(213, 94, 0);
 pub const PEAK_RESONANT: RGBColor = RGBColor(0, 114, 178);
 pub const PEAK_OTHER: RGBColor = RGBColor(110, 110, 110);
+/// Bifurcation symbols (issue 7), apart from the palette and the peak markers; each kind also
+/// has its own shape.
+pub const FOLD: RGBColor = RGBColor(120, 40, 170);
+pub const PERIOD_DOUBLING: RGBColor = RGBColor(200, 0, 160);
+pub const NEIMARK_SACKER: RGBColor = RGBColor(0, 120, 120);
+pub const BRANCH_POINT: RGBColor = RGBColor(140, 70, 0);
 
 /// Axis labels: symbol and quantity.
 pub const OMEGA_LABEL: &str = "Ω (dimensionless excitation frequency)";
