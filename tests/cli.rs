@@ -211,3 +211,128 @@ fn sweep_on_the_gpu_backend_polishes_and_records_both_residuals() {
     }
     std::fs::remove_dir_all(&out).unwrap();
 }
+
+#[test]
+fn sweep_json_lists_the_classified_peaks_of_each_branch() {
+    let out = tmp("peaks");
+    let st = stickslip()
+        .args([
+            "sweep",
+            "cases/table1.toml",
+            "--omega",
+            "0.25:0.6:0.005",
+            "--continuation",
+            "grid",
+            "--direction",
+            "up",
+            "--no-plots",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let table = stickslip::results::write::Table::read(&out.join("sweep.csv")).unwrap();
+    let omega = table.f64_column("omega").unwrap();
+    let rms = table.f64_column("d2_rms").unwrap();
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
+    let report = &json["peaks"];
+    assert_eq!(report["quantity"], "d2_rms");
+    // The boundary the peaks are classified against is eq. (37)'s, as sweep.json states it.
+    let eq37 = json["stick_boundary"]["boundaries"][0].as_f64().unwrap();
+    let b = report["boundaries"][0].as_f64().unwrap();
+    assert!((b - eq37).abs() < 1e-6, "{b} against {eq37}");
+    let branches = report["branches"].as_array().unwrap();
+    assert_eq!(branches.len(), 1);
+    assert_eq!(branches[0]["branch"], "up");
+    let peaks = branches[0]["peaks"].as_array().unwrap();
+    // Each peak is the csv row it names, and a strict local maximum of d2_rms there.
+    for p in peaks {
+        let i = p["index"].as_u64().unwrap() as usize;
+        assert_eq!(p["omega"].as_f64().unwrap(), omega[i]);
+        assert!((p["value"].as_f64().unwrap() - rms[i]).abs() <= 1e-12 * rms[i]);
+        assert!(rms[i] > rms[i - 1] && rms[i] > rms[i + 1], "row {i}");
+    }
+    // The paper's case (section 6): the super-harmonic peak of order 3 at Ω ≈ 0.32 and the
+    // transitional peak just below the stick-slip boundary (Ω ≈ 0.51).
+    let kind_near = |lo: f64, hi: f64| {
+        peaks
+            .iter()
+            .find(|p| (lo..hi).contains(&p["omega"].as_f64().unwrap()))
+            .map(|p| p["kind"].clone())
+            .unwrap_or_else(|| panic!("no peak in [{lo}, {hi}): {peaks:?}"))
+    };
+    let third = kind_near(0.29, 0.34);
+    assert_eq!(third["kind"], "super-harmonic");
+    assert_eq!(third["order"], 3);
+    let transitional = kind_near(0.47, eq37);
+    assert_eq!(transitional["kind"], "transitional");
+    assert!((transitional["boundary"].as_f64().unwrap() - eq37).abs() < 1e-6);
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn time_writes_the_overlay_png_of_its_csv_unless_no_plots() {
+    let out = tmp("time-png");
+    let run = |extra: &[&str]| {
+        let st = stickslip()
+            .args([
+                "time",
+                "--omega",
+                "0.3",
+                "--periods",
+                "2",
+                "--methods",
+                "mhbm,tanh",
+                "--quiet",
+            ])
+            .args(extra)
+            .arg("--out")
+            .arg(&out)
+            .status()
+            .unwrap();
+        assert!(st.success());
+    };
+    run(&[]);
+    let png = out.join("time.png");
+    let img = image::open(&png).expect("time.png decodes").to_rgb8();
+    // The picture is kind 4 of time.csv: rendering the csv again with the same title gives the
+    // same pixels.
+    let title = format!(
+        "{}, Ω = 0.3",
+        stickslip::render::style::params_title(
+            &stickslip::params::Params::default(),
+            stickslip::params::HbmSettings::default().harmonics
+        )
+    );
+    let again = out.join("again.png");
+    let info = stickslip::render::plot_file(
+        &out.join("time.csv"),
+        stickslip::render::Kind::Time,
+        &again,
+        &stickslip::render::PlotOptions {
+            log: false,
+            title: Some(title),
+        },
+    )
+    .unwrap();
+    assert_eq!((img.width(), img.height()), (info.width, info.height));
+    let ink = img.pixels().filter(|p| p.0 != [255, 255, 255]).count();
+    assert!(ink as f64 > 0.02 * (img.width() * img.height()) as f64);
+    let other = image::open(&again).unwrap().to_rgb8();
+    let differ = img
+        .pixels()
+        .zip(other.pixels())
+        .filter(|(a, b)| a != b)
+        .count();
+    assert_eq!(differ, 0, "time.png is not the plot of time.csv");
+    // Both methods are in the csv, so both are drawn.
+    let csv = std::fs::read_to_string(out.join("time.csv")).unwrap();
+    assert!(csv.contains(",mhbm,") && csv.contains(",tanh,"));
+    std::fs::remove_dir_all(&out).unwrap();
+    run(&["--no-plots"]);
+    assert!(out.join("time.csv").exists() && !png.exists());
+    std::fs::remove_dir_all(&out).unwrap();
+}

@@ -1091,6 +1091,9 @@ fn fig_time(
 /// The solved series of a figure: (label, parameters, data).
 type Solved = Vec<(String, Params, SweepData)>;
 
+/// A parameter of a series, by its title prefix.
+type Getter = fn(&Params, &HbmSettings) -> f64;
+
 /// The parameter line of a figure whose series vary some parameters: each varied one lists the
 /// series' values ("μk = 1, 0.95, 0.9") instead of claiming the base case's value.
 fn series_title(
@@ -1099,7 +1102,7 @@ fn series_title(
     series: &[(String, Params, HbmSettings)],
 ) -> String {
     let mut t = style::params_title(base, harmonics);
-    let fields: [(&str, fn(&Params, &HbmSettings) -> f64); 8] = [
+    let fields: [(&str, Getter); 8] = [
         ("μk = ", |p, _| p.mu_k),
         ("T_m = ", |p, _| p.tm),
         ("T_p = ", |p, _| p.tp),
@@ -2076,4 +2079,32 @@ pub fn run(args: &PaperArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn series_title_lists_a_varied_parameter_instead_of_the_base_value() {
+        let base = Params {
+            friction: crate::params::FrictionKind::Decaying,
+            mu_k: 1.0,
+            ..Params::default()
+        };
+        let s = HbmSettings::default();
+        let series: Vec<(String, Params, HbmSettings)> = [1.0, 0.95, 0.9]
+            .iter()
+            .map(|&m| (format!("mu_k = {m}"), Params { mu_k: m, ..base }, s))
+            .collect();
+        let t = series_title(&base, s.harmonics, &series);
+        assert!(t.contains("μk = 1, 0.95, 0.9"), "{t}");
+        assert_eq!(t.matches("μk").count(), 1, "{t}");
+        // Nothing varied: the plain title.
+        let one = &series[..1];
+        assert_eq!(
+            series_title(&base, s.harmonics, one),
+            style::params_title(&base, s.harmonics)
+        );
+    }
 }
