@@ -631,6 +631,14 @@ fn arclength_curves_are_drawn_in_row_order_through_their_folds() {
     assert!(coverage(&img, p, 0.9, 1.1, upper, black) > 0.97);
     let d = coverage(&img, p, 0.9, 1.1, middle, black);
     assert!((0.3..0.8).contains(&d), "middle branch dashed: {d}");
+    // The harmonic map has one cell per Ω: it follows the curve as a slow up-sweep would —
+    // the upper stable branch (rows 0..=30) to the fold at 1.2, then the lower one beyond 1.2
+    // (rows 81..=90, Ω > 1.2); the unstable middle and the overlapping lower rows are left out.
+    let table = stickslip::results::write::Table::read(&csv).unwrap();
+    let d = render::SweepData::from_table(&table, &csv).unwrap();
+    let m = render::harmonic_map::HarmonicMap::from_sweep(&d).unwrap();
+    assert_eq!(m.omega.len(), 31 + 10, "{:?}", m.omega);
+    assert!(m.omega.windows(2).all(|w| w[1] > w[0]), "{:?}", m.omega);
     // Both folds marked at their point of the curve.
     for (w, t) in [(1.2, 1.0 / 3.0), (0.8, 2.0 / 3.0)] {
         assert!(

@@ -34,10 +34,7 @@ impl HarmonicMap {
             .collect::<Result<_>>()?;
         let (_, mut idx) = d.branches().into_iter().next().unwrap_or_default();
         if d.arclength {
-            // An arclength curve is multi-valued in Ω: the map shows its stable points (the
-            // physical response) in Ω order.
-            idx.retain(|&i| d.stable.get(i).copied().flatten() != Some(false));
-            idx.sort_by(|&a, &b| d.omega[a].total_cmp(&d.omega[b]));
+            idx = sweep_following(d, &idx);
         }
         Ok(HarmonicMap {
             omega: idx.iter().map(|&i| d.omega[i]).collect(),
@@ -286,4 +283,33 @@ pub fn render_waterfall(path: &Path, m: &HarmonicMap, title: &str) -> Result<Ren
         draw_waterfall(a, m, title)?;
         Ok(vec![])
     })
+}
+
+/// An arclength curve is multi-valued in Ω between folds; a heat map has one cell per Ω. It
+/// shows what a slow sweep in the curve's own direction would follow: the points that are not
+/// unstable, each beyond the last one kept (so the map jumps at a fold, as the physical
+/// response does, instead of interleaving the two stable branches), in ascending Ω.
+pub fn sweep_following(d: &SweepData, rows: &[usize]) -> Vec<usize> {
+    let (Some(&first), Some(&last)) = (rows.first(), rows.last()) else {
+        return Vec::new();
+    };
+    let up = d.omega[last] >= d.omega[first];
+    let mut kept: Vec<usize> = Vec::new();
+    for &i in rows {
+        if d.stable.get(i).copied().flatten() == Some(false) || !d.omega[i].is_finite() {
+            continue;
+        }
+        let beyond = kept.last().is_none_or(|&k| {
+            if up {
+                d.omega[i] > d.omega[k]
+            } else {
+                d.omega[i] < d.omega[k]
+            }
+        });
+        if beyond {
+            kept.push(i);
+        }
+    }
+    kept.sort_by(|&a, &b| d.omega[a].total_cmp(&d.omega[b]));
+    kept
 }
