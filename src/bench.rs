@@ -345,9 +345,15 @@ pub fn sweep_with_columns(cfg: &SweepConfig, parallel: bool) -> Result<RunCount>
     };
     let summaries: Vec<Option<Summary>> = if parallel {
         use rayon::prelude::*;
+        // One workspace (FFT plans) per thread's share, not per rayon split.
+        let share = result
+            .points
+            .len()
+            .div_ceil(rayon::current_num_threads().max(1));
         result
             .points
             .par_iter()
+            .with_min_len(share.max(1))
             .map_init(
                 || SummaryWorkspace::new(&cfg.settings),
                 |ws, p| columns(p, ws),

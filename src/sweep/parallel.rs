@@ -22,8 +22,8 @@ use std::sync::Mutex;
 /// How [`parallel_segments`] cuts a branch.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SegmentOptions {
-    /// Segments per branch (at least 1). About one per core; more balances uneven work at
-    /// the cost of a longer coarse pass.
+    /// Segments per branch (at least 1, at most one per [`MIN_SEGMENT_POINTS`] fine points).
+    /// Several per core balance uneven work, at the cost of a few more coarse steps.
     pub segments: usize,
     /// Fine-grid points per coarse step. Each coarse step costs about one fine point (with
     /// subdivision where it fails), so the coarse pass is a fraction ≈ 1/`coarse_stride` of
@@ -31,14 +31,98 @@ pub struct SegmentOptions {
     pub coarse_stride: usize,
 }
 
+/// The fewest fine points a segment is cut to: each segment restarts its secant predictor
+/// (one predictor-less step), so very short segments waste work.
+pub const MIN_SEGMENT_POINTS: usize = 8;
+
 impl SegmentOptions {
     /// One segment per thread of the current rayon pool, coarse steps of 20 fine points.
+    /// The cuts are placed by predicted cost (see `balanced_bounds`), so one per thread
+    /// keeps every thread busy while the coarse pass stays short.
     pub fn for_current_pool() -> SegmentOptions {
         SegmentOptions {
             segments: rayon::current_num_threads().max(1),
             coarse_stride: 20,
         }
     }
+}
+
+/// Predicted Newton work of a fine point: pure-stick points (eq. 37) converge in about half
+/// the evaluations and factorisations of stick-slip ones (paper sweep: 3.2 evaluations and
+/// 1.0 LU per point in its pure-stick half, 5.8 and 2.5 in the other).
+fn fine_weight(stuck: bool) -> f64 {
+    if stuck {
+        1.0
+    } else {
+        2.0
+    }
+}
+
+/// Predicted work of the coarse pass per fine point it spans: cheap in pure stick (big steps
+/// converge at once), but 0.35-0.6 of the fine work in stick-slip, where coarse steps fail
+/// and are subdivided (measured on the paper sweep with strides 5-40).
+fn coarse_weight(stuck: bool) -> f64 {
+    if stuck {
+        0.05
+    } else {
+        0.8
+    }
+}
+
+/// Cuts `0..n` into at most `segments` pieces so that the predicted finishing times are equal:
+/// segment 0 starts at once; segment j starts when the coarse pass has reached its first
+/// point, so it finishes at coarse(0..b_j) + fine(b_j..b_{j+1}). Returns the bounds
+/// b_0 = 0 < … < b_k = n.
+fn balanced_bounds(stuck: &[bool], segments: usize) -> Vec<usize> {
+    let n = stuck.len();
+    let mut fine = vec![0.0; n + 1];
+    let mut coarse = vec![0.0; n + 1];
+    for (i, &s) in stuck.iter().enumerate() {
+        fine[i + 1] = fine[i] + fine_weight(s);
+        coarse[i + 1] = coarse[i] + coarse_weight(s);
+    }
+    // The bounds a finishing time `tau` allows: each segment as long as it may be, the last
+    // one taking the rest.
+    let cut = |tau: f64| -> Vec<usize> {
+        let mut bounds = vec![0];
+        let mut b = 0;
+        while b < n {
+            let e = if bounds.len() == segments {
+                n
+            } else {
+                let mut e = (b + MIN_SEGMENT_POINTS).min(n);
+                while e < n && coarse[b] + fine[e + 1] - fine[b] <= tau {
+                    e += 1;
+                }
+                e
+            };
+            bounds.push(e);
+            b = e;
+        }
+        bounds
+    };
+    let fits = |tau: f64| {
+        let bounds = cut(tau);
+        let (b, e) = (bounds[bounds.len() - 2], bounds[bounds.len() - 1]);
+        coarse[b] + fine[e] - fine[b] <= tau
+    };
+    let (mut lo, mut hi) = (0.0, fine[n] + coarse[n]);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if fits(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    let mut bounds = cut(hi);
+    // A last piece shorter than a segment's minimum joins the one before.
+    if bounds.len() > 2 && bounds[bounds.len() - 1] - bounds[bounds.len() - 2] < MIN_SEGMENT_POINTS
+    {
+        let last = bounds.pop().expect("more than two bounds");
+        *bounds.last_mut().expect("at least two bounds") = last;
+    }
+    bounds
 }
 
 /// A fine segment of a branch: the grid points `start..end` of the branch, from `solution`.
@@ -137,15 +221,23 @@ where
     let params = &cfg.params;
     let n = grid.len();
     // Too short to cut, or no converged start to continue from: one sequential segment.
-    if segments == 1 || n < 4 * segments || !start.converged() {
+    if segments == 1 || n < 2 * MIN_SEGMENT_POINTS || !start.converged() {
         let mut sub = 0;
         let pts = continue_branch(newton, ev, params, grid, start, branch, &mut sub)?;
         return Ok((pts, sub, NewtonStats::default()));
     }
-    let bounds: Vec<usize> = (0..=segments).map(|j| j * n / segments).collect();
+    let stuck: Vec<bool> = grid
+        .iter()
+        .map(|&w| stick::is_pure_stick(params, w))
+        .collect();
+    let bounds = balanced_bounds(&stuck, segments);
+    let segments = bounds.len() - 1;
     type SegmentResult = Result<(Vec<SweepPoint>, usize, NewtonStats)>;
     let results: Mutex<Vec<Option<SegmentResult>>> =
         Mutex::new((0..segments).map(|_| None).collect());
+    // Segments whose first point the coarse pass could not solve: they run after the pool,
+    // continuing from the last fine point of the segment before (as if merged into it).
+    let mut chained = vec![false; segments];
     let coarse_subdivided = rayon::scope(|scope| -> Result<usize> {
         let run_segment = |seg: Segment| {
             let results = &results;
@@ -156,16 +248,18 @@ where
                 results.lock().expect("no panic while holding the lock")[seg.index] = Some(out);
             });
         };
-        let mut coarse_sub = 0;
-        let mut pending = Segment {
+        // Segment 0's start is known: it runs at once, while the coarse pass goes on.
+        let mut coarse_start = start.clone();
+        run_segment(Segment {
             index: 0,
             start: 0,
-            end: n,
+            end: bounds[1],
             solution: start,
-        };
+        });
+        let mut coarse_sub = 0;
         let mut from = 0; // the grid index of the last converged coarse point
-        let mut coarse_start = pending.solution.clone();
-        for &b in &bounds[1..segments] {
+        for j in 1..segments {
+            let b = bounds[j];
             // Coarse steps from `from` to `b`, ending exactly at b.
             let mut idx: Vec<usize> = (from..b).step_by(stride).collect();
             idx.push(b);
@@ -184,33 +278,51 @@ where
                 .last()
                 .expect("the coarse grid is not empty");
             if !last.solution.converged() {
-                // No start here: the pending segment runs on through b.
+                chained[j] = true;
                 continue;
             }
-            let next = Segment {
-                index: pending.index + 1,
+            run_segment(Segment {
+                index: j,
                 start: b,
-                end: n,
+                end: bounds[j + 1],
                 solution: last.solution.clone(),
-            };
-            pending.end = b;
-            run_segment(std::mem::replace(&mut pending, next));
+            });
             from = b;
             coarse_start = last.solution;
         }
-        run_segment(pending);
         Ok(coarse_sub)
     })?;
-    let mut points = Vec::with_capacity(n);
+    let mut slots = results
+        .into_inner()
+        .expect("no panic while holding the lock");
+    let mut points: Vec<SweepPoint> = Vec::with_capacity(n);
     let mut subdivided = coarse_subdivided;
     let mut stats = NewtonStats::default();
-    for r in results
-        .into_inner()
-        .expect("no panic while holding the lock")
-        .into_iter()
-        .flatten()
-    {
-        let (pts, sub, seg_stats) = r?;
+    for j in 0..segments {
+        if chained[j] {
+            // From the last fine point before b_j, on through the segment.
+            let before = points
+                .last()
+                .map(|p| p.solution.clone())
+                .expect("segment 0 is never chained");
+            let mut sub = 0;
+            let mut pts = continue_branch(
+                newton,
+                ev,
+                params,
+                &grid[bounds[j] - 1..bounds[j + 1]],
+                before,
+                branch,
+                &mut sub,
+            )?;
+            pts.remove(0);
+            points.extend(pts);
+            subdivided += sub;
+            continue;
+        }
+        let (pts, sub, seg_stats) = slots[j]
+            .take()
+            .expect("every segment that is not chained was spawned")?;
         points.extend(pts);
         subdivided += sub;
         stats.add(&seg_stats);
@@ -252,4 +364,45 @@ where
         &mut sub,
     )?;
     Ok((pts, sub, newton.stats()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Uniform work: segment j starts later by the coarse pass, so it gets fewer points; the
+    /// bounds cover the grid, increase, and respect the minimum length.
+    #[test]
+    fn balanced_bounds_cover_the_grid_and_balance_the_predicted_work() {
+        for (stuck, segments) in [
+            (vec![false; 441], 2),
+            (vec![true; 441], 2),
+            ((0..441).map(|i| i < 220).collect::<Vec<_>>(), 2),
+            ((0..441).map(|i| i < 220).collect::<Vec<_>>(), 5),
+            (vec![false; 20], 4),
+        ] {
+            let b = balanced_bounds(&stuck, segments);
+            assert_eq!(b[0], 0);
+            assert_eq!(*b.last().unwrap(), stuck.len());
+            assert!(b.len() - 1 <= segments);
+            assert!(b.windows(2).all(|w| w[1] - w[0] >= MIN_SEGMENT_POINTS));
+            // Predicted finishing times within one point's weight (2) plus the coarse step.
+            let fine: Vec<f64> = stuck.iter().map(|&s| fine_weight(s)).collect();
+            let coarse: Vec<f64> = stuck.iter().map(|&s| coarse_weight(s)).collect();
+            let finish: Vec<f64> = b
+                .windows(2)
+                .map(|w| coarse[..w[0]].iter().sum::<f64>() + fine[w[0]..w[1]].iter().sum::<f64>())
+                .collect();
+            let (lo, hi) = finish
+                .iter()
+                .fold((f64::INFINITY, 0.0f64), |(l, h), &t| (l.min(t), h.max(t)));
+            if b.len() > 2 && stuck.len() > 100 {
+                assert!(hi - lo <= 2.0 + 1e-9, "{b:?}: finishing times {finish:?}");
+            }
+        }
+        // Pure stick then stick-slip (the paper's sweep): the first segment reaches past the
+        // pure-stick half, since its points are cheap.
+        let stuck: Vec<bool> = (0..441).map(|i| i < 220).collect();
+        assert!(balanced_bounds(&stuck, 2)[1] > 220);
+    }
 }
