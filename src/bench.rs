@@ -376,14 +376,43 @@ pub fn sweep_with_columns(cfg: &SweepConfig, parallel: bool) -> Result<RunCount>
 /// their secant predictions. A lane that fails there is retried alone from its last
 /// converged point with the step subdivided, as the sequential sweep does. The sweep.csv
 /// columns of every converged cell are computed too.
+///
+/// The lanes are dealt round-robin (neighbouring T_m cost alike, so every share gets the
+/// same mix) into one share per thread of the current pool; each share runs this batched
+/// continuation on its own thread with its own `Newton`, evaluator and column workspace.
+/// Lanes are independent, so a lane's result does not depend on the share it is in; what
+/// this saves is the pool hand-off of every Newton round (≈ 4 per Ω, twice each) and the
+/// per-split workspaces.
 pub fn atlas_lanes(cfg: &SweepConfig, tms: &[f64]) -> Result<RunCount> {
     use rayon::prelude::*;
+    let shares = rayon::current_num_threads().clamp(1, tms.len().max(1));
+    let counts: Vec<Result<RunCount>> = (0..shares)
+        .into_par_iter()
+        .map(|k| {
+            let lanes: Vec<f64> = tms.iter().skip(k).step_by(shares).copied().collect();
+            atlas_share(cfg, &lanes)
+        })
+        .collect();
+    let mut total = RunCount::default();
+    for c in counts {
+        let c = c?;
+        total.points += c.points;
+        total.converged += c.converged;
+        total.stats.add(&c.stats);
+    }
+    Ok(total)
+}
+
+/// One share of [`atlas_lanes`], on the calling thread.
+fn atlas_share(cfg: &SweepConfig, tms: &[f64]) -> Result<RunCount> {
     let settings = cfg.settings;
     let dim = settings.n_coeffs();
     let omegas: Vec<f64> = cfg.range.points().into_iter().rev().collect();
     let lane_params: Vec<Params> = tms.iter().map(|&tm| Params { tm, ..cfg.params }).collect();
     let mut newton = Newton::new(settings);
-    let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics);
+    newton.parallel = false;
+    let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics).sequential();
+    let mut ws = SummaryWorkspace::new(&settings);
     // Per lane: the last two converged (Ω, a).
     let mut last: Vec<Option<(f64, Vec<f64>)>> = vec![None; tms.len()];
     let mut prev: Vec<Option<(f64, Vec<f64>)>> = vec![None; tms.len()];
@@ -426,12 +455,9 @@ pub fn atlas_lanes(cfg: &SweepConfig, tms: &[f64]) -> Result<RunCount> {
             }
         }
         let summaries: Vec<Option<Summary>> = sols
-            .par_iter()
-            .zip(lane_params.par_iter())
-            .map_init(
-                || SummaryWorkspace::new(&settings),
-                |ws, (s, p)| s.converged().then(|| ws.summary(p, w, &s.coeffs)),
-            )
+            .iter()
+            .zip(&lane_params)
+            .map(|(s, p)| s.converged().then(|| ws.summary(p, w, &s.coeffs)))
             .collect();
         std::hint::black_box(&summaries);
         for (lane, sol) in sols.into_iter().enumerate() {

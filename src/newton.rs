@@ -360,6 +360,10 @@ pub struct Newton {
     /// (see `REUSE_CONTRACTION`); true unless set. The convergence test (eq. 30) is the same
     /// either way.
     pub reuse_factorization: bool,
+    /// Process the points of a round (assembly, LU, solve) on the rayon pool where the batch
+    /// is large enough; true unless set. Set it false where the caller already runs one
+    /// `Newton` per thread, so that no round pays a pool hand-off.
+    pub parallel: bool,
     aft: Aft,
     scratch: AssemblyScratch,
     eval: Evaluation,
@@ -380,6 +384,7 @@ impl Newton {
             settings,
             jacobian: JacobianForm::Fast,
             reuse_factorization: true,
+            parallel: true,
             aft,
             scratch,
             eval: Evaluation::default(),
@@ -509,7 +514,7 @@ impl Newton {
             let aft = &self.aft;
             let residues = &self.eval.residues[..n_active * dim];
             let slopes = &self.eval.slopes[..n_active * n_samples];
-            if n_active < PARALLEL_THRESHOLD {
+            if !self.parallel || n_active < PARALLEL_THRESHOLD {
                 for (i, slot) in self.slots.iter_mut().enumerate() {
                     process(
                         slot,
