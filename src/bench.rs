@@ -349,16 +349,17 @@ pub fn sweep_with_columns(cfg: &SweepConfig, parallel: bool) -> Result<RunCount>
         let share = result
             .points
             .len()
-            .div_ceil(rayon::current_num_threads().max(1));
-        result
+            .div_ceil(rayon::current_num_threads().max(1))
+            .max(1);
+        let parts: Vec<Vec<Option<Summary>>> = result
             .points
-            .par_iter()
-            .with_min_len(share.max(1))
-            .map_init(
-                || SummaryWorkspace::new(&cfg.settings),
-                |ws, p| columns(p, ws),
-            )
-            .collect()
+            .par_chunks(share)
+            .map(|chunk| {
+                let mut ws = SummaryWorkspace::new(&cfg.settings);
+                chunk.iter().map(|p| columns(p, &mut ws)).collect()
+            })
+            .collect();
+        parts.concat()
     } else {
         let mut ws = SummaryWorkspace::new(&cfg.settings);
         result.points.iter().map(|p| columns(p, &mut ws)).collect()
