@@ -36,7 +36,7 @@ pub struct BenchOptions {
     pub quick: bool,
     /// Threads for the multi-core workloads (b)-(d); `None`: all cores.
     pub threads: Option<usize>,
-    /// Run only these workloads ("a" … "e"); empty: all.
+    /// Run only these workloads ("a" … "f"); empty: all.
     pub only: Vec<String>,
 }
 
@@ -63,7 +63,7 @@ pub struct Machine {
 /// The figures of one workload (medians over `repeats`).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Workload {
-    /// "a" … "e".
+    /// "a" … "f".
     pub id: String,
     pub name: String,
     pub threads: usize,
@@ -216,6 +216,28 @@ pub fn run(options: &BenchOptions) -> Result<BenchReport> {
             })?);
         }
     }
+    if options.wants("f") {
+        // (f): issue 7's speed check, the same Ω span by the grid sweep and by arclength
+        // continuation, both without stability (which costs the same extra for either).
+        workloads.push(one.install(|| {
+            measure(
+                "f",
+                "paper case, grid continuation, 1 thread",
+                1,
+                repeats,
+                || grid_sweep_only(&cfg),
+            )
+        })?);
+        workloads.push(one.install(|| {
+            measure(
+                "f",
+                "paper case, arclength continuation, 1 thread",
+                1,
+                repeats,
+                || arclength_only(&cfg),
+            )
+        })?);
+    }
     let jacobian = options
         .wants("e")
         .then(|| one.install(|| jacobian_comparison(&cfg, if options.quick { 50 } else { 400 })));
@@ -326,6 +348,39 @@ fn median(x: &mut [f64]) -> f64 {
     } else {
         0.5 * (x[n / 2 - 1] + x[n / 2])
     }
+}
+
+/// Workload (f), grid half: the sequential grid sweep alone (no columns, no stability).
+pub fn grid_sweep_only(cfg: &SweepConfig) -> Result<RunCount> {
+    let mut ev = CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics).sequential();
+    let (r, stats) = sweep::sweep_with_stats(&mut ev, cfg)?;
+    Ok(RunCount {
+        points: r.points.len(),
+        converged: r.converged(),
+        stats,
+    })
+}
+
+/// Workload (f), arclength half: pseudo-arclength continuation over the same Ω span, without
+/// stability. Its "points" are the curve's points (not on the grid); the ratio of interest is
+/// the wall time of the whole span against the grid's.
+pub fn arclength_only(cfg: &SweepConfig) -> Result<RunCount> {
+    let mut ev = CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics).sequential();
+    let settings = crate::sweep::arclength::ArclengthSettings {
+        stability: false,
+        ..Default::default()
+    };
+    let r = crate::sweep::arclength::arclength_sweep(&mut ev, cfg, &settings)?;
+    let converged = r
+        .curves
+        .iter()
+        .map(|c| c.points.iter().filter(|p| p.converged).count())
+        .sum();
+    Ok(RunCount {
+        points: r.points(),
+        converged,
+        stats: NewtonStats::default(),
+    })
 }
 
 /// The sweep of (a)/(b) with the sweep.csv columns of every converged point.
@@ -670,6 +725,14 @@ impl BenchReport {
                 w.iterations_per_point,
                 w.factorizations_per_point,
                 w.median_ms,
+            );
+        }
+        let f: Vec<&Workload> = self.workloads.iter().filter(|w| w.id == "f").collect();
+        if f.len() == 2 {
+            let _ = writeln!(
+                s,
+                "(f) arclength / grid wall time for the same Omega span: {:.2}x (issue 7 asks <= 3x)",
+                f[1].median_ms / f[0].median_ms
             );
         }
         if let Some(j) = &self.jacobian {
