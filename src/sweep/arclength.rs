@@ -1455,7 +1455,7 @@ pub fn arclength_sweep(
             } else if stuck[0] {
                 Some(lo)
             } else {
-                middle_of_stick(&stuck).map(|i| grid[i])
+                super::middle_of_longest_stick_run(&stuck).map(|i| grid[i])
             };
             match start {
                 None => {
@@ -1553,25 +1553,6 @@ fn reverse(c: &mut Curve) {
         l.s = total - l.s;
     }
     c.labels.reverse();
-}
-
-fn middle_of_stick(stuck: &[bool]) -> Option<usize> {
-    let mut best: Option<(usize, usize)> = None;
-    let mut i = 0;
-    while i < stuck.len() {
-        if stuck[i] {
-            let j0 = i;
-            while i < stuck.len() && stuck[i] {
-                i += 1;
-            }
-            if best.is_none_or(|(a, b)| i - j0 > b - a) {
-                best = Some((j0, i));
-            }
-        } else {
-            i += 1;
-        }
-    }
-    best.map(|(a, b)| (a + b - 1) / 2)
 }
 
 #[cfg(test)]

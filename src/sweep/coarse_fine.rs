@@ -73,7 +73,7 @@ pub fn plan(direction: Direction, grid: &[f64], params: &Params) -> Vec<Segment>
                 vec![down()]
             } else if stuck[0] {
                 vec![up()]
-            } else if let Some(i) = middle_of_longest_run(&stuck) {
+            } else if let Some(i) = super::middle_of_longest_stick_run(&stuck) {
                 vec![
                     Segment {
                         branch: Branch::Down,
@@ -89,26 +89,6 @@ pub fn plan(direction: Direction, grid: &[f64], params: &Params) -> Vec<Segment>
             }
         }
     }
-}
-
-/// The middle index of the longest run of `true` (the first of equal runs).
-fn middle_of_longest_run(stuck: &[bool]) -> Option<usize> {
-    let mut best: Option<(usize, usize)> = None;
-    let mut i = 0;
-    while i < stuck.len() {
-        if stuck[i] {
-            let j0 = i;
-            while i < stuck.len() && stuck[i] {
-                i += 1;
-            }
-            if best.is_none_or(|(a, b)| i - j0 > b - a) {
-                best = Some((j0, i));
-            }
-        } else {
-            i += 1;
-        }
-    }
-    best.map(|(a, b)| (a + b - 1) / 2)
 }
 
 /// Solves one point from one guess.
@@ -830,9 +810,12 @@ mod tests {
     #[test]
     fn longest_run_middle() {
         assert_eq!(
-            middle_of_longest_run(&[false, true, true, true, false, true]),
+            crate::sweep::middle_of_longest_stick_run(&[false, true, true, true, false, true]),
             Some(2)
         );
-        assert_eq!(middle_of_longest_run(&[false, false]), None);
+        assert_eq!(
+            crate::sweep::middle_of_longest_stick_run(&[false, false]),
+            None
+        );
     }
 }

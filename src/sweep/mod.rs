@@ -437,7 +437,9 @@ pub fn sweep_with_newton(
     })
 }
 
-fn middle_of_longest_stick_run(stuck: &[bool]) -> Option<usize> {
+/// The middle index of the longest run of `true` (the first of equal runs): where a sweep that
+/// starts in pure stick begins. Shared by the grid, coarse-fine and arclength strategies.
+pub(crate) fn middle_of_longest_stick_run(stuck: &[bool]) -> Option<usize> {
     let mut best: Option<(usize, usize)> = None;
     let mut i = 0;
     while i < stuck.len() {
