@@ -210,23 +210,10 @@ impl Tracker {
         }
         if !sol.converged() {
             *subdivided += 1;
-            'depth: for depth in 1..=6 {
-                let parts = 1usize << depth;
-                let mut a = a_last.clone();
-                let mut s_last = None;
-                for k in 1..=parts {
-                    let wk = w_last + (omega - w_last) * k as f64 / parts as f64;
-                    let s = solve_one(newton, ev, params, wk, &a)?;
-                    if !s.converged() {
-                        continue 'depth;
-                    }
-                    a = s.coeffs.clone();
-                    s_last = Some(s);
-                }
-                if let Some(s) = s_last {
-                    sol = s;
-                    break;
-                }
+            if let Some(s) = crate::sweep::subdivided_step(*w_last, a_last, omega, |wk, a| {
+                solve_one(newton, ev, params, wk, a)
+            })? {
+                sol = s;
             }
         }
         let mut restarted = false;

@@ -302,23 +302,10 @@ pub fn continue_branch(
         if !sol.converged() {
             // Subdivide the step from the last converged point.
             *subdivided += 1;
-            'depth: for depth in 1..=6 {
-                let parts = 1usize << depth;
-                let mut a = a_last.clone();
-                let mut s_last = None;
-                for k in 1..=parts {
-                    let wk = w_last + (w - w_last) * k as f64 / parts as f64;
-                    let s = solve_one(newton, ev, params, wk, &a)?;
-                    if !s.converged() {
-                        continue 'depth;
-                    }
-                    a = s.coeffs.clone();
-                    s_last = Some(s);
-                }
-                if let Some(s) = s_last {
-                    sol = s;
-                    break;
-                }
+            if let Some(s) = subdivided_step(w_last, &a_last, w, |wk, a| {
+                solve_one(newton, ev, params, wk, a)
+            })? {
+                sol = s;
             }
         }
         let mut restarted = false;
@@ -383,6 +370,35 @@ pub fn plan_branches(cfg: &SweepConfig) -> Vec<(Vec<f64>, Branch)> {
             }
         }
     }
+}
+
+/// Retries the step from a converged (w_last, a_last) to `omega` by halving it, down to 1/64,
+/// each sub-step from the last; returns the solution at `omega` where one subdivision
+/// converges all the way. Shared by the grid sweep and the coarse-fine tracker.
+pub(crate) fn subdivided_step(
+    w_last: f64,
+    a_last: &[f64],
+    omega: f64,
+    mut solve: impl FnMut(f64, &[f64]) -> Result<Solution>,
+) -> Result<Option<Solution>> {
+    'depth: for depth in 1..=6 {
+        let parts = 1usize << depth;
+        let mut a = a_last.to_vec();
+        let mut s_last = None;
+        for k in 1..=parts {
+            let wk = w_last + (omega - w_last) * k as f64 / parts as f64;
+            let s = solve(wk, &a)?;
+            if !s.converged() {
+                continue 'depth;
+            }
+            a = s.coeffs.clone();
+            s_last = Some(s);
+        }
+        if s_last.is_some() {
+            return Ok(s_last);
+        }
+    }
+    Ok(None)
 }
 
 /// Runs a sweep with the chosen direction.
