@@ -178,7 +178,7 @@ impl SweepData {
             d.converged.push(p.solution.converged());
             d.stable.push(None);
             let s = Summary::from_coeffs(params, p.omega, settings, &p.solution.coeffs);
-            let vals = summary_values(&s);
+            let vals = crate::results::write::result_numbers(&s, true);
             for (n, v) in names.iter().zip(vals) {
                 d.columns.get_mut(n).expect("column").push(v);
             }
@@ -257,26 +257,6 @@ impl SweepData {
     pub fn omega_span(&self) -> (f64, f64) {
         span(&self.omega)
     }
-}
-
-/// The values of [`crate::results::write::result_columns`] (with magnification) as numbers.
-fn summary_values(s: &Summary) -> Vec<f64> {
-    let mut v = vec![
-        s.d1p_max,
-        s.d1p_min,
-        s.d1p_mean,
-        s.d2_max,
-        s.d2_min,
-        s.d2_mean,
-        s.d2_rms,
-        s.d2_rms_ac,
-        s.tf_max,
-        s.tf_min,
-        s.stick_fraction,
-    ];
-    v.extend(&s.d2_amp);
-    v.push(s.magnification.unwrap_or(f64::NAN));
-    v
 }
 
 pub(crate) fn span(x: &[f64]) -> (f64, f64) {

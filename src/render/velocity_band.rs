@@ -69,18 +69,35 @@ pub fn band(
         .collect())
 }
 
-/// The panel of kind 1 for one sweep.
-pub fn plot(d: &SweepData, ann: &Annotations, title: &str) -> Result<OmegaPlot> {
+/// The max–min band panel of one quantity (`d1p` for kind 1, `d2` for kind 2).
+pub fn band_plot(
+    d: &SweepData,
+    ann: &Annotations,
+    title: &str,
+    quantity: &str,
+    symbol: &str,
+    color: usize,
+) -> Result<OmegaPlot> {
     Ok(OmegaPlot {
         title: title.to_string(),
-        y_label: style::column_label("d1p"),
-        curves: extreme_curves(d, "d1p", "δ₁′", CurveStyle::line(1), true)?,
-        bands: band(d, "d1p", "δ₁′ range over a period", style::color(1))?,
+        y_label: style::column_label(quantity),
+        curves: extreme_curves(d, quantity, symbol, CurveStyle::line(color), true)?,
+        bands: band(
+            d,
+            quantity,
+            &format!("{symbol} range over a period"),
+            style::color(color),
+        )?,
         annotations: ann.clone(),
         // Bifurcation symbols on the upper edge of the band.
-        specials: omega_plot::special_marks(d, &ann.labels, "d1p_max"),
+        specials: omega_plot::special_marks(d, &ann.labels, &format!("{quantity}_max")),
         ..Default::default()
     })
+}
+
+/// The panel of kind 1 for one sweep.
+pub fn plot(d: &SweepData, ann: &Annotations, title: &str) -> Result<OmegaPlot> {
+    band_plot(d, ann, title, "d1p", "δ₁′", 1)
 }
 
 pub fn draw(area: &Area, d: &SweepData, ann: &Annotations, title: &str) -> Result<PanelMap> {

@@ -76,26 +76,35 @@ pub fn num(x: f64) -> String {
     }
 }
 
-/// The result values in the order of [`result_columns`].
-pub fn result_values(s: &Summary, magnification: bool) -> Vec<String> {
+/// The result columns as numbers, in the order of [`result_columns`] (`magnification` last
+/// where asked for; NaN where the summary has none).
+pub fn result_numbers(s: &Summary, magnification: bool) -> Vec<f64> {
     let mut v = vec![
-        num(s.d1p_max),
-        num(s.d1p_min),
-        num(s.d1p_mean),
-        num(s.d2_max),
-        num(s.d2_min),
-        num(s.d2_mean),
-        num(s.d2_rms),
-        num(s.d2_rms_ac),
-        num(s.tf_max),
-        num(s.tf_min),
-        num(s.stick_fraction),
+        s.d1p_max,
+        s.d1p_min,
+        s.d1p_mean,
+        s.d2_max,
+        s.d2_min,
+        s.d2_mean,
+        s.d2_rms,
+        s.d2_rms_ac,
+        s.tf_max,
+        s.tf_min,
+        s.stick_fraction,
     ];
-    v.extend(s.d2_amp.iter().map(|&x| num(x)));
+    v.extend_from_slice(&s.d2_amp);
     if magnification {
-        v.push(num(s.magnification.unwrap_or(f64::NAN)));
+        v.push(s.magnification.unwrap_or(f64::NAN));
     }
     v
+}
+
+/// The result values in the order of [`result_columns`], as CSV text.
+pub fn result_values(s: &Summary, magnification: bool) -> Vec<String> {
+    result_numbers(s, magnification)
+        .into_iter()
+        .map(num)
+        .collect()
 }
 
 /// A minimal CSV reader for files this crate wrote (no quoting needed: no field has a comma).

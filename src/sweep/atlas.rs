@@ -945,26 +945,7 @@ fn push_num(out: &mut String, x: f64) {
 }
 
 /// The result columns as numbers, in the order of [`result_columns`].
-pub fn summary_numbers(s: &Summary, magnification: bool) -> Vec<f64> {
-    let mut v = vec![
-        s.d1p_max,
-        s.d1p_min,
-        s.d1p_mean,
-        s.d2_max,
-        s.d2_min,
-        s.d2_mean,
-        s.d2_rms,
-        s.d2_rms_ac,
-        s.tf_max,
-        s.tf_min,
-        s.stick_fraction,
-    ];
-    v.extend_from_slice(&s.d2_amp);
-    if magnification {
-        v.push(s.magnification.unwrap_or(f64::NAN));
-    }
-    v
-}
+pub use crate::results::write::result_numbers as summary_numbers;
 
 #[cfg(test)]
 mod tests {
