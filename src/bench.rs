@@ -38,6 +38,8 @@ pub struct BenchOptions {
     pub threads: Option<usize>,
     /// Run only these workloads ("a" … "f"); empty: all.
     pub only: Vec<String>,
+    /// Timed repeats per workload; `None`: 9 (the atlas 3), with `quick` 3 (the atlas 1).
+    pub repeats: Option<usize>,
 }
 
 impl BenchOptions {
@@ -147,7 +149,7 @@ pub fn run(options: &BenchOptions) -> Result<BenchReport> {
         .map(|n| n.get())
         .unwrap_or(1);
     let threads = options.threads.unwrap_or(cores).max(1);
-    let repeats = if options.quick { 3 } else { 9 };
+    let repeats = options.repeats.unwrap_or(if options.quick { 3 } else { 9 });
     let pool = |n: usize| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(n)
@@ -178,6 +180,7 @@ pub fn run(options: &BenchOptions) -> Result<BenchReport> {
         })?);
     }
     let (lanes, atlas_repeats) = if options.quick { (21, 1) } else { (81, 3) };
+    let atlas_repeats = options.repeats.unwrap_or(atlas_repeats);
     if options.wants("c") {
         workloads.push(all.install(|| {
             measure(

@@ -21,9 +21,13 @@ pub struct BenchArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Run only these workloads, e.g. --only a,e (a: sweep 1 thread, b: all cores,
-    /// c: atlas, d: evaluator throughput, e: Jacobian forms)
+    /// c: atlas, d: evaluator throughput, e: Jacobian forms, f: arclength against grid)
     #[arg(long, value_delimiter = ',')]
     pub only: Vec<String>,
+    /// Timed repeats per workload (default: 9, the atlas 3; with --quick 3 and 1). More
+    /// repeats steady the medians on a noisy machine, and give a profiler a long run.
+    #[arg(long)]
+    pub repeats: Option<usize>,
 }
 
 pub fn run(args: &BenchArgs) -> Result<()> {
@@ -31,16 +35,20 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         return Err(InvalidInput::new("threads", 0, "an integer >= 1").into());
     }
     for w in &args.only {
-        if !matches!(w.as_str(), "a" | "b" | "c" | "d" | "e") {
+        if !matches!(w.as_str(), "a" | "b" | "c" | "d" | "e" | "f") {
             return Err(
-                InvalidInput::new("only", w, "a comma-separated list of a, b, c, d, e").into(),
+                InvalidInput::new("only", w, "a comma-separated list of a, b, c, d, e, f").into(),
             );
         }
+    }
+    if args.repeats == Some(0) {
+        return Err(InvalidInput::new("repeats", 0, "an integer >= 1").into());
     }
     let report = bench::run(&BenchOptions {
         quick: args.quick,
         threads: args.threads,
         only: args.only.clone(),
+        repeats: args.repeats,
     })?;
     if let Some(path) = &args.out {
         write_json(path, &report)?;

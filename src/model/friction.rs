@@ -183,17 +183,43 @@ pub fn exp_fast(x: f64) -> f64 {
     p * scale
 }
 
-/// tanh(x), exact to a few ulps (within 4e-16 absolute of libm's) and branch-free:
-/// with e = e^(−2|x|) ∈ (0, 1], tanh|x| = (1 − e)/(1 + e), where 1 − e is exact for e ≥ 1/2;
-/// near zero (|x| < 1e-3) the series to O(x⁹) keeps the relative accuracy. Saturates to ±1.
+/// tanh(x), exact to a few ulps (within 4e-16 absolute of libm's) and branch-free, so that
+/// loops over samples vectorise.
+///
+/// With a = min(|x|, 20) and e = e^(−2a) = 2^k·e^r (k = round(−2a/ln 2), |r| ≤ ln2/2), e^r is
+/// the [6/6] Padé approximant P(r)/Q(r), Q(r) = P(−r); its error at |r| ≤ ln2/2 is below
+/// 2e-19, far under the rounding. Writing P = E + r·O, Q = E − r·O (E, O even polynomials in
+/// r) and s = 2^k,
+///
+///   tanh a = (1 − e)/(1 + e) = (Q − sP)/(Q + sP) = ((1 − s)E − (1 + s)rO) / ((1 + s)E − (1 − s)rO),
+///
+/// one division per sample, and for k = 0 the numerator is −2rO exactly: no cancellation near
+/// zero, so no series branch is needed for small |x|. Saturates to ±1 (tanh 20 = 1 − 8e-18).
 #[inline(always)]
 pub fn tanh_fast(x: f64) -> f64 {
-    let ax = x.abs().min(20.0);
-    let e = exp_fast(-2.0 * ax);
-    let big = (1.0 - e) / (1.0 + e);
-    let x2 = ax * ax;
-    let small = ax * (1.0 - x2 / 3.0 * (1.0 - 0.4 * x2 * (1.0 - 17.0 / 42.0 * x2)));
-    let t = if ax < 1e-3 { small } else { big };
+    const M2LOG2E: f64 = -2.0 * std::f64::consts::LOG2_E;
+    // ln 2 split (fdlibm's bits) so that k·LN2_HI is exact for |k| < 2^20.
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+    // 1.5·2^52: adding it rounds to an integer held in the low mantissa bits.
+    const SHIFTER: f64 = 6_755_399_441_055_744.0;
+    // The [6/6] Padé coefficients of e^r: c_j = (12 − j)!·6! / (12!·j!·(6 − j)!).
+    const C1: f64 = 1.0 / 2.0;
+    const C2: f64 = 5.0 / 44.0;
+    const C3: f64 = 1.0 / 66.0;
+    const C4: f64 = 1.0 / 792.0;
+    const C5: f64 = 1.0 / 15_840.0;
+    const C6: f64 = 1.0 / 665_280.0;
+    let a = x.abs().min(20.0);
+    let y = a * M2LOG2E + SHIFTER;
+    let kf = y - SHIFTER;
+    let r = (-2.0 * a - kf * LN2_HI) - kf * LN2_LO;
+    let r2 = r * r;
+    let even = 1.0 + r2 * (C2 + r2 * (C4 + r2 * C6));
+    let odd = r * (C1 + r2 * (C3 + r2 * C5));
+    // s = 2^k: k sits in the low bits of y; (k + 1023) << 52 is its biased exponent (k ≥ −58).
+    let s = f64::from_bits(y.to_bits().wrapping_add(1023) << 52);
+    let t = ((1.0 - s) * even - (1.0 + s) * odd) / ((1.0 + s) * even - (1.0 - s) * odd);
     t.copysign(x)
 }
 
@@ -208,6 +234,20 @@ mod tests {
             let d = (tanh_fast(x) - x.tanh()).abs();
             assert!(d < 4e-16 * (1.0 + x.tanh().abs()), "x = {x}: {d}");
         }
+    }
+
+    #[test]
+    fn tanh_fast_keeps_relative_accuracy_near_zero() {
+        // The k = 0 numerator −2rO has no cancellation: a few ulps relative, down to tiny x
+        // (five roundings, r, rO, E, the difference and the quotient: within 3 ulps = 5e-16).
+        for i in 0..400 {
+            let x = 10f64.powf(-12.0 + i as f64 * 0.03) * if i % 2 == 0 { 1.0 } else { -1.0 };
+            let (a, b) = (tanh_fast(x), x.tanh());
+            assert!((a - b).abs() <= 5e-16 * b.abs(), "x = {x}: {a} vs {b}");
+        }
+        assert_eq!(tanh_fast(0.0), 0.0);
+        assert_eq!(tanh_fast(1e3), 1.0);
+        assert_eq!(tanh_fast(-1e3), -1.0);
     }
 
     #[test]
