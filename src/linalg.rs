@@ -99,7 +99,7 @@ unsafe fn lu_factor_avx2(a: &mut [f64], n: usize, ld: usize, piv: &mut [usize]) 
     let lane = _mm256_set_pd(3.0, 2.0, 1.0, 0.0);
     for k in 0..n {
         // NaN-safe: a NaN pivot fails this test too.
-        if !(best > tiny) {
+        if best.is_nan() || best <= tiny {
             return false;
         }
         if best_row != k {

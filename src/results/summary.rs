@@ -100,17 +100,38 @@ pub struct Summary {
 }
 
 fn max_min_mean(x: &[f64]) -> (f64, f64, f64) {
-    let mut mx = f64::NEG_INFINITY;
-    let mut mn = f64::INFINITY;
-    let mut s = 0.0;
-    for &v in x {
-        // Plain comparisons (NaN is skipped, as by f64::max) compile to vector max/min;
-        // f64::max's NaN rules keep the loop scalar, and this runs for every sweep point.
-        mx = if v > mx { v } else { mx };
-        mn = if v < mn { v } else { mn };
-        s += v;
+    // Four independent running extremes (lanes of one vector), as in `sum_of`. Plain
+    // comparisons skip NaN, as f64::max does, and compile to vector max/min.
+    let (mut mx, mut mn) = ([f64::NEG_INFINITY; 4], [f64::INFINITY; 4]);
+    let chunks = x.chunks_exact(4);
+    for &v in chunks.remainder() {
+        mx[0] = if v > mx[0] { v } else { mx[0] };
+        mn[0] = if v < mn[0] { v } else { mn[0] };
     }
-    (mx, mn, s / x.len() as f64)
+    for c in chunks {
+        for q in 0..4 {
+            mx[q] = if c[q] > mx[q] { c[q] } else { mx[q] };
+            mn[q] = if c[q] < mn[q] { c[q] } else { mn[q] };
+        }
+    }
+    let mx = mx.into_iter().fold(f64::NEG_INFINITY, f64::max);
+    let mn = mn.into_iter().fold(f64::INFINITY, f64::min);
+    (mx, mn, sum_of(x, |v| v) / x.len() as f64)
+}
+
+/// Σ g(x_k) with four running sums (one vector register), so that the loop vectorises: a
+/// single running sum is a chain of dependent additions, four cycles per sample.
+#[inline(always)]
+fn sum_of(x: &[f64], g: impl Fn(f64) -> f64) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let chunks = x.chunks_exact(4);
+    let tail: f64 = chunks.remainder().iter().map(|&v| g(v)).sum();
+    for c in chunks {
+        for (a, &v) in acc.iter_mut().zip(c) {
+            *a += g(v);
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 impl Summary {
@@ -128,9 +149,9 @@ impl Summary {
         let (d2_max, d2_min, d2_mean) = max_min_mean(d2);
         let (tf_max, tf_min, _) = max_min_mean(tf);
         let n = d2.len() as f64;
-        let d2_rms = (d2.iter().map(|v| v * v).sum::<f64>() / n).sqrt();
-        let d2_rms_ac = (d2.iter().map(|v| (v - d2_mean).powi(2)).sum::<f64>() / n).sqrt();
-        let stuck = d1p.iter().filter(|v| v.abs() < stick_threshold).count();
+        let d2_rms = (sum_of(d2, |v| v * v) / n).sqrt();
+        let d2_rms_ac = (sum_of(d2, |v| (v - d2_mean) * (v - d2_mean)) / n).sqrt();
+        let stuck = sum_of(d1p, |v| if v.abs() < stick_threshold { 1.0 } else { 0.0 });
         let nh = (d2_coeffs.len() - 1) / 2;
         let mut d2_amp = Vec::with_capacity(nh + 1);
         d2_amp.push(d2_coeffs[0].abs());
@@ -150,7 +171,7 @@ impl Summary {
             d2_rms_ac,
             tf_max,
             tf_min,
-            stick_fraction: stuck as f64 / d1p.len() as f64,
+            stick_fraction: stuck / d1p.len() as f64,
             d2_amp,
             magnification,
         }
@@ -260,15 +281,21 @@ impl SummaryWorkspace {
         aft.synthesize(&self.tmp, &mut self.v, ws);
         ops.law.eval_slice(&self.v, &mut self.tf, &mut self.slope);
         aft.analyze(&self.tf, &mut self.c, ws);
-        // d1p = V·a.
-        Operators::apply(&ops.d1p, coeffs, &mut self.tmp);
-        aft.synthesize(&self.tmp, &mut self.d1p, ws);
+        // d1p = V·a: for the friction systems V = P (the slip velocity is δ1' itself), and
+        // the samples of v serve as they are.
+        let d1p = if ops.d1p == ops.p {
+            &self.v
+        } else {
+            Operators::apply(&ops.d1p, coeffs, &mut self.tmp);
+            aft.synthesize(&self.tmp, &mut self.d1p, ws);
+            &self.d1p
+        };
         // δ2 = S·a + T·c.
         Operators::apply(&ops.s, coeffs, &mut self.b);
         Operators::apply_add(&ops.t, &self.c, &mut self.b);
         aft.synthesize(&self.b, &mut self.d2, ws);
         Summary::from_samples(
-            &self.d1p,
+            d1p,
             &self.d2,
             &self.tf,
             &self.b,

@@ -246,9 +246,10 @@ fn robust_start_tanh(
     }
 }
 
-/// Continuation along `grid` (already in sweep order) from a converged start at grid[0].
-/// Predictor: the secant through the last two converged points. On failure: the previous
-/// solution itself, then the step subdivided (halves, down to 1/64).
+/// Continuation along `grid` (already in sweep order) from a converged start at grid[0],
+/// one [`coarse_fine::Tracker::step`] per grid point. Predictor: the quadratic through the
+/// last three converged points (secant with two). On failure: the previous solution itself, then
+/// the step subdivided (halves, down to 1/64), then a fresh robust start (a jump).
 pub fn continue_branch(
     newton: &mut Newton,
     ev: &mut dyn Evaluator,
@@ -259,9 +260,7 @@ pub fn continue_branch(
     subdivided: &mut usize,
 ) -> Result<Vec<SweepPoint>> {
     let mut out = Vec::with_capacity(grid.len());
-    let mut prev: Option<(f64, Vec<f64>)> = None; // the converged point before `last`
-    let mut last: Option<(f64, Vec<f64>)> =
-        start.converged().then(|| (grid[0], start.coeffs.clone()));
+    let mut tracker = coarse_fine::Tracker::start(grid[0], &start);
     out.push(SweepPoint {
         omega: grid[0],
         branch,
@@ -269,69 +268,12 @@ pub fn continue_branch(
         restarted: false,
     });
     for &w in &grid[1..] {
-        let Some((w_last, a_last)) = last.clone() else {
-            // No converged point yet: try a fresh robust start here.
-            let (s, _) = robust_start(newton, ev, params, w)?;
-            if s.converged() {
-                last = Some((w, s.coeffs.clone()));
-            }
-            out.push(SweepPoint {
-                omega: w,
-                branch,
-                solution: s,
-                restarted: true,
-            });
-            continue;
-        };
-        // Secant predictor.
-        let guess: Vec<f64> = match &prev {
-            Some((w_prev, a_prev)) if (w_last - w_prev).abs() > 0.0 => {
-                let t = (w - w_last) / (w_last - w_prev);
-                a_last
-                    .iter()
-                    .zip(a_prev)
-                    .map(|(l, p)| l + t * (l - p))
-                    .collect()
-            }
-            _ => a_last.clone(),
-        };
-        let mut sol = solve_one(newton, ev, params, w, &guess)?;
-        if !sol.converged() && prev.is_some() {
-            sol = solve_one(newton, ev, params, w, &a_last)?;
-        }
-        if !sol.converged() {
-            // Subdivide the step from the last converged point.
-            *subdivided += 1;
-            if let Some(s) = subdivided_step(w_last, &a_last, w, |wk, a| {
-                solve_one(newton, ev, params, wk, a)
-            })? {
-                sol = s;
-            }
-        }
-        let mut restarted = false;
-        if !sol.converged() {
-            // The branch cannot be continued to w: solve w afresh (a jump, as a physical sweep
-            // would make at a fold), and say so.
-            let (s, _) = robust_start(newton, ev, params, w)?;
-            if s.converged() {
-                sol = s;
-                restarted = true;
-            }
-        }
-        if sol.converged() {
-            // After a jump the secant through the old branch would mislead: restart it.
-            prev = if restarted {
-                None
-            } else {
-                Some((w_last, a_last))
-            };
-            last = Some((w, sol.coeffs.clone()));
-        }
+        let step = tracker.step(newton, ev, params, w, subdivided)?;
         out.push(SweepPoint {
             omega: w,
             branch,
-            solution: sol,
-            restarted,
+            solution: step.solution,
+            restarted: step.restarted,
         });
     }
     Ok(out)
