@@ -21,9 +21,10 @@ use crate::eval::{BackendInfo, Batch, Evaluation, Evaluator, Point};
 use crate::hbm::aft::Aft;
 use crate::hbm::jacobian::{jacobian_direct, jacobian_fast, jacobian_scratch_len};
 use crate::model::Operators;
-use crate::newton::{Newton, NewtonStats, Solution};
+use crate::newton::NewtonStats;
 use crate::params::{HbmSettings, OmegaRange, Params};
 use crate::results::summary::{Summary, SummaryWorkspace};
+use crate::sweep::atlas::{run_atlas, AtlasConfig, AtlasOutcome, Vary};
 use crate::sweep::{self, parallel_segments_with_stats, Direction, SegmentOptions, SweepConfig};
 use serde::Serialize;
 use std::time::Instant;
@@ -134,15 +135,6 @@ pub fn paper_sweep() -> SweepConfig {
     }
 }
 
-/// The T_m lanes of the atlas (c): 81 values from 0.1 to 0.9 (all below T_p, so every lane
-/// has stick and slip somewhere in Ω).
-pub fn atlas_tm(lanes: usize) -> Vec<f64> {
-    let lanes = lanes.max(2);
-    (0..lanes)
-        .map(|i| 0.1 + 0.8 * i as f64 / (lanes - 1) as f64)
-        .collect()
-}
-
 /// Runs every workload.
 pub fn run(options: &BenchOptions) -> Result<BenchReport> {
     let cores = std::thread::available_parallelism()
@@ -180,15 +172,20 @@ pub fn run(options: &BenchOptions) -> Result<BenchReport> {
         })?);
     }
     let (lanes, atlas_repeats) = if options.quick { (21, 1) } else { (81, 3) };
+    // As `stickslip atlas cases/atlas-tm.toml`: the paper's case, direction auto.
+    let atlas_cfg = SweepConfig {
+        direction: Direction::Auto,
+        ..cfg
+    };
     let atlas_repeats = options.repeats.unwrap_or(atlas_repeats);
     if options.wants("c") {
         workloads.push(all.install(|| {
             measure(
                 "c",
-                &format!("atlas 441 x {lanes} (Omega x T_m), lane-batched Newton"),
+                &format!("atlas 441 x {lanes} (Omega x T_m), atlas engine + files"),
                 threads,
                 atlas_repeats,
-                || atlas_lanes(&cfg, &atlas_tm(lanes)),
+                || atlas_run(&atlas_cfg, atlas_tm(lanes)),
             )
         })?);
     }
@@ -430,143 +427,54 @@ pub fn sweep_with_columns(cfg: &SweepConfig, parallel: bool) -> Result<RunCount>
     })
 }
 
-/// The atlas (c) as a lane-batched continuation: every lane (one T_m) sweeps Ω down from the
-/// top of the paper's grid; at each Ω the lanes go to [`Newton::solve`] as one batch from
-/// their secant predictions. A lane that fails there is retried alone from its last
-/// converged point with the step subdivided, as the sequential sweep does. The sweep.csv
-/// columns of every converged cell are computed too.
-///
-/// The lanes are dealt round-robin (neighbouring T_m cost alike, so every share gets the
-/// same mix) into one share per thread of the current pool; each share runs this batched
-/// continuation on its own thread with its own `Newton`, evaluator and column workspace.
-/// Lanes are independent, so a lane's result does not depend on the share it is in; what
-/// this saves is the pool hand-off of every Newton round (≈ 4 per Ω, twice each) and the
-/// per-split workspaces.
-pub fn atlas_lanes(cfg: &SweepConfig, tms: &[f64]) -> Result<RunCount> {
-    use rayon::prelude::*;
-    let shares = rayon::current_num_threads().clamp(1, tms.len().max(1));
-    let counts: Vec<Result<RunCount>> = (0..shares)
-        .into_par_iter()
-        .map(|k| {
-            let lanes: Vec<f64> = tms.iter().skip(k).step_by(shares).copied().collect();
-            atlas_share(cfg, &lanes)
-        })
-        .collect();
-    let mut total = RunCount::default();
-    for c in counts {
-        let c = c?;
-        total.points += c.points;
-        total.converged += c.converged;
-        total.stats.add(&c.stats);
-    }
-    Ok(total)
-}
-
-/// One share of [`atlas_lanes`], on the calling thread.
-fn atlas_share(cfg: &SweepConfig, tms: &[f64]) -> Result<RunCount> {
-    let settings = cfg.settings;
-    let dim = settings.n_coeffs();
-    let omegas: Vec<f64> = cfg.range.points().into_iter().rev().collect();
-    let lane_params: Vec<Params> = tms.iter().map(|&tm| Params { tm, ..cfg.params }).collect();
-    let mut newton = Newton::new(settings);
-    newton.parallel = false;
-    let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics).sequential();
-    let mut ws = SummaryWorkspace::new(&settings);
-    // Per lane: the last two converged (Ω, a).
-    let mut last: Vec<Option<(f64, Vec<f64>)>> = vec![None; tms.len()];
-    let mut prev: Vec<Option<(f64, Vec<f64>)>> = vec![None; tms.len()];
-    let mut converged = 0;
-    let mut cells = 0;
-    let mut guesses = vec![0.0; tms.len() * dim];
-    let mut points = Vec::with_capacity(tms.len());
-    for (step, &w) in omegas.iter().enumerate() {
-        points.clear();
-        for (lane, p) in lane_params.iter().enumerate() {
-            points.push(Point {
-                omega: w,
-                params: *p,
-            });
-            let g = &mut guesses[lane * dim..(lane + 1) * dim];
-            match (&last[lane], &prev[lane]) {
-                (Some((wl, al)), Some((wp, ap))) if (wl - wp).abs() > 0.0 => {
-                    let t = (w - wl) / (wl - wp);
-                    for ((gi, l), p) in g.iter_mut().zip(al).zip(ap) {
-                        *gi = l + t * (l - p);
-                    }
-                }
-                (Some((_, al)), _) => g.copy_from_slice(al),
-                (None, _) => g.fill(0.0),
-            }
-        }
-        let mut sols = if step == 0 {
-            // Robust starts, lane by lane (zeros, one-term, homotopies).
-            let mut v = Vec::with_capacity(tms.len());
-            for p in &lane_params {
-                v.push(sweep::robust_start(&mut newton, &mut ev, p, w)?.0);
-            }
-            v
-        } else {
-            newton.solve(&mut ev, &points, &guesses)?
-        };
-        for (lane, sol) in sols.iter_mut().enumerate() {
-            if !sol.converged() && step > 0 {
-                *sol = retry_lane(&mut newton, &mut ev, &lane_params[lane], &last[lane], w)?;
-            }
-        }
-        let summaries: Vec<Option<Summary>> = sols
-            .iter()
-            .zip(&lane_params)
-            .map(|(s, p)| s.converged().then(|| ws.summary(p, w, &s.coeffs)))
-            .collect();
-        std::hint::black_box(&summaries);
-        for (lane, sol) in sols.into_iter().enumerate() {
-            cells += 1;
-            if sol.converged() {
-                converged += 1;
-                prev[lane] = last[lane].take();
-                last[lane] = Some((w, sol.coeffs));
-            }
-        }
-    }
-    Ok(RunCount {
-        points: cells,
-        converged,
-        stats: newton.stats(),
-    })
-}
-
-/// A lane that failed in the batch: the previous solution as the guess, then the step from
-/// the last converged point subdivided (halves down to 1/64), as in the sequential sweep.
-fn retry_lane(
-    newton: &mut Newton,
-    ev: &mut dyn Evaluator,
-    params: &Params,
-    last: &Option<(f64, Vec<f64>)>,
-    w: f64,
-) -> Result<Solution> {
-    let Some((w_last, a_last)) = last else {
-        return Ok(sweep::robust_start(newton, ev, params, w)?.0);
+/// The atlas (c) through the atlas engine itself ([`crate::sweep::atlas::run_atlas`], what
+/// `stickslip atlas` runs), on the CPU backend: every lane (one T_m) runs the sequential
+/// sweep's continuation in Ω, the lanes of a thread's share advancing together as one Newton
+/// batch per Ω step; then the sweep.csv columns of every cell, and atlas.csv plus one .npy
+/// grid per column written to a scratch directory under the system's temp dir (removed
+/// afterwards). The time is the whole run, files included.
+pub fn atlas_run(cfg: &SweepConfig, vary: Vary) -> Result<RunCount> {
+    let out_dir =
+        std::env::temp_dir().join(format!("stickslip-bench-atlas-{}", std::process::id()));
+    let atlas = AtlasConfig {
+        params: cfg.params,
+        settings: cfg.settings,
+        omega: cfg.range,
+        direction: cfg.direction,
+        vary,
+        out_dir: out_dir.clone(),
+        resume: false,
+        group_lanes: None,
     };
-    let grid = [*w_last, w];
-    let start = newton.solve_one(
-        ev,
-        Point {
-            omega: *w_last,
-            params: *params,
-        },
-        a_last,
-    )?;
-    let mut sub = 0;
-    let pts = sweep::continue_branch(
-        newton,
-        ev,
-        params,
-        &grid,
-        start,
-        sweep::Branch::Down,
-        &mut sub,
-    )?;
-    Ok(pts.into_iter().last().expect("two grid points").solution)
+    let mut ev = CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics);
+    let outcome = run_atlas(
+        &mut ev,
+        &atlas,
+        &mut |_| std::ops::ControlFlow::Continue(()),
+    );
+    let _ = std::fs::remove_dir_all(&out_dir);
+    match outcome? {
+        AtlasOutcome::Finished { counts, .. } => Ok(RunCount {
+            points: counts.cells,
+            converged: counts.converged,
+            stats: counts.newton,
+        }),
+        AtlasOutcome::Interrupted { .. } => {
+            Err(Error::Other("the bench atlas was interrupted".into()))
+        }
+    }
+}
+
+/// The T_m axis of the atlas (c): 0 to 0.8, as in cases/atlas-tm.toml (81 values; 21 with
+/// `quick`).
+pub fn atlas_tm(lanes: usize) -> Vary {
+    let lanes = lanes.max(2);
+    Vary {
+        name: "tm".into(),
+        start: 0.0,
+        stop: 0.8,
+        step: 0.8 / (lanes - 1) as f64,
+    }
 }
 
 /// Workload (d): one batch of `batch` points near the paper's solutions through the trait.

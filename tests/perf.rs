@@ -225,20 +225,27 @@ fn parallel_segments_agree_with_the_sequential_sweep() {
     }
 }
 
-/// The lane-batched atlas of `bench` (c) solves what per-lane sequential sweeps solve.
+/// The atlas of `bench` (c) (the atlas engine on the CPU backend, lanes dealt to threads)
+/// solves what per-lane sequential sweeps solve.
 #[test]
-fn lane_batched_atlas_converges_where_sequential_lanes_do() {
+fn bench_atlas_converges_where_sequential_lanes_do() {
     let (params, settings, _) = problems::paper_case();
     let cfg = SweepConfig {
         params,
         settings,
         range: OmegaRange::new(0.2, 1.0, 0.01).unwrap(),
-        direction: Direction::Down,
+        direction: Direction::Auto,
     };
-    let tms = stickslip::bench::atlas_tm(5);
-    let atlas = stickslip::bench::atlas_lanes(&cfg, &tms).unwrap();
+    let vary = stickslip::bench::atlas_tm(5);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let atlas = pool
+        .install(|| stickslip::bench::atlas_run(&cfg, vary.clone()))
+        .unwrap();
     let mut expected = 0;
-    for &tm in &tms {
+    for &tm in &vary.values() {
         let lane = SweepConfig {
             params: Params { tm, ..params },
             ..cfg
@@ -246,6 +253,8 @@ fn lane_batched_atlas_converges_where_sequential_lanes_do() {
         let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics).sequential();
         expected += sweep(&mut ev, &lane).unwrap().converged();
     }
-    assert_eq!(atlas.points, tms.len() * cfg.range.points().len());
+    assert_eq!(atlas.points, 5 * cfg.range.points().len());
     assert_eq!(atlas.converged, expected);
+    // Every cell was a Newton solve (plus starts and retries), counted through the engine.
+    assert!(atlas.stats.points >= atlas.points, "{:?}", atlas.stats);
 }

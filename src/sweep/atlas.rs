@@ -16,7 +16,7 @@ use crate::eval::cpu::CpuEvaluator;
 use crate::eval::{BackendInfo, Evaluator, Point};
 use crate::hbm::aft::{Aft, AftScratch};
 use crate::model::{Law, Operators};
-use crate::newton::{Newton, Solution};
+use crate::newton::{Newton, NewtonStats, Solution};
 use crate::params::{FrictionKind, HbmSettings, OmegaRange, Params, System};
 use crate::results::npy::{self, Dtype};
 use crate::results::write::{num, result_columns, temp_path, write_json};
@@ -288,6 +288,9 @@ pub struct AtlasCounts {
     /// Steps where continuation failed even subdivided and the point was solved afresh: a
     /// fold or a jump between branches lies there (possible hysteresis).
     pub restarts: usize,
+    /// Newton counters of this run (not of a resumed part): residue evaluations, fresh
+    /// factorisations and reused ones (their sum is the Newton steps).
+    pub newton: NewtonStats,
 }
 
 /// Wall times, in seconds (this run only, not a resumed part).
@@ -452,6 +455,19 @@ enum Request {
 }
 
 impl Lane {
+    /// An empty lane, to hold a lane's place while it is moved to a worker thread.
+    fn placeholder() -> Lane {
+        Lane {
+            params: Params::default(),
+            segments: Vec::new(),
+            seg: 0,
+            pos: 0,
+            tracker: Tracker::default(),
+            cells: Vec::new(),
+            restarts: 0,
+        }
+    }
+
     fn done(&self) -> bool {
         self.seg >= self.segments.len()
     }
@@ -523,11 +539,14 @@ impl Lane {
 }
 
 /// Solves the lanes of one group; every lane advances one Ω step per Newton batch.
+#[derive(Default)]
 struct GroupStats {
     batches: usize,
     batch_points: usize,
     subdivided: usize,
     robust_starts: usize,
+    /// The Newton counters of this group's solves.
+    newton: NewtonStats,
 }
 
 fn solve_group(
@@ -539,12 +558,8 @@ fn solve_group(
     mut on_step: impl FnMut(usize) -> ControlFlow<()>,
 ) -> Result<ControlFlow<(), GroupStats>> {
     let dim = newton.settings.n_coeffs();
-    let mut stats = GroupStats {
-        batches: 0,
-        batch_points: 0,
-        subdivided: 0,
-        robust_starts: 0,
-    };
+    let mut stats = GroupStats::default();
+    let before = newton.stats();
     loop {
         let mut who = Vec::new();
         let mut kinds = Vec::new();
@@ -564,6 +579,13 @@ fn solve_group(
             guesses.extend(g);
         }
         if who.is_empty() {
+            let now = newton.stats();
+            stats.newton = NewtonStats {
+                points: now.points - before.points,
+                evaluations: now.evaluations - before.evaluations,
+                factorizations: now.factorizations - before.factorizations,
+                reused: now.reused - before.reused,
+            };
             return Ok(ControlFlow::Continue(stats));
         }
         let sols = solve_batch(newton, &mut *ev, cpu, &points, &guesses)?;
@@ -579,6 +601,104 @@ fn solve_group(
             return Ok(ControlFlow::Break(()));
         }
     }
+}
+
+/// [`solve_group`] on the CPU backend with several threads: the lanes are dealt round-robin
+/// (neighbouring lanes cost alike, so every share gets the same mix) into one share per
+/// thread, and each share runs its own batched continuation with its own `Newton` and
+/// sequential CPU evaluator. Lanes are independent, so a lane's cells do not depend on its
+/// share; what this saves is the pool hand-off of every Newton round of one shared batch
+/// (about eight per Ω step). Progress is reported, and a stop requested, from the calling
+/// thread while the shares run.
+fn solve_group_in_shares(
+    settings: &HbmSettings,
+    lanes: &mut [Lane],
+    grid: &[f64],
+    threads: usize,
+    mut on_step: impl FnMut(usize) -> ControlFlow<()>,
+) -> Result<ControlFlow<(), GroupStats>> {
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    let shares = threads.min(lanes.len());
+    let mut dealt: Vec<Vec<(usize, &mut Lane)>> = (0..shares).map(|_| Vec::new()).collect();
+    for (i, lane) in lanes.iter_mut().enumerate() {
+        dealt[i % shares].push((i, lane));
+    }
+    let done = AtomicUsize::new(0);
+    let stop = AtomicBool::new(false);
+    let finished = AtomicUsize::new(0);
+    let results: Vec<Result<ControlFlow<(), GroupStats>>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = dealt
+            .into_iter()
+            .map(|share| {
+                let (done, stop, finished) = (&done, &stop, &finished);
+                scope.spawn(move || {
+                    let mut own: Vec<Lane> = Vec::new();
+                    let mut slots: Vec<(usize, &mut Lane)> = share;
+                    for (_, lane) in slots.iter_mut() {
+                        own.push(std::mem::replace(*lane, Lane::placeholder()));
+                    }
+                    let mut newton = Newton::new(*settings);
+                    newton.parallel = false;
+                    let mut ev =
+                        CpuEvaluator::new(settings.samples, settings.harmonics).sequential();
+                    let mut cpu =
+                        CpuEvaluator::new(settings.samples, settings.harmonics).sequential();
+                    let r = solve_group(&mut ev, &mut cpu, &mut newton, &mut own, grid, |k| {
+                        done.fetch_add(k, Ordering::Relaxed);
+                        if stop.load(Ordering::Relaxed) {
+                            ControlFlow::Break(())
+                        } else {
+                            ControlFlow::Continue(())
+                        }
+                    });
+                    for ((_, lane), solved) in slots.iter_mut().zip(own) {
+                        **lane = solved;
+                    }
+                    finished.fetch_add(1, Ordering::Release);
+                    r
+                })
+            })
+            .collect();
+        // The caller's progress and stop requests, from this thread.
+        let mut reported = 0;
+        loop {
+            let all = finished.load(Ordering::Acquire) == shares;
+            let now = done.load(Ordering::Relaxed);
+            if now > reported {
+                if on_step(now - reported).is_break() {
+                    stop.store(true, Ordering::Relaxed);
+                }
+                reported = now;
+            }
+            if all {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("an atlas share panicked"))
+            .collect()
+    });
+    let mut total = GroupStats::default();
+    let mut stopped = stop.load(Ordering::Relaxed);
+    for r in results {
+        match r? {
+            ControlFlow::Continue(st) => {
+                total.batches += st.batches;
+                total.batch_points += st.batch_points;
+                total.subdivided += st.subdivided;
+                total.robust_starts += st.robust_starts;
+                total.newton.add(&st.newton);
+            }
+            ControlFlow::Break(()) => stopped = true,
+        }
+    }
+    Ok(if stopped {
+        ControlFlow::Break(())
+    } else {
+        ControlFlow::Continue(total)
+    })
 }
 
 /// Computes and runs an atlas; see the module documentation. `observer` sees the progress
@@ -665,6 +785,7 @@ pub fn run_atlas(
     // The f64 twin for single-point retries and the polish of a single-precision evaluator.
     let mut cpu = CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics);
     let mut timings = AtlasTimings::default();
+    let mut run_newton = NewtonStats::default();
     let cells_total = n_lanes * n_omega;
     let mut cells_done = state.lanes_written * n_omega;
     let settings = cfg.settings;
@@ -690,7 +811,7 @@ pub fn run_atlas(
             })
             .collect();
         let lanes_written = state.lanes_written;
-        let flow = solve_group(ev, &mut cpu, &mut newton, &mut lanes, &grid, |k| {
+        let on_step = |k: usize| {
             cells_done += k;
             observer(AtlasProgress {
                 cells_done: cells_done.min(cells_total),
@@ -699,7 +820,13 @@ pub fn run_atlas(
                 lanes_total: n_lanes,
                 group_written: false,
             })
-        })?;
+        };
+        let threads = rayon::current_num_threads();
+        let flow = if ev.info().kind == "cpu" && threads > 1 && lanes.len() > 1 {
+            solve_group_in_shares(&settings, &mut lanes, &grid, threads, on_step)?
+        } else {
+            solve_group(ev, &mut cpu, &mut newton, &mut lanes, &grid, on_step)?
+        };
         let stats = match flow {
             ControlFlow::Continue(s) => s,
             ControlFlow::Break(()) => {
@@ -797,6 +924,7 @@ pub fn run_atlas(
         state.batch_points += stats.batch_points;
         state.subdivided += stats.subdivided;
         state.robust_starts += stats.robust_starts;
+        run_newton.add(&stats.newton);
         state.restarts += lanes.iter().map(|l| l.restarts).sum::<usize>();
         write_json(&progress_path, &state)?;
         timings.write_s += t.elapsed().as_secs_f64();
@@ -841,6 +969,7 @@ pub fn run_atlas(
         subdivided: state.subdivided,
         robust_starts: state.robust_starts,
         restarts: state.restarts,
+        newton: run_newton,
     };
     timings.write_s += t.elapsed().as_secs_f64();
     timings.total_s = t_all.elapsed().as_secs_f64();
