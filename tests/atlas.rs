@@ -75,9 +75,11 @@ fn small_atlas_matches_sequential_sweeps_cell_by_cell() {
     };
     assert_eq!(counts.cells, 41 * 5);
     assert_eq!(counts.converged, 41 * 5);
-    // One group of 5 lanes: one batch per Ω step (the auto start's cell is solved twice).
+    // One group of 5 lanes: one batch per Ω step (the auto start's cell is solved twice) in
+    // each share; on the CPU backend the lanes are dealt to one share per thread.
     assert_eq!(counts.lane_groups, 1);
-    assert!(counts.mean_batch > 4.0, "{counts:?}");
+    let shares = rayon::current_num_threads().clamp(1, 5) as f64;
+    assert!(counts.mean_batch * shares > 4.0, "{counts:?}");
 
     let table = Table::read(&out.join("atlas.csv")).unwrap();
     let mut expected_header = vec!["omega", "tm", "converged", "iterations"]

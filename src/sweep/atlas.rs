@@ -277,7 +277,8 @@ pub struct AtlasCounts {
     pub lane_groups: usize,
     /// Lanes taken from a previous, interrupted run (`resume`).
     pub lanes_resumed: usize,
-    /// Newton batches (one per Ω step per group), and their mean size.
+    /// Newton batches (one per Ω step per group; on the CPU backend per share of a group, one
+    /// share per thread), and their mean size.
     pub batches: usize,
     pub mean_batch: f64,
     /// Steps that needed a subdivided Ω step.
