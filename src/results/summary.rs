@@ -99,6 +99,7 @@ pub struct Summary {
     pub magnification: Option<f64>,
 }
 
+#[inline(always)]
 fn max_min_mean(x: &[f64]) -> (f64, f64, f64) {
     // Four independent running extremes (lanes of one vector), as in `sum_of`. Plain
     // comparisons skip NaN, as f64::max does, and compile to vector max/min.
@@ -134,6 +135,125 @@ fn sum_of(x: &[f64], g: impl Fn(f64) -> f64) -> f64 {
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
+/// The sample reductions behind the columns (max, min, means, rms, stuck samples).
+struct Reductions {
+    d1p: (f64, f64, f64),
+    d2: (f64, f64, f64),
+    tf: (f64, f64),
+    d2_rms: f64,
+    d2_rms_ac: f64,
+    stuck: f64,
+}
+
+impl Reductions {
+    /// Runs once per sweep point and atlas cell: an AVX2 build of the same code (four-wide
+    /// lanes of `sum_of` and `max_min_mean`) runs where the CPU has it.
+    fn of(d1p: &[f64], d2: &[f64], tf: &[f64], stick_threshold: f64) -> Reductions {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if crate::linalg::avx2() {
+                // SAFETY: AVX2 is present (checked just above).
+                return unsafe { Self::of_avx2(d1p, d2, tf, stick_threshold) };
+            }
+        }
+        Self::of_generic(d1p, d2, tf, stick_threshold)
+    }
+
+    /// The same sums and extremes with explicit four-lane vectors (the compiler does not
+    /// vectorise the compare-select extremes well). Sums run in another order than
+    /// `of_generic`'s, so the two agree to rounding; extremes and counts exactly.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn of_avx2(d1p: &[f64], d2: &[f64], tf: &[f64], stick_threshold: f64) -> Reductions {
+        use std::arch::x86_64::*;
+        /// (max, min, Σx, Σg(x)) with g = x² or the stuck indicator (`thr` > 0).
+        #[inline(always)]
+        unsafe fn pass(x: &[f64], mean: f64, thr: Option<f64>) -> (f64, f64, f64, f64) {
+            let (mut mx, mut mn) = (
+                _mm256_set1_pd(f64::NEG_INFINITY),
+                _mm256_set1_pd(f64::INFINITY),
+            );
+            let (mut s, mut g) = (_mm256_setzero_pd(), _mm256_setzero_pd());
+            let m = _mm256_set1_pd(mean);
+            let abs = _mm256_castsi256_pd(_mm256_set1_epi64x(i64::MAX));
+            let t = _mm256_set1_pd(thr.unwrap_or(0.0));
+            let one = _mm256_set1_pd(1.0);
+            let chunks = x.chunks_exact(4);
+            let tail = chunks.remainder();
+            for c in chunks {
+                let v = _mm256_loadu_pd(c.as_ptr());
+                // max(v, acc): a NaN v leaves acc (NaN is skipped, as f64::max does).
+                mx = _mm256_max_pd(v, mx);
+                mn = _mm256_min_pd(v, mn);
+                s = _mm256_add_pd(s, v);
+                g = match thr {
+                    Some(_) => {
+                        let stuck = _mm256_cmp_pd::<_CMP_LT_OQ>(_mm256_and_pd(v, abs), t);
+                        _mm256_add_pd(g, _mm256_and_pd(stuck, one))
+                    }
+                    None => {
+                        let d = _mm256_sub_pd(v, m);
+                        _mm256_add_pd(g, _mm256_mul_pd(d, d))
+                    }
+                };
+            }
+            let mut lanes = [[0.0f64; 4]; 4];
+            _mm256_storeu_pd(lanes[0].as_mut_ptr(), mx);
+            _mm256_storeu_pd(lanes[1].as_mut_ptr(), mn);
+            _mm256_storeu_pd(lanes[2].as_mut_ptr(), s);
+            _mm256_storeu_pd(lanes[3].as_mut_ptr(), g);
+            let mut out = (
+                lanes[0].iter().copied().fold(f64::NEG_INFINITY, f64::max),
+                lanes[1].iter().copied().fold(f64::INFINITY, f64::min),
+                (lanes[2][0] + lanes[2][1]) + (lanes[2][2] + lanes[2][3]),
+                (lanes[3][0] + lanes[3][1]) + (lanes[3][2] + lanes[3][3]),
+            );
+            for &v in tail {
+                out.0 = if v > out.0 { v } else { out.0 };
+                out.1 = if v < out.1 { v } else { out.1 };
+                out.2 += v;
+                out.3 += match thr {
+                    Some(t) => (v.abs() < t) as u8 as f64,
+                    None => (v - mean) * (v - mean),
+                };
+            }
+            out
+        }
+        let n1 = d1p.len() as f64;
+        let n2 = d2.len() as f64;
+        let (d1_max, d1_min, d1_sum, stuck) = pass(d1p, 0.0, Some(stick_threshold));
+        let (d2_max, d2_min, d2_sum, d2_sq) = pass(d2, 0.0, None);
+        let mean = d2_sum / n2;
+        let (_, _, _, d2_ac) = pass(d2, mean, None);
+        let (tf_max, tf_min, _, _) = pass(tf, 0.0, None);
+        Reductions {
+            d1p: (d1_max, d1_min, d1_sum / n1),
+            d2: (d2_max, d2_min, mean),
+            tf: (tf_max, tf_min),
+            d2_rms: (d2_sq / n2).sqrt(),
+            d2_rms_ac: (d2_ac / n2).sqrt(),
+            stuck,
+        }
+    }
+
+    #[inline(always)]
+    fn of_generic(d1p: &[f64], d2: &[f64], tf: &[f64], stick_threshold: f64) -> Reductions {
+        let d1p_r = max_min_mean(d1p);
+        let d2_r = max_min_mean(d2);
+        let (tf_max, tf_min, _) = max_min_mean(tf);
+        let n = d2.len() as f64;
+        let mean = d2_r.2;
+        Reductions {
+            d1p: d1p_r,
+            d2: d2_r,
+            tf: (tf_max, tf_min),
+            d2_rms: (sum_of(d2, |v| v * v) / n).sqrt(),
+            d2_rms_ac: (sum_of(d2, |v| (v - mean) * (v - mean)) / n).sqrt(),
+            stuck: sum_of(d1p, |v| if v.abs() < stick_threshold { 1.0 } else { 0.0 }),
+        }
+    }
+}
+
 impl Summary {
     /// The columns from one period of samples and the harmonics of δ2.
     pub fn from_samples(
@@ -145,13 +265,14 @@ impl Summary {
         system: System,
         tp: f64,
     ) -> Summary {
-        let (d1p_max, d1p_min, d1p_mean) = max_min_mean(d1p);
-        let (d2_max, d2_min, d2_mean) = max_min_mean(d2);
-        let (tf_max, tf_min, _) = max_min_mean(tf);
-        let n = d2.len() as f64;
-        let d2_rms = (sum_of(d2, |v| v * v) / n).sqrt();
-        let d2_rms_ac = (sum_of(d2, |v| (v - d2_mean) * (v - d2_mean)) / n).sqrt();
-        let stuck = sum_of(d1p, |v| if v.abs() < stick_threshold { 1.0 } else { 0.0 });
+        let Reductions {
+            d1p: (d1p_max, d1p_min, d1p_mean),
+            d2: (d2_max, d2_min, d2_mean),
+            tf: (tf_max, tf_min),
+            d2_rms,
+            d2_rms_ac,
+            stuck,
+        } = Reductions::of(d1p, d2, tf, stick_threshold);
         let nh = (d2_coeffs.len() - 1) / 2;
         let mut d2_amp = Vec::with_capacity(nh + 1);
         d2_amp.push(d2_coeffs[0].abs());
@@ -329,4 +450,37 @@ pub fn samples_per_reversal(v: &[f64], law: &Law) -> Option<f64> {
     }
     // Width in v of the transition band, over the change of v per sample.
     steepest.map(|dv| 2.0 * 0.99f64.atanh() / sigma / dv.max(1e-300))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn vector_reductions_equal_the_plain_ones() {
+        // 256 samples (the paper's N) and lengths with a tail; extremes and the stuck count
+        // must be equal exactly, sums to rounding (another summation order: 1e-14 relative).
+        for n in [256usize, 255, 7, 1] {
+            let d1p: Vec<f64> = (0..n).map(|k| (0.37 * k as f64).sin() * 0.05).collect();
+            let d2: Vec<f64> = (0..n)
+                .map(|k| 0.5 + (0.11 * k as f64).cos() + 1e-3 * (k % 5) as f64)
+                .collect();
+            let tf: Vec<f64> = d1p.iter().map(|v| (50.0 * v).tanh()).collect();
+            let thr = 0.99f64.atanh() / 50.0;
+            let a = Reductions::of(&d1p, &d2, &tf, thr);
+            let b = Reductions::of_generic(&d1p, &d2, &tf, thr);
+            assert_eq!((a.d1p.0, a.d1p.1), (b.d1p.0, b.d1p.1));
+            assert_eq!((a.d2.0, a.d2.1), (b.d2.0, b.d2.1));
+            assert_eq!(a.tf, b.tf);
+            assert_eq!(a.stuck, b.stuck);
+            for (x, y) in [
+                (a.d1p.2, b.d1p.2),
+                (a.d2.2, b.d2.2),
+                (a.d2_rms, b.d2_rms),
+                (a.d2_rms_ac, b.d2_rms_ac),
+            ] {
+                assert!((x - y).abs() <= 1e-14 * (1.0 + y.abs()), "n = {n}: {x} vs {y}");
+            }
+        }
+    }
 }
