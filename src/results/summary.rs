@@ -479,7 +479,10 @@ mod tests {
                 (a.d2_rms, b.d2_rms),
                 (a.d2_rms_ac, b.d2_rms_ac),
             ] {
-                assert!((x - y).abs() <= 1e-14 * (1.0 + y.abs()), "n = {n}: {x} vs {y}");
+                assert!(
+                    (x - y).abs() <= 1e-14 * (1.0 + y.abs()),
+                    "n = {n}: {x} vs {y}"
+                );
             }
         }
     }
