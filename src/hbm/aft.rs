@@ -41,7 +41,26 @@ pub struct AftScratch {
 
 impl Aft {
     /// Plans for N samples; N must be even (the settings allow powers of two only).
+    ///
+    /// Plans are made once per N and process: every evaluator, Newton and column workspace
+    /// (one per thread and segment, several per sweep) shares them, since planning an FFT
+    /// costs as much as many transforms.
     pub fn new(samples: usize) -> Aft {
+        use std::collections::HashMap;
+        use std::sync::{Mutex, OnceLock};
+        static PLANS: OnceLock<Mutex<HashMap<usize, Aft>>> = OnceLock::new();
+        let plans = PLANS.get_or_init(|| Mutex::new(HashMap::new()));
+        // A poisoned lock only means another thread panicked while planning: plan afresh.
+        if let Ok(mut map) = plans.lock() {
+            return map
+                .entry(samples)
+                .or_insert_with(|| Aft::plan(samples))
+                .clone();
+        }
+        Aft::plan(samples)
+    }
+
+    fn plan(samples: usize) -> Aft {
         assert!(
             samples >= 2 && samples % 2 == 0,
             "the AFT needs an even number of samples, got {samples}"

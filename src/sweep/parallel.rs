@@ -47,25 +47,26 @@ impl SegmentOptions {
     }
 }
 
-/// Predicted Newton work of a fine point: pure-stick points (eq. 37) converge in about half
-/// the evaluations and factorisations of stick-slip ones (paper sweep: 3.2 evaluations and
-/// 1.0 LU per point in its pure-stick half, 5.8 and 2.5 in the other).
+/// Predicted Newton work of a fine point: pure-stick points (eq. 37) converge in fewer
+/// evaluations and factorisations than stick-slip ones. Measured on the paper sweep with the
+/// quadratic predictor (segment wall times of `bench` (b)): a stick-slip point costs 1.8
+/// pure-stick ones.
 fn fine_weight(stuck: bool) -> f64 {
     if stuck {
         1.0
     } else {
-        2.0
+        1.8
     }
 }
 
 /// Predicted work of the coarse pass per fine point it spans: cheap in pure stick (big steps
-/// converge at once), but 0.35-0.6 of the fine work in stick-slip, where coarse steps fail
-/// and are subdivided (measured on the paper sweep with strides 5-40).
+/// converge at once), but a good part of the fine work in stick-slip, where coarse steps fail
+/// and are subdivided (measured on the paper sweep, stride 20: 0.7 of a pure-stick point).
 fn coarse_weight(stuck: bool) -> f64 {
     if stuck {
         0.05
     } else {
-        0.8
+        0.7
     }
 }
 
