@@ -104,26 +104,57 @@ impl Law {
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 unsafe fn eval_slice_avx2(law: &Law, v: &[f64], f: &mut [f64], g: &mut [f64]) {
-    eval_slice_generic(law, v, f, g)
+    eval_slice_with::<Fused>(law, v, f, g)
+}
+
+fn eval_slice_generic(law: &Law, v: &[f64], f: &mut [f64], g: &mut [f64]) {
+    eval_slice_with::<Plain>(law, v, f, g)
+}
+
+/// a·b + c, rounded twice ([`Plain`]) or once ([`Fused`], a hardware FMA where the caller is
+/// built with it), so that one source serves both builds of the hot loops.
+pub trait MulAdd {
+    fn mul_add(a: f64, b: f64, c: f64) -> f64;
+}
+
+/// a·b + c with two roundings (no FMA instruction needed).
+pub struct Plain;
+
+impl MulAdd for Plain {
+    #[inline(always)]
+    fn mul_add(a: f64, b: f64, c: f64) -> f64 {
+        a * b + c
+    }
+}
+
+/// a·b + c with one rounding; only for code compiled with the `fma` target feature (elsewhere
+/// `f64::mul_add` is a library call).
+pub struct Fused;
+
+impl MulAdd for Fused {
+    #[inline(always)]
+    fn mul_add(a: f64, b: f64, c: f64) -> f64 {
+        a.mul_add(b, c)
+    }
 }
 
 #[inline(always)]
-fn eval_slice_generic(law: &Law, v: &[f64], f: &mut [f64], g: &mut [f64]) {
+fn eval_slice_with<A: MulAdd>(law: &Law, v: &[f64], f: &mut [f64], g: &mut [f64]) {
     let (f, g) = (&mut f[..v.len()], &mut g[..v.len()]);
     match *law {
         Law::Tanh { sigma } => {
             for ((&x, fo), go) in v.iter().zip(f.iter_mut()).zip(g.iter_mut()) {
-                let t = tanh_fast(sigma * x);
+                let t = tanh_with::<A>(sigma * x);
                 *fo = t;
-                *go = sigma * (1.0 - t * t);
+                *go = sigma * A::mul_add(-t, t, 1.0);
             }
         }
         Law::Decaying { sigma, mu_k, alpha } => {
             // The arithmetic of `eval`, with the law's numbers hoisted out of the loop.
             for ((&x, fo), go) in v.iter().zip(f.iter_mut()).zip(g.iter_mut()) {
-                let t = tanh_fast(sigma * x);
+                let t = tanh_with::<A>(sigma * x);
                 let e = exp_fast(-alpha * x.abs());
                 let m = mu_k + (1.0 - mu_k) * e;
                 let sgn = if x > 0.0 {
@@ -197,6 +228,13 @@ pub fn exp_fast(x: f64) -> f64 {
 /// zero, so no series branch is needed for small |x|. Saturates to ±1 (tanh 20 = 1 − 8e-18).
 #[inline(always)]
 pub fn tanh_fast(x: f64) -> f64 {
+    tanh_with::<Plain>(x)
+}
+
+/// [`tanh_fast`] with the multiply-adds of `A` (the FMA build rounds each once: within the
+/// same few ulps of libm, not bitwise equal to [`tanh_fast`]).
+#[inline(always)]
+pub fn tanh_with<A: MulAdd>(x: f64) -> f64 {
     const M2LOG2E: f64 = -2.0 * std::f64::consts::LOG2_E;
     // ln 2 split (fdlibm's bits) so that k·LN2_HI is exact for |k| < 2^20.
     const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
@@ -210,17 +248,19 @@ pub fn tanh_fast(x: f64) -> f64 {
     const C4: f64 = 1.0 / 792.0;
     const C5: f64 = 1.0 / 15_840.0;
     const C6: f64 = 1.0 / 665_280.0;
+    let fma = A::mul_add;
     let a = x.abs().min(20.0);
-    let y = a * M2LOG2E + SHIFTER;
+    let y = fma(a, M2LOG2E, SHIFTER);
     let kf = y - SHIFTER;
-    let r = (-2.0 * a - kf * LN2_HI) - kf * LN2_LO;
+    let r = fma(-kf, LN2_LO, fma(-kf, LN2_HI, -2.0 * a));
     let r2 = r * r;
-    let even = 1.0 + r2 * (C2 + r2 * (C4 + r2 * C6));
-    let odd = r * (C1 + r2 * (C3 + r2 * C5));
+    let even = fma(r2, fma(r2, fma(r2, C6, C4), C2), 1.0);
+    let odd = r * fma(r2, fma(r2, C5, C3), C1);
     // s = 2^k: k sits in the low bits of y; (k + 1023) << 52 is its biased exponent (k ≥ −58).
     let s = f64::from_bits(y.to_bits().wrapping_add(1023) << 52);
-    let t = ((1.0 - s) * even - (1.0 + s) * odd) / ((1.0 + s) * even - (1.0 - s) * odd);
-    t.copysign(x)
+    let num = fma(1.0 - s, even, -(1.0 + s) * odd);
+    let den = fma(1.0 + s, even, -(1.0 - s) * odd);
+    (num / den).copysign(x)
 }
 
 #[cfg(test)]
@@ -232,6 +272,16 @@ mod tests {
         for i in -4000..=4000 {
             let x = i as f64 * 0.01 + 0.000_37;
             let d = (tanh_fast(x) - x.tanh()).abs();
+            assert!(d < 4e-16 * (1.0 + x.tanh().abs()), "x = {x}: {d}");
+        }
+    }
+
+    #[test]
+    fn fused_tanh_matches_std() {
+        // The FMA form (as the AVX2 build runs it; here `f64::mul_add`, exact everywhere).
+        for i in -4000..=4000 {
+            let x = i as f64 * 0.01 + 0.000_37;
+            let d = (tanh_with::<Fused>(x) - x.tanh()).abs();
             assert!(d < 4e-16 * (1.0 + x.tanh().abs()), "x = {x}: {d}");
         }
     }
@@ -276,9 +326,21 @@ mod tests {
         for law in laws {
             let (mut f, mut g) = (vec![0.0; v.len()], vec![0.0; v.len()]);
             law.eval_slice(&v, &mut f, &mut g);
+            let slope_scale = v.iter().fold(0.0f64, |m, &x| m.max(law.eval(x).1.abs()));
             for k in 0..v.len() {
-                // Same arithmetic in both paths (no FMA contraction): bitwise equal.
-                assert_eq!((f[k], g[k]), law.eval(v[k]), "{law:?} at v = {}", v[k]);
+                // The same formulas; where the CPU has FMA the slice rounds each multiply-add
+                // once, so the two agree to a few ulps (4e-16 relative), not bitwise. The slope
+                // σ(1 − t²) of a saturated law has t within an ulp of 1 in either form, so
+                // its difference is up to 2σ ulps of 1 (here 1e-15 of the largest slope).
+                let (fe, ge) = law.eval(v[k]);
+                assert!(
+                    (f[k] - fe).abs() <= 4e-16 * (1.0 + fe.abs())
+                        && (g[k] - ge).abs() <= 4e-16 * (1.0 + ge.abs()) + 1e-15 * slope_scale,
+                    "{law:?} at v = {}: ({}, {}) vs ({fe}, {ge})",
+                    v[k],
+                    f[k],
+                    g[k]
+                );
             }
         }
     }

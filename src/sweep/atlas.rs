@@ -14,11 +14,10 @@
 use crate::error::{Error, InvalidInput, Result};
 use crate::eval::cpu::CpuEvaluator;
 use crate::eval::{BackendInfo, Evaluator, Point};
-use crate::hbm::aft::{Aft, AftScratch};
-use crate::model::{Law, Operators};
 use crate::newton::{Newton, NewtonStats, Solution};
 use crate::params::{FrictionKind, HbmSettings, OmegaRange, Params, System};
 use crate::results::npy::{self, Dtype};
+use crate::results::summary::SummaryWorkspace;
 use crate::results::write::{num, result_columns, temp_path, write_json};
 use crate::results::Summary;
 use crate::sweep::coarse_fine::{plan, single_point_evaluator, solve_batch, Segment, Tracker};
@@ -843,14 +842,14 @@ pub fn run_atlas(
         let summaries: Vec<Option<Summary>> = lanes
             .par_iter()
             .map_init(
-                || ColumnScratch::new(&settings),
+                || SummaryWorkspace::new(&settings),
                 |ws, lane| {
                     grid.iter()
                         .zip(&lane.cells)
                         .map(|(&w, c)| {
                             c.as_ref()
                                 .filter(|s| s.converged())
-                                .map(|s| ws.summary(&lane.params, w, &settings, &s.coeffs))
+                                .map(|s| ws.summary(&lane.params, w, &s.coeffs))
                         })
                         .collect::<Vec<_>>()
                 },
@@ -999,72 +998,6 @@ pub fn run_atlas(
     Ok(AtlasOutcome::Finished { counts, timings })
 }
 
-/// Reused buffers for the result columns of many cells: the same computation as
-/// [`Summary::from_coeffs`] (through [`crate::results::Waveforms::from_coeffs`]), without
-/// planning an FFT and allocating per cell. The atlas test pins the two to each other.
-struct ColumnScratch {
-    aft: Aft,
-    ws: AftScratch,
-    tmp: Vec<f64>,
-    c: Vec<f64>,
-    b: Vec<f64>,
-    v: Vec<f64>,
-    tf: Vec<f64>,
-    d1p: Vec<f64>,
-    d2: Vec<f64>,
-}
-
-impl ColumnScratch {
-    fn new(settings: &HbmSettings) -> Self {
-        let aft = Aft::new(settings.samples);
-        let ws = aft.scratch();
-        let (dim, n) = (settings.n_coeffs(), settings.samples);
-        ColumnScratch {
-            aft,
-            ws,
-            tmp: vec![0.0; dim],
-            c: vec![0.0; dim],
-            b: vec![0.0; dim],
-            v: vec![0.0; n],
-            tf: vec![0.0; n],
-            d1p: vec![0.0; n],
-            d2: vec![0.0; n],
-        }
-    }
-
-    fn summary(
-        &mut self,
-        params: &Params,
-        omega: f64,
-        settings: &HbmSettings,
-        coeffs: &[f64],
-    ) -> Summary {
-        let ops = Operators::new(params, omega, settings);
-        // v = Δ·P·a and T_f = f(v); c = Δ⁺ T_f.
-        Operators::apply(&ops.p, coeffs, &mut self.tmp);
-        self.aft.synthesize(&self.tmp, &mut self.v, &mut self.ws);
-        for (t, &x) in self.tf.iter_mut().zip(&self.v) {
-            *t = ops.law.force(x);
-        }
-        self.aft.analyze(&self.tf, &mut self.c, &mut self.ws);
-        // d1p = V·a; δ2 = S·a + T·c.
-        Operators::apply(&ops.d1p, coeffs, &mut self.tmp);
-        self.aft.synthesize(&self.tmp, &mut self.d1p, &mut self.ws);
-        Operators::apply(&ops.s, coeffs, &mut self.b);
-        Operators::apply_add(&ops.t, &self.c, &mut self.b);
-        self.aft.synthesize(&self.b, &mut self.d2, &mut self.ws);
-        Summary::from_samples(
-            &self.d1p,
-            &self.d2,
-            &self.tf,
-            &self.b,
-            Law::of(params).stick_threshold(),
-            params.system,
-            params.tp,
-        )
-    }
-}
-
 /// Appends [`num`]`(x)` without allocating: the same text as sweep.csv's numbers.
 fn push_num(out: &mut String, x: f64) {
     if x.is_finite() {
@@ -1082,10 +1015,13 @@ mod tests {
     use super::*;
 
     #[test]
-    fn columns_equal_summary_from_coeffs_for_every_system() {
-        // A pure function of (params, Ω, a): the reused-buffer form must be the same numbers.
+    fn columns_equal_the_waveform_reconstruction_for_every_system() {
+        // The atlas's columns (SummaryWorkspace: reused buffers, vector law) against the
+        // independent reconstruction of the waveforms (Waveforms::from_coeffs: fresh plans,
+        // the scalar law). The same formulas in other roundings (FMA, summation order):
+        // 1e-12 relative is round-off.
         let settings = HbmSettings::default();
-        let mut ws = ColumnScratch::new(&settings);
+        let mut ws = SummaryWorkspace::new(&settings);
         let coeffs: Vec<f64> = (0..settings.n_coeffs())
             .map(|i| ((i * 7919) % 13) as f64 * 0.05 - 0.3)
             .collect();
@@ -1097,9 +1033,15 @@ mod tests {
                     mu_k: 0.7,
                     ..Params::default()
                 };
-                let a = ws.summary(&p, 0.37, &settings, &coeffs);
-                let b = Summary::from_coeffs(&p, 0.37, &settings, &coeffs);
-                assert_eq!(a, b, "{system:?} {friction:?}");
+                let a = ws.summary(&p, 0.37, &coeffs);
+                let w = crate::results::Waveforms::from_coeffs(&p, 0.37, &settings, &coeffs);
+                let b = Summary::from_waveforms(&p, &w);
+                let (x, y) = (summary_numbers(&a, true), summary_numbers(&b, true));
+                for (k, (u, v)) in x.iter().zip(&y).enumerate() {
+                    let same =
+                        (u.is_nan() && v.is_nan()) || (u - v).abs() <= 1e-12 * (1.0 + v.abs());
+                    assert!(same, "{system:?} {friction:?}, column {k}: {u} vs {v}");
+                }
             }
         }
     }
