@@ -238,6 +238,19 @@ pub fn run(options: &BenchOptions) -> Result<BenchReport> {
             )
         })?);
     }
+    if options.wants("g") {
+        // (g): the same sweep with the Floquet columns of sweep.csv (stable, max_multiplier:
+        // Hill's method per point, issue 7), as `stickslip sweep` computes them by default.
+        workloads.push(all.install(|| {
+            measure(
+                "g",
+                &format!("paper sweep + Floquet columns (Hill), {threads} threads"),
+                threads,
+                repeats.min(5),
+                || sweep_with_stability(&cfg),
+            )
+        })?);
+    }
     let jacobian = options
         .wants("e")
         .then(|| one.install(|| jacobian_comparison(&cfg, if options.quick { 50 } else { 400 })));
@@ -420,6 +433,21 @@ pub fn sweep_with_columns(cfg: &SweepConfig, parallel: bool) -> Result<RunCount>
         result.points.iter().map(|p| columns(p, &mut ws)).collect()
     };
     std::hint::black_box(&summaries);
+    Ok(RunCount {
+        points: result.points.len(),
+        converged: result.converged(),
+        stats,
+    })
+}
+
+/// Workload (g): the sequential sweep of (a), then the stability columns of every point
+/// (Hill's method, the points in parallel), as the `sweep` command does by default.
+pub fn sweep_with_stability(cfg: &SweepConfig) -> Result<RunCount> {
+    let mut ev = CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics).sequential();
+    let (result, stats) = sweep::sweep_with_stats(&mut ev, cfg)?;
+    let (stability, _) =
+        crate::cli::continuation::grid_stability(&cfg.params, &cfg.settings, &result);
+    std::hint::black_box(&stability);
     Ok(RunCount {
         points: result.points.len(),
         converged: result.converged(),

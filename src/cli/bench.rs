@@ -21,7 +21,8 @@ pub struct BenchArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Run only these workloads, e.g. --only a,e (a: sweep 1 thread, b: all cores,
-    /// c: atlas, d: evaluator throughput, e: Jacobian forms, f: arclength against grid)
+    /// c: atlas, d: evaluator throughput, e: Jacobian forms, f: arclength against grid,
+    /// g: the sweep with its Floquet columns)
     #[arg(long, value_delimiter = ',')]
     pub only: Vec<String>,
     /// Timed repeats per workload (default: 9, the atlas 3; with --quick 3 and 1). More
@@ -35,10 +36,13 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         return Err(InvalidInput::new("threads", 0, "an integer >= 1").into());
     }
     for w in &args.only {
-        if !matches!(w.as_str(), "a" | "b" | "c" | "d" | "e" | "f") {
-            return Err(
-                InvalidInput::new("only", w, "a comma-separated list of a, b, c, d, e, f").into(),
-            );
+        if !matches!(w.as_str(), "a" | "b" | "c" | "d" | "e" | "f" | "g") {
+            return Err(InvalidInput::new(
+                "only",
+                w,
+                "a comma-separated list of a, b, c, d, e, f, g",
+            )
+            .into());
         }
     }
     if args.repeats == Some(0) {

@@ -10,6 +10,7 @@
 use super::case::Problem;
 use crate::error::InvalidInput;
 use crate::hbm::aft::Aft;
+use crate::params::{HbmSettings, Params};
 use crate::results::write::num;
 use crate::results::{Summary, Waveforms};
 use crate::stability::{self, Complex, Stability};
@@ -199,11 +200,11 @@ pub fn stability_cells(st: Option<&Stability>) -> [String; 2] {
 /// consecutive points of a branch (period doubling, Neimark–Sacker, a real multiplier through
 /// +1; folds are not seen on a grid: see `restarts`).
 pub fn grid_stability(
-    problem: &Problem,
+    params: &Params,
+    settings: &HbmSettings,
     result: &SweepResult,
 ) -> (Vec<Option<Stability>>, StabilityReport) {
-    let settings = problem.settings;
-    let params = problem.params;
+    let (params, settings) = (*params, *settings);
     let aft = Aft::new(settings.samples);
     let st: Vec<Option<Stability>> = result
         .points

@@ -296,7 +296,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         args.quiet,
     )?;
     let (stability, stability_report) = if arclength_settings.stability {
-        let (s, r) = cont::grid_stability(&problem, &result);
+        let (s, r) = cont::grid_stability(&problem.params, &problem.settings, &result);
         (Some(s), Some(r))
     } else {
         (None, None)
