@@ -46,7 +46,7 @@ use crate::eval::backend::{DEVICE_TOL, POLISH_MAX_STEPS};
 use crate::eval::cpu::CpuEvaluator;
 use crate::eval::{Batch, Evaluation, Evaluator, Point};
 use crate::hbm::aft::Aft;
-use crate::linalg::{lu_factor, lu_solve, norm};
+use crate::linalg::{lu_factor_strided, lu_solve_strided, norm, padded_stride};
 use crate::model::Operators;
 use crate::newton::{AssemblyScratch, Newton};
 use crate::params::{HbmSettings, OmegaRange, Params};
@@ -373,7 +373,7 @@ impl Host {
             aft,
             scratch,
             aft_ws,
-            big: vec![0.0; d1 * d1],
+            big: vec![0.0; d1 * padded_stride(d1)],
             piv: vec![0; d1],
             buf: vec![vec![0.0; settings.samples.max(d1)]; 4],
         }
@@ -453,24 +453,28 @@ impl Host {
         let mut ro = vec![0.0; dim];
         self.r_omega(params, &ops, a, omega, r, slopes, &mut ro);
         let j = self.scratch.jacobian(&self.aft, &ops, slopes);
+        // Rows of the padded stride, so that the AVX2 factorisation serves the bordered
+        // system too.
+        let ld = padded_stride(d1);
         for i in 0..dim {
-            self.big[i * d1..i * d1 + dim].copy_from_slice(&j[i * dim..(i + 1) * dim]);
-            self.big[i * d1 + dim] = ro[i];
+            self.big[i * ld..i * ld + dim].copy_from_slice(&j[i * dim..(i + 1) * dim]);
+            self.big[i * ld + dim] = ro[i];
         }
-        self.big[dim * d1..].copy_from_slice(row);
-        lu_factor(&mut self.big, d1, &mut self.piv)
+        self.big[dim * ld..dim * ld + d1].copy_from_slice(row);
+        lu_factor_strided(&mut self.big, d1, ld, &mut self.piv)
     }
 
     fn solve(&self, b: &[f64], x: &mut [f64]) {
-        lu_solve(&self.big, b.len(), &self.piv, b, x);
+        lu_solve_strided(&self.big, b.len(), padded_stride(b.len()), &self.piv, b, x);
     }
 
     /// The sign of the determinant of the factored matrix.
     fn det_sign(&self) -> f64 {
         let d1 = self.piv.len();
+        let ld = padded_stride(d1);
         let mut sign = 1.0;
         for i in 0..d1 {
-            if self.big[i * d1 + i] < 0.0 {
+            if self.big[i * ld + i] < 0.0 {
                 sign = -sign;
             }
         }
