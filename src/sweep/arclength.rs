@@ -524,12 +524,12 @@ impl Host {
             return None;
         }
         t.iter_mut().for_each(|x| *x /= nrm);
-        // The orientation of the curve at this point: sign det [J ∂R/∂Ω; (W²t)ᵀ].
-        let row: Vec<f64> = t.iter().zip(w2).map(|(t, w)| t * w).collect();
-        let r_copy = r.to_vec();
-        if !self.factor_bordered(params, &y[..dim], y[dim], &r_copy, slopes, &row) {
-            return Some((t, 0.0));
-        }
+        // The orientation of the curve at this point: sign det B' with B' = [J ∂R/∂Ω; (W²t)ᵀ].
+        // B' is B = [J ∂R/∂Ω; (W²·reference)ᵀ] (factored above) with its last row replaced,
+        // B' = B + e_n·(W²t − W²·reference)ᵀ, so by the matrix determinant lemma
+        // det B' = det B·(1 + (W²t − W²·reference)ᵀ·B⁻¹e_n). B⁻¹e_n is the raw tangent nrm·t,
+        // whose product with B's last row is 1, so the factor is (W²t)ᵀ·nrm·t = nrm > 0:
+        // sign det B' = sign det B, from the factors at hand (no second factorisation).
         Some((t, self.det_sign()))
     }
 }
