@@ -1,6 +1,7 @@
 //! Criterion benches of the hot kernels at the paper's sizes (nh = 12, N = 256): AFT, the
 //! friction law at the samples, the Jacobian assembly (fast form), the LU factor + solve and
-//! one full Newton step (residue + Jacobian + solve). Short by design; `stickslip bench` runs
+//! one full Newton step (residue + Jacobian + solve), and the sweep.csv columns of one point.
+//! Short by design; `stickslip bench` runs
 //! the end-to-end workloads.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
@@ -12,6 +13,7 @@ use stickslip::hbm::jacobian::{jacobian_direct, jacobian_fast_strided, jacobian_
 use stickslip::linalg::{lu_factor_strided, lu_solve_strided, padded_stride};
 use stickslip::model::Operators;
 use stickslip::newton::AssemblyScratch;
+use stickslip::results::summary::SummaryWorkspace;
 use stickslip::{HbmSettings, Params};
 
 struct Case {
@@ -97,6 +99,11 @@ fn kernels(c: &mut Criterion) {
             },
             BatchSize::SmallInput,
         )
+    });
+    let mut sws = SummaryWorkspace::new(&k.settings);
+    let params = Params::default();
+    c.bench_function("sweep.csv columns of one point (syntheses, law, projection)", |b| {
+        b.iter(|| sws.summary(&params, 0.3, black_box(&k.coeffs)))
     });
     let mut rws = ResidueScratch::new(&k.aft, nh);
     let mut asm = AssemblyScratch::new(&k.aft, nh);
