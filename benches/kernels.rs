@@ -102,9 +102,10 @@ fn kernels(c: &mut Criterion) {
     });
     let mut sws = SummaryWorkspace::new(&k.settings);
     let params = Params::default();
-    c.bench_function("sweep.csv columns of one point (syntheses, law, projection)", |b| {
-        b.iter(|| sws.summary(&params, 0.3, black_box(&k.coeffs)))
-    });
+    c.bench_function(
+        "sweep.csv columns of one point (syntheses, law, projection)",
+        |b| b.iter(|| sws.summary(&params, 0.3, black_box(&k.coeffs))),
+    );
     let mut rws = ResidueScratch::new(&k.aft, nh);
     let mut asm = AssemblyScratch::new(&k.aft, nh);
     let (mut r, mut s) = (vec![0.0; dim], vec![0.0; n]);

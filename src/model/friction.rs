@@ -277,6 +277,29 @@ mod tests {
     }
 
     #[test]
+    fn generic_slice_equals_eval() {
+        // The build that runs without AVX2 (the plain multiply-adds of `Law::eval`): bitwise.
+        let laws = [
+            Law::Tanh { sigma: 50.0 },
+            Law::Decaying {
+                sigma: 50.0,
+                mu_k: 0.9,
+                alpha: 2.0,
+            },
+            Law::Viscous { zeta1: 0.4 },
+            Law::Cubic { gamma: 0.1 },
+        ];
+        let v: Vec<f64> = (0..1001).map(|i| (i as f64 - 500.0) * 0.0013).collect();
+        for law in laws {
+            let (mut f, mut g) = (vec![0.0; v.len()], vec![0.0; v.len()]);
+            eval_slice_generic(&law, &v, &mut f, &mut g);
+            for k in 0..v.len() {
+                assert_eq!((f[k], g[k]), law.eval(v[k]), "{law:?} at v = {}", v[k]);
+            }
+        }
+    }
+
+    #[test]
     fn fused_tanh_matches_std() {
         // The FMA form (as the AVX2 build runs it; here `f64::mul_add`, exact everywhere).
         for i in -4000..=4000 {
