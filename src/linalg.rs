@@ -297,24 +297,29 @@ unsafe fn lu_solve_avx2(lu: &[f64], n: usize, ld: usize, piv: &[usize], b: &[f64
             0.0
         }
     };
-    for blk in 0..nb {
-        let r0 = 4 * blk;
+    // Rows r0..r0 + 4 times the unknowns in vectors `vectors`: four sums.
+    let block_dots = |r0: usize, vectors: std::ops::Range<usize>, x: &[f64]| -> [f64; 4] {
         let mut acc = [_mm256_setzero_pd(); 4];
         for (q, a) in acc.iter_mut().enumerate() {
             let p = row(r0 + q);
             if p.is_null() {
                 continue;
             }
-            for v in 0..blk {
+            for v in vectors.clone() {
                 *a = _mm256_fmadd_pd(
                     _mm256_loadu_pd(p.add(4 * v)),
-                    _mm256_loadu_pd(y.as_ptr().add(4 * v)),
+                    _mm256_loadu_pd(x.as_ptr().add(4 * v)),
                     *a,
                 );
             }
         }
         let mut t = [0.0f64; 4];
         _mm256_storeu_pd(t.as_mut_ptr(), hsum4(acc[0], acc[1], acc[2], acc[3]));
+        t
+    };
+    for blk in 0..nb {
+        let r0 = 4 * blk;
+        let mut t = block_dots(r0, 0..blk, &y);
         for (q, tq) in t.iter_mut().enumerate() {
             let i = r0 + q;
             *tq = if i < n { b[piv[i]] - *tq } else { 0.0 };
@@ -329,22 +334,7 @@ unsafe fn lu_solve_avx2(lu: &[f64], n: usize, ld: usize, piv: &[usize], b: &[f64
     }
     for blk in (0..nb).rev() {
         let r0 = 4 * blk;
-        let mut acc = [_mm256_setzero_pd(); 4];
-        for (q, a) in acc.iter_mut().enumerate() {
-            let p = row(r0 + q);
-            if p.is_null() {
-                continue;
-            }
-            for v in blk + 1..nb {
-                *a = _mm256_fmadd_pd(
-                    _mm256_loadu_pd(p.add(4 * v)),
-                    _mm256_loadu_pd(z.as_ptr().add(4 * v)),
-                    *a,
-                );
-            }
-        }
-        let mut t = [0.0f64; 4];
-        _mm256_storeu_pd(t.as_mut_ptr(), hsum4(acc[0], acc[1], acc[2], acc[3]));
+        let mut t = block_dots(r0, blk + 1..nb, &z);
         let d = |q: usize| {
             if r0 + q < n {
                 entry(r0 + q, r0 + q)

@@ -277,29 +277,6 @@ mod tests {
     }
 
     #[test]
-    fn generic_slice_equals_eval() {
-        // The build that runs without AVX2 (the plain multiply-adds of `Law::eval`): bitwise.
-        let laws = [
-            Law::Tanh { sigma: 50.0 },
-            Law::Decaying {
-                sigma: 50.0,
-                mu_k: 0.9,
-                alpha: 2.0,
-            },
-            Law::Viscous { zeta1: 0.4 },
-            Law::Cubic { gamma: 0.1 },
-        ];
-        let v: Vec<f64> = (0..1001).map(|i| (i as f64 - 500.0) * 0.0013).collect();
-        for law in laws {
-            let (mut f, mut g) = (vec![0.0; v.len()], vec![0.0; v.len()]);
-            eval_slice_generic(&law, &v, &mut f, &mut g);
-            for k in 0..v.len() {
-                assert_eq!((f[k], g[k]), law.eval(v[k]), "{law:?} at v = {}", v[k]);
-            }
-        }
-    }
-
-    #[test]
     fn fused_tanh_matches_std() {
         // The FMA form (as the AVX2 build runs it; here `f64::mul_add`, exact everywhere).
         for i in -4000..=4000 {
@@ -335,18 +312,17 @@ mod tests {
 
     #[test]
     fn eval_slice_equals_eval() {
-        let laws = [
-            Law::Tanh { sigma: 50.0 },
-            Law::Decaying {
-                sigma: 50.0,
-                mu_k: 0.9,
-                alpha: 2.0,
-            },
-            Law::Viscous { zeta1: 0.4 },
-            Law::Cubic { gamma: 0.1 },
-        ];
         let v: Vec<f64> = (0..1001).map(|i| (i as f64 - 500.0) * 0.0013).collect();
-        for law in laws {
+        // The build that runs without AVX2 has the plain multiply-adds of `Law::eval`: bitwise.
+        for law in test_laws() {
+            let (mut f, mut g) = (vec![0.0; v.len()], vec![0.0; v.len()]);
+            eval_slice_generic(&law, &v, &mut f, &mut g);
+            for k in 0..v.len() {
+                assert_eq!((f[k], g[k]), law.eval(v[k]), "{law:?} at v = {}", v[k]);
+            }
+        }
+        // The dispatched build (AVX2 + FMA where the CPU has them) to a few ulps.
+        for law in test_laws() {
             let (mut f, mut g) = (vec![0.0; v.len()], vec![0.0; v.len()]);
             law.eval_slice(&v, &mut f, &mut g);
             let slope_scale = v.iter().fold(0.0f64, |m, &x| m.max(law.eval(x).1.abs()));
@@ -368,9 +344,9 @@ mod tests {
         }
     }
 
-    #[test]
-    fn slopes_match_finite_differences() {
-        let laws = [
+    /// One law of each kind, at the paper's σ.
+    fn test_laws() -> [Law; 4] {
+        [
             Law::Tanh { sigma: 50.0 },
             Law::Decaying {
                 sigma: 50.0,
@@ -379,8 +355,12 @@ mod tests {
             },
             Law::Viscous { zeta1: 0.4 },
             Law::Cubic { gamma: 0.1 },
-        ];
-        for law in laws {
+        ]
+    }
+
+    #[test]
+    fn slopes_match_finite_differences() {
+        for law in test_laws() {
             for i in 1..200 {
                 let v = -1.0 + i as f64 * 0.0101;
                 let h = 1e-6;
