@@ -9,10 +9,12 @@
 //! - (a) the paper's sweep (Ω 1.0 → 0.12 step 0.002, nh = 12, N = 256, σ = 50) on one thread,
 //!   continuation and the sweep.csv columns included;
 //! - (b) the same on all cores with [`crate::sweep::parallel_segments`];
-//! - (c) the 441 × 81 (Ω × T_m) atlas as a lane-batched continuation: at each Ω all T_m lanes
-//!   go to [`Newton::solve`] as one batch (the path a batched atlas and the GPU use);
+//! - (c) the 441 × 81 (Ω × T_m) atlas through the atlas engine (`stickslip atlas`): the lanes
+//!   of a thread's share advance together, one Newton batch per Ω step, files written;
 //! - (d) the evaluator's batch throughput through the [`Evaluator`] trait;
-//! - (e) the friction Jacobian of eq. (27) as written against the fast form, same slopes.
+//! - (e) the friction Jacobian of eq. (27) as written against the fast form, same slopes;
+//! - (f) issue 7's check: arclength continuation against the grid sweep on the same span;
+//! - (g) the sweep of (a) with the Floquet columns (Hill's method per point), as `sweep` runs.
 
 use crate::error::{Error, Result};
 use crate::eval::backend::BackendKind;

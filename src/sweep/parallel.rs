@@ -4,7 +4,7 @@
 //! A coarse sequential pass walks the branch from its start with large steps and solves the
 //! first point of every segment; as soon as a segment's start is known the segment is handed
 //! to the thread pool, while the coarse pass goes on to the next start. Each segment then
-//! continues on the fine grid exactly as [`super::sweep`] does (secant predictor, retries,
+//! continues on the fine grid exactly as [`super::sweep`] does (its predictor, retries,
 //! subdivision), so the points agree with the sequential sweep to the Newton tolerance as
 //! long as the coarse pass stays on the same branch. A coarse step that fails does not cut
 //! the grid there: its segment is merged into the one before.
@@ -31,7 +31,7 @@ pub struct SegmentOptions {
     pub coarse_stride: usize,
 }
 
-/// The fewest fine points a segment is cut to: each segment restarts its secant predictor
+/// The fewest fine points a segment is cut to: each segment restarts its predictor
 /// (one predictor-less step), so very short segments waste work.
 pub const MIN_SEGMENT_POINTS: usize = 8;
 
