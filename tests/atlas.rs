@@ -3,7 +3,7 @@
 //! files, `--resume`, and bad `--vary` input refused before any output.
 
 use std::ops::ControlFlow;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use stickslip::eval::{Batch, Evaluation};
 use stickslip::model::Operators;
@@ -15,14 +15,11 @@ use stickslip::sweep::coarse_fine::{coarse_fine, CoarseFineConfig};
 use stickslip::sweep::{sweep, Direction, SweepConfig, SweepResult};
 use stickslip::*;
 
-fn stickslip() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_stickslip"))
-}
+mod problems;
+use problems::stickslip;
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("stickslip-atlas-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
+fn tmp(name: &str) -> std::path::PathBuf {
+    problems::scratch_dir("atlas", name)
 }
 
 /// The paper's driveline case with a small Ω × T_m plane (41 × 5).

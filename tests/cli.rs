@@ -1,16 +1,12 @@
 //! The command line: the paper's case end to end, and bad input refused before any work.
 
 use std::path::Path;
-use std::process::Command;
 
-fn stickslip() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_stickslip"))
-}
+mod problems;
+use problems::stickslip;
 
 fn tmp(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("stickslip-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
+    problems::scratch_dir("cli", name)
 }
 
 #[test]

@@ -4,7 +4,6 @@ mod problems;
 
 use problems::*;
 use stickslip::analytic::{den_hartog, linear_means, one_term::one_term, stick};
-use stickslip::eval::{Batch, Evaluation, Evaluator, Point};
 use stickslip::hbm::jacobian::jacobian_direct;
 use stickslip::model::Operators;
 use stickslip::newton::AssemblyScratch;
@@ -19,23 +18,7 @@ fn residue(
     s: &HbmSettings,
     a: &[f64],
 ) -> (Vec<f64>, Vec<f64>) {
-    let ops = [Operators::new(p, w, s)];
-    let pts = [Point {
-        omega: w,
-        params: *p,
-    }];
-    let mut out = Evaluation::default();
-    ev.evaluate(
-        &Batch {
-            settings: s,
-            points: &pts,
-            ops: &ops,
-            coeffs: a,
-        },
-        &mut out,
-    )
-    .unwrap();
-    (out.residues, out.slopes)
+    problems::evaluate_one(ev, p, w, s, a)
 }
 
 fn solve_at(p: &Params, w: f64, s: &HbmSettings) -> Solution {

@@ -6,7 +6,6 @@
 mod problems;
 
 use problems::all_models;
-use stickslip::eval::{Batch, Evaluation, Evaluator, Point};
 use stickslip::hbm::aft::Aft;
 use stickslip::hbm::jacobian::{
     jacobian_direct, jacobian_fast, jacobian_fast_strided, jacobian_scratch_len,
@@ -22,24 +21,8 @@ use stickslip::sweep::{
 use stickslip::{CpuEvaluator, HbmSettings, OmegaRange, Params};
 
 fn slopes_at(p: &Params, w: f64, s: &HbmSettings, a: &[f64]) -> Vec<f64> {
-    let pts = [Point {
-        omega: w,
-        params: *p,
-    }];
-    let ops = [Operators::new(p, w, s)];
     let mut ev = CpuEvaluator::new(s.samples, s.harmonics).sequential();
-    let mut out = Evaluation::default();
-    ev.evaluate(
-        &Batch {
-            settings: s,
-            points: &pts,
-            ops: &ops,
-            coeffs: a,
-        },
-        &mut out,
-    )
-    .unwrap();
-    out.slopes
+    problems::evaluate_one(&mut ev, p, w, s, a).1
 }
 
 /// The fast form, compact and padded (as Newton factors it in place), against eq. (27).
@@ -88,24 +71,9 @@ fn fast_jacobian_equals_direct_eq27_for_every_model_and_law() {
     }
 }
 
-/// The sweep.csv numbers of a point: every column of [`Summary`] that is a number.
+/// The sweep.csv numbers of a point (magnification where the summary has one).
 fn columns(s: &Summary) -> Vec<f64> {
-    let mut v = vec![
-        s.d1p_max,
-        s.d1p_min,
-        s.d1p_mean,
-        s.d2_max,
-        s.d2_min,
-        s.d2_mean,
-        s.d2_rms,
-        s.d2_rms_ac,
-        s.tf_max,
-        s.tf_min,
-        s.stick_fraction,
-    ];
-    v.extend(&s.d2_amp);
-    v.extend(s.magnification);
-    v
+    stickslip::results::write::result_numbers(s, s.magnification.is_some())
 }
 
 /// The optimised path (fast padded Jacobian, factorisation reuse, pooled buffers, summary

@@ -435,14 +435,11 @@ fn bad_input_is_refused_before_any_work() {
     assert_eq!(field(validate(&v).unwrap_err()), "limits.d2_rms");
 }
 
-fn stickslip() -> std::process::Command {
-    std::process::Command::new(env!("CARGO_BIN_EXE_stickslip"))
-}
+mod problems;
+use problems::stickslip;
 
 fn tmp(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("stickslip-time-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
+    problems::scratch_dir("time", name)
 }
 
 #[test]

@@ -170,6 +170,28 @@ impl Ctx<'_> {
     fn path(&self, name: &str) -> PathBuf {
         self.out.join(name)
     }
+    /// Adds every integrator's steady period at Ω = `w` to `th` (or says in `pending` why
+    /// one is missing) and writes `th` as `{id}_omega{w}.csv`; returns that file's name.
+    fn add_integrations(
+        &self,
+        id: &str,
+        p: &Params,
+        w: f64,
+        th: &mut TimeHistoryData,
+        pending: &mut Vec<String>,
+    ) -> Result<String> {
+        for ig in self.all {
+            match ig.steady_period(p, w) {
+                Some(Ok(s)) => th.series.push(s),
+                Some(Err(e)) => pending.push(format!("Ω = {w}: {}: {e}", ig.name())),
+                None => pending.push(self.pending_integration(&format!("Ω = {w}"))),
+            }
+        }
+        let csv = format!("{id}_omega{w}.csv");
+        write_atomic(&self.path(&csv), th.to_csv().as_bytes())?;
+        Ok(csv)
+    }
+
     fn pending_integration(&self, what: &str) -> String {
         format!(
             "{what}: the {} series are not drawn — the time-domain integrator (issue 5) is not \
@@ -654,16 +676,7 @@ fn fig_simplified_time(c: &Ctx, id: &str, title: &str) -> Result<FigureEntry> {
                 agrees: Some(false),
             });
         }
-        for ig in c.all {
-            match ig.steady_period(&p, w) {
-                Some(Ok(s)) => th.series.push(s),
-                Some(Err(e)) => pending.push(format!("Ω = {w}: {}: {e}", ig.name())),
-                None => pending.push(c.pending_integration(&format!("Ω = {w}"))),
-            }
-        }
-        let csv = format!("{id}_omega{w}.csv");
-        write_atomic(&c.path(&csv), th.to_csv().as_bytes())?;
-        files.push(csv);
+        files.push(c.add_integrations(id, &p, w, &mut th, &mut pending)?);
         datas.push(th);
     }
     let path = c.path(&format!("{id}.png"));
@@ -1023,16 +1036,7 @@ fn fig_time(
                 "{id}: the MHBM did not converge at Omega = {w}"
             )));
         }
-        for ig in c.all {
-            match ig.steady_period(&p, w) {
-                Some(Ok(s)) => th.series.push(s),
-                Some(Err(e)) => pending.push(format!("Ω = {w}: {}: {e}", ig.name())),
-                None => pending.push(c.pending_integration(&format!("Ω = {w}"))),
-            }
-        }
-        let csv = format!("{id}_omega{w}.csv");
-        write_atomic(&c.path(&csv), th.to_csv().as_bytes())?;
-        files.push(csv);
+        files.push(c.add_integrations(id, &p, w, &mut th, &mut pending)?);
         datas.push(th);
     }
     let path = c.path(&format!("{id}.png"));

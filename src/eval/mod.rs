@@ -41,6 +41,27 @@ impl Batch<'_> {
     pub fn is_empty(&self) -> bool {
         self.points.is_empty()
     }
+
+    /// That there is one row of 2nh + 1 coefficients and one operator set per point: what
+    /// every evaluator checks before any work.
+    pub fn check_lengths(&self) -> crate::error::Result<()> {
+        let dim = self.settings.n_coeffs();
+        if self.coeffs.len() != self.len() * dim {
+            return Err(crate::error::Error::WrongLength {
+                what: "batch coefficients",
+                expected: self.len() * dim,
+                found: self.coeffs.len(),
+            });
+        }
+        if self.ops.len() != self.len() {
+            return Err(crate::error::Error::WrongLength {
+                what: "batch operators",
+                expected: self.len(),
+                found: self.ops.len(),
+            });
+        }
+        Ok(())
+    }
 }
 
 /// What an evaluator returns for a batch. Buffers are reused between calls.

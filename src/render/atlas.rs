@@ -4,7 +4,7 @@
 
 use super::colormap::{ColorScale, MISSING};
 use super::data::AtlasData;
-use super::harmonic_map::cell_edges;
+use super::harmonic_map::{cell_edges, draw_map_guides};
 use super::{perr, render_png, style, Area, PanelMap, RenderInfo};
 use crate::analytic::stick::stick_boundary;
 use crate::error::{InvalidInput, Result};
@@ -127,26 +127,7 @@ pub fn draw(
             Rectangle::new([(we[i], ve[j]), (we[i + 1], ve[j + 1])], c.filled())
         }))
         .map_err(perr)?;
-    for n in super::omega_plot::Annotations::guides_in(x0, x1) {
-        let w = 1.0 / n as f64;
-        chart
-            .draw_series(DashedLineSeries::new(
-                vec![(w, y0), (w, y1)],
-                6,
-                6,
-                WHITE.mix(0.75).stroke_width(1),
-            ))
-            .map_err(perr)?;
-        chart
-            .draw_series(std::iter::once(Text::new(
-                format!("1/{n}"),
-                (w, y1),
-                (style::FONT, style::LEGEND_SIZE - 3)
-                    .into_font()
-                    .color(&WHITE),
-            )))
-            .map_err(perr)?;
-    }
+    draw_map_guides(&mut chart, (x0, x1), (y0, y1), 0.75, true)?;
     if let Some(p) = params {
         let pts = boundary_points(
             p,

@@ -147,17 +147,7 @@ pub fn draw_heat(area: &Area, m: &HarmonicMap, title: &str, log: bool) -> Result
         }))
         .map_err(perr)?;
     // Ω = 1/n guides, thin and light so the cells stay readable.
-    for n in super::omega_plot::Annotations::guides_in(x0, x1) {
-        let w = 1.0 / n as f64;
-        chart
-            .draw_series(DashedLineSeries::new(
-                vec![(w, y0), (w, y1)],
-                6,
-                6,
-                WHITE.mix(0.7).stroke_width(1),
-            ))
-            .map_err(perr)?;
-    }
+    draw_map_guides(&mut chart, (x0, x1), (y0, y1), 0.7, false)?;
     let label = if log { "|b_n| (log scale)" } else { "|b_n|" };
     scale.draw_bar(&bar, label)?;
     let coord = chart.as_coord_spec().clone();
@@ -312,4 +302,43 @@ pub fn sweep_following(d: &SweepData, rows: &[usize]) -> Vec<usize> {
     }
     kept.sort_by(|&a, &b| d.omega[a].total_cmp(&d.omega[b]));
     kept
+}
+
+/// The Ω = 1/n guides over a colour map: dashed white lines of opacity `alpha` across
+/// y0..y1, labelled "1/n" at the top where `labelled`. Shared by the harmonic map and the
+/// atlas map.
+pub(super) fn draw_map_guides<DB: DrawingBackend>(
+    chart: &mut ChartContext<
+        '_,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+    alpha: f64,
+    labelled: bool,
+) -> Result<()> {
+    for n in super::omega_plot::Annotations::guides_in(x0, x1) {
+        let w = 1.0 / n as f64;
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(w, y0), (w, y1)],
+                6,
+                6,
+                WHITE.mix(alpha).stroke_width(1),
+            ))
+            .map_err(perr)?;
+        if labelled {
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    format!("1/{n}"),
+                    (w, y1),
+                    (style::FONT, style::LEGEND_SIZE - 3)
+                        .into_font()
+                        .color(&WHITE),
+                )))
+                .map_err(perr)?;
+        }
+    }
+    Ok(())
 }

@@ -27,7 +27,7 @@ use crate::linalg::norm;
 use crate::newton::{Newton, Solution};
 use crate::params::Params;
 use crate::sweep::{
-    robust_start, Branch, Direction, StartInfo, SweepConfig, SweepPoint, SweepResult,
+    robust_start, solve_one, Branch, Direction, StartInfo, SweepConfig, SweepPoint, SweepResult,
 };
 use serde::Serialize;
 use std::time::Instant;
@@ -89,21 +89,6 @@ pub fn plan(direction: Direction, grid: &[f64], params: &Params) -> Vec<Segment>
             }
         }
     }
-}
-
-/// Solves one point from one guess.
-pub fn solve_one(
-    newton: &mut Newton,
-    ev: &mut dyn Evaluator,
-    params: &Params,
-    omega: f64,
-    guess: &[f64],
-) -> Result<Solution> {
-    let pt = [Point {
-        omega,
-        params: *params,
-    }];
-    Ok(newton.solve(ev, &pt, guess)?.remove(0))
 }
 
 /// One Newton batch on `ev`. A single-precision (device) evaluator solves with ε raised to

@@ -128,7 +128,7 @@ pub struct SweepConfig {
 }
 
 /// Solves one point from one guess.
-fn solve_one(
+pub(crate) fn solve_one(
     newton: &mut Newton,
     ev: &mut dyn Evaluator,
     params: &Params,

@@ -1,7 +1,51 @@
 //! The library of test problems, each with its reference, shared by the tests (and benches).
 #![allow(dead_code)]
 
+use std::path::PathBuf;
+use std::process::Command;
+use stickslip::eval::{Batch, Evaluation, Evaluator, Point};
+use stickslip::model::Operators;
 use stickslip::params::{FrictionKind, HbmSettings, OmegaRange, Params, System};
+
+/// R and ∂f/∂v at the samples for one point (p, Ω = w, coefficients a) through `ev`.
+pub fn evaluate_one(
+    ev: &mut dyn Evaluator,
+    p: &Params,
+    w: f64,
+    s: &HbmSettings,
+    a: &[f64],
+) -> (Vec<f64>, Vec<f64>) {
+    let ops = [Operators::new(p, w, s)];
+    let pts = [Point {
+        omega: w,
+        params: *p,
+    }];
+    let mut out = Evaluation::default();
+    ev.evaluate(
+        &Batch {
+            settings: s,
+            points: &pts,
+            ops: &ops,
+            coeffs: a,
+        },
+        &mut out,
+    )
+    .unwrap();
+    (out.residues, out.slopes)
+}
+
+/// The `stickslip` binary of this build.
+pub fn stickslip() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_stickslip"))
+}
+
+/// An empty scratch directory for one test, `stickslip-{suite}-{pid}-{name}` under the system's
+/// temp dir (whatever an earlier run left there is removed).
+pub fn scratch_dir(suite: &str, name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("stickslip-{suite}-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
 
 /// The paper's driveline case (Table 1, Fig. 12): I1 = 10, ζ = 0.02, T_m = 0.5, T_p = 1.5, σ = 50.
 pub fn paper_case() -> (Params, HbmSettings, OmegaRange) {

@@ -4,7 +4,7 @@
 pub mod residue;
 
 use super::{BackendInfo, Batch, Evaluation, Evaluator};
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::hbm::aft::Aft;
 use rayon::prelude::*;
 pub use residue::{residue, ResidueScratch};
@@ -62,20 +62,7 @@ impl Evaluator for CpuEvaluator {
             self.aft = Aft::new(n);
             self.scratch = ResidueScratch::new(&self.aft, settings.harmonics);
         }
-        if batch.coeffs.len() != batch.len() * dim {
-            return Err(Error::WrongLength {
-                what: "batch coefficients",
-                expected: batch.len() * dim,
-                found: batch.coeffs.len(),
-            });
-        }
-        if batch.ops.len() != batch.len() {
-            return Err(Error::WrongLength {
-                what: "batch operators",
-                expected: batch.len(),
-                found: batch.ops.len(),
-            });
-        }
+        batch.check_lengths()?;
         out.resize(batch.len(), settings);
         if !self.parallel || batch.len() < PARALLEL_THRESHOLD {
             for i in 0..batch.len() {

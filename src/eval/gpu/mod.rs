@@ -593,7 +593,6 @@ impl GpuEvaluator {
     fn prepare(&mut self, batch: &Batch, out: &mut Evaluation) -> Result<()> {
         self.check_device()?;
         let settings = batch.settings;
-        let dim = settings.n_coeffs();
         if settings.samples > MAX_SAMPLES || !settings.samples.is_power_of_two() {
             return Err(Error::Invalid(crate::error::InvalidInput::new(
                 "samples",
@@ -601,20 +600,7 @@ impl GpuEvaluator {
                 format!("a power of two <= {MAX_SAMPLES} on the GPU backend (or --backend cpu)"),
             )));
         }
-        if batch.coeffs.len() != batch.len() * dim {
-            return Err(Error::WrongLength {
-                what: "batch coefficients",
-                expected: batch.len() * dim,
-                found: batch.coeffs.len(),
-            });
-        }
-        if batch.ops.len() != batch.len() {
-            return Err(Error::WrongLength {
-                what: "batch operators",
-                expected: batch.len(),
-                found: batch.ops.len(),
-            });
-        }
+        batch.check_lengths()?;
         out.resize(batch.len(), settings);
         if !batch.is_empty() {
             self.ensure_pipeline(settings.harmonics, settings.samples)?;
