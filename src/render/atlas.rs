@@ -162,16 +162,13 @@ pub fn draw(
         if log { ", log scale" } else { "" }
     );
     scale.draw_bar(&bar, &label)?;
-    let coord = chart.as_coord_spec().clone();
-    let (l, b) = coord.translate(&(x0, y0));
-    let (r, t) = coord.translate(&(x1, y1));
-    Ok(PanelMap {
-        x_range: (x0, x1),
-        y_range: (y0, y1),
-        log_x: false,
-        log_y: false,
-        pixels: (l, t, r, b),
-    })
+    Ok(PanelMap::of_coord(
+        chart.as_coord_spec(),
+        (x0, x1),
+        (y0, y1),
+        false,
+        false,
+    ))
 }
 
 pub fn render(

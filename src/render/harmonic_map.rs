@@ -150,16 +150,13 @@ pub fn draw_heat(area: &Area, m: &HarmonicMap, title: &str, log: bool) -> Result
     draw_map_guides(&mut chart, (x0, x1), (y0, y1), 0.7, false)?;
     let label = if log { "|b_n| (log scale)" } else { "|b_n|" };
     scale.draw_bar(&bar, label)?;
-    let coord = chart.as_coord_spec().clone();
-    let (l, b) = coord.translate(&(x0, y0));
-    let (r, t) = coord.translate(&(x1, y1));
-    Ok(PanelMap {
-        x_range: (x0, x1),
-        y_range: (y0, y1),
-        log_x: false,
-        log_y: false,
-        pixels: (l, t, r, b),
-    })
+    Ok(PanelMap::of_coord(
+        chart.as_coord_spec(),
+        (x0, x1),
+        (y0, y1),
+        false,
+        false,
+    ))
 }
 
 pub fn render_heat(path: &Path, m: &HarmonicMap, title: &str, log: bool) -> Result<RenderInfo> {

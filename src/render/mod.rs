@@ -35,6 +35,7 @@ pub use omega_plot::{Annotations, Curve, CurveStyle};
 
 use crate::error::{Error, Result};
 use crate::results::write::write_atomic;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -55,6 +56,26 @@ pub struct PanelMap {
 }
 
 impl PanelMap {
+    /// The map of a chart whose drawn axes span `x_range` × `y_range` (already log10 where
+    /// `log_x`/`log_y`), from its coordinate spec.
+    pub(crate) fn of_coord(
+        coord: &Cartesian2d<RangedCoordf64, RangedCoordf64>,
+        x_range: (f64, f64),
+        y_range: (f64, f64),
+        log_x: bool,
+        log_y: bool,
+    ) -> PanelMap {
+        let (l, b) = coord.translate(&(x_range.0, y_range.0));
+        let (r, t) = coord.translate(&(x_range.1, y_range.1));
+        PanelMap {
+            x_range,
+            y_range,
+            log_x,
+            log_y,
+            pixels: (l, t, r, b),
+        }
+    }
+
     /// The pixel of a data point (x, y), or None when it lies outside the axes.
     pub fn to_pixel(&self, x: f64, y: f64) -> Option<(i32, i32)> {
         let tx = if self.log_x { x.log10() } else { x };

@@ -997,17 +997,7 @@ pub fn draw(area: &Area, plot: &OmegaPlot) -> Result<PanelMap> {
         .draw()
         .map_err(perr)?;
 
-    let (l, b) = coord.translate(&(x0, y0));
-    let (r, t) = coord.translate(&(x1, y1));
-    let (ox, oy) = area.get_base_pixel();
-    let _ = (ox, oy);
-    Ok(PanelMap {
-        x_range: (x0, x1),
-        y_range: (y0, y1),
-        log_x: false,
-        log_y: log,
-        pixels: (l, t, r, b),
-    })
+    Ok(PanelMap::of_coord(&coord, (x0, x1), (y0, y1), false, log))
 }
 
 fn peak_style(k: &PeakKind) -> (RGBColor, Marker) {

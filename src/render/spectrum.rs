@@ -148,16 +148,13 @@ pub fn draw_bars(area: &Area, d: &TimeHistoryData, n_max: usize, title: &str) ->
         .border_style(RGBColor(120, 120, 120))
         .draw()
         .map_err(perr)?;
-    let coord = chart.as_coord_spec().clone();
-    let (l, b) = coord.translate(&(x0, 0.0));
-    let (r, t) = coord.translate(&(x1, top));
-    Ok(PanelMap {
-        x_range: (x0, x1),
-        y_range: (0.0, top),
-        log_x: false,
-        log_y: false,
-        pixels: (l, t, r, b),
-    })
+    Ok(PanelMap::of_coord(
+        chart.as_coord_spec(),
+        (x0, x1),
+        (0.0, top),
+        false,
+        false,
+    ))
 }
 
 /// Draws δ2 over the last period (top) and its spectrum (bottom).
