@@ -27,7 +27,7 @@ use crate::newton::NewtonStats;
 use crate::params::{HbmSettings, OmegaRange, Params};
 use crate::results::summary::{Summary, SummaryWorkspace};
 use crate::sweep::atlas::{run_atlas, AtlasConfig, AtlasOutcome, Vary};
-use crate::sweep::{self, parallel_segments_with_stats, Direction, SegmentOptions, SweepConfig};
+use crate::sweep::{self, parallel_segments_with_work, Direction, SegmentOptions, SweepConfig};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -89,6 +89,10 @@ pub struct Workload {
     /// Smallest and largest repeat, for the spread.
     pub min_ms: f64,
     pub max_ms: f64,
+    /// The first and third quartiles of the repeats: on a noisy machine the spread of the
+    /// middle half says how far the median can be trusted.
+    pub q1_ms: f64,
+    pub q3_ms: f64,
     /// Median CPU time of one repeat (all threads of the process). On a loaded machine this
     /// is steadier than the wall time; on one thread it is the work itself.
     pub cpu_median_ms: f64,
@@ -313,6 +317,7 @@ fn measure(
         cpu.push(cpu_seconds() - c);
     }
     let med = median(&mut times.clone());
+    let (q1, q3) = quartiles(&times);
     let cpu_med = median(&mut cpu);
     let conv = count.converged.max(1) as f64;
     let s = count.stats;
@@ -333,6 +338,8 @@ fn measure(
         cpu_us_per_point: cpu_med * 1e6 / count.converged.max(1) as f64,
         min_ms: times.iter().cloned().fold(f64::INFINITY, f64::min) * 1e3,
         max_ms: times.iter().cloned().fold(0.0, f64::max) * 1e3,
+        q1_ms: q1 * 1e3,
+        q3_ms: q3 * 1e3,
     })
 }
 
@@ -351,6 +358,20 @@ pub fn cpu_seconds() -> f64 {
         }
     }
     f64::NAN
+}
+
+/// The first and third quartiles (the medians of the lower and upper halves).
+fn quartiles(x: &[f64]) -> (f64, f64) {
+    let mut sorted = x.to_vec();
+    sorted.sort_by(|a, b| a.total_cmp(b));
+    let n = sorted.len();
+    if n < 2 {
+        let m = median(&mut sorted);
+        return (m, m);
+    }
+    let half = n / 2;
+    let q1 = median(&mut sorted[..half]);
+    (q1, median(&mut sorted[n - half..]))
 }
 
 fn median(x: &mut [f64]) -> f64 {
@@ -398,41 +419,49 @@ pub fn arclength_only(cfg: &SweepConfig) -> Result<RunCount> {
     })
 }
 
-/// The sweep of (a)/(b) with the sweep.csv columns of every converged point.
-pub fn sweep_with_columns(cfg: &SweepConfig, parallel: bool) -> Result<RunCount> {
-    let (result, stats) = if parallel {
-        parallel_segments_with_stats(cfg, SegmentOptions::for_current_pool(), || {
-            Ok(CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics).sequential())
-        })?
-    } else {
-        let mut ev = CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics).sequential();
-        sweep::sweep_with_stats(&mut ev, cfg)?
-    };
-    let columns = |p: &sweep::SweepPoint, ws: &mut SummaryWorkspace| {
+/// The sweep.csv columns of a converged point, as [`crate::sweep::PointWork`] for the
+/// parallel sweep (each segment computes its own points' columns).
+struct Columns<'a> {
+    cfg: &'a SweepConfig,
+}
+
+impl crate::sweep::PointWork for Columns<'_> {
+    type Workspace = SummaryWorkspace;
+    type Output = Option<Summary>;
+    fn workspace(&self) -> SummaryWorkspace {
+        SummaryWorkspace::new(&self.cfg.settings)
+    }
+    fn run(&self, ws: &mut SummaryWorkspace, p: &sweep::SweepPoint) -> Option<Summary> {
         p.solution
             .converged()
-            .then(|| ws.summary(&cfg.params, p.omega, &p.solution.coeffs))
-    };
-    let summaries: Vec<Option<Summary>> = if parallel {
-        use rayon::prelude::*;
-        // One workspace (FFT plans) per thread's share, not per rayon split.
-        let share = result
-            .points
-            .len()
-            .div_ceil(rayon::current_num_threads().max(1))
-            .max(1);
-        let parts: Vec<Vec<Option<Summary>>> = result
-            .points
-            .par_chunks(share)
-            .map(|chunk| {
-                let mut ws = SummaryWorkspace::new(&cfg.settings);
-                chunk.iter().map(|p| columns(p, &mut ws)).collect()
-            })
-            .collect();
-        parts.concat()
+            .then(|| ws.summary(&self.cfg.params, p.omega, &p.solution.coeffs))
+    }
+    /// 1.6 µs per point against 5.3 µs per pure-stick solve (segment times of `bench` (b),
+    /// 2026-12-14).
+    fn weight(&self) -> f64 {
+        0.3
+    }
+}
+
+/// The sweep of (a)/(b) with the sweep.csv columns of every converged point.
+pub fn sweep_with_columns(cfg: &SweepConfig, parallel: bool) -> Result<RunCount> {
+    use crate::sweep::PointWork;
+    let work = Columns { cfg };
+    let (result, summaries, stats) = if parallel {
+        let (result, summaries, report) = parallel_segments_with_work(
+            cfg,
+            SegmentOptions::for_current_pool(),
+            || Ok(CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics).sequential()),
+            &work,
+        )?;
+        (result, summaries, report.stats)
     } else {
-        let mut ws = SummaryWorkspace::new(&cfg.settings);
-        result.points.iter().map(|p| columns(p, &mut ws)).collect()
+        let mut ev = CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics).sequential();
+        let (result, stats) = sweep::sweep_with_stats(&mut ev, cfg)?;
+        let mut ws = work.workspace();
+        let summaries: Vec<Option<Summary>> =
+            result.points.iter().map(|p| work.run(&mut ws, p)).collect();
+        (result, summaries, stats)
     };
     std::hint::black_box(&summaries);
     Ok(RunCount {
@@ -640,7 +669,7 @@ impl BenchReport {
         );
         let _ = writeln!(
             s,
-            "{:<3} {:<52} {:>7} {:>10} {:>9} {:>10} {:>9} {:>6} {:>6} {:>9}",
+            "{:<3} {:<52} {:>7} {:>10} {:>9} {:>10} {:>9} {:>6} {:>6} {:>9} {:>15}",
             "",
             "workload",
             "threads",
@@ -650,12 +679,13 @@ impl BenchReport {
             "cpu us/pt",
             "its/pt",
             "LU/pt",
-            "median ms"
+            "median ms",
+            "q1-q3 ms"
         );
         for w in &self.workloads {
             let _ = writeln!(
                 s,
-                "({}) {:<52} {:>7} {:>10} {:>9.2} {:>10.0} {:>9.2} {:>6.2} {:>6.2} {:>9.2}",
+                "({}) {:<52} {:>7} {:>10} {:>9.2} {:>10.0} {:>9.2} {:>6.2} {:>6.2} {:>9.2} {:>15}",
                 w.id,
                 w.name,
                 w.threads,
@@ -666,6 +696,17 @@ impl BenchReport {
                 w.iterations_per_point,
                 w.factorizations_per_point,
                 w.median_ms,
+                format!("{:.2}-{:.2}", w.q1_ms, w.q3_ms),
+            );
+        }
+        let by_id = |id: &str| self.workloads.iter().find(|w| w.id == id);
+        if let (Some(a), Some(b)) = (by_id("a"), by_id("b")) {
+            let _ = writeln!(
+                s,
+                "(a) / (b): {:.2}x on {} threads, medians (issue 6 asks >= 1.8x on 2 cores); fastest repeats {:.2}x",
+                a.median_ms / b.median_ms,
+                b.threads,
+                a.min_ms / b.min_ms
             );
         }
         let f: Vec<&Workload> = self.workloads.iter().filter(|w| w.id == "f").collect();

@@ -15,8 +15,8 @@ use stickslip::model::Operators;
 use stickslip::newton::{JacobianForm, Newton};
 use stickslip::results::summary::{Summary, SummaryWorkspace, Waveforms};
 use stickslip::sweep::{
-    parallel_segments, sweep, sweep_with_newton, Direction, SegmentOptions, SweepConfig,
-    SweepResult,
+    parallel_segments, parallel_segments_with_work, sweep, sweep_with_newton, Direction, NoWork,
+    SegmentOptions, SweepConfig, SweepResult,
 };
 use stickslip::{CpuEvaluator, HbmSettings, OmegaRange, Params};
 
@@ -191,6 +191,71 @@ fn parallel_segments_agree_with_the_sequential_sweep() {
             );
         }
     }
+}
+
+/// Parallel segments where the response is multi-valued: the hardening Duffing oscillator's
+/// jump (γ = 0.1, F = 0.1, ζ = 0.02; the up sweep rides the resonant branch to its fold near
+/// Ω = 1.16, the down sweep the other one). Cut anywhere, the segments' scout may find the
+/// other branch at a cut; each segment's start is checked against the point the segment
+/// before reaches there, so the result is still the sequential sweep's, point by point.
+#[test]
+fn parallel_segments_follow_the_sequential_branch_through_a_hysteresis() {
+    let params = Params {
+        system: stickslip::params::System::Duffing,
+        force: 0.1,
+        ..Default::default()
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    // nh = 12: the scout walks a reduced problem (nh = 4); nh = 1: too small to reduce, the
+    // scout takes full-size coarse steps.
+    let cases = [HbmSettings::default(), HbmSettings::new(1, 16).unwrap()];
+    let mut redone = 0;
+    for (settings, direction) in cases
+        .into_iter()
+        .flat_map(|s| [(s, Direction::Up), (s, Direction::Down)])
+    {
+        let cfg = SweepConfig {
+            params,
+            settings,
+            range: OmegaRange::new(0.8, 1.6, 0.004).unwrap(),
+            direction,
+        };
+        let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics).sequential();
+        let sequential = sweep(&mut ev, &cfg).unwrap();
+        for (segments, coarse_stride) in
+            [(2, 20), (3, 9), (6, 20), (12, 5), (4, 64), (8, 64), (5, 33)]
+        {
+            let (parallel, _, report) = pool.install(|| {
+                parallel_segments_with_work(
+                    &cfg,
+                    SegmentOptions {
+                        segments,
+                        coarse_stride,
+                    },
+                    || Ok(CpuEvaluator::new(settings.samples, settings.harmonics).sequential()),
+                    &NoWork,
+                )
+                .unwrap()
+            });
+            let what = format!(
+                "nh = {}, {direction:?}, {segments} segments, stride {coarse_stride}",
+                settings.harmonics
+            );
+            assert_same_sweep(&parallel, &sequential, &what);
+            // The branch was cut (the cuts may merge a short last piece).
+            assert!(
+                (2..=segments).contains(&report.segments),
+                "{what}: {report:?}"
+            );
+            redone += report.redone;
+        }
+    }
+    // Some cuts fall where a segment's start is not the solution the sequential sweep reaches
+    // (after its failed points at the fold): those segments were redone, and still agree.
+    assert!(redone > 0, "the check never fired");
 }
 
 /// The atlas of `bench` (c) (the atlas engine on the CPU backend, lanes dealt to threads)

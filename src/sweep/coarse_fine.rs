@@ -148,6 +148,11 @@ impl Tracker {
         }
     }
 
+    /// The last converged (Ω, a) of the leg.
+    pub fn last(&self) -> Option<(f64, &[f64])> {
+        self.history.last().map(|(w, a)| (*w, a.as_slice()))
+    }
+
     /// True once a point of the leg has converged (the predictor exists).
     pub fn has_last(&self) -> bool {
         !self.history.is_empty()

@@ -18,7 +18,10 @@ use crate::params::{FrictionKind, HbmSettings, OmegaRange, Params, System};
 use serde::Serialize;
 
 mod parallel;
-pub use parallel::{parallel_segments, parallel_segments_with_stats, SegmentOptions};
+pub use parallel::{
+    parallel_segments, parallel_segments_with_stats, parallel_segments_with_work, NoWork,
+    PointWork, SegmentOptions, SegmentReport,
+};
 
 /// The order in which the grid is swept.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -267,7 +270,33 @@ pub fn continue_branch(
         solution: start,
         restarted: false,
     });
-    for &w in &grid[1..] {
+    continue_tracker(
+        newton,
+        ev,
+        params,
+        &grid[1..],
+        &mut tracker,
+        branch,
+        subdivided,
+        &mut out,
+    )?;
+    Ok(out)
+}
+
+/// The steps of [`continue_branch`] over every point of `grid`, from the state `tracker`
+/// (which they update), appended to `out`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn continue_tracker(
+    newton: &mut Newton,
+    ev: &mut dyn Evaluator,
+    params: &Params,
+    grid: &[f64],
+    tracker: &mut coarse_fine::Tracker,
+    branch: Branch,
+    subdivided: &mut usize,
+    out: &mut Vec<SweepPoint>,
+) -> Result<()> {
+    for &w in grid {
         let step = tracker.step(newton, ev, params, w, subdivided)?;
         out.push(SweepPoint {
             omega: w,
@@ -276,7 +305,7 @@ pub fn continue_branch(
             restarted: step.restarted,
         });
     }
-    Ok(out)
+    Ok(())
 }
 
 /// The branches a sweep runs, in order: each a grid in sweep order (its first point is where
