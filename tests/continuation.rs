@@ -258,6 +258,53 @@ fn duffing_nh7_hill_and_monodromy_multipliers_agree_along_the_curve() {
     );
 }
 
+/// Where g = ∂f/∂v is smooth (the paper sweep's pure-stick points), `floquet` builds Hill's
+/// matrix with fewer harmonics than the solution's nh = 12; its multipliers are those of the
+/// full 75 × 75 matrix. The tolerance: the reduced matrix drops harmonics of g holding at most
+/// 1e-24 of its energy (1e-12 in amplitude), which moves the multipliers by about that much
+/// (times |dμ/dg| = O(T)); 1e-9 leaves room for the eigensolver's round-off on two sizes.
+#[test]
+fn reduced_hill_matrix_gives_the_full_matrix_multipliers() {
+    let params = Params::default();
+    let settings = HbmSettings::default();
+    let cfg = SweepConfig {
+        params,
+        settings,
+        range: OmegaRange::new(0.5, 1.0, 0.01).unwrap(),
+        direction: Direction::Auto,
+    };
+    let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics);
+    let result = sweep(&mut ev, &cfg).unwrap();
+    let aft = stickslip::hbm::aft::Aft::new(settings.samples);
+    let mut reduced = 0;
+    for p in &result.points {
+        let a = &p.solution.coeffs;
+        let slopes = stability::slopes_of(&params, p.omega, &settings, &aft, a);
+        let spectrum = stability::SlopeSpectrum::new(&aft, &slopes);
+        if spectrum.tail(settings.harmonics) > stability::HILL_TAIL_LIMIT {
+            continue;
+        }
+        let Ok(full) = stability::hill(&params, p.omega, &settings, &aft, &slopes) else {
+            continue;
+        };
+        let k = spectrum.reduced_harmonics(settings.harmonics);
+        reduced += usize::from(k < settings.harmonics);
+        let st = stability::floquet(&params, p.omega, &settings, &aft, &slopes, a).unwrap();
+        let d = multiplier_distance(&st.multipliers, &full.multipliers)
+            .max(multiplier_distance(&full.multipliers, &st.multipliers));
+        assert!(
+            d <= 1e-9,
+            "Omega = {} (k = {k}): {:?} vs {:?}",
+            p.omega,
+            st.multipliers,
+            full.multipliers
+        );
+        assert_eq!(st.stable, full.stable);
+    }
+    // Most pure-stick points need far fewer than 12 harmonics of g.
+    assert!(reduced >= 20, "only {reduced} points used a reduced matrix");
+}
+
 #[test]
 fn time_integration_leaves_an_unstable_point_and_stays_on_a_stable_one() {
     let p = duffing();

@@ -362,25 +362,64 @@ pub fn hill(
 /// matrix holds g's harmonics up to 2nh only, so where this share is not negligible the
 /// truncated matrix cannot resolve the exponents (a sharp stick-slip: g jumps between σ and 0).
 pub fn slope_tail(aft: &Aft, slopes: &[f64], nh: usize) -> f64 {
-    let n_full = aft.samples / 2 - 1;
-    let mut gh = vec![0.0; 2 * n_full + 1];
-    aft.analyze(slopes, &mut gh, &mut aft.scratch());
-    // Parseval over the real layout: the mean counts once, each (sin, cos) pair with weight 1/2.
-    let energy = |k: usize| {
-        if k == 0 {
-            gh[0] * gh[0]
-        } else {
-            0.5 * (gh[2 * k - 1].powi(2) + gh[2 * k].powi(2))
+    SlopeSpectrum::new(aft, slopes).tail(nh)
+}
+
+/// The energy of g = ∂f/∂v per harmonic (Parseval over the real layout), once per point, for
+/// the shares above every truncation.
+pub struct SlopeSpectrum {
+    /// tail[k]: the energy in harmonics above k.
+    above: Vec<f64>,
+    total: f64,
+}
+
+impl SlopeSpectrum {
+    pub fn new(aft: &Aft, slopes: &[f64]) -> SlopeSpectrum {
+        let n_full = aft.samples / 2 - 1;
+        let mut gh = vec![0.0; 2 * n_full + 1];
+        aft.analyze(slopes, &mut gh, &mut aft.scratch());
+        // The mean counts once, each (sin, cos) pair with weight 1/2.
+        let energy = |k: usize| {
+            if k == 0 {
+                gh[0] * gh[0]
+            } else {
+                0.5 * (gh[2 * k - 1].powi(2) + gh[2 * k].powi(2))
+            }
+        };
+        let mut above = vec![0.0; n_full + 1];
+        for k in (0..n_full).rev() {
+            above[k] = above[k + 1] + energy(k + 1);
         }
-    };
-    let total: f64 = (0..=n_full).map(energy).sum();
-    let tail: f64 = (2 * nh + 1..=n_full).map(energy).sum();
-    if total > 0.0 {
-        tail / total
-    } else {
-        0.0
+        SlopeSpectrum {
+            total: above[0] + energy(0),
+            above,
+        }
+    }
+
+    /// The share of the energy above harmonic 2nh (zero past the samples' Nyquist limit).
+    pub fn tail(&self, nh: usize) -> f64 {
+        let tail = self.above.get(2 * nh).copied().unwrap_or(0.0);
+        if self.total > 0.0 {
+            tail / self.total
+        } else {
+            0.0
+        }
+    }
+
+    /// The fewest harmonics k ≤ nh whose Hill matrix holds all but [`HILL_REDUCED_TAIL`] of
+    /// g's energy.
+    pub fn reduced_harmonics(&self, nh: usize) -> usize {
+        (1..nh)
+            .find(|&k| self.tail(k) <= HILL_REDUCED_TAIL)
+            .unwrap_or(nh)
     }
 }
+
+/// Where g's harmonics above 2k hold at most this share of its energy (1e-12 in amplitude),
+/// Hill's matrix of k harmonics gives the exponents: on the paper sweep's pure-stick points
+/// they agree with those of the full nh = 12 matrix to 1e-12 (the error follows the square
+/// root of the share), at (k/nh)³ of the cost.
+pub const HILL_REDUCED_TAIL: f64 = 1e-24;
 
 /// Above this [`slope_tail`], Hill's method is not tried (1e-6 of the energy, 1e-3 in
 /// amplitude): the monodromy matrix is used at once.
@@ -390,6 +429,8 @@ pub const HILL_TAIL_LIMIT: f64 = 1e-6;
 /// orbit where it is not (a sharp stick-slip needs far more harmonics than the HB itself:
 /// then `method` says "monodromy"). Unresolved means: g has energy above harmonic 2nh
 /// ([`slope_tail`] > [`HILL_TAIL_LIMIT`]), or Hill's selection fails Liouville's identity.
+/// Hill's matrix is built with the fewest harmonics that hold g to [`HILL_REDUCED_TAIL`]
+/// (falling back to all nh where that one is not resolved).
 pub fn floquet(
     params: &Params,
     omega: f64,
@@ -398,9 +439,23 @@ pub fn floquet(
     slopes: &[f64],
     coeffs: &[f64],
 ) -> Result<Stability> {
-    if slope_tail(aft, slopes, settings.harmonics) > HILL_TAIL_LIMIT {
+    let spectrum = SlopeSpectrum::new(aft, slopes);
+    let nh = settings.harmonics;
+    if spectrum.tail(nh) > HILL_TAIL_LIMIT {
         let steps = monodromy::auto_steps(params, omega, slopes);
         return monodromy::monodromy(params, omega, settings, coeffs, steps);
+    }
+    // A smooth g (pure stick) needs far fewer harmonics than the solution: the smallest Hill
+    // matrix that holds it, then the full one where that one's spectrum is not resolved.
+    let k = spectrum.reduced_harmonics(nh);
+    if k < nh {
+        let reduced = HbmSettings {
+            harmonics: k,
+            ..*settings
+        };
+        if let Ok(s) = hill(params, omega, &reduced, aft, slopes) {
+            return Ok(s);
+        }
     }
     match hill(params, omega, settings, aft, slopes) {
         Ok(s) => Ok(s),
