@@ -199,56 +199,64 @@ pub fn monodromy_matrix(
     let g: Vec<f64> = v.iter().map(|&x| law.eval(x).1).collect();
     let (a0, a1) = state_matrices(params);
     let h = std::f64::consts::TAU / omega / steps as f64;
-    // Small dense n×n products on flat arrays: no allocation inside the loop.
-    let a_at = |k: usize, out: &mut [f64]| {
-        let gk = g[k % (2 * steps)];
-        for (o, (x, y)) in out.iter_mut().zip(a0.iter().zip(&a1)) {
-            *o = x + gk * y;
-        }
+    let phi = match ns {
+        2 => rk4_monodromy::<2>(&a0, &a1, &g, h, steps),
+        3 => rk4_monodromy::<3>(&a0, &a1, &g, h, steps),
+        _ => unreachable!("every system has 2 or 3 states"),
     };
-    let mul = |a: &[f64], b: &[f64], out: &mut [f64]| {
-        for i in 0..ns {
-            for j in 0..ns {
-                out[i * ns + j] = (0..ns).map(|k| a[i * ns + k] * b[k * ns + j]).sum();
+    DMatrix::from_row_slice(ns, ns, &phi)
+}
+
+/// RK4 on Φ' = (A0 + g(τ)·A1)·Φ, Φ(0) = I, with g at the 2·steps half-steps; the state count
+/// N is a constant so that the N×N products are unrolled and kept in registers (the loop runs
+/// 2048 to 2^18 times per point). Returns Φ(T) row-major.
+fn rk4_monodromy<const N: usize>(
+    a0: &[f64],
+    a1: &[f64],
+    g: &[f64],
+    h: f64,
+    steps: usize,
+) -> Vec<f64> {
+    type M<const N: usize> = [[f64; N]; N];
+    let load =
+        |x: &[f64]| -> M<N> { std::array::from_fn(|i| std::array::from_fn(|j| x[i * N + j])) };
+    let (a0, a1) = (load(a0), load(a1));
+    let a_at = |k: usize| -> M<N> {
+        let gk = g[k % (2 * steps)];
+        std::array::from_fn(|i| std::array::from_fn(|j| a0[i][j] + gk * a1[i][j]))
+    };
+    // Summed in the order k = 0, 1, ... from zero, as a plain dot product.
+    let mul = |a: &M<N>, b: &M<N>| -> M<N> {
+        std::array::from_fn(|i| {
+            std::array::from_fn(|j| {
+                let mut s = 0.0;
+                for k in 0..N {
+                    s += a[i][k] * b[k][j];
+                }
+                s
+            })
+        })
+    };
+    let axpy = |x: &M<N>, c: f64, y: &M<N>| -> M<N> {
+        std::array::from_fn(|i| std::array::from_fn(|j| x[i][j] + c * y[i][j]))
+    };
+    let mut phi: M<N> = std::array::from_fn(|i| std::array::from_fn(|j| f64::from(i == j)));
+    let mut a_start = a_at(0);
+    for s in 0..steps {
+        let a_mid = a_at(2 * s + 1);
+        let a_end = a_at(2 * s + 2);
+        let k1 = mul(&a_start, &phi);
+        let k2 = mul(&a_mid, &axpy(&phi, 0.5 * h, &k1));
+        let k3 = mul(&a_mid, &axpy(&phi, 0.5 * h, &k2));
+        let k4 = mul(&a_end, &axpy(&phi, h, &k3));
+        for i in 0..N {
+            for j in 0..N {
+                phi[i][j] += h / 6.0 * (k1[i][j] + 2.0 * k2[i][j] + 2.0 * k3[i][j] + k4[i][j]);
             }
         }
-    };
-    let nn = ns * ns;
-    let mut phi = vec![0.0; nn];
-    for i in 0..ns {
-        phi[i * ns + i] = 1.0;
+        a_start = a_end;
     }
-    let (mut a_start, mut a_mid, mut a_end) = (vec![0.0; nn], vec![0.0; nn], vec![0.0; nn]);
-    let (mut k1, mut k2, mut k3, mut k4, mut tmp) = (
-        vec![0.0; nn],
-        vec![0.0; nn],
-        vec![0.0; nn],
-        vec![0.0; nn],
-        vec![0.0; nn],
-    );
-    a_at(0, &mut a_start);
-    for s in 0..steps {
-        a_at(2 * s + 1, &mut a_mid);
-        a_at(2 * s + 2, &mut a_end);
-        mul(&a_start, &phi, &mut k1);
-        for i in 0..nn {
-            tmp[i] = phi[i] + 0.5 * h * k1[i];
-        }
-        mul(&a_mid, &tmp, &mut k2);
-        for i in 0..nn {
-            tmp[i] = phi[i] + 0.5 * h * k2[i];
-        }
-        mul(&a_mid, &tmp, &mut k3);
-        for i in 0..nn {
-            tmp[i] = phi[i] + h * k3[i];
-        }
-        mul(&a_end, &tmp, &mut k4);
-        for i in 0..nn {
-            phi[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }
-        std::mem::swap(&mut a_start, &mut a_end);
-    }
-    DMatrix::from_row_slice(ns, ns, &phi)
+    phi.iter().flatten().copied().collect()
 }
 
 /// Floquet multipliers from the monodromy matrix (the cross-check of Hill's method).
