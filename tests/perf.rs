@@ -291,3 +291,68 @@ fn bench_atlas_converges_where_sequential_lanes_do() {
     // Every cell was a Newton solve (plus starts and retries), counted through the engine.
     assert!(atlas.stats.points >= atlas.points, "{:?}", atlas.stats);
 }
+
+/// `sweep --strategy segments` writes the sequential sweep's sweep.csv (the same rows, the
+/// same columns to the Newton tolerance), and refuses a GPU backend and arclength
+/// continuation before it writes anything, naming the field.
+#[test]
+fn cli_segments_strategy_writes_the_sequential_sweep() {
+    use stickslip::results::write::Table;
+    let dirs: Vec<_> = ["sequential", "segments"]
+        .iter()
+        .map(|s| problems::scratch_dir("perf", &format!("cli-{s}")))
+        .collect();
+    for (dir, strategy) in dirs.iter().zip(["sequential", "segments"]) {
+        let o = problems::stickslip()
+            .args(["sweep", "--omega", "0.3:0.8:0.005", "--no-plots", "--quiet"])
+            .args(["--no-stability", "--strategy", strategy, "--out"])
+            .arg(dir)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let a = Table::read(&dirs[0].join("sweep.csv")).unwrap();
+    let b = Table::read(&dirs[1].join("sweep.csv")).unwrap();
+    assert_eq!(a.header, b.header);
+    assert_eq!(a.rows.len(), b.rows.len());
+    for column in ["direction", "converged"] {
+        let k = a.column(column).unwrap();
+        let same = a.rows.iter().zip(&b.rows).all(|(p, q)| p[k] == q[k]);
+        assert!(same, "{column} differs");
+    }
+    for column in ["omega", "d2_rms", "d1p_max", "d2_amp_1"] {
+        let (x, y) = (a.f64_column(column).unwrap(), b.f64_column(column).unwrap());
+        for (i, (p, q)) in x.iter().zip(&y).enumerate() {
+            // Two converged solves of one point (eq. 30, ε = 1e-10), columns O(1)-Lipschitz
+            // in the coefficients: 1e-8 bounds their difference (as in the library test).
+            assert!((p - q).abs() <= 1e-8, "row {i}, {column}: {p} vs {q}");
+        }
+    }
+    for (extra, field) in [
+        (vec!["--backend", "gpu"], "backend"),
+        (vec!["--continuation", "arclength"], "strategy"),
+    ] {
+        let dir = problems::scratch_dir("perf", &format!("cli-refused-{field}"));
+        let o = problems::stickslip()
+            .args([
+                "sweep",
+                "--omega",
+                "0.3:0.8:0.005",
+                "--quiet",
+                "--strategy",
+                "segments",
+            ])
+            .args(extra)
+            .arg("--out")
+            .arg(&dir)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{field}: accepted");
+        assert!(err.contains(field) && err.contains("segments"), "{err}");
+        assert!(!dir.exists(), "{field}: wrote {}", dir.display());
+    }
+    for d in dirs {
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+}

@@ -1,9 +1,9 @@
 //! `stickslip sweep`: continuation in Ω, written as sweep.csv and sweep.json.
 
-use super::case::{caption, Problem, ProblemArgs};
+use super::case::{caption, BackendChoice, Problem, ProblemArgs};
 use super::continuation::{self as cont, Continuation, ContinuationArgs};
 use crate::analytic::{self, stick};
-use crate::error::Result;
+use crate::error::{InvalidInput, Result};
 use crate::eval::BackendInfo;
 use crate::params::System;
 use crate::results::write::{num, result_columns, result_values, write_atomic, write_json};
@@ -29,7 +29,9 @@ pub struct SweepArgs {
     /// No progress output
     #[arg(long)]
     pub quiet: bool,
-    /// sequential, or coarse-fine: a coarse continuation, then every point in batches
+    /// sequential; coarse-fine: a coarse continuation, then every point in batches; segments:
+    /// the grid cut into segments that run on all cores (the sequential sweep's points, CPU
+    /// backend)
     #[arg(long, value_enum, default_value_t)]
     pub strategy: crate::sweep::coarse_fine::Strategy,
 }
@@ -258,7 +260,27 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     let problem = args.problem.resolve()?;
     let range = problem.range()?;
     let (continuation, arclength_settings) = args.continuation.resolve()?;
-    let mut evaluator = super::make_evaluator(problem.backend, &problem.settings)?;
+    let segments = args.strategy == crate::sweep::coarse_fine::Strategy::Segments;
+    if segments && continuation == Continuation::Arclength {
+        return Err(InvalidInput::new(
+            "strategy",
+            "segments",
+            "sequential with --continuation arclength (a pseudo-arclength curve is one sequential walk)",
+        )
+        .into());
+    }
+    // Segments run one CPU evaluator per core: `auto` means the CPU backend there.
+    let backend_choice = match (segments, problem.backend) {
+        (true, BackendChoice::Gpu) => return Err(InvalidInput::new(
+            "backend",
+            "gpu",
+            "cpu or auto with --strategy segments (each segment runs the CPU twin on its own core)",
+        )
+        .into()),
+        (true, _) => BackendChoice::Cpu,
+        (false, b) => b,
+    };
+    let mut evaluator = super::make_evaluator(backend_choice, &problem.settings)?;
     let backend = evaluator.info();
     // All input is valid: only now create the output folder.
     std::fs::create_dir_all(&args.out).map_err(|e| crate::error::Error::io(&args.out, e))?;

@@ -773,6 +773,9 @@ pub enum Strategy {
     Sequential,
     /// A coarse continuation, then every fine point in batches ([`coarse_fine`]).
     CoarseFine,
+    /// The grid cut into segments that run on all cores, each the sequential continuation
+    /// ([`crate::sweep::parallel_segments`]): the sequential sweep's points. CPU backend.
+    Segments,
 }
 
 /// DIR/coarse_fine.json: how the batches went and where more than one solution was found.
@@ -799,6 +802,15 @@ pub fn run_strategy(
 ) -> Result<SweepResult> {
     match strategy {
         Strategy::Sequential => crate::sweep::sweep(ev, cfg),
+        Strategy::Segments => {
+            // Each segment has its own evaluator: the CPU twin, one thread per segment.
+            let s = cfg.settings;
+            crate::sweep::parallel_segments(
+                cfg,
+                crate::sweep::SegmentOptions::for_current_pool(),
+                || Ok(CpuEvaluator::new(s.samples, s.harmonics).sequential()),
+            )
+        }
         Strategy::CoarseFine => {
             let cf_cfg = CoarseFineConfig::new(*cfg);
             let r = coarse_fine(ev, &cf_cfg)?;
