@@ -5,6 +5,10 @@
 //! to a multiple of four, so rows start on 32-byte boundaries relative to the buffer).
 //! Padding entries may hold anything and are never read. The Newton hot path assembles its
 //! Jacobian straight into such a buffer, the point's own LU storage.
+//!
+//! [`eigen`] holds the eigenvalue routine of Hill's method.
+
+pub mod eigen;
 
 /// The padded row stride for an n×n matrix in [`lu_factor_strided`]:
 /// n rounded up to a multiple of four.

@@ -234,11 +234,17 @@ pub fn hill_matrix(
     h
 }
 
-/// All eigenvalues of a real square matrix (real Schur form, no eigenvectors).
+/// All eigenvalues of a real square matrix: Hessenberg QR on the active block only
+/// ([`crate::linalg::eigen`]), or nalgebra's real Schur form where that does not converge.
 pub fn eigenvalues(m: &DMatrix<f64>) -> Result<Vec<Complex64>> {
     let n = m.nrows();
     if n == 0 {
         return Ok(Vec::new());
+    }
+    // nalgebra stores columns: the buffer is Mᵀ row by row, which has M's eigenvalues.
+    let mut work = m.as_slice().to_vec();
+    if let Some(e) = crate::linalg::eigen::eigenvalues(&mut work, n) {
+        return Ok(e);
     }
     let schur = nalgebra::linalg::Schur::try_new(m.clone(), f64::EPSILON, 100 * n.max(10))
         .ok_or_else(|| {
