@@ -196,7 +196,9 @@ pub fn monodromy_matrix(
     let fine = Aft::new(2 * steps);
     let mut v = vec![0.0; 2 * steps];
     fine.synthesize(&vc, &mut v, &mut fine.scratch());
-    let g: Vec<f64> = v.iter().map(|&x| law.eval(x).1).collect();
+    // ∂f/∂v at every half-step by the residue's vector loop: 2·steps samples, 4096 and more.
+    let (mut f, mut g) = (vec![0.0; v.len()], vec![0.0; v.len()]);
+    law.eval_slice(&v, &mut f, &mut g);
     let (a0, a1) = state_matrices(params);
     let h = std::f64::consts::TAU / omega / steps as f64;
     let phi = match ns {
