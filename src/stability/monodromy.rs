@@ -242,20 +242,24 @@ fn rk4_monodromy<const N: usize>(
     let axpy = |x: &M<N>, c: f64, y: &M<N>| -> M<N> {
         std::array::from_fn(|i| std::array::from_fn(|j| x[i][j] + c * y[i][j]))
     };
-    let mut phi: M<N> = std::array::from_fn(|i| std::array::from_fn(|j| f64::from(i == j)));
+    let eye: M<N> = std::array::from_fn(|i| std::array::from_fn(|j| f64::from(i == j)));
+    let mut phi = eye;
     let mut a_start = a_at(0);
     for s in 0..steps {
         let a_mid = a_at(2 * s + 1);
         let a_end = a_at(2 * s + 2);
-        let k1 = mul(&a_start, &phi);
-        let k2 = mul(&a_mid, &axpy(&phi, 0.5 * h, &k1));
-        let k3 = mul(&a_mid, &axpy(&phi, 0.5 * h, &k2));
-        let k4 = mul(&a_end, &axpy(&phi, h, &k3));
-        for i in 0..N {
-            for j in 0..N {
-                phi[i][j] += h / 6.0 * (k1[i][j] + 2.0 * k2[i][j] + 2.0 * k3[i][j] + k4[i][j]);
-            }
-        }
+        // RK4 on a linear equation is Φ ← M·Φ with the step matrix M below (k1 = A_s·Φ,
+        // k2 = A_m·(I + h/2·A_s)·Φ, ...). M does not depend on Φ, so the steps' M overlap
+        // in the pipeline and only one product per step is a chain.
+        let k2 = mul(&a_mid, &axpy(&eye, 0.5 * h, &a_start));
+        let k3 = mul(&a_mid, &axpy(&eye, 0.5 * h, &k2));
+        let k4 = mul(&a_end, &axpy(&eye, h, &k3));
+        let step: M<N> = std::array::from_fn(|i| {
+            std::array::from_fn(|j| {
+                eye[i][j] + h / 6.0 * (a_start[i][j] + 2.0 * k2[i][j] + 2.0 * k3[i][j] + k4[i][j])
+            })
+        });
+        phi = mul(&step, &phi);
         a_start = a_end;
     }
     phi.iter().flatten().copied().collect()
