@@ -388,6 +388,23 @@ pub fn norm(x: &[f64]) -> f64 {
     x.iter().map(|v| v * v).sum::<f64>().sqrt()
 }
 
+/// Entries uniform in [−1, 1) from a 64-bit LCG (Knuth's MMIX constants): a well
+/// conditioned random matrix (a linear index formula such as (i·c mod m) gives matrices
+/// whose rows are arithmetic progressions: singular, and useless for comparing roundings).
+/// Shared by the LU and eigenvalue tests.
+#[cfg(test)]
+pub(crate) fn random_matrix(n: usize, seed: u64) -> Vec<f64> {
+    let mut state = seed;
+    (0..n * n)
+        .map(|_| {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -408,21 +425,6 @@ mod tests {
             let r: f64 = (0..n).map(|j| a0[i * n + j] * x[j]).sum::<f64>() - b[i];
             assert!(r.abs() < 1e-10, "row {i}: {r}");
         }
-    }
-
-    /// Entries uniform in [−1, 1) from a 64-bit LCG (Knuth's MMIX constants): a well
-    /// conditioned random matrix (a linear index formula such as (i·c mod m) gives matrices
-    /// whose rows are arithmetic progressions: singular, and useless for comparing roundings).
-    fn random_matrix(n: usize, seed: u64) -> Vec<f64> {
-        let mut state = seed;
-        (0..n * n)
-            .map(|_| {
-                state = state
-                    .wrapping_mul(6_364_136_223_846_793_005)
-                    .wrapping_add(1_442_695_040_888_963_407);
-                (state >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-            })
-            .collect()
     }
 
     #[test]

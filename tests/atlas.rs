@@ -366,17 +366,13 @@ fn check_alternates(cfg: &SweepConfig, cf: &stickslip::sweep::coarse_fine::Coars
 
 #[test]
 fn coarse_fine_reports_the_duffing_hysteresis_as_two_branches() {
-    // A hardening Duffing oscillator (γ = 0.1, F = 0.1, ζ = 0.02): the textbook jump. The up
-    // sweep rides the resonant branch to its fold near Ω = 1.16, the down sweep the other one.
-    let params = Params {
-        system: System::Duffing,
-        force: 0.1,
-        ..Default::default()
-    };
+    // The textbook jump: the up sweep rides the resonant branch to its fold near Ω = 1.16,
+    // the down sweep the other one.
+    let (params, range) = problems::duffing_jump_case();
     let cfg = SweepConfig {
         params,
         settings: HbmSettings::default(),
-        range: OmegaRange::new(0.8, 1.6, 0.004).unwrap(),
+        range,
         direction: Direction::Up,
     };
     let mut ev = CpuEvaluator::new(256, 12);

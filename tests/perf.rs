@@ -200,11 +200,7 @@ fn parallel_segments_agree_with_the_sequential_sweep() {
 /// before reaches there, so the result is still the sequential sweep's, point by point.
 #[test]
 fn parallel_segments_follow_the_sequential_branch_through_a_hysteresis() {
-    let params = Params {
-        system: stickslip::params::System::Duffing,
-        force: 0.1,
-        ..Default::default()
-    };
+    let (params, range) = problems::duffing_jump_case();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
         .build()
@@ -220,7 +216,7 @@ fn parallel_segments_follow_the_sequential_branch_through_a_hysteresis() {
         let cfg = SweepConfig {
             params,
             settings,
-            range: OmegaRange::new(0.8, 1.6, 0.004).unwrap(),
+            range,
             direction,
         };
         let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics).sequential();

@@ -263,20 +263,8 @@ fn hqr(a: &mut [f64], n: usize) -> Option<Vec<Complex64>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::linalg::random_matrix as random;
     use nalgebra::DMatrix;
-
-    /// A deterministic pseudo-random matrix (a linear congruential generator).
-    fn random(n: usize, seed: u64) -> Vec<f64> {
-        let mut s = seed;
-        (0..n * n)
-            .map(|_| {
-                s = s
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-            })
-            .collect()
-    }
 
     /// Every eigenvalue of `a` within `tol` of one of `b`, and the other way round.
     fn same_spectrum(a: &[Complex64], b: &[Complex64], tol: f64) -> bool {

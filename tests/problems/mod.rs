@@ -101,6 +101,21 @@ pub fn den_hartog_case() -> Params {
     }
 }
 
+/// A hardening Duffing oscillator with the textbook jump (γ = 0.1, F = 0.1, ζ = 0.02): over
+/// Ω 0.8-1.6 the up sweep rides the resonant branch to its fold near Ω = 1.16, the down sweep
+/// the other one. Reference: two solutions at one Ω there (the sweeps disagree).
+#[allow(dead_code)]
+pub fn duffing_jump_case() -> (Params, OmegaRange) {
+    (
+        Params {
+            system: System::Duffing,
+            force: 0.1,
+            ..Default::default()
+        },
+        OmegaRange::new(0.8, 1.6, 0.004).unwrap(),
+    )
+}
+
 /// The decaying law of Fig. 17 at μk.
 pub fn decaying_case(mu_k: f64) -> Params {
     Params {
