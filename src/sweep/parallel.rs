@@ -840,7 +840,7 @@ mod tests {
         assert!(matches!(r, Err(Error::Other(m)) if m == "segment failed"));
     }
 
-    /// Uniform work: segment j starts later by the coarse pass, so it gets fewer points; the
+    /// Uniform work: segment j starts later by the scout, so it gets fewer points; the
     /// bounds cover the grid, increase, and respect the minimum length.
     #[test]
     fn balanced_bounds_cover_the_grid_and_balance_the_predicted_work() {
