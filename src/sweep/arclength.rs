@@ -351,6 +351,24 @@ struct Job {
     min_iterations: usize,
 }
 
+impl Job {
+    /// A corrector job from the predicted `y` = (a, Ω), not yet run.
+    fn new(params: Params, y: Vec<f64>, constraint: Constraint, reference: Vec<f64>) -> Job {
+        Job {
+            params,
+            y,
+            constraint,
+            iterations: 0,
+            last_step: 0.0,
+            r_norm: f64::INFINITY,
+            outcome: None,
+            slopes: Vec::new(),
+            min_iterations: 1,
+            reference,
+        }
+    }
+}
+
 /// The host's share of the bordered Newton: ∂R/∂Ω, J, and their small dense solves.
 struct Host {
     settings: HbmSettings,
@@ -765,34 +783,19 @@ pub fn trace_batch(
                 // Polish at fixed Ω through the bordered corrector: gives R and the slopes there.
                 first_jobs.push((
                     li,
-                    Job {
-                        params: spec.params,
-                        y,
-                        constraint: Constraint::Omega(spec.omega),
-                        iterations: 0,
-                        last_step: 0.0,
-                        r_norm: f64::INFINITY,
-                        outcome: None,
-                        slopes: Vec::new(),
-                        min_iterations: 1,
-                        reference,
-                    },
+                    Job::new(spec.params, y, Constraint::Omega(spec.omega), reference),
                 ));
             }
         }
         lanes.push(lane);
     }
     {
-        let mut jobs: Vec<Job> = first_jobs
-            .iter_mut()
-            .map(|(_, j)| std::mem::replace(j, dummy_job()))
-            .collect();
-        correct(
+        let jobs = correct_held(
             ev,
             &mut polisher,
             &mut host,
             &mut eval,
-            &mut jobs,
+            &mut first_jobs,
             cfg.max_corrector_iterations,
         )?;
         for ((li, _), job) in first_jobs.iter().zip(jobs) {
@@ -805,20 +808,9 @@ pub fn trace_batch(
             let n = settings.samples;
             let (g, r) = job.slopes.split_at(n);
             match host.tangent(&lane.params, &job.y, r, g, &job.reference, &w2) {
-                Some((t, det)) => lane.points.push(ContinuationPoint {
-                    omega: job.y[dim],
-                    s: 0.0,
-                    coeffs: job.y[..dim].to_vec(),
-                    iterations: job.iterations,
-                    residual: job.r_norm,
-                    converged: true,
-                    d_omega_ds: t[dim],
-                    stability: None,
-                    refined: false,
-                    tangent: t,
-                    det_sign: det,
-                    slopes: g.to_vec(),
-                }),
+                Some(tangent) => lane
+                    .points
+                    .push(converged_point(&job, 0.0, tangent, g, false)),
                 None => lane.end = Some(EndReason::StartFailed),
             }
         }
@@ -859,22 +851,16 @@ pub fn trace_batch(
             };
             let y: Vec<f64> = y0.iter().zip(&dir).map(|(y, t)| y + lane.ds * t).collect();
             let normal: Vec<f64> = dir.iter().zip(&w2).map(|(t, w)| t * w).collect();
-            jobs.push(Job {
-                params: lane.params,
+            jobs.push(Job::new(
+                lane.params,
                 y,
-                constraint: Constraint::Plane {
+                Constraint::Plane {
                     normal,
                     anchor: y0,
                     ds: lane.ds,
                 },
-                iterations: 0,
-                last_step: 0.0,
-                r_norm: f64::INFINITY,
-                outcome: None,
-                slopes: Vec::new(),
-                min_iterations: 1,
-                reference: last.tangent.clone(),
-            });
+                last.tangent.clone(),
+            ));
         }
         correct(
             ev,
@@ -913,28 +899,8 @@ pub fn trace_batch(
                             .sum::<f64>()
                             .sqrt();
                     if cos >= cos_max || lane.ds <= cfg.ds_min * 1.000001 {
-                        let dist = job
-                            .y
-                            .iter()
-                            .zip(&y_of(&last))
-                            .zip(&w2)
-                            .map(|((a, b), w)| (a - b) * (a - b) * w)
-                            .sum::<f64>()
-                            .sqrt();
-                        accepted = Some(ContinuationPoint {
-                            omega: job.y[dim],
-                            s: last.s + dist,
-                            coeffs: job.y[..dim].to_vec(),
-                            iterations: job.iterations,
-                            residual: job.r_norm,
-                            converged: true,
-                            d_omega_ds: t[dim],
-                            stability: None,
-                            refined: false,
-                            tangent: t,
-                            det_sign: det,
-                            slopes: g.to_vec(),
-                        });
+                        let s = last.s + weighted_distance(&job.y, &y_of(&last), &w2);
+                        accepted = Some(converged_point(&job, s, (t, det), g, false));
                     }
                 }
             }
@@ -957,18 +923,7 @@ pub fn trace_batch(
                             .collect();
                         boundary.push((
                             li,
-                            Job {
-                                params: lane.params,
-                                y,
-                                constraint: Constraint::Omega(wb),
-                                iterations: 0,
-                                last_step: 0.0,
-                                r_norm: f64::INFINITY,
-                                outcome: None,
-                                slopes: Vec::new(),
-                                min_iterations: 1,
-                                reference: p.tangent.clone(),
-                            },
+                            Job::new(lane.params, y, Constraint::Omega(wb), p.tangent.clone()),
                         ));
                         lane.end = Some(EndReason::LeftRange);
                         // Keep p until the boundary point replaces it.
@@ -991,16 +946,12 @@ pub fn trace_batch(
             }
         }
         if !boundary.is_empty() {
-            let mut jobs: Vec<Job> = boundary
-                .iter_mut()
-                .map(|(_, j)| std::mem::replace(j, dummy_job()))
-                .collect();
-            correct(
+            let jobs = correct_held(
                 ev,
                 &mut polisher,
                 &mut host,
                 &mut eval,
-                &mut jobs,
+                &mut boundary,
                 cfg.max_corrector_iterations,
             )?;
             for ((li, _), job) in boundary.iter().zip(jobs) {
@@ -1015,31 +966,12 @@ pub fn trace_batch(
                 let w2 = weights(dim, lane.alpha, beta);
                 let n = settings.samples;
                 let (g, r) = job.slopes.split_at(n);
-                let (t, det) = host
+                let tangent = host
                     .tangent(&lane.params, &job.y, r, g, &outside.tangent, &w2)
                     .unwrap_or((outside.tangent.clone(), outside.det_sign));
-                let dist = job
-                    .y
-                    .iter()
-                    .zip(&y_of(&last))
-                    .zip(&w2)
-                    .map(|((a, b), w)| (a - b) * (a - b) * w)
-                    .sum::<f64>()
-                    .sqrt();
-                lane.points.push(ContinuationPoint {
-                    omega: job.y[dim],
-                    s: last.s + dist,
-                    coeffs: job.y[..dim].to_vec(),
-                    iterations: job.iterations,
-                    residual: job.r_norm,
-                    converged: true,
-                    d_omega_ds: t[dim],
-                    stability: None,
-                    refined: false,
-                    tangent: t,
-                    det_sign: det,
-                    slopes: g.to_vec(),
-                });
+                let s = last.s + weighted_distance(&job.y, &y_of(&last), &w2);
+                lane.points
+                    .push(converged_point(&job, s, tangent, g, false));
             }
         }
     }
@@ -1069,6 +1001,59 @@ pub fn trace_batch(
         curves.push(curve);
     }
     Ok(curves)
+}
+
+/// The curve point of a converged corrector job, at arclength `s`, with its unit tangent, the
+/// orientation sign and the slopes there.
+fn converged_point(
+    job: &Job,
+    s: f64,
+    (tangent, det_sign): (Vec<f64>, f64),
+    slopes: &[f64],
+    refined: bool,
+) -> ContinuationPoint {
+    let dim = job.y.len() - 1;
+    ContinuationPoint {
+        omega: job.y[dim],
+        s,
+        coeffs: job.y[..dim].to_vec(),
+        iterations: job.iterations,
+        residual: job.r_norm,
+        converged: true,
+        d_omega_ds: tangent[dim],
+        stability: None,
+        refined,
+        tangent,
+        det_sign,
+        slopes: slopes.to_vec(),
+    }
+}
+
+/// ‖a − b‖ in the weighted norm of the arclength (weights `w2`).
+fn weighted_distance(a: &[f64], b: &[f64], w2: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .zip(w2)
+        .map(|((x, y), w)| (x - y) * (x - y) * w)
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// [`correct`] on the jobs of `held` (lane index, job), which are taken out of it.
+fn correct_held(
+    ev: &mut dyn Evaluator,
+    polisher: &mut Option<CpuEvaluator>,
+    host: &mut Host,
+    eval: &mut Evaluation,
+    held: &mut [(usize, Job)],
+    max_iterations: usize,
+) -> Result<Vec<Job>> {
+    let mut jobs: Vec<Job> = held
+        .iter_mut()
+        .map(|(_, j)| std::mem::replace(j, dummy_job()))
+        .collect();
+    correct(ev, polisher, host, eval, &mut jobs, max_iterations)?;
+    Ok(jobs)
 }
 
 fn dummy_job() -> Job {
@@ -1240,22 +1225,16 @@ fn locate_fold(
             .zip(&y_hi)
             .map(|(l, h)| l + frac * (h - l))
             .collect();
-        let mut jobs = [Job {
-            params: *params,
+        let mut jobs = [Job::new(
+            *params,
             y,
-            constraint: Constraint::Plane {
+            Constraint::Plane {
                 normal: normal.clone(),
                 anchor: ya.clone(),
                 ds: s,
             },
-            iterations: 0,
-            last_step: 0.0,
-            r_norm: f64::INFINITY,
-            outcome: None,
-            slopes: Vec::new(),
-            min_iterations: 1,
-            reference: a.tangent.clone(),
-        }];
+            a.tangent.clone(),
+        )];
         correct(
             ev,
             polisher,
@@ -1273,20 +1252,7 @@ fn locate_fold(
             return Ok(best);
         };
         let f = t[dim];
-        let p = ContinuationPoint {
-            omega: job.y[dim],
-            s: 0.0,
-            coeffs: job.y[..dim].to_vec(),
-            iterations: job.iterations,
-            residual: job.r_norm,
-            converged: true,
-            d_omega_ds: f,
-            stability: None,
-            refined: true,
-            tangent: t,
-            det_sign: det,
-            slopes: g.to_vec(),
-        };
+        let p = converged_point(&job, 0.0, (t, det), g, true);
         let done = f.abs() < 1e-12 || (s_hi - s_lo) < 1e-13;
         best = Some(p);
         if done {
