@@ -479,6 +479,20 @@ fn analytic_extremes(
     (mx, mn, me)
 }
 
+/// The "max / min" pair of curves over `w` (one legend entry, the same style).
+fn max_min_curves(
+    label: &str,
+    w: &[f64],
+    max: Vec<f64>,
+    min: Vec<f64>,
+    st: CurveStyle,
+) -> [Curve; 2] {
+    [
+        Curve::solved(format!("{label} max / min"), w.to_vec(), max, st),
+        Curve::solved("", w.to_vec(), min, st),
+    ]
+}
+
 fn analytic_curves(
     label: &str,
     w: &[f64],
@@ -486,10 +500,7 @@ fn analytic_curves(
     st: CurveStyle,
     mean: bool,
 ) -> Vec<Curve> {
-    let mut out = vec![
-        Curve::solved(format!("{label} max / min"), w.to_vec(), v.0, st),
-        Curve::solved("", w.to_vec(), v.1, st),
-    ];
+    let mut out = max_min_curves(label, w, v.0, v.1, st).to_vec();
     if mean {
         let mut m = st;
         m.dashed = true;
@@ -767,20 +778,8 @@ fn fig_simplified_freq(c: &Ctx, id: &str, title: &str) -> Result<FigureEntry> {
         pending.retain(|p| !p.contains("not available"));
         let st = CurveStyle::markers(0, Marker::Cross);
         let name = c.integrator.name();
-        a_curves.push(Curve::solved(
-            format!("{name} max / min"),
-            num.0.clone(),
-            num.1,
-            st,
-        ));
-        a_curves.push(Curve::solved("", num.0.clone(), num.2, st));
-        b_curves.push(Curve::solved(
-            format!("{name} max / min"),
-            num.0.clone(),
-            num.3,
-            st,
-        ));
-        b_curves.push(Curve::solved("", num.0, num.4, st));
+        a_curves.extend(max_min_curves(&name, &num.0, num.1, num.2, st));
+        b_curves.extend(max_min_curves(&name, &num.0, num.3, num.4, st));
     }
     let a = OmegaPlot {
         title: sub("a", &style::params_title(&p, pb.settings.harmonics)),
@@ -1218,13 +1217,7 @@ fn fig_driveline(c: &Ctx, id: &str, title: &str) -> Result<(FigureEntry, Solved)
         } else {
             let st = CurveStyle::markers(2, Marker::Cross);
             let name = c.integrator.name();
-            a_curves.push(Curve::solved(
-                format!("{name} max / min"),
-                num.0.clone(),
-                num.1,
-                st,
-            ));
-            a_curves.push(Curve::solved("", num.0.clone(), num.2, st));
+            a_curves.extend(max_min_curves(&name, &num.0, num.1, num.2, st));
             // MHBM (first series) against the integration at the marker frequencies.
             let (_, _, d) = &solved[0];
             let rms = d.column("d2_rms")?;

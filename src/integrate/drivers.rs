@@ -34,6 +34,21 @@ pub enum DriverError {
     Zeno { t: f64, count: usize, span: f64 },
 }
 
+/// The index of the first of the (ascending) `times` after `t`: the samples still to come.
+fn first_sample_after(times: &[f64], t: f64) -> usize {
+    times.iter().position(|&s| s > t).unwrap_or(times.len())
+}
+
+/// Where a step that ends at `t1` ends the span to `t_end`: `t_end` itself when the step
+/// reaches it to round-off, so that the last sample and the final time are exact.
+fn span_end(t1: f64, t_end: f64) -> f64 {
+    if t_end - t1 < 1e-12 * t_end.abs().max(1.0) {
+        t_end
+    } else {
+        t1
+    }
+}
+
 /// Evaluates the samples of `times` from index `*next` that fall in [.., t_hi] on `dense`.
 fn sample_span(
     dense: &Dense,
@@ -77,20 +92,13 @@ impl Driver for SmoothDriver {
         times: &[f64],
         sink: &mut SampleSink<'_>,
     ) -> Result<(), DriverError> {
-        let mut next = 0;
-        while next < times.len() && times[next] <= self.stepper.t {
-            next += 1;
-        }
+        let mut next = first_sample_after(times, self.stepper.t);
         let rhs = &self.rhs;
         let tf = |_t: f64, y: &[f64]| rhs.tf(y);
         while self.stepper.t < t_end {
             let lim = t_end - self.stepper.t;
             let d = self.stepper.step(rhs, lim)?;
-            let hi = if t_end - d.t1() < 1e-12 * t_end.abs().max(1.0) {
-                t_end
-            } else {
-                d.t1()
-            };
+            let hi = span_end(d.t1(), t_end);
             sample_span(d, hi, times, &mut next, &mut self.buf, &tf, sink);
             if hi == t_end {
                 self.stepper.t = t_end;
@@ -234,10 +242,7 @@ impl Driver for CoulombDriver {
         times: &[f64],
         sink: &mut SampleSink<'_>,
     ) -> Result<(), DriverError> {
-        let mut next = 0;
-        while next < times.len() && times[next] <= self.stepper.t {
-            next += 1;
-        }
+        let mut next = first_sample_after(times, self.stepper.t);
         while self.stepper.t < t_end {
             let lim = t_end - self.stepper.t;
             let d = self.stepper.step(&self.rhs, lim)?.clone();
@@ -246,11 +251,7 @@ impl Driver for CoulombDriver {
             let tf = |t: f64, y: &[f64]| rhs.tf(t, y);
             match event {
                 None => {
-                    let hi = if t_end - d.t1() < 1e-12 * t_end.abs().max(1.0) {
-                        t_end
-                    } else {
-                        d.t1()
-                    };
+                    let hi = span_end(d.t1(), t_end);
                     sample_span(&d, hi, times, &mut next, &mut self.buf, &tf, sink);
                     if hi == t_end {
                         self.stepper.t = t_end;
