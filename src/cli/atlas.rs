@@ -1,7 +1,7 @@
 //! `stickslip atlas`: Ω × one parameter, every cell a converged MHBM solution.
 //!
-//! Writes DIR/atlas.csv (long format), one DIR/<column>.npy grid per column ([lanes, Ω]),
-//! DIR/axis_omega.npy, DIR/axis_<name>.npy and DIR/atlas.json. See [`crate::sweep::atlas`].
+//! Writes `DIR/atlas.csv` (long format), one `DIR/<column>.npy` grid per column (`[lanes, Ω]`),
+//! `DIR/axis_omega.npy`, `DIR/axis_<name>.npy` and `DIR/atlas.json`. See [`crate::sweep::atlas`].
 
 use super::case::{CaseFile, Problem, ProblemArgs};
 use crate::error::{Error, InvalidInput, Result};
@@ -19,7 +19,7 @@ pub struct AtlasArgs {
     /// alpha, sigma (or `vary` in the case file)
     #[arg(long, allow_hyphen_values = true)]
     pub vary: Option<String>,
-    /// Output folder: DIR/atlas.csv, DIR/<column>.npy, DIR/atlas.json
+    /// Output folder: DIR/atlas.csv, DIR/COLUMN.npy, DIR/atlas.json
     #[arg(long)]
     pub out: PathBuf,
     /// Continue an interrupted atlas in DIR (made with the same settings): the lanes already

@@ -14,7 +14,7 @@ use std::path::Path;
 pub struct HarmonicMap {
     pub omega: Vec<f64>,
     pub converged: Vec<bool>,
-    /// amplitudes[i][n] = |b_n| at omega[i].
+    /// `amplitudes[i][n]` = |b_n| at `omega[i]`.
     pub amplitudes: Vec<Vec<f64>>,
 }
 

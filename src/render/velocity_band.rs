@@ -7,7 +7,7 @@ use crate::error::Result;
 use std::path::Path;
 
 /// The max and min of `prefix` (d1p or d2) as curves of one style, and the mean dashed when
-/// `mean`. Labels: "<label> max/min", "<label> mean".
+/// `mean`. Labels: `"<label> max/min"`, `"<label> mean"`.
 pub fn extreme_curves(
     d: &SweepData,
     prefix: &str,

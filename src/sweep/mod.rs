@@ -249,7 +249,7 @@ fn robust_start_tanh(
     }
 }
 
-/// Continuation along `grid` (already in sweep order) from a converged start at grid[0],
+/// Continuation along `grid` (already in sweep order) from a converged start at `grid[0]`,
 /// one [`coarse_fine::Tracker::step`] per grid point. Predictor: the quadratic through the
 /// last three converged points (secant with two). On failure: the previous solution itself, then
 /// the step subdivided (halves, down to 1/64), then a fresh robust start (a jump).

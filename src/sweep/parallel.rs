@@ -13,11 +13,12 @@
 //! solve there. Where that fails, the scout falls back to full-size coarse steps; where those
 //! fail too, the segment is merged into the one before.
 //!
-//! Every segment but the last also solves one point past its end, the next segment's first
-//! point, as the sequential sweep would reach it. The next segment is kept only where the two
-//! agree ([`coarse_fine::same_solution`]); otherwise it is run again from the end of the
-//! segment before. So the points are the sequential sweep's, to the Newton tolerance, even
-//! where the scout found another branch.
+//! Every segment but the last also solves [`CHECK_POINTS`] points past its end, the next
+//! segment's first ones, as the sequential sweep would reach them. The next segment is kept
+//! only where they agree ([`coarse_fine::same_solution`]), so that it went on from the state
+//! the sequential sweep has there; otherwise it is run again from the continuation state at
+//! the end of the segment before. So the points are the sequential sweep's, to the Newton
+//! tolerance, even where the scout found another branch.
 
 use super::coarse_fine::{self, Tracker};
 use super::{
@@ -34,7 +35,7 @@ use std::sync::Mutex;
 /// How [`parallel_segments`] cuts a branch.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SegmentOptions {
-    /// Segments per branch (at least 1, at most one per [`MIN_SEGMENT_POINTS`] fine points).
+    /// Segments per branch (at least 1, at most one per `MIN_SEGMENT_POINTS` fine points).
     /// Several per core balance uneven work, at the cost of a longer scout.
     pub segments: usize,
     /// Fine-grid points per coarse step: the scout's first step, and the step of the
@@ -85,9 +86,9 @@ impl PointWork for NoWork {
 }
 
 /// Predicted Newton work of a fine point: pure-stick points (eq. 37) converge in fewer
-/// evaluations and factorisations than stick-slip ones. Measured on the paper sweep with the
-/// quadratic predictor (time per point of `bench` (a), 2026-12-14): 11.1 µs per stick-slip
-/// point against 5.9 µs per pure-stick one.
+/// evaluations and factorisations than stick-slip ones. Measured on the paper sweep from the
+/// segment timelines of `bench` (b), 2026-12-14: 11.9 µs per stick-slip point against 5.3 µs
+/// per pure-stick one.
 fn fine_weight(stuck: bool) -> f64 {
     if stuck {
         1.0
@@ -98,7 +99,7 @@ fn fine_weight(stuck: bool) -> f64 {
 
 /// Predicted work of the scout per fine point it spans, in the same unit: big reduced steps
 /// in pure stick, short ones where the stick-slip pattern changes (measured on the paper
-/// sweep: 0.36 of a pure-stick point to reach 53 points into stick-slip).
+/// sweep: ~100 µs, 19 pure-stick points' worth, to reach 40 points into stick-slip).
 fn coarse_weight(stuck: bool) -> f64 {
     if stuck {
         0.02

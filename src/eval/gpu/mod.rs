@@ -52,7 +52,7 @@ use wgpu::util::DeviceExt;
 const ROW: usize = 65_535;
 /// Invocations per workgroup (`WG` in residue.wgsl), one point each.
 const WORKGROUP: usize = 64;
-/// Largest N the kernel takes: f[N] lives in workgroup memory (16 KiB guaranteed by WebGPU).
+/// Largest N the kernel takes: `f[N]` lives in workgroup memory (16 KiB guaranteed by WebGPU).
 pub const MAX_SAMPLES: usize = 2048;
 /// Largest batch one dispatch takes (buffers are sized for it; larger batches are chunked).
 const MAX_POINTS_PER_PASS: usize = 1 << 18;
