@@ -23,6 +23,11 @@
 //! Newton: batched, backtracking on ‖R‖, eq. (29)-(30); LU on the host        [newton]
 //!         v
 //! sweep: continuation in Ω from pure stick (eq. 33-37), both directions      [sweep]
+//!         |   grid or pseudo-arclength; one sweep cut into segments on all cores
+//!         |   (a reduced-harmonic scout finds each start, checked against the sweep)
+//!         v
+//! stability: Floquet multipliers by Hill's method (eigenvalues by Hessenberg  [stability]
+//!         |   QR, the smallest matrix that holds ∂f/∂v), or the monodromy matrix
 //!         v
 //! results: the sweep.csv columns, JSON, atomic writers                       [results]
 //!         v
