@@ -22,13 +22,122 @@ pub fn eigenvalues(a: &mut [f64], n: usize) -> Option<Vec<Complex64>> {
     if n == 0 {
         return Some(Vec::new());
     }
-    hessenberg(a, n);
+    hessenberg(a, n, None);
     hqr(a, n)
 }
 
+/// A real matrix A reduced to upper Hessenberg form H = Qᵀ·A·Q, Q kept as its reflectors:
+/// the eigenvalues come from H, and an eigenvector by inverse iteration on H, O(n²) per
+/// eigenvalue where a dense complex LU of A − λI costs O(n³).
+pub struct Hessenberg {
+    n: usize,
+    h: Vec<f64>,
+    /// (m, u, h): the reflector I − u·uᵀ/h acting on rows and columns m.., in order.
+    reflectors: Vec<(usize, Vec<f64>, f64)>,
+    /// max |a_ij| of A, the scale of the inverse iteration's shift.
+    scale: f64,
+}
+
+impl Hessenberg {
+    /// The reduction of the row-major n × n `a`.
+    pub fn new(mut a: Vec<f64>, n: usize) -> Hessenberg {
+        assert_eq!(a.len(), n * n, "a is n x n");
+        let scale = a.iter().fold(0.0f64, |m, x| m.max(x.abs())).max(1.0);
+        let mut reflectors = Vec::new();
+        hessenberg(&mut a, n, Some(&mut reflectors));
+        Hessenberg {
+            n,
+            h: a,
+            reflectors,
+            scale,
+        }
+    }
+
+    /// All eigenvalues of A, or `None` where the QR iteration does not converge.
+    pub fn eigenvalues(&self) -> Option<Vec<Complex64>> {
+        if self.n == 0 {
+            return Some(Vec::new());
+        }
+        hqr(&mut self.h.clone(), self.n)
+    }
+
+    /// The unit eigenvector of A for the (approximate) eigenvalue `l`: two steps of inverse
+    /// iteration on H with l shifted by 1e-10·max|a_ij| (so that H − σI is not exactly
+    /// singular), mapped back by Q. `None` where the iteration breaks down.
+    pub fn eigenvector(&self, l: Complex64) -> Option<Vec<Complex64>> {
+        let n = self.n;
+        let sigma = l + Complex64::new(1e-10 * self.scale, 1e-10 * self.scale);
+        // LU of H − σI with partial pivoting between neighbouring rows (the only candidates
+        // in a Hessenberg matrix): row k+1 loses its entry in column k.
+        let mut c: Vec<Complex64> = self.h.iter().map(|&x| Complex64::new(x, 0.0)).collect();
+        for i in 0..n {
+            c[i * n + i] -= sigma;
+        }
+        let mut swapped = vec![false; n];
+        let mut multiplier = vec![Complex64::new(0.0, 0.0); n];
+        for k in 0..n.saturating_sub(1) {
+            if c[(k + 1) * n + k].norm() > c[k * n + k].norm() {
+                for j in k..n {
+                    c.swap(k * n + j, (k + 1) * n + j);
+                }
+                swapped[k] = true;
+            }
+            let pivot = c[k * n + k];
+            if pivot.norm() == 0.0 {
+                return None;
+            }
+            let m = c[(k + 1) * n + k] / pivot;
+            multiplier[k] = m;
+            for j in k + 1..n {
+                let ckj = c[k * n + j];
+                c[(k + 1) * n + j] -= m * ckj;
+            }
+        }
+        // A start with no special structure, so it has a component along any eigenvector.
+        let mut w: Vec<Complex64> = (0..n)
+            .map(|i| Complex64::new(1.0 + 0.37 * (i as f64).sin(), 0.21 * (i as f64 * 1.7).cos()))
+            .collect();
+        for _ in 0..2 {
+            for k in 0..n.saturating_sub(1) {
+                if swapped[k] {
+                    w.swap(k, k + 1);
+                }
+                let wk = w[k];
+                w[k + 1] -= multiplier[k] * wk;
+            }
+            for i in (0..n).rev() {
+                let mut x = w[i];
+                for j in i + 1..n {
+                    x -= c[i * n + j] * w[j];
+                }
+                w[i] = x / c[i * n + i];
+            }
+            let norm = w.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
+            if !(norm.is_finite() && norm > 0.0) {
+                return None;
+            }
+            w.iter_mut().for_each(|z| *z /= norm);
+        }
+        // v = Q·w = P_1·P_2 ⋯ P_k·w: the last reflector first.
+        for (m, u, h) in self.reflectors.iter().rev() {
+            let d: Complex64 = u
+                .iter()
+                .zip(&w[*m..])
+                .map(|(a, b)| b * *a)
+                .sum::<Complex64>()
+                / *h;
+            for (x, a) in w[*m..].iter_mut().zip(u) {
+                *x -= d * *a;
+            }
+        }
+        Some(w)
+    }
+}
+
 /// Reduces `a` to upper Hessenberg form by Householder reflections (similarity transforms,
-/// so the eigenvalues are kept), zeroing what lies below the subdiagonal.
-fn hessenberg(a: &mut [f64], n: usize) {
+/// so the eigenvalues are kept), zeroing what lies below the subdiagonal; the reflectors go
+/// to `keep` where it is given.
+fn hessenberg(a: &mut [f64], n: usize, mut keep: Option<&mut Vec<(usize, Vec<f64>, f64)>>) {
     let mut u = vec![0.0; n];
     let mut f = vec![0.0; n];
     for m in 1..n.saturating_sub(1) {
@@ -70,6 +179,9 @@ fn hessenberg(a: &mut [f64], n: usize) {
         a[m * n + m - 1] = scale * g;
         for i in m + 1..n {
             a[i * n + m - 1] = 0.0;
+        }
+        if let Some(k) = keep.as_deref_mut() {
+            k.push((m, u[m..].to_vec(), h));
         }
     }
 }
@@ -291,6 +403,35 @@ mod tests {
                 same_spectrum(&ours, &reference, 1e-9),
                 "n = {n}: {ours:?} vs {reference:?}"
             );
+        }
+    }
+
+    /// Eigenvectors by inverse iteration on H, mapped back by Q: A·v = λ·v to round-off for
+    /// every eigenvalue of random matrices (real and complex λ), ‖v‖ = 1. The residual of
+    /// two inverse steps from a shift 1e-10·max|a| away is ~1e-10·‖A‖; 1e-8 bounds it.
+    #[test]
+    fn eigenvectors_satisfy_the_eigen_equation() {
+        for (n, seed) in [(5, 11), (26, 12), (75, 13)] {
+            let a = random(n, seed);
+            let hess = Hessenberg::new(a.clone(), n);
+            let eig = hess.eigenvalues().unwrap();
+            assert!(
+                eig.iter().any(|l| l.im.abs() > 1e-3),
+                "a complex pair is tested"
+            );
+            for l in eig {
+                let v = hess.eigenvector(l).unwrap();
+                let norm = v.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
+                assert!((norm - 1.0).abs() < 1e-12);
+                let r = (0..n)
+                    .map(|i| {
+                        let av: Complex64 = (0..n).map(|j| v[j] * a[i * n + j]).sum();
+                        (av - l * v[i]).norm_sqr()
+                    })
+                    .sum::<f64>()
+                    .sqrt();
+                assert!(r < 1e-8, "n = {n}, λ = {l}: |Av − λv| = {r:e}");
+            }
         }
     }
 

@@ -45,6 +45,7 @@ pub mod monodromy;
 use crate::error::{Error, Result};
 use crate::hbm::aft::Aft;
 use crate::hbm::jacobian::friction_matrix_fast;
+use crate::linalg::eigen::Hessenberg;
 use crate::params::{HbmSettings, Params, System};
 use nalgebra::{DMatrix, DVector};
 use rustfft::num_complex::Complex64;
@@ -255,32 +256,6 @@ pub fn eigenvalues(m: &DMatrix<f64>) -> Result<Vec<Complex64>> {
     Ok(schur.complex_eigenvalues().iter().copied().collect())
 }
 
-/// The eigenvector of `m` for the (approximate) eigenvalue `l`, by two steps of inverse
-/// iteration with a slightly shifted l (so that the shifted matrix is not exactly singular).
-pub fn eigenvector(m: &DMatrix<f64>, l: Complex64) -> Option<DVector<Complex64>> {
-    let n = m.nrows();
-    let scale = m.iter().fold(0.0f64, |a, x| a.max(x.abs())).max(1.0);
-    let shift = l + Complex64::new(1e-10 * scale, 1e-10 * scale);
-    let mut a: DMatrix<Complex64> = m.map(|x| Complex64::new(x, 0.0));
-    for i in 0..n {
-        a[(i, i)] -= shift;
-    }
-    let lu = a.lu();
-    // A start vector with no special structure, so it has a component along any eigenvector.
-    let mut v = DVector::<Complex64>::from_fn(n, |i, _| {
-        Complex64::new(1.0 + 0.37 * (i as f64).sin(), 0.21 * (i as f64 * 1.7).cos())
-    });
-    for _ in 0..2 {
-        v = lu.solve(&v)?;
-        let nrm = v.norm();
-        if !(nrm.is_finite() && nrm > 0.0) {
-            return None;
-        }
-        v /= Complex64::new(nrm, 0.0);
-    }
-    Some(v)
-}
-
 /// The mean harmonic index m̄ = Σ k·|P_k|² / Σ |P_k|² of a Hill eigenvector (n state blocks of
 /// 2nh + 1 real-layout coefficients, complex): the criterion of the module docs.
 pub fn mean_harmonic_index(v: &DVector<Complex64>, ns: usize, nh: usize) -> f64 {
@@ -325,8 +300,15 @@ pub fn hill(
 ) -> Result<Stability> {
     let h = hill_matrix(params, omega, settings, aft, slopes);
     let ns = n_states(params.system);
-    let eig = eigenvalues(&h)?;
-    let (exps, counts) = select_physical(&h, &eig, omega, ns, settings.harmonics)?;
+    // One Hessenberg reduction for the spectrum and the candidates' eigenvectors (h is stored
+    // by columns: its transpose's buffer is h row by row).
+    let hess = Hessenberg::new(h.transpose().as_slice().to_vec(), h.nrows());
+    let eig = match hess.eigenvalues() {
+        Some(e) => e,
+        None => eigenvalues(&h)?,
+    };
+    let eigenvector = |l: Complex64| hess.eigenvector(l).map(DVector::from_vec);
+    let (exps, counts) = select_physical(&eigenvector, &eig, omega, ns, settings.harmonics)?;
     // Liouville: Σ λ_j = (1/T)∫ tr A dτ = tr A0 + ḡ·tr A1, exactly, for the true exponents.
     let (a0, a1) = state_matrices(params);
     let g_mean = slopes.iter().sum::<f64>() / slopes.len() as f64;
@@ -477,7 +459,7 @@ pub fn floquet(
 /// copies λ + i·kΩ, a truncation artefact does not), ties broken by the score
 /// |m̄| + |Im λ|/Ω of the candidates (|Im λ| ≤ (1/2 + CANDIDATE_BAND)·Ω).
 pub fn select_physical(
-    h: &DMatrix<f64>,
+    eigenvector: &dyn Fn(Complex64) -> Option<DVector<Complex64>>,
     eig: &[Complex64],
     omega: f64,
     ns: usize,
@@ -540,7 +522,7 @@ pub fn select_physical(
             .iter()
             .map(|&r| {
                 let l = eig[r.1];
-                let m = eigenvector(h, l)
+                let m = eigenvector(l)
                     .map(|v| mean_harmonic_index(&v, ns, nh).abs())
                     .unwrap_or(f64::INFINITY);
                 (m + l.im.abs() / omega, r)
