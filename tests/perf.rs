@@ -154,15 +154,52 @@ fn assert_same_sweep(a: &SweepResult, b: &SweepResult, what: &str) {
     }
 }
 
+/// Runs `cfg` sequentially, then cut as each of `cuts` (segments, coarse stride) on `pool`;
+/// checks that every parallel result is the sequential sweep's and that the branch was cut.
+/// Returns the segments that had to be redone.
+fn parallel_matches_sequential(
+    cfg: &SweepConfig,
+    pool: &rayon::ThreadPool,
+    cuts: &[(usize, usize)],
+) -> usize {
+    let s = cfg.settings;
+    let mut ev = CpuEvaluator::new(s.samples, s.harmonics).sequential();
+    let sequential = sweep(&mut ev, cfg).unwrap();
+    let mut redone = 0;
+    for &(segments, coarse_stride) in cuts {
+        let options = SegmentOptions {
+            segments,
+            coarse_stride,
+        };
+        let make = || Ok(CpuEvaluator::new(s.samples, s.harmonics).sequential());
+        let (parallel, _, report) =
+            pool.install(|| parallel_segments_with_work(cfg, options, make, &NoWork).unwrap());
+        let what = format!(
+            "nh = {}, {:?}, {segments} segments, stride {coarse_stride}",
+            s.harmonics, cfg.direction
+        );
+        assert_same_sweep(&parallel, &sequential, &what);
+        // The branch was cut (the cuts may merge a short last piece).
+        let per_branch = report.segments / parallel.starts.len();
+        assert!((2..=segments).contains(&per_branch), "{what}: {report:?}");
+        redone += report.redone;
+    }
+    redone
+}
+
+fn two_threads() -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap()
+}
+
 /// Parallel segments give the sequential sweep's points, for the paper's case (one branch
 /// down from pure stick) and an up-and-down sweep, with coarse steps of several sizes.
 #[test]
 fn parallel_segments_agree_with_the_sequential_sweep() {
     let (params, settings, range) = problems::paper_case();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(2)
-        .build()
-        .unwrap();
+    let pool = two_threads();
     for direction in [Direction::Auto, Direction::Both] {
         let cfg = SweepConfig {
             params,
@@ -170,83 +207,44 @@ fn parallel_segments_agree_with_the_sequential_sweep() {
             range,
             direction,
         };
-        let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics).sequential();
-        let sequential = sweep(&mut ev, &cfg).unwrap();
-        for (segments, coarse_stride) in [(2, 20), (5, 7), (3, 60)] {
-            let parallel = pool.install(|| {
-                parallel_segments(
-                    &cfg,
-                    SegmentOptions {
-                        segments,
-                        coarse_stride,
-                    },
-                    || Ok(CpuEvaluator::new(settings.samples, settings.harmonics).sequential()),
-                )
-                .unwrap()
-            });
-            assert_same_sweep(
-                &parallel,
-                &sequential,
-                &format!("{direction:?}, {segments} segments, stride {coarse_stride}"),
-            );
-        }
+        parallel_matches_sequential(&cfg, &pool, &[(2, 20), (5, 7), (3, 60)]);
     }
+    // The plain entry point is the same sweep.
+    let cfg = SweepConfig {
+        params,
+        settings,
+        range,
+        direction: Direction::Auto,
+    };
+    let options = SegmentOptions::for_current_pool();
+    let make = || Ok(CpuEvaluator::new(settings.samples, settings.harmonics).sequential());
+    let plain = pool.install(|| parallel_segments(&cfg, options, make).unwrap());
+    let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics).sequential();
+    assert_same_sweep(&plain, &sweep(&mut ev, &cfg).unwrap(), "parallel_segments");
 }
 
 /// Parallel segments where the response is multi-valued: the hardening Duffing oscillator's
 /// jump (γ = 0.1, F = 0.1, ζ = 0.02; the up sweep rides the resonant branch to its fold near
 /// Ω = 1.16, the down sweep the other one). Cut anywhere, the segments' scout may find the
-/// other branch at a cut; each segment's start is checked against the point the segment
+/// other branch at a cut; each segment's start is checked against the points the segment
 /// before reaches there, so the result is still the sequential sweep's, point by point.
 #[test]
 fn parallel_segments_follow_the_sequential_branch_through_a_hysteresis() {
     let (params, range) = problems::duffing_jump_case();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(2)
-        .build()
-        .unwrap();
+    let pool = two_threads();
     // nh = 12: the scout walks a reduced problem (nh = 4); nh = 1: too small to reduce, the
     // scout takes full-size coarse steps.
-    let cases = [HbmSettings::default(), HbmSettings::new(1, 16).unwrap()];
+    let cuts = [(2, 20), (3, 9), (6, 20), (12, 5), (4, 64), (8, 64), (5, 33)];
     let mut redone = 0;
-    for (settings, direction) in cases
-        .into_iter()
-        .flat_map(|s| [(s, Direction::Up), (s, Direction::Down)])
-    {
-        let cfg = SweepConfig {
-            params,
-            settings,
-            range,
-            direction,
-        };
-        let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics).sequential();
-        let sequential = sweep(&mut ev, &cfg).unwrap();
-        for (segments, coarse_stride) in
-            [(2, 20), (3, 9), (6, 20), (12, 5), (4, 64), (8, 64), (5, 33)]
-        {
-            let (parallel, _, report) = pool.install(|| {
-                parallel_segments_with_work(
-                    &cfg,
-                    SegmentOptions {
-                        segments,
-                        coarse_stride,
-                    },
-                    || Ok(CpuEvaluator::new(settings.samples, settings.harmonics).sequential()),
-                    &NoWork,
-                )
-                .unwrap()
-            });
-            let what = format!(
-                "nh = {}, {direction:?}, {segments} segments, stride {coarse_stride}",
-                settings.harmonics
-            );
-            assert_same_sweep(&parallel, &sequential, &what);
-            // The branch was cut (the cuts may merge a short last piece).
-            assert!(
-                (2..=segments).contains(&report.segments),
-                "{what}: {report:?}"
-            );
-            redone += report.redone;
+    for settings in [HbmSettings::default(), HbmSettings::new(1, 16).unwrap()] {
+        for direction in [Direction::Up, Direction::Down] {
+            let cfg = SweepConfig {
+                params,
+                settings,
+                range,
+                direction,
+            };
+            redone += parallel_matches_sequential(&cfg, &pool, &cuts);
         }
     }
     // Some cuts fall where a segment's start is not the solution the sequential sweep reaches
