@@ -162,13 +162,7 @@ pub fn draw(
         if log { ", log scale" } else { "" }
     );
     scale.draw_bar(&bar, &label)?;
-    Ok(PanelMap::of_coord(
-        chart.as_coord_spec(),
-        (x0, x1),
-        (y0, y1),
-        false,
-        false,
-    ))
+    Ok(PanelMap::linear(chart.as_coord_spec(), (x0, x1), (y0, y1)))
 }
 
 pub fn render(

@@ -150,13 +150,7 @@ pub fn draw_heat(area: &Area, m: &HarmonicMap, title: &str, log: bool) -> Result
     draw_map_guides(&mut chart, (x0, x1), (y0, y1), 0.7, false)?;
     let label = if log { "|b_n| (log scale)" } else { "|b_n|" };
     scale.draw_bar(&bar, label)?;
-    Ok(PanelMap::of_coord(
-        chart.as_coord_spec(),
-        (x0, x1),
-        (y0, y1),
-        false,
-        false,
-    ))
+    Ok(PanelMap::linear(chart.as_coord_spec(), (x0, x1), (y0, y1)))
 }
 
 pub fn render_heat(path: &Path, m: &HarmonicMap, title: &str, log: bool) -> Result<RenderInfo> {

@@ -76,6 +76,15 @@ impl PanelMap {
         }
     }
 
+    /// [`PanelMap::of_coord`] for linear axes.
+    pub(crate) fn linear(
+        coord: &Cartesian2d<RangedCoordf64, RangedCoordf64>,
+        x_range: (f64, f64),
+        y_range: (f64, f64),
+    ) -> PanelMap {
+        PanelMap::of_coord(coord, x_range, y_range, false, false)
+    }
+
     /// The pixel of a data point (x, y), or None when it lies outside the axes.
     pub fn to_pixel(&self, x: f64, y: f64) -> Option<(i32, i32)> {
         let tx = if self.log_x { x.log10() } else { x };

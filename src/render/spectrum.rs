@@ -148,12 +148,10 @@ pub fn draw_bars(area: &Area, d: &TimeHistoryData, n_max: usize, title: &str) ->
         .border_style(RGBColor(120, 120, 120))
         .draw()
         .map_err(perr)?;
-    Ok(PanelMap::of_coord(
+    Ok(PanelMap::linear(
         chart.as_coord_spec(),
         (x0, x1),
         (0.0, top),
-        false,
-        false,
     ))
 }
 

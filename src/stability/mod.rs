@@ -238,15 +238,17 @@ pub fn hill_matrix(
 /// All eigenvalues of a real square matrix: Hessenberg QR on the active block only
 /// ([`crate::linalg::eigen`]), or nalgebra's real Schur form where that does not converge.
 pub fn eigenvalues(m: &DMatrix<f64>) -> Result<Vec<Complex64>> {
-    let n = m.nrows();
-    if n == 0 {
-        return Ok(Vec::new());
-    }
     // nalgebra stores columns: the buffer is Mᵀ row by row, which has M's eigenvalues.
     let mut work = m.as_slice().to_vec();
-    if let Some(e) = crate::linalg::eigen::eigenvalues(&mut work, n) {
-        return Ok(e);
+    match crate::linalg::eigen::eigenvalues(&mut work, m.nrows()) {
+        Some(e) => Ok(e),
+        None => schur_eigenvalues(m),
     }
+}
+
+/// The eigenvalues from nalgebra's real Schur form: the fallback of the Hessenberg QR.
+fn schur_eigenvalues(m: &DMatrix<f64>) -> Result<Vec<Complex64>> {
+    let n = m.nrows();
     let schur = nalgebra::linalg::Schur::try_new(m.clone(), f64::EPSILON, 100 * n.max(10))
         .ok_or_else(|| {
             Error::Other(format!(
@@ -302,10 +304,11 @@ pub fn hill(
     let ns = n_states(params.system);
     // One Hessenberg reduction for the spectrum and the candidates' eigenvectors (h is stored
     // by columns: its transpose's buffer is h row by row).
-    let hess = Hessenberg::new(h.transpose().as_slice().to_vec(), h.nrows());
+    let hess = Hessenberg::new(h.transpose().data.into(), h.nrows());
     let eig = match hess.eigenvalues() {
         Some(e) => e,
-        None => eigenvalues(&h)?,
+        // The same QR would stall again on the same matrix: straight to the Schur form.
+        None => schur_eigenvalues(&h)?,
     };
     let eigenvector = |l: Complex64| hess.eigenvector(l).map(DVector::from_vec);
     let (exps, counts) = select_physical(&eigenvector, &eig, omega, ns, settings.harmonics)?;
@@ -356,7 +359,7 @@ pub fn slope_tail(aft: &Aft, slopes: &[f64], nh: usize) -> f64 {
 /// The energy of g = ∂f/∂v per harmonic (Parseval over the real layout), once per point, for
 /// the shares above every truncation.
 pub struct SlopeSpectrum {
-    /// tail[k]: the energy in harmonics above k.
+    /// above[k]: the energy in harmonics above k.
     above: Vec<f64>,
     total: f64,
 }
