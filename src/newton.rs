@@ -84,6 +84,16 @@ impl NewtonStats {
         self.factorizations += other.factorizations;
         self.reused += other.reused;
     }
+
+    /// The counters added since `earlier`, a copy of these taken before.
+    pub fn since(&self, earlier: &NewtonStats) -> NewtonStats {
+        NewtonStats {
+            points: self.points - earlier.points,
+            evaluations: self.evaluations - earlier.evaluations,
+            factorizations: self.factorizations - earlier.factorizations,
+            reused: self.reused - earlier.reused,
+        }
+    }
 }
 
 /// Host-side buffers for the assembly and solve of one point.

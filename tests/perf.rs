@@ -16,7 +16,7 @@ use stickslip::newton::{JacobianForm, Newton};
 use stickslip::results::summary::{Summary, SummaryWorkspace, Waveforms};
 use stickslip::sweep::{
     parallel_segments, parallel_segments_with_work, sweep, sweep_with_newton, Direction, NoWork,
-    SegmentOptions, SweepConfig, SweepResult,
+    PointWork, SegmentOptions, SweepConfig, SweepPoint, SweepResult,
 };
 use stickslip::{CpuEvaluator, HbmSettings, OmegaRange, Params};
 
@@ -250,6 +250,78 @@ fn parallel_segments_follow_the_sequential_branch_through_a_hysteresis() {
     // Some cuts fall where a segment's start is not the solution the sequential sweep reaches
     // (after its failed points at the fold): those segments were redone, and still agree.
     assert!(redone > 0, "the check never fired");
+}
+
+/// Per-point work that is much heavier at low Ω than its declared weight (none): the
+/// planned cut is out of balance, as when one core is slowed by the host.
+struct SlowAtLowOmega {
+    below: f64,
+}
+
+impl PointWork for SlowAtLowOmega {
+    type Workspace = ();
+    type Output = f64;
+    fn workspace(&self) {}
+    fn run(&self, _: &mut (), p: &SweepPoint) -> f64 {
+        if p.omega < self.below {
+            // Long enough that the slow part outlasts everything else in the sweep even
+            // where the tests around it load both cores.
+            std::thread::sleep(std::time::Duration::from_micros(1500));
+        }
+        p.omega
+    }
+    fn weight(&self) -> f64 {
+        0.0
+    }
+}
+
+/// A worker that is done takes the tail of a segment still running (a scout walks from
+/// that segment's last point to the cut, and the check points decide, as at planned cuts):
+/// with the slow third of the grid inside one planned segment, tails are taken, and the
+/// points and the per-point outputs are still the sequential sweep's, in order. Down from
+/// pure stick (the slow points at the end), both ways (at the start of the up branch), and
+/// through the Duffing jump.
+#[test]
+fn idle_workers_take_the_tails_of_slow_segments() {
+    let pool = two_threads();
+    let (params, settings, range) = problems::paper_case();
+    let (duffing, duffing_range) = problems::duffing_jump_case();
+    let paper = |direction| SweepConfig {
+        params,
+        settings,
+        range,
+        direction,
+    };
+    let cases = [
+        paper(Direction::Auto),
+        paper(Direction::Both),
+        SweepConfig {
+            params: duffing,
+            settings,
+            range: duffing_range,
+            direction: Direction::Up,
+        },
+    ];
+    for cfg in &cases {
+        let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics).sequential();
+        let sequential = sweep(&mut ev, cfg).unwrap();
+        let (lo, hi) = (cfg.range.start, cfg.range.stop);
+        let work = SlowAtLowOmega {
+            below: lo + (hi - lo) / 3.0,
+        };
+        let make = || Ok(CpuEvaluator::new(settings.samples, settings.harmonics).sequential());
+        let options = SegmentOptions {
+            segments: 2,
+            coarse_stride: 20,
+        };
+        let (parallel, outputs, report) =
+            pool.install(|| parallel_segments_with_work(cfg, options, make, &work).unwrap());
+        let what = format!("{:?} over {lo}..{hi}", cfg.params.system);
+        assert_same_sweep(&parallel, &sequential, &what);
+        let omegas: Vec<f64> = sequential.points.iter().map(|p| p.omega).collect();
+        assert_eq!(outputs, omegas, "{what}: the outputs in the points' order");
+        assert!(report.stolen >= 1, "{what}: no tail was taken: {report:?}");
+    }
 }
 
 /// The atlas of `bench` (c) (the atlas engine on the CPU backend, lanes dealt to threads)

@@ -1,24 +1,32 @@
 //! One sweep on several cores: a continuation is sequential, so the grid of each branch is cut
 //! into segments that run in parallel, each a sequential continuation of its own.
 //!
-//! A scout walks the branch from its start and solves the first point of every segment; as
-//! soon as a segment's start is known the segment is handed to the thread pool, while the
-//! scout goes on to the next start. Each segment then continues on the fine grid exactly as
-//! [`super::sweep`] does (its predictor, retries, subdivision), and also does the caller's
-//! per-point work ([`PointWork`], e.g. the sweep.csv columns) on its own points.
+//! The cuts are placed by predicted work (pure-stick points are cheaper than stick-slip ones,
+//! see [`fine_weight`]). A scout on the calling thread walks the branch from its start and
+//! solves the first point of every segment; as soon as a segment's start is known the
+//! segment is queued for the workers (woken before the start is solved, so that their
+//! wake-up is not waited for), while the scout goes on to the next start. Each segment
+//! continues on the fine grid exactly as [`super::sweep`] does (its predictor, retries,
+//! subdivision), and also does the caller's per-point work ([`PointWork`], e.g. the sweep.csv
+//! columns) on its own points. The calling thread then works as one of the workers.
 //!
 //! The scout is cheap because it solves a smaller problem: a third of the harmonics on a
 //! quarter of the samples, with steps that grow where Newton converges fast. Its solution at a
 //! segment's first Ω, padded with zeros for the higher harmonics, is the guess of one full
 //! solve there. Where that fails, the scout falls back to full-size coarse steps; where those
-//! fail too, the segment is merged into the one before.
+//! fail too, the segment is run after the pool from the end of the one before.
+//!
+//! A prediction is only a prediction, and a core of a shared machine may be slowed for a
+//! while: a worker with nothing left to do takes the tail of the running segment that
+//! gains most by it ([`tail_split`], weighed by both workers' measured pace). Its own scout
+//! walks from that segment's last point to the cut, and the segment stops there.
 //!
 //! Every segment but the last also solves [`CHECK_POINTS`] points past its end, the next
 //! segment's first ones, as the sequential sweep would reach them. The next segment is kept
 //! only where they agree ([`coarse_fine::same_solution`]), so that it went on from the state
 //! the sequential sweep has there; otherwise it is run again from the continuation state at
 //! the end of the segment before. So the points are the sequential sweep's, to the Newton
-//! tolerance, even where the scout found another branch.
+//! tolerance, even where a scout found another branch.
 
 use super::coarse_fine::{self, Tracker};
 use super::{
@@ -30,13 +38,17 @@ use crate::eval::cpu::CpuEvaluator;
 use crate::eval::Evaluator;
 use crate::newton::{Newton, NewtonStats, Solution};
 use crate::params::{HbmSettings, Params};
-use std::sync::Mutex;
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Mutex, MutexGuard, OnceLock};
+use std::time::Instant;
 
 /// How [`parallel_segments`] cuts a branch.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SegmentOptions {
-    /// Segments per branch (at least 1, at most one per `MIN_SEGMENT_POINTS` fine points).
-    /// Several per core balance uneven work, at the cost of a longer scout.
+    /// Segments planned per branch (at least 1, at most one per `MIN_SEGMENT_POINTS` fine
+    /// points), and workers: one per core. More than one per core shortens each segment at
+    /// the cost of a longer scout; the idle workers' steals balance what the plan did not.
     pub segments: usize,
     /// Fine-grid points per coarse step: the scout's first step, and the step of the
     /// full-size coarse pass it falls back to.
@@ -59,12 +71,12 @@ impl SegmentOptions {
     }
 }
 
-/// Work done on every point of a segment in the segment's own task, after its continuation:
-/// what the caller would otherwise do in a second parallel pass (which waits for the slowest
-/// segment, then wakes the pool again).
+/// Work done on every point in the worker that solved it, as soon as it is solved: what the
+/// caller would otherwise do in a second parallel pass (which waits for the slowest segment,
+/// then wakes the pool again), and part of the work that the cuts and the steals balance.
 pub trait PointWork: Sync {
-    /// Per-task state (FFT plans, buffers), made once per segment.
-    type Workspace;
+    /// Per-worker state (FFT plans, buffers), made once per worker.
+    type Workspace: Send;
     type Output: Send;
     fn workspace(&self) -> Self::Workspace;
     fn run(&self, workspace: &mut Self::Workspace, point: &SweepPoint) -> Self::Output;
@@ -108,20 +120,64 @@ fn coarse_weight(stuck: bool) -> f64 {
     }
 }
 
+/// The predicted work over a branch's grid, as prefix sums in the unit of [`fine_weight`]:
+/// what the cuts are placed by, and what an idle worker weighs a steal by.
+struct Costs {
+    /// The grid's pure-stick points (eq. 37), where the scout takes long steps.
+    stuck: Vec<bool>,
+    /// `fine[i]`: the fine continuation over points `0..i`, the per-point work included.
+    fine: Vec<f64>,
+    /// `coarse[i]`: the scout's walk over points `0..i`.
+    coarse: Vec<f64>,
+}
+
+impl Costs {
+    /// The costs of a grid whose pure-stick points are `stuck`, with `per_point` added to
+    /// every fine point.
+    fn new(stuck: Vec<bool>, per_point: f64) -> Costs {
+        let n = stuck.len();
+        let mut fine = vec![0.0; n + 1];
+        let mut coarse = vec![0.0; n + 1];
+        for (i, &s) in stuck.iter().enumerate() {
+            fine[i + 1] = fine[i] + fine_weight(s) + per_point;
+            coarse[i + 1] = coarse[i] + coarse_weight(s);
+        }
+        Costs {
+            stuck,
+            fine,
+            coarse,
+        }
+    }
+
+    /// Points in the grid.
+    fn len(&self) -> usize {
+        self.fine.len() - 1
+    }
+
+    /// The fine continuation over `b..e`.
+    fn fine(&self, b: usize, e: usize) -> f64 {
+        self.fine[e] - self.fine[b]
+    }
+
+    /// The scout's walk over `b..e`.
+    fn coarse(&self, b: usize, e: usize) -> f64 {
+        self.coarse[e] - self.coarse[b]
+    }
+
+    /// A segment over `b..e` with its check points past `e` (none at the grid's end).
+    fn segment(&self, b: usize, e: usize) -> f64 {
+        self.fine(b, (e + CHECK_POINTS).min(self.len()))
+    }
+}
+
 /// Cuts `0..n` into at most `segments` pieces so that the predicted finishing times are equal:
 /// segment 0 starts at once; segment j starts when the scout has reached its first point, so
 /// it finishes at coarse(0..b_j) + fine(b_j..b_{j+1}) + fine(b_{j+1}..b_{j+1} + CHECK_POINTS)
-/// (the check points, but for the last segment), `per_point` added to every fine point.
+/// (the check points, but for the last segment).
 /// Returns the bounds b_0 = 0 < … < b_k = n.
-fn balanced_bounds(stuck: &[bool], segments: usize, per_point: f64) -> Vec<usize> {
-    let n = stuck.len();
-    let mut fine = vec![0.0; n + 1];
-    let mut coarse = vec![0.0; n + 1];
-    for (i, &s) in stuck.iter().enumerate() {
-        fine[i + 1] = fine[i] + fine_weight(s) + per_point;
-        coarse[i + 1] = coarse[i] + coarse_weight(s);
-    }
-    let finish = |b: usize, e: usize| coarse[b] + fine[(e + CHECK_POINTS).min(n)] - fine[b];
+fn balanced_bounds(costs: &Costs, segments: usize) -> Vec<usize> {
+    let n = costs.len();
+    let finish = |b: usize, e: usize| costs.coarse(0, b) + costs.segment(b, e);
     // The bounds a finishing time `tau` allows: each segment as long as it may be, the last
     // one taking the rest.
     let cut = |tau: f64| -> Vec<usize> {
@@ -147,8 +203,9 @@ fn balanced_bounds(stuck: &[bool], segments: usize, per_point: f64) -> Vec<usize
         let (b, e) = (bounds[bounds.len() - 2], bounds[bounds.len() - 1]);
         finish(b, e) <= tau
     };
-    let (mut lo, mut hi) = (0.0, fine[n] + coarse[n]);
-    for _ in 0..32 {
+    let (mut lo, mut hi) = (0.0, costs.fine(0, n) + costs.coarse(0, n));
+    // To a thousandth of the lightest point's work: the cuts move by whole points.
+    while hi - lo > 1e-3 * fine_weight(true) {
         let mid = 0.5 * (lo + hi);
         if fits(mid) {
             hi = mid;
@@ -166,9 +223,52 @@ fn balanced_bounds(stuck: &[bool], segments: usize, per_point: f64) -> Vec<usize
     bounds
 }
 
+/// The fewest points a steal leaves to either piece: one more than the check points that
+/// decide whether the piece after is kept (a shorter piece could not be checked whole).
+/// Shorter than [`MIN_SEGMENT_POINTS`]: a tail is taken at the end, where a few points'
+/// imbalance is all that is left, and the gain test weighs the restart's cost.
+const MIN_STEAL_POINTS: usize = CHECK_POINTS + 1;
+
+/// A steal's fixed cost beyond the thief's walk, in the unit of [`fine_weight`]: the reduced
+/// problem's start and the full-size solve from its padded solution, which takes a couple of
+/// iterations more than a continuation step.
+const STEAL_OVERHEAD: f64 = 2.5;
+
+/// The least predicted gain for which an idle worker takes a tail: a few points' worth, so
+/// that a steal is not made on the prediction's noise (each one costs the victim its check
+/// points and the thief its walk).
+const STEAL_MIN_GAIN: f64 = 5.0;
+
+/// Where an idle worker cuts a running segment that began at `start`, solves grid index
+/// `next` now, last converged at `latest` (where the thief's scout walks from) and ends at
+/// `end`. The thief takes `t..end`, the segment stops at `t` and solves its check points
+/// there; `t` is chosen so that the later of the two finishes first, the segment's worker
+/// taking `slowness` times as long per unit of work as the thief. Returns `t` and the
+/// predicted gain over the segment going on alone, in the thief's units, where that gain is
+/// at least [`STEAL_MIN_GAIN`]. Both pieces keep [`MIN_STEAL_POINTS`].
+fn tail_split(
+    costs: &Costs,
+    start: usize,
+    latest: usize,
+    next: usize,
+    end: usize,
+    slowness: f64,
+) -> Option<(usize, f64)> {
+    let alone = slowness * costs.segment(next, end);
+    let first = (next + 1).max(latest + 1).max(start + MIN_STEAL_POINTS);
+    let last = end.checked_sub(MIN_STEAL_POINTS)?;
+    (first..=last)
+        .map(|t| {
+            let victim = slowness * costs.segment(next, t);
+            let thief = STEAL_OVERHEAD + costs.coarse(latest, t) + costs.segment(t, end);
+            (t, alone - victim.max(thief))
+        })
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .filter(|&(_, gain)| gain >= STEAL_MIN_GAIN)
+}
+
 /// A fine segment of a branch: the grid points `start..end` of the branch, from `solution`.
 struct Segment {
-    index: usize,
     start: usize,
     end: usize,
     solution: Solution,
@@ -177,15 +277,17 @@ struct Segment {
 /// How a parallel sweep went: its Newton counters and its segments.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct SegmentReport {
-    /// Newton's counters over the scout's full-size solves and all segments (the reduced
+    /// Newton's counters over the scouts' full-size solves and all segments (the reduced
     /// problem's solves not included: they are a fraction of the size).
     pub stats: NewtonStats,
-    /// The reduced problem's counters (the scout's walks).
+    /// The reduced problem's counters (the scouts' walks).
     pub scout_stats: NewtonStats,
-    /// Segments run, over all branches.
+    /// Segments planned and run, over all branches (tails taken by idle workers not counted).
     pub segments: usize,
-    /// Segments run again from the end of the one before, because the scout found no start
-    /// or a start that was not the sequential sweep's solution.
+    /// Tails of running segments that idle workers took, over all branches.
+    pub stolen: usize,
+    /// Segments and tails run again from the end of the one before, because no start was
+    /// found for them or their start was not the sequential sweep's solution.
     pub redone: usize,
 }
 
@@ -201,14 +303,220 @@ struct Finished<T> {
     /// points that did not converge).
     tracker: Tracker,
     subdivided: usize,
-    stats: NewtonStats,
 }
 
-/// A segment's outcome, `None` where the scout found no start for it.
+/// A segment's outcome, `None` where no start was found for it.
 type Slot<T> = Option<Result<Finished<T>>>;
 
+/// The grid points `start..end` of a branch and what became of them.
+struct Piece<T> {
+    start: usize,
+    end: usize,
+    slot: Slot<T>,
+}
+
+/// A segment being run, as the idle workers see it.
+struct Live {
+    start: usize,
+    /// The grid index it solves now (one past its last point).
+    next: usize,
+    /// Where it stops: lowered where an idle worker takes its tail.
+    end: usize,
+    /// Its last converged point, (grid index, solution): where a thief's scout walks from.
+    latest: Option<(usize, Solution)>,
+    /// When it started, for its worker's pace.
+    since: Instant,
+    running: bool,
+}
+
+/// What the workers of a branch share, under its lock.
+struct Board<T> {
+    /// Segments whose first point the scout has solved, not yet taken by a worker.
+    queue: VecDeque<Segment>,
+    live: Vec<Live>,
+    pieces: Vec<Piece<T>>,
+    /// The spawned workers' Newton counters, full size and reduced, and subdivisions.
+    stats: NewtonStats,
+    scout_stats: NewtonStats,
+    subdivided: usize,
+    stolen: usize,
+}
+
+/// What idle workers poll without taking the lock, which the running segments take at
+/// every point (a contended lock would park them).
+#[derive(Default)]
+struct Signals {
+    /// The scout may still queue segments.
+    open: AtomicBool,
+    /// Segments in the queue.
+    queued: AtomicUsize,
+    /// Spawned workers inside their loop.
+    busy: AtomicUsize,
+}
+
+/// Closes the scout's queue when dropped, on every path out of the scout (errors included),
+/// so that no worker waits for segments that will not come.
+struct CloseOnDrop<'a>(&'a AtomicBool);
+
+impl Drop for CloseOnDrop<'_> {
+    fn drop(&mut self) {
+        self.0.store(false, Ordering::Release);
+    }
+}
+
+/// A worker's next job.
+enum Task {
+    Run(Segment),
+    /// The tail `start..end` of a running segment, to be reached by a scout from the
+    /// segment's last converged point, `solution` at grid index `from`.
+    Steal {
+        from: usize,
+        solution: Solution,
+        start: usize,
+        end: usize,
+    },
+}
+
+/// Where the pace of a worker is not known, or too short a run to tell: both alike.
+const PACE_MIN_POINTS: usize = 16;
+
+/// How much slower one worker may be judged than another: the pace is measured on a few
+/// hundred microseconds of a noisy machine.
+const PACE_RATIO_LIMIT: f64 = 2.0;
+
+impl<T> Board<T> {
+    fn new() -> Board<T> {
+        Board {
+            queue: VecDeque::new(),
+            live: Vec::new(),
+            pieces: Vec::new(),
+            stats: NewtonStats::default(),
+            scout_stats: NewtonStats::default(),
+            subdivided: 0,
+            stolen: 0,
+        }
+    }
+
+    /// A queued segment, else the tail of the running segment whose cut gains the most, else
+    /// nothing. `pace` is the asking worker's, seconds per unit of predicted work.
+    fn next_task(
+        &mut self,
+        costs: Option<&Costs>,
+        pace: Option<f64>,
+        now: Instant,
+    ) -> Option<Task> {
+        if let Some(seg) = self.queue.pop_front() {
+            return Some(Task::Run(seg));
+        }
+        let costs = costs?;
+        let (victim, t) = self
+            .live
+            .iter()
+            .enumerate()
+            .filter(|(_, l)| l.running)
+            .filter_map(|(i, l)| {
+                let (latest, _) = l.latest.as_ref()?;
+                // The victim's time per unit against the thief's, where both are known.
+                let victim_pace = (l.next - l.start >= PACE_MIN_POINTS).then(|| {
+                    now.duration_since(l.since).as_secs_f64() / costs.fine(l.start, l.next)
+                });
+                let slowness = match (victim_pace, pace) {
+                    (Some(v), Some(p)) if p > 0.0 => {
+                        (v / p).clamp(1.0 / PACE_RATIO_LIMIT, PACE_RATIO_LIMIT)
+                    }
+                    _ => 1.0,
+                };
+                let (t, gain) = tail_split(costs, l.start, *latest, l.next, l.end, slowness)?;
+                Some((i, t, gain))
+            })
+            .max_by(|a, b| a.2.total_cmp(&b.2))
+            .map(|(i, t, _)| (i, t))?;
+        let live = &mut self.live[victim];
+        let (from, solution) = live.latest.clone().expect("a victim has a converged point");
+        let end = std::mem::replace(&mut live.end, t);
+        self.stolen += 1;
+        Some(Task::Steal {
+            from,
+            solution,
+            start: t,
+            end,
+        })
+    }
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().expect("no panic while holding the lock")
+}
+
+/// Keeps `latest` the segment's last converged point, reusing its buffer.
+fn publish(latest: &mut Option<(usize, Solution)>, index: usize, solution: &Solution) {
+    match latest {
+        Some((i, s)) => {
+            // Every field, so that a new one is not forgotten here.
+            let Solution {
+                coeffs,
+                iterations,
+                residual,
+                step,
+                reason,
+                device_residual,
+            } = solution;
+            *i = index;
+            s.coeffs.clone_from(coeffs);
+            s.iterations = *iterations;
+            s.residual = *residual;
+            s.step = *step;
+            s.reason = *reason;
+            s.device_residual = *device_residual;
+        }
+        None => *latest = Some((index, solution.clone())),
+    }
+}
+
+/// A worker's own solver, evaluator, per-point workspace and scout.
+struct Kit<E, S> {
+    newton: Newton,
+    ev: E,
+    workspace: S,
+    scout: Option<Scout>,
+    /// Seconds per unit of predicted work over its last segment: how fast this worker's
+    /// core runs now, to weigh a steal by.
+    pace: Option<f64>,
+}
+
+impl<E, S> Kit<E, S> {
+    fn new(settings: HbmSettings, ev: E, workspace: S) -> Kit<E, S> {
+        Kit {
+            newton: Newton::new(settings),
+            ev,
+            workspace,
+            scout: None,
+            pace: None,
+        }
+    }
+
+    /// The scout at grid index `from`, on `solution`: this worker's, reused.
+    fn scout(&mut self, cfg: &SweepConfig, branch: Branch, from: usize, solution: Solution) {
+        match &mut self.scout {
+            Some(scout) => {
+                scout.branch = branch;
+                scout.from = from;
+                scout.solution = solution;
+            }
+            None => self.scout = Some(Scout::new(cfg, branch, from, solution)),
+        }
+    }
+
+    /// The reduced problem's counters of its scout.
+    fn scout_stats(&self) -> NewtonStats {
+        self.scout
+            .as_ref()
+            .map_or_else(NewtonStats::default, Scout::reduced_stats)
+    }
+}
+
 /// Runs the sweep of `cfg` with its branches cut into segments that run on the current rayon
-/// pool. `make_evaluator` gives each segment (and the scout) its own evaluator.
+/// pool. `make_evaluator` gives each worker its own evaluator.
 /// The result has the points in the order of [`super::sweep`] and the same starts.
 pub fn parallel_segments<E, F>(
     cfg: &SweepConfig,
@@ -251,23 +559,13 @@ where
 {
     let segments = options.segments.max(1);
     let stride = options.coarse_stride.max(1);
-    let params = &cfg.params;
-    let mut newton = Newton::new(cfg.settings);
-    let mut ev = make_evaluator()?;
+    let mut kit = Kit::new(cfg.settings, make_evaluator()?, work.workspace());
     let mut points = Vec::new();
     let mut outputs = Vec::new();
     let mut starts = Vec::new();
     let mut subdivided = 0;
     let mut report = SegmentReport::default();
     for (grid, branch) in plan_branches(cfg) {
-        let w0 = grid[0];
-        let (start, method) = robust_start(&mut newton, &mut ev, params, w0)?;
-        starts.push(StartInfo {
-            branch,
-            omega: w0,
-            in_pure_stick: stick::is_pure_stick(params, w0),
-            method,
-        });
         let branch_run = BranchRun {
             cfg,
             grid: &grid,
@@ -275,14 +573,16 @@ where
             stride,
             make_evaluator: &make_evaluator,
             work,
+            costs: OnceLock::new(),
         };
-        let done = branch_run.run(start, segments, &mut newton, &mut ev, &mut report)?;
+        let (start, done) = branch_run.run(segments, &mut kit, &mut report)?;
+        starts.push(start);
         points.extend(done.points);
         outputs.extend(done.outputs);
         subdivided += done.subdivided;
-        report.stats.add(&done.stats);
     }
-    report.stats.add(&newton.stats());
+    report.stats.add(&kit.newton.stats());
+    report.scout_stats.add(&kit.scout_stats());
     Ok((
         SweepResult {
             points,
@@ -294,7 +594,7 @@ where
     ))
 }
 
-/// One branch of a parallel sweep: what its segments share.
+/// One branch of a parallel sweep: what its workers share.
 struct BranchRun<'a, F, W> {
     cfg: &'a SweepConfig,
     grid: &'a [f64],
@@ -302,6 +602,8 @@ struct BranchRun<'a, F, W> {
     stride: usize,
     make_evaluator: &'a F,
     work: &'a W,
+    /// The predicted work of the grid's points, once the branch's start is solved.
+    costs: OnceLock<Costs>,
 }
 
 impl<F, W, E> BranchRun<'_, F, W>
@@ -310,82 +612,135 @@ where
     F: Fn() -> Result<E> + Sync,
     W: PointWork,
 {
-    /// The branch's points from its converged `start`, cut into up to `segments` segments.
-    /// `newton` and `ev` run the scout and whatever must be redone after the pool.
+    /// The branch's start and points, cut into up to `segments` segments. The calling
+    /// thread solves the start, runs the scout, then works as one of the workers; `kit` is
+    /// its own, and runs whatever must be redone after the pool.
     fn run(
         &self,
-        start: Solution,
         segments: usize,
-        newton: &mut Newton,
-        ev: &mut E,
+        kit: &mut Kit<E, W::Workspace>,
         report: &mut SegmentReport,
-    ) -> Result<Finished<W::Output>> {
+    ) -> Result<(StartInfo, Finished<W::Output>)> {
         let (params, grid) = (&self.cfg.params, self.grid);
         let n = grid.len();
-        // Too short to cut, or no converged start to continue from: one sequential segment.
-        if segments == 1 || n < 2 * MIN_SEGMENT_POINTS || !start.converged() {
-            report.segments += 1;
-            return self.continuation(newton, ev, 0, n, Origin::Solution(start), false);
-        }
-        let stuck: Vec<bool> = grid
-            .iter()
-            .map(|&w| stick::is_pure_stick(params, w))
-            .collect();
-        let bounds = balanced_bounds(&stuck, segments, self.work.weight());
-        let segments = bounds.len() - 1;
-        report.segments += segments;
-        let results: Mutex<Vec<Slot<W::Output>>> =
-            Mutex::new((0..segments).map(|_| None).collect());
-        let scout_subdivided = rayon::scope(|scope| -> Result<usize> {
-            let run_segment = |seg: Segment| {
-                let results = &results;
-                scope.spawn(move |_| {
-                    let out = self.segment(&seg, seg.index + 1 < segments);
-                    results.lock().expect("no panic while holding the lock")[seg.index] = Some(out);
-                });
-            };
-            // Segment 0's start is known: it runs at once, while the scout goes on.
-            let mut scout = Scout::new(self.cfg, self.branch, start.clone());
-            run_segment(Segment {
-                index: 0,
-                start: 0,
-                end: bounds[1],
-                solution: start,
-            });
-            let mut subdivided = 0;
-            for j in 1..segments {
-                let b = bounds[j];
-                let found = scout.reach(newton, ev, params, grid, b, &stuck, self.stride, {
-                    &mut subdivided
-                })?;
-                if let Some(solution) = found {
-                    run_segment(Segment {
-                        index: j,
-                        start: b,
-                        end: bounds[j + 1],
-                        solution,
-                    });
+        let board = Mutex::new(Board::new());
+        let signals = Signals {
+            open: AtomicBool::new(true),
+            ..Signals::default()
+        };
+        let cut = segments > 1 && n >= 2 * MIN_SEGMENT_POINTS;
+        let (start, sequential) = rayon::scope(|scope| -> Result<_> {
+            let (board, signals) = (&board, &signals);
+            let _close = CloseOnDrop(&signals.open);
+            // The workers are woken first, so that their wake-up (tens of µs on a virtual
+            // machine) passes while this thread solves the start and plans the cuts.
+            if cut {
+                for _ in 1..segments {
+                    scope.spawn(move |_| self.worker(board, signals));
                 }
             }
-            if let Some((small, _)) = &scout.reduced {
-                report.scout_stats.add(&small.stats());
+            // The cuts first, as they need only the grid: segment 0 is then queued as soon as
+            // the start is solved.
+            let bounds = cut.then(|| {
+                let stuck: Vec<bool> = grid
+                    .iter()
+                    .map(|&w| stick::is_pure_stick(params, w))
+                    .collect();
+                let costs = self
+                    .costs
+                    .get_or_init(|| Costs::new(stuck, self.work.weight()));
+                balanced_bounds(costs, segments)
+            });
+            let w0 = grid[0];
+            let (start, method) = robust_start(&mut kit.newton, &mut kit.ev, params, w0)?;
+            let info = StartInfo {
+                branch: self.branch,
+                omega: w0,
+                in_pure_stick: stick::is_pure_stick(params, w0),
+                method,
+            };
+            // Too short to cut, or no converged start to continue from: one sequential
+            // segment.
+            let (Some(bounds), true) = (bounds, start.converged()) else {
+                report.segments += 1;
+                let done = self.continuation(kit, 0, n, Origin::Solution(start), None)?;
+                return Ok((info, Some(done)));
+            };
+            let costs = self.costs.get().expect("planned with the cuts");
+            report.segments += bounds.len() - 1;
+            let queue = |seg: Segment| {
+                lock(board).queue.push_back(seg);
+                signals.queued.fetch_add(1, Ordering::Release);
+            };
+            // Segment 0's start is known: it runs at once, while the scout goes on.
+            queue(Segment {
+                start: 0,
+                end: bounds[1],
+                solution: start.clone(),
+            });
+            kit.scout(self.cfg, self.branch, 0, start);
+            let mut subdivided = 0;
+            for w in bounds[1..].windows(2) {
+                let (b, e) = (w[0], w[1]);
+                let scout = kit.scout.as_mut().expect("the scout was just set");
+                match scout.reach(
+                    &mut kit.newton,
+                    &mut kit.ev,
+                    params,
+                    grid,
+                    b,
+                    &costs.stuck,
+                    self.stride,
+                    &mut subdivided,
+                )? {
+                    Some(solution) => queue(Segment {
+                        start: b,
+                        end: e,
+                        solution,
+                    }),
+                    None => lock(board).pieces.push(Piece {
+                        start: b,
+                        end: e,
+                        slot: None,
+                    }),
+                }
             }
-            Ok(subdivided)
+            lock(board).subdivided += subdivided;
+            drop(_close);
+            self.work_loop(board, signals, kit);
+            // The others' last segments: waited for here rather than in the scope, whose
+            // sleeping wait costs a wake-up.
+            while signals.busy.load(Ordering::Acquire) > 0 {
+                std::thread::yield_now();
+            }
+            Ok((info, None))
         })?;
-        let slots = results
-            .into_inner()
-            .expect("no panic while holding the lock");
-        let start = Finished {
+        if let Some(done) = sequential {
+            return Ok((start, done));
+        }
+        let mut board = board.into_inner().expect("no panic while holding the lock");
+        // Segments no worker took (its evaluator failed): redone below.
+        let untaken: Vec<Segment> = board.queue.drain(..).collect();
+        for seg in untaken {
+            board.pieces.push(Piece {
+                start: seg.start,
+                end: seg.end,
+                slot: None,
+            });
+        }
+        board.pieces.sort_by_key(|p| p.start);
+        report.stats.add(&board.stats);
+        report.scout_stats.add(&board.scout_stats);
+        report.stolen += board.stolen;
+        let begin = Finished {
             points: Vec::with_capacity(n),
             outputs: Vec::with_capacity(n),
             check: Vec::new(),
             tracker: Tracker::default(),
-            subdivided: scout_subdivided,
-            stats: NewtonStats::default(),
+            subdivided: board.subdivided,
         };
-        let done = assemble(slots, start, &mut report.redone, |j, tracker| {
-            let from = Origin::Tracker(tracker);
-            self.continuation(newton, ev, bounds[j], bounds[j + 1], from, j + 1 < segments)
+        let done = assemble(board.pieces, begin, &mut report.redone, |b, e, tracker| {
+            self.continuation(kit, b, e, Origin::Tracker(tracker), None)
         })?;
         if done.points.len() != n {
             return Err(Error::Other(format!(
@@ -393,85 +748,218 @@ where
                 done.points.len()
             )));
         }
-        Ok(done)
+        Ok((start, done))
     }
 
-    /// One fine segment in a pool task, on its own evaluator and Newton.
-    fn segment(&self, seg: &Segment, checks_next: bool) -> Result<Finished<W::Output>> {
-        let mut ev = (self.make_evaluator)()?;
-        let mut newton = Newton::new(self.cfg.settings);
-        let mut done = self.continuation(
-            &mut newton,
-            &mut ev,
-            seg.start,
-            seg.end,
-            Origin::Solution(seg.solution.clone()),
-            checks_next,
-        )?;
-        done.stats = newton.stats();
-        Ok(done)
+    /// A spawned pool task: makes its own solver and evaluator, waits while the scout may
+    /// still queue segments, then works until nothing is left worth taking.
+    fn worker(&self, board: &Mutex<Board<W::Output>>, signals: &Signals) {
+        signals.busy.fetch_add(1, Ordering::AcqRel);
+        // Where its evaluator cannot be made, the worker takes nothing: the segments stay
+        // in the queue and are redone after the pool on the caller's evaluator.
+        if let Ok(ev) = (self.make_evaluator)() {
+            let mut kit = Kit::new(self.cfg.settings, ev, self.work.workspace());
+            self.work_loop(board, signals, &mut kit);
+            let mut b = lock(board);
+            b.stats.add(&kit.newton.stats());
+            b.scout_stats.add(&kit.scout_stats());
+        }
+        signals.busy.fetch_sub(1, Ordering::AcqRel);
     }
 
-    /// The sweep's continuation over `grid[start..end]` (and on to grid[end] where
-    /// `checks_next`), then the per-point work. Newton's counters stay in `newton`.
+    /// Runs queued segments, then tails of running ones, on `kit`, until the scout is done
+    /// and nothing is left worth taking. Idle while the scout works, it waits spinning: the
+    /// wait is short and a sleeping thread takes long to wake.
+    fn work_loop(
+        &self,
+        board: &Mutex<Board<W::Output>>,
+        signals: &Signals,
+        kit: &mut Kit<E, W::Workspace>,
+    ) {
+        loop {
+            while signals.open.load(Ordering::Acquire)
+                && signals.queued.load(Ordering::Acquire) == 0
+            {
+                std::hint::spin_loop();
+                std::thread::yield_now();
+            }
+            let task = lock(board).next_task(self.costs.get(), kit.pace, Instant::now());
+            let seg = match task {
+                None if signals.open.load(Ordering::Acquire) => continue,
+                None => return,
+                Some(Task::Run(seg)) => {
+                    signals.queued.fetch_sub(1, Ordering::AcqRel);
+                    seg
+                }
+                Some(Task::Steal {
+                    from,
+                    solution,
+                    start,
+                    end,
+                }) => {
+                    let (params, grid) = (&self.cfg.params, self.grid);
+                    let stuck = &self.costs.get().expect("steals follow the plan").stuck;
+                    kit.scout(self.cfg, self.branch, from, solution);
+                    let scout = kit.scout.as_mut().expect("the scout was just set");
+                    let mut subdivided = 0;
+                    let found = scout.reach(
+                        &mut kit.newton,
+                        &mut kit.ev,
+                        params,
+                        grid,
+                        start,
+                        stuck,
+                        self.stride,
+                        &mut subdivided,
+                    );
+                    let slot = match found {
+                        Ok(Some(solution)) => {
+                            lock(board).subdivided += subdivided;
+                            self.live_segment(board, kit, start, end, solution);
+                            continue;
+                        }
+                        // No start: run again after the pool from the state before it.
+                        Ok(None) => None,
+                        Err(e) => Some(Err(e)),
+                    };
+                    let mut b = lock(board);
+                    b.subdivided += subdivided;
+                    b.pieces.push(Piece { start, end, slot });
+                    continue;
+                }
+            };
+            self.live_segment(board, kit, seg.start, seg.end, seg.solution);
+        }
+    }
+
+    /// Runs the segment `start..end` from `solution` where idle workers can see it and take
+    /// its tail; measures the worker's pace on it.
+    fn live_segment(
+        &self,
+        board: &Mutex<Board<W::Output>>,
+        kit: &mut Kit<E, W::Workspace>,
+        start: usize,
+        end: usize,
+        solution: Solution,
+    ) {
+        let since = Instant::now();
+        let id = {
+            let mut b = lock(board);
+            // Its tail may be taken from the start on: the first point is known.
+            b.live.push(Live {
+                start,
+                next: start + 1,
+                end,
+                latest: solution.converged().then(|| (start, solution.clone())),
+                since,
+                running: true,
+            });
+            b.live.len() - 1
+        };
+        let from = Origin::Solution(solution);
+        let out = self.continuation(kit, start, end, from, Some((board, id)));
+        let mut b = lock(board);
+        let live = &mut b.live[id];
+        live.running = false;
+        let end = live.end;
+        if end - start >= PACE_MIN_POINTS {
+            let costs = self.costs.get().expect("live segments follow the plan");
+            kit.pace = Some(since.elapsed().as_secs_f64() / costs.segment(start, end));
+        }
+        b.pieces.push(Piece {
+            start,
+            end,
+            slot: Some(out),
+        });
+    }
+
+    /// The sweep's continuation over `grid[start..end]` with the per-point work, then the
+    /// check points past its end (where that is not the grid's end). Where `live` names the
+    /// segment on a board, each point is published there and the end read back, since an
+    /// idle worker may take the tail.
     fn continuation(
         &self,
-        newton: &mut Newton,
-        ev: &mut E,
+        kit: &mut Kit<E, W::Workspace>,
         start: usize,
         end: usize,
         from: Origin,
-        checks_next: bool,
+        live: Option<(&Mutex<Board<W::Output>>, usize)>,
     ) -> Result<Finished<W::Output>> {
         let (params, grid, branch) = (&self.cfg.params, self.grid, self.branch);
+        let n = grid.len();
+        let Kit {
+            newton,
+            ev,
+            workspace,
+            ..
+        } = kit;
         let mut points = Vec::with_capacity(end - start);
+        let mut outputs = Vec::with_capacity(end - start);
+        // Records the point at grid index i; returns where the segment ends now. The point
+        // is published before its work, which may take long, so that the idle workers see
+        // where the continuation is.
+        let planned_end = end;
+        let mut record = |point: SweepPoint, i: usize| {
+            let end = match live {
+                Some((board, id)) => {
+                    let mut b = lock(board);
+                    let live = &mut b.live[id];
+                    live.next = i + 1;
+                    if point.solution.converged() {
+                        publish(&mut live.latest, i, &point.solution);
+                    }
+                    live.end
+                }
+                None => planned_end,
+            };
+            outputs.push(self.work.run(workspace, &point));
+            points.push(point);
+            end
+        };
+        let mut end = end;
         let (mut tracker, first) = match from {
             Origin::Solution(solution) => {
                 let tracker = Tracker::start(grid[start], &solution);
-                points.push(SweepPoint {
+                let point = SweepPoint {
                     omega: grid[start],
                     branch,
                     solution,
                     restarted: false,
-                });
+                };
+                end = record(point, start);
                 (tracker, start + 1)
             }
             Origin::Tracker(tracker) => (tracker, start),
         };
         let mut subdivided = 0;
-        let steps = &grid[first..end];
-        continue_tracker(
-            newton,
-            ev,
-            params,
-            steps,
-            &mut tracker,
-            branch,
-            &mut subdivided,
-            &mut points,
-        )?;
+        let mut i = first;
+        while i < end {
+            let step = tracker.step(newton, ev, params, grid[i], &mut subdivided)?;
+            let point = SweepPoint {
+                omega: grid[i],
+                branch,
+                solution: step.solution,
+                restarted: step.restarted,
+            };
+            end = record(point, i);
+            i += 1;
+        }
         let mut check = Vec::new();
-        if checks_next {
+        if end < n {
             // On a copy: the next segment, if redone, goes on from the state before these.
             let mut ahead = tracker.clone();
-            let steps = &grid[end..(end + CHECK_POINTS).min(grid.len())];
+            let steps = &grid[end..(end + CHECK_POINTS).min(n)];
             let mut sub = 0;
             continue_tracker(
                 newton, ev, params, steps, &mut ahead, branch, &mut sub, &mut check,
             )?;
         }
-        let mut workspace = self.work.workspace();
-        let outputs = points
-            .iter()
-            .map(|p| self.work.run(&mut workspace, p))
-            .collect();
         Ok(Finished {
             points,
             outputs,
             check,
             tracker,
             subdivided,
-            stats: NewtonStats::default(),
         })
     }
 }
@@ -489,23 +977,30 @@ enum Origin {
 /// segment goes on from the very state the sequential sweep would have there.
 const CHECK_POINTS: usize = 3;
 
-/// Puts the segments of a branch together in order, onto `done`. A segment is kept where its
-/// first points are the solutions the segment before reached there (its `check`, all
-/// converged); otherwise (no start found, another solution, or a check point that did not
-/// converge) `redo(j, state)` runs
-/// segment j again from the continuation's state after the point before it, as the
-/// sequential sweep would. `redone` counts those.
+/// Puts the pieces of a branch together in order (sorted by start, tiling the grid from 0),
+/// onto `done`. A segment is kept where its first points are the solutions the segment before
+/// reached there (its `check`, all converged); otherwise (no start found, another solution,
+/// or a check point that did not converge) `redo(start, end, state)` runs it again from the
+/// continuation's state after the point before it, as the sequential sweep would. `redone`
+/// counts those.
 fn assemble<T>(
-    slots: Vec<Slot<T>>,
+    pieces: Vec<Piece<T>>,
     mut done: Finished<T>,
     redone: &mut usize,
-    mut redo: impl FnMut(usize, Tracker) -> Result<Finished<T>>,
+    mut redo: impl FnMut(usize, usize, Tracker) -> Result<Finished<T>>,
 ) -> Result<Finished<T>> {
-    for (j, slot) in slots.into_iter().enumerate() {
+    let mut at = 0;
+    for Piece { start, end, slot } in pieces {
+        if start != at || end <= start {
+            return Err(Error::Other(format!(
+                "parallel sweep: a segment over {start}..{end} where one from {at} was due"
+            )));
+        }
+        at = end;
         let check = std::mem::take(&mut done.check);
         let segment = match slot.transpose()? {
             // Segment 0, from the branch's own start.
-            Some(seg) if j == 0 => seg,
+            Some(seg) if start == 0 => seg,
             Some(seg)
                 if !check.is_empty()
                     && check.len() <= seg.points.len()
@@ -517,16 +1012,12 @@ fn assemble<T>(
             {
                 seg
             }
-            discarded => {
+            _ => {
                 *redone += 1;
-                if let Some(seg) = discarded {
-                    // Its work was done all the same.
-                    done.stats.add(&seg.stats);
-                }
                 if done.points.is_empty() {
                     return Err(Error::Other("parallel sweep: segment 0 is missing".into()));
                 }
-                redo(j, std::mem::take(&mut done.tracker))?
+                redo(start, end, std::mem::take(&mut done.tracker))?
             }
         };
         done.points.extend(segment.points);
@@ -534,7 +1025,6 @@ fn assemble<T>(
         done.check = segment.check;
         done.tracker = segment.tracker;
         done.subdivided += segment.subdivided;
-        done.stats.add(&segment.stats);
     }
     Ok(done)
 }
@@ -565,7 +1055,7 @@ fn scout_settings(s: &HbmSettings) -> Option<HbmSettings> {
     })
 }
 
-/// The scout's state: the branch's last solved segment start, at full size.
+/// The scout's state: the last point it reached, at full size.
 struct Scout {
     /// The reduced problem's solver and evaluator (CPU: the scout only makes guesses).
     reduced: Option<(Newton, CpuEvaluator)>,
@@ -577,7 +1067,7 @@ struct Scout {
 
 impl Scout {
     /// The scout of a branch that starts from `solution` at its first grid point.
-    fn new(cfg: &SweepConfig, branch: Branch, solution: Solution) -> Scout {
+    fn new(cfg: &SweepConfig, branch: Branch, from: usize, solution: Solution) -> Scout {
         Scout {
             reduced: scout_settings(&cfg.settings).map(|s| {
                 (
@@ -586,9 +1076,16 @@ impl Scout {
                 )
             }),
             branch,
-            from: 0,
+            from,
             solution,
         }
+    }
+
+    /// The reduced problem's Newton counters so far.
+    fn reduced_stats(&self) -> NewtonStats {
+        self.reduced
+            .as_ref()
+            .map_or_else(NewtonStats::default, |(newton, _)| newton.stats())
     }
 
     /// The converged full-size solution at grid index `to` (> the last one reached), or
@@ -760,10 +1257,6 @@ mod tests {
             }),
             tracker,
             subdivided: 1,
-            stats: NewtonStats {
-                points: to - from,
-                ..Default::default()
-            },
         }
     }
 
@@ -776,24 +1269,32 @@ mod tests {
         let seg = |j: usize, shift: f64, check: Option<(f64, bool)>| {
             Some(Ok(finished(4 * j, 4 * j + 4, shift, check)))
         };
+        let piece = |j: usize, slot| Piece {
+            start: 4 * j,
+            end: 4 * j + 4,
+            slot,
+        };
         let slots = vec![
-            seg(0, 0.0, Some((0.0, true))),
+            piece(0, seg(0, 0.0, Some((0.0, true)))),
             // Starts on the solutions segment 0 reached: kept.
-            seg(1, 0.0, Some((0.0, true))),
+            piece(1, seg(1, 0.0, Some((0.0, true)))),
             // Starts on another solution: redone.
-            seg(2, 10.0, Some((0.0, true))),
+            piece(2, seg(2, 10.0, Some((0.0, true)))),
             // The scout found no start: redone.
-            None,
+            piece(3, None),
             // The same solutions as the redone segment 3 reaches, but its last check point
             // did not converge: redone.
-            seg(4, 0.0, Some((0.0, true))),
+            piece(4, seg(4, 0.0, Some((0.0, true)))),
             // Its first point agrees, its second not (the predictor's history differs): redone.
-            Some(Ok(Finished {
-                points: (20..24)
-                    .map(|i| point(i as f64, i as f64 + if i == 21 { 1e-3 } else { 0.0 }, true))
-                    .collect(),
-                ..finished(20, 24, 0.0, None)
-            })),
+            piece(
+                5,
+                Some(Ok(Finished {
+                    points: (20..24)
+                        .map(|i| point(i as f64, i as f64 + if i == 21 { 1e-3 } else { 0.0 }, true))
+                        .collect(),
+                    ..finished(20, 24, 0.0, None)
+                })),
+            ),
         ];
         let start = Finished {
             subdivided: 5,
@@ -801,7 +1302,9 @@ mod tests {
         };
         let mut redone = 0;
         let mut calls = vec![];
-        let done = assemble(slots, start, &mut redone, |j, state| {
+        let done = assemble(slots, start, &mut redone, |b, e, state| {
+            assert_eq!(e, b + 4);
+            let j = b / 4;
             let (w, a) = state.last().expect("a converged point before");
             calls.push((j, w, a[0]));
             // The redo of segment 3 reaches segment 4 without converging its last check.
@@ -823,8 +1326,6 @@ mod tests {
         let a: Vec<f64> = done.points.iter().map(|p| p.solution.coeffs[0]).collect();
         assert_eq!(a, (0..24).map(|i| i as f64).collect::<Vec<_>>());
         assert_eq!(done.outputs, a);
-        // Every segment's work counts, the discarded ones' too (segments 2, 4 and 5 ran twice).
-        assert_eq!(done.stats.points, 24 + 3 * 4);
         assert_eq!(done.subdivided, 5 + 6);
         assert!(done.check.is_empty());
     }
@@ -833,12 +1334,52 @@ mod tests {
     #[test]
     fn assemble_passes_a_segment_error_on() {
         let slots = vec![
-            Some(Ok(finished(0, 4, 0.0, Some((0.0, true))))),
-            Some(Err(Error::Other("segment failed".into()))),
+            Piece {
+                start: 0,
+                end: 4,
+                slot: Some(Ok(finished(0, 4, 0.0, Some((0.0, true))))),
+            },
+            Piece {
+                start: 4,
+                end: 8,
+                slot: Some(Err(Error::Other("segment failed".into()))),
+            },
         ];
         let start = finished(0, 0, 0.0, None);
-        let r = assemble(slots, start, &mut 0, |_, _| unreachable!("no redo"));
+        let r = assemble(slots, start, &mut 0, |_, _, _| unreachable!("no redo"));
         assert!(matches!(r, Err(Error::Other(m)) if m == "segment failed"));
+    }
+
+    /// A tail is cut where the later of the two pieces finishes first: with uniform
+    /// stick-slip work the thief, which first walks to the cut, takes a little less than
+    /// half; from a victim twice as slow it takes more; both pieces keep MIN_STEAL_POINTS;
+    /// too short a remainder is not worth a steal.
+    #[test]
+    fn tail_split_balances_the_two_pieces() {
+        let costs = Costs::new(vec![false; 200], 0.0);
+        let (t, gain) = tail_split(&costs, 0, 99, 100, 200, 1.0).expect("worth a steal");
+        let victim = costs.segment(100, t);
+        let thief = STEAL_OVERHEAD + costs.coarse(99, t) + costs.segment(t, 200);
+        // Balanced to within one point's work (the cut moves by whole points).
+        assert!(
+            (victim - thief).abs() <= fine_weight(false),
+            "{victim} vs {thief}"
+        );
+        assert!(t > 150 && t < 160, "{t}");
+        assert!((gain - (costs.segment(100, 200) - victim.max(thief))).abs() < 1e-12);
+        // A victim twice as slow keeps fewer points.
+        let (slow, _) = tail_split(&costs, 0, 99, 100, 200, 2.0).unwrap();
+        assert!(slow < t && slow > 100 + MIN_STEAL_POINTS, "{slow}");
+        // Near the end: both pieces keep MIN_STEAL_POINTS, or there is no steal.
+        for next in 180..200 {
+            if let Some((t, _)) = tail_split(&costs, 0, next - 1, next, 200, 1.0) {
+                assert!(t > next && 200 - t >= MIN_STEAL_POINTS, "{next}: {t}");
+            }
+        }
+        assert_eq!(tail_split(&costs, 0, 194, 195, 200, 1.0), None);
+        // A segment that has just started keeps its first MIN_STEAL_POINTS.
+        let (t, _) = tail_split(&costs, 100, 100, 101, 110, 1.0).unwrap_or((110, 0.0));
+        assert!(t >= 100 + MIN_STEAL_POINTS);
     }
 
     /// Uniform work: segment j starts later by the scout, so it gets fewer points; the
@@ -852,7 +1393,7 @@ mod tests {
             ((0..441).map(|i| i < 220).collect::<Vec<_>>(), 5),
             (vec![false; 20], 4),
         ] {
-            let b = balanced_bounds(&stuck, segments, 0.0);
+            let b = balanced_bounds(&Costs::new(stuck.clone(), 0.0), segments);
             assert_eq!(b[0], 0);
             assert_eq!(*b.last().unwrap(), stuck.len());
             assert!(b.len() - 1 <= segments);
@@ -884,6 +1425,6 @@ mod tests {
         // Pure stick then stick-slip (the paper's sweep): the first segment reaches past the
         // pure-stick half, since its points are cheap.
         let stuck: Vec<bool> = (0..441).map(|i| i < 220).collect();
-        assert!(balanced_bounds(&stuck, 2, 0.0)[1] > 220);
+        assert!(balanced_bounds(&Costs::new(stuck, 0.0), 2)[1] > 220);
     }
 }
