@@ -128,6 +128,32 @@ pub struct BenchReport {
     pub workloads: Vec<Workload>,
     /// Workload (e), where it ran.
     pub jacobian: Option<JacobianComparison>,
+    /// (a) and (b) timed in alternation, where both ran.
+    pub paired: Option<PairedRatio>,
+}
+
+/// (a) and (b) timed in alternation, a repeat of one then of the other: on a machine whose
+/// speed drifts (a shared host) each pair sees the same minute, so the ratio of a pair is
+/// steadier than the ratio of two medians taken seconds apart. Each pair is followed by
+/// two independent (a) sweeps at once, one per thread: the throughput the cores give this
+/// very work when all are busy (shared caches, clocks and host), which bounds what any
+/// parallel cut of one sweep can reach.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PairedRatio {
+    pub pairs: usize,
+    /// Medians over the pairs of (a)'s and (b)'s wall times.
+    pub a_median_ms: f64,
+    pub b_median_ms: f64,
+    /// The median of the pairs' (a)/(b) ratios.
+    pub median_ratio: f64,
+    /// Its first and third quartiles.
+    pub q1_ratio: f64,
+    pub q3_ratio: f64,
+    /// Threads of the independent sweeps (those of (b), at most 2).
+    pub ceiling_threads: usize,
+    /// The median of `ceiling_threads` × (a) / (the wall time of `ceiling_threads`
+    /// independent (a) sweeps at once): the cores' speed-up on independent copies of the work.
+    pub ceiling_ratio: f64,
 }
 
 /// The paper's case of workload (a): I1 = 10, ζ = 0.02, T_m = 0.5, T_p = 1.5, σ = 50, tanh;
@@ -177,6 +203,9 @@ pub fn run(options: &BenchOptions) -> Result<BenchReport> {
             )
         })?);
     }
+    let paired = (options.wants("a") && options.wants("b"))
+        .then(|| paired_ratio(&one, &all, &cfg, repeats))
+        .transpose()?;
     let (lanes, atlas_repeats) = if options.quick { (21, 1) } else { (81, 3) };
     // As `stickslip atlas cases/atlas-tm.toml`: the paper's case, direction auto.
     let atlas_cfg = SweepConfig {
@@ -275,6 +304,62 @@ pub fn run(options: &BenchOptions) -> Result<BenchReport> {
         adapter,
         workloads,
         jacobian,
+        paired,
+    })
+}
+
+/// [`PairedRatio`]: `pairs` repeats of (a) on `one` and (b) on `all`, alternating, each
+/// timed inside its pool (the hand-off to the pool is not timed).
+fn paired_ratio(
+    one: &rayon::ThreadPool,
+    all: &rayon::ThreadPool,
+    cfg: &SweepConfig,
+    pairs: usize,
+) -> Result<PairedRatio> {
+    let timed = |pool: &rayon::ThreadPool, parallel: bool| {
+        pool.install(|| {
+            let t = Instant::now();
+            sweep_with_columns(cfg, parallel).map(|_| t.elapsed().as_secs_f64())
+        })
+    };
+    // Two sweeps at once where the pool has two threads or more (a third would only queue
+    // behind them on a two-core machine's pool of two).
+    let copies = all.current_num_threads().min(2);
+    let independent = || {
+        all.install(|| {
+            let t = Instant::now();
+            if copies == 2 {
+                let (x, y) = rayon::join(
+                    || sweep_with_columns(cfg, false),
+                    || sweep_with_columns(cfg, false),
+                );
+                x.and(y)?;
+            } else {
+                sweep_with_columns(cfg, false)?;
+            }
+            Ok::<_, Error>(t.elapsed().as_secs_f64())
+        })
+    };
+    let (mut a, mut b, mut ratio, mut ceiling) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..pairs.max(1) {
+        let ta = timed(one, false)?;
+        let tb = timed(all, true)?;
+        let tc = independent()?;
+        a.push(ta);
+        b.push(tb);
+        ratio.push(ta / tb);
+        ceiling.push(copies as f64 * ta / tc);
+    }
+    let (q1_ratio, q3_ratio) = quartiles(&ratio);
+    Ok(PairedRatio {
+        pairs: ratio.len(),
+        a_median_ms: median(&mut a) * 1e3,
+        b_median_ms: median(&mut b) * 1e3,
+        median_ratio: median(&mut ratio),
+        q1_ratio,
+        q3_ratio,
+        ceiling_threads: copies,
+        ceiling_ratio: median(&mut ceiling),
     })
 }
 
@@ -707,6 +792,20 @@ impl BenchReport {
                 a.median_ms / b.median_ms,
                 b.threads,
                 a.min_ms / b.min_ms
+            );
+        }
+        if let Some(p) = &self.paired {
+            let _ = writeln!(
+                s,
+                "(a) / (b) in alternation, {} pairs: {:.2}x, the median of the pairs' ratios (q1-q3 {:.2}-{:.2}x; (a) {:.2} ms, (b) {:.2} ms); {} independent (a) sweeps at once: {:.2}x, the cores' own ceiling",
+                p.pairs,
+                p.median_ratio,
+                p.q1_ratio,
+                p.q3_ratio,
+                p.a_median_ms,
+                p.b_median_ms,
+                p.ceiling_threads,
+                p.ceiling_ratio
             );
         }
         let f: Vec<&Workload> = self.workloads.iter().filter(|w| w.id == "f").collect();

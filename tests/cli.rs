@@ -332,3 +332,57 @@ fn time_writes_the_overlay_png_of_its_csv_unless_no_plots() {
     assert!(out.join("time.csv").exists() && !png.exists());
     std::fs::remove_dir_all(&out).unwrap();
 }
+
+/// `bench` runs the paper sweep on one thread and on two, writes its report whole (JSON,
+/// `--out`) and prints the ratio of the two timed in alternation, with the cores' own
+/// ceiling beside it. No figure is asserted but that each is a finite, positive time or
+/// ratio for the 441 converged points of the paper's sweep.
+#[test]
+fn bench_reports_both_sweeps_and_their_ratio_in_alternation() {
+    let dir = tmp("bench");
+    let out = dir.join("bench.json");
+    let o = stickslip()
+        .args([
+            "bench",
+            "--quick",
+            "--only",
+            "a,b",
+            "--repeats",
+            "2",
+            "--threads",
+            "2",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8(o.stdout).unwrap();
+    assert!(text.contains("(a) / (b) in alternation, 2 pairs"), "{text}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let workloads = json["workloads"].as_array().unwrap();
+    let ids: Vec<&str> = workloads
+        .iter()
+        .map(|w| w["id"].as_str().unwrap())
+        .collect();
+    assert_eq!(ids, ["a", "b"]);
+    let positive = |v: &serde_json::Value| v.as_f64().is_some_and(|x| x.is_finite() && x > 0.0);
+    for w in workloads {
+        assert_eq!(w["points"], 441);
+        assert_eq!(w["converged"], 441);
+        assert!(positive(&w["median_ms"]) && positive(&w["iterations_per_point"]));
+    }
+    let paired = &json["paired"];
+    assert_eq!(paired["pairs"], 2);
+    assert_eq!(paired["ceiling_threads"], 2);
+    for key in [
+        "a_median_ms",
+        "b_median_ms",
+        "median_ratio",
+        "ceiling_ratio",
+    ] {
+        assert!(positive(&paired[key]), "{key}: {paired}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -48,6 +48,12 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     if args.repeats == Some(0) {
         return Err(InvalidInput::new("repeats", 0, "an integer >= 1").into());
     }
+    // The report's folder before the run, which takes minutes: not a missing folder after.
+    if let Some(dir) = args.out.as_deref().and_then(std::path::Path::parent) {
+        if !dir.as_os_str().is_empty() {
+            std::fs::create_dir_all(dir).map_err(|e| crate::error::Error::io(dir, e))?;
+        }
+    }
     let report = bench::run(&BenchOptions {
         quick: args.quick,
         threads: args.threads,
