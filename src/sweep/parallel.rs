@@ -187,11 +187,18 @@ fn balanced_bounds(costs: &Costs, segments: usize) -> Vec<usize> {
             let e = if bounds.len() == segments {
                 n
             } else {
-                let mut e = (b + MIN_SEGMENT_POINTS).min(n);
-                while e < n && finish(b, e + 1) <= tau {
-                    e += 1;
+                // finish(b, e) grows with e: the last e past the minimum that fits, by
+                // bisection.
+                let (mut lo, mut hi) = ((b + MIN_SEGMENT_POINTS).min(n), n);
+                while lo < hi {
+                    let mid = (lo + hi).div_ceil(2);
+                    if finish(b, mid) <= tau {
+                        lo = mid;
+                    } else {
+                        hi = mid - 1;
+                    }
                 }
-                e
+                lo
             };
             bounds.push(e);
             b = e;
@@ -573,9 +580,10 @@ where
             stride,
             make_evaluator: &make_evaluator,
             work,
-            costs: OnceLock::new(),
+            segments,
+            plan: OnceLock::new(),
         };
-        let (start, done) = branch_run.run(segments, &mut kit, &mut report)?;
+        let (start, done) = branch_run.run(&mut kit, &mut report)?;
         starts.push(start);
         points.extend(done.points);
         outputs.extend(done.outputs);
@@ -602,8 +610,17 @@ struct BranchRun<'a, F, W> {
     stride: usize,
     make_evaluator: &'a F,
     work: &'a W,
-    /// The predicted work of the grid's points, once the branch's start is solved.
-    costs: OnceLock<Costs>,
+    /// Segments to plan.
+    segments: usize,
+    /// The predicted work of the grid's points and the planned cuts, made by the calling
+    /// thread before it queues segment 0, then read by the workers.
+    plan: OnceLock<Plan>,
+}
+
+/// A branch's predicted work and its planned cuts (see [`balanced_bounds`]).
+struct Plan {
+    costs: Costs,
+    bounds: Vec<usize>,
 }
 
 impl<F, W, E> BranchRun<'_, F, W>
@@ -617,12 +634,12 @@ where
     /// its own, and runs whatever must be redone after the pool.
     fn run(
         &self,
-        segments: usize,
         kit: &mut Kit<E, W::Workspace>,
         report: &mut SegmentReport,
     ) -> Result<(StartInfo, Finished<W::Output>)> {
         let (params, grid) = (&self.cfg.params, self.grid);
         let n = grid.len();
+        let segments = self.segments;
         let board = Mutex::new(Board::new());
         let signals = Signals {
             open: AtomicBool::new(true),
@@ -633,7 +650,9 @@ where
             let (board, signals) = (&board, &signals);
             let _close = CloseOnDrop(&signals.open);
             // The workers are woken first, so that their wake-up (tens of µs on a virtual
-            // machine) passes while this thread solves the start and plans the cuts.
+            // machine) passes while this thread plans the cuts and solves the start. (Not
+            // the other way round: a thread that waits for another's plan is parked, and
+            // waking it costs more than the plan.)
             if cut {
                 for _ in 1..segments {
                     scope.spawn(move |_| self.worker(board, signals));
@@ -641,16 +660,9 @@ where
             }
             // The cuts first, as they need only the grid: segment 0 is then queued as soon as
             // the start is solved.
-            let bounds = cut.then(|| {
-                let stuck: Vec<bool> = grid
-                    .iter()
-                    .map(|&w| stick::is_pure_stick(params, w))
-                    .collect();
-                let costs = self
-                    .costs
-                    .get_or_init(|| Costs::new(stuck, self.work.weight()));
-                balanced_bounds(costs, segments)
-            });
+            if cut {
+                self.plan();
+            }
             let w0 = grid[0];
             let (start, method) = robust_start(&mut kit.newton, &mut kit.ev, params, w0)?;
             let info = StartInfo {
@@ -661,12 +673,12 @@ where
             };
             // Too short to cut, or no converged start to continue from: one sequential
             // segment.
-            let (Some(bounds), true) = (bounds, start.converged()) else {
+            if !cut || !start.converged() {
                 report.segments += 1;
                 let done = self.continuation(kit, 0, n, Origin::Solution(start), None)?;
                 return Ok((info, Some(done)));
-            };
-            let costs = self.costs.get().expect("planned with the cuts");
+            }
+            let Plan { costs, bounds } = self.plan();
             report.segments += bounds.len() - 1;
             let queue = |seg: Segment| {
                 lock(board).queue.push_back(seg);
@@ -751,6 +763,21 @@ where
         Ok((start, done))
     }
 
+    /// The branch's predicted work and cuts, made on the first call.
+    fn plan(&self) -> &Plan {
+        self.plan.get_or_init(|| {
+            let params = &self.cfg.params;
+            let stuck = self
+                .grid
+                .iter()
+                .map(|&w| stick::is_pure_stick(params, w))
+                .collect();
+            let costs = Costs::new(stuck, self.work.weight());
+            let bounds = balanced_bounds(&costs, self.segments);
+            Plan { costs, bounds }
+        })
+    }
+
     /// A spawned pool task: makes its own solver and evaluator, waits while the scout may
     /// still queue segments, then works until nothing is left worth taking.
     fn worker(&self, board: &Mutex<Board<W::Output>>, signals: &Signals) {
@@ -783,7 +810,8 @@ where
                 std::hint::spin_loop();
                 std::thread::yield_now();
             }
-            let task = lock(board).next_task(self.costs.get(), kit.pace, Instant::now());
+            let costs = self.plan.get().map(|p| &p.costs);
+            let task = lock(board).next_task(costs, kit.pace, Instant::now());
             let seg = match task {
                 None if signals.open.load(Ordering::Acquire) => continue,
                 None => return,
@@ -798,7 +826,7 @@ where
                     end,
                 }) => {
                     let (params, grid) = (&self.cfg.params, self.grid);
-                    let stuck = &self.costs.get().expect("steals follow the plan").stuck;
+                    let stuck = &self.plan.get().expect("steals follow the plan").costs.stuck;
                     kit.scout(self.cfg, self.branch, from, solution);
                     let scout = kit.scout.as_mut().expect("the scout was just set");
                     let mut subdivided = 0;
@@ -863,7 +891,11 @@ where
         live.running = false;
         let end = live.end;
         if end - start >= PACE_MIN_POINTS {
-            let costs = self.costs.get().expect("live segments follow the plan");
+            let costs = &self
+                .plan
+                .get()
+                .expect("live segments follow the plan")
+                .costs;
             kit.pace = Some(since.elapsed().as_secs_f64() / costs.segment(start, end));
         }
         b.pieces.push(Piece {
