@@ -374,9 +374,11 @@ impl Drop for CloseOnDrop<'_> {
 /// A worker's next job.
 enum Task {
     Run(Segment),
-    /// The tail `start..end` of a running segment, to be reached by a scout from the
-    /// segment's last converged point, `solution` at grid index `from`.
+    /// The tail `start..end` of the running segment `victim` (its index in `live`), to be
+    /// reached by a scout from the segment's last converged point, `solution` at grid index
+    /// `from`.
     Steal {
+        victim: usize,
         from: usize,
         solution: Solution,
         start: usize,
@@ -443,6 +445,7 @@ impl<T> Board<T> {
         let end = std::mem::replace(&mut live.end, t);
         self.stolen += 1;
         Some(Task::Steal {
+            victim,
             from,
             solution,
             start: t,
@@ -650,17 +653,14 @@ where
             let (board, signals) = (&board, &signals);
             let _close = CloseOnDrop(&signals.open);
             // The workers are woken first, so that their wake-up (tens of µs on a virtual
-            // machine) passes while this thread plans the cuts and solves the start. (Not
-            // the other way round: a thread that waits for another's plan is parked, and
-            // waking it costs more than the plan.)
+            // machine) passes while this thread plans the cuts and solves the start; the cuts
+            // first, as they need only the grid, so that segment 0 is queued as soon as the
+            // start is solved. (Not planned by a worker: a thread that waits for another's
+            // plan is parked, and waking it costs more than the plan.)
             if cut {
                 for _ in 1..segments {
                     scope.spawn(move |_| self.worker(board, signals));
                 }
-            }
-            // The cuts first, as they need only the grid: segment 0 is then queued as soon as
-            // the start is solved.
-            if cut {
                 self.plan();
             }
             let w0 = grid[0];
@@ -731,7 +731,8 @@ where
             return Ok((start, done));
         }
         let mut board = board.into_inner().expect("no panic while holding the lock");
-        // Segments no worker took (its evaluator failed): redone below.
+        // Segments left in the queue (none: this thread's work loop empties it; kept so that
+        // a segment can never be lost): redone below.
         let untaken: Vec<Segment> = board.queue.drain(..).collect();
         for seg in untaken {
             board.pieces.push(Piece {
@@ -782,8 +783,8 @@ where
     /// still queue segments, then works until nothing is left worth taking.
     fn worker(&self, board: &Mutex<Board<W::Output>>, signals: &Signals) {
         signals.busy.fetch_add(1, Ordering::AcqRel);
-        // Where its evaluator cannot be made, the worker takes nothing: the segments stay
-        // in the queue and are redone after the pool on the caller's evaluator.
+        // Where its evaluator cannot be made, the worker takes nothing: the calling thread's
+        // own work loop runs what it leaves in the queue.
         if let Ok(ev) = (self.make_evaluator)() {
             let mut kit = Kit::new(self.cfg.settings, ev, self.work.workspace());
             self.work_loop(board, signals, &mut kit);
@@ -820,6 +821,7 @@ where
                     seg
                 }
                 Some(Task::Steal {
+                    victim,
                     from,
                     solution,
                     start,
@@ -846,13 +848,20 @@ where
                             self.live_segment(board, kit, start, end, solution);
                             continue;
                         }
-                        // No start: run again after the pool from the state before it.
                         Ok(None) => None,
                         Err(e) => Some(Err(e)),
                     };
                     let mut b = lock(board);
                     b.subdivided += subdivided;
-                    b.pieces.push(Piece { start, end, slot });
+                    // No start: the tail goes back to its segment where that has not
+                    // stopped at the cut yet, else it is run after the pool from the state
+                    // before it.
+                    let live = &mut b.live[victim];
+                    if slot.is_none() && live.running && live.end == start && live.next < start {
+                        live.end = end;
+                    } else {
+                        b.pieces.push(Piece { start, end, slot });
+                    }
                     continue;
                 }
             };
