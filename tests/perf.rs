@@ -377,6 +377,19 @@ fn cli_segments_strategy_writes_the_sequential_sweep() {
             .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     }
+    // How the cuts went, beside the sweep: the segments and their Newton work.
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dirs[1].join("segments.json")).unwrap())
+            .unwrap();
+    assert!(report["threads"].as_u64().unwrap() >= 1, "{report}");
+    assert!(report["segments"].as_u64().unwrap() >= 1, "{report}");
+    assert!(
+        report["stats"]["points"].as_u64().unwrap() >= 101,
+        "{report}"
+    );
+    for key in ["stolen", "redone"] {
+        assert!(report[key].is_u64(), "{key}: {report}");
+    }
     let a = Table::read(&dirs[0].join("sweep.csv")).unwrap();
     let b = Table::read(&dirs[1].join("sweep.csv")).unwrap();
     assert_eq!(a.header, b.header);

@@ -790,9 +790,20 @@ struct CoarseFineReport<'a> {
     note: &'static str,
 }
 
-/// Runs a sweep with `strategy`. For coarse-fine, the alternates (other converged solutions at
-/// the same Ω) follow the primary rows, `DIR/coarse_fine.json` lists the multiplicities, and a
-/// warning names them on stderr (unless `quiet`).
+/// DIR/segments.json: how the parallel segments went.
+#[derive(Debug, Serialize)]
+struct SegmentsFile<'a> {
+    threads: usize,
+    planned_per_branch: usize,
+    #[serde(flatten)]
+    report: &'a crate::sweep::SegmentReport,
+    note: &'static str,
+}
+
+/// Runs a sweep with `strategy`. For segments, `DIR/segments.json` says how the cuts went.
+/// For coarse-fine, the alternates (other converged solutions at the same Ω) follow the
+/// primary rows, `DIR/coarse_fine.json` lists the multiplicities, and a warning names them on
+/// stderr (unless `quiet`).
 pub fn run_strategy(
     strategy: Strategy,
     ev: &mut dyn Evaluator,
@@ -803,13 +814,25 @@ pub fn run_strategy(
     match strategy {
         Strategy::Sequential => crate::sweep::sweep(ev, cfg),
         Strategy::Segments => {
-            // Each segment has its own evaluator: the CPU twin, one thread per segment.
+            // Each worker has its own evaluator: the CPU twin, one per thread.
             let s = cfg.settings;
-            crate::sweep::parallel_segments(
+            let options = crate::sweep::SegmentOptions::for_current_pool();
+            let (result, _, report) = crate::sweep::parallel_segments_with_work(
                 cfg,
-                crate::sweep::SegmentOptions::for_current_pool(),
+                options,
                 || Ok(CpuEvaluator::new(s.samples, s.harmonics).sequential()),
-            )
+                &crate::sweep::NoWork,
+            )?;
+            crate::results::write::write_json(
+                &out_dir.join("segments.json"),
+                &SegmentsFile {
+                    threads: rayon::current_num_threads(),
+                    planned_per_branch: options.segments,
+                    report: &report,
+                    note: "the points are the sequential sweep's, point by point: a segment (or a tail taken by an idle thread) is kept only where its first points are those the segment before reaches there, and redone from that segment's end otherwise",
+                },
+            )?;
+            Ok(result)
         }
         Strategy::CoarseFine => {
             let cf_cfg = CoarseFineConfig::new(*cfg);

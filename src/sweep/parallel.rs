@@ -281,8 +281,9 @@ struct Segment {
     solution: Solution,
 }
 
-/// How a parallel sweep went: its Newton counters and its segments.
-#[derive(Debug, Clone, Default, PartialEq)]
+/// How a parallel sweep went: its Newton counters and its segments (`sweep --strategy
+/// segments` writes it to DIR/segments.json).
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct SegmentReport {
     /// Newton's counters over the scouts' full-size solves and all segments (the reduced
     /// problem's solves not included: they are a fraction of the size).
