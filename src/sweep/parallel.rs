@@ -455,6 +455,23 @@ impl<T> Board<T> {
     }
 }
 
+/// Yields where spinning waits have run less than [`SPIN_LIMIT`] rounds, then sleeps a little
+/// per round: a wait of tens of µs (the usual one) is not paid a wake-up, and a pool with more
+/// threads than cores does not spin away the time of the thread it waits for.
+fn backoff(spins: &mut u32) {
+    if *spins < SPIN_LIMIT {
+        *spins += 1;
+        std::hint::spin_loop();
+        std::thread::yield_now();
+    } else {
+        std::thread::sleep(std::time::Duration::from_micros(20));
+    }
+}
+
+/// Rounds of yielding before a waiting thread sleeps: ~0.5 ms on the 2-core guest (a yield
+/// takes 0.17 µs there), several times the usual wait.
+const SPIN_LIMIT: u32 = 3000;
+
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().expect("no panic while holding the lock")
 }
@@ -723,8 +740,9 @@ where
             self.work_loop(board, signals, kit);
             // The others' last segments: waited for here rather than in the scope, whose
             // sleeping wait costs a wake-up.
+            let mut spins = 0;
             while signals.busy.load(Ordering::Acquire) > 0 {
-                std::thread::yield_now();
+                backoff(&mut spins);
             }
             Ok((info, None))
         })?;
@@ -806,11 +824,11 @@ where
         kit: &mut Kit<E, W::Workspace>,
     ) {
         loop {
+            let mut spins = 0;
             while signals.open.load(Ordering::Acquire)
                 && signals.queued.load(Ordering::Acquire) == 0
             {
-                std::hint::spin_loop();
-                std::thread::yield_now();
+                backoff(&mut spins);
             }
             let costs = self.plan.get().map(|p| &p.costs);
             let task = lock(board).next_task(costs, kit.pace, Instant::now());
