@@ -1,6 +1,7 @@
 //! Criterion benches of the hot kernels at the paper's sizes (nh = 12, N = 256): AFT, the
 //! friction law at the samples, the Jacobian assembly (fast form), the LU factor + solve and
-//! one full Newton step (residue + Jacobian + solve), and the sweep.csv columns of one point.
+//! one full Newton step (residue + Jacobian + solve), the sweep.csv columns of one point and
+//! the monodromy matrix of one point.
 //! Short by design; `stickslip bench` runs
 //! the end-to-end workloads.
 
@@ -106,6 +107,19 @@ fn kernels(c: &mut Criterion) {
         "sweep.csv columns of one point (syntheses, law, projection)",
         |b| b.iter(|| sws.summary(&params, 0.3, black_box(&k.coeffs))),
     );
+    // The monodromy matrix of a stick-slip point (the stability columns' costliest path),
+    // 4096 RK4 steps over the period.
+    c.bench_function("monodromy matrix, 3 states, 4096 RK4 steps", |b| {
+        b.iter(|| {
+            stickslip::stability::monodromy::monodromy_matrix(
+                &params,
+                0.3,
+                &k.settings,
+                black_box(&k.coeffs),
+                4096,
+            )
+        })
+    });
     let mut rws = ResidueScratch::new(&k.aft, nh);
     let mut asm = AssemblyScratch::new(&k.aft, nh);
     let (mut r, mut s) = (vec![0.0; dim], vec![0.0; n]);
