@@ -30,8 +30,9 @@ pub struct SweepArgs {
     #[arg(long)]
     pub quiet: bool,
     /// sequential; coarse-fine: a coarse continuation, then every point in batches; segments:
-    /// the grid cut into segments that run on all cores (the sequential sweep's points, CPU
-    /// backend)
+    /// the grid cut into segments that run on all cores (the sequential sweep's points to the
+    /// Newton tolerance, CPU backend; a segment's first point reports the iterations of its
+    /// own solve from the scout's guess)
     #[arg(long, value_enum, default_value_t)]
     pub strategy: crate::sweep::coarse_fine::Strategy,
 }
