@@ -770,11 +770,16 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
 pub enum Strategy {
     /// One point after the other ([`crate::sweep::sweep`]).
     #[default]
+    #[value(help = "one point after the other")]
     Sequential,
     /// A coarse continuation, then every fine point in batches ([`coarse_fine`]).
+    #[value(help = "a coarse continuation, then every fine point in batches")]
     CoarseFine,
     /// The grid cut into segments that run on all cores, each the sequential continuation
     /// ([`crate::sweep::parallel_segments`]): the sequential sweep's points. CPU backend.
+    #[value(
+        help = "the grid cut into segments that run on all cores, each the sequential continuation"
+    )]
     Segments,
 }
 
