@@ -33,7 +33,7 @@ pub struct Hessenberg {
     n: usize,
     h: Vec<f64>,
     /// (m, u, h): the reflector I − u·uᵀ/h acting on rows and columns m.., in order.
-    reflectors: Vec<(usize, Vec<f64>, f64)>,
+    reflectors: Reflectors,
     /// max |a_ij| of A, the scale of the inverse iteration's shift.
     scale: f64,
 }
@@ -134,10 +134,30 @@ impl Hessenberg {
     }
 }
 
+/// The reflectors of a Hessenberg reduction: (first row m, u[m..], h).
+type Reflectors = Vec<(usize, Vec<f64>, f64)>;
+
 /// Reduces `a` to upper Hessenberg form by Householder reflections (similarity transforms,
 /// so the eigenvalues are kept), zeroing what lies below the subdiagonal; the reflectors go
-/// to `keep` where it is given.
-fn hessenberg(a: &mut [f64], n: usize, mut keep: Option<&mut Vec<(usize, Vec<f64>, f64)>>) {
+/// to `keep` where it is given. Compiled for AVX2 + FMA where the CPU has both (the same
+/// operations, in wider registers).
+fn hessenberg(a: &mut [f64], n: usize, keep: Option<&mut Reflectors>) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::linalg::avx2_fma() {
+        // SAFETY: the CPU has AVX2 and FMA (checked just above).
+        return unsafe { hessenberg_avx2(a, n, keep) };
+    }
+    hessenberg_body(a, n, keep)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn hessenberg_avx2(a: &mut [f64], n: usize, keep: Option<&mut Reflectors>) {
+    hessenberg_body(a, n, keep)
+}
+
+#[inline(always)]
+fn hessenberg_body(a: &mut [f64], n: usize, mut keep: Option<&mut Reflectors>) {
     let mut u = vec![0.0; n];
     let mut f = vec![0.0; n];
     for m in 1..n.saturating_sub(1) {
@@ -168,10 +188,22 @@ fn hessenberg(a: &mut [f64], n: usize, mut keep: Option<&mut Vec<(usize, Vec<f64
                 *aij -= c * fj;
             }
         }
-        // A·(I − u·uᵀ/h), every row.
+        // A·(I − u·uᵀ/h), every row; each row's dot product in four partial sums, so that
+        // it is not one chain of dependent additions.
         for i in 0..n {
             let row = &mut a[i * n + m..(i + 1) * n];
-            let d = row.iter().zip(&u[m..]).map(|(x, y)| x * y).sum::<f64>() / h;
+            let mut part = [0.0f64; 4];
+            let (body, tail) = row.split_at(row.len() - row.len() % 4);
+            for (x4, y4) in body.chunks_exact(4).zip(u[m..].chunks_exact(4)) {
+                for l in 0..4 {
+                    part[l] += x4[l] * y4[l];
+                }
+            }
+            let mut dot = (part[0] + part[1]) + (part[2] + part[3]);
+            for (x, y) in tail.iter().zip(&u[m + body.len()..]) {
+                dot += x * y;
+            }
+            let d = dot / h;
             for (x, y) in row.iter_mut().zip(&u[m..]) {
                 *x -= d * y;
             }
@@ -187,8 +219,25 @@ fn hessenberg(a: &mut [f64], n: usize, mut keep: Option<&mut Vec<(usize, Vec<f64
 }
 
 /// The eigenvalues of the upper Hessenberg `a` (destroyed) by the double-shift QR iteration.
-#[allow(clippy::many_single_char_names)]
+/// Compiled for AVX2 + FMA where the CPU has both, as [`hessenberg`].
 fn hqr(a: &mut [f64], n: usize) -> Option<Vec<Complex64>> {
+    #[cfg(target_arch = "x86_64")]
+    if crate::linalg::avx2_fma() {
+        // SAFETY: the CPU has AVX2 and FMA (checked just above).
+        return unsafe { hqr_avx2(a, n) };
+    }
+    hqr_body(a, n)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn hqr_avx2(a: &mut [f64], n: usize) -> Option<Vec<Complex64>> {
+    hqr_body(a, n)
+}
+
+#[inline(always)]
+#[allow(clippy::many_single_char_names)]
+fn hqr_body(a: &mut [f64], n: usize) -> Option<Vec<Complex64>> {
     let at = |i: isize, j: isize| (i as usize) * n + j as usize;
     let mut wr = vec![0.0; n];
     let mut wi = vec![0.0; n];
