@@ -712,17 +712,7 @@ where
             let mut subdivided = 0;
             for w in bounds[1..].windows(2) {
                 let (b, e) = (w[0], w[1]);
-                let scout = kit.scout.as_mut().expect("the scout was just set");
-                match scout.reach(
-                    &mut kit.newton,
-                    &mut kit.ev,
-                    params,
-                    grid,
-                    b,
-                    &costs.stuck,
-                    self.stride,
-                    &mut subdivided,
-                )? {
+                match self.reach(kit, costs, b, &mut subdivided)? {
                     Some(solution) => queue(Segment {
                         start: b,
                         end: e,
@@ -749,17 +739,9 @@ where
         if let Some(done) = sequential {
             return Ok((start, done));
         }
+        // This thread's work loop emptied the queue; a piece that were missing all the same
+        // would stop `assemble`, which checks that the pieces tile the grid.
         let mut board = board.into_inner().expect("no panic while holding the lock");
-        // Segments left in the queue (none: this thread's work loop empties it; kept so that
-        // a segment can never be lost): redone below.
-        let untaken: Vec<Segment> = board.queue.drain(..).collect();
-        for seg in untaken {
-            board.pieces.push(Piece {
-                start: seg.start,
-                end: seg.end,
-                slot: None,
-            });
-        }
         board.pieces.sort_by_key(|p| p.start);
         report.stats.add(&board.stats);
         report.scout_stats.add(&board.scout_stats);
@@ -781,6 +763,31 @@ where
             )));
         }
         Ok((start, done))
+    }
+
+    /// `kit`'s scout on to grid index `to` (see [`Scout::reach`]).
+    fn reach(
+        &self,
+        kit: &mut Kit<E, W::Workspace>,
+        costs: &Costs,
+        to: usize,
+        subdivided: &mut usize,
+    ) -> Result<Option<Solution>> {
+        let scout = kit
+            .scout
+            .as_mut()
+            .expect("the scout is set before it walks");
+        let (params, grid) = (&self.cfg.params, self.grid);
+        scout.reach(
+            &mut kit.newton,
+            &mut kit.ev,
+            params,
+            grid,
+            to,
+            &costs.stuck,
+            self.stride,
+            subdivided,
+        )
     }
 
     /// The branch's predicted work and cuts, made on the first call.
@@ -846,24 +853,13 @@ where
                     start,
                     end,
                 }) => {
-                    let (params, grid) = (&self.cfg.params, self.grid);
-                    let stuck = &self.plan.get().expect("steals follow the plan").costs.stuck;
+                    let costs = &self.plan.get().expect("steals follow the plan").costs;
                     kit.scout(self.cfg, self.branch, from, solution);
-                    let scout = kit.scout.as_mut().expect("the scout was just set");
                     let mut subdivided = 0;
-                    let found = scout.reach(
-                        &mut kit.newton,
-                        &mut kit.ev,
-                        params,
-                        grid,
-                        start,
-                        stuck,
-                        self.stride,
-                        &mut subdivided,
-                    );
+                    let found = self.reach(kit, costs, start, &mut subdivided);
+                    lock(board).subdivided += subdivided;
                     let slot = match found {
                         Ok(Some(solution)) => {
-                            lock(board).subdivided += subdivided;
                             self.live_segment(board, kit, start, end, solution);
                             continue;
                         }
@@ -871,7 +867,6 @@ where
                         Err(e) => Some(Err(e)),
                     };
                     let mut b = lock(board);
-                    b.subdivided += subdivided;
                     // No start: the tail goes back to its segment where that has not
                     // stopped at the cut yet, else it is run after the pool from the state
                     // before it.
