@@ -486,12 +486,15 @@ pub fn grid_sweep_only(cfg: &SweepConfig) -> Result<RunCount> {
 /// stability. Its "points" are the curve's points (not on the grid); the ratio of interest is
 /// the wall time of the whole span against the grid's.
 pub fn arclength_only(cfg: &SweepConfig) -> Result<RunCount> {
-    let mut ev = CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics).sequential();
+    let mut solver = crate::solver::Solver::new(
+        Box::new(CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics).sequential()),
+        cfg.settings,
+    );
     let settings = crate::sweep::arclength::ArclengthSettings {
         stability: false,
         ..Default::default()
     };
-    let r = crate::sweep::arclength::arclength_sweep(&mut ev, cfg, &settings)?;
+    let r = crate::sweep::arclength::arclength_sweep(&mut solver, cfg, &settings)?;
     let converged = r
         .curves
         .iter()
@@ -590,12 +593,10 @@ pub fn atlas_run(cfg: &SweepConfig, vary: Vary) -> Result<RunCount> {
         resume: false,
         group_lanes: None,
     };
-    let mut ev = CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics);
-    let outcome = run_atlas(
-        &mut ev,
-        &atlas,
-        &mut |_| std::ops::ControlFlow::Continue(()),
-    );
+    let mut solver = crate::solver::Solver::cpu(cfg.settings);
+    let outcome = run_atlas(&mut solver, &atlas, &mut |_| {
+        std::ops::ControlFlow::Continue(())
+    });
     let _ = std::fs::remove_dir_all(&out_dir);
     match outcome? {
         AtlasOutcome::Finished { counts, .. } => Ok(RunCount {

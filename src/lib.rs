@@ -51,6 +51,7 @@ pub mod newton;
 pub mod params;
 pub mod render;
 pub mod results;
+pub mod solver;
 pub mod stability;
 pub mod sweep;
 

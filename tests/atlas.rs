@@ -10,6 +10,7 @@ use stickslip::model::Operators;
 use stickslip::results::npy;
 use stickslip::results::write::Table;
 use stickslip::results::Summary;
+use stickslip::solver::Solver;
 use stickslip::sweep::atlas::{run_atlas, AtlasConfig, AtlasOutcome, Vary};
 use stickslip::sweep::coarse_fine::{coarse_fine, CoarseFineConfig};
 use stickslip::sweep::{sweep, Direction, SweepConfig, SweepResult};
@@ -39,7 +40,13 @@ fn small_atlas(out: &Path, group_lanes: Option<usize>, resume: bool) -> AtlasCon
 
 fn run(cfg: &AtlasConfig) -> AtlasOutcome {
     let mut ev = CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics);
-    run_atlas(&mut ev, cfg, &mut |_| ControlFlow::Continue(())).unwrap()
+    let outcome = run_atlas(
+        &mut Solver::borrowing(&mut ev, cfg.settings),
+        cfg,
+        &mut |_| ControlFlow::Continue(()),
+    )
+    .unwrap();
+    outcome
 }
 
 /// The result columns of a sweep of the paper's case at each grid point (the first row where a
@@ -224,13 +231,17 @@ fn resume_after_an_interruption_gives_the_same_files() {
     let part = tmp("part");
     let cfg = small_atlas(&part, Some(2), false);
     let mut ev = CpuEvaluator::new(256, 12);
-    let outcome = run_atlas(&mut ev, &cfg, &mut |p| {
-        if p.group_written {
-            ControlFlow::Break(())
-        } else {
-            ControlFlow::Continue(())
-        }
-    })
+    let outcome = run_atlas(
+        &mut Solver::borrowing(&mut ev, cfg.settings),
+        &cfg,
+        &mut |p| {
+            if p.group_written {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
+        },
+    )
     .unwrap();
     assert_eq!(outcome, AtlasOutcome::Interrupted { lanes_written: 2 });
     // Nothing is complete yet: no target file exists, only partial ones.
@@ -267,13 +278,17 @@ fn resume_after_an_interruption_gives_the_same_files() {
     // A resume with other settings does not mix two atlases: it starts afresh.
     let other_dir = tmp("other");
     let first = small_atlas(&other_dir, Some(2), false);
-    let outcome = run_atlas(&mut ev, &first, &mut |p| {
-        if p.group_written {
-            ControlFlow::Break(())
-        } else {
-            ControlFlow::Continue(())
-        }
-    })
+    let outcome = run_atlas(
+        &mut Solver::borrowing(&mut ev, first.settings),
+        &first,
+        &mut |p| {
+            if p.group_written {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
+        },
+    )
     .unwrap();
     assert_eq!(outcome, AtlasOutcome::Interrupted { lanes_written: 2 });
     let mut other = small_atlas(&other_dir, Some(2), true);
@@ -298,7 +313,11 @@ fn coarse_fine_agrees_with_the_sequential_sweep_where_unique() {
     };
     let mut ev = CpuEvaluator::new(256, 12);
     let seq = sweep(&mut ev, &cfg).unwrap();
-    let cf = coarse_fine(&mut ev, &CoarseFineConfig::new(cfg)).unwrap();
+    let cf = coarse_fine(
+        &mut Solver::borrowing(&mut ev, cfg.settings),
+        &CoarseFineConfig::new(cfg),
+    )
+    .unwrap();
     assert_eq!(cf.sweep.points.len(), seq.points.len());
     // Most of the work went through the two batches.
     assert!(
@@ -385,7 +404,11 @@ fn coarse_fine_reports_the_duffing_hysteresis_as_two_branches() {
         },
     )
     .unwrap();
-    let cf = coarse_fine(&mut ev, &CoarseFineConfig::new(cfg)).unwrap();
+    let cf = coarse_fine(
+        &mut Solver::borrowing(&mut ev, cfg.settings),
+        &CoarseFineConfig::new(cfg),
+    )
+    .unwrap();
     let rms = |c: &[f64], w: f64| Summary::from_coeffs(&params, w, &cfg.settings, c).d2_rms;
     // The primary rows are the up sweep's, point by point (converged or not).
     for (a, b) in up.points.iter().zip(&cf.sweep.points) {
@@ -473,7 +496,12 @@ fn bad_vary_is_refused_before_any_output() {
     let mut cfg = small_atlas(&out, None, false);
     cfg.vary.step = -0.1;
     let mut ev = CpuEvaluator::new(256, 12);
-    let e = run_atlas(&mut ev, &cfg, &mut |_| ControlFlow::Continue(())).unwrap_err();
+    let e = run_atlas(
+        &mut Solver::borrowing(&mut ev, cfg.settings),
+        &cfg,
+        &mut |_| ControlFlow::Continue(()),
+    )
+    .unwrap_err();
     assert!(
         matches!(e, Error::Invalid(ref x) if x.field == "vary"),
         "{e}"
@@ -610,12 +638,12 @@ fn atlas_and_coarse_fine_through_the_gpu_evaluator() {
     let dir_cpu = tmp("gpu-ref");
     let dir_gpu = tmp("gpu");
     run(&small_atlas(&dir_cpu, None, false));
-    let AtlasOutcome::Finished { counts, .. } =
-        run_atlas(&mut gpu, &small_atlas(&dir_gpu, None, false), &mut |_| {
-            ControlFlow::Continue(())
-        })
-        .unwrap()
-    else {
+    let AtlasOutcome::Finished { counts, .. } = run_atlas(
+        &mut Solver::borrowing(&mut gpu, small_atlas(&dir_gpu, None, false).settings),
+        &small_atlas(&dir_gpu, None, false),
+        &mut |_| ControlFlow::Continue(()),
+    )
+    .unwrap() else {
         panic!("not interrupted")
     };
     assert_eq!(counts.converged, 205);
@@ -644,7 +672,11 @@ fn atlas_and_coarse_fine_through_the_gpu_evaluator() {
         direction: Direction::Auto,
     };
     let seq = sweep(&mut CpuEvaluator::new(256, 12), &cfg).unwrap();
-    let cf = coarse_fine(&mut gpu, &CoarseFineConfig::new(cfg)).unwrap();
+    let cf = coarse_fine(
+        &mut Solver::borrowing(&mut gpu, cfg.settings),
+        &CoarseFineConfig::new(cfg),
+    )
+    .unwrap();
     let grid = cfg.range.points();
     for ((w, x), y) in grid
         .iter()

@@ -3,6 +3,7 @@
 
 use stickslip::integrate::dopri5::{Dopri5, Tolerances};
 use stickslip::integrate::models::Smooth;
+use stickslip::solver::Solver;
 use stickslip::stability::monodromy::{initial_state, integrate, monodromy};
 use stickslip::stability::{self, Complex};
 use stickslip::sweep::arclength::*;
@@ -31,7 +32,14 @@ fn duffing_curve(nh: usize, samples: usize, cfg: &ArclengthSettings) -> Curve {
         direction: Branch::Up,
         start: None,
     };
-    trace(&mut ev, &settings, &range, cfg, &spec).unwrap()
+    let curve = trace(
+        &mut Solver::borrowing(&mut ev, settings),
+        &range,
+        cfg,
+        &spec,
+    )
+    .unwrap();
+    curve
 }
 
 /// Ω²(A) on the right-hand side of the one-term amplitude equation
@@ -418,9 +426,21 @@ fn lanes_advance_together_as_they_would_alone() {
         },
     ];
     let mut ev = CpuEvaluator::new(32, 3);
-    let together = trace_batch(&mut ev, &settings, &range, &cfg, &specs).unwrap();
+    let together = trace_batch(
+        &mut Solver::borrowing(&mut ev, settings),
+        &range,
+        &cfg,
+        &specs,
+    )
+    .unwrap();
     for (spec, t) in specs.iter().zip(&together) {
-        let alone = trace(&mut ev, &settings, &range, &cfg, spec).unwrap();
+        let alone = trace(
+            &mut Solver::borrowing(&mut ev, settings),
+            &range,
+            &cfg,
+            spec,
+        )
+        .unwrap();
         assert_eq!(alone.points.len(), t.points.len());
         for (a, b) in alone.points.iter().zip(&t.points) {
             // Each lane's arithmetic does not depend on the others: identical results.
@@ -471,7 +491,12 @@ fn paper_case(params: Params, name: &str) {
         direction: Direction::Auto,
         ..cfg
     };
-    let result = arclength_sweep(&mut ev, &al_cfg, &ArclengthSettings::default()).unwrap();
+    let result = arclength_sweep(
+        &mut Solver::borrowing(&mut ev, al_cfg.settings),
+        &al_cfg,
+        &ArclengthSettings::default(),
+    )
+    .unwrap();
     assert_eq!(result.curves.len(), 1);
     let c = &result.curves[0];
     assert_eq!(c.end, EndReason::LeftRange, "{name}");
@@ -753,15 +778,20 @@ fn a_single_precision_evaluator_is_polished_to_the_same_curve() {
         start: None,
     };
     let f64_curve = trace(
-        &mut CpuEvaluator::new(32, 3),
-        &settings,
+        &mut Solver::new(Box::new(CpuEvaluator::new(32, 3)), settings),
         &range,
         &cfg,
         &spec,
     )
     .unwrap();
     let mut device = SinglePrecision(CpuEvaluator::new(32, 3));
-    let f32_curve = trace(&mut device, &settings, &range, &cfg, &spec).unwrap();
+    let f32_curve = trace(
+        &mut Solver::borrowing(&mut device, settings),
+        &range,
+        &cfg,
+        &spec,
+    )
+    .unwrap();
     assert_eq!(f32_curve.end, EndReason::LeftRange);
     // Every point polished in f64 to eq. (30)'s ε.
     assert!(f32_curve.points.iter().all(|p| p.residual <= settings.tol));

@@ -22,9 +22,8 @@ fn residue(
 }
 
 fn solve_at(p: &Params, w: f64, s: &HbmSettings) -> Solution {
-    let mut ev = CpuEvaluator::new(s.samples, s.harmonics);
-    let mut newton = Newton::new(*s);
-    let (sol, _) = robust_start(&mut newton, &mut ev, p, w).unwrap();
+    let mut solver = stickslip::solver::Solver::cpu(*s);
+    let (sol, _) = robust_start(&mut solver, p, w).unwrap();
     assert!(sol.converged(), "no converged start at {w}: {sol:?}");
     sol
 }

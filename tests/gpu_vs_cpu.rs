@@ -326,7 +326,8 @@ fn newton_on_the_device_then_polished_matches_cpu_solves() {
         let zeros = vec![0.0; pts.len() * dim];
         let reference = Newton::new(settings).solve(&mut cpu, &pts, &zeros).unwrap();
         let polished =
-            backend::solve_polished(device.as_mut(), &mut cpu, &settings, &pts, &zeros).unwrap();
+            stickslip::solver::solve_polished(device.as_mut(), &mut cpu, &settings, &pts, &zeros)
+                .unwrap();
         for (i, (r, p)) in reference.iter().zip(&polished).enumerate() {
             if !r.converged() {
                 continue;
@@ -339,7 +340,7 @@ fn newton_on_the_device_then_polished_matches_cpu_solves() {
             // The polished residual is an f64 one, below ε of eq. (30); the device's is f32's.
             assert!(p.polished_residual() <= settings.tol);
             assert!(p.device_residual.is_finite());
-            assert!(p.polish_iterations <= backend::POLISH_MAX_STEPS);
+            assert!(p.polish_iterations <= stickslip::solver::POLISH_MAX_STEPS);
             let d: Vec<f64> = r
                 .coeffs
                 .iter()
@@ -434,7 +435,8 @@ fn a_lost_device_falls_back_to_the_cpu_and_no_point_is_lost() {
         lose_at: 3,
     };
     let mut ev = Fallback::new(Box::new(lossy), CpuEvaluator::new(256, 12));
-    let polished = backend::solve_polished(&mut ev, &mut cpu, &settings, &pts, &zeros).unwrap();
+    let polished =
+        stickslip::solver::solve_polished(&mut ev, &mut cpu, &settings, &pts, &zeros).unwrap();
     let why = ev.failure().expect("the destroyed device was noticed");
     assert!(ev.info().kind.contains("fallback"), "{:?}", ev.info());
     eprintln!("fallback after: {why}");

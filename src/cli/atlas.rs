@@ -68,7 +68,7 @@ pub fn config(args: &AtlasArgs) -> Result<(AtlasConfig, Problem)> {
 pub fn run(args: &AtlasArgs) -> Result<()> {
     let (cfg, problem) = config(args)?;
     // Before any output: a backend that cannot start is refused here.
-    let mut evaluator = super::make_evaluator(problem.backend, &problem.settings)?;
+    let evaluator = super::make_evaluator(problem.backend, &problem.settings)?;
     let n_omega = cfg.omega.points().len();
     let lanes = cfg.vary.values().len();
     let bar = if args.quiet {
@@ -98,7 +98,8 @@ pub fn run(args: &AtlasArgs) -> Result<()> {
         );
         b
     };
-    let outcome = run_atlas(evaluator.as_mut(), &cfg, &mut |p| {
+    let mut solver = crate::solver::Solver::new(evaluator, cfg.settings);
+    let outcome = run_atlas(&mut solver, &cfg, &mut |p| {
         bar.set_position(p.cells_done as u64);
         if p.group_written {
             bar.set_message(format!(

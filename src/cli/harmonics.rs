@@ -93,7 +93,7 @@ pub fn run(args: &HarmonicsArgs) -> Result<()> {
     if args.coarse_factor == 0 {
         return Err(InvalidInput::new("coarse-factor", 0, "an integer >= 1").into());
     }
-    let mut evaluator = super::make_evaluator(problem.backend, &problem.settings)?;
+    let evaluator = super::make_evaluator(problem.backend, &problem.settings)?;
     let backend = evaluator.info();
     std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
     let settings = problem.settings;
@@ -120,7 +120,7 @@ pub fn run(args: &HarmonicsArgs) -> Result<()> {
         coarse_factor: args.coarse_factor,
         probes: true,
     };
-    let result = coarse_fine(evaluator.as_mut(), &cfg)?;
+    let result = coarse_fine(&mut crate::solver::Solver::new(evaluator, settings), &cfg)?;
 
     let t = Instant::now();
     // One primary solution per grid point (the start of `auto` lies on two legs: the first).

@@ -8,6 +8,7 @@ pub mod continuation;
 pub mod harmonics;
 pub mod paper;
 pub mod plot;
+pub mod strategy;
 pub mod sweep;
 pub mod time;
 pub mod validate;

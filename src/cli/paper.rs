@@ -297,9 +297,8 @@ fn point(
             }
         }
     }
-    let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics);
-    let mut newton = crate::newton::Newton::new(*settings);
-    let (s, _) = crate::sweep::robust_start(&mut newton, &mut ev, params, omega)?;
+    let mut solver = crate::solver::Solver::cpu(*settings);
+    let (s, _) = crate::sweep::robust_start(&mut solver, params, omega)?;
     Ok((
         Waveforms::from_coeffs(params, omega, settings, &s.coeffs),
         s.converged(),

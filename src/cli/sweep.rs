@@ -34,7 +34,7 @@ pub struct SweepArgs {
     /// Newton tolerance, CPU backend; a segment's first point reports the iterations of its
     /// own solve from the scout's guess)
     #[arg(long, value_enum, default_value_t)]
-    pub strategy: crate::sweep::coarse_fine::Strategy,
+    pub strategy: super::strategy::StrategyArg,
 }
 
 /// A failed point, as listed in sweep.json.
@@ -261,7 +261,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     let problem = args.problem.resolve()?;
     let range = problem.range()?;
     let (continuation, arclength_settings) = args.continuation.resolve()?;
-    let segments = args.strategy == crate::sweep::coarse_fine::Strategy::Segments;
+    let segments = args.strategy == super::strategy::StrategyArg::Segments;
     if segments && continuation == Continuation::Arclength {
         return Err(InvalidInput::new(
             "strategy",
@@ -281,7 +281,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         (true, _) => BackendChoice::Cpu,
         (false, b) => b,
     };
-    let mut evaluator = super::make_evaluator(backend_choice, &problem.settings)?;
+    let evaluator = super::make_evaluator(backend_choice, &problem.settings)?;
     let backend = evaluator.info();
     // All input is valid: only now create the output folder.
     std::fs::create_dir_all(&args.out).map_err(|e| crate::error::Error::io(&args.out, e))?;
@@ -306,18 +306,15 @@ pub fn run(args: &SweepArgs) -> Result<()> {
             &problem,
             &cfg,
             &arclength_settings,
-            evaluator.as_mut(),
+            &mut crate::solver::Solver::new(evaluator, cfg.settings),
             backend,
         );
     }
     let t0 = Instant::now();
-    let result = crate::sweep::coarse_fine::run_strategy(
-        args.strategy,
-        evaluator.as_mut(),
-        &cfg,
-        &args.out,
-        args.quiet,
-    )?;
+    let mut solver = crate::solver::Solver::new(evaluator, cfg.settings);
+    let outcome = crate::sweep::run_strategy(args.strategy.into(), &mut solver, &cfg)?;
+    super::strategy::write_report(&outcome, &args.out, args.quiet)?;
+    let result = outcome.sweep;
     let (stability, stability_report) = if arclength_settings.stability {
         let (s, r) = cont::grid_stability(&problem.params, &problem.settings, &result);
         (Some(s), Some(r))
@@ -465,11 +462,11 @@ fn run_arclength(
     problem: &Problem,
     cfg: &SweepConfig,
     al: &crate::sweep::arclength::ArclengthSettings,
-    evaluator: &mut dyn crate::eval::Evaluator,
+    solver: &mut crate::solver::Solver,
     backend: BackendInfo,
 ) -> Result<()> {
     let t0 = Instant::now();
-    let result = crate::sweep::arclength::arclength_sweep(evaluator, cfg, al)?;
+    let result = crate::sweep::arclength::arclength_sweep(solver, cfg, al)?;
     let solve_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
     // The grid sweep's report, on an empty grid result, carries the shared fields.

@@ -1,11 +1,9 @@
-//! Backend selection (`--backend auto|gpu|cpu`), the CPU fallback when a device fails, and the
-//! f64 polish of single-precision solutions.
+//! Backend selection (`--backend auto|gpu|cpu`) and the CPU fallback when a device fails.
+//! The f64 polish of single-precision solutions is the solver's ([`crate::solver`]).
 
 use super::cpu::CpuEvaluator;
-use super::{BackendInfo, Batch, Evaluation, Evaluator, Point};
-use crate::error::{Error, InvalidInput, Result, StopReason};
-use crate::newton::{Newton, Solution};
-use crate::params::HbmSettings;
+use super::{BackendInfo, Batch, Evaluation, Evaluator};
+use crate::error::{Error, InvalidInput, Result};
 use serde::Serialize;
 
 /// Which evaluator runs the batches.
@@ -164,144 +162,13 @@ impl Evaluator for Fallback {
     }
 }
 
-/// ε of eq. (30) for Newton on a single-precision evaluator. The f32 residue has a floor of
-/// about ε_f32 · (the scale of the terms of R) · √(2nh + 1) ≈ 6e-8 · 10 · 5 ≈ 3e-6 at the
-/// paper's case, and the step inherits it through J⁻¹; 1e-4 sits above both floors, so the
-/// device stops in the quadratic basin instead of backtracking on rounding noise.
-pub const DEVICE_TOL: f64 = 1e-4;
-
-/// At most this many f64 Newton steps polish a device solution. From ‖R‖ ≈ 1e-4 Newton's
-/// quadratic convergence reaches 1e-10 in two steps; the third is for the step criterion of
-/// eq. (30), which needs one more step to see that the step itself became small.
-pub const POLISH_MAX_STEPS: usize = 3;
-
-/// The settings of the device's Newton solve: as `settings`, with ε raised to [`DEVICE_TOL`].
-pub fn device_settings(settings: &HbmSettings) -> HbmSettings {
-    HbmSettings {
-        tol: settings.tol.max(DEVICE_TOL),
-        ..*settings
-    }
-}
-
-/// A solution polished in f64, with what the device reported before.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Polished {
-    /// The f64 solution: converged only if eq. (30) holds with the caller's ε in f64. Its
-    /// `iterations` count the device's steps and the polish's together.
-    pub solution: Solution,
-    /// ‖R‖ at the device's solution, as the f32 evaluator computed it.
-    pub device_residual: f64,
-    /// The device's Newton steps.
-    pub device_iterations: usize,
-    pub device_reason: StopReason,
-    /// The f64 steps of the polish (0 when no polish ran).
-    pub polish_iterations: usize,
-}
-
-impl Polished {
-    /// ‖R‖ in f64 after polishing.
-    pub fn polished_residual(&self) -> f64 {
-        self.solution.residual
-    }
-    pub fn converged(&self) -> bool {
-        self.solution.converged()
-    }
-}
-
-/// Polishes device solutions: at most [`POLISH_MAX_STEPS`] f64 Newton steps each on `cpu`
-/// (an f64 evaluator), from the device's coefficients. Points whose device result is not
-/// finite are not polished and stay unconverged.
-pub fn polish(
-    cpu: &mut dyn Evaluator,
-    settings: &HbmSettings,
-    points: &[Point],
-    device: &[Solution],
-) -> Result<Vec<Polished>> {
-    if device.len() != points.len() {
-        return Err(Error::WrongLength {
-            what: "device solutions",
-            expected: points.len(),
-            found: device.len(),
-        });
-    }
-    let dim = settings.n_coeffs();
-    let finite: Vec<usize> = (0..points.len())
-        .filter(|&i| {
-            device[i].coeffs.len() == dim && device[i].coeffs.iter().all(|x| x.is_finite())
-        })
-        .collect();
-    let pts: Vec<Point> = finite.iter().map(|&i| points[i]).collect();
-    let guesses: Vec<f64> = finite
-        .iter()
-        .flat_map(|&i| device[i].coeffs.iter().copied())
-        .collect();
-    let mut newton = Newton::new(HbmSettings {
-        max_iterations: POLISH_MAX_STEPS,
-        ..*settings
-    });
-    let mut polished = newton.solve(cpu, &pts, &guesses)?.into_iter();
-    let mut out: Vec<Polished> = device
-        .iter()
-        .map(|d| Polished {
-            // Only the non-finite points keep this: never polished, never converged.
-            solution: Solution {
-                reason: StopReason::NonFinite,
-                device_residual: Some(d.residual),
-                ..d.clone()
-            },
-            device_residual: d.residual,
-            device_iterations: d.iterations,
-            device_reason: d.reason,
-            polish_iterations: 0,
-        })
-        .collect();
-    for &i in &finite {
-        let s = polished
-            .next()
-            .expect("one polished solution per finite point");
-        out[i].polish_iterations = s.iterations;
-        out[i].solution = Solution {
-            iterations: device[i].iterations + s.iterations,
-            device_residual: Some(device[i].residual),
-            ..s
-        };
-    }
-    Ok(out)
-}
-
-/// Solves every point with `evaluator`; if it is single precision, on its own with ε raised to
-/// [`DEVICE_TOL`] and then polished in f64 on `cpu`. On an f64 evaluator this is a plain
-/// Newton solve (device fields = the solve's own, no polish).
-pub fn solve_polished(
-    evaluator: &mut dyn Evaluator,
-    cpu: &mut dyn Evaluator,
-    settings: &HbmSettings,
-    points: &[Point],
-    guesses: &[f64],
-) -> Result<Vec<Polished>> {
-    if evaluator.needs_polish() {
-        let device = Newton::new(device_settings(settings)).solve(evaluator, points, guesses)?;
-        polish(cpu, settings, points, &device)
-    } else {
-        let sols = Newton::new(*settings).solve(evaluator, points, guesses)?;
-        Ok(sols
-            .into_iter()
-            .map(|s| Polished {
-                device_residual: s.residual,
-                device_iterations: s.iterations,
-                device_reason: s.reason,
-                polish_iterations: 0,
-                solution: s,
-            })
-            .collect())
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::eval::Point;
     use crate::model::Operators;
-    use crate::params::Params;
+    use crate::newton::Newton;
+    use crate::params::{HbmSettings, Params};
 
     /// Fails from its `fail_at`-th call on, like a device that is lost mid-run.
     struct Flaky {

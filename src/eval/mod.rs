@@ -106,6 +106,20 @@ pub trait Evaluator: Send {
     }
 }
 
+/// A borrowed evaluator is an evaluator: a [`crate::solver::Solver`] may run on one the caller
+/// keeps.
+impl<E: Evaluator + ?Sized> Evaluator for &mut E {
+    fn info(&self) -> BackendInfo {
+        (**self).info()
+    }
+    fn evaluate(&mut self, batch: &Batch, out: &mut Evaluation) -> Result<()> {
+        (**self).evaluate(batch, out)
+    }
+    fn needs_polish(&self) -> bool {
+        (**self).needs_polish()
+    }
+}
+
 /// The CPU model name from /proc/cpuinfo, for reports.
 pub fn cpu_model() -> String {
     std::fs::read_to_string("/proc/cpuinfo")

@@ -6,10 +6,9 @@ use super::drivers::{CoulombDriver, Driver, SmoothDriver};
 use super::models::{state_dim, Coulomb, Mode, Smooth};
 use super::{IntegrationSettings, Method};
 use crate::error::{Error, InvalidInput, Result};
-use crate::eval::cpu::CpuEvaluator;
 use crate::hbm::aft::Aft;
 use crate::model::Law;
-use crate::newton::{Newton, Solution};
+use crate::newton::Solution;
 use crate::params::{HbmSettings, Params, System};
 use crate::results::{Summary, Waveforms};
 use serde::Serialize;
@@ -131,9 +130,9 @@ pub fn solve_mhbm(
     omega: f64,
     settings: &HbmSettings,
 ) -> Result<(Solution, String)> {
-    let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics).sequential();
-    let mut newton = Newton::new(*settings);
-    crate::sweep::robust_start(&mut newton, &mut ev, params, omega)
+    let mut solver = crate::solver::Solver::cpu_sequential(*settings);
+    solver.newton_mut().parallel = true;
+    crate::sweep::robust_start(&mut solver, params, omega)
 }
 
 /// The state at τ = 0 of a harmonic-balance solution, in the layout of [`super::models`].

@@ -42,16 +42,15 @@
 
 use crate::analytic::stick;
 use crate::error::{Error, InvalidInput, Result};
-use crate::eval::backend::{DEVICE_TOL, POLISH_MAX_STEPS};
-use crate::eval::cpu::CpuEvaluator;
 use crate::eval::{Batch, Evaluation, Evaluator, Point};
 use crate::hbm::aft::Aft;
 use crate::linalg::{lu_factor_strided, lu_solve_strided, norm, padded_stride};
 use crate::model::Operators;
-use crate::newton::{AssemblyScratch, Newton};
+use crate::newton::AssemblyScratch;
 use crate::params::{HbmSettings, OmegaRange, Params};
+use crate::solver::{CorrectorPass, SinglePoints, Solver};
 use crate::stability::{self, Complex, Stability, STABILITY_TOLERANCE};
-use crate::sweep::{robust_start, Branch, Direction, StartInfo, SweepConfig};
+use crate::sweep::grid::{robust_start, Branch, Direction, StartInfo, SweepConfig};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -370,7 +369,7 @@ impl Job {
 }
 
 /// The host's share of the bordered Newton: ∂R/∂Ω, J, and their small dense solves.
-struct Host {
+struct BorderedSystem {
     settings: HbmSettings,
     aft: Aft,
     scratch: AssemblyScratch,
@@ -380,13 +379,13 @@ struct Host {
     buf: Vec<Vec<f64>>,
 }
 
-impl Host {
-    fn new(settings: HbmSettings) -> Host {
+impl BorderedSystem {
+    fn new(settings: HbmSettings) -> BorderedSystem {
         let aft = Aft::new(settings.samples);
         let scratch = AssemblyScratch::new(&aft, settings.harmonics);
         let aft_ws = aft.scratch();
         let d1 = settings.n_coeffs() + 1;
-        Host {
+        BorderedSystem {
             settings,
             aft,
             scratch,
@@ -552,44 +551,51 @@ impl Host {
     }
 }
 
-/// The corrector: on an f64 evaluator to the settings' ε; on a single-precision one
-/// ([`Evaluator::needs_polish`]) to [`DEVICE_TOL`] there, then polished in f64 by `polisher`
-/// (at most [`POLISH_MAX_STEPS`] more steps, at least one).
+/// The corrector, with the solver's policy ([`Solver::correct`]): on an f64 evaluator to the
+/// settings' ε; on a single-precision one first there, then on the f64 twin, where the jobs
+/// the device converged start again with a few more steps allowed.
 fn correct(
-    ev: &mut dyn Evaluator,
-    polisher: &mut Option<CpuEvaluator>,
-    host: &mut Host,
+    solver: &mut Solver,
+    bordered: &mut BorderedSystem,
     eval: &mut Evaluation,
     jobs: &mut [Job],
     max_iterations: usize,
 ) -> Result<usize> {
-    let tol = host.settings.tol;
-    match polisher {
-        None => correct_once(ev, host, eval, jobs, max_iterations, tol),
-        Some(cpu) => {
-            let mut n = correct_once(ev, host, eval, jobs, max_iterations, tol.max(DEVICE_TOL))?;
+    solver.correct(|ev, pass| match pass {
+        CorrectorPass::Exact { tol } | CorrectorPass::Device { tol } => {
+            correct_once(ev, bordered, eval, jobs, max_iterations, tol)
+        }
+        CorrectorPass::Polish {
+            tol,
+            extra_iterations,
+        } => {
             for j in jobs.iter_mut().filter(|j| j.outcome == Some(true)) {
                 j.outcome = None;
                 j.r_norm = f64::INFINITY;
                 j.min_iterations = j.iterations + 1;
             }
-            let cap = max_iterations + POLISH_MAX_STEPS;
-            n += correct_once(cpu, host, eval, jobs, cap, tol)?;
-            Ok(n)
+            correct_once(
+                ev,
+                bordered,
+                eval,
+                jobs,
+                max_iterations + extra_iterations,
+                tol,
+            )
         }
-    }
+    })
 }
 
 /// One bordered-Newton loop for a batch of jobs, every iteration one evaluator batch.
 fn correct_once(
     ev: &mut dyn Evaluator,
-    host: &mut Host,
+    bordered: &mut BorderedSystem,
     eval: &mut Evaluation,
     jobs: &mut [Job],
     max_iterations: usize,
     tol: f64,
 ) -> Result<usize> {
-    let settings = host.settings;
+    let settings = bordered.settings;
     let dim = settings.n_coeffs();
     let n = settings.samples;
     let mut evaluations = 0;
@@ -656,14 +662,14 @@ fn correct_once(
             let mut row = vec![0.0; dim + 1];
             job.constraint.row(dim + 1, &mut row);
             let y = job.y.clone();
-            if !host.factor_bordered(&job.params, &y[..dim], y[dim], r, g, &row) {
+            if !bordered.factor_bordered(&job.params, &y[..dim], y[dim], r, g, &row) {
                 job.outcome = Some(false);
                 continue;
             }
             let mut rhs = r.to_vec();
             rhs.push(h);
             let mut dy = vec![0.0; dim + 1];
-            host.solve(&rhs, &mut dy);
+            bordered.solve(&rhs, &mut dy);
             if !dy.iter().all(|x| x.is_finite()) {
                 job.outcome = Some(false);
                 continue;
@@ -709,23 +715,18 @@ fn y_of(p: &ContinuationPoint) -> Vec<f64> {
 /// Traces several curves together (lanes advance in lockstep: one evaluator batch per
 /// corrector iteration for all of them).
 pub fn trace_batch(
-    ev: &mut dyn Evaluator,
-    settings: &HbmSettings,
+    solver: &mut Solver,
     range: &OmegaRange,
     cfg: &ArclengthSettings,
     specs: &[CurveSpec],
 ) -> Result<Vec<Curve>> {
+    let settings = &solver.settings().clone();
     cfg.validate()?;
     settings.validate()?;
     range.validate("omega")?;
     let dim = settings.n_coeffs();
     let beta = cfg.omega_scale.unwrap_or(range.stop - range.start);
-    let mut host = Host::new(*settings);
-    let mut newton = Newton::new(*settings);
-    // A single-precision evaluator solves on the device and is polished in f64 on the host.
-    let mut polisher = ev
-        .needs_polish()
-        .then(|| CpuEvaluator::new(settings.samples, settings.harmonics));
+    let mut bordered = BorderedSystem::new(*settings);
     let mut eval = Evaluation::default();
     let (lo, hi) = (range.start, range.stop);
     let cos_max = cfg.max_turn_deg.to_radians().cos();
@@ -745,12 +746,11 @@ pub fn trace_batch(
                 })
             }
             None => {
-                // The start in f64 (the polisher where the evaluator is single precision).
-                let start_ev: &mut dyn Evaluator = match polisher.as_mut() {
-                    Some(cpu) => cpu,
-                    None => &mut *ev,
-                };
-                let (s, _) = robust_start(&mut newton, start_ev, &spec.params, spec.omega)?;
+                // The start in f64 (on the host where the evaluator is single precision).
+                solver.set_single_points(SinglePoints::OnHost);
+                let start = robust_start(solver, &spec.params, spec.omega);
+                solver.set_single_points(SinglePoints::OnEvaluator);
+                let (s, _) = start?;
                 s.converged().then_some(s.coeffs)
             }
         };
@@ -791,9 +791,8 @@ pub fn trace_batch(
     }
     {
         let jobs = correct_held(
-            ev,
-            &mut polisher,
-            &mut host,
+            solver,
+            &mut bordered,
             &mut eval,
             &mut first_jobs,
             cfg.max_corrector_iterations,
@@ -807,7 +806,7 @@ pub fn trace_batch(
             let w2 = weights(dim, lane.alpha, beta);
             let n = settings.samples;
             let (g, r) = job.slopes.split_at(n);
-            match host.tangent(&lane.params, &job.y, r, g, &job.reference, &w2) {
+            match bordered.tangent(&lane.params, &job.y, r, g, &job.reference, &w2) {
                 Some(tangent) => lane
                     .points
                     .push(converged_point(&job, 0.0, tangent, g, false)),
@@ -863,9 +862,8 @@ pub fn trace_batch(
             ));
         }
         correct(
-            ev,
-            &mut polisher,
-            &mut host,
+            solver,
+            &mut bordered,
             &mut eval,
             &mut jobs,
             cfg.max_corrector_iterations,
@@ -883,7 +881,8 @@ pub fn trace_batch(
                 let w2 = weights(dim, lane.alpha, beta);
                 let n = settings.samples;
                 let (g, r) = job.slopes.split_at(n);
-                if let Some((t, det)) = host.tangent(&lane.params, &job.y, r, g, &last.tangent, &w2)
+                if let Some((t, det)) =
+                    bordered.tangent(&lane.params, &job.y, r, g, &last.tangent, &w2)
                 {
                     let cos: f64 = t
                         .iter()
@@ -947,9 +946,8 @@ pub fn trace_batch(
         }
         if !boundary.is_empty() {
             let jobs = correct_held(
-                ev,
-                &mut polisher,
-                &mut host,
+                solver,
+                &mut bordered,
                 &mut eval,
                 &mut boundary,
                 cfg.max_corrector_iterations,
@@ -966,7 +964,7 @@ pub fn trace_batch(
                 let w2 = weights(dim, lane.alpha, beta);
                 let n = settings.samples;
                 let (g, r) = job.slopes.split_at(n);
-                let tangent = host
+                let tangent = bordered
                     .tangent(&lane.params, &job.y, r, g, &outside.tangent, &w2)
                     .unwrap_or((outside.tangent.clone(), outside.det_sign));
                 let s = last.s + weighted_distance(&job.y, &y_of(&last), &w2);
@@ -988,9 +986,8 @@ pub fn trace_batch(
             iterations: lane.iterations,
         };
         finish_curve(
-            ev,
-            &mut polisher,
-            &mut host,
+            solver,
+            &mut bordered,
             &mut eval,
             settings,
             cfg,
@@ -1041,9 +1038,8 @@ fn weighted_distance(a: &[f64], b: &[f64], w2: &[f64]) -> f64 {
 
 /// [`correct`] on the jobs of `held` (lane index, job), which are taken out of it.
 fn correct_held(
-    ev: &mut dyn Evaluator,
-    polisher: &mut Option<CpuEvaluator>,
-    host: &mut Host,
+    solver: &mut Solver,
+    bordered: &mut BorderedSystem,
     eval: &mut Evaluation,
     held: &mut [(usize, Job)],
     max_iterations: usize,
@@ -1052,7 +1048,7 @@ fn correct_held(
         .iter_mut()
         .map(|(_, j)| std::mem::replace(j, dummy_job()))
         .collect();
-    correct(ev, polisher, host, eval, &mut jobs, max_iterations)?;
+    correct(solver, bordered, eval, &mut jobs, max_iterations)?;
     Ok(jobs)
 }
 
@@ -1073,21 +1069,19 @@ fn dummy_job() -> Job {
 
 /// Traces one curve.
 pub fn trace(
-    ev: &mut dyn Evaluator,
-    settings: &HbmSettings,
+    solver: &mut Solver,
     range: &OmegaRange,
     cfg: &ArclengthSettings,
     spec: &CurveSpec,
 ) -> Result<Curve> {
-    Ok(trace_batch(ev, settings, range, cfg, std::slice::from_ref(spec))?.remove(0))
+    Ok(trace_batch(solver, range, cfg, std::slice::from_ref(spec))?.remove(0))
 }
 
 /// Fold refinement, stability and labels of a finished curve.
 #[allow(clippy::too_many_arguments)]
 fn finish_curve(
-    ev: &mut dyn Evaluator,
-    polisher: &mut Option<CpuEvaluator>,
-    host: &mut Host,
+    solver: &mut Solver,
+    bordered: &mut BorderedSystem,
     eval: &mut Evaluation,
     settings: &HbmSettings,
     cfg: &ArclengthSettings,
@@ -1107,9 +1101,8 @@ fn finish_curve(
         if a.d_omega_ds * b.d_omega_ds < 0.0 {
             let p = if cfg.refine_folds {
                 locate_fold(
-                    ev,
-                    polisher,
-                    host,
+                    solver,
+                    bordered,
                     eval,
                     settings,
                     cfg,
@@ -1180,9 +1173,8 @@ fn recompute_s(points: &mut [ContinuationPoint], w2: &[f64]) {
 /// dΩ/ds(σ), σ the distance along a's tangent hyperplane family from a.
 #[allow(clippy::too_many_arguments)]
 fn locate_fold(
-    ev: &mut dyn Evaluator,
-    polisher: &mut Option<CpuEvaluator>,
-    host: &mut Host,
+    solver: &mut Solver,
+    bordered: &mut BorderedSystem,
     eval: &mut Evaluation,
     settings: &HbmSettings,
     cfg: &ArclengthSettings,
@@ -1236,9 +1228,8 @@ fn locate_fold(
             a.tangent.clone(),
         )];
         correct(
-            ev,
-            polisher,
-            host,
+            solver,
+            bordered,
             eval,
             &mut jobs,
             cfg.max_corrector_iterations,
@@ -1248,7 +1239,7 @@ fn locate_fold(
             return Ok(best);
         }
         let (g, r) = job.slopes.split_at(settings.samples);
-        let Some((t, det)) = host.tangent(params, &job.y, r, g, &a.tangent, w2) else {
+        let Some((t, det)) = bordered.tangent(params, &job.y, r, g, &a.tangent, w2) else {
             return Ok(best);
         };
         let f = t[dim];
@@ -1371,7 +1362,7 @@ pub fn labels(points: &[ContinuationPoint], folds: &[usize]) -> Vec<Label> {
 /// starts like the grid sweep (in pure stick, eq. 37, where there is any; otherwise at the top)
 /// and, from a start inside the range, traces both ways and joins the two halves into one curve.
 pub fn arclength_sweep(
-    ev: &mut dyn Evaluator,
+    solver: &mut Solver,
     cfg: &SweepConfig,
     al: &ArclengthSettings,
 ) -> Result<ArclengthResult> {
@@ -1397,22 +1388,20 @@ pub fn arclength_sweep(
             "robust start, then arclength".into()
         },
     };
-    let run = |ev: &mut dyn Evaluator, specs: &[CurveSpec]| {
-        trace_batch(ev, &cfg.settings, &cfg.range, al, specs)
-    };
+    let run = |solver: &mut Solver, specs: &[CurveSpec]| trace_batch(solver, &cfg.range, al, specs);
     let (curves, starts) = match cfg.direction {
         Direction::Up => {
-            let c = run(ev, &[spec(lo, Branch::Up)])?;
+            let c = run(solver, &[spec(lo, Branch::Up)])?;
             let s = vec![info(lo, Branch::Up, &c[0])];
             (c, s)
         }
         Direction::Down => {
-            let c = run(ev, &[spec(hi, Branch::Down)])?;
+            let c = run(solver, &[spec(hi, Branch::Down)])?;
             let s = vec![info(hi, Branch::Down, &c[0])];
             (c, s)
         }
         Direction::Both => {
-            let c = run(ev, &[spec(lo, Branch::Up), spec(hi, Branch::Down)])?;
+            let c = run(solver, &[spec(lo, Branch::Up), spec(hi, Branch::Down)])?;
             let s = vec![info(lo, Branch::Up, &c[0]), info(hi, Branch::Down, &c[1])];
             (c, s)
         }
@@ -1425,21 +1414,21 @@ pub fn arclength_sweep(
             } else if stuck[0] {
                 Some(lo)
             } else {
-                super::middle_of_longest_stick_run(&stuck).map(|i| grid[i])
+                crate::sweep::grid::middle_of_longest_stick_run(&stuck).map(|i| grid[i])
             };
             match start {
                 None => {
-                    let c = run(ev, &[spec(hi, Branch::Down)])?;
+                    let c = run(solver, &[spec(hi, Branch::Down)])?;
                     let s = vec![info(hi, Branch::Down, &c[0])];
                     (c, s)
                 }
                 Some(w) if w == lo => {
-                    let c = run(ev, &[spec(lo, Branch::Up)])?;
+                    let c = run(solver, &[spec(lo, Branch::Up)])?;
                     let s = vec![info(lo, Branch::Up, &c[0])];
                     (c, s)
                 }
                 Some(w) => {
-                    let mut c = run(ev, &[spec(w, Branch::Down), spec(w, Branch::Up)])?;
+                    let mut c = run(solver, &[spec(w, Branch::Down), spec(w, Branch::Up)])?;
                     let up = c.pop().expect("two lanes");
                     let down = c.pop().expect("two lanes");
                     let s = vec![info(w, Branch::Down, &down), info(w, Branch::Up, &up)];
@@ -1537,7 +1526,7 @@ mod tests {
     fn r_omega_matches_finite_differences() {
         let settings = HbmSettings::new(5, 64).unwrap();
         let dim = settings.n_coeffs();
-        let mut host = Host::new(settings);
+        let mut bordered = BorderedSystem::new(settings);
         let mut ev = CpuEvaluator::new(64, 5);
         let mut eval = Evaluation::default();
         for system in System::ALL {
@@ -1571,7 +1560,7 @@ mod tests {
             let (rm, _) = residue_at(w - h);
             let ops = Operators::new(&params, w, &settings);
             let mut ro = vec![0.0; dim];
-            host.r_omega(&params, &ops, &a, w, &r, &g, &mut ro);
+            bordered.r_omega(&params, &ops, &a, w, &r, &g, &mut ro);
             for i in 0..dim {
                 let fd = (rp[i] - rm[i]) / (2.0 * h);
                 // Central differences: O(h²) truncation plus O(ε/h) round-off, ~1e-9 here.
@@ -1598,7 +1587,7 @@ mod tests {
             force: 0.5,
             ..Params::default()
         };
-        let mut ev = CpuEvaluator::new(16, 1);
+        let mut solver = Solver::cpu(settings);
         let spec = |omega: f64, direction: Branch| CurveSpec {
             params,
             omega,
@@ -1607,8 +1596,7 @@ mod tests {
         };
         // Ω = 1.8: above both folds, on the single (lower) branch.
         let mut halves = trace_batch(
-            &mut ev,
-            &settings,
+            &mut solver,
             &range,
             &cfg,
             &[spec(1.8, Branch::Down), spec(1.8, Branch::Up)],
@@ -1617,7 +1605,7 @@ mod tests {
         let up = halves.pop().unwrap();
         let down = halves.pop().unwrap();
         let joined = join(down, up, &settings, &cfg, &range);
-        let whole = trace(&mut ev, &settings, &range, &cfg, &spec(0.5, Branch::Up)).unwrap();
+        let whole = trace(&mut solver, &range, &cfg, &spec(0.5, Branch::Up)).unwrap();
         assert_eq!(joined.points.first().unwrap().omega, 0.5);
         assert_eq!(joined.points.last().unwrap().omega, 2.0);
         assert!(joined.points.windows(2).all(|w| w[1].s > w[0].s));

@@ -12,16 +12,15 @@
 //! `resume` truncates the partial files to the recorded lengths and goes on with the next group.
 
 use crate::error::{Error, InvalidInput, Result};
-use crate::eval::cpu::CpuEvaluator;
-use crate::eval::{BackendInfo, Evaluator, Point};
-use crate::newton::{Newton, NewtonStats, Solution};
+use crate::eval::{BackendInfo, Point};
+use crate::newton::{NewtonStats, Solution};
 use crate::params::{FrictionKind, HbmSettings, OmegaRange, Params, System};
 use crate::results::npy::{self, Dtype};
 use crate::results::summary::SummaryWorkspace;
 use crate::results::write::{num, result_columns, temp_path, write_json};
 use crate::results::Summary;
-use crate::sweep::coarse_fine::{plan, single_point_evaluator, solve_batch, Segment, Tracker};
-use crate::sweep::{robust_start, Direction};
+use crate::solver::{SinglePoints, Solver};
+use crate::sweep::grid::{plan, robust_start, Direction, Leg, Tracker};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -436,8 +435,8 @@ fn npy_fields(cfg: &AtlasConfig) -> Vec<(String, Dtype)> {
 /// One lane: a parameter value and its continuation in Ω.
 struct Lane {
     params: Params,
-    segments: Vec<Segment>,
-    seg: usize,
+    legs: Vec<Leg>,
+    leg: usize,
     pos: usize,
     tracker: Tracker,
     cells: Vec<Option<Solution>>,
@@ -459,8 +458,8 @@ impl Lane {
     fn placeholder() -> Lane {
         Lane {
             params: Params::default(),
-            segments: Vec::new(),
-            seg: 0,
+            legs: Vec::new(),
+            leg: 0,
             pos: 0,
             tracker: Tracker::default(),
             cells: Vec::new(),
@@ -469,11 +468,11 @@ impl Lane {
     }
 
     fn done(&self) -> bool {
-        self.seg >= self.segments.len()
+        self.leg >= self.legs.len()
     }
 
     fn index(&self) -> usize {
-        self.segments[self.seg].indices[self.pos]
+        self.legs[self.leg].indices[self.pos]
     }
 
     fn request(&self, grid: &[f64], dim: usize) -> (Request, Vec<f64>) {
@@ -493,8 +492,7 @@ impl Lane {
         kind: Request,
         sol: Solution,
         grid: &[f64],
-        newton: &mut Newton,
-        ev: &mut dyn Evaluator,
+        solver: &mut Solver,
     ) -> Result<(usize, bool)> {
         let i = self.index();
         let w = grid[i];
@@ -506,7 +504,7 @@ impl Lane {
                     sol
                 } else {
                     robust = true;
-                    robust_start(newton, ev, &self.params, w)?.0
+                    robust_start(solver, &self.params, w)?.0
                 };
                 if self.pos == 0 {
                     self.tracker = Tracker::start(w, &sol);
@@ -516,9 +514,9 @@ impl Lane {
                 sol
             }
             Request::Step => {
-                let step =
-                    self.tracker
-                        .repair(newton, ev, &self.params, w, sol, &mut subdivided)?;
+                let step = self
+                    .tracker
+                    .repair(solver, &self.params, w, sol, &mut subdivided)?;
                 self.restarts += step.restarted as usize;
                 self.tracker.record(w, &step.solution, step.restarted);
                 step.solution
@@ -530,8 +528,8 @@ impl Lane {
             self.cells[i] = Some(sol);
         }
         self.pos += 1;
-        if self.pos == self.segments[self.seg].indices.len() {
-            self.seg += 1;
+        if self.pos == self.legs[self.leg].indices.len() {
+            self.leg += 1;
             self.pos = 0;
         }
         Ok((subdivided, robust))
@@ -549,17 +547,28 @@ struct GroupStats {
     newton: NewtonStats,
 }
 
+/// Batches run on the solver's evaluator; single points (starts, retries) on the host.
 fn solve_group(
-    ev: &mut dyn Evaluator,
-    cpu: &mut CpuEvaluator,
-    newton: &mut Newton,
+    solver: &mut Solver,
+    lanes: &mut [Lane],
+    grid: &[f64],
+    on_step: impl FnMut(usize) -> ControlFlow<()>,
+) -> Result<ControlFlow<(), GroupStats>> {
+    solver.set_single_points(SinglePoints::OnHost);
+    let result = solve_group_on(solver, lanes, grid, on_step);
+    solver.set_single_points(SinglePoints::OnEvaluator);
+    result
+}
+
+fn solve_group_on(
+    solver: &mut Solver,
     lanes: &mut [Lane],
     grid: &[f64],
     mut on_step: impl FnMut(usize) -> ControlFlow<()>,
 ) -> Result<ControlFlow<(), GroupStats>> {
-    let dim = newton.settings.n_coeffs();
+    let dim = solver.settings().n_coeffs();
     let mut stats = GroupStats::default();
-    let before = newton.stats();
+    let before = solver.stats();
     loop {
         let mut who = Vec::new();
         let mut kinds = Vec::new();
@@ -579,7 +588,7 @@ fn solve_group(
             guesses.extend(g);
         }
         if who.is_empty() {
-            let now = newton.stats();
+            let now = solver.stats();
             stats.newton = NewtonStats {
                 points: now.points - before.points,
                 evaluations: now.evaluations - before.evaluations,
@@ -588,12 +597,11 @@ fn solve_group(
             };
             return Ok(ControlFlow::Continue(stats));
         }
-        let sols = solve_batch(newton, &mut *ev, cpu, &points, &guesses)?;
+        let sols = solver.solve_batch(&points, &guesses)?;
         stats.batches += 1;
         stats.batch_points += points.len();
-        let one = single_point_evaluator(&mut *ev, cpu);
         for ((l, kind), sol) in who.iter().zip(kinds).zip(sols) {
-            let (sub, robust) = lanes[*l].complete(kind, sol, grid, newton, &mut *one)?;
+            let (sub, robust) = lanes[*l].complete(kind, sol, grid, solver)?;
             stats.subdivided += sub;
             stats.robust_starts += robust as usize;
         }
@@ -637,13 +645,8 @@ fn solve_group_in_shares(
                     for (_, lane) in slots.iter_mut() {
                         own.push(std::mem::replace(*lane, Lane::placeholder()));
                     }
-                    let mut newton = Newton::new(*settings);
-                    newton.parallel = false;
-                    let mut ev =
-                        CpuEvaluator::new(settings.samples, settings.harmonics).sequential();
-                    let mut cpu =
-                        CpuEvaluator::new(settings.samples, settings.harmonics).sequential();
-                    let r = solve_group(&mut ev, &mut cpu, &mut newton, &mut own, grid, |k| {
+                    let mut solver = Solver::cpu_sequential(*settings);
+                    let r = solve_group(&mut solver, &mut own, grid, |k| {
                         done.fetch_add(k, Ordering::Relaxed);
                         if stop.load(Ordering::Relaxed) {
                             ControlFlow::Break(())
@@ -704,7 +707,7 @@ fn solve_group_in_shares(
 /// Computes and runs an atlas; see the module documentation. `observer` sees the progress
 /// and may stop the run (after a written group nothing is lost; `resume` goes on from there).
 pub fn run_atlas(
-    ev: &mut dyn Evaluator,
+    solver: &mut Solver,
     cfg: &AtlasConfig,
     observer: &mut dyn FnMut(AtlasProgress) -> ControlFlow<()>,
 ) -> Result<AtlasOutcome> {
@@ -781,9 +784,6 @@ pub fn run_atlas(
     };
     let lanes_resumed = state.lanes_written;
 
-    let mut newton = Newton::new(cfg.settings);
-    // The f64 twin for single-point retries and the polish of a single-precision evaluator.
-    let mut cpu = CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics);
     let mut timings = AtlasTimings::default();
     let mut run_newton = NewtonStats::default();
     let cells_total = n_lanes * n_omega;
@@ -801,8 +801,8 @@ pub fn run_atlas(
                     .expect("every value was validated");
                 Lane {
                     params: p,
-                    segments: plan(cfg.direction, &grid, &p),
-                    seg: 0,
+                    legs: plan(cfg.direction, &grid, &p),
+                    leg: 0,
                     pos: 0,
                     tracker: Tracker::default(),
                     cells: vec![None; n_omega],
@@ -822,10 +822,10 @@ pub fn run_atlas(
             })
         };
         let threads = rayon::current_num_threads();
-        let flow = if ev.info().kind == "cpu" && threads > 1 && lanes.len() > 1 {
+        let flow = if solver.info().kind == "cpu" && threads > 1 && lanes.len() > 1 {
             solve_group_in_shares(&settings, &mut lanes, &grid, threads, on_step)?
         } else {
-            solve_group(ev, &mut cpu, &mut newton, &mut lanes, &grid, on_step)?
+            solve_group(solver, &mut lanes, &grid, on_step)?
         };
         let stats = match flow {
             ControlFlow::Continue(s) => s,
@@ -986,7 +986,7 @@ pub fn run_atlas(
             params: &cfg.params,
             settings: &cfg.settings,
             direction: cfg.direction,
-            backend: ev.info(),
+            backend: solver.info(),
             files: written,
             counts: &counts,
             timings: &timings,

@@ -18,17 +18,17 @@
 //!    the other one is kept as an `alternate` and the Ω intervals are listed as multiplicities.
 //!    Nothing is dropped silently.
 
+use super::grid::{
+    plan, robust_start, Branch, Direction, Leg, StartInfo, Step, SweepConfig, SweepPoint,
+    SweepResult, Tracker,
+};
 use crate::analytic::stick;
 use crate::error::Result;
-use crate::eval::backend::solve_polished;
-use crate::eval::cpu::CpuEvaluator;
-use crate::eval::{Evaluator, Point};
+use crate::eval::Point;
 use crate::linalg::norm;
-use crate::newton::{Newton, Solution};
+use crate::newton::Solution;
 use crate::params::Params;
-use crate::sweep::{
-    robust_start, solve_one, Branch, Direction, StartInfo, SweepConfig, SweepPoint, SweepResult,
-};
+use crate::solver::{SinglePoints, Solver};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -40,262 +40,6 @@ pub const SAME_SOLUTION: f64 = 1e-6;
 /// Predictors equal to this relative distance give the same Newton solve (to ~1e-10): the
 /// batched replay solve is then the sequential sweep's own.
 const SAME_PREDICTOR: f64 = 1e-9;
-
-/// One leg of a sweep: the grid indices in the order they are solved.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Segment {
-    pub branch: Branch,
-    pub indices: Vec<usize>,
-}
-
-/// The legs [`crate::sweep::sweep`] runs for `direction` on `grid` (ascending): the same
-/// choice of start (an end, or the middle of the widest pure-stick run for `auto`).
-pub fn plan(direction: Direction, grid: &[f64], params: &Params) -> Vec<Segment> {
-    let n = grid.len();
-    let up = || Segment {
-        branch: Branch::Up,
-        indices: (0..n).collect(),
-    };
-    let down = || Segment {
-        branch: Branch::Down,
-        indices: (0..n).rev().collect(),
-    };
-    match direction {
-        Direction::Up => vec![up()],
-        Direction::Down => vec![down()],
-        Direction::Both => vec![up(), down()],
-        Direction::Auto => {
-            let stuck: Vec<bool> = grid
-                .iter()
-                .map(|&w| stick::is_pure_stick(params, w))
-                .collect();
-            if stuck[n - 1] {
-                vec![down()]
-            } else if stuck[0] {
-                vec![up()]
-            } else if let Some(i) = super::middle_of_longest_stick_run(&stuck) {
-                vec![
-                    Segment {
-                        branch: Branch::Down,
-                        indices: (0..=i).rev().collect(),
-                    },
-                    Segment {
-                        branch: Branch::Up,
-                        indices: (i..n).collect(),
-                    },
-                ]
-            } else {
-                vec![down()]
-            }
-        }
-    }
-}
-
-/// One Newton batch on `ev`. A single-precision (device) evaluator solves with ε raised to
-/// [`crate::eval::backend::DEVICE_TOL`] and its solutions are polished in f64 on `cpu`
-/// ([`crate::eval::backend::solve_polished`]), so that what is kept is f64-accurate.
-pub fn solve_batch(
-    newton: &mut Newton,
-    ev: &mut dyn Evaluator,
-    cpu: &mut CpuEvaluator,
-    points: &[Point],
-    guesses: &[f64],
-) -> Result<Vec<Solution>> {
-    if ev.needs_polish() {
-        let settings = newton.settings;
-        Ok(solve_polished(ev, cpu, &settings, points, guesses)?
-            .into_iter()
-            .map(|p| p.solution)
-            .collect())
-    } else {
-        newton.solve(ev, points, guesses)
-    }
-}
-
-/// The evaluator for single-point work (starts, retries, the coarse legs): `ev` itself in
-/// f64, the CPU twin where `ev` is single precision (one point is no work for a device, and
-/// the sequential sweep's own steps are f64).
-pub fn single_point_evaluator<'a>(
-    ev: &'a mut dyn Evaluator,
-    cpu: &'a mut CpuEvaluator,
-) -> &'a mut dyn Evaluator {
-    if ev.needs_polish() {
-        cpu
-    } else {
-        ev
-    }
-}
-
-/// The state of a continuation along one leg: its last three converged points, for the
-/// predictor.
-/// [`crate::sweep::continue_branch`] runs its steps through it, and so do the lane-batched
-/// atlas and the coarse-fine replay, so that all of them take the same steps.
-#[derive(Debug, Clone, Default)]
-pub struct Tracker {
-    /// Converged (Ω, a) of this leg, oldest first, at most three.
-    history: Vec<(f64, Vec<f64>)>,
-}
-
-impl Tracker {
-    /// The state after the leg's first point.
-    pub fn start(omega: f64, sol: &Solution) -> Tracker {
-        Tracker {
-            history: if sol.converged() {
-                vec![(omega, sol.coeffs.clone())]
-            } else {
-                Vec::new()
-            },
-        }
-    }
-
-    /// The last converged (Ω, a) of the leg.
-    pub fn last(&self) -> Option<(f64, &[f64])> {
-        self.history.last().map(|(w, a)| (*w, a.as_slice()))
-    }
-
-    /// True once a point of the leg has converged (the predictor exists).
-    pub fn has_last(&self) -> bool {
-        !self.history.is_empty()
-    }
-
-    /// The predictor at `omega`: the polynomial through the last three converged points
-    /// (quadratic extrapolation, error O(h³)), the secant through two, or the last solution.
-    /// None while no point has converged: the step is then a fresh robust start.
-    ///
-    /// Quadratic rather than secant: on the paper's sweep it cuts the Newton steps per point
-    /// from 3.51 to 3.20, most where the stick-slip pattern changes fast (Ω < 0.55).
-    pub fn predict(&self, omega: f64) -> Option<Vec<f64>> {
-        let n = self.history.len();
-        let (w0, a0) = self.history.last()?;
-        let distinct = |a: f64, b: f64| (a - b).abs() > 0.0;
-        Some(match n {
-            3.. => {
-                let ((w2, a2), (w1, a1)) = (&self.history[n - 3], &self.history[n - 2]);
-                if distinct(*w0, *w1) && distinct(*w0, *w2) && distinct(*w1, *w2) {
-                    // Lagrange weights of the three nodes at `omega`.
-                    let l0 = (omega - w1) * (omega - w2) / ((w0 - w1) * (w0 - w2));
-                    let l1 = (omega - w0) * (omega - w2) / ((w1 - w0) * (w1 - w2));
-                    let l2 = (omega - w0) * (omega - w1) / ((w2 - w0) * (w2 - w1));
-                    a0.iter()
-                        .zip(a1)
-                        .zip(a2)
-                        .map(|((x0, x1), x2)| l0 * x0 + l1 * x1 + l2 * x2)
-                        .collect()
-                } else {
-                    a0.clone()
-                }
-            }
-            2 => {
-                let (w1, a1) = &self.history[0];
-                if distinct(*w0, *w1) {
-                    let t = (omega - w0) / (w0 - w1);
-                    a0.iter().zip(a1).map(|(l, p)| l + t * (l - p)).collect()
-                } else {
-                    a0.clone()
-                }
-            }
-            _ => a0.clone(),
-        })
-    }
-
-    /// One whole continuation step to `omega` on one point, as the sequential sweep takes it:
-    /// the predicted solve, the retries of
-    /// [`Tracker::repair`] where it fails, and [`Tracker::record`]. Without a converged point
-    /// yet, a fresh robust start.
-    pub fn step(
-        &mut self,
-        newton: &mut Newton,
-        ev: &mut dyn Evaluator,
-        params: &Params,
-        omega: f64,
-        subdivided: &mut usize,
-    ) -> Result<Step> {
-        let step = match self.predict(omega) {
-            None => Step {
-                solution: robust_start(newton, ev, params, omega)?.0,
-                restarted: true,
-            },
-            Some(guess) => {
-                let sol = solve_one(newton, ev, params, omega, &guess)?;
-                self.repair(newton, ev, params, omega, sol, subdivided)?
-            }
-        };
-        self.record(omega, &step.solution, step.restarted);
-        Ok(step)
-    }
-
-    /// The sweep's retries for a step whose predicted solve `sol` failed: the last solution
-    /// itself as the guess, then the step from the last converged point in 2, 4, ... 64 parts,
-    /// then a fresh robust start at Ω (a jump off a fold: `restarted`).
-    /// `subdivided` counts the steps that needed the subdivision.
-    pub fn repair(
-        &mut self,
-        newton: &mut Newton,
-        ev: &mut dyn Evaluator,
-        params: &Params,
-        omega: f64,
-        mut sol: Solution,
-        subdivided: &mut usize,
-    ) -> Result<Step> {
-        if sol.converged() {
-            return Ok(Step {
-                solution: sol,
-                restarted: false,
-            });
-        }
-        let Some((w_last, a_last)) = self.history.last() else {
-            return Ok(Step {
-                solution: sol,
-                restarted: false,
-            });
-        };
-        if self.history.len() > 1 {
-            sol = solve_one(newton, ev, params, omega, a_last)?;
-        }
-        if !sol.converged() {
-            *subdivided += 1;
-            if let Some(s) = crate::sweep::subdivided_step(*w_last, a_last, omega, |wk, a| {
-                solve_one(newton, ev, params, wk, a)
-            })? {
-                sol = s;
-            }
-        }
-        let mut restarted = false;
-        if !sol.converged() {
-            let (s, _) = robust_start(newton, ev, params, omega)?;
-            if s.converged() {
-                sol = s;
-                restarted = true;
-            }
-        }
-        Ok(Step {
-            solution: sol,
-            restarted,
-        })
-    }
-
-    /// Takes the step's final solution into the state. After a restart the predictor through
-    /// the old branch would mislead, so only the new point is kept.
-    pub fn record(&mut self, omega: f64, sol: &Solution, restarted: bool) {
-        if sol.converged() {
-            if restarted {
-                self.history.clear();
-            }
-            if self.history.len() == 3 {
-                self.history.remove(0);
-            }
-            self.history.push((omega, sol.coeffs.clone()));
-        }
-    }
-}
-
-/// The outcome of one continuation step.
-#[derive(Debug, Clone)]
-pub struct Step {
-    pub solution: Solution,
-    /// Continuation failed and the point was solved afresh ([`SweepPoint::restarted`]).
-    pub restarted: bool,
-}
 
 /// Settings of a coarse-fine sweep.
 #[derive(Debug, Clone, Copy)]
@@ -380,36 +124,35 @@ fn coarse_indices(n: usize, k: usize) -> Vec<usize> {
     idx
 }
 
-/// Runs the sequential algorithm along `segments` of `grid`, one point at a time. Returns, per
+/// Runs the sequential algorithm along `legs` of `grid`, one point at a time. Returns, per
 /// grid index, the solutions found (one per leg through it) with their branch.
 fn sequential_legs(
-    newton: &mut Newton,
-    ev: &mut dyn Evaluator,
+    solver: &mut Solver,
     params: &Params,
     grid: &[f64],
-    segments: &[Segment],
+    legs: &[Leg],
 ) -> Result<Vec<Vec<(Branch, Solution)>>> {
     let mut out: Vec<Vec<(Branch, Solution)>> = vec![Vec::new(); grid.len()];
     let mut subdivided = 0;
-    for seg in segments {
-        let w0 = grid[seg.indices[0]];
-        let (s0, _) = robust_start(newton, ev, params, w0)?;
+    for leg in legs {
+        let w0 = grid[leg.indices[0]];
+        let (s0, _) = robust_start(solver, params, w0)?;
         let mut tr = Tracker::start(w0, &s0);
-        out[seg.indices[0]].push((seg.branch, s0));
-        for &i in &seg.indices[1..] {
+        out[leg.indices[0]].push((leg.branch, s0));
+        for &i in &leg.indices[1..] {
             let w = grid[i];
             let step = match tr.predict(w) {
                 Some(g) => {
-                    let s = solve_one(newton, ev, params, w, &g)?;
-                    tr.repair(newton, ev, params, w, s, &mut subdivided)?
+                    let s = solver.solve_one(params, w, &g)?;
+                    tr.repair(solver, params, w, s, &mut subdivided)?
                 }
                 None => Step {
-                    solution: robust_start(newton, ev, params, w)?.0,
+                    solution: robust_start(solver, params, w)?.0,
                     restarted: true,
                 },
             };
             tr.record(w, &step.solution, step.restarted);
-            out[i].push((seg.branch, step.solution));
+            out[i].push((leg.branch, step.solution));
         }
     }
     Ok(out)
@@ -473,18 +216,19 @@ pub fn same_solution(a: &[f64], b: &[f64]) -> bool {
 type Predicted = (Vec<f64>, Solution);
 
 /// A fine sweep through batches; see the module documentation.
-pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<CoarseFineResult> {
+///
+/// Batches run on the solver's evaluator (a device where there is one); single points (the
+/// coarse legs, starts, retries) on the host, as they are no work for a device.
+pub fn coarse_fine(solver: &mut Solver, cfg: &CoarseFineConfig) -> Result<CoarseFineResult> {
+    solver.set_single_points(SinglePoints::OnHost);
+    let result = coarse_fine_on(solver, cfg);
+    solver.set_single_points(SinglePoints::OnEvaluator);
+    result
+}
+
+fn coarse_fine_on(solver: &mut Solver, cfg: &CoarseFineConfig) -> Result<CoarseFineResult> {
     let t_all = Instant::now();
     let params = cfg.sweep.params;
-    let settings = cfg.sweep.settings;
-    let mut newton = Newton::new(settings);
-    let mut cpu = CpuEvaluator::new(settings.samples, settings.harmonics);
-    // Single-point work; reborrowed per call so that `ev` stays free for the batches.
-    macro_rules! one {
-        () => {
-            single_point_evaluator(&mut *ev, &mut cpu)
-        };
-    }
     let grid = cfg.sweep.range.points();
     let n = grid.len();
     let mut timings = CoarseFineTimings::default();
@@ -498,19 +242,19 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
     let coarse_idx = coarse_indices(n, cfg.coarse_factor);
     let coarse_grid: Vec<f64> = coarse_idx.iter().map(|&i| grid[i]).collect();
     counts.coarse_points = coarse_grid.len();
-    let coarse_segments = plan(cfg.sweep.direction, &coarse_grid, &params);
-    let coarse = sequential_legs(&mut newton, one!(), &params, &coarse_grid, &coarse_segments)?;
+    let coarse_legs = plan(cfg.sweep.direction, &coarse_grid, &params);
+    let coarse = sequential_legs(solver, &params, &coarse_grid, &coarse_legs)?;
     timings.coarse_s = t.elapsed().as_secs_f64();
 
     // 2. Every fine point of every leg in one batch, from the interpolated coarse branch.
     let t = Instant::now();
-    let segments = plan(cfg.sweep.direction, &grid, &params);
+    let legs = plan(cfg.sweep.direction, &grid, &params);
     let mut jobs: Vec<(usize, usize)> = Vec::new(); // (leg, fine index)
     let mut points = Vec::new();
     let mut guesses = Vec::new();
-    for (s, seg) in segments.iter().enumerate() {
-        for &i in &seg.indices {
-            if let Some(g) = interpolate(&grid, &coarse_idx, &coarse, Some(seg.branch), i) {
+    for (s, leg) in legs.iter().enumerate() {
+        for &i in &leg.indices {
+            if let Some(g) = interpolate(&grid, &coarse_idx, &coarse, Some(leg.branch), i) {
                 jobs.push((s, i));
                 points.push(Point {
                     omega: grid[i],
@@ -520,9 +264,9 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
             }
         }
     }
-    let sols = solve_batch(&mut newton, ev, &mut cpu, &points, &guesses)?;
+    let sols = solver.solve_batch(&points, &guesses)?;
     // batch[leg][fine index]
-    let mut batch: Vec<Vec<Option<Solution>>> = vec![vec![None; n]; segments.len()];
+    let mut batch: Vec<Vec<Option<Solution>>> = vec![vec![None; n]; legs.len()];
     for ((s, i), sol) in jobs.into_iter().zip(sols) {
         if sol.converged() {
             counts.batch_converged += 1;
@@ -536,16 +280,16 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
     let mut pred_guesses: Vec<Vec<f64>> = Vec::new();
     let mut points = Vec::new();
     let mut guesses = Vec::new();
-    for (s, seg) in segments.iter().enumerate() {
+    for (s, leg) in legs.iter().enumerate() {
         let conv = |i: usize| batch[s][i].as_ref().filter(|x| x.converged());
-        for j in 1..seg.indices.len() {
-            let i = seg.indices[j];
+        for j in 1..leg.indices.len() {
+            let i = leg.indices[j];
             // The tracker as it would stand if the batch solutions were the sweep's.
             let mut tr = Tracker::default();
             // (The predictor uses the last three converged points of the leg.)
             let from = j.saturating_sub(3);
             let mut ok = true;
-            for &k in &seg.indices[from..j] {
+            for &k in &leg.indices[from..j] {
                 match conv(k) {
                     Some(sol) => tr.record(grid[k], sol, false),
                     None => ok = false,
@@ -564,11 +308,11 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
             pred_guesses.push(g);
         }
     }
-    let pred_sols = solve_batch(&mut newton, ev, &mut cpu, &points, &guesses)?;
+    let pred_sols = solver.solve_batch(&points, &guesses)?;
     counts.replay_iterations = pred_sols.iter().map(|s| s.iterations).sum();
-    let mut predicted: Vec<Vec<Option<Predicted>>> = segments
+    let mut predicted: Vec<Vec<Option<Predicted>>> = legs
         .iter()
-        .map(|seg| vec![None; seg.indices.len()])
+        .map(|leg| vec![None; leg.indices.len()])
         .collect();
     for (((s, j), g), sol) in pred_jobs.into_iter().zip(pred_guesses).zip(pred_sols) {
         predicted[s][j] = Some((g, sol));
@@ -583,24 +327,24 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
     let mut primary: Vec<Vec<(Branch, Vec<f64>)>> = vec![Vec::new(); n];
     let mut alternates: Vec<SweepPoint> = Vec::new();
     let mut alt_at: Vec<bool> = vec![false; n];
-    for (s, seg) in segments.iter().enumerate() {
-        let i0 = seg.indices[0];
+    for (s, leg) in legs.iter().enumerate() {
+        let i0 = leg.indices[0];
         let w0 = grid[i0];
-        let (s0, method) = robust_start(&mut newton, one!(), &params, w0)?;
+        let (s0, method) = robust_start(solver, &params, w0)?;
         starts.push(StartInfo {
-            branch: seg.branch,
+            branch: leg.branch,
             omega: w0,
             in_pure_stick: stick::is_pure_stick(&params, w0),
             method,
         });
         let mut tr = Tracker::start(w0, &s0);
-        let mut sols: Vec<Step> = Vec::with_capacity(seg.indices.len());
+        let mut sols: Vec<Step> = Vec::with_capacity(leg.indices.len());
         sols.push(Step {
             solution: s0,
             restarted: false,
         });
-        for j in 1..seg.indices.len() {
-            let w = grid[seg.indices[j]];
+        for j in 1..leg.indices.len() {
+            let w = grid[leg.indices[j]];
             let step = match tr.predict(w) {
                 Some(g) => {
                     let batched = predicted[s][j]
@@ -613,15 +357,15 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
                         }
                         None => {
                             counts.replay_sequential += 1;
-                            solve_one(&mut newton, one!(), &params, w, &g)?
+                            solver.solve_one(&params, w, &g)?
                         }
                     };
-                    tr.repair(&mut newton, one!(), &params, w, first, &mut subdivided)?
+                    tr.repair(solver, &params, w, first, &mut subdivided)?
                 }
                 None => {
                     counts.replay_sequential += 1;
                     Step {
-                        solution: robust_start(&mut newton, one!(), &params, w)?.0,
+                        solution: robust_start(solver, &params, w)?.0,
                         restarted: true,
                     }
                 }
@@ -629,20 +373,20 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
             tr.record(w, &step.solution, step.restarted);
             sols.push(step);
         }
-        for (&i, step) in seg.indices.iter().zip(sols) {
+        for (&i, step) in leg.indices.iter().zip(sols) {
             let Step {
                 solution: sol,
                 restarted,
             } = step;
             if sol.converged() {
-                primary[i].push((seg.branch, sol.coeffs.clone()));
+                primary[i].push((leg.branch, sol.coeffs.clone()));
             }
             // The batch's own solution, where it is another one.
             if let Some(b) = batch[s][i].take() {
                 if b.converged() && sol.converged() && !same_solution(&sol.coeffs, &b.coeffs) {
                     alternates.push(SweepPoint {
                         omega: grid[i],
-                        branch: seg.branch,
+                        branch: leg.branch,
                         solution: b,
                         restarted: false,
                     });
@@ -651,7 +395,7 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
             }
             result_points.push(SweepPoint {
                 omega: grid[i],
-                branch: seg.branch,
+                branch: leg.branch,
                 solution: sol,
                 restarted,
             });
@@ -667,13 +411,12 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
         let mut points = Vec::new();
         let mut guesses = Vec::new();
         for dir in [Direction::Up, Direction::Down] {
-            let probe_segments = plan(dir, &coarse_grid, &params);
-            if probe_segments == coarse_segments {
+            let probe_legs = plan(dir, &coarse_grid, &params);
+            if probe_legs == coarse_legs {
                 continue; // the primary coarse sweep already is this probe
             }
-            let probe =
-                sequential_legs(&mut newton, one!(), &params, &coarse_grid, &probe_segments)?;
-            let branch = probe_segments[0].branch;
+            let probe = sequential_legs(solver, &params, &coarse_grid, &probe_legs)?;
+            let branch = probe_legs[0].branch;
             // Coarse points where the probe found a solution that is no primary one.
             let differs: Vec<bool> = (0..coarse_idx.len())
                 .map(|c| {
@@ -705,7 +448,7 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
             }
         }
         if !points.is_empty() {
-            let sols = solve_batch(&mut newton, ev, &mut cpu, &points, &guesses)?;
+            let sols = solver.solve_batch(&points, &guesses)?;
             for ((i, branch), sol) in jobs.into_iter().zip(sols) {
                 if !sol.converged() {
                     continue;
@@ -764,114 +507,6 @@ pub fn coarse_fine(ev: &mut dyn Evaluator, cfg: &CoarseFineConfig) -> Result<Coa
     })
 }
 
-/// How `stickslip sweep` solves its grid.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Strategy {
-    /// One point after the other ([`crate::sweep::sweep`]).
-    #[default]
-    #[value(help = "one point after the other")]
-    Sequential,
-    /// A coarse continuation, then every fine point in batches ([`coarse_fine`]).
-    #[value(help = "a coarse continuation, then every fine point in batches")]
-    CoarseFine,
-    /// The grid cut into segments that run on all cores, each the sequential continuation
-    /// ([`crate::sweep::parallel_segments`]): the sequential sweep's points. CPU backend.
-    #[value(
-        help = "the grid cut into segments that run on all cores, each the sequential continuation"
-    )]
-    Segments,
-}
-
-/// DIR/coarse_fine.json: how the batches went and where more than one solution was found.
-#[derive(Debug, Serialize)]
-struct CoarseFineReport<'a> {
-    coarse_factor: usize,
-    counts: &'a CoarseFineCounts,
-    timings: &'a CoarseFineTimings,
-    multiplicities: &'a [Multiplicity],
-    /// The rows of sweep.csv after the primary ones: other solutions at the same Ω.
-    alternate_rows: usize,
-    note: &'static str,
-}
-
-/// DIR/segments.json: how the parallel segments went.
-#[derive(Debug, Serialize)]
-struct SegmentsFile<'a> {
-    threads: usize,
-    planned_per_branch: usize,
-    #[serde(flatten)]
-    report: &'a crate::sweep::SegmentReport,
-    note: &'static str,
-}
-
-/// Runs a sweep with `strategy`. For segments, `DIR/segments.json` says how the cuts went.
-/// For coarse-fine, the alternates (other converged solutions at the same Ω) follow the
-/// primary rows, `DIR/coarse_fine.json` lists the multiplicities, and a warning names them on
-/// stderr (unless `quiet`).
-pub fn run_strategy(
-    strategy: Strategy,
-    ev: &mut dyn Evaluator,
-    cfg: &SweepConfig,
-    out_dir: &std::path::Path,
-    quiet: bool,
-) -> Result<SweepResult> {
-    match strategy {
-        Strategy::Sequential => crate::sweep::sweep(ev, cfg),
-        Strategy::Segments => {
-            // Each worker has its own evaluator: the CPU twin, one per thread.
-            let s = cfg.settings;
-            let options = crate::sweep::SegmentOptions::for_current_pool();
-            let (result, _, report) = crate::sweep::parallel_segments_with_work(
-                cfg,
-                options,
-                || Ok(CpuEvaluator::new(s.samples, s.harmonics).sequential()),
-                &crate::sweep::NoWork,
-            )?;
-            crate::results::write::write_json(
-                &out_dir.join("segments.json"),
-                &SegmentsFile {
-                    threads: rayon::current_num_threads(),
-                    planned_per_branch: options.segments,
-                    report: &report,
-                    note: "the points are the sequential sweep's, point by point: a segment (or a tail taken by an idle thread) is kept only where its first points are those the segment before reaches there, and redone from that segment's end otherwise",
-                },
-            )?;
-            Ok(result)
-        }
-        Strategy::CoarseFine => {
-            let cf_cfg = CoarseFineConfig::new(*cfg);
-            let r = coarse_fine(ev, &cf_cfg)?;
-            if !quiet && !r.multiplicities.is_empty() {
-                eprintln!(
-                    "sweep: warning: {} Omega interval(s) with two or more solutions (rows after the primary ones in sweep.csv; see coarse_fine.json):",
-                    r.multiplicities.len()
-                );
-                for m in &r.multiplicities {
-                    eprintln!(
-                        "  Omega {} .. {} ({} points)",
-                        m.omega_start, m.omega_stop, m.points
-                    );
-                }
-            }
-            crate::results::write::write_json(
-                &out_dir.join("coarse_fine.json"),
-                &CoarseFineReport {
-                    coarse_factor: cf_cfg.coarse_factor,
-                    counts: &r.counts,
-                    timings: &r.timings,
-                    multiplicities: &r.multiplicities,
-                    alternate_rows: r.alternates.len(),
-                    note: "primary rows are the sequential sweep's, point by point; alternate rows are other converged solutions at the same Omega, labelled with the direction of the leg or probe that found them",
-                },
-            )?;
-            let mut sweep = r.sweep;
-            sweep.points.extend(r.alternates);
-            Ok(sweep)
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -886,11 +521,13 @@ mod tests {
     #[test]
     fn longest_run_middle() {
         assert_eq!(
-            crate::sweep::middle_of_longest_stick_run(&[false, true, true, true, false, true]),
+            crate::sweep::grid::middle_of_longest_stick_run(&[
+                false, true, true, true, false, true
+            ]),
             Some(2)
         );
         assert_eq!(
-            crate::sweep::middle_of_longest_stick_run(&[false, false]),
+            crate::sweep::grid::middle_of_longest_stick_run(&[false, false]),
             None
         );
     }

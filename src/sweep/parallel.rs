@@ -1,5 +1,5 @@
 //! One sweep on several cores: a continuation is sequential, so the grid of each branch is cut
-//! into segments that run in parallel, each a sequential continuation of its own.
+//! into segments that run in parallel, each a sequential continuation of its worker_state.
 //!
 //! The cuts are placed by predicted work (pure-stick points are cheaper than stick-slip ones,
 //! see [`fine_weight`]). A scout on the calling thread walks the branch from its start and
@@ -28,16 +28,17 @@
 //! the end of the segment before. So the points are the sequential sweep's, to the Newton
 //! tolerance, even where a scout found another branch.
 
-use super::coarse_fine::{self, Tracker};
-use super::{
-    continue_branch, continue_tracker, plan_branches, robust_start, solve_one, stick, Branch,
-    StartInfo, SweepConfig, SweepPoint, SweepResult,
+use super::coarse_fine;
+use super::grid::{
+    continue_branch, continue_tracker, plan_branches, robust_start, Branch, StartInfo, SweepConfig,
+    SweepPoint, SweepResult, Tracker,
 };
+use crate::analytic::stick;
 use crate::error::{Error, Result};
-use crate::eval::cpu::CpuEvaluator;
 use crate::eval::Evaluator;
-use crate::newton::{Newton, NewtonStats, Solution};
+use crate::newton::{NewtonStats, Solution};
 use crate::params::{HbmSettings, Params};
+use crate::solver::Solver;
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Mutex, MutexGuard, OnceLock};
@@ -338,7 +339,7 @@ struct Live {
 }
 
 /// What the workers of a branch share, under its lock.
-struct Board<T> {
+struct SharedWork<T> {
     /// Segments whose first point the scout has solved, not yet taken by a worker.
     queue: VecDeque<Segment>,
     live: Vec<Live>,
@@ -394,9 +395,9 @@ const PACE_MIN_POINTS: usize = 16;
 /// hundred microseconds of a noisy machine.
 const PACE_RATIO_LIMIT: f64 = 2.0;
 
-impl<T> Board<T> {
-    fn new() -> Board<T> {
-        Board {
+impl<T> SharedWork<T> {
+    fn new() -> SharedWork<T> {
+        SharedWork {
             queue: VecDeque::new(),
             live: Vec::new(),
             pieces: Vec::new(),
@@ -501,10 +502,9 @@ fn publish(latest: &mut Option<(usize, Solution)>, index: usize, solution: &Solu
     }
 }
 
-/// A worker's own solver, evaluator, per-point workspace and scout.
-struct Kit<E, S> {
-    newton: Newton,
-    ev: E,
+/// A worker's own solver (with its evaluator), per-point workspace and scout.
+struct Worker<S> {
+    solver: Solver<'static>,
     workspace: S,
     scout: Option<Scout>,
     /// Seconds per unit of predicted work over its last segment: how fast this worker's
@@ -512,11 +512,10 @@ struct Kit<E, S> {
     pace: Option<f64>,
 }
 
-impl<E, S> Kit<E, S> {
-    fn new(settings: HbmSettings, ev: E, workspace: S) -> Kit<E, S> {
-        Kit {
-            newton: Newton::new(settings),
-            ev,
+impl<S> Worker<S> {
+    fn new<E: Evaluator + 'static>(settings: HbmSettings, ev: E, workspace: S) -> Worker<S> {
+        Worker {
+            solver: Solver::new(Box::new(ev), settings),
             workspace,
             scout: None,
             pace: None,
@@ -552,7 +551,7 @@ pub fn parallel_segments<E, F>(
     make_evaluator: F,
 ) -> Result<SweepResult>
 where
-    E: Evaluator,
+    E: Evaluator + 'static,
     F: Fn() -> Result<E> + Sync,
 {
     Ok(parallel_segments_with_stats(cfg, options, make_evaluator)?.0)
@@ -565,7 +564,7 @@ pub fn parallel_segments_with_stats<E, F>(
     make_evaluator: F,
 ) -> Result<(SweepResult, NewtonStats)>
 where
-    E: Evaluator,
+    E: Evaluator + 'static,
     F: Fn() -> Result<E> + Sync,
 {
     let (result, _, report) = parallel_segments_with_work(cfg, options, make_evaluator, &NoWork)?;
@@ -581,13 +580,13 @@ pub fn parallel_segments_with_work<E, F, W>(
     work: &W,
 ) -> Result<(SweepResult, Vec<W::Output>, SegmentReport)>
 where
-    E: Evaluator,
+    E: Evaluator + 'static,
     F: Fn() -> Result<E> + Sync,
     W: PointWork,
 {
     let segments = options.segments.max(1);
     let stride = options.coarse_stride.max(1);
-    let mut kit = Kit::new(cfg.settings, make_evaluator()?, work.workspace());
+    let mut worker_state = Worker::new(cfg.settings, make_evaluator()?, work.workspace());
     let mut points = Vec::new();
     let mut outputs = Vec::new();
     let mut starts = Vec::new();
@@ -604,14 +603,14 @@ where
             segments,
             plan: OnceLock::new(),
         };
-        let (start, done) = branch_run.run(&mut kit, &mut report)?;
+        let (start, done) = branch_run.run(&mut worker_state, &mut report)?;
         starts.push(start);
         points.extend(done.points);
         outputs.extend(done.outputs);
         subdivided += done.subdivided;
     }
-    report.stats.add(&kit.newton.stats());
-    report.scout_stats.add(&kit.scout_stats());
+    report.stats.add(&worker_state.solver.stats());
+    report.scout_stats.add(&worker_state.scout_stats());
     Ok((
         SweepResult {
             points,
@@ -646,22 +645,22 @@ struct Plan {
 
 impl<F, W, E> BranchRun<'_, F, W>
 where
-    E: Evaluator,
+    E: Evaluator + 'static,
     F: Fn() -> Result<E> + Sync,
     W: PointWork,
 {
     /// The branch's start and points, cut into up to `segments` segments. The calling
-    /// thread solves the start, runs the scout, then works as one of the workers; `kit` is
-    /// its own, and runs whatever must be redone after the pool.
+    /// thread solves the start, runs the scout, then works as one of the workers; `worker_state`
+    /// is its own, and runs whatever must be redone after the pool.
     fn run(
         &self,
-        kit: &mut Kit<E, W::Workspace>,
+        worker_state: &mut Worker<W::Workspace>,
         report: &mut SegmentReport,
     ) -> Result<(StartInfo, Finished<W::Output>)> {
         let (params, grid) = (&self.cfg.params, self.grid);
         let n = grid.len();
         let segments = self.segments;
-        let board = Mutex::new(Board::new());
+        let board = Mutex::new(SharedWork::new());
         let signals = Signals {
             open: AtomicBool::new(true),
             ..Signals::default()
@@ -682,7 +681,7 @@ where
                 self.plan();
             }
             let w0 = grid[0];
-            let (start, method) = robust_start(&mut kit.newton, &mut kit.ev, params, w0)?;
+            let (start, method) = robust_start(&mut worker_state.solver, params, w0)?;
             let info = StartInfo {
                 branch: self.branch,
                 omega: w0,
@@ -693,7 +692,7 @@ where
             // segment.
             if !cut || !start.converged() {
                 report.segments += 1;
-                let done = self.continuation(kit, 0, n, Origin::Solution(start), None)?;
+                let done = self.continuation(worker_state, 0, n, Origin::Solution(start), None)?;
                 return Ok((info, Some(done)));
             }
             let Plan { costs, bounds } = self.plan();
@@ -708,11 +707,11 @@ where
                 end: bounds[1],
                 solution: start.clone(),
             });
-            kit.scout(self.cfg, self.branch, 0, start);
+            worker_state.scout(self.cfg, self.branch, 0, start);
             let mut subdivided = 0;
             for w in bounds[1..].windows(2) {
                 let (b, e) = (w[0], w[1]);
-                match self.reach(kit, costs, b, &mut subdivided)? {
+                match self.reach(worker_state, costs, b, &mut subdivided)? {
                     Some(solution) => queue(Segment {
                         start: b,
                         end: e,
@@ -727,7 +726,7 @@ where
             }
             lock(board).subdivided += subdivided;
             drop(_close);
-            self.work_loop(board, signals, kit);
+            self.work_loop(board, signals, worker_state);
             // The others' last segments: waited for here rather than in the scope, whose
             // sleeping wait costs a wake-up.
             let mut spins = 0;
@@ -754,7 +753,7 @@ where
             subdivided: board.subdivided,
         };
         let done = assemble(board.pieces, begin, &mut report.redone, |b, e, tracker| {
-            self.continuation(kit, b, e, Origin::Tracker(tracker), None)
+            self.continuation(worker_state, b, e, Origin::Tracker(tracker), None)
         })?;
         if done.points.len() != n {
             return Err(Error::Other(format!(
@@ -765,22 +764,21 @@ where
         Ok((start, done))
     }
 
-    /// `kit`'s scout on to grid index `to` (see [`Scout::reach`]).
+    /// `worker_state`'s scout on to grid index `to` (see [`Scout::reach`]).
     fn reach(
         &self,
-        kit: &mut Kit<E, W::Workspace>,
+        worker_state: &mut Worker<W::Workspace>,
         costs: &Costs,
         to: usize,
         subdivided: &mut usize,
     ) -> Result<Option<Solution>> {
-        let scout = kit
+        let scout = worker_state
             .scout
             .as_mut()
             .expect("the scout is set before it walks");
         let (params, grid) = (&self.cfg.params, self.grid);
         scout.reach(
-            &mut kit.newton,
-            &mut kit.ev,
+            &mut worker_state.solver,
             params,
             grid,
             to,
@@ -807,28 +805,28 @@ where
 
     /// A spawned pool task: makes its own solver and evaluator, waits while the scout may
     /// still queue segments, then works until nothing is left worth taking.
-    fn worker(&self, board: &Mutex<Board<W::Output>>, signals: &Signals) {
+    fn worker(&self, board: &Mutex<SharedWork<W::Output>>, signals: &Signals) {
         signals.busy.fetch_add(1, Ordering::AcqRel);
         // Where its evaluator cannot be made, the worker takes nothing: the calling thread's
         // own work loop runs what it leaves in the queue.
         if let Ok(ev) = (self.make_evaluator)() {
-            let mut kit = Kit::new(self.cfg.settings, ev, self.work.workspace());
-            self.work_loop(board, signals, &mut kit);
+            let mut worker_state = Worker::new(self.cfg.settings, ev, self.work.workspace());
+            self.work_loop(board, signals, &mut worker_state);
             let mut b = lock(board);
-            b.stats.add(&kit.newton.stats());
-            b.scout_stats.add(&kit.scout_stats());
+            b.stats.add(&worker_state.solver.stats());
+            b.scout_stats.add(&worker_state.scout_stats());
         }
         signals.busy.fetch_sub(1, Ordering::AcqRel);
     }
 
-    /// Runs queued segments, then tails of running ones, on `kit`, until the scout is done
+    /// Runs queued segments, then tails of running ones, on `worker_state`, until the scout is done
     /// and nothing is left worth taking. Idle while the scout works, it waits spinning: the
     /// wait is short and a sleeping thread takes long to wake.
     fn work_loop(
         &self,
-        board: &Mutex<Board<W::Output>>,
+        board: &Mutex<SharedWork<W::Output>>,
         signals: &Signals,
-        kit: &mut Kit<E, W::Workspace>,
+        worker_state: &mut Worker<W::Workspace>,
     ) {
         loop {
             let mut spins = 0;
@@ -838,7 +836,7 @@ where
                 backoff(&mut spins);
             }
             let costs = self.plan.get().map(|p| &p.costs);
-            let task = lock(board).next_task(costs, kit.pace, Instant::now());
+            let task = lock(board).next_task(costs, worker_state.pace, Instant::now());
             let seg = match task {
                 None if signals.open.load(Ordering::Acquire) => continue,
                 None => return,
@@ -854,13 +852,13 @@ where
                     end,
                 }) => {
                     let costs = &self.plan.get().expect("steals follow the plan").costs;
-                    kit.scout(self.cfg, self.branch, from, solution);
+                    worker_state.scout(self.cfg, self.branch, from, solution);
                     let mut subdivided = 0;
-                    let found = self.reach(kit, costs, start, &mut subdivided);
+                    let found = self.reach(worker_state, costs, start, &mut subdivided);
                     lock(board).subdivided += subdivided;
                     let slot = match found {
                         Ok(Some(solution)) => {
-                            self.live_segment(board, kit, start, end, solution);
+                            self.live_segment(board, worker_state, start, end, solution);
                             continue;
                         }
                         Ok(None) => None,
@@ -879,7 +877,7 @@ where
                     continue;
                 }
             };
-            self.live_segment(board, kit, seg.start, seg.end, seg.solution);
+            self.live_segment(board, worker_state, seg.start, seg.end, seg.solution);
         }
     }
 
@@ -887,8 +885,8 @@ where
     /// its tail; measures the worker's pace on it.
     fn live_segment(
         &self,
-        board: &Mutex<Board<W::Output>>,
-        kit: &mut Kit<E, W::Workspace>,
+        board: &Mutex<SharedWork<W::Output>>,
+        worker_state: &mut Worker<W::Workspace>,
         start: usize,
         end: usize,
         solution: Solution,
@@ -908,7 +906,7 @@ where
             b.live.len() - 1
         };
         let from = Origin::Solution(solution);
-        let out = self.continuation(kit, start, end, from, Some((board, id)));
+        let out = self.continuation(worker_state, start, end, from, Some((board, id)));
         let mut b = lock(board);
         let live = &mut b.live[id];
         live.running = false;
@@ -919,7 +917,7 @@ where
                 .get()
                 .expect("live segments follow the plan")
                 .costs;
-            kit.pace = Some(since.elapsed().as_secs_f64() / costs.segment(start, end));
+            worker_state.pace = Some(since.elapsed().as_secs_f64() / costs.segment(start, end));
         }
         b.pieces.push(Piece {
             start,
@@ -934,20 +932,17 @@ where
     /// idle worker may take the tail.
     fn continuation(
         &self,
-        kit: &mut Kit<E, W::Workspace>,
+        worker_state: &mut Worker<W::Workspace>,
         start: usize,
         end: usize,
         from: Origin,
-        live: Option<(&Mutex<Board<W::Output>>, usize)>,
+        live: Option<(&Mutex<SharedWork<W::Output>>, usize)>,
     ) -> Result<Finished<W::Output>> {
         let (params, grid, branch) = (&self.cfg.params, self.grid, self.branch);
         let n = grid.len();
-        let Kit {
-            newton,
-            ev,
-            workspace,
-            ..
-        } = kit;
+        let Worker {
+            solver, workspace, ..
+        } = worker_state;
         let mut points = Vec::with_capacity(end - start);
         let mut outputs = Vec::with_capacity(end - start);
         // Records the point at grid index i; returns where the segment ends now. The point
@@ -989,7 +984,7 @@ where
         let mut subdivided = 0;
         let mut i = first;
         while i < end {
-            let step = tracker.step(newton, ev, params, grid[i], &mut subdivided)?;
+            let step = tracker.step(solver, params, grid[i], &mut subdivided)?;
             let point = SweepPoint {
                 omega: grid[i],
                 branch,
@@ -1006,7 +1001,7 @@ where
             let steps = &grid[end..(end + CHECK_POINTS).min(n)];
             let mut sub = 0;
             continue_tracker(
-                newton, ev, params, steps, &mut ahead, branch, &mut sub, &mut check,
+                solver, params, steps, &mut ahead, branch, &mut sub, &mut check,
             )?;
         }
         Ok(Finished {
@@ -1112,8 +1107,8 @@ fn scout_settings(s: &HbmSettings) -> Option<HbmSettings> {
 
 /// The scout's state: the last point it reached, at full size.
 struct Scout {
-    /// The reduced problem's solver and evaluator (CPU: the scout only makes guesses).
-    reduced: Option<(Newton, CpuEvaluator)>,
+    /// The reduced problem's solver (CPU: the scout only makes guesses).
+    reduced: Option<Solver<'static>>,
     branch: Branch,
     /// Grid index of `solution`.
     from: usize,
@@ -1125,10 +1120,9 @@ impl Scout {
     fn new(cfg: &SweepConfig, branch: Branch, from: usize, solution: Solution) -> Scout {
         Scout {
             reduced: scout_settings(&cfg.settings).map(|s| {
-                (
-                    Newton::new(s),
-                    CpuEvaluator::new(s.samples, s.harmonics).sequential(),
-                )
+                let mut solver = Solver::cpu_sequential(s);
+                solver.newton_mut().parallel = true;
+                solver
             }),
             branch,
             from,
@@ -1140,16 +1134,15 @@ impl Scout {
     fn reduced_stats(&self) -> NewtonStats {
         self.reduced
             .as_ref()
-            .map_or_else(NewtonStats::default, |(newton, _)| newton.stats())
+            .map_or_else(NewtonStats::default, Solver::stats)
     }
 
     /// The converged full-size solution at grid index `to` (> the last one reached), or
     /// `None` where neither the reduced walk nor full-size coarse steps reach it.
     #[allow(clippy::too_many_arguments)]
-    fn reach<E: Evaluator>(
+    fn reach(
         &mut self,
-        newton: &mut Newton,
-        ev: &mut E,
+        solver: &mut Solver,
         params: &Params,
         grid: &[f64],
         to: usize,
@@ -1158,28 +1151,18 @@ impl Scout {
         subdivided: &mut usize,
     ) -> Result<Option<Solution>> {
         let mut found = None;
-        if let Some((small_newton, small_ev)) = &mut self.reduced {
-            let dim = small_newton.settings.n_coeffs();
+        if let Some(small) = &mut self.reduced {
+            let dim = small.settings().n_coeffs();
             // The full solution, cut to the reduced harmonics, solved again in the reduced
             // problem: the walk needs a converged start there.
             let guess = &self.solution.coeffs[..dim];
-            let start = solve_one(small_newton, small_ev, params, grid[self.from], guess)?;
+            let start = small.solve_one(params, grid[self.from], guess)?;
             if start.converged() {
-                let walked = walk(
-                    small_newton,
-                    small_ev,
-                    params,
-                    grid,
-                    self.from,
-                    to,
-                    start,
-                    stride,
-                    stuck,
-                )?;
-                if let Some(small) = walked {
-                    let mut guess = small.coeffs;
-                    guess.resize(newton.settings.n_coeffs(), 0.0);
-                    let lifted = solve_one(newton, ev, params, grid[to], &guess)?;
+                let walked = walk(small, params, grid, self.from, to, start, stride, stuck)?;
+                if let Some(reduced_solution) = walked {
+                    let mut guess = reduced_solution.coeffs;
+                    guess.resize(solver.settings().n_coeffs(), 0.0);
+                    let lifted = solver.solve_one(params, grid[to], &guess)?;
                     found = lifted.converged().then_some(lifted);
                 }
             }
@@ -1190,8 +1173,7 @@ impl Scout {
             idx.push(to);
             let coarse_grid: Vec<f64> = idx.iter().map(|&i| grid[i]).collect();
             let pts = continue_branch(
-                newton,
-                ev,
+                solver,
                 params,
                 &coarse_grid,
                 self.solution.clone(),
@@ -1219,8 +1201,7 @@ impl Scout {
 /// the solution at `to`, or `None` where a one-point step fails.
 #[allow(clippy::too_many_arguments)]
 fn walk(
-    newton: &mut Newton,
-    ev: &mut dyn Evaluator,
+    solver: &mut Solver,
     params: &Params,
     grid: &[f64],
     from: usize,
@@ -1241,7 +1222,7 @@ fn walk(
         let guess = tracker
             .predict(grid[next])
             .expect("the walk's start is converged");
-        let sol = solve_one(newton, ev, params, grid[next], &guess)?;
+        let sol = solver.solve_one(params, grid[next], &guess)?;
         if sol.converged() {
             step = if Some(next) == stick_end {
                 SCOUT_SLIP_STEP

@@ -1,0 +1,58 @@
+//! `--strategy` for `stickslip sweep`: the library's [`Strategy`] as a command-line value, and
+//! what each strategy writes and says besides sweep.csv.
+
+use crate::error::Result;
+use crate::results::write::write_json;
+use crate::sweep::strategy::{Strategy, StrategyOutcome, StrategyReport};
+use std::path::Path;
+
+/// How `stickslip sweep` solves its grid.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum StrategyArg {
+    /// One point after the other.
+    #[default]
+    #[value(help = "one point after the other")]
+    Sequential,
+    /// A coarse continuation, then every fine point in batches.
+    #[value(help = "a coarse continuation, then every fine point in batches")]
+    CoarseFine,
+    /// The grid cut into segments that run on all cores.
+    #[value(
+        help = "the grid cut into segments that run on all cores, each the sequential continuation"
+    )]
+    Segments,
+}
+
+impl From<StrategyArg> for Strategy {
+    fn from(arg: StrategyArg) -> Strategy {
+        match arg {
+            StrategyArg::Sequential => Strategy::Sequential,
+            StrategyArg::CoarseFine => Strategy::CoarseFine,
+            StrategyArg::Segments => Strategy::Segments,
+        }
+    }
+}
+
+/// Writes DIR/segments.json or DIR/coarse_fine.json, and names the Ω intervals with more than
+/// one solution on stderr (unless `quiet`).
+pub fn write_report(outcome: &StrategyOutcome, out_dir: &Path, quiet: bool) -> Result<()> {
+    match &outcome.report {
+        StrategyReport::Sequential => Ok(()),
+        StrategyReport::Segments(report) => write_json(&out_dir.join("segments.json"), report),
+        StrategyReport::CoarseFine(report) => {
+            if !quiet && !report.multiplicities.is_empty() {
+                eprintln!(
+                    "sweep: warning: {} Omega interval(s) with two or more solutions (rows after the primary ones in sweep.csv; see coarse_fine.json):",
+                    report.multiplicities.len()
+                );
+                for m in &report.multiplicities {
+                    eprintln!(
+                        "  Omega {} .. {} ({} points)",
+                        m.omega_start, m.omega_stop, m.points
+                    );
+                }
+            }
+            write_json(&out_dir.join("coarse_fine.json"), report)
+        }
+    }
+}
