@@ -39,7 +39,6 @@
 //! [`eval::Evaluator`] trait is the only place where the backend differs.
 
 pub mod analytic;
-pub mod bench;
 pub mod cli;
 pub mod error;
 pub mod eval;
@@ -48,6 +47,7 @@ pub mod integrate;
 pub mod linalg;
 pub mod model;
 pub mod newton;
+pub mod observe;
 pub mod params;
 pub mod render;
 pub mod results;

@@ -335,13 +335,13 @@ fn bench_atlas_converges_where_sequential_lanes_do() {
         range: OmegaRange::new(0.2, 1.0, 0.01).unwrap(),
         direction: Direction::Auto,
     };
-    let vary = stickslip::bench::atlas_tm(5);
+    let vary = stickslip::cli::bench::workloads::atlas_tm(5);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
         .build()
         .unwrap();
     let atlas = pool
-        .install(|| stickslip::bench::atlas_run(&cfg, vary.clone()))
+        .install(|| stickslip::cli::bench::workloads::atlas_run(&cfg, vary.clone()))
         .unwrap();
     let mut expected = 0;
     for &tm in &vary.values() {

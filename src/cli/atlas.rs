@@ -109,6 +109,7 @@ pub fn run(args: &AtlasArgs) -> Result<()> {
         }
         ControlFlow::Continue(())
     })?;
+    super::warn_if_fell_back(&solver.info());
     bar.finish_and_clear();
     if let AtlasOutcome::Finished { counts, timings } = outcome {
         if !args.quiet {

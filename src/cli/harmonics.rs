@@ -120,7 +120,9 @@ pub fn run(args: &HarmonicsArgs) -> Result<()> {
         coarse_factor: args.coarse_factor,
         probes: true,
     };
-    let result = coarse_fine(&mut crate::solver::Solver::new(evaluator, settings), &cfg)?;
+    let mut solver = crate::solver::Solver::new(evaluator, settings);
+    let result = coarse_fine(&mut solver, &cfg)?;
+    super::warn_if_fell_back(&solver.info());
 
     let t = Instant::now();
     // One primary solution per grid point (the start of `auto` lies on two legs: the first).

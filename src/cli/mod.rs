@@ -8,6 +8,7 @@ pub mod continuation;
 pub mod harmonics;
 pub mod paper;
 pub mod plot;
+pub mod progress;
 pub mod strategy;
 pub mod sweep;
 pub mod time;
@@ -74,5 +75,21 @@ pub fn make_evaluator(choice: BackendChoice, settings: &HbmSettings) -> Result<B
         BackendChoice::Cpu => crate::eval::backend::BackendKind::Cpu,
         BackendChoice::Gpu => crate::eval::backend::BackendKind::Gpu,
     };
-    crate::eval::backend::select(kind, settings.samples, settings.harmonics)
+    crate::eval::backend::select_observed(
+        kind,
+        settings.samples,
+        settings.harmonics,
+        &progress::Bars::new(),
+    )
+}
+
+/// Says on stderr that a device failed mid-run and the CPU backend took over, if it did (the
+/// results are complete either way; `info` is the evaluator's description after the run).
+pub fn warn_if_fell_back(info: &crate::eval::BackendInfo) {
+    if info.kind.contains("fallback") {
+        eprintln!(
+            "warning: {}; the remaining batches ran on the CPU backend",
+            info.driver
+        );
+    }
 }

@@ -313,6 +313,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     let t0 = Instant::now();
     let mut solver = crate::solver::Solver::new(evaluator, cfg.settings);
     let outcome = crate::sweep::run_strategy(args.strategy.into(), &mut solver, &cfg)?;
+    super::warn_if_fell_back(&solver.info());
     super::strategy::write_report(&outcome, &args.out, args.quiet)?;
     let result = outcome.sweep;
     let (stability, stability_report) = if arclength_settings.stability {
@@ -467,6 +468,7 @@ fn run_arclength(
 ) -> Result<()> {
     let t0 = Instant::now();
     let result = crate::sweep::arclength::arclength_sweep(solver, cfg, al)?;
+    super::warn_if_fell_back(&solver.info());
     let solve_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
     // The grid sweep's report, on an empty grid result, carries the shared fields.

@@ -4,7 +4,8 @@
 use super::case::{caption, Problem, ProblemArgs};
 use crate::error::{Error, InvalidInput, Result};
 use crate::integrate::{
-    self, solve_mhbm, steady_state, Initial, IntegrationSettings, Method, Periodicity, SteadyState,
+    self, solve_mhbm, steady_state_observed, Initial, IntegrationSettings, Method, Periodicity,
+    SteadyState,
 };
 use crate::params::System;
 use crate::results::write::{num, write_atomic, write_json};
@@ -325,7 +326,15 @@ pub fn run(args: &TimeArgs) -> Result<()> {
         methods.push(Method::Coulomb);
     }
     for m in methods {
-        let r = steady_state(&p, omega, &s, m, &start, &cfg)?;
+        let r = steady_state_observed(
+            &p,
+            omega,
+            &s,
+            m,
+            &start,
+            &cfg,
+            &super::progress::Bars::new(),
+        )?;
         let status = status_of(&r);
         // A trajectory that is not periodic is written under a label that says so, never as a
         // steady state.

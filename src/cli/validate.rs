@@ -5,7 +5,7 @@ use super::case::ProblemArgs;
 use super::time::IntegrationArgs;
 use crate::error::{Error, InvalidInput, Result};
 use crate::integrate::validate::Limits;
-use crate::integrate::{validate, ValidationConfig};
+use crate::integrate::ValidationConfig;
 use crate::params::OmegaRange;
 use crate::results::write::{write_atomic, write_json};
 use clap::Args;
@@ -116,7 +116,7 @@ pub fn run(args: &ValidateArgs) -> Result<()> {
             cfg.omegas.len()
         );
     }
-    let report = validate(&cfg)?;
+    let report = crate::integrate::validate_observed(&cfg, &super::progress::Bars::new())?;
     let md = report.to_markdown();
     write_atomic(&args.out.join("validate.md"), md.as_bytes())?;
     write_json(&args.out.join("validate.json"), &report)?;

@@ -4,6 +4,7 @@
 use super::cpu::CpuEvaluator;
 use super::{BackendInfo, Batch, Evaluation, Evaluator};
 use crate::error::{Error, InvalidInput, Result};
+use crate::observe::{Observer, Silent};
 use serde::Serialize;
 
 /// Which evaluator runs the batches.
@@ -45,6 +46,16 @@ impl BackendKind {
 /// none (or when the crate was built without the `gpu` feature). A device evaluator comes
 /// wrapped in [`Fallback`], so that a device lost mid-run costs no result.
 pub fn select(kind: BackendKind, samples: usize, harmonics: usize) -> Result<Box<dyn Evaluator>> {
+    select_observed(kind, samples, harmonics, &Silent)
+}
+
+/// [`select`], telling `observer` when `auto` finds a GPU it cannot use.
+pub fn select_observed(
+    kind: BackendKind,
+    samples: usize,
+    harmonics: usize,
+    observer: &dyn Observer,
+) -> Result<Box<dyn Evaluator>> {
     let cpu = || CpuEvaluator::new(samples, harmonics);
     match kind {
         BackendKind::Cpu => Ok(Box::new(cpu())),
@@ -54,7 +65,7 @@ pub fn select(kind: BackendKind, samples: usize, harmonics: usize) -> Result<Box
                 match super::gpu::GpuEvaluator::best(false) {
                     Ok(Some(g)) => return Ok(Box::new(Fallback::new(Box::new(g), cpu()))),
                     Ok(None) => {}
-                    Err(e) => eprintln!("warning: no usable GPU ({e}); running on the CPU"),
+                    Err(e) => observer.warning(&format!("no usable GPU ({e}); running on the CPU")),
                 }
             }
             Ok(Box::new(cpu()))
@@ -94,7 +105,8 @@ pub fn select(kind: BackendKind, samples: usize, harmonics: usize) -> Result<Box
 }
 
 /// Runs a primary (device) evaluator and, from its first error on, the CPU twin instead.
-/// The failed batch is rerun on the CPU, so no point is lost; a warning goes to stderr once.
+/// The failed batch is rerun on the CPU, so no point is lost; [`Fallback::failure`] and the
+/// evaluator's [`Evaluator::info`] say so afterwards.
 pub struct Fallback {
     primary: Option<Box<dyn Evaluator>>,
     primary_info: BackendInfo,
@@ -145,10 +157,6 @@ impl Evaluator for Fallback {
                 // Bad input is the caller's, not the device's: no fallback hides it.
                 Err(e @ Error::Invalid(_)) | Err(e @ Error::WrongLength { .. }) => return Err(e),
                 Err(e) => {
-                    eprintln!(
-                        "warning: {} failed ({e}); this batch and the remaining ones run on the CPU backend",
-                        self.primary_info.name
-                    );
                     self.failure = Some(e.to_string());
                     self.primary = None;
                 }

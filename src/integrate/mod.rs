@@ -46,9 +46,12 @@ pub mod validate;
 
 pub use dopri5::{Dopri5, Stats, Tolerances};
 pub use steady::{
-    solve_mhbm, state_from_coeffs, steady_state, Initial, PeriodSamples, Periodicity, SteadyState,
+    solve_mhbm, state_from_coeffs, steady_state, steady_state_observed, Initial, PeriodSamples,
+    Periodicity, SteadyState,
 };
-pub use validate::{validate, Comparison, ValidationConfig, ValidationPoint, ValidationReport};
+pub use validate::{
+    validate, validate_observed, Comparison, ValidationConfig, ValidationPoint, ValidationReport,
+};
 
 use crate::error::InvalidInput;
 use crate::params::System;
@@ -91,7 +94,8 @@ pub struct IntegrationSettings {
     pub max_periods: usize,
     /// Periods kept for the time histories (K of `stickslip time`).
     pub record_periods: usize,
-    /// Show a progress bar on stderr.
+    /// Report progress to the observer of [`steady_state_observed`] / [`validate_observed`]
+    /// (the CLI draws a progress bar on stderr from it).
     pub progress: bool,
 }
 

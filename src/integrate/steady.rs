@@ -9,6 +9,7 @@ use crate::error::{Error, InvalidInput, Result};
 use crate::hbm::aft::Aft;
 use crate::model::Law;
 use crate::newton::Solution;
+use crate::observe::{Observer, Silent, Task};
 use crate::params::{HbmSettings, Params, System};
 use crate::results::{Summary, Waveforms};
 use serde::Serialize;
@@ -177,6 +178,19 @@ pub fn steady_state(
     initial: &Initial,
     cfg: &IntegrationSettings,
 ) -> Result<SteadyState> {
+    steady_state_observed(params, omega, settings, method, initial, cfg, &Silent)
+}
+
+/// [`steady_state`], reporting the periods integrated to `observer` where `cfg.progress`.
+pub fn steady_state_observed(
+    params: &Params,
+    omega: f64,
+    settings: &HbmSettings,
+    method: Method,
+    initial: &Initial,
+    cfg: &IntegrationSettings,
+    observer: &dyn Observer,
+) -> Result<SteadyState> {
     check_inputs(params, omega, settings, method, cfg)?;
     let dim = state_dim(params.system);
     let (y0, initial_text) = match initial {
@@ -239,20 +253,14 @@ pub fn steady_state(
     };
     let keep = cfg.record_periods.max(5);
     let mut history: VecDeque<PeriodSamples> = VecDeque::with_capacity(keep + 1);
-    let bar = cfg.progress.then(|| {
-        let b = indicatif::ProgressBar::with_draw_target(
-            Some(cfg.max_periods as u64),
-            indicatif::ProgressDrawTarget::stderr(),
-        );
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{prefix} [{elapsed_precise}] {bar:30} period {pos}/{len} {msg}",
-            )
-            .expect("static template"),
-        );
-        b.set_prefix(format!("{} Omega = {omega}", method.label(params.system)));
-        b
-    });
+    let report = cfg.progress;
+    if report {
+        observer.start(&Task {
+            label: format!("{} Omega = {omega}", method.label(params.system)),
+            total: cfg.max_periods as u64,
+            unit: "period",
+        });
+    }
     let mut times = vec![0.0; n];
     let mut prev_diff = f64::NAN;
     let mut diff = f64::NAN;
@@ -305,14 +313,13 @@ pub fn steady_state(
         if history.len() > keep {
             history.pop_front();
         }
-        if let Some(b) = &bar {
-            b.set_position(periods as u64);
-            if diff.is_finite() {
-                b.set_message(format!(
-                    "difference {diff:.2e} (tol {:.0e})",
-                    cfg.period_tol
-                ));
-            }
+        if report {
+            let message = if diff.is_finite() {
+                format!("difference {diff:.2e} (tol {:.0e})", cfg.period_tol)
+            } else {
+                String::new()
+            };
+            observer.advance(1, &message);
         }
         if !converged && diff.is_finite() && diff <= cfg.period_tol {
             // The successive difference of a transient decaying by ρ per period understates
@@ -332,8 +339,8 @@ pub fn steady_state(
             break;
         }
     }
-    if let Some(b) = bar {
-        b.finish_and_clear();
+    if report {
+        observer.finish();
     }
     let periodicity = if converged {
         Periodicity::Periodic

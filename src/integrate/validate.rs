@@ -3,6 +3,7 @@
 use super::steady::{check_inputs, solve_mhbm, state_from_coeffs, steady_state, Initial};
 use super::{IntegrationSettings, Method, Periodicity, SteadyState};
 use crate::error::{InvalidInput, Result};
+use crate::observe::{Observer, Silent, Task};
 use crate::params::{HbmSettings, Params};
 use crate::results::Summary;
 use serde::Serialize;
@@ -182,6 +183,14 @@ pub struct ValidationReport {
 /// Runs the three methods at every Ω. The integrations start from the MHBM solution where it
 /// converged (from rest otherwise), after `integration.transient_periods` transient periods.
 pub fn validate(cfg: &ValidationConfig) -> Result<ValidationReport> {
+    validate_observed(cfg, &Silent)
+}
+
+/// [`validate`], reporting each Ω done to `observer` where `cfg.integration.progress`.
+pub fn validate_observed(
+    cfg: &ValidationConfig,
+    observer: &dyn Observer,
+) -> Result<ValidationReport> {
     if cfg.omegas.is_empty() {
         return Err(InvalidInput::new("omega", "an empty list", "at least one Omega > 0").into());
     }
@@ -208,19 +217,14 @@ pub fn validate(cfg: &ValidationConfig) -> Result<ValidationReport> {
     let p = &cfg.params;
     let sys = p.system;
     let with_coulomb = cfg.coulomb && super::steady::coulomb_supported(sys);
-    let bar = cfg.integration.progress.then(|| {
-        let b = indicatif::ProgressBar::with_draw_target(
-            Some(cfg.omegas.len() as u64),
-            indicatif::ProgressDrawTarget::stderr(),
-        );
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "validate [{elapsed_precise}] {bar:30} {pos}/{len} Omega {msg}",
-            )
-            .expect("static template"),
-        );
-        b
-    });
+    let report = cfg.integration.progress;
+    if report {
+        observer.start(&Task {
+            label: "validate".into(),
+            total: cfg.omegas.len() as u64,
+            unit: "Omega",
+        });
+    }
     let mut inner = cfg.integration;
     inner.progress = false;
     // The points are independent: one per rayon task, results in the order of the list.
@@ -230,15 +234,14 @@ pub fn validate(cfg: &ValidationConfig) -> Result<ValidationReport> {
         .par_iter()
         .map(|&omega| {
             let q = validate_point(cfg, omega, &inner, with_coulomb);
-            if let Some(b) = &bar {
-                b.set_message(format!("{omega}"));
-                b.inc(1);
+            if report {
+                observer.advance(1, &format!("Omega {omega}"));
             }
             q
         })
         .collect::<Result<Vec<_>>>()?;
-    if let Some(b) = bar {
-        b.finish_and_clear();
+    if report {
+        observer.finish();
     }
     let count = |v: Verdict| points.iter().filter(|p| p.verdict == v).count();
     Ok(ValidationReport {

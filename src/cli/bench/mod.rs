@@ -1,10 +1,12 @@
-//! `stickslip bench`: the fixed performance workloads of [`crate::bench`].
+//! `stickslip bench`: the fixed performance workloads of [`workloads`].
 
-use crate::bench::{self, BenchOptions};
+pub mod workloads;
+
 use crate::error::{InvalidInput, Result};
 use crate::results::write::write_json;
 use clap::Args;
 use std::path::PathBuf;
+use workloads::BenchOptions;
 
 #[derive(Debug, Clone, Args)]
 pub struct BenchArgs {
@@ -54,7 +56,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             std::fs::create_dir_all(dir).map_err(|e| crate::error::Error::io(dir, e))?;
         }
     }
-    let report = bench::run(&BenchOptions {
+    let report = workloads::run(&BenchOptions {
         quick: args.quick,
         threads: args.threads,
         only: args.only.clone(),
