@@ -7,11 +7,12 @@ use std::path::Path;
 use std::process::Command;
 use stickslip::eval::{Batch, Evaluation};
 use stickslip::model::Operators;
+use stickslip::results::atlas_files::write_atlas;
 use stickslip::results::npy;
 use stickslip::results::write::Table;
 use stickslip::results::Summary;
 use stickslip::solver::Solver;
-use stickslip::sweep::atlas::{run_atlas, AtlasConfig, AtlasOutcome, Vary};
+use stickslip::sweep::atlas::{AtlasConfig, AtlasOutcome, Vary};
 use stickslip::sweep::coarse_fine::{coarse_fine, CoarseFineConfig};
 use stickslip::sweep::{sweep, Direction, SweepConfig, SweepResult};
 use stickslip::*;
@@ -40,7 +41,7 @@ fn small_atlas(out: &Path, group_lanes: Option<usize>, resume: bool) -> AtlasCon
 
 fn run(cfg: &AtlasConfig) -> AtlasOutcome {
     let mut ev = CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics);
-    let outcome = run_atlas(
+    let outcome = write_atlas(
         &mut Solver::borrowing(&mut ev, cfg.settings),
         cfg,
         &mut |_| ControlFlow::Continue(()),
@@ -231,7 +232,7 @@ fn resume_after_an_interruption_gives_the_same_files() {
     let part = tmp("part");
     let cfg = small_atlas(&part, Some(2), false);
     let mut ev = CpuEvaluator::new(256, 12);
-    let outcome = run_atlas(
+    let outcome = write_atlas(
         &mut Solver::borrowing(&mut ev, cfg.settings),
         &cfg,
         &mut |p| {
@@ -278,7 +279,7 @@ fn resume_after_an_interruption_gives_the_same_files() {
     // A resume with other settings does not mix two atlases: it starts afresh.
     let other_dir = tmp("other");
     let first = small_atlas(&other_dir, Some(2), false);
-    let outcome = run_atlas(
+    let outcome = write_atlas(
         &mut Solver::borrowing(&mut ev, first.settings),
         &first,
         &mut |p| {
@@ -496,7 +497,7 @@ fn bad_vary_is_refused_before_any_output() {
     let mut cfg = small_atlas(&out, None, false);
     cfg.vary.step = -0.1;
     let mut ev = CpuEvaluator::new(256, 12);
-    let e = run_atlas(
+    let e = write_atlas(
         &mut Solver::borrowing(&mut ev, cfg.settings),
         &cfg,
         &mut |_| ControlFlow::Continue(()),
@@ -638,7 +639,7 @@ fn atlas_and_coarse_fine_through_the_gpu_evaluator() {
     let dir_cpu = tmp("gpu-ref");
     let dir_gpu = tmp("gpu");
     run(&small_atlas(&dir_cpu, None, false));
-    let AtlasOutcome::Finished { counts, .. } = run_atlas(
+    let AtlasOutcome::Finished { counts, .. } = write_atlas(
         &mut Solver::borrowing(&mut gpu, small_atlas(&dir_gpu, None, false).settings),
         &small_atlas(&dir_gpu, None, false),
         &mut |_| ControlFlow::Continue(()),

@@ -5,7 +5,8 @@
 
 use super::case::{CaseFile, Problem, ProblemArgs};
 use crate::error::{Error, InvalidInput, Result};
-use crate::sweep::atlas::{run_atlas, AtlasConfig, AtlasOutcome, Vary};
+use crate::results::atlas_files::write_atlas;
+use crate::sweep::atlas::{AtlasConfig, AtlasOutcome, Vary};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::ops::ControlFlow;
@@ -99,7 +100,7 @@ pub fn run(args: &AtlasArgs) -> Result<()> {
         b
     };
     let mut solver = crate::solver::Solver::new(evaluator, cfg.settings);
-    let outcome = run_atlas(&mut solver, &cfg, &mut |p| {
+    let outcome = write_atlas(&mut solver, &cfg, &mut |p| {
         bar.set_position(p.cells_done as u64);
         if p.group_written {
             bar.set_message(format!(

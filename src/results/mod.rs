@@ -1,5 +1,6 @@
 //! Results: the per-point columns, peaks and their classification, and the writers.
 
+pub mod atlas_files;
 pub mod npy;
 pub mod peaks;
 pub mod summary;

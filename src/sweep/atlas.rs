@@ -5,30 +5,23 @@
 //! [`Tracker`]); all active lanes of a lane group advance together, one Newton batch per Ω step.
 //! A lane whose step fails repairs it alone (previous solution, a subdivided step, a restart).
 //!
-//! Output streams to disk group by group, so memory stays bounded whatever the atlas size:
-//! `atlas.csv` (long format) and one `.npy` grid per column grow as hidden partial files beside
-//! their targets, a progress file records how many lanes are durable and the byte length of
-//! every partial file, and at the end each partial file is renamed over its target (atomic).
-//! `resume` truncates the partial files to the recorded lengths and goes on with the next group.
+//! The lanes are solved group by group and every solved group goes to an [`AtlasSink`], so
+//! memory stays bounded whatever the atlas size. The atlas writes nothing itself: the files of
+//! `stickslip atlas` (streamed, resumable) are [`crate::results::atlas_files`].
 
-use crate::error::{Error, InvalidInput, Result};
+use crate::error::{InvalidInput, Result};
 use crate::eval::{BackendInfo, Point};
 use crate::newton::{NewtonStats, Solution};
 use crate::params::{FrictionKind, HbmSettings, OmegaRange, Params, System};
-use crate::results::npy::{self, Dtype};
 use crate::results::summary::SummaryWorkspace;
-use crate::results::write::{num, result_columns, temp_path, write_json};
+use crate::results::write::result_columns;
 use crate::results::Summary;
 use crate::solver::{SinglePoints, Solver};
 use crate::sweep::grid::{plan, robust_start, Direction, Leg, Tracker};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
-use std::fmt::Write as _;
-use std::fs::{File, OpenOptions};
-use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::ops::ControlFlow;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 /// The parameters an atlas can vary: the numeric flags of `sweep`, without dashes.
@@ -219,7 +212,8 @@ impl AtlasConfig {
             .min(lanes)
     }
 
-    fn magnification(&self) -> bool {
+    /// True where the columns include Den Hartog's magnification.
+    pub fn magnification(&self) -> bool {
         self.params.system == System::DenHartog
     }
 
@@ -239,7 +233,7 @@ impl AtlasConfig {
     }
 
     /// What must match for `resume` to continue a partial atlas.
-    fn fingerprint(&self) -> serde_json::Value {
+    pub fn fingerprint(&self) -> serde_json::Value {
         serde_json::json!({
             "version": env!("CARGO_PKG_VERSION"),
             "params": self.params,
@@ -314,122 +308,6 @@ pub enum AtlasOutcome {
     },
     /// The caller stopped the run; `lanes_written` lanes are on disk for `resume`.
     Interrupted { lanes_written: usize },
-}
-
-/// atlas.json.
-#[derive(Debug, Serialize)]
-struct AtlasJson<'a> {
-    version: &'static str,
-    axes: serde_json::Value,
-    params: &'a Params,
-    settings: &'a HbmSettings,
-    direction: Direction,
-    backend: BackendInfo,
-    files: Vec<String>,
-    counts: &'a AtlasCounts,
-    timings: &'a AtlasTimings,
-}
-
-/// The progress file beside the partial outputs.
-#[derive(Debug, Serialize, Deserialize)]
-struct ProgressFile {
-    fingerprint: serde_json::Value,
-    lanes_written: usize,
-    /// Byte length of each partial file after `lanes_written` lanes.
-    lengths: BTreeMap<String, u64>,
-    /// Counts so far (summed into the final ones).
-    converged: usize,
-    batches: usize,
-    batch_points: usize,
-    subdivided: usize,
-    robust_starts: usize,
-    restarts: usize,
-}
-
-const PROGRESS: &str = ".atlas.progress.json";
-
-/// One output file that grows while the atlas runs.
-struct Partial {
-    name: String,
-    target: PathBuf,
-    partial: PathBuf,
-    out: BufWriter<File>,
-}
-
-impl Partial {
-    fn path(dir: &Path, name: &str) -> (PathBuf, PathBuf) {
-        let target = dir.join(name);
-        let partial = dir.join(format!(".{name}.partial"));
-        (target, partial)
-    }
-
-    fn create(dir: &Path, name: &str, head: &[u8]) -> Result<Partial> {
-        let (target, partial) = Partial::path(dir, name);
-        let f = File::create(&partial).map_err(|e| Error::io(&partial, e))?;
-        let mut out = BufWriter::with_capacity(1 << 16, f);
-        out.write_all(head).map_err(|e| Error::io(&partial, e))?;
-        Ok(Partial {
-            name: name.to_string(),
-            target,
-            partial,
-            out,
-        })
-    }
-
-    /// Opens a partial file and cuts it to `len` (what was durable at the last group).
-    fn reopen(dir: &Path, name: &str, len: u64) -> Result<Partial> {
-        let (target, partial) = Partial::path(dir, name);
-        let mut f = OpenOptions::new()
-            .read(true)
-            .write(true)
-            .open(&partial)
-            .map_err(|e| Error::io(&partial, e))?;
-        f.set_len(len).map_err(|e| Error::io(&partial, e))?;
-        f.seek(SeekFrom::End(0))
-            .map_err(|e| Error::io(&partial, e))?;
-        Ok(Partial {
-            name: name.to_string(),
-            target,
-            partial,
-            out: BufWriter::with_capacity(1 << 16, f),
-        })
-    }
-
-    /// Flushes and syncs; returns the durable length.
-    fn sync(&mut self) -> Result<u64> {
-        self.out.flush().map_err(|e| Error::io(&self.partial, e))?;
-        let f = self.out.get_ref();
-        f.sync_data().map_err(|e| Error::io(&self.partial, e))?;
-        let len = f.metadata().map_err(|e| Error::io(&self.partial, e))?.len();
-        Ok(len)
-    }
-
-    /// Renames the partial file over its target (its data were synced with the last group).
-    fn finish(mut self) -> Result<()> {
-        self.out.flush().map_err(|e| Error::io(&self.partial, e))?;
-        std::fs::rename(&self.partial, &self.target).map_err(|e| Error::io(&self.target, e))
-    }
-
-    /// Flushes what is buffered; returns the length written so far.
-    fn flush(&mut self) -> Result<u64> {
-        self.out.flush().map_err(|e| Error::io(&self.partial, e))?;
-        let f = self.out.get_ref();
-        Ok(f.metadata().map_err(|e| Error::io(&self.partial, e))?.len())
-    }
-}
-
-/// The .npy grid of each column: `converged.npy`, `iterations.npy`, then the result columns.
-fn npy_fields(cfg: &AtlasConfig) -> Vec<(String, Dtype)> {
-    let mut f = vec![
-        ("converged".to_string(), Dtype::Bool),
-        ("iterations".to_string(), Dtype::U32),
-    ];
-    f.extend(
-        result_columns(cfg.settings.harmonics, cfg.magnification())
-            .into_iter()
-            .map(|c| (c, Dtype::F64)),
-    );
-    f
 }
 
 /// One lane: a parameter value and its continuation in Ω.
@@ -704,11 +582,64 @@ fn solve_group_in_shares(
     })
 }
 
-/// Computes and runs an atlas; see the module documentation. `observer` sees the progress
-/// and may stop the run (after a written group nothing is lost; `resume` goes on from there).
+/// The running totals of an atlas, after its stored lanes: what a resumed run starts from.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct AtlasTally {
+    /// Lanes stored whole (every cell of them).
+    pub lanes_written: usize,
+    /// Converged cells among them.
+    pub converged: usize,
+    /// Newton batches and the points they held.
+    pub batches: usize,
+    /// Points over all batches.
+    pub batch_points: usize,
+    /// Steps that needed a subdivided Ω step.
+    pub subdivided: usize,
+    /// Cells that took the robust start's other methods.
+    pub robust_starts: usize,
+    /// Steps solved afresh after continuation failed.
+    pub restarts: usize,
+}
+
+/// One solved lane group, as handed to an [`AtlasSink`].
+pub struct LaneGroup<'a> {
+    /// The index of its first lane.
+    pub first_lane: usize,
+    /// The varied parameter's value of each of its lanes.
+    pub values: &'a [f64],
+    /// The Ω grid (ascending): the cells of a lane, in order.
+    pub omega: &'a [f64],
+    /// Every cell's solution, lane by lane (`values.len()` rows of `omega.len()`).
+    pub solutions: Vec<&'a [Option<Solution>]>,
+    /// Every cell's result columns, lane-major; `None` where the cell did not converge.
+    pub summaries: &'a [Option<Summary>],
+}
+
+/// Where an atlas's lane groups go as they are solved: the atlas computes, the sink stores
+/// (the files of `stickslip atlas` are [`crate::results::atlas_files::AtlasFiles`]).
+pub trait AtlasSink {
+    /// Before any work: the tally of the lanes already stored (a run to resume), or a fresh
+    /// one. The next group starts at its `lanes_written`.
+    fn open(&mut self, cfg: &AtlasConfig) -> Result<AtlasTally>;
+    /// Stores a solved group and the tally after it; both durable when this returns.
+    fn store(&mut self, group: &LaneGroup, tally: &AtlasTally) -> Result<()>;
+    /// Makes the stored result whole after the last group.
+    fn finish(&mut self) -> Result<()>;
+    /// Records the finished atlas's counts, timings and backend beside the result.
+    fn report(
+        &mut self,
+        counts: &AtlasCounts,
+        timings: &AtlasTimings,
+        backend: BackendInfo,
+    ) -> Result<()>;
+}
+
+/// Computes an atlas into `sink`; see the module documentation. `observer` sees the progress
+/// and may stop the run (after a stored group nothing is lost; `resume` goes on from there).
 pub fn run_atlas(
     solver: &mut Solver,
     cfg: &AtlasConfig,
+    sink: &mut dyn AtlasSink,
     observer: &mut dyn FnMut(AtlasProgress) -> ControlFlow<()>,
 ) -> Result<AtlasOutcome> {
     cfg.validate()?;
@@ -718,70 +649,7 @@ pub fn run_atlas(
     let n_omega = grid.len();
     let n_lanes = values.len();
     let per_group = cfg.lanes_per_group();
-    let dir = &cfg.out_dir;
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let fields = npy_fields(cfg);
-    let magnification = cfg.magnification();
-    let shape = [n_lanes, n_omega];
-    let fingerprint = cfg.fingerprint();
-    let progress_path = dir.join(PROGRESS);
-
-    // Resume where the fingerprint matches and every partial file is there; else start afresh.
-    let mut names: Vec<String> = vec!["atlas.csv".to_string()];
-    names.extend(fields.iter().map(|(f, _)| format!("{f}.npy")));
-    let previous: Option<ProgressFile> = if cfg.resume {
-        std::fs::read_to_string(&progress_path)
-            .ok()
-            .and_then(|s| serde_json::from_str::<ProgressFile>(&s).ok())
-            .filter(|p| p.fingerprint == fingerprint)
-            .filter(|p| {
-                names
-                    .iter()
-                    .all(|n| p.lengths.contains_key(n) && Partial::path(dir, n).1.is_file())
-            })
-    } else {
-        None
-    };
-    let (mut files, mut state) = match previous {
-        Some(p) => {
-            let files = names
-                .iter()
-                .map(|n| Partial::reopen(dir, n, p.lengths[n]))
-                .collect::<Result<Vec<_>>>()?;
-            (files, p)
-        }
-        None => {
-            let mut files = Vec::with_capacity(names.len());
-            let mut head = cfg.csv_header().join(",");
-            head.push('\n');
-            files.push(Partial::create(dir, "atlas.csv", head.as_bytes())?);
-            for (f, dtype) in &fields {
-                files.push(Partial::create(
-                    dir,
-                    &format!("{f}.npy"),
-                    &npy::header(*dtype, &shape),
-                )?);
-            }
-            // The headers need no sync: the first group's sync covers them.
-            let mut lengths = BTreeMap::new();
-            for f in &mut files {
-                lengths.insert(f.name.clone(), f.flush()?);
-            }
-            let p = ProgressFile {
-                fingerprint: fingerprint.clone(),
-                lanes_written: 0,
-                lengths,
-                converged: 0,
-                batches: 0,
-                batch_points: 0,
-                subdivided: 0,
-                robust_starts: 0,
-                restarts: 0,
-            };
-            write_json(&progress_path, &p)?;
-            (files, p)
-        }
-    };
+    let mut state = sink.open(cfg)?;
     let lanes_resumed = state.lanes_written;
 
     let mut timings = AtlasTimings::default();
@@ -858,75 +726,25 @@ pub fn run_atlas(
             .collect();
         timings.columns_s += t.elapsed().as_secs_f64();
 
-        // Rows lane by lane, Ω ascending; the same order in every file. Each lane's text and
-        // bytes are formatted in parallel, then written in order.
         let t = Instant::now();
-        let formatted: Vec<(String, Vec<Vec<u8>>, usize)> = lanes
-            .par_iter()
-            .enumerate()
-            .map(|(lane_no, lane)| {
-                let value = num(values[l0 + lane_no]);
-                let mut csv = String::with_capacity(n_omega * 24 * (fields.len() + 2));
-                let mut bytes: Vec<Vec<u8>> = fields
-                    .iter()
-                    .map(|(_, d)| Vec::with_capacity(n_omega * d.size()))
-                    .collect();
-                let mut converged = 0;
-                for (i, (&w, cell)) in grid.iter().zip(&lane.cells).enumerate() {
-                    let sol = cell.as_ref().expect("every cell of a lane is solved");
-                    let summary = &summaries[lane_no * n_omega + i];
-                    let conv = summary.is_some();
-                    converged += conv as usize;
-                    let numbers = match summary {
-                        Some(s) => summary_numbers(s, magnification),
-                        None => vec![f64::NAN; fields.len() - 2],
-                    };
-                    push_num(&mut csv, w);
-                    csv.push(',');
-                    csv.push_str(&value);
-                    csv.push_str(if conv { ",true," } else { ",false," });
-                    let _ = write!(csv, "{}", sol.iterations);
-                    for &x in &numbers {
-                        csv.push(',');
-                        push_num(&mut csv, x);
-                    }
-                    csv.push('\n');
-                    bytes[0].push(conv as u8);
-                    bytes[1].extend_from_slice(&(sol.iterations as u32).to_le_bytes());
-                    for (b, x) in bytes[2..].iter_mut().zip(&numbers) {
-                        b.extend_from_slice(&x.to_le_bytes());
-                    }
-                }
-                (csv, bytes, converged)
-            })
-            .collect();
-        for (csv, bytes, converged) in &formatted {
-            files[0]
-                .out
-                .write_all(csv.as_bytes())
-                .map_err(|e| Error::io(&files[0].partial, e))?;
-            for (file, b) in files[1..].iter_mut().zip(bytes) {
-                file.out
-                    .write_all(b)
-                    .map_err(|e| Error::io(&file.partial, e))?;
-            }
-            state.converged += converged;
-        }
-        drop(formatted);
-        // Durable before the progress file says so; the syncs run in parallel (they wait on
-        // the disk, not the CPU).
-        let lengths: Vec<Result<u64>> = files.par_iter_mut().map(|f| f.sync()).collect();
-        for (f, len) in files.iter().zip(lengths) {
-            state.lengths.insert(f.name.clone(), len?);
-        }
         state.lanes_written = l1;
+        state.converged += summaries.iter().filter(|s| s.is_some()).count();
         state.batches += stats.batches;
         state.batch_points += stats.batch_points;
         state.subdivided += stats.subdivided;
         state.robust_starts += stats.robust_starts;
         run_newton.add(&stats.newton);
         state.restarts += lanes.iter().map(|l| l.restarts).sum::<usize>();
-        write_json(&progress_path, &state)?;
+        sink.store(
+            &LaneGroup {
+                first_lane: l0,
+                values: &values[l0..l1],
+                omega: &grid,
+                solutions: lanes.iter().map(|l| l.cells.as_slice()).collect(),
+                summaries: &summaries,
+            },
+            &state,
+        )?;
         timings.write_s += t.elapsed().as_secs_f64();
         let flow = observer(AtlasProgress {
             cells_done: l1 * n_omega,
@@ -940,19 +758,8 @@ pub fn run_atlas(
         }
     }
 
-    // Complete every file: rename the partials, then the axes and the sidecar.
     let t = Instant::now();
-    let mut written: Vec<String> = Vec::new();
-    for f in files {
-        written.push(f.name.clone());
-        f.finish()?;
-    }
-    let axis_omega = "axis_omega.npy".to_string();
-    let axis_vary = format!("axis_{}.npy", cfg.vary.name);
-    npy::write_f64(&dir.join(&axis_omega), &[n_omega], &grid)?;
-    npy::write_f64(&dir.join(&axis_vary), &[n_lanes], &values)?;
-    written.push(axis_omega);
-    written.push(axis_vary);
+    sink.finish()?;
     let counts = AtlasCounts {
         cells: cells_total,
         converged: state.converged,
@@ -973,96 +780,13 @@ pub fn run_atlas(
     };
     timings.write_s += t.elapsed().as_secs_f64();
     timings.total_s = t_all.elapsed().as_secs_f64();
-    let axes = serde_json::json!({
-        "layout": format!("grids are [{}, omega]: row j is {} = values[j], column i is omega[i]; atlas.csv rows follow the same order", cfg.vary.name, cfg.vary.name),
-        "omega": { "range": cfg.omega, "points": n_omega, "values_file": "axis_omega.npy" },
-        "vary": { "name": cfg.vary.name, "start": cfg.vary.start, "stop": cfg.vary.stop, "step": cfg.vary.step, "points": n_lanes, "values": values },
-    });
-    write_json(
-        &dir.join("atlas.json"),
-        &AtlasJson {
-            version: env!("CARGO_PKG_VERSION"),
-            axes,
-            params: &cfg.params,
-            settings: &cfg.settings,
-            direction: cfg.direction,
-            backend: solver.info(),
-            files: written,
-            counts: &counts,
-            timings: &timings,
-        },
-    )?;
-    let _ = std::fs::remove_file(&progress_path);
-    // No temporary of write_json may stay behind if it was interrupted before.
-    let _ = std::fs::remove_file(temp_path(&progress_path));
+    sink.report(&counts, &timings, solver.info())?;
     Ok(AtlasOutcome::Finished { counts, timings })
 }
-
-/// Appends [`num`]`(x)` without allocating: the same text as sweep.csv's numbers.
-fn push_num(out: &mut String, x: f64) {
-    if x.is_finite() {
-        let _ = write!(out, "{x:?}");
-    } else {
-        out.push_str("nan");
-    }
-}
-
-/// The result columns as numbers, in the order of [`result_columns`].
-pub use crate::results::write::result_numbers as summary_numbers;
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn columns_equal_the_waveform_reconstruction_for_every_system() {
-        // The atlas's columns (SummaryWorkspace: reused buffers, vector law) against the
-        // independent reconstruction of the waveforms (Waveforms::from_coeffs: fresh plans,
-        // the scalar law). The same formulas in other roundings (FMA, summation order):
-        // 1e-12 relative is round-off.
-        let settings = HbmSettings::default();
-        let mut ws = SummaryWorkspace::new(&settings);
-        let coeffs: Vec<f64> = (0..settings.n_coeffs())
-            .map(|i| ((i * 7919) % 13) as f64 * 0.05 - 0.3)
-            .collect();
-        for system in System::ALL {
-            for friction in [FrictionKind::Tanh, FrictionKind::Decaying] {
-                let p = Params {
-                    system,
-                    friction,
-                    mu_k: 0.7,
-                    ..Params::default()
-                };
-                let a = ws.summary(&p, 0.37, &coeffs);
-                let w = crate::results::Waveforms::from_coeffs(&p, 0.37, &settings, &coeffs);
-                let b = Summary::from_waveforms(&p, &w);
-                let (x, y) = (summary_numbers(&a, true), summary_numbers(&b, true));
-                for (k, (u, v)) in x.iter().zip(&y).enumerate() {
-                    let same =
-                        (u.is_nan() && v.is_nan()) || (u - v).abs() <= 1e-12 * (1.0 + v.abs());
-                    assert!(same, "{system:?} {friction:?}, column {k}: {u} vs {v}");
-                }
-            }
-        }
-    }
-
-    #[test]
-    fn numbers_print_as_in_sweep_csv() {
-        for x in [
-            0.0,
-            -0.0,
-            1.0,
-            0.1 + 0.2,
-            1e-7,
-            123456.789,
-            f64::NAN,
-            f64::INFINITY,
-        ] {
-            let mut s = String::new();
-            push_num(&mut s, x);
-            assert_eq!(s, num(x));
-        }
-    }
 
     #[test]
     fn vary_parses_and_refuses() {

@@ -25,8 +25,9 @@ use crate::hbm::jacobian::{jacobian_direct, jacobian_fast, jacobian_scratch_len}
 use crate::model::Operators;
 use crate::newton::NewtonStats;
 use crate::params::{HbmSettings, OmegaRange, Params};
+use crate::results::atlas_files::write_atlas;
 use crate::results::summary::{Summary, SummaryWorkspace};
-use crate::sweep::atlas::{run_atlas, AtlasConfig, AtlasOutcome, Vary};
+use crate::sweep::atlas::{AtlasConfig, AtlasOutcome, Vary};
 use crate::sweep::{self, parallel_segments_with_work, Direction, SegmentOptions, SweepConfig};
 use serde::Serialize;
 use std::time::Instant;
@@ -574,7 +575,7 @@ pub fn sweep_with_stability(cfg: &SweepConfig) -> Result<RunCount> {
     })
 }
 
-/// The atlas (c) through the atlas engine itself ([`crate::sweep::atlas::run_atlas`], what
+/// The atlas (c) through the atlas engine itself ([`crate::results::atlas_files::write_atlas`], what
 /// `stickslip atlas` runs), on the CPU backend: every lane (one T_m) runs the sequential
 /// sweep's continuation in Ω, the lanes of a thread's share advancing together as one Newton
 /// batch per Ω step; then the sweep.csv columns of every cell, and atlas.csv plus one .npy
@@ -594,7 +595,7 @@ pub fn atlas_run(cfg: &SweepConfig, vary: Vary) -> Result<RunCount> {
         group_lanes: None,
     };
     let mut solver = crate::solver::Solver::cpu(cfg.settings);
-    let outcome = run_atlas(&mut solver, &atlas, &mut |_| {
+    let outcome = write_atlas(&mut solver, &atlas, &mut |_| {
         std::ops::ControlFlow::Continue(())
     });
     let _ = std::fs::remove_dir_all(&out_dir);
