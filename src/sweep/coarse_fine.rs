@@ -226,6 +226,31 @@ pub fn coarse_fine(solver: &mut Solver, cfg: &CoarseFineConfig) -> Result<Coarse
     result
 }
 
+/// What every phase reads: the problem, the fine and coarse grids, the legs of the sweep and
+/// the coarse continuation.
+struct Phases {
+    params: Params,
+    grid: Vec<f64>,
+    coarse_idx: Vec<usize>,
+    coarse_grid: Vec<f64>,
+    coarse_legs: Vec<Leg>,
+    coarse: Vec<Vec<(Branch, Solution)>>,
+    legs: Vec<Leg>,
+}
+
+/// The replay's results: the primary points in the sequential sweep's order, and what the
+/// multiplicity search needs.
+struct Replay {
+    points: Vec<SweepPoint>,
+    starts: Vec<StartInfo>,
+    subdivided: usize,
+    /// The converged primary solutions at each fine index, with their branch.
+    primary: Vec<Vec<(Branch, Vec<f64>)>>,
+    alternates: Vec<SweepPoint>,
+    /// Fine indices with an alternate.
+    alt_at: Vec<bool>,
+}
+
 fn coarse_fine_on(solver: &mut Solver, cfg: &CoarseFineConfig) -> Result<CoarseFineResult> {
     let t_all = Instant::now();
     let params = cfg.sweep.params;
@@ -237,7 +262,7 @@ fn coarse_fine_on(solver: &mut Solver, cfg: &CoarseFineConfig) -> Result<CoarseF
         ..Default::default()
     };
 
-    // 1. The coarse continuation (the sequential algorithm on the coarse grid) and the probes.
+    // 1. The coarse continuation (the sequential algorithm on the coarse grid).
     let t = Instant::now();
     let coarse_idx = coarse_indices(n, cfg.coarse_factor);
     let coarse_grid: Vec<f64> = coarse_idx.iter().map(|&i| grid[i]).collect();
@@ -245,184 +270,297 @@ fn coarse_fine_on(solver: &mut Solver, cfg: &CoarseFineConfig) -> Result<CoarseF
     let coarse_legs = plan(cfg.sweep.direction, &coarse_grid, &params);
     let coarse = sequential_legs(solver, &params, &coarse_grid, &coarse_legs)?;
     timings.coarse_s = t.elapsed().as_secs_f64();
-
-    // 2. Every fine point of every leg in one batch, from the interpolated coarse branch.
-    let t = Instant::now();
     let legs = plan(cfg.sweep.direction, &grid, &params);
-    let mut jobs: Vec<(usize, usize)> = Vec::new(); // (leg, fine index)
-    let mut points = Vec::new();
-    let mut guesses = Vec::new();
-    for (s, leg) in legs.iter().enumerate() {
-        for &i in &leg.indices {
-            if let Some(g) = interpolate(&grid, &coarse_idx, &coarse, Some(leg.branch), i) {
-                jobs.push((s, i));
-                points.push(Point {
-                    omega: grid[i],
-                    params,
-                });
-                guesses.extend(g);
-            }
-        }
-    }
-    let sols = solver.solve_batch(&points, &guesses)?;
-    // batch[leg][fine index]
-    let mut batch: Vec<Vec<Option<Solution>>> = vec![vec![None; n]; legs.len()];
-    for ((s, i), sol) in jobs.into_iter().zip(sols) {
-        if sol.converged() {
-            counts.batch_converged += 1;
-        }
-        counts.batch_iterations += sol.iterations;
-        batch[s][i] = Some(sol);
-    }
+    let phases = Phases {
+        params,
+        grid,
+        coarse_idx,
+        coarse_grid,
+        coarse_legs,
+        coarse,
+        legs,
+    };
 
-    // 3a. The replay's predictors, formed from the batch solutions, all solved in one batch.
-    let mut pred_jobs: Vec<(usize, usize)> = Vec::new(); // (leg, position in the leg)
-    let mut pred_guesses: Vec<Vec<f64>> = Vec::new();
-    let mut points = Vec::new();
-    let mut guesses = Vec::new();
-    for (s, leg) in legs.iter().enumerate() {
-        let conv = |i: usize| batch[s][i].as_ref().filter(|x| x.converged());
-        for j in 1..leg.indices.len() {
-            let i = leg.indices[j];
-            // The tracker as it would stand if the batch solutions were the sweep's.
-            let mut tr = Tracker::default();
-            // (The predictor uses the last three converged points of the leg.)
-            let from = j.saturating_sub(3);
-            let mut ok = true;
-            for &k in &leg.indices[from..j] {
-                match conv(k) {
-                    Some(sol) => tr.record(grid[k], sol, false),
-                    None => ok = false,
-                }
-            }
-            if !ok {
-                continue;
-            }
-            let g = tr.predict(grid[i]).expect("a converged point was recorded");
-            pred_jobs.push((s, j));
-            points.push(Point {
-                omega: grid[i],
-                params,
-            });
-            guesses.extend_from_slice(&g);
-            pred_guesses.push(g);
-        }
-    }
-    let pred_sols = solver.solve_batch(&points, &guesses)?;
-    counts.replay_iterations = pred_sols.iter().map(|s| s.iterations).sum();
-    let mut predicted: Vec<Vec<Option<Predicted>>> = legs
-        .iter()
-        .map(|leg| vec![None; leg.indices.len()])
-        .collect();
-    for (((s, j), g), sol) in pred_jobs.into_iter().zip(pred_guesses).zip(pred_sols) {
-        predicted[s][j] = Some((g, sol));
-    }
+    // 2-3a. Every fine point in one batch, then the replay's predictors in another.
+    let t = Instant::now();
+    let mut batch = phases.fine_batch(solver, &mut counts)?;
+    let predicted = phases.predictor_batch(solver, &batch, &mut counts)?;
     timings.batch_s = t.elapsed().as_secs_f64();
 
     // 3b. The replay: the sequential sweep, taking the batched solves where they apply.
     let t = Instant::now();
-    let mut result_points: Vec<SweepPoint> = Vec::with_capacity(n + 1);
-    let mut starts = Vec::new();
-    let mut subdivided = 0;
-    let mut primary: Vec<Vec<(Branch, Vec<f64>)>> = vec![Vec::new(); n];
-    let mut alternates: Vec<SweepPoint> = Vec::new();
-    let mut alt_at: Vec<bool> = vec![false; n];
-    for (s, leg) in legs.iter().enumerate() {
-        let i0 = leg.indices[0];
-        let w0 = grid[i0];
-        let (s0, method) = robust_start(solver, &params, w0)?;
-        starts.push(StartInfo {
-            branch: leg.branch,
-            omega: w0,
-            in_pure_stick: stick::is_pure_stick(&params, w0),
-            method,
-        });
-        let mut tr = Tracker::start(w0, &s0);
-        let mut sols: Vec<Step> = Vec::with_capacity(leg.indices.len());
-        sols.push(Step {
-            solution: s0,
-            restarted: false,
-        });
-        for j in 1..leg.indices.len() {
-            let w = grid[leg.indices[j]];
-            let step = match tr.predict(w) {
-                Some(g) => {
-                    let batched = predicted[s][j]
-                        .take()
-                        .filter(|(gb, _)| distance(gb, &g) <= SAME_PREDICTOR * (1.0 + norm(&g)));
-                    let first = match batched {
-                        Some((_, sol)) => {
-                            counts.replay_batched += 1;
-                            sol
-                        }
-                        None => {
-                            counts.replay_sequential += 1;
-                            solver.solve_one(&params, w, &g)?
-                        }
-                    };
-                    tr.repair(solver, &params, w, first, &mut subdivided)?
-                }
-                None => {
-                    counts.replay_sequential += 1;
-                    Step {
-                        solution: robust_start(solver, &params, w)?.0,
-                        restarted: true,
-                    }
-                }
-            };
-            tr.record(w, &step.solution, step.restarted);
-            sols.push(step);
-        }
-        for (&i, step) in leg.indices.iter().zip(sols) {
-            let Step {
-                solution: sol,
-                restarted,
-            } = step;
-            if sol.converged() {
-                primary[i].push((leg.branch, sol.coeffs.clone()));
-            }
-            // The batch's own solution, where it is another one.
-            if let Some(b) = batch[s][i].take() {
-                if b.converged() && sol.converged() && !same_solution(&sol.coeffs, &b.coeffs) {
-                    alternates.push(SweepPoint {
-                        omega: grid[i],
-                        branch: leg.branch,
-                        solution: b,
-                        restarted: false,
-                    });
-                    alt_at[i] = true;
-                }
-            }
-            result_points.push(SweepPoint {
-                omega: grid[i],
-                branch: leg.branch,
-                solution: sol,
-                restarted,
-            });
-        }
-    }
+    let mut replay = phases.replay(solver, predicted, &mut batch, &mut counts)?;
     timings.replay_s = t.elapsed().as_secs_f64();
 
-    // 4. The probes: coarse sweeps up and down the whole grid; where a probe's branch is not a
-    //    primary one, the fine points around it are solved from that branch.
+    // 4. The probes.
     if cfg.probes {
         let t = Instant::now();
+        phases.probe(solver, &mut replay)?;
+        timings.probes_s = t.elapsed().as_secs_f64();
+    }
+    let Replay {
+        points,
+        starts,
+        subdivided,
+        mut alternates,
+        alt_at,
+        ..
+    } = replay;
+    alternates.sort_by(|a, b| a.omega.total_cmp(&b.omega));
+    counts.alternates = alt_at.iter().filter(|&&x| x).count();
+    let multiplicities = multiplicities(&phases.grid, &alt_at);
+    timings.total_s = t_all.elapsed().as_secs_f64();
+    Ok(CoarseFineResult {
+        sweep: SweepResult {
+            points,
+            starts,
+            subdivided,
+        },
+        alternates,
+        multiplicities,
+        counts,
+        timings,
+    })
+}
+
+/// The fine points with alternates, merged into intervals.
+fn multiplicities(grid: &[f64], alt_at: &[bool]) -> Vec<Multiplicity> {
+    let n = grid.len();
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < n {
+        if alt_at[i] {
+            let j0 = i;
+            while i < n && alt_at[i] {
+                i += 1;
+            }
+            out.push(Multiplicity {
+                omega_start: grid[j0],
+                omega_stop: grid[i - 1],
+                points: i - j0,
+            });
+        } else {
+            i += 1;
+        }
+    }
+    out
+}
+
+impl Phases {
+    /// Every fine point of every leg in one batch, from the interpolated coarse branch:
+    /// `batch[leg][fine index]`.
+    fn fine_batch(
+        &self,
+        solver: &mut Solver,
+        counts: &mut CoarseFineCounts,
+    ) -> Result<Vec<Vec<Option<Solution>>>> {
+        let (params, grid) = (self.params, &self.grid);
+        let mut jobs: Vec<(usize, usize)> = Vec::new(); // (leg, fine index)
+        let mut points = Vec::new();
+        let mut guesses = Vec::new();
+        for (s, leg) in self.legs.iter().enumerate() {
+            for &i in &leg.indices {
+                if let Some(g) =
+                    interpolate(grid, &self.coarse_idx, &self.coarse, Some(leg.branch), i)
+                {
+                    jobs.push((s, i));
+                    points.push(Point {
+                        omega: grid[i],
+                        params,
+                    });
+                    guesses.extend(g);
+                }
+            }
+        }
+        let sols = solver.solve_batch(&points, &guesses)?;
+        let mut batch: Vec<Vec<Option<Solution>>> = vec![vec![None; grid.len()]; self.legs.len()];
+        for ((s, i), sol) in jobs.into_iter().zip(sols) {
+            if sol.converged() {
+                counts.batch_converged += 1;
+            }
+            counts.batch_iterations += sol.iterations;
+            batch[s][i] = Some(sol);
+        }
+        Ok(batch)
+    }
+
+    /// The replay's predictors, formed from the batch solutions, all solved in one batch:
+    /// `predicted[leg][position in the leg]`.
+    fn predictor_batch(
+        &self,
+        solver: &mut Solver,
+        batch: &[Vec<Option<Solution>>],
+        counts: &mut CoarseFineCounts,
+    ) -> Result<Vec<Vec<Option<Predicted>>>> {
+        let (params, grid) = (self.params, &self.grid);
+        let mut pred_jobs: Vec<(usize, usize)> = Vec::new(); // (leg, position in the leg)
+        let mut pred_guesses: Vec<Vec<f64>> = Vec::new();
+        let mut points = Vec::new();
+        let mut guesses = Vec::new();
+        for (s, leg) in self.legs.iter().enumerate() {
+            let conv = |i: usize| batch[s][i].as_ref().filter(|x| x.converged());
+            for j in 1..leg.indices.len() {
+                let i = leg.indices[j];
+                // The tracker as it would stand if the batch solutions were the sweep's.
+                let mut tr = Tracker::default();
+                // (The predictor uses the last three converged points of the leg.)
+                let from = j.saturating_sub(3);
+                let mut ok = true;
+                for &k in &leg.indices[from..j] {
+                    match conv(k) {
+                        Some(sol) => tr.record(grid[k], sol, false),
+                        None => ok = false,
+                    }
+                }
+                if !ok {
+                    continue;
+                }
+                let g = tr.predict(grid[i]).expect("a converged point was recorded");
+                pred_jobs.push((s, j));
+                points.push(Point {
+                    omega: grid[i],
+                    params,
+                });
+                guesses.extend_from_slice(&g);
+                pred_guesses.push(g);
+            }
+        }
+        let pred_sols = solver.solve_batch(&points, &guesses)?;
+        counts.replay_iterations = pred_sols.iter().map(|s| s.iterations).sum();
+        let mut predicted: Vec<Vec<Option<Predicted>>> = self
+            .legs
+            .iter()
+            .map(|leg| vec![None; leg.indices.len()])
+            .collect();
+        for (((s, j), g), sol) in pred_jobs.into_iter().zip(pred_guesses).zip(pred_sols) {
+            predicted[s][j] = Some((g, sol));
+        }
+        Ok(predicted)
+    }
+
+    /// The sequential sweep replayed on the fine grid, taking a batched solve only where its
+    /// predictor is the one the sweep forms; the batch's own solutions that differ are kept
+    /// as alternates.
+    fn replay(
+        &self,
+        solver: &mut Solver,
+        mut predicted: Vec<Vec<Option<Predicted>>>,
+        batch: &mut [Vec<Option<Solution>>],
+        counts: &mut CoarseFineCounts,
+    ) -> Result<Replay> {
+        let (params, grid) = (self.params, &self.grid);
+        let n = grid.len();
+        let mut result_points: Vec<SweepPoint> = Vec::with_capacity(n + 1);
+        let mut starts = Vec::new();
+        let mut subdivided = 0;
+        let mut primary: Vec<Vec<(Branch, Vec<f64>)>> = vec![Vec::new(); n];
+        let mut alternates: Vec<SweepPoint> = Vec::new();
+        let mut alt_at: Vec<bool> = vec![false; n];
+        for (s, leg) in self.legs.iter().enumerate() {
+            let i0 = leg.indices[0];
+            let w0 = grid[i0];
+            let (s0, method) = robust_start(solver, &params, w0)?;
+            starts.push(StartInfo {
+                branch: leg.branch,
+                omega: w0,
+                in_pure_stick: stick::is_pure_stick(&params, w0),
+                method,
+            });
+            let mut tr = Tracker::start(w0, &s0);
+            let mut sols: Vec<Step> = Vec::with_capacity(leg.indices.len());
+            sols.push(Step {
+                solution: s0,
+                restarted: false,
+            });
+            for j in 1..leg.indices.len() {
+                let w = grid[leg.indices[j]];
+                let step = match tr.predict(w) {
+                    Some(g) => {
+                        let batched = predicted[s][j].take().filter(|(gb, _)| {
+                            distance(gb, &g) <= SAME_PREDICTOR * (1.0 + norm(&g))
+                        });
+                        let first = match batched {
+                            Some((_, sol)) => {
+                                counts.replay_batched += 1;
+                                sol
+                            }
+                            None => {
+                                counts.replay_sequential += 1;
+                                solver.solve_one(&params, w, &g)?
+                            }
+                        };
+                        tr.repair(solver, &params, w, first, &mut subdivided)?
+                    }
+                    None => {
+                        counts.replay_sequential += 1;
+                        Step {
+                            solution: robust_start(solver, &params, w)?.0,
+                            restarted: true,
+                        }
+                    }
+                };
+                tr.record(w, &step.solution, step.restarted);
+                sols.push(step);
+            }
+            for (&i, step) in leg.indices.iter().zip(sols) {
+                let Step {
+                    solution: sol,
+                    restarted,
+                } = step;
+                if sol.converged() {
+                    primary[i].push((leg.branch, sol.coeffs.clone()));
+                }
+                // The batch's own solution, where it is another one.
+                if let Some(b) = batch[s][i].take() {
+                    if b.converged() && sol.converged() && !same_solution(&sol.coeffs, &b.coeffs) {
+                        alternates.push(SweepPoint {
+                            omega: grid[i],
+                            branch: leg.branch,
+                            solution: b,
+                            restarted: false,
+                        });
+                        alt_at[i] = true;
+                    }
+                }
+                result_points.push(SweepPoint {
+                    omega: grid[i],
+                    branch: leg.branch,
+                    solution: sol,
+                    restarted,
+                });
+            }
+        }
+        Ok(Replay {
+            points: result_points,
+            starts,
+            subdivided,
+            primary,
+            alternates,
+            alt_at,
+        })
+    }
+
+    /// The probes: coarse sweeps up and down the whole grid; where a probe's branch is not a
+    /// primary one, the fine points around it are solved from that branch, and the new
+    /// solutions become alternates.
+    fn probe(&self, solver: &mut Solver, replay: &mut Replay) -> Result<()> {
+        let (params, grid, coarse_idx) = (self.params, &self.grid, &self.coarse_idx);
         let mut jobs = Vec::new();
         let mut points = Vec::new();
         let mut guesses = Vec::new();
         for dir in [Direction::Up, Direction::Down] {
-            let probe_legs = plan(dir, &coarse_grid, &params);
-            if probe_legs == coarse_legs {
+            let probe_legs = plan(dir, &self.coarse_grid, &params);
+            if probe_legs == self.coarse_legs {
                 continue; // the primary coarse sweep already is this probe
             }
-            let probe = sequential_legs(solver, &params, &coarse_grid, &probe_legs)?;
+            let probe = sequential_legs(solver, &params, &self.coarse_grid, &probe_legs)?;
             let branch = probe_legs[0].branch;
             // Coarse points where the probe found a solution that is no primary one.
             let differs: Vec<bool> = (0..coarse_idx.len())
                 .map(|c| {
                     probe[c].iter().any(|(_, p)| {
                         p.converged()
-                            && !coarse[c]
+                            && !self.coarse[c]
                                 .iter()
                                 .any(|(_, q)| q.converged() && same_solution(&q.coeffs, &p.coeffs))
                     })
@@ -436,7 +574,7 @@ fn coarse_fine_on(solver: &mut Solver, cfg: &CoarseFineConfig) -> Result<CoarseF
                 let lo = coarse_idx[c.saturating_sub(1)];
                 let hi = coarse_idx[(c + 1).min(coarse_idx.len() - 1)];
                 for i in lo..=hi {
-                    if let Some(g) = interpolate(&grid, &coarse_idx, &probe, Some(branch), i) {
+                    if let Some(g) = interpolate(grid, coarse_idx, &probe, Some(branch), i) {
                         jobs.push((i, branch));
                         points.push(Point {
                             omega: grid[i],
@@ -453,58 +591,25 @@ fn coarse_fine_on(solver: &mut Solver, cfg: &CoarseFineConfig) -> Result<CoarseF
                 if !sol.converged() {
                     continue;
                 }
-                let known = primary[i]
+                let known = replay.primary[i]
                     .iter()
                     .any(|(_, a)| same_solution(a, &sol.coeffs))
-                    || alternates.iter().any(|p| {
+                    || replay.alternates.iter().any(|p| {
                         p.omega == grid[i] && same_solution(&p.solution.coeffs, &sol.coeffs)
                     });
-                if !known && !primary[i].is_empty() {
-                    alternates.push(SweepPoint {
+                if !known && !replay.primary[i].is_empty() {
+                    replay.alternates.push(SweepPoint {
                         omega: grid[i],
                         branch,
                         solution: sol,
                         restarted: false,
                     });
-                    alt_at[i] = true;
+                    replay.alt_at[i] = true;
                 }
             }
         }
-        timings.probes_s = t.elapsed().as_secs_f64();
+        Ok(())
     }
-    alternates.sort_by(|a, b| a.omega.total_cmp(&b.omega));
-    counts.alternates = alt_at.iter().filter(|&&x| x).count();
-
-    // Merge the fine points with alternates into intervals.
-    let mut multiplicities = Vec::new();
-    let mut i = 0;
-    while i < n {
-        if alt_at[i] {
-            let j0 = i;
-            while i < n && alt_at[i] {
-                i += 1;
-            }
-            multiplicities.push(Multiplicity {
-                omega_start: grid[j0],
-                omega_stop: grid[i - 1],
-                points: i - j0,
-            });
-        } else {
-            i += 1;
-        }
-    }
-    timings.total_s = t_all.elapsed().as_secs_f64();
-    Ok(CoarseFineResult {
-        sweep: SweepResult {
-            points: result_points,
-            starts,
-            subdivided,
-        },
-        alternates,
-        multiplicities,
-        counts,
-        timings,
-    })
 }
 
 #[cfg(test)]
