@@ -1,7 +1,8 @@
 // The residue kernel: for one point per invocation, a → v(τ_k) → f, ∂f/∂v → c = Δ⁺f → R (eq. 26).
 // Twin: src/eval/cpu/residue.rs (`residue`), step for step. Every model is R = A·a + M·c − Q with
 // per-harmonic complex operators A, M, P packed by the host (see src/model/mod.rs).
-// Needs shared/layout.wgsl and shared/law.wgsl (the host concatenates them in front).
+// Needs shared/layout.wgsl and shared/friction.wgsl (the host concatenates them in front:
+// `eval::gpu::shader_source`).
 //
 // One point per invocation, not per workgroup: the lanes of a SIMD group then walk the samples
 // k and harmonics n in lockstep, with no barrier and no reduction across lanes. On lavapipe, at

@@ -1,4 +1,4 @@
-// Structs shared with the host. Keep in sync with src/eval/gpu/layout.rs (`Dims`, `LawParams`):
+// Structs shared with the host. Twin: src/eval/gpu/layout.rs (`Dims`, `LawParams`), kept in sync:
 // the test `layout_matches_wgsl` checks sizes and alignments against this file.
 //
 // The host prepends the compile-time sizes of one pipeline:

@@ -1,20 +1,23 @@
-//! The WGSL backend: `shaders/residue.wgsl` run by wgpu 30 over a batch, one workgroup per point.
+//! The WGSL backend: the residue kernel ([`shader_source`]: `shaders/shared/layout.wgsl`,
+//! `shaders/shared/friction.wgsl` and `shaders/residue.wgsl`) run by wgpu 30 over a batch, one
+//! invocation per point and [`WORKGROUP`] points to a workgroup.
 //!
 //! The device works in f32 (transcendentals too: f64 exp/tanh/sin are not portable, they return
-//! garbage on lavapipe). Its results are polished by f64 Newton steps on the host
-//! ([`crate::eval::backend::polish`]), so that what is written is f64-accurate.
+//! garbage on lavapipe). Its solutions are therefore polished by f64 Newton steps on the host
+//! (this evaluator's `needs_polish` is true), so that what is written is f64-accurate.
 //!
 //! # Design choices, and the measurements behind them
 //!
-//! Figures are medians on lavapipe (llvmpipe, LLVM 15, 256 bits) on the 2-core development
-//! machine under load, nh = 12, N = 256, from [`bench::throughput`]; at 16,384 points a batch
-//! split into: pack 12 ms, upload 17 ms, kernel 316 ms, readback 12 ms, unpack 15 ms.
+//! Figures are medians on lavapipe (llvmpipe, LLVM 15, 256 bits: the host's own two cores) at
+//! nh = 12, N = 256, from [`bench::throughput`] (BENCHMARKS.md, the GPU evaluator on lavapipe,
+//! session 2); at 16,384 points a batch splits into: pack 4.3 ms, upload 3.0 ms, kernel
+//! 58.9 ms, readback 3.1 ms, unpack 6.4 ms.
 //!
 //! **One point per invocation.** One workgroup of 64 lanes per point (synthesis and
 //! projection split over the lanes, three barriers) took 99 ms of kernel time for 1,024 points;
 //! one point per lane took 27 ms with a table load for every nθ_k and 19 ms with the angle
 //! recurrence now in `shaders/residue.wgsl`. The lanes walk k and n in lockstep, so there are
-//! no barriers and no cross-lane reductions.
+//! no barriers, no cross-lane reductions and no workgroup memory.
 //!
 //! **Operators packed per point, not rebuilt on the device.** The host already builds the
 //! per-harmonic operators A, M, P, Q of every point once per Newton solve (`Operators::new`).
@@ -26,16 +29,19 @@
 //!
 //! **The slopes ∂f/∂v at the N samples are returned, not their harmonics up to 2nh.**
 //! Projecting them on the device (4nh + 1 = 49 values instead of 256) would cut readback and
-//! unpacking (27 ms together at 16,384 points) by at most 80 %, about 22 ms, but adds 49
+//! unpacking (9.5 ms together at 16,384 points) by at most 80 %, about 7.6 ms, but adds 49
 //! multiply-adds per sample to the 2·12 of the projection of c and the ~6·12 of the synthesis,
-//! i.e. roughly half the kernel time again (~150 ms). Transfer is not the bottleneck; compute
+//! i.e. roughly half the kernel time again (~30 ms). Transfer is not the bottleneck; compute
 //! is. The host's f64 FFT of the slopes is part of its assembly (`AssemblyScratch::jacobian`),
 //! and keeps that projection in f64. On a discrete GPU over PCIe the balance may move:
 //! `scripts/gpu-bench.sh` measures the same split there.
 //!
-//! Every device error (validation, out of memory, a lost device, a failed map) surfaces as
-//! `Err(Error::Backend)` from [`GpuEvaluator::evaluate`]; [`crate::eval::backend::Fallback`]
-//! then reruns the batch on the CPU twin.
+//! Every device error (validation, out of memory, a lost device, a failed map, and an error
+//! wgpu raises outside the error scopes of a batch) surfaces as `Err(Error::Backend)` from
+//! [`GpuEvaluator::evaluate`]; [`crate::eval::backend::Fallback`] then reruns the batch on the
+//! CPU twin. Input the kernel cannot take (N not a power of two or above [`MAX_SAMPLES`],
+//! operators of another nh) is `Error::Invalid` or `Error::WrongLength` instead: no fallback
+//! hides it.
 
 pub mod bench;
 pub mod layout;
@@ -50,22 +56,58 @@ use wgpu::util::DeviceExt;
 
 /// Workgroups per row of the 2-D dispatch (the WebGPU limit per dimension).
 const ROW: usize = 65_535;
-/// Invocations per workgroup (`WG` in residue.wgsl), one point each.
-const WORKGROUP: usize = 64;
-/// Largest N the kernel takes: `f[N]` lives in workgroup memory (16 KiB guaranteed by WebGPU).
+/// Invocations per workgroup (`WG` and `@workgroup_size` in residue.wgsl), one point each.
+pub const WORKGROUP: usize = 64;
+/// The kernel's entry point in residue.wgsl.
+pub const ENTRY_POINT: &str = "residue";
+/// The device features the backend requests: none (f32 only, no immediates), so that any
+/// WebGPU adapter runs the kernel.
+pub const REQUIRED_FEATURES: wgpu::Features = wgpu::Features::empty();
+/// Largest N the backend takes. The kernel keeps no per-sample array (f is summed into c as it
+/// is computed), so this is the host's sizing of the per-point buffers (the slopes, N f32
+/// each), not a device limit.
 pub const MAX_SAMPLES: usize = 2048;
-/// Largest batch one dispatch takes (buffers are sized for it; larger batches are chunked).
+/// The most points one dispatch takes; a larger batch is split into dispatches of at most this
+/// many (fewer where the adapter's buffer limits say so).
 const MAX_POINTS_PER_PASS: usize = 1 << 18;
 
-/// The WGSL source of the residue kernel for one (nh, N): the compile-time sizes, then the
-/// shared files, then the kernel.
+/// The WGSL source the backend compiles for one (nh, N): the compile-time sizes `HARMONICS`
+/// and `SAMPLES`, then the shared files (layout, friction law), then the kernel.
 pub fn shader_source(harmonics: usize, samples: usize) -> String {
     format!(
         "const HARMONICS: u32 = {harmonics}u;\nconst SAMPLES: u32 = {samples}u;\n{}\n{}\n{}",
         include_str!("../../../shaders/shared/layout.wgsl"),
-        include_str!("../../../shaders/shared/law.wgsl"),
+        include_str!("../../../shaders/shared/friction.wgsl"),
         include_str!("../../../shaders/residue.wgsl"),
     )
+}
+
+/// The bindings of group 0 as residue.wgsl declares them: the `Dims` uniform, then the
+/// read-only inputs (laws, operators, coefficients, twiddles), then the two outputs (residues,
+/// slopes). The pipeline is built against exactly this layout.
+pub fn bind_group_layout_entries() -> [wgpu::BindGroupLayoutEntry; 7] {
+    let buffer = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty,
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    };
+    let storage = |binding: u32, read_only: bool| {
+        buffer(binding, wgpu::BufferBindingType::Storage { read_only })
+    };
+    [
+        buffer(0, wgpu::BufferBindingType::Uniform),
+        storage(1, true),
+        storage(2, true),
+        storage(3, true),
+        storage(4, true),
+        storage(5, false),
+        storage(6, false),
+    ]
 }
 
 /// Where the time of the batches since the last [`GpuEvaluator::take_timings`] went, in seconds.
@@ -122,6 +164,8 @@ pub struct GpuEvaluator {
     max_points_per_pass: usize,
     lost: Arc<AtomicBool>,
     lost_message: Arc<Mutex<String>>,
+    /// The first error wgpu raised outside an error scope, if any.
+    uncaptured: Arc<Mutex<Option<String>>>,
     profiling: bool,
     timings: GpuTimings,
     host_laws: Vec<LawParams>,
@@ -177,7 +221,7 @@ impl GpuEvaluator {
         let limits = adapter.limits();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("stickslip"),
-            required_features: wgpu::Features::empty(),
+            required_features: REQUIRED_FEATURES,
             required_limits: limits.clone(),
             ..Default::default()
         }))
@@ -193,41 +237,21 @@ impl GpuEvaluator {
                 }
             });
         }
-        // Errors are caught by error scopes around each batch; anything outside them is
-        // reported here instead of wgpu's default panic.
-        device.on_uncaptured_error(Arc::new(|e: wgpu::Error| {
-            eprintln!("warning: uncaptured wgpu error: {e}");
-        }));
-        let storage = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Storage { read_only },
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
+        // Errors are caught by error scopes around each batch; anything outside them (say a
+        // buffer that could not be allocated) is kept here instead of wgpu's default panic,
+        // and fails the next batch, as a lost device does.
+        let uncaptured = Arc::new(Mutex::new(None));
+        {
+            let first = uncaptured.clone();
+            device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+                if let Ok(mut m) = first.lock() {
+                    m.get_or_insert_with(|| e.to_string());
+                }
+            }));
+        }
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("residue"),
-            entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::COMPUTE,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                    count: None,
-                },
-                storage(1, true),
-                storage(2, true),
-                storage(3, true),
-                storage(4, true),
-                storage(5, false),
-                storage(6, false),
-            ],
+            entries: &bind_group_layout_entries(),
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("residue"),
@@ -251,6 +275,7 @@ impl GpuEvaluator {
             max_points_per_pass,
             lost,
             lost_message,
+            uncaptured,
             profiling: false,
             timings: GpuTimings::default(),
             host_laws: Vec::new(),
@@ -299,6 +324,9 @@ impl GpuEvaluator {
                 self.info.name
             )));
         }
+        if let Some(e) = self.uncaptured.lock().ok().and_then(|m| m.clone()) {
+            return Err(backend_error("uncaptured wgpu error", e));
+        }
         Ok(())
     }
 
@@ -321,7 +349,7 @@ impl GpuEvaluator {
                 label: Some("residue"),
                 layout: Some(&self.pipeline_layout),
                 module: &module,
-                entry_point: Some("residue"),
+                entry_point: Some(ENTRY_POINT),
                 compilation_options: Default::default(),
                 cache: None,
             });

@@ -1,4 +1,4 @@
-// f(v) and ∂f/∂v in f32: the twin of model::Law::eval (src/model/friction.rs).
+// f(v) and ∂f/∂v in f32. Twin: src/model/friction.rs (`Law::eval`), law for law.
 // Transcendentals stay in f32: f64 exp/tanh are not portable (garbage on lavapipe).
 
 // tanh(x) = 1 − 2/(e^{2x} + 1), saturated where f32 tanh is ±1 (|x| > 9.1): no overflow of exp.
