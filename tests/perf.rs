@@ -335,14 +335,12 @@ fn bench_atlas_converges_where_sequential_lanes_do() {
         range: OmegaRange::new(0.2, 1.0, 0.01).unwrap(),
         direction: Direction::Auto,
     };
-    let vary = stickslip::bench::atlas_tm(5);
+    let vary = problems::atlas_tm(5);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
         .build()
         .unwrap();
-    let atlas = pool
-        .install(|| stickslip::bench::atlas_run(&cfg, vary.clone()))
-        .unwrap();
+    let atlas = pool.install(|| problems::atlas_run(&cfg, vary.clone()));
     let mut expected = 0;
     for &tm in &vary.values() {
         let lane = SweepConfig {
@@ -352,10 +350,10 @@ fn bench_atlas_converges_where_sequential_lanes_do() {
         let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics).sequential();
         expected += sweep(&mut ev, &lane).unwrap().converged();
     }
-    assert_eq!(atlas.points, 5 * cfg.range.points().len());
+    assert_eq!(atlas.cells, 5 * cfg.range.points().len());
     assert_eq!(atlas.converged, expected);
     // Every cell was a Newton solve (plus starts and retries), counted through the engine.
-    assert!(atlas.stats.points >= atlas.points, "{:?}", atlas.stats);
+    assert!(atlas.newton.points >= atlas.cells, "{:?}", atlas.newton);
 }
 
 /// `sweep --strategy segments` writes the sequential sweep's sweep.csv (the same rows, the

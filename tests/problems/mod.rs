@@ -177,3 +177,47 @@ pub fn all_models() -> Vec<(&'static str, Params, f64)> {
     ));
     v
 }
+
+/// The T_m axis of the `bench` atlas (c): 0 to 0.8 in `lanes` values (at least 2), as in
+/// cases/atlas-tm.toml (81 values there).
+pub fn atlas_tm(lanes: usize) -> stickslip::sweep::atlas::Vary {
+    let lanes = lanes.max(2);
+    stickslip::sweep::atlas::Vary {
+        name: "tm".into(),
+        start: 0.0,
+        stop: 0.8,
+        step: 0.8 / (lanes - 1) as f64,
+    }
+}
+
+/// The `bench` atlas (c) of `cfg` × `vary` through the atlas engine on the CPU backend (lanes
+/// dealt to the current pool's threads), its files in a scratch directory removed after: what
+/// it solved.
+pub fn atlas_run(
+    cfg: &stickslip::sweep::SweepConfig,
+    vary: stickslip::sweep::atlas::Vary,
+) -> stickslip::sweep::atlas::AtlasCounts {
+    use stickslip::sweep::atlas::{run_atlas, AtlasConfig, AtlasOutcome};
+    let out_dir = scratch_dir("atlas-run", &vary.name);
+    let atlas = AtlasConfig {
+        params: cfg.params,
+        settings: cfg.settings,
+        omega: cfg.range,
+        direction: cfg.direction,
+        vary,
+        out_dir: out_dir.clone(),
+        resume: false,
+        group_lanes: None,
+    };
+    let mut ev = stickslip::CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics);
+    let outcome = run_atlas(
+        &mut ev,
+        &atlas,
+        &mut |_| std::ops::ControlFlow::Continue(()),
+    );
+    let _ = std::fs::remove_dir_all(&out_dir);
+    match outcome.expect("the atlas runs") {
+        AtlasOutcome::Finished { counts, .. } => counts,
+        AtlasOutcome::Interrupted { .. } => panic!("the atlas was interrupted"),
+    }
+}
