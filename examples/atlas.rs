@@ -6,10 +6,12 @@
 //! `cargo run --release --example atlas`
 
 use std::ops::ControlFlow;
+use stickslip::results::atlas_files::write_atlas;
 use stickslip::results::write::Table;
-use stickslip::sweep::atlas::{run_atlas, AtlasConfig, AtlasOutcome, Vary};
+use stickslip::solver::Solver;
+use stickslip::sweep::atlas::{AtlasConfig, AtlasOutcome, Vary};
 use stickslip::sweep::Direction;
-use stickslip::{CpuEvaluator, HbmSettings, OmegaRange, Params};
+use stickslip::{HbmSettings, OmegaRange, Params};
 
 fn main() -> stickslip::Result<()> {
     let out_dir =
@@ -29,9 +31,10 @@ fn main() -> stickslip::Result<()> {
         resume: false,
         group_lanes: None,
     };
-    let mut evaluator = CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics);
+    // The CPU backend; `Solver::new` takes any evaluator (a GPU one from eval::backend::select).
+    let mut solver = Solver::cpu(cfg.settings);
     // The observer sees the progress after every step; Continue runs the atlas to the end.
-    let outcome = run_atlas(&mut evaluator, &cfg, &mut |_| ControlFlow::Continue(()))?;
+    let outcome = write_atlas(&mut solver, &cfg, &mut |_| ControlFlow::Continue(()))?;
     if let AtlasOutcome::Finished { counts, .. } = &outcome {
         println!(
             "{} cells in {} lanes, {} converged, {} failed",

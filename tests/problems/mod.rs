@@ -197,7 +197,8 @@ pub fn atlas_run(
     cfg: &stickslip::sweep::SweepConfig,
     vary: stickslip::sweep::atlas::Vary,
 ) -> stickslip::sweep::atlas::AtlasCounts {
-    use stickslip::sweep::atlas::{run_atlas, AtlasConfig, AtlasOutcome};
+    use stickslip::results::atlas_files::write_atlas;
+    use stickslip::sweep::atlas::{AtlasConfig, AtlasOutcome};
     let out_dir = scratch_dir("atlas-run", &vary.name);
     let atlas = AtlasConfig {
         params: cfg.params,
@@ -209,12 +210,10 @@ pub fn atlas_run(
         resume: false,
         group_lanes: None,
     };
-    let mut ev = stickslip::CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics);
-    let outcome = run_atlas(
-        &mut ev,
-        &atlas,
-        &mut |_| std::ops::ControlFlow::Continue(()),
-    );
+    let mut solver = stickslip::solver::Solver::cpu(cfg.settings);
+    let outcome = write_atlas(&mut solver, &atlas, &mut |_| {
+        std::ops::ControlFlow::Continue(())
+    });
     let _ = std::fs::remove_dir_all(&out_dir);
     match outcome.expect("the atlas runs") {
         AtlasOutcome::Finished { counts, .. } => counts,
