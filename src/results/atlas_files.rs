@@ -12,11 +12,13 @@ use crate::error::{Error, Result};
 use crate::eval::BackendInfo;
 use crate::params::{HbmSettings, Params};
 use crate::results::npy::{self, Dtype};
+use crate::results::summary::SummaryWorkspace;
 use crate::results::write::{num, result_columns, result_numbers, temp_path, write_json};
+use crate::results::Summary;
 use crate::solver::Solver;
 use crate::sweep::atlas::{
     run_atlas, AtlasConfig, AtlasCounts, AtlasOutcome, AtlasProgress, AtlasSink, AtlasTally,
-    AtlasTimings, LaneGroup,
+    AtlasTimings, LaneGroup, StoreTimes,
 };
 use crate::sweep::grid::Direction;
 use rayon::prelude::*;
@@ -149,6 +151,33 @@ fn npy_fields(cfg: &AtlasConfig) -> Vec<(String, Dtype)> {
     f
 }
 
+/// The atlas.csv header: Ω, the varied parameter, converged, iterations, then the sweep.csv
+/// result columns.
+pub fn csv_header(cfg: &AtlasConfig) -> Vec<String> {
+    let mut h = vec![
+        "omega".to_string(),
+        cfg.vary.name.clone(),
+        "converged".into(),
+        "iterations".into(),
+    ];
+    h.extend(result_columns(cfg.settings.harmonics, cfg.magnification()));
+    h
+}
+
+/// What must match for `resume` to continue a partial atlas.
+fn fingerprint(cfg: &AtlasConfig) -> serde_json::Value {
+    serde_json::json!({
+        "version": env!("CARGO_PKG_VERSION"),
+        "params": cfg.params,
+        "settings": cfg.settings,
+        "omega": cfg.omega,
+        "direction": cfg.direction,
+        "vary": cfg.vary,
+        "group_lanes": cfg.lanes_per_group(),
+        "columns": csv_header(cfg),
+    })
+}
+
 /// The atlas files in `cfg.out_dir`: an [`AtlasSink`] that streams and can resume.
 pub struct AtlasFiles {
     cfg: AtlasConfig,
@@ -168,7 +197,7 @@ impl AtlasFiles {
             fields: npy_fields(cfg),
             files: Vec::new(),
             lengths: BTreeMap::new(),
-            fingerprint: cfg.fingerprint(),
+            fingerprint: fingerprint(cfg),
             progress_path: cfg.out_dir.join(PROGRESS),
             written: Vec::new(),
         }
@@ -216,7 +245,7 @@ impl AtlasSink for AtlasFiles {
             }
             None => {
                 let mut files = Vec::with_capacity(names.len());
-                let mut head = cfg.csv_header().join(",");
+                let mut head = csv_header(cfg).join(",");
                 head.push('\n');
                 files.push(Partial::create(dir, "atlas.csv", head.as_bytes())?);
                 for (f, dtype) in &self.fields {
@@ -240,8 +269,34 @@ impl AtlasSink for AtlasFiles {
         }
     }
 
-    fn store(&mut self, group: &LaneGroup, tally: &AtlasTally) -> Result<()> {
+    fn store(&mut self, group: &LaneGroup, tally: &AtlasTally) -> Result<StoreTimes> {
         let n_omega = group.omega.len();
+        let settings = self.cfg.settings;
+        // The result columns of every cell, in parallel (None where not converged).
+        let t = std::time::Instant::now();
+        let summaries: Vec<Option<Summary>> = group
+            .solutions
+            .par_iter()
+            .zip(&group.params)
+            .map_init(
+                || SummaryWorkspace::new(&settings),
+                |ws, (cells, params)| {
+                    group
+                        .omega
+                        .iter()
+                        .zip(cells.iter())
+                        .map(|(&w, c)| {
+                            c.as_ref()
+                                .filter(|s| s.converged())
+                                .map(|s| ws.summary(params, w, &s.coeffs))
+                        })
+                        .collect::<Vec<_>>()
+                },
+            )
+            .flatten_iter()
+            .collect();
+        let columns_s = t.elapsed().as_secs_f64();
+        let t = std::time::Instant::now();
         let magnification = self.cfg.magnification();
         let fields = &self.fields;
         // Rows lane by lane, Ω ascending; the same order in every file. Each lane's text and
@@ -259,7 +314,7 @@ impl AtlasSink for AtlasFiles {
                     .collect();
                 for (i, (&w, cell)) in group.omega.iter().zip(cells.iter()).enumerate() {
                     let sol = cell.as_ref().expect("every cell of a lane is solved");
-                    let summary = &group.summaries[lane_no * n_omega + i];
+                    let summary = &summaries[lane_no * n_omega + i];
                     let conv = summary.is_some();
                     let numbers = match summary {
                         Some(s) => result_numbers(s, magnification),
@@ -303,7 +358,11 @@ impl AtlasSink for AtlasFiles {
         for (f, len) in files.iter().zip(lengths) {
             self.lengths.insert(f.name.clone(), len?);
         }
-        write_json(&self.progress_path, &self.progress(tally))
+        write_json(&self.progress_path, &self.progress(tally))?;
+        Ok(StoreTimes {
+            columns_s,
+            write_s: t.elapsed().as_secs_f64(),
+        })
     }
 
     fn finish(&mut self) -> Result<()> {

@@ -13,12 +13,8 @@ use crate::error::{InvalidInput, Result};
 use crate::eval::{BackendInfo, Point};
 use crate::newton::{NewtonStats, Solution};
 use crate::params::{FrictionKind, HbmSettings, OmegaRange, Params, System};
-use crate::results::summary::SummaryWorkspace;
-use crate::results::write::result_columns;
-use crate::results::Summary;
 use crate::solver::{SinglePoints, Solver};
 use crate::sweep::grid::{plan, robust_start, Direction, Leg, Tracker};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::ops::ControlFlow;
 use std::path::PathBuf;
@@ -215,35 +211,6 @@ impl AtlasConfig {
     /// True where the columns include Den Hartog's magnification.
     pub fn magnification(&self) -> bool {
         self.params.system == System::DenHartog
-    }
-
-    /// The atlas.csv header.
-    pub fn csv_header(&self) -> Vec<String> {
-        let mut h = vec![
-            "omega".to_string(),
-            self.vary.name.clone(),
-            "converged".into(),
-            "iterations".into(),
-        ];
-        h.extend(result_columns(
-            self.settings.harmonics,
-            self.magnification(),
-        ));
-        h
-    }
-
-    /// What must match for `resume` to continue a partial atlas.
-    pub fn fingerprint(&self) -> serde_json::Value {
-        serde_json::json!({
-            "version": env!("CARGO_PKG_VERSION"),
-            "params": self.params,
-            "settings": self.settings,
-            "omega": self.omega,
-            "direction": self.direction,
-            "vary": self.vary,
-            "group_lanes": self.lanes_per_group(),
-            "columns": self.csv_header(),
-        })
     }
 }
 
@@ -609,10 +576,19 @@ pub struct LaneGroup<'a> {
     pub values: &'a [f64],
     /// The Ω grid (ascending): the cells of a lane, in order.
     pub omega: &'a [f64],
+    /// The problem of each lane (the base problem with the varied parameter set).
+    pub params: Vec<Params>,
     /// Every cell's solution, lane by lane (`values.len()` rows of `omega.len()`).
     pub solutions: Vec<&'a [Option<Solution>]>,
-    /// Every cell's result columns, lane-major; `None` where the cell did not converge.
-    pub summaries: &'a [Option<Summary>],
+}
+
+/// Seconds an [`AtlasSink`] spent storing a group.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StoreTimes {
+    /// Computing the result columns of the cells.
+    pub columns_s: f64,
+    /// Formatting and writing them.
+    pub write_s: f64,
 }
 
 /// Where an atlas's lane groups go as they are solved: the atlas computes, the sink stores
@@ -622,7 +598,7 @@ pub trait AtlasSink {
     /// one. The next group starts at its `lanes_written`.
     fn open(&mut self, cfg: &AtlasConfig) -> Result<AtlasTally>;
     /// Stores a solved group and the tally after it; both durable when this returns.
-    fn store(&mut self, group: &LaneGroup, tally: &AtlasTally) -> Result<()>;
+    fn store(&mut self, group: &LaneGroup, tally: &AtlasTally) -> Result<StoreTimes>;
     /// Makes the stored result whole after the last group.
     fn finish(&mut self) -> Result<()>;
     /// Records the finished atlas's counts, timings and backend beside the result.
@@ -705,47 +681,30 @@ pub fn run_atlas(
         };
         timings.solve_s += t.elapsed().as_secs_f64();
 
-        // The result columns of every cell, in parallel (None where not converged).
-        let t = Instant::now();
-        let summaries: Vec<Option<Summary>> = lanes
-            .par_iter()
-            .map_init(
-                || SummaryWorkspace::new(&settings),
-                |ws, lane| {
-                    grid.iter()
-                        .zip(&lane.cells)
-                        .map(|(&w, c)| {
-                            c.as_ref()
-                                .filter(|s| s.converged())
-                                .map(|s| ws.summary(&lane.params, w, &s.coeffs))
-                        })
-                        .collect::<Vec<_>>()
-                },
-            )
-            .flatten_iter()
-            .collect();
-        timings.columns_s += t.elapsed().as_secs_f64();
-
-        let t = Instant::now();
         state.lanes_written = l1;
-        state.converged += summaries.iter().filter(|s| s.is_some()).count();
+        state.converged += lanes
+            .iter()
+            .flat_map(|l| &l.cells)
+            .filter(|c| c.as_ref().is_some_and(|s| s.converged()))
+            .count();
         state.batches += stats.batches;
         state.batch_points += stats.batch_points;
         state.subdivided += stats.subdivided;
         state.robust_starts += stats.robust_starts;
         run_newton.add(&stats.newton);
         state.restarts += lanes.iter().map(|l| l.restarts).sum::<usize>();
-        sink.store(
+        let stored = sink.store(
             &LaneGroup {
                 first_lane: l0,
                 values: &values[l0..l1],
                 omega: &grid,
+                params: lanes.iter().map(|l| l.params).collect(),
                 solutions: lanes.iter().map(|l| l.cells.as_slice()).collect(),
-                summaries: &summaries,
             },
             &state,
         )?;
-        timings.write_s += t.elapsed().as_secs_f64();
+        timings.columns_s += stored.columns_s;
+        timings.write_s += stored.write_s;
         let flow = observer(AtlasProgress {
             cells_done: l1 * n_omega,
             cells_total,
