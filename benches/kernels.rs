@@ -118,6 +118,7 @@ fn kernels(c: &mut Criterion) {
                 black_box(&k.coeffs),
                 4096,
             )
+            .unwrap()
         })
     });
     let mut rws = ResidueScratch::new(&k.aft, nh);

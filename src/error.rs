@@ -83,6 +83,33 @@ pub enum Error {
     Json(#[from] serde_json::Error),
     #[error("rendering {path}: {message}")]
     Render { path: String, message: String },
+    /// A time integration could not be continued (a step failed, or the events stalled).
+    #[error("time integration at Omega = {omega}: {source}")]
+    TimeIntegration {
+        omega: f64,
+        #[source]
+        source: crate::integrate::drivers::DriverError,
+    },
+    /// The real Schur form (the eigensolvers' fallback) did not converge.
+    #[error("Schur decomposition of a {size}x{size} matrix did not converge")]
+    SchurNotConverged { size: usize },
+    /// Hill's method found fewer distinct candidates than the system has exponents.
+    #[error("Hill's method at Omega = {omega}: only {found} of {expected} physical exponents could be identified")]
+    HillExponentsMissing {
+        omega: f64,
+        found: usize,
+        expected: usize,
+    },
+    /// Hill's selection fails Liouville's identity: the truncation does not resolve the spectrum.
+    #[error("Hill's method at Omega = {omega}: the spectrum is not resolved with {harmonics} harmonics (Liouville's identity fails by {liouville_error:.3e})")]
+    HillUnresolved {
+        omega: f64,
+        harmonics: usize,
+        liouville_error: f64,
+    },
+    /// A method written for one friction element was given a model with another number.
+    #[error("{method} handles one friction element; the model has {found}")]
+    FrictionElements { method: &'static str, found: usize },
     #[error("{0}")]
     Other(String),
 }

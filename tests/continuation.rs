@@ -3,8 +3,10 @@
 
 use stickslip::integrate::dopri5::{Dopri5, Tolerances};
 use stickslip::integrate::models::Smooth;
+use stickslip::integrate::state_from_coeffs;
+use stickslip::model::StateSpace;
 use stickslip::solver::Solver;
-use stickslip::stability::monodromy::{initial_state, integrate, monodromy};
+use stickslip::stability::monodromy::monodromy;
 use stickslip::stability::{self, Complex};
 use stickslip::sweep::arclength::*;
 use stickslip::sweep::{sweep, Branch, Direction, SweepConfig};
@@ -242,7 +244,7 @@ fn duffing_nh7_hill_and_monodromy_multipliers_agree_along_the_curve() {
         let hill = q.stability.as_ref().unwrap();
         // With 7 harmonics Hill's copies are resolved everywhere: no fallback was needed.
         assert_eq!(hill.method, "hill", "Omega = {}", q.omega);
-        let steps = stability::monodromy::auto_steps(&p, q.omega, &q.slopes);
+        let steps = stability::monodromy::auto_steps(&p, q.omega, &q.slopes).unwrap();
         let mono = monodromy(&p, q.omega, &settings, &q.coeffs, steps).unwrap();
         // Both are the multipliers of the same orbit; Hill truncated at 7 harmonics, RK4 at
         // ≥ 2048 steps per period: they agree to far better than the 1e-3.
@@ -313,6 +315,45 @@ fn reduced_hill_matrix_gives_the_full_matrix_multipliers() {
     assert!(reduced >= 20, "only {reduced} points used a reduced matrix");
 }
 
+/// Classical RK4 with `steps` fixed steps per period on the model's state equations, from
+/// z(0) = z0: the state at the end of every period (periods + 1 rows).
+fn rk4_periods(model: &StateSpace, z0: &[f64], periods: usize, steps: usize) -> Vec<Vec<f64>> {
+    let n = z0.len();
+    let h = std::f64::consts::TAU / model.omega / steps as f64;
+    let mut z = z0.to_vec();
+    let mut out = vec![z.clone()];
+    let (mut k1, mut k2, mut k3, mut k4, mut t) = (
+        vec![0.0; n],
+        vec![0.0; n],
+        vec![0.0; n],
+        vec![0.0; n],
+        vec![0.0; n],
+    );
+    for p in 0..periods {
+        for s in 0..steps {
+            let tau = (p * steps + s) as f64 * h;
+            model.rates(tau, &z, &mut k1);
+            for i in 0..n {
+                t[i] = z[i] + 0.5 * h * k1[i];
+            }
+            model.rates(tau + 0.5 * h, &t, &mut k2);
+            for i in 0..n {
+                t[i] = z[i] + 0.5 * h * k2[i];
+            }
+            model.rates(tau + 0.5 * h, &t, &mut k3);
+            for i in 0..n {
+                t[i] = z[i] + h * k3[i];
+            }
+            model.rates(tau + h, &t, &mut k4);
+            for i in 0..n {
+                z[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            }
+        }
+        out.push(z.clone());
+    }
+    out
+}
+
 #[test]
 fn time_integration_leaves_an_unstable_point_and_stays_on_a_stable_one() {
     let p = duffing();
@@ -339,9 +380,9 @@ fn time_integration_leaves_an_unstable_point_and_stays_on_a_stable_one() {
         .unwrap();
     assert!(stable.stability.as_ref().unwrap().stable);
     let periods = 150;
-    // Two integrators of two codings of the equations: the project's DOPRI5 on the
-    // integrate module's state equations (state [x', x]), at rtol 1e-11; and this module's
-    // RK4 (1024 steps per period, local error ~1e-12 per period) on its own (x, x').
+    // Two integrators of the model's state equations (state [x, x']): the project's DOPRI5,
+    // at rtol 1e-11; and a fixed-step RK4 (1024 steps per period, local error ~1e-12 per
+    // period).
     let deviation = |states: &[Vec<f64>], z0: &[f64]| {
         states
             .iter()
@@ -355,11 +396,12 @@ fn time_integration_leaves_an_unstable_point_and_stays_on_a_stable_one() {
             .fold(0.0, f64::max)
     };
     let run = |q: &ContinuationPoint| -> (f64, f64) {
-        let z0 = initial_state(&p, q.omega, &settings, &q.coeffs);
+        let z0 = state_from_coeffs(&p, q.omega, &settings, &q.coeffs);
         let scale = z0.iter().map(|x| x * x).sum::<f64>().sqrt();
-        let rk4 = deviation(&integrate(&p, q.omega, &z0, periods, 1024), &z0);
+        let model = StateSpace::new(&p, q.omega);
+        let rk4 = deviation(&rk4_periods(&model, &z0, periods, 1024), &z0);
         let rhs = Smooth::new(&p, q.omega);
-        let y0 = [z0[1], z0[0]];
+        let y0 = z0.clone();
         let period = std::f64::consts::TAU / q.omega;
         let tol = Tolerances {
             rtol: 1e-11,

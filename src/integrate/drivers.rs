@@ -140,12 +140,13 @@ pub struct CoulombDriver {
 const EVENT_SCAN: usize = 8;
 
 impl CoulombDriver {
-    /// Starts at (t0, y0). The mode follows from the state: slip in the direction of δ1' ≠ 0,
-    /// or, at δ1' = 0, stick while the holding torque is within ±1.
+    /// Starts at (t0, y0). The mode follows from the state: slip in the direction of the slip
+    /// velocity v ≠ 0 (δ1', δ'), or, at v = 0, stick while the holding torque is within ±1.
     pub fn new(mut rhs: Coulomb, t0: f64, y0: &[f64], tol: Tolerances, h_max: f64) -> Self {
-        rhs.mode = if y0[0] > 0.0 {
+        let v = rhs.slip_velocity(y0);
+        rhs.mode = if v > 0.0 {
             Mode::Slip(1)
-        } else if y0[0] < 0.0 {
+        } else if v < 0.0 {
             Mode::Slip(-1)
         } else {
             rhs.mode_at_rest(t0, y0)
@@ -164,7 +165,7 @@ impl CoulombDriver {
     /// The event function of the current mode: positive while the mode holds.
     fn guard(rhs: &Coulomb, t: f64, y: &[f64]) -> f64 {
         match rhs.mode {
-            Mode::Slip(s) => s as f64 * y[0],
+            Mode::Slip(s) => s as f64 * rhs.slip_velocity(y),
             Mode::Stick => 1.0 - rhs.stick_torque(t, y).abs(),
         }
     }
@@ -243,6 +244,7 @@ impl Driver for CoulombDriver {
         sink: &mut SampleSink<'_>,
     ) -> Result<(), DriverError> {
         let mut next = first_sample_after(times, self.stepper.t);
+        let slip = self.rhs.model.elements[0].slip_state;
         while self.stepper.t < t_end {
             let lim = t_end - self.stepper.t;
             let d = self.stepper.step(&self.rhs, lim)?.clone();
@@ -257,8 +259,8 @@ impl Driver for CoulombDriver {
                         self.stepper.t = t_end;
                     }
                     if self.rhs.mode == Mode::Stick {
-                        // Hold δ1' = 0 exactly against round-off.
-                        self.stepper.y[0] = 0.0;
+                        // Hold v = 0 exactly against round-off.
+                        self.stepper.y[slip] = 0.0;
                     }
                 }
                 Some(te) => {
@@ -280,7 +282,7 @@ impl Driver for CoulombDriver {
                     let mut ye = vec![0.0; self.buf.len()];
                     d.eval(te, &mut ye);
                     let old = self.rhs.mode;
-                    ye[0] = 0.0;
+                    ye[slip] = 0.0;
                     self.rhs.mode = match old {
                         // Velocity reached zero: stick if the holding torque is within ±1,
                         // otherwise slip on in the other direction.

@@ -1,158 +1,93 @@
-//! The equations of motion as first-order systems, for the time integrations.
-//!
-//! State layout (shared by the smooth and the exact-Coulomb forms):
-//!
-//! | system              | y                  | d1p   | d2  |
-//! |---------------------|--------------------|-------|-----|
-//! | torsional, linear, simplified | [δ1', δ2, δ2'] | δ1' | δ2 |
-//! | den-hartog, duffing | [δ', δ]            | δ'    | δ   |
-//!
-//! δ1 itself never enters the equations (only its velocity does), so it is not integrated:
-//! with a mean slip it grows without bound and would spoil the period comparison.
+//! The time integrations' right-hand sides: the smooth law and the exact (set-valued) Coulomb
+//! law, both on the state equations of [`crate::model::state_space`] (its state order: the
+//! torsional systems in [δ1', δ2, δ2'], the one-mass systems in [δ, δ'] and [x, x']).
 
 use super::dopri5::Rhs;
-use crate::model::Law;
+use crate::model::StateSpace;
 use crate::params::{FrictionKind, Params, System};
-
-/// The number of states of a system.
-pub fn state_dim(system: System) -> usize {
-    match system {
-        System::Torsional | System::Simplified | System::Linear => 3,
-        System::DenHartog | System::Duffing => 2,
-    }
-}
-
-/// The excitation at τ: T_m + T_p·sin(Ωτ), eq. (3a), or F·cos(Ωτ) for Duffing.
-#[inline]
-pub fn excitation(p: &Params, omega: f64, tau: f64) -> f64 {
-    match p.system {
-        System::Duffing => p.force * (omega * tau).cos(),
-        _ => p.tm + p.tp * (omega * tau).sin(),
-    }
-}
 
 /// The smooth equations with the case's law (tanh, decaying, viscous or cubic).
 pub struct Smooth {
-    pub params: Params,
-    pub omega: f64,
-    pub law: Law,
+    /// The state equations.
+    pub model: StateSpace,
 }
 
 impl Smooth {
     pub fn new(params: &Params, omega: f64) -> Self {
         Smooth {
-            params: *params,
-            omega,
-            law: Law::of(params),
+            model: StateSpace::new(params, omega),
         }
     }
 
     /// The transmitted torque (or nonlinear force) at a state.
     #[inline]
     pub fn tf(&self, y: &[f64]) -> f64 {
-        match self.params.system {
-            System::Duffing => self.law.force(y[1]),
-            _ => self.law.force(y[0]),
-        }
+        self.model.law.force(self.model.slip_velocity(0, y))
     }
 }
 
 impl Rhs for Smooth {
     fn dim(&self) -> usize {
-        state_dim(self.params.system)
+        self.model.dim
     }
 
     #[inline]
     fn eval(&self, t: f64, y: &[f64], dy: &mut [f64]) {
-        let p = &self.params;
-        let te = excitation(p, self.omega, t);
-        match p.system {
-            System::Torsional | System::Linear => {
-                let f = self.law.force(y[0]);
-                // Eq. (4a) / (5a) solved for δ1''.
-                dy[0] = (te + p.i1 * (2.0 * p.zeta * y[2] + y[1]) - (1.0 + p.i1) * f) / p.i1;
-                dy[1] = y[2];
-                // Eq. (4b) / (5b).
-                dy[2] = f - 2.0 * p.zeta * y[2] - y[1];
-            }
-            System::Simplified => {
-                let f = self.law.force(y[0]);
-                dy[0] = (te - f) / p.i1; // eq. (7a)
-                dy[1] = y[2];
-                dy[2] = f - 2.0 * p.zeta * y[2] - y[1]; // eq. (7b)
-            }
-            System::DenHartog => {
-                // Eq. (43): δ'' + 2ζδ' + δ + f(δ') = T_m + T_p sin Ωτ.
-                dy[0] = te - 2.0 * p.zeta * y[0] - y[1] - self.law.force(y[0]);
-                dy[1] = y[0];
-            }
-            System::Duffing => {
-                dy[0] = te - 2.0 * p.zeta * y[0] - y[1] - self.law.force(y[1]);
-                dy[1] = y[0];
-            }
-        }
+        self.model.rates(t, y, dy);
     }
 }
 
 /// The state of the exact-Coulomb interface.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mode {
-    /// Sliding with sign(δ1') = ±1.
+    /// Sliding with sign(v) = ±1 (v the slip velocity, δ1' or δ').
     Slip(i8),
-    /// δ1' = 0 held by static friction.
+    /// v = 0 held by static friction.
     Stick,
 }
 
 /// The exact (set-valued) Coulomb law: |T_f| ≤ 1 in stick, T_f = sign(v)·g(|v|) in slip with
 /// g = 1 (Coulomb) or μk + (1 − μk)·e^(−α|v|) (eq. 38, the decaying law without its σ).
 pub struct Coulomb {
-    pub params: Params,
-    pub omega: f64,
+    /// The state equations.
+    pub model: StateSpace,
     pub mode: Mode,
 }
 
 impl Coulomb {
     /// Only the friction systems have a stick state.
     pub fn supports(system: System) -> bool {
-        matches!(
-            system,
-            System::Torsional | System::Simplified | System::DenHartog
-        )
+        StateSpace::has_stick_state(system)
     }
 
     pub fn new(params: &Params, omega: f64, mode: Mode) -> Self {
         Coulomb {
-            params: *params,
-            omega,
+            model: StateSpace::new(params, omega),
             mode,
         }
+    }
+
+    /// The slip velocity v (δ1' or δ') at a state.
+    #[inline]
+    pub fn slip_velocity(&self, y: &[f64]) -> f64 {
+        self.model.slip_velocity(0, y)
     }
 
     /// The kinetic friction magnitude at slip speed |v|.
     #[inline]
     pub fn kinetic(&self, speed: f64) -> f64 {
-        match self.params.friction {
+        let p = &self.model.params;
+        match p.friction {
             FrictionKind::Tanh => 1.0,
-            FrictionKind::Decaying => {
-                let p = &self.params;
-                p.mu_k + (1.0 - p.mu_k) * (-p.alpha * speed).exp()
-            }
+            FrictionKind::Decaying => p.mu_k + (1.0 - p.mu_k) * (-p.alpha * speed).exp(),
         }
     }
 
-    /// The friction torque that holds δ1' = 0 (and δ1'' = 0) at (t, y).
-    /// Torsional: eq. (4a) with δ1'' = δ1' = 0, T_f = (T_e + I1·(2ζδ2' + δ2))/(1 + I1).
-    /// Simplified: eq. (7a), T_f = T_e. Den Hartog: eq. (43) with δ' = δ'' = 0, T_f = T_e − δ.
+    /// The friction torque that holds v = 0 (and v' = 0) at (t, y):
+    /// [`StateSpace::holding_force`].
     #[inline]
     pub fn stick_torque(&self, t: f64, y: &[f64]) -> f64 {
-        let p = &self.params;
-        let te = excitation(p, self.omega, t);
-        match p.system {
-            System::Torsional => (te + p.i1 * (2.0 * p.zeta * y[2] + y[1])) / (1.0 + p.i1),
-            System::Simplified => te,
-            System::DenHartog => te - y[1],
-            System::Linear | System::Duffing => f64::NAN,
-        }
+        self.model.holding_force(0, t, y)
     }
 
     /// T_f at (t, y) in the current mode.
@@ -160,11 +95,11 @@ impl Coulomb {
     pub fn tf(&self, t: f64, y: &[f64]) -> f64 {
         match self.mode {
             Mode::Stick => self.stick_torque(t, y),
-            Mode::Slip(s) => s as f64 * self.kinetic(y[0].abs()),
+            Mode::Slip(s) => s as f64 * self.kinetic(self.slip_velocity(y).abs()),
         }
     }
 
-    /// The mode that follows a state with δ1' = 0: stick while the torque needed stays within
+    /// The mode that follows a state with v = 0: stick while the torque needed stays within
     /// the static limit 1, otherwise slip in the direction of that torque.
     pub fn mode_at_rest(&self, t: f64, y: &[f64]) -> Mode {
         let f = self.stick_torque(t, y);
@@ -178,39 +113,17 @@ impl Coulomb {
 
 impl Rhs for Coulomb {
     fn dim(&self) -> usize {
-        state_dim(self.params.system)
+        self.model.dim
     }
 
     #[inline]
     fn eval(&self, t: f64, y: &[f64], dy: &mut [f64]) {
-        let p = &self.params;
-        let te = excitation(p, self.omega, t);
+        if !Coulomb::supports(self.model.params.system) {
+            dy.iter_mut().for_each(|d| *d = f64::NAN);
+            return;
+        }
         let f = self.tf(t, y);
         let stuck = self.mode == Mode::Stick;
-        match p.system {
-            System::Torsional => {
-                dy[0] = if stuck {
-                    0.0
-                } else {
-                    (te + p.i1 * (2.0 * p.zeta * y[2] + y[1]) - (1.0 + p.i1) * f) / p.i1
-                };
-                dy[1] = y[2];
-                dy[2] = f - 2.0 * p.zeta * y[2] - y[1];
-            }
-            System::Simplified => {
-                dy[0] = if stuck { 0.0 } else { (te - f) / p.i1 };
-                dy[1] = y[2];
-                dy[2] = f - 2.0 * p.zeta * y[2] - y[1];
-            }
-            System::DenHartog => {
-                dy[0] = if stuck {
-                    0.0
-                } else {
-                    te - 2.0 * p.zeta * y[0] - y[1] - f
-                };
-                dy[1] = y[0];
-            }
-            System::Linear | System::Duffing => dy.iter_mut().for_each(|d| *d = f64::NAN),
-        }
+        self.model.rates_with(t, y, |_| f, |_| stuck, dy);
     }
 }

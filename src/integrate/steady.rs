@@ -3,11 +3,11 @@
 
 use super::dopri5::{Stats, Tolerances};
 use super::drivers::{CoulombDriver, Driver, SmoothDriver};
-use super::models::{state_dim, Coulomb, Mode, Smooth};
+use super::models::{Coulomb, Mode, Smooth};
 use super::{IntegrationSettings, Method};
 use crate::error::{Error, InvalidInput, Result};
 use crate::hbm::aft::Aft;
-use crate::model::Law;
+use crate::model::{Law, StateSpace};
 use crate::newton::Solution;
 use crate::observe::{Observer, Silent, Task};
 use crate::params::{HbmSettings, Params, System};
@@ -25,7 +25,7 @@ pub enum Initial {
     Mhbm,
     /// All states zero.
     Rest,
-    /// An explicit state in the layout of [`super::models`].
+    /// An explicit state in the order of [`crate::model::state_space`].
     State(Vec<f64>),
 }
 
@@ -136,7 +136,8 @@ pub fn solve_mhbm(
     crate::sweep::robust_start(&mut solver, params, omega)
 }
 
-/// The state at τ = 0 of a harmonic-balance solution, in the layout of [`super::models`].
+/// The state at τ = 0 of a harmonic-balance solution, in the order of
+/// [`crate::model::state_space`].
 pub fn state_from_coeffs(
     params: &Params,
     omega: f64,
@@ -144,17 +145,17 @@ pub fn state_from_coeffs(
     coeffs: &[f64],
 ) -> Vec<f64> {
     let w = Waveforms::from_coeffs(params, omega, settings, coeffs);
-    match state_dim(params.system) {
-        3 => {
-            // δ2'(0) = Σ n·Ω·b_sin,n.
-            let b = &w.d2_coeffs;
-            let d2p: f64 = (1..=settings.harmonics)
-                .map(|n| n as f64 * omega * b[2 * n - 1])
-                .sum();
-            vec![w.d1p[0], w.d2[0], d2p]
-        }
-        _ => vec![w.d1p[0], w.d2[0]],
-    }
+    let model = StateSpace::new(params, omega);
+    // δ2'(0) = Σ n·Ω·b_sin,n (the one-mass systems' δ' is their d1p itself).
+    let d2p = if model.dim == 3 {
+        let b = &w.d2_coeffs;
+        (1..=settings.harmonics)
+            .map(|n| n as f64 * omega * b[2 * n - 1])
+            .sum()
+    } else {
+        w.d1p[0]
+    };
+    model.state_from(w.d1p[0], w.d2[0], d2p)
 }
 
 fn relative_difference(a: &PeriodSamples, b: &PeriodSamples) -> f64 {
@@ -192,7 +193,9 @@ pub fn steady_state_observed(
     observer: &dyn Observer,
 ) -> Result<SteadyState> {
     check_inputs(params, omega, settings, method, cfg)?;
-    let dim = state_dim(params.system);
+    let model = StateSpace::new(params, omega);
+    let dim = model.dim;
+    let (d1p_state, d2_state) = (model.d1p_state, model.d2_state);
     let (y0, initial_text) = match initial {
         Initial::Rest => (vec![0.0; dim], "rest".to_string()),
         Initial::State(s) => {
@@ -280,22 +283,22 @@ pub fn steady_state_observed(
         s.tau.copy_from_slice(&times);
         {
             let y = driver.state();
-            s.d1p[0] = y[0];
-            s.d2[0] = y[1];
+            s.d1p[0] = y[d1p_state];
+            s.d2[0] = y[d2_state];
             s.tf[0] = driver.tf_now();
         }
         {
             let mut sink = |j: usize, y: &[f64], tf: f64| {
-                s.d1p[j] = y[0];
-                s.d2[j] = y[1];
+                s.d1p[j] = y[d1p_state];
+                s.d2[j] = y[d2_state];
                 s.tf[j] = tf;
             };
             driver
                 .advance(t1, &times[1..], &mut |j, y, tf| sink(j + 1, y, tf))
-                .map_err(|e| Error::Other(format!("time integration at Omega = {omega}: {e}")))?;
+                .map_err(|source| Error::TimeIntegration { omega, source })?;
         }
         for (e, t) in s.excitation.iter_mut().zip(&times) {
-            *e = super::models::excitation(params, omega, *t);
+            *e = model.excitation(*t);
         }
         periods = k + 1;
         let st = driver.stats();

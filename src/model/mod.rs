@@ -1,4 +1,6 @@
-//! The systems of the paper as linear operators around one nonlinearity.
+//! The systems of the paper: their harmonic-balance operators (here) and their first-order
+//! state-space form ([`state_space`]: the state, the right-hand side and its linearisation, for
+//! the time integrations, Hill's method and the monodromy matrix).
 //!
 //! Every model is written in one form, so that one AFT, one Jacobian and one GPU kernel serve
 //! them all. With `a` the unknown Fourier coefficients (layout of eq. 19: a0, a1 = sin 1Ωτ,
@@ -23,9 +25,11 @@
 //! | duffing     | x        | H            | 1                      | 1     | x itself    |
 
 pub mod friction;
+pub mod state_space;
 pub mod units;
 
 pub use friction::Law;
+pub use state_space::{FrictionElement, Linearisation, StateSpace};
 
 use crate::params::{HbmSettings, Params, System};
 use rustfft::num_complex::Complex64;

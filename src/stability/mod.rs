@@ -1,21 +1,13 @@
 //! Stability of periodic solutions: Floquet exponents by Hill's method, cross-checked by the
 //! monodromy matrix ([`monodromy`]).
 //!
-//! Every system is written as a first-order state z' = F(τ, z) whose linearisation about a
-//! periodic orbit has the form z' = (A0 + g(τ)·A1)·z, where g = ∂f/∂v is the slope of the one
-//! nonlinearity along the orbit (the diagonal of the HB Jacobian's friction block, eq. 32):
-//!
-//! | system      | state z           | n | A0                               | A1 (times g)            |
-//! |-------------|-------------------|---|----------------------------------|-------------------------|
-//! | torsional   | (δ1', δ2, δ2')    | 3 | `[[0,1,2ζ],[0,0,1],[0,−1,−2ζ]]`    | `[[−(1+I1)/I1,0,0],[0,0,0],[1,0,0]]` |
-//! | linear      | (δ1', δ2, δ2')    | 3 | as torsional, g = 2ζ1            |                         |
-//! | simplified  | (δ1', δ2, δ2')    | 3 | `[[0,0,0],[0,0,1],[0,−1,−2ζ]]`     | `[[−1/I1,0,0],[0,0,0],[1,0,0]]` |
-//! | den-hartog  | (δ, δ')           | 2 | `[[0,1],[−1,−2ζ]]`                 | `[[0,0],[0,−1]]`          |
-//! | duffing     | (x, x')           | 2 | `[[0,1],[−1,−2ζ]]`                 | `[[0,0],[−1,0]]`, g = 3γx² |
-//!
-//! The torsional system drifts: δ1 grows without bound under a mean torque, and only δ1' is
-//! periodic. δ1 itself does not enter eq. (4) (only δ1' does), so the problem is posed in
-//! (δ1', δ2, δ2') and has exactly 3 exponents, none of them trivially zero.
+//! Every system is the first-order state z' = F(τ, z) of [`crate::model::state_space`], whose
+//! linearisation about a periodic orbit has the form z' = (A0 + g(τ)·A1)·z, where A1 is the
+//! coupling B of the one friction element there and g = ∂f/∂v the slope of its law along the
+//! orbit (the diagonal of the HB Jacobian's friction block, eq. 32). The state of the torsional
+//! systems is (δ1', δ2, δ2'): δ1 grows without bound under a mean torque, only δ1' is periodic,
+//! and δ1 itself does not enter eq. (4), so they have exactly 3 exponents, none of them
+//! trivially zero; the one-mass systems have 2, in (δ, δ') and (x, x').
 //!
 //! **Hill's method.** With z = e^{λτ}·p(τ), p periodic and truncated to nh harmonics in the
 //! layout of eq. (19), λ·p = (Â − Ω·D)·p: a real eigenproblem of size n·(2nh + 1), where each
@@ -46,7 +38,8 @@ use crate::error::{Error, Result};
 use crate::hbm::aft::Aft;
 use crate::hbm::jacobian::friction_matrix_fast;
 use crate::linalg::eigen::Hessenberg;
-use crate::params::{HbmSettings, Params, System};
+use crate::model::StateSpace;
+use crate::params::{HbmSettings, Params};
 use nalgebra::{DMatrix, DVector};
 use rustfft::num_complex::Complex64;
 use serde::Serialize;
@@ -161,33 +154,22 @@ pub fn fold(l: Complex64, omega: f64) -> Complex64 {
     Complex64::new(l.re, im)
 }
 
-/// The number of first-order states of a system (the number of Floquet exponents).
-pub fn n_states(system: System) -> usize {
-    match system {
-        System::Torsional | System::Simplified | System::Linear => 3,
-        System::DenHartog | System::Duffing => 2,
+/// The linearised state equations of the model as (n, A0, A1), A1 the coupling of its one
+/// friction element (row-major n×n): what Hill's method and the monodromy matrix are written for.
+pub fn one_element_matrices(
+    params: &Params,
+    omega: f64,
+    method: &'static str,
+) -> Result<(usize, Vec<f64>, Vec<f64>)> {
+    let mut lin = StateSpace::new(params, omega).linearisation();
+    if lin.couplings.len() != 1 {
+        return Err(Error::FrictionElements {
+            method,
+            found: lin.couplings.len(),
+        });
     }
-}
-
-/// The constant part A0 and the coefficient A1 of g of the linearised state equations
-/// (row-major n×n), see the module table.
-pub fn state_matrices(params: &Params) -> (Vec<f64>, Vec<f64>) {
-    let z = params.zeta;
-    match params.system {
-        System::Torsional | System::Linear => {
-            let i1 = params.i1;
-            (
-                vec![0.0, 1.0, 2.0 * z, 0.0, 0.0, 1.0, 0.0, -1.0, -2.0 * z],
-                vec![-(1.0 + i1) / i1, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
-            )
-        }
-        System::Simplified => (
-            vec![0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, -2.0 * z],
-            vec![-1.0 / params.i1, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
-        ),
-        System::DenHartog => (vec![0.0, 1.0, -1.0, -2.0 * z], vec![0.0, 0.0, 0.0, -1.0]),
-        System::Duffing => (vec![0.0, 1.0, -1.0, -2.0 * z], vec![0.0, 0.0, -1.0, 0.0]),
-    }
+    let a1 = lin.couplings.pop().expect("one coupling");
+    Ok((lin.dim, lin.a0, a1))
 }
 
 /// The real Hill matrix (Â − Ω·D) of size n·(2nh+1), row-major, from the slopes g = ∂f/∂v at
@@ -198,16 +180,15 @@ pub fn hill_matrix(
     settings: &HbmSettings,
     aft: &Aft,
     slopes: &[f64],
-) -> DMatrix<f64> {
+) -> Result<DMatrix<f64>> {
     let nh = settings.harmonics;
     let dim = settings.n_coeffs();
-    let ns = n_states(params.system);
+    let (ns, a0, a1) = one_element_matrices(params, omega, "Hill's method")?;
     let mut gh = vec![0.0; 4 * nh + 1];
     let mut ws = aft.scratch();
     aft.analyze(slopes, &mut gh, &mut ws);
     let mut g = vec![0.0; dim * dim];
     friction_matrix_fast(&gh, nh, &mut g);
-    let (a0, a1) = state_matrices(params);
     let size = ns * dim;
     let mut h = DMatrix::<f64>::zeros(size, size);
     for i in 0..ns {
@@ -232,7 +213,7 @@ pub fn hill_matrix(
             h[(c, s)] -= w;
         }
     }
-    h
+    Ok(h)
 }
 
 /// All eigenvalues of a real square matrix: Hessenberg QR on the active block only
@@ -250,11 +231,7 @@ pub fn eigenvalues(m: &DMatrix<f64>) -> Result<Vec<Complex64>> {
 fn schur_eigenvalues(m: &DMatrix<f64>) -> Result<Vec<Complex64>> {
     let n = m.nrows();
     let schur = nalgebra::linalg::Schur::try_new(m.clone(), f64::EPSILON, 100 * n.max(10))
-        .ok_or_else(|| {
-            Error::Other(format!(
-                "Schur decomposition of a {n}x{n} matrix did not converge"
-            ))
-        })?;
+        .ok_or(Error::SchurNotConverged { size: n })?;
     Ok(schur.complex_eigenvalues().iter().copied().collect())
 }
 
@@ -300,8 +277,8 @@ pub fn hill(
     aft: &Aft,
     slopes: &[f64],
 ) -> Result<Stability> {
-    let h = hill_matrix(params, omega, settings, aft, slopes);
-    let ns = n_states(params.system);
+    let h = hill_matrix(params, omega, settings, aft, slopes)?;
+    let (ns, a0, a1) = one_element_matrices(params, omega, "Hill's method")?;
     // One Hessenberg reduction for the spectrum and the candidates' eigenvectors (h is stored
     // by columns: its transpose's buffer is h row by row).
     let hess = Hessenberg::new(h.transpose().data.into(), h.nrows());
@@ -313,7 +290,6 @@ pub fn hill(
     let eigenvector = |l: Complex64| hess.eigenvector(l).map(DVector::from_vec);
     let (exps, counts) = select_physical(&eigenvector, &eig, omega, ns, settings.harmonics)?;
     // Liouville: Σ λ_j = (1/T)∫ tr A dτ = tr A0 + ḡ·tr A1, exactly, for the true exponents.
-    let (a0, a1) = state_matrices(params);
     let g_mean = slopes.iter().sum::<f64>() / slopes.len() as f64;
     let trace_mean: f64 = (0..ns)
         .map(|i| a0[i * ns + i] + g_mean * a1[i * ns + i])
@@ -342,11 +318,11 @@ pub fn hill(
         e.push(Complex64::new(re, im));
         return Ok(Stability::from_exponents(omega, &e, "hill+liouville"));
     }
-    Err(Error::Other(format!(
-        "Hill's method at Omega = {omega}: the spectrum is not resolved with {} harmonics (Liouville's identity fails by {:.3e})",
-        settings.harmonics,
-        (sum(&exps) - trace_mean).abs()
-    )))
+    Err(Error::HillUnresolved {
+        omega,
+        harmonics: settings.harmonics,
+        liouville_error: (sum(&exps) - trace_mean).abs(),
+    })
 }
 
 /// The share of the energy of g = ∂f/∂v (over the N samples) in harmonics above 2nh: Hill's
@@ -433,7 +409,7 @@ pub fn floquet(
     let spectrum = SlopeSpectrum::new(aft, slopes);
     let nh = settings.harmonics;
     if spectrum.tail(nh) > HILL_TAIL_LIMIT {
-        let steps = monodromy::auto_steps(params, omega, slopes);
+        let steps = monodromy::auto_steps(params, omega, slopes)?;
         return monodromy::monodromy(params, omega, settings, coeffs, steps);
     }
     // A smooth g (pure stick) needs far fewer harmonics than the solution: the smallest Hill
@@ -451,7 +427,7 @@ pub fn floquet(
     match hill(params, omega, settings, aft, slopes) {
         Ok(s) => Ok(s),
         Err(_) => {
-            let steps = monodromy::auto_steps(params, omega, slopes);
+            let steps = monodromy::auto_steps(params, omega, slopes)?;
             monodromy::monodromy(params, omega, settings, coeffs, steps)
         }
     }
@@ -494,10 +470,11 @@ pub fn select_physical(
         })
         .collect();
     if ranked.len() < ns {
-        return Err(Error::Other(format!(
-            "Hill's method at Omega = {omega}: only {} of {ns} physical exponents could be identified",
-            ranked.len()
-        )));
+        return Err(Error::HillExponentsMissing {
+            omega,
+            found: ranked.len(),
+            expected: ns,
+        });
     }
     ranked.sort_by(|a, b| {
         b.0.cmp(&a.0)
@@ -573,7 +550,7 @@ pub fn slopes_of(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::params::FrictionKind;
+    use crate::params::{FrictionKind, System};
 
     /// With constant coefficients (Duffing with γ = 0, the linear driveline with f = 2ζ1·v)
     /// Hill's spectrum is exactly {λ_j + i·kΩ}, λ_j the eigenvalues of A0 + g·A1, with all
@@ -599,12 +576,11 @@ mod tests {
         for p in cases {
             let settings = HbmSettings::new(6, 32).unwrap();
             let aft = Aft::new(32);
-            let ns = n_states(p.system);
             let g = match p.system {
                 System::Linear => 2.0 * p.zeta1,
                 _ => 0.0,
             };
-            let (a0, a1) = state_matrices(&p);
+            let (ns, a0, a1) = one_element_matrices(&p, 0.5, "the test").unwrap();
             let a: Vec<f64> = a0.iter().zip(&a1).map(|(x, y)| x + g * y).collect();
             let exact = eigenvalues(&DMatrix::from_row_slice(ns, ns, &a)).unwrap();
             for omega in [0.3, 0.77, 1.9] {

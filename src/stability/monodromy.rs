@@ -1,170 +1,21 @@
-//! The monodromy matrix: the variational equations Φ' = (A0 + g(τ)·A1)·Φ, Φ(0) = I, integrated
-//! over one period T = 2π/Ω along the orbit reconstructed from the HB coefficients; its
-//! eigenvalues are the Floquet multipliers. An independent check of Hill's method.
-//!
-//! Also the nonlinear state equations themselves (for the long time integrations that check a
-//! stability verdict), with a fixed-step classical Runge–Kutta (RK4) integrator: simple and
-//! accurate enough with many steps per period (error O(h⁴)); the project's adaptive DOPRI5
-//! lives in `integrate` when it lands.
+//! The monodromy matrix: the variational equations Φ' = (A0 + g(τ)·A1)·Φ, Φ(0) = I, of the
+//! linearised state equations of [`crate::model::state_space`], integrated by RK4 over one
+//! period T = 2π/Ω along the orbit reconstructed from the HB coefficients; its eigenvalues are
+//! the Floquet multipliers. An independent check of Hill's method.
 
-use super::{n_states, state_matrices, Stability};
+use super::{one_element_matrices, Stability};
 use crate::error::Result;
 use crate::hbm::aft::Aft;
 use crate::model::Operators;
-use crate::params::{HbmSettings, Params, System};
+use crate::params::{HbmSettings, Params};
 use nalgebra::DMatrix;
 use rustfft::num_complex::Complex64;
-
-/// The Fourier coefficients (layout of eq. 19) of each state component of a solution:
-/// (δ1', δ2, δ2') for the torsional-type systems, (x, x') for the one-mass systems.
-pub fn state_coeffs(
-    params: &Params,
-    omega: f64,
-    settings: &HbmSettings,
-    coeffs: &[f64],
-) -> Vec<Vec<f64>> {
-    let ops = Operators::new(params, omega, settings);
-    let dim = settings.n_coeffs();
-    let aft = Aft::new(settings.samples);
-    let mut ws = aft.scratch();
-    // c = Δ⁺ f(Δ·P·a), then δ2 = S·a + T·c.
-    let mut vc = vec![0.0; dim];
-    Operators::apply(&ops.p, coeffs, &mut vc);
-    let mut v = vec![0.0; settings.samples];
-    aft.synthesize(&vc, &mut v, &mut ws);
-    let f: Vec<f64> = v.iter().map(|&x| ops.law.force(x)).collect();
-    let mut c = vec![0.0; dim];
-    aft.analyze(&f, &mut c, &mut ws);
-    let mut d2 = vec![0.0; dim];
-    Operators::apply(&ops.s, coeffs, &mut d2);
-    Operators::apply_add(&ops.t, &c, &mut d2);
-    let derivative = |x: &[f64]| {
-        let mut y = vec![0.0; dim];
-        for n in 1..=settings.harmonics {
-            let w = n as f64 * omega;
-            y[2 * n - 1] = -w * x[2 * n];
-            y[2 * n] = w * x[2 * n - 1];
-        }
-        y
-    };
-    match params.system {
-        System::Torsional | System::Simplified | System::Linear => {
-            let d2p = derivative(&d2);
-            vec![coeffs.to_vec(), d2, d2p]
-        }
-        System::DenHartog | System::Duffing => vec![coeffs.to_vec(), derivative(coeffs)],
-    }
-}
-
-/// The value at θ = Ωτ of a real-layout Fourier series.
-pub fn eval_series(x: &[f64], theta: f64) -> f64 {
-    let nh = (x.len() - 1) / 2;
-    let mut s = x[0];
-    for n in 1..=nh {
-        let (sn, cn) = (n as f64 * theta).sin_cos();
-        s += x[2 * n - 1] * sn + x[2 * n] * cn;
-    }
-    s
-}
-
-/// The initial state z(0) of a solution.
-pub fn initial_state(
-    params: &Params,
-    omega: f64,
-    settings: &HbmSettings,
-    coeffs: &[f64],
-) -> Vec<f64> {
-    state_coeffs(params, omega, settings, coeffs)
-        .iter()
-        .map(|x| eval_series(x, 0.0))
-        .collect()
-}
-
-/// The nonlinear state equations z' = F(τ, z) of every system (eq. 4, 7, 5, 43-44, Duffing).
-pub fn rhs(params: &Params, omega: f64, tau: f64, z: &[f64], dz: &mut [f64]) {
-    let law = crate::model::Law::of(params);
-    let zeta = params.zeta;
-    let th = omega * tau;
-    match params.system {
-        System::Torsional | System::Linear | System::Simplified => {
-            let (u, d2, w) = (z[0], z[1], z[2]);
-            let f = law.force(u);
-            let load = params.tm + params.tp * th.sin();
-            let i1 = params.i1;
-            dz[0] = if params.system == System::Simplified {
-                // Eq. (7a): I1·δ1'' + f(δ1') = T_m + T_p sin Ωτ.
-                (load - f) / i1
-            } else {
-                // Eq. (4a): I1·δ1'' − 2ζI1·δ2' − I1·δ2 + (1 + I1)·f(δ1') = T_m + T_p sin Ωτ.
-                (load + 2.0 * zeta * i1 * w + i1 * d2 - (1.0 + i1) * f) / i1
-            };
-            dz[1] = w;
-            // Eq. (4b) / (7b): δ2'' + 2ζδ2' + δ2 = f(δ1').
-            dz[2] = f - 2.0 * zeta * w - d2;
-        }
-        System::DenHartog => {
-            // Eq. (44): δ'' + 2ζδ' + δ + f(δ') = T_p sin Ωτ.
-            dz[0] = z[1];
-            dz[1] = params.tp * th.sin() - z[0] - 2.0 * zeta * z[1] - law.force(z[1]);
-        }
-        System::Duffing => {
-            dz[0] = z[1];
-            dz[1] = params.force * th.cos() - z[0] - 2.0 * zeta * z[1] - law.force(z[0]);
-        }
-    }
-}
-
-/// Integrates the nonlinear state equations from z(τ0) over `periods` periods with `steps`
-/// RK4 steps per period. Returns the state at the end of every period (periods + 1 rows).
-pub fn integrate(
-    params: &Params,
-    omega: f64,
-    z0: &[f64],
-    periods: usize,
-    steps: usize,
-) -> Vec<Vec<f64>> {
-    let n = z0.len();
-    let h = std::f64::consts::TAU / omega / steps as f64;
-    let mut z = z0.to_vec();
-    let mut out = vec![z.clone()];
-    let (mut k1, mut k2, mut k3, mut k4, mut t) = (
-        vec![0.0; n],
-        vec![0.0; n],
-        vec![0.0; n],
-        vec![0.0; n],
-        vec![0.0; n],
-    );
-    for p in 0..periods {
-        for s in 0..steps {
-            let tau = (p * steps + s) as f64 * h;
-            rhs(params, omega, tau, &z, &mut k1);
-            for i in 0..n {
-                t[i] = z[i] + 0.5 * h * k1[i];
-            }
-            rhs(params, omega, tau + 0.5 * h, &t, &mut k2);
-            for i in 0..n {
-                t[i] = z[i] + 0.5 * h * k2[i];
-            }
-            rhs(params, omega, tau + 0.5 * h, &t, &mut k3);
-            for i in 0..n {
-                t[i] = z[i] + h * k3[i];
-            }
-            rhs(params, omega, tau + h, &t, &mut k4);
-            for i in 0..n {
-                z[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-            }
-        }
-        out.push(z.clone());
-    }
-    out
-}
 
 /// RK4 steps for a monodromy integration: 4 steps per unit of T·max‖A(τ)‖ (h·rate ≤ 1/4,
 /// well inside RK4's stability limit of 2.8; the multipliers then agree with 4× as many steps
 /// to ~1e-9 on the paper's case), a multiple of 256 between 2048 and 2^18.
-pub fn auto_steps(params: &Params, omega: f64, slopes: &[f64]) -> usize {
-    let ns = n_states(params.system);
-    let (a0, a1) = state_matrices(params);
+pub fn auto_steps(params: &Params, omega: f64, slopes: &[f64]) -> Result<usize> {
+    let (ns, a0, a1) = one_element_matrices(params, omega, "the monodromy matrix")?;
     let g_max = slopes.iter().fold(0.0f64, |m, g| m.max(g.abs()));
     let rate = (0..ns)
         .map(|i| {
@@ -175,7 +26,7 @@ pub fn auto_steps(params: &Params, omega: f64, slopes: &[f64]) -> usize {
         .fold(0.0f64, f64::max)
         .max(omega);
     let period = std::f64::consts::TAU / omega;
-    ((period * rate * 4.0 / 256.0).ceil() as usize * 256).clamp(1 << 11, 1 << 18)
+    Ok(((period * rate * 4.0 / 256.0).ceil() as usize * 256).clamp(1 << 11, 1 << 18))
 }
 
 /// The monodromy matrix Φ(T) (n×n) of a solution, by RK4 with `steps` steps over the period.
@@ -186,8 +37,8 @@ pub fn monodromy_matrix(
     settings: &HbmSettings,
     coeffs: &[f64],
     steps: usize,
-) -> DMatrix<f64> {
-    let ns = n_states(params.system);
+) -> Result<DMatrix<f64>> {
+    let (ns, a0, a1) = one_element_matrices(params, omega, "the monodromy matrix")?;
     let law = crate::model::Law::of(params);
     let ops = Operators::new(params, omega, settings);
     // v = P·a, the nonlinearity's argument, at τ_k = k·h/2.
@@ -199,14 +50,13 @@ pub fn monodromy_matrix(
     // ∂f/∂v at every half-step by the residue's vector loop: 2·steps samples, 4096 and more.
     let (mut f, mut g) = (vec![0.0; v.len()], vec![0.0; v.len()]);
     law.eval_slice(&v, &mut f, &mut g);
-    let (a0, a1) = state_matrices(params);
     let h = std::f64::consts::TAU / omega / steps as f64;
     let phi = match ns {
         2 => rk4_monodromy_fastest::<2>(&a0, &a1, &g, h, steps),
         3 => rk4_monodromy_fastest::<3>(&a0, &a1, &g, h, steps),
         _ => unreachable!("every system has 2 or 3 states"),
     };
-    DMatrix::from_row_slice(ns, ns, &phi)
+    Ok(DMatrix::from_row_slice(ns, ns, &phi))
 }
 
 /// RK4 on Φ' = (A0 + g(τ)·A1)·Φ, Φ(0) = I, with g at the 2·steps half-steps; the state count
@@ -412,7 +262,7 @@ pub fn monodromy(
     coeffs: &[f64],
     steps: usize,
 ) -> Result<Stability> {
-    let phi = monodromy_matrix(params, omega, settings, coeffs, steps);
+    let phi = monodromy_matrix(params, omega, settings, coeffs, steps)?;
     let mus: Vec<Complex64> = super::eigenvalues(&phi)?;
     Ok(Stability::from_multipliers(omega, &mus, "monodromy"))
 }
@@ -420,6 +270,7 @@ pub fn monodromy(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::params::System;
 
     /// The AVX2 + FMA form gives the plain form's Φ(T) to rounding, for the 3-state driveline
     /// and the 2-state oscillators, with a slope pattern like a stick-slip orbit's (g from 0
@@ -433,8 +284,8 @@ mod tests {
                 system,
                 ..Params::default()
             };
-            let (a0, a1) = state_matrices(&params);
             let omega = 0.5;
+            let (ns, a0, a1) = one_element_matrices(&params, omega, "the test").unwrap();
             let steps = 2816 + 3;
             let g: Vec<f64> = (0..2 * steps)
                 .map(|k| {
@@ -443,7 +294,7 @@ mod tests {
                 })
                 .collect();
             let h = std::f64::consts::TAU / omega / steps as f64;
-            let (plain, fast) = match n_states(system) {
+            let (plain, fast) = match ns {
                 2 => (
                     rk4_monodromy::<2>(&a0, &a1, &g, h, steps),
                     rk4_monodromy_fastest::<2>(&a0, &a1, &g, h, steps),
