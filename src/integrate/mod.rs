@@ -1,6 +1,7 @@
 //! Time-domain validation of the harmonic balance: direct integration of the equations of motion.
 //!
-//! Two integrations, both checked against closed forms in `tests/time_domain.rs`:
+//! Two integrations of the state equations of [`crate::model::state_space`], both checked
+//! against closed forms in `tests/time_domain.rs`:
 //!
 //! * **The smoothed law** (tanh of eq. 31, the decaying law of eq. 40, the viscous coupling of
 //!   eq. 5, Duffing's cubic) by a Dormand–Prince RK5(4) with adaptive steps and dense output
