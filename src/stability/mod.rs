@@ -161,14 +161,14 @@ pub fn one_element_matrices(
     omega: f64,
     method: &'static str,
 ) -> Result<(usize, Vec<f64>, Vec<f64>)> {
-    let mut lin = StateSpace::new(params, omega).linearisation();
-    if lin.couplings.len() != 1 {
-        return Err(Error::FrictionElements {
+    let lin = StateSpace::new(params, omega).linearisation();
+    let a1 = lin
+        .single_coupling()
+        .ok_or(Error::FrictionElements {
             method,
             found: lin.couplings.len(),
-        });
-    }
-    let a1 = lin.couplings.pop().expect("one coupling");
+        })?
+        .to_vec();
     Ok((lin.dim, lin.a0, a1))
 }
 
