@@ -27,6 +27,7 @@ pub struct Solution {
     pub residual: f64,
     /// ‖Δa‖ of the last accepted step.
     pub step: f64,
+    /// Why the iteration stopped: converged (eq. 30) or which failure.
     pub reason: StopReason,
     /// ‖R‖ that a single-precision (device) evaluator reported before the f64 polish; `None`
     /// where the solve ran in f64 throughout.
@@ -35,6 +36,7 @@ pub struct Solution {
 }
 
 impl Solution {
+    /// True where both criteria of eq. (30) held when the iteration stopped.
     pub fn converged(&self) -> bool {
         self.reason == StopReason::Converged
     }
@@ -109,6 +111,7 @@ pub struct AssemblyScratch {
 }
 
 impl AssemblyScratch {
+    /// Buffers for nh harmonics and the N samples of `aft`.
     pub fn new(aft: &Aft, nh: usize) -> Self {
         let dim = 2 * nh + 1;
         AssemblyScratch {
@@ -363,6 +366,7 @@ fn process(
 /// Batched Newton with reusable buffers: after the first solve of a given size, solving
 /// allocates only the returned [`Solution`]s.
 pub struct Newton {
+    /// nh, N, the tolerance ε of eq. (30) and the iteration limit.
     pub settings: HbmSettings,
     /// How Jacobians are formed ([`JacobianForm::Fast`] unless set).
     pub jacobian: JacobianForm,
@@ -387,6 +391,7 @@ pub struct Newton {
 }
 
 impl Newton {
+    /// A Newton for `settings` with the fast Jacobian, factorisation reuse and the rayon pool.
     pub fn new(settings: HbmSettings) -> Newton {
         let aft = Aft::new(settings.samples);
         let scratch = AssemblyScratch::new(&aft, settings.harmonics);

@@ -23,6 +23,7 @@ pub enum System {
 }
 
 impl System {
+    /// Every system, in the order the CLI lists them.
     pub const ALL: [System; 5] = [
         System::Torsional,
         System::Simplified,
@@ -31,6 +32,7 @@ impl System {
         System::Duffing,
     ];
 
+    /// The kebab-case name used by the CLI flag `--system`, case files and reports.
     pub fn as_str(self) -> &'static str {
         match self {
             System::Torsional => "torsional",
@@ -41,6 +43,7 @@ impl System {
         }
     }
 
+    /// The system named `s` (see [`System::as_str`]); errs with the allowed names otherwise.
     pub fn parse(s: &str) -> Result<Self, InvalidInput> {
         System::ALL
             .into_iter()
@@ -74,6 +77,7 @@ pub enum FrictionKind {
 }
 
 impl FrictionKind {
+    /// The name used by the CLI flag `--friction`, case files and reports.
     pub fn as_str(self) -> &'static str {
         match self {
             FrictionKind::Tanh => "tanh",
@@ -81,6 +85,7 @@ impl FrictionKind {
         }
     }
 
+    /// The law named `s` (`tanh` or `decaying`); errs with the allowed names otherwise.
     pub fn parse(s: &str) -> Result<Self, InvalidInput> {
         match s {
             "tanh" => Ok(FrictionKind::Tanh),
@@ -94,7 +99,9 @@ impl FrictionKind {
 /// validating setters (or [`Params::validate`]) to change them.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Params {
+    /// The equations of motion the parameters belong to.
     pub system: System,
+    /// The friction law f(δ1') of the friction systems; ignored by linear and Duffing.
     pub friction: FrictionKind,
     /// I1 = Ī1/Ī2, eq. (2b). Torsional, simplified, linear.
     pub i1: f64,
@@ -183,30 +190,37 @@ impl Params {
         Ok(())
     }
 
+    /// Sets I1 (eq. 2b); errs unless it is finite and > 0.
     pub fn set_i1(&mut self, v: f64) -> Result<&mut Self, InvalidInput> {
         self.i1 = positive("i1", v)?;
         Ok(self)
     }
+    /// Sets ζ (eq. 2d); errs unless it is finite and ≥ 0.
     pub fn set_zeta(&mut self, v: f64) -> Result<&mut Self, InvalidInput> {
         self.zeta = non_negative("zeta", v)?;
         Ok(self)
     }
+    /// Sets ζ1 (eq. 5); errs unless it is finite and > 0.
     pub fn set_zeta1(&mut self, v: f64) -> Result<&mut Self, InvalidInput> {
         self.zeta1 = positive("zeta1", v)?;
         Ok(self)
     }
+    /// Sets T_m (eq. 2e); errs unless it is finite.
     pub fn set_tm(&mut self, v: f64) -> Result<&mut Self, InvalidInput> {
         self.tm = finite("tm", v)?;
         Ok(self)
     }
+    /// Sets T_p (eq. 2f); errs unless it is finite and ≥ 0.
     pub fn set_tp(&mut self, v: f64) -> Result<&mut Self, InvalidInput> {
         self.tp = non_negative("tp", v)?;
         Ok(self)
     }
+    /// Sets σ (eq. 31, 40); errs unless it is finite and > 0.
     pub fn set_sigma(&mut self, v: f64) -> Result<&mut Self, InvalidInput> {
         self.sigma = positive("sigma", v)?;
         Ok(self)
     }
+    /// Sets μk (eq. 38-40); errs unless it lies in (0, 1].
     pub fn set_mu_k(&mut self, v: f64) -> Result<&mut Self, InvalidInput> {
         finite("mu-k", v)?;
         if !(v > 0.0 && v <= 1.0) {
@@ -215,6 +229,7 @@ impl Params {
         self.mu_k = v;
         Ok(self)
     }
+    /// Sets α (eq. 38-40); errs unless it is finite and ≥ 0.
     pub fn set_alpha(&mut self, v: f64) -> Result<&mut Self, InvalidInput> {
         self.alpha = non_negative("alpha", v)?;
         Ok(self)
@@ -280,6 +295,7 @@ pub struct HbmSettings {
 }
 
 impl Default for HbmSettings {
+    /// The paper's 12 harmonics with N = 256 samples, ε = 1e-10 and 60 Newton iterations.
     fn default() -> Self {
         HbmSettings {
             harmonics: 12,
@@ -291,6 +307,8 @@ impl Default for HbmSettings {
 }
 
 impl HbmSettings {
+    /// nh harmonics and N samples with the default tolerance and iteration limit; errs as
+    /// [`HbmSettings::validate`] does.
     pub fn new(harmonics: usize, samples: usize) -> Result<Self, InvalidInput> {
         let s = HbmSettings {
             harmonics,
@@ -301,6 +319,8 @@ impl HbmSettings {
         Ok(s)
     }
 
+    /// Checks that 1 ≤ nh ≤ 512, N is a power of two larger than 4·nh, ε is finite and > 0 and
+    /// at least one iteration is allowed; errs with the first field that is not.
     pub fn validate(&self) -> Result<(), InvalidInput> {
         if self.harmonics == 0 {
             return Err(InvalidInput::new("harmonics", 0, "an integer >= 1"));
@@ -341,19 +361,24 @@ impl HbmSettings {
 /// An Ω grid START:STOP:STEP with START < STOP and STEP > 0 (direction is a separate choice).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct OmegaRange {
+    /// The lowest Ω of the grid, > 0.
     pub start: f64,
+    /// The highest Ω of the grid, > `start`.
     pub stop: f64,
+    /// The spacing ΔΩ between grid points, > 0.
     pub step: f64,
 }
 
 impl OmegaRange {
+    /// The grid `start:stop:step`; errs as [`OmegaRange::validate`] does (field `omega`).
     pub fn new(start: f64, stop: f64, step: f64) -> Result<Self, InvalidInput> {
         let r = OmegaRange { start, stop, step };
         r.validate("omega")?;
         Ok(r)
     }
 
-    /// Parses `START:STOP:STEP`.
+    /// Parses `START:STOP:STEP`; errs, naming `field`, when it is not three numbers or the
+    /// range is not valid.
     pub fn parse(field: &str, s: &str) -> Result<Self, InvalidInput> {
         let parts: Vec<&str> = s.split(':').collect();
         let bad = || {
@@ -379,6 +404,7 @@ impl OmegaRange {
         Ok(r)
     }
 
+    /// Checks 0 < START < STOP, STEP > 0, all finite, and at most 10⁷ points; errs naming `field`.
     pub fn validate(&self, field: &str) -> Result<(), InvalidInput> {
         let text = format!("{}:{}:{}", self.start, self.stop, self.step);
         if !(self.start.is_finite() && self.stop.is_finite() && self.step.is_finite()) {

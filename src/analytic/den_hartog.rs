@@ -13,6 +13,7 @@ use std::f64::consts::PI;
 /// Den Hartog's solution at one Ω.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct NonStop {
+    /// Ω, the excitation frequency the solution is for.
     pub omega: f64,
     /// x0, the amplitude (dimensionless, δ of eq. 42c).
     pub amplitude: f64,
@@ -24,7 +25,9 @@ pub struct NonStop {
 #[derive(Debug, Clone, PartialEq, Serialize, thiserror::Error)]
 #[error("Den Hartog's non-stop solution does not hold at Omega = {omega}: {reason}")]
 pub struct HasStops {
+    /// Ω, where the solution was asked for.
     pub omega: f64,
+    /// Which of the three conditions fails there, with the numbers.
     pub reason: String,
 }
 
@@ -35,7 +38,8 @@ pub fn v_u(omega: f64) -> (f64, f64) {
     (v, u)
 }
 
-/// The non-stop solution at Ω for excitation amplitude T_p (friction T_sf = 1, ζ = 0).
+/// The non-stop solution at Ω for excitation amplitude T_p (friction T_sf = 1, ζ = 0); errs
+/// with [`HasStops`] at Ω = 1, where U is infinite, or where the motion would stop.
 pub fn non_stop(tp: f64, omega: f64) -> Result<NonStop, HasStops> {
     let stops = |reason: String| HasStops { omega, reason };
     if (omega - 1.0).abs() < 1e-9 {

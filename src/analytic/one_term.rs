@@ -13,9 +13,11 @@ pub struct OneTerm {
     pub amplitude: f64,
     /// φ, eq. (17c).
     pub phase: f64,
-    /// τ1, τ2 of eq. (9b), (10b): δ1' crosses zero upwards at τ1 and downwards at τ2.
+    /// τ1 of eq. (9b): δ1' crosses zero upwards and T_f switches to +1.
     pub tau1: f64,
+    /// τ2 of eq. (10b): δ1' crosses zero downwards and T_f switches to −1.
     pub tau2: f64,
+    /// Ω, the excitation frequency the solution is for.
     pub omega: f64,
 }
 

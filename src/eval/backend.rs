@@ -21,6 +21,7 @@ pub enum BackendKind {
 }
 
 impl BackendKind {
+    /// The name used by `--backend` and the case files: `auto`, `cpu` or `gpu`.
     pub fn as_str(self) -> &'static str {
         match self {
             BackendKind::Auto => "auto",
@@ -29,6 +30,7 @@ impl BackendKind {
         }
     }
 
+    /// The kind named `s` (see [`BackendKind::as_str`]); errs with the allowed names otherwise.
     pub fn parse(s: &str) -> std::result::Result<Self, InvalidInput> {
         match s {
             "auto" => Ok(BackendKind::Auto),
@@ -115,6 +117,7 @@ pub struct Fallback {
 }
 
 impl Fallback {
+    /// Runs `primary` until it fails, then `cpu` for that batch and every later one.
     pub fn new(primary: Box<dyn Evaluator>, cpu: CpuEvaluator) -> Fallback {
         Fallback {
             primary_info: primary.info(),

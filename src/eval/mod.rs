@@ -20,12 +20,15 @@ use serde::{Deserialize, Serialize};
 pub struct Point {
     /// Ω, eq. (2i).
     pub omega: f64,
+    /// The dimensionless parameters at this point (an atlas varies them between points).
     pub params: Params,
 }
 
 /// A batch of independent points, all with the same harmonic-balance settings.
 pub struct Batch<'a> {
+    /// nh, N and the Newton settings shared by every point.
     pub settings: &'a HbmSettings,
+    /// The points, in the order of the rows of `coeffs` and of the results.
     pub points: &'a [Point],
     /// The operators of each point, built once per Newton solve on the host. A device backend
     /// may rebuild them from `points` instead.
@@ -35,15 +38,17 @@ pub struct Batch<'a> {
 }
 
 impl Batch<'_> {
+    /// The number of points.
     pub fn len(&self) -> usize {
         self.points.len()
     }
+    /// True when the batch holds no point.
     pub fn is_empty(&self) -> bool {
         self.points.is_empty()
     }
 
     /// That there is one row of 2nh + 1 coefficients and one operator set per point: what
-    /// every evaluator checks before any work.
+    /// every evaluator checks before any work. Errs with [`crate::error::Error::WrongLength`].
     pub fn check_lengths(&self) -> crate::error::Result<()> {
         let dim = self.settings.n_coeffs();
         if self.coeffs.len() != self.len() * dim {
@@ -74,6 +79,7 @@ pub struct Evaluation {
 }
 
 impl Evaluation {
+    /// Sizes both buffers for `points` rows of 2nh + 1 residues and N slopes.
     pub fn resize(&mut self, points: usize, settings: &HbmSettings) {
         self.residues.resize(points * settings.n_coeffs(), 0.0);
         self.slopes.resize(points * settings.samples, 0.0);
@@ -97,6 +103,7 @@ pub struct BackendInfo {
 
 /// Evaluates residues and friction-Jacobian diagonals for batches of points.
 pub trait Evaluator: Send {
+    /// What runs the batches (kind, adapter or CPU, API, driver, precision), for the reports.
     fn info(&self) -> BackendInfo;
     /// Fills `out` (resized here) for every point of `batch`.
     fn evaluate(&mut self, batch: &Batch, out: &mut Evaluation) -> Result<()>;

@@ -19,6 +19,7 @@ use std::sync::Arc;
 /// eighth of a Newton iteration).
 #[derive(Clone)]
 pub struct Aft {
+    /// N, the samples per period.
     pub samples: usize,
     forward: Arc<dyn Fft<f64>>,
     inverse: Arc<dyn Fft<f64>>,
@@ -78,6 +79,7 @@ impl Aft {
         }
     }
 
+    /// Fresh buffers for this N's transforms, one set per thread.
     pub fn scratch(&self) -> AftScratch {
         let m = self.samples / 2;
         let len = self

@@ -54,7 +54,9 @@ const D7: f64 = 69997945.0 / 29380423.0;
 
 /// A right-hand side y' = F(t, y).
 pub trait Rhs {
+    /// n, the length of the state y.
     fn dim(&self) -> usize;
+    /// Writes F(t, y) into `dy` (length n).
     fn eval(&self, t: f64, y: &[f64], dy: &mut [f64]);
 }
 
@@ -70,15 +72,20 @@ impl<F: Fn(f64, &[f64], &mut [f64])> Rhs for (usize, F) {
 /// Tolerances of the error norm.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Tolerances {
+    /// rtol, the relative tolerance of Hairer (4.11), per component.
     pub rtol: f64,
+    /// atol, the absolute tolerance of Hairer (4.11), per component.
     pub atol: f64,
 }
 
 /// Work counters, for the reports and the stiffness measurements.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
 pub struct Stats {
+    /// Steps accepted by the error test.
     pub accepted: usize,
+    /// Steps rejected (error too large, or a non-finite trial) and retried smaller.
     pub rejected: usize,
+    /// Evaluations of F, HINIT's included.
     pub rhs_evaluations: usize,
 }
 
@@ -93,7 +100,9 @@ impl std::ops::AddAssign for Stats {
 /// The continuous extension of the last accepted step on [t0, t0 + h].
 #[derive(Debug, Clone)]
 pub struct Dense {
+    /// The start of the step.
     pub t0: f64,
+    /// The step length: the extension holds on [t0, t0 + h].
     pub h: f64,
     r: [Vec<f64>; 5],
 }
@@ -118,6 +127,7 @@ impl Dense {
             + th * (self.r[1][i] + th1 * (self.r[2][i] + th * (self.r[3][i] + th1 * self.r[4][i])))
     }
 
+    /// t0 + h, the end of the step.
     pub fn t1(&self) -> f64 {
         self.t0 + self.h
     }
@@ -126,22 +136,36 @@ impl Dense {
 /// Why a step could not be taken.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum StepError {
+    /// The step h fell below 1e-14·max(|t|, 1) at time t (a stiff or singular right-hand side).
     #[error("step size underflow at t = {t} (h = {h:e})")]
-    StepTooSmall { t: f64, h: f64 },
+    StepTooSmall {
+        /// Where the stepper stood.
+        t: f64,
+        /// The step it would have tried.
+        h: f64,
+    },
+    /// F or the trial state stayed NaN or infinite down to the smallest step, from time t.
     #[error("non-finite state at t = {t}")]
-    NonFinite { t: f64 },
+    NonFinite {
+        /// Where the stepper stood.
+        t: f64,
+    },
 }
 
 /// The stepper: one state, advanced one accepted step at a time.
 pub struct Dopri5 {
+    /// The current time, the end of the last accepted step.
     pub t: f64,
+    /// The state y(t).
     pub y: Vec<f64>,
+    /// The tolerances of the error norm.
     pub tol: Tolerances,
     /// The step to try next.
     pub h: f64,
     /// The largest step allowed (a fraction of the excitation period keeps the dense output
     /// resolving the forcing even where the error estimate would allow more).
     pub h_max: f64,
+    /// The work so far.
     pub stats: Stats,
     k: [Vec<f64>; 7],
     y1: Vec<f64>,
@@ -149,6 +173,7 @@ pub struct Dopri5 {
     fac_old: f64,
     last_rejected: bool,
     fsal_valid: bool,
+    /// The continuous extension of the last accepted step (of length 0 before the first).
     pub dense: Dense,
 }
 
@@ -260,6 +285,7 @@ impl Dopri5 {
     }
 
     /// Takes one accepted step of at most `h_limit` (the next stop); returns its dense output.
+    /// Errs when the step underflows or the state stays non-finite down to the smallest step.
     pub fn step(&mut self, rhs: &dyn Rhs, h_limit: f64) -> Result<&Dense, StepError> {
         const BETA: f64 = 0.04;
         const EXPO1: f64 = 0.2 - BETA * 0.75;

@@ -21,6 +21,8 @@ pub struct CpuEvaluator {
 }
 
 impl CpuEvaluator {
+    /// An evaluator for N = `samples` and nh = `harmonics`, parallel over the points of a batch
+    /// (a batch with other settings re-plans it).
     pub fn new(samples: usize, harmonics: usize) -> CpuEvaluator {
         let aft = Aft::new(samples);
         let scratch = ResidueScratch::new(&aft, harmonics);

@@ -5,15 +5,22 @@ use crate::model::Operators;
 
 /// Per-thread buffers of [`residue`].
 pub struct ResidueScratch {
+    /// nh, the harmonics the buffers are sized for.
     pub harmonics: usize,
+    /// P·a, the 2nh + 1 coefficients of the nonlinearity's argument v (δ1', δ' or Duffing's x).
     pub v_coeffs: Vec<f64>,
+    /// v(τ_k) = Δ·P·a at the N samples, eq. (22a).
     pub v: Vec<f64>,
+    /// f(v(τ_k)) at the N samples (eq. 31 or 40 for friction).
     pub f: Vec<f64>,
+    /// c = Δ⁺ f, the 2nh + 1 coefficients of f.
     pub c: Vec<f64>,
+    /// The transforms' own buffers.
     pub aft: AftScratch,
 }
 
 impl ResidueScratch {
+    /// Buffers for nh = `harmonics` and the N samples of `aft`.
     pub fn new(aft: &Aft, harmonics: usize) -> Self {
         let dim = 2 * harmonics + 1;
         ResidueScratch {

@@ -16,22 +16,32 @@ use std::time::Instant;
 /// One batch size. Times are medians over repeats, in milliseconds per batch.
 #[derive(Debug, Clone, Serialize)]
 pub struct Row {
+    /// Points per batch.
     pub batch: usize,
+    /// nh of the workload.
     pub harmonics: usize,
+    /// N of the workload.
     pub samples: usize,
+    /// How many timed runs the CPU evaluation's median is over.
     pub repeats: usize,
     /// The CPU twin (f64, rayon over all host threads), one evaluation of the batch.
     pub cpu_eval_ms: f64,
+    /// Points per second of the CPU twin, from `cpu_eval_ms`.
     pub cpu_points_per_s: f64,
     /// The WGSL kernel, one evaluation end to end (pack, upload, kernel, readback, unpack).
     pub gpu_eval_ms: Option<f64>,
+    /// Points per second of the WGSL kernel, from `gpu_eval_ms`.
     pub gpu_points_per_s: Option<f64>,
     /// The same batch with waits between phases (profiling on): host packing f64 → f32,
-    /// upload, kernel, readback (copy + map), unpacking f32 → f64.
+    /// upload, kernel, readback (copy + map), unpacking f32 → f64. This is the packing.
     pub gpu_pack_ms: Option<f64>,
+    /// The upload of the packed buffers.
     pub gpu_upload_ms: Option<f64>,
+    /// The kernel.
     pub gpu_compute_ms: Option<f64>,
+    /// The readback (copy + map).
     pub gpu_readback_ms: Option<f64>,
+    /// The unpacking f32 → f64.
     pub gpu_unpack_ms: Option<f64>,
     /// The host's part of a Newton iteration on the batch: friction Jacobian from the slopes
     /// (FFT + fast form), assembly of J and its LU solve, on all host threads.
@@ -43,6 +53,7 @@ pub struct Row {
     /// The same, double-buffered in two halves: the device evaluates half 2 while the host
     /// assembles and solves half 1 ([`GpuEvaluator::evaluate_overlapped`]).
     pub gpu_round_overlapped_ms: Option<f64>,
+    /// The adapter that ran the GPU fields: name, graphics API and driver.
     pub adapter: Option<String>,
 }
 
@@ -66,7 +77,8 @@ fn time_ms(budget_s: f64, mut f: impl FnMut() -> Result<()>) -> Result<(f64, usi
 }
 
 /// A realistic batch: converged solutions of the paper's case at 64 frequencies across
-/// 0.12..1.0 (with σ and T_m varied), perturbed, tiled to `n` points.
+/// 0.12..1.0 (with σ and T_m varied), perturbed, tiled to `n` points: the points, their
+/// operators and the `n` rows of coefficients. Errs when the CPU solve of the base fails.
 pub fn workload(
     n: usize,
     settings: &HbmSettings,

@@ -20,8 +20,11 @@ pub struct Dims {
     pub ops_stride: u32,
     /// Workgroups per row of the 2-D dispatch (x extent, at most 65535).
     pub row: u32,
+    /// Padding of the uniform to 32 bytes, a multiple of 16 as WGSL uniforms need.
     pub pad0: u32,
+    /// Padding, as `pad0`.
     pub pad1: u32,
+    /// Padding, as `pad0`.
     pub pad2: u32,
 }
 
@@ -30,18 +33,27 @@ pub struct Dims {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
 pub struct LawParams {
+    /// Which law: one of the `LAW_*` constants.
     pub kind: u32,
+    /// σ (tanh, decaying), ζ1 (viscous) or γ (cubic).
     pub p0: f32,
+    /// μk (decaying); 0 otherwise.
     pub p1: f32,
+    /// α (decaying); 0 otherwise.
     pub p2: f32,
 }
 
+/// `kind` of f = tanh(σv), eq. (31).
 pub const LAW_TANH: u32 = 0;
+/// `kind` of the decaying law, eq. (40).
 pub const LAW_DECAYING: u32 = 1;
+/// `kind` of the viscous coupling 2ζ1·v, eq. (5).
 pub const LAW_VISCOUS: u32 = 2;
+/// `kind` of Duffing's γx³.
 pub const LAW_CUBIC: u32 = 3;
 
 impl LawParams {
+    /// The law's kind and numbers, rounded to f32 for the device.
     pub fn of(law: &Law) -> LawParams {
         let (kind, p0, p1, p2) = match *law {
             Law::Tanh { sigma } => (LAW_TANH, sigma, 0.0, 0.0),
