@@ -39,14 +39,18 @@ pub const DEFAULT_GROUP_CELLS: usize = 65_536;
 pub struct Vary {
     /// The flag name (`tm`, `tp`, `i1`, `zeta`, `zeta1`, `mu-k`, `alpha`, `sigma`).
     pub name: String,
+    /// The first (lowest) value.
     pub start: f64,
+    /// The last value, ≥ `start`.
     pub stop: f64,
+    /// The spacing of the values, > 0.
     pub step: f64,
 }
 
 impl Vary {
     /// Parses `NAME=START:STOP:STEP` and checks every value against `base` (the problem the
-    /// atlas varies): a name that does not act on `base`'s system is refused too.
+    /// atlas varies): a name that does not act on `base`'s system is refused too. Errs with
+    /// the field `vary` and what is allowed.
     pub fn parse(spec: &str, base: &Params) -> Result<Vary, InvalidInput> {
         let allowed_names = format!(
             "NAME=START:STOP:STEP with NAME one of {}",
@@ -171,11 +175,15 @@ fn irrelevant(name: &str, base: &Params) -> Option<String> {
 pub struct AtlasConfig {
     /// The base problem; `vary.name` is overwritten per lane.
     pub params: Params,
+    /// nh, N and Newton's tolerance and iteration limit, the same for every cell.
     pub settings: HbmSettings,
+    /// The Ω grid of every lane.
     pub omega: OmegaRange,
     /// auto, up or down (one solution per cell).
     pub direction: Direction,
+    /// The varied parameter and its values, one lane each.
     pub vary: Vary,
+    /// The folder that [`crate::results::atlas_files`] writes (and resumes) the atlas in.
     pub out_dir: PathBuf,
     /// Continue a partial atlas in `out_dir` made with the same settings.
     pub resume: bool,
@@ -184,7 +192,8 @@ pub struct AtlasConfig {
 }
 
 impl AtlasConfig {
-    /// Checks everything before any work or output.
+    /// Checks everything before any work or output: the parameters, settings, Ω grid and
+    /// `vary`, a direction other than `both`, and at least one lane per group.
     pub fn validate(&self) -> Result<(), InvalidInput> {
         self.params.validate()?;
         self.settings.validate()?;
@@ -203,7 +212,8 @@ impl AtlasConfig {
         Ok(())
     }
 
-    /// Lanes per group.
+    /// Lanes per group: `group_lanes`, or as many as keep a group within
+    /// [`DEFAULT_GROUP_CELLS`] cells (at least one), at most all lanes.
     pub fn lanes_per_group(&self) -> usize {
         let lanes = self.vary.values().len();
         let n_omega = self.omega.points().len();
@@ -250,10 +260,13 @@ impl AtlasConfig {
 /// Progress reported to the caller after every Ω step and every written group.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AtlasProgress {
+    /// Cells solved so far, resumed lanes included.
     pub cells_done: usize,
+    /// Cells of the whole atlas: lanes × Ω points.
     pub cells_total: usize,
     /// Lanes durably written (all rows of their group flushed and synced).
     pub lanes_written: usize,
+    /// Lanes of the whole atlas.
     pub lanes_total: usize,
     /// True right after a group was written: breaking here loses nothing.
     pub group_written: bool,
@@ -262,16 +275,22 @@ pub struct AtlasProgress {
 /// Counts of a finished atlas.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct AtlasCounts {
+    /// Cells of the atlas: lanes × Ω points.
     pub cells: usize,
+    /// Cells whose Newton solve converged, resumed lanes included.
     pub converged: usize,
+    /// Cells kept with converged = false.
     pub failed: usize,
+    /// Values of the varied parameter.
     pub lanes: usize,
+    /// Groups the lanes were solved in.
     pub lane_groups: usize,
     /// Lanes taken from a previous, interrupted run (`resume`).
     pub lanes_resumed: usize,
     /// Newton batches (one per Ω step per group; on the CPU backend per share of a group, one
-    /// share per thread), and their mean size.
+    /// share per thread).
     pub batches: usize,
+    /// Points per batch, on average.
     pub mean_batch: f64,
     /// Steps that needed a subdivided Ω step.
     pub subdivided: usize,
@@ -295,6 +314,7 @@ pub struct AtlasTimings {
     pub columns_s: f64,
     /// Formatting and writing.
     pub write_s: f64,
+    /// The whole run.
     pub total_s: f64,
 }
 
@@ -303,11 +323,16 @@ pub struct AtlasTimings {
 pub enum AtlasOutcome {
     /// Every file is complete.
     Finished {
+        /// Cells, lanes, batches and Newton work.
         counts: AtlasCounts,
+        /// Wall time of each part.
         timings: AtlasTimings,
     },
     /// The caller stopped the run; `lanes_written` lanes are on disk for `resume`.
-    Interrupted { lanes_written: usize },
+    Interrupted {
+        /// Lanes whose groups the sink has durably written.
+        lanes_written: usize,
+    },
 }
 
 /// One lane: a parameter value and its continuation in Ω.

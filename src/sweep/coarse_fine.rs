@@ -67,7 +67,9 @@ impl CoarseFineConfig {
 /// A closed Ω interval where two or more solutions were found.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Multiplicity {
+    /// Ω of the interval's first fine point with an alternate.
     pub omega_start: f64,
+    /// Ω of its last one.
     pub omega_stop: f64,
     /// Fine grid points in the interval with an alternate solution.
     pub points: usize,
@@ -76,17 +78,24 @@ pub struct Multiplicity {
 /// Wall times of the stages, in seconds.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct CoarseFineTimings {
+    /// The coarse continuation (stage 1).
     pub coarse_s: f64,
+    /// The fine batch and the batch of the replay's predictors (stages 2 and 3a).
     pub batch_s: f64,
+    /// The replay's walk over the fine grid (stage 3b).
     pub replay_s: f64,
+    /// The probe sweeps (0 without probes).
     pub probes_s: f64,
+    /// The whole sweep, multiplicities included.
     pub total_s: f64,
 }
 
 /// Counts that say how much of the work went through batches.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct CoarseFineCounts {
+    /// Points of the fine grid.
     pub fine_points: usize,
+    /// Points of the coarse grid (every k-th fine point and the last).
     pub coarse_points: usize,
     /// Points whose interpolated guess converged in the first batch.
     pub batch_converged: usize,
@@ -96,8 +105,9 @@ pub struct CoarseFineCounts {
     pub replay_sequential: usize,
     /// Fine points with an alternate solution.
     pub alternates: usize,
-    /// Newton iterations summed over the first batch, and over the replay's batch.
+    /// Newton iterations summed over the first batch.
     pub batch_iterations: usize,
+    /// Newton iterations summed over the replay's batch of predictor solves.
     pub replay_iterations: usize,
 }
 
@@ -111,7 +121,9 @@ pub struct CoarseFineResult {
     pub alternates: Vec<SweepPoint>,
     /// The Ω intervals with alternates, merged over contiguous fine points.
     pub multiplicities: Vec<Multiplicity>,
+    /// How much of the work went through batches.
     pub counts: CoarseFineCounts,
+    /// Wall time of each stage.
     pub timings: CoarseFineTimings,
 }
 

@@ -21,13 +21,19 @@ use serde::Serialize;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Direction {
+    /// From inside a pure-stick interval (eq. 37) outwards, as section 5.2 prescribes (see
+    /// [`plan`]); down from the top where the grid has no pure stick.
     Auto,
+    /// One branch, START to STOP.
     Up,
+    /// One branch, STOP to START.
     Down,
+    /// Up, then down: both branches over the whole range, to show hysteresis.
     Both,
 }
 
 impl Direction {
+    /// The direction named `s` (`auto`, `up`, `down`, `both`); errs with the allowed names.
     pub fn parse(s: &str) -> std::result::Result<Self, crate::error::InvalidInput> {
         match s {
             "auto" => Ok(Direction::Auto),
@@ -47,11 +53,14 @@ impl Direction {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Branch {
+    /// Ω increasing.
     Up,
+    /// Ω decreasing.
     Down,
 }
 
 impl Branch {
+    /// `up` or `down`, as in the `direction` column.
     pub fn as_str(self) -> &'static str {
         match self {
             Branch::Up => "up",
@@ -63,8 +72,11 @@ impl Branch {
 /// One solved (or failed) grid point.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SweepPoint {
+    /// Ω, the grid point.
     pub omega: f64,
+    /// The branch the point was solved on.
     pub branch: Branch,
+    /// Newton's outcome there: the coefficients a and whether they converged.
     pub solution: Solution,
     /// True where continuation from the previous point failed even with a subdivided step and
     /// the point was solved by a fresh robust start instead: the branch followed so far ends
@@ -75,7 +87,9 @@ pub struct SweepPoint {
 /// How a branch was started.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct StartInfo {
+    /// The branch that starts here.
     pub branch: Branch,
+    /// Ω of the start, the branch's first grid point.
     pub omega: f64,
     /// True where the start lies in a pure-stick interval (eq. 37).
     pub in_pure_stick: bool,
@@ -86,7 +100,9 @@ pub struct StartInfo {
 /// A finished sweep.
 #[derive(Debug, Clone, Serialize)]
 pub struct SweepResult {
+    /// Every grid point of every branch, branch after branch, each in the order it was swept.
     pub points: Vec<SweepPoint>,
+    /// How each branch started, in the order of the branches.
     pub starts: Vec<StartInfo>,
     /// Grid points that needed a subdivided step.
     pub subdivided: usize,
@@ -104,12 +120,14 @@ impl SweepResult {
 }
 
 impl SweepResult {
+    /// How many points converged.
     pub fn converged(&self) -> usize {
         self.points
             .iter()
             .filter(|p| p.solution.converged())
             .count()
     }
+    /// How many points did not converge (kept with converged = false).
     pub fn failed(&self) -> usize {
         self.points.len() - self.converged()
     }
@@ -118,9 +136,13 @@ impl SweepResult {
 /// What a sweep needs.
 #[derive(Debug, Clone, Copy)]
 pub struct SweepConfig {
+    /// The problem's parameters.
     pub params: Params,
+    /// nh, N and Newton's tolerance and iteration limit.
     pub settings: HbmSettings,
+    /// The Ω grid.
     pub range: OmegaRange,
+    /// Which branches to sweep, and from where.
     pub direction: Direction,
 }
 
@@ -529,6 +551,7 @@ impl Tracker {
 /// The outcome of one continuation step.
 #[derive(Debug, Clone)]
 pub struct Step {
+    /// The solution at the step's Ω; not converged where every retry failed.
     pub solution: Solution,
     /// Continuation failed and the point was solved afresh ([`SweepPoint::restarted`]).
     pub restarted: bool,

@@ -88,8 +88,11 @@ impl SegmentOptions {
 pub trait PointWork: Sync {
     /// Per-worker state (FFT plans, buffers), made once per worker.
     type Workspace: Send;
+    /// What the work yields for one point (e.g. its result columns).
     type Output: Send;
+    /// A fresh workspace, called once per worker.
     fn workspace(&self) -> Self::Workspace;
+    /// The work on one solved point; the outputs come back in the order of the sweep's points.
     fn run(&self, workspace: &mut Self::Workspace, point: &SweepPoint) -> Self::Output;
     /// Its cost per point in pure-stick Newton solves (the unit of `fine_weight`), for the cuts.
     fn weight(&self) -> f64;
