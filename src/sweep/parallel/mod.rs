@@ -1,8 +1,8 @@
 //! One sweep on several cores: a continuation is sequential, so the grid of each branch is cut
-//! into segments that run in parallel, each a sequential continuation of its worker_state.
+//! into segments that run in parallel, each a sequential continuation on its own worker.
 //!
 //! The cuts are placed by predicted work (pure-stick points are cheaper than stick-slip ones,
-//! see [`fine_weight`]). A scout on the calling thread walks the branch from its start and
+//! see `plan::fine_weight`). A scout on the calling thread walks the branch from its start and
 //! solves the first point of every segment; as soon as a segment's start is known the
 //! segment is queued for the workers (woken before the start is solved, so that their
 //! wake-up is not waited for), while the scout goes on to the next start. Each segment
@@ -18,10 +18,10 @@
 //!
 //! A prediction is only a prediction, and a core of a shared machine may be slowed for a
 //! while: a worker with nothing left to do takes the tail of the running segment that
-//! gains most by it ([`tail_split`], weighed by both workers' measured pace). Its own scout
-//! walks from that segment's last point to the cut, and the segment stops there.
+//! gains most by it (`plan::tail_split`, weighed by both workers' measured pace). Its own
+//! scout walks from that segment's last point to the cut, and the segment stops there.
 //!
-//! Every segment but the last also solves [`CHECK_POINTS`] points past its end, the next
+//! Every segment but the last also solves `CHECK_POINTS` (three) points past its end, the next
 //! segment's first ones, as the sequential sweep would reach them. The next segment is kept
 //! only where they agree ([`coarse_fine::same_solution`]), so that it went on from the state
 //! the sequential sweep has there; otherwise it is run again from the continuation state at
