@@ -418,7 +418,9 @@ impl Newton {
         self.stats
     }
 
-    /// Solves R(a) = 0 at every point from its guess (`guesses`: one row of 2nh+1 per point).
+    /// Solves R(a) = 0 at every point from its guess (`guesses`: one row of 2nh+1 per point):
+    /// one [`Solution`] per point, in order, with its [`StopReason`] where it did not converge.
+    /// Errs only when `guesses` has the wrong length or the evaluator fails.
     pub fn solve(
         &mut self,
         evaluator: &mut dyn Evaluator,

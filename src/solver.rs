@@ -266,7 +266,9 @@ impl<'a> Solver<'a> {
     }
 
     /// Solves a batch, each point from its guess (one row of 2nh + 1 per point). On a
-    /// single-precision evaluator the points are solved there and polished in f64.
+    /// single-precision evaluator the points are solved there and polished in f64. A point
+    /// that does not converge comes back with its reason; errs only when `guesses` has the
+    /// wrong length or the evaluator fails.
     pub fn solve_batch(&mut self, points: &[Point], guesses: &[f64]) -> Result<Vec<Solution>> {
         Ok(self
             .solve_batch_polished(points, guesses)?
