@@ -166,10 +166,12 @@ fn kind3_rms_draws_the_curve_and_marks_the_classified_peak() {
     assert!(near(&img, px(p, 0.6, v(0.6)), 3, [0, 0, 0]));
     assert!(near(&img, px(p, 0.25, v(0.25)), 3, [0, 0, 0]));
     // The peak finder (library) finds the 1/3 super-harmonic; the plot marks it above the curve.
-    let data =
-        render::SweepData::from_table(&stickslip::results::write::Table::read(&csv).unwrap(), &csv)
-            .unwrap();
-    let ann = render::Annotations::for_sweep(&data, None);
+    let data = stickslip::results::SweepTable::from_table(
+        &stickslip::results::write::Table::read(&csv).unwrap(),
+        &csv,
+    )
+    .unwrap();
+    let ann = stickslip::results::Annotations::for_sweep(&data, None, Vec::new());
     assert_eq!(ann.peaks.len(), 1, "{:?}", ann.peaks);
     assert_eq!(ann.peaks[0].kind.label(), "1/3");
     let (x, y) = px(p, ann.peaks[0].omega, ann.peaks[0].value);
@@ -427,10 +429,14 @@ fn kind8_den_hartog_draws_the_mhbm_and_the_closed_form_where_it_holds() {
 fn standard_maps_write_kinds_1_3_and_6_next_to_the_csv() {
     let dir = tempfile::tempdir().unwrap();
     let csv = sweep_csv(dir.path());
-    let data =
-        render::SweepData::from_table(&stickslip::results::write::Table::read(&csv).unwrap(), &csv)
-            .unwrap();
-    let infos = render::standard_maps(dir.path(), &data, &stickslip::Params::default()).unwrap();
+    let data = stickslip::results::SweepTable::from_table(
+        &stickslip::results::write::Table::read(&csv).unwrap(),
+        &csv,
+    )
+    .unwrap();
+    let params = stickslip::Params::default();
+    let ann = stickslip::results::Annotations::for_sweep(&data, Some(&params), Vec::new());
+    let infos = render::standard_maps(dir.path(), &data, &ann, &params).unwrap();
     let names: Vec<String> = infos
         .iter()
         .map(|i| i.path.file_name().unwrap().to_string_lossy().into_owned())
@@ -635,7 +641,7 @@ fn arclength_curves_are_drawn_in_row_order_through_their_folds() {
     // the upper stable branch (rows 0..=30) to the fold at 1.2, then the lower one beyond 1.2
     // (rows 81..=90, Ω > 1.2); the unstable middle and the overlapping lower rows are left out.
     let table = stickslip::results::write::Table::read(&csv).unwrap();
-    let d = render::SweepData::from_table(&table, &csv).unwrap();
+    let d = stickslip::results::SweepTable::from_table(&table, &csv).unwrap();
     let m = render::harmonic_map::HarmonicMap::from_sweep(&d).unwrap();
     assert_eq!(m.omega.len(), 31 + 10, "{:?}", m.omega);
     assert!(m.omega.windows(2).all(|w| w[1] > w[0]), "{:?}", m.omega);

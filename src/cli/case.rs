@@ -409,38 +409,15 @@ impl Problem {
     pub fn caption(&self) -> String {
         caption(&self.params, &self.settings)
     }
-}
 
-/// A one-line description of a parameter set, for titles and logs.
-pub fn caption(p: &Params, s: &HbmSettings) -> String {
-    let law = match p.friction {
-        FrictionKind::Tanh => format!("tanh, σ = {}", p.sigma),
-        FrictionKind::Decaying => format!(
-            "decaying, σ = {}, μk = {}, α = {}",
-            p.sigma, p.mu_k, p.alpha
-        ),
-    };
-    match p.system {
-        System::Torsional | System::Simplified => format!(
-            "{}: I1 = {}, ζ = {}, Tm = {}, Tp = {}, {law}, nh = {}",
-            p.system.as_str(),
-            p.i1,
-            p.zeta,
-            p.tm,
-            p.tp,
-            s.harmonics
-        ),
-        System::Linear => format!(
-            "linear: I1 = {}, ζ1 = {}, ζ = {}, Tm = {}, Tp = {}, nh = {}",
-            p.i1, p.zeta1, p.zeta, p.tm, p.tp, s.harmonics
-        ),
-        System::DenHartog => format!(
-            "den-hartog: ζ = {}, Tm = {}, Tp = {}, {law}, nh = {}",
-            p.zeta, p.tm, p.tp, s.harmonics
-        ),
-        System::Duffing => format!(
-            "duffing: ζ = {}, γ = {}, F = {}, nh = {}",
-            p.zeta, p.gamma, p.force, s.harmonics
-        ),
+    /// Where the problem came from, as the reports record it.
+    pub fn provenance(&self) -> crate::results::Provenance {
+        crate::results::Provenance {
+            title: self.title.clone(),
+            case: self.case.clone(),
+            scales: self.scales,
+        }
     }
 }
+
+pub use crate::results::report::caption;

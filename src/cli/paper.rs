@@ -14,16 +14,14 @@ use crate::eval::cpu::CpuEvaluator;
 use crate::integrate::models::Coulomb;
 use crate::integrate::{steady_state, Initial, IntegrationSettings, Method};
 use crate::params::{HbmSettings, OmegaRange, Params};
-use crate::render::data::{SweepData, TimeHistoryData, TimeSeries};
+use crate::render::data::{TimeHistoryData, TimeSeries};
 use crate::render::harmonic_map::HarmonicMap;
-use crate::render::omega_plot::{
-    self, Annotations, Curve, CurveStyle, LegendAt, Marker, OmegaPlot,
-};
+use crate::render::omega_plot::{self, Curve, CurveStyle, LegendAt, Marker, OmegaPlot};
 use crate::render::style::{self, g};
 use crate::render::{self as rd, render_png, spectrum, time_history};
 use crate::results::peaks::{data_boundaries, find_peaks, Peak, PeakKind, PeakSettings};
 use crate::results::write::{write_atomic, write_json};
-use crate::results::Waveforms;
+use crate::results::{Annotations, Column, Signal, SweepTable, Waveforms};
 use crate::sweep::{sweep, Direction, SweepConfig};
 use clap::Args;
 use serde::Serialize;
@@ -207,7 +205,7 @@ fn solve(
     settings: &HbmSettings,
     range: OmegaRange,
     direction: Direction,
-) -> Result<SweepData> {
+) -> Result<SweepTable> {
     let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics);
     let cfg = SweepConfig {
         params: *params,
@@ -216,7 +214,7 @@ fn solve(
         direction,
     };
     let r = sweep(&mut ev, &cfg)?;
-    Ok(SweepData::from_sweep(&r, params, settings))
+    Ok(SweepTable::from_sweep(&r, params, settings))
 }
 
 /// The largest N tried when points fail (see [`solve_resolved`]).
@@ -232,8 +230,8 @@ fn solve_resolved(
     settings: &HbmSettings,
     range: OmegaRange,
     direction: Direction,
-) -> Result<(SweepData, HbmSettings, Option<String>)> {
-    let failed = |d: &SweepData| d.converged.iter().filter(|c| !**c).count();
+) -> Result<(SweepTable, HbmSettings, Option<String>)> {
+    let failed = |d: &SweepTable| d.converged.iter().filter(|c| !**c).count();
     let mut best = (solve(params, settings, range, direction)?, *settings);
     let first_failed = failed(&best.0);
     let mut s = *settings;
@@ -318,14 +316,17 @@ fn short(x: f64) -> String {
 }
 
 /// Writes the drawn columns of a sweep (sweep.csv names, 7 significant digits).
-fn write_columns(path: &Path, d: &SweepData, cols: &[&str]) -> Result<()> {
+fn write_columns(path: &Path, d: &SweepTable, cols: &[&str]) -> Result<()> {
     let mut s = String::from("omega,direction,converged");
     for c in cols {
         s.push(',');
         s.push_str(c);
     }
     s.push('\n');
-    let data: Vec<&[f64]> = cols.iter().map(|c| d.column(c)).collect::<Result<_>>()?;
+    let data: Vec<&[f64]> = cols
+        .iter()
+        .map(|c| d.column_named(c))
+        .collect::<Result<_>>()?;
     for i in 0..d.omega.len() {
         s.push_str(&format!(
             "{},{},{}",
@@ -352,7 +353,7 @@ fn sub(label: &str, s: &str) -> String {
 
 /// Peaks of a sweep's d2_rms (or another column), per branch, with the boundaries of eq. (37)
 /// where the system has a stick state, else those seen in the data.
-fn peaks_of(d: &SweepData, column: &str, params: &Params) -> Vec<Peak> {
+fn peaks_of(d: &SweepTable, column: &str, params: &Params) -> Vec<Peak> {
     let (lo, hi) = d.omega_span();
     let mut boundaries = Vec::new();
     if params.system.has_friction() {
@@ -360,7 +361,7 @@ fn peaks_of(d: &SweepData, column: &str, params: &Params) -> Vec<Peak> {
             boundaries = analytic::stick::stick_boundary(params, &r).boundaries;
         }
     }
-    let Ok(col) = d.column(column) else {
+    let Ok(col) = d.column_named(column) else {
         return vec![];
     };
     let mut out: Vec<Peak> = Vec::new();
@@ -408,7 +409,7 @@ fn orders(p: &[Peak]) -> Vec<usize> {
         .collect()
 }
 
-fn failed_note(d: &SweepData) -> String {
+fn failed_note(d: &SweepTable) -> String {
     let n = d.converged.iter().filter(|c| !**c).count();
     if n == 0 {
         format!("all {} points converged", d.omega.len())
@@ -432,19 +433,19 @@ fn two_panels(path: &Path, a: &OmegaPlot, b: &OmegaPlot) -> Result<()> {
     Ok(())
 }
 
-fn ann_for(d: &SweepData, params: &Params) -> Annotations {
-    Annotations::for_sweep(d, Some(params))
+fn ann_for(d: &SweepTable, params: &Params) -> Annotations {
+    Annotations::for_sweep(d, Some(params), Vec::new())
 }
 
 /// Extreme curves (max and min in one style, mean dashed when asked).
 fn extremes(
-    d: &SweepData,
-    prefix: &str,
+    d: &SweepTable,
+    signal: Signal,
     label: &str,
     st: CurveStyle,
     mean: bool,
 ) -> Result<Vec<Curve>> {
-    rd::velocity_band::extreme_curves(d, prefix, label, st, mean)
+    rd::velocity_band::extreme_curves(d, signal, label, st, mean)
 }
 
 fn analytic_extremes(
@@ -566,12 +567,12 @@ fn fig03(c: &Ctx) -> Result<FigureEntry> {
         ],
     )?;
     let dev1 = d
-        .column("d1p_mean")?
+        .column_named("d1p_mean")?
         .iter()
         .map(|v| (v - m1).abs())
         .fold(0.0f64, f64::max);
     let dev2 = d
-        .column("d2_mean")?
+        .column_named("d2_mean")?
         .iter()
         .map(|v| (v - m2).abs())
         .fold(0.0f64, f64::max);
@@ -727,8 +728,8 @@ fn fig_simplified_freq(c: &Ctx, id: &str, title: &str) -> Result<FigureEntry> {
     let an1 = analytic_extremes(&p, &w, "d1p", 60);
     let an2 = analytic_extremes(&p, &w, "d2", 60);
     let applies = an1.0.iter().filter(|v| v.is_finite()).count();
-    let mut mhbm1 = extremes(&d, "d1p", "MHBM", CurveStyle::line(1), true)?;
-    let mut mhbm2 = extremes(&d, "d2", "MHBM", CurveStyle::line(1), false)?;
+    let mut mhbm1 = extremes(&d, Signal::D1p, "MHBM", CurveStyle::line(1), true)?;
+    let mut mhbm2 = extremes(&d, Signal::D2, "MHBM", CurveStyle::line(1), false)?;
     let mut a_curves = analytic_curves(
         "one-term eq. (17)",
         &w,
@@ -833,8 +834,8 @@ fn fig_simplified_freq(c: &Ctx, id: &str, title: &str) -> Result<FigureEntry> {
             .zip(&d.converged)
             .map(|(a, b)| a && *b)
             .collect();
-        let rd2 = rel_diff(&an2.0, d.column("d2_max")?, &ok);
-        let rd1 = rel_diff(&an1.0, d.column("d1p_max")?, &ok);
+        let rd2 = rel_diff(&an2.0, d.column_named("d2_max")?, &ok);
+        let rd1 = rel_diff(&an1.0, d.column_named("d1p_max")?, &ok);
         let o = orders(&peaks);
         claims.push(Claim {
             paper: "Super-harmonic resonances of δ₂ at Ω = 1/3 and 1/2 (and the primary at 1), absent from the linear system".into(),
@@ -847,7 +848,7 @@ fn fig_simplified_freq(c: &Ctx, id: &str, title: &str) -> Result<FigureEntry> {
             agrees: Some(rd2 < 0.1),
         });
     } else {
-        let sf = d.column("stick_fraction")?;
+        let sf = d.column_named("stick_fraction")?;
         let max_sf = sf
             .iter()
             .zip(&d.converged)
@@ -940,8 +941,20 @@ fn fig08(c: &Ctx) -> Result<FigureEntry> {
             false,
         ));
         let st = CurveStyle::line(2 * k + 2);
-        a_curves.extend(extremes(&d, "d1p", &format!("{label}, MHBM"), st, false)?);
-        b_curves.extend(extremes(&d, "d2", &format!("{label}, MHBM"), st, false)?);
+        a_curves.extend(extremes(
+            &d,
+            Signal::D1p,
+            &format!("{label}, MHBM"),
+            st,
+            false,
+        )?);
+        b_curves.extend(extremes(
+            &d,
+            Signal::D2,
+            &format!("{label}, MHBM"),
+            st,
+            false,
+        )?);
         let peaks = peaks_of(&d, "d2_max", p);
         let o = orders(&peaks);
         let even = o.iter().any(|n| n % 2 == 0 && *n > 1);
@@ -1092,7 +1105,7 @@ fn fig_time(
 
 /// Figs. 12, 14, 17: the driveline's (a) max–min of δ1' and (b) rms of δ2, several series.
 /// The solved series of a figure: (label, parameters, data).
-type Solved = Vec<(String, Params, SweepData)>;
+type Solved = Vec<(String, Params, SweepTable)>;
 
 /// A parameter of a series, by its title prefix.
 type Getter = fn(&Params, &HbmSettings) -> f64;
@@ -1176,8 +1189,8 @@ fn fig_driveline(c: &Ctx, id: &str, title: &str) -> Result<(FigureEntry, Solved)
         } else {
             format!("MHBM, {label}")
         };
-        a_curves.extend(extremes(&d, "d1p", &lab, st, false)?);
-        b_curves.extend(Curve::from_sweep(&d, "d2_rms", &lab, st)?);
+        a_curves.extend(extremes(&d, Signal::D1p, &lab, st, false)?);
+        b_curves.extend(Curve::from_sweep(&d, Column::D2Rms, &lab, st)?);
         let f = format!(
             "{id}_{}.csv",
             label
@@ -1220,7 +1233,7 @@ fn fig_driveline(c: &Ctx, id: &str, title: &str) -> Result<(FigureEntry, Solved)
             a_curves.extend(max_min_curves(&name, &num.0, num.1, num.2, st));
             // MHBM (first series) against the integration at the marker frequencies.
             let (_, _, d) = &solved[0];
-            let rms = d.column("d2_rms")?;
+            let rms = d.column_named("d2_rms")?;
             let mut worst = (0.0f64, 0.0);
             for (k, &x) in num.0.iter().enumerate() {
                 if let Some(i) = d.omega.iter().position(|w| (w - x).abs() < 1e-9) {
@@ -1343,7 +1356,7 @@ fn fig12(c: &Ctx) -> Result<(FigureEntry, Solved)> {
             .zip(&d3.converged)
             .map(|(a, b)| *a && *b)
             .collect();
-        let r = rel_diff(d3.column("d2_rms")?, d12.column("d2_rms")?, &ok);
+        let r = rel_diff(d3.column_named("d2_rms")?, d12.column_named("d2_rms")?, &ok);
         e.claims.push(Claim {
             paper: "Three harmonic terms are not sufficient under significant stick-slip".into(),
             computed: format!("nh = 3 against nh = 12: largest difference in δ₂ rms = {:.1}% of the largest δ₂ rms", 100.0 * r),
@@ -1354,7 +1367,7 @@ fn fig12(c: &Ctx) -> Result<(FigureEntry, Solved)> {
         paper: "The primary resonance (Ω ≈ 1) is not excited: the interface sticks there".into(),
         computed: format!(
             "stick fraction at the top of the range: {:.2}; {}",
-            d12.column("stick_fraction")?
+            d12.column_named("stick_fraction")?
                 .iter()
                 .zip(&d12.omega)
                 .filter(|(_, w)| **w > 0.95)
@@ -1367,12 +1380,12 @@ fn fig12(c: &Ctx) -> Result<(FigureEntry, Solved)> {
     Ok((e, solved))
 }
 
-fn fig11(c: &Ctx, solved: &[(String, Params, SweepData)]) -> Result<FigureEntry> {
+fn fig11(c: &Ctx, solved: &[(String, Params, SweepTable)]) -> Result<FigureEntry> {
     let (_, p, d) = &solved[0];
     let ann = ann_for(d, p);
     let curves = Curve::from_sweep(
         d,
-        "d2_rms",
+        Column::D2Rms,
         "δ₂ rms, MHBM nh = 12",
         CurveStyle::line(0).with_width(3),
     )?;
@@ -1644,7 +1657,7 @@ fn fig18(c: &Ctx) -> Result<FigureEntry> {
         )?;
         files.push(f);
         // Against the closed form on its valid range (the grid is the same, swept down).
-        let mag = d.column("magnification")?;
+        let mag = d.column_named("magnification")?;
         let mut worst: f64 = 0.0;
         let mut at = 0.0;
         let mut n = 0;
@@ -1705,10 +1718,11 @@ fn fig18(c: &Ctx) -> Result<FigureEntry> {
         agrees: None,
     });
     let t = style::params_title(&pb.params, 0);
+    let closed = rd::den_hartog::closed_form(&series, pb.params.tp);
     rd::den_hartog::render(
         &c.path("fig18.png"),
         &series,
-        pb.params.tp,
+        &closed,
         &format!("Fig. 18 — {t}"),
     )?;
     Ok(FigureEntry {
@@ -1740,8 +1754,8 @@ fn atlas_tm(c: &Ctx) -> Result<FigureEntry> {
         let mut p = base;
         p.set_tm(tm)?;
         let d = solve(&p, &settings, range, Direction::Down)?;
-        let rms = d.column("d2_rms")?;
-        let sf = d.column("stick_fraction")?;
+        let rms = d.column_named("d2_rms")?;
+        let sf = d.column_named("stick_fraction")?;
         for i in 0..d.omega.len() {
             omega.push(d.omega[i]);
             value.push(tm);
@@ -1774,7 +1788,8 @@ fn atlas_tm(c: &Ctx) -> Result<FigureEntry> {
         g(base.sigma),
         settings.harmonics
     );
-    rd::atlas::render(&c.path("atlas_tm.png"), &a, Some(&base), &t, false)?;
+    let boundary = rd::atlas::boundary_points(&base, &a);
+    rd::atlas::render(&c.path("atlas_tm.png"), &a, &boundary, &t, false)?;
     let failed = conv.iter().filter(|c| !**c).count();
     Ok(FigureEntry {
         id: "atlas_tm".into(),
@@ -1803,9 +1818,9 @@ fn fig14(c: &Ctx) -> Result<FigureEntry> {
     let peaks = peaks_of(d, "d2_rms", p);
     let o = orders(&peaks);
     let sym = d
-        .column("d1p_max")?
+        .column_named("d1p_max")?
         .iter()
-        .zip(d.column("d1p_min")?)
+        .zip(d.column_named("d1p_min")?)
         .zip(&d.converged)
         .filter(|(_, &ok)| ok)
         .map(|((a, b), _)| (a + b).abs())
@@ -1836,7 +1851,7 @@ fn fig17(c: &Ctx) -> Result<FigureEntry> {
             let w: Vec<f64> = idx.iter().map(|&i| d.omega[i]).collect();
             let s: Vec<f64> = idx
                 .iter()
-                .map(|&i| d.column("stick_fraction").unwrap()[i])
+                .map(|&i| d.column_named("stick_fraction").unwrap()[i])
                 .collect();
             let ok: Vec<bool> = idx.iter().map(|&i| d.converged[i]).collect();
             b.extend(data_boundaries(&w, &s, &ok));

@@ -6,21 +6,14 @@ use super::colormap::{ColorScale, MISSING};
 use super::data::AtlasData;
 use super::harmonic_map::{cell_edges, draw_map_guides};
 use super::{perr, render_png, style, Area, PanelMap, RenderInfo};
-use crate::analytic::stick::stick_boundary;
 use crate::error::{InvalidInput, Result};
-use crate::params::{OmegaRange, Params};
+use crate::params::Params;
+use crate::results::annotations::atlas_boundary;
 use plotters::prelude::*;
 use std::path::Path;
 
 /// The boundary colour: white with a dark edge reads on every viridis colour.
 const BOUNDARY: RGBColor = RGBColor(255, 255, 255);
-
-fn uniq(v: &[f64]) -> Vec<f64> {
-    let mut u: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
-    u.sort_by(f64::total_cmp);
-    u.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * (1.0 + b.abs()));
-    u
-}
 
 /// Label of an atlas parameter.
 pub fn param_label(name: &str) -> String {
@@ -35,42 +28,32 @@ pub fn param_label(name: &str) -> String {
     }
 }
 
-/// Points (Ω_b, value) of the stick-slip boundary for `params` with `name` varied over
-/// [lo, hi] (200 values), in the Ω span [w0, w1].
-pub fn boundary_points(
-    params: &Params,
-    name: &str,
-    lo: f64,
-    hi: f64,
-    w0: f64,
-    w1: f64,
-) -> Vec<(f64, f64)> {
-    let mut out = Vec::new();
-    let Ok(range) = OmegaRange::new(w0, w1, (w1 - w0) / 1000.0) else {
-        return out;
-    };
-    for k in 0..=200 {
-        let v = lo + (hi - lo) * k as f64 / 200.0;
-        let mut p = *params;
-        if p.set_by_name(name, v).is_err() {
-            continue;
-        }
-        for b in stick_boundary(&p, &range).boundaries {
-            out.push((b, v));
-        }
+/// The stick-slip boundary over an atlas (eq. 37 with its parameter varied), as
+/// [`crate::results::annotations::atlas_boundary`] computes it over the atlas's span.
+pub fn boundary_points(params: &Params, a: &AtlasData) -> Vec<(f64, f64)> {
+    let (ws, vs) = (a.omega_axis(), a.value_axis());
+    if ws.is_empty() || vs.is_empty() {
+        return Vec::new();
     }
-    out
+    atlas_boundary(
+        params,
+        &a.param,
+        (vs[0], vs[vs.len() - 1]),
+        (ws[0], ws[ws.len() - 1]),
+    )
 }
 
+/// The heat map of `a` with the colour bar, and the stick-slip `boundary` points (Ω_b,
+/// value) overlaid where there are any.
 pub fn draw(
     area: &Area,
     a: &AtlasData,
-    params: Option<&Params>,
+    boundary: &[(f64, f64)],
     title: &str,
     log: bool,
 ) -> Result<PanelMap> {
-    let ws = uniq(&a.omega);
-    let vs = uniq(&a.value);
+    let ws = a.omega_axis();
+    let vs = a.value_axis();
     if ws.is_empty() || vs.is_empty() {
         return Err(InvalidInput::new(
             "atlas",
@@ -128,15 +111,8 @@ pub fn draw(
         }))
         .map_err(perr)?;
     draw_map_guides(&mut chart, (x0, x1), (y0, y1), 0.75, true)?;
-    if let Some(p) = params {
-        let pts = boundary_points(
-            p,
-            &a.param,
-            y0.max(vs[0]),
-            y1.min(vs[vs.len() - 1]),
-            ws[0],
-            ws[ws.len() - 1],
-        );
+    {
+        let pts = boundary;
         if !pts.is_empty() {
             chart
                 .draw_series(pts.iter().map(|&q| Circle::new(q, 3, BLACK.filled())))
@@ -168,11 +144,11 @@ pub fn draw(
 pub fn render(
     path: &Path,
     a: &AtlasData,
-    params: Option<&Params>,
+    boundary: &[(f64, f64)],
     title: &str,
     log: bool,
 ) -> Result<RenderInfo> {
     render_png(path, style::PANEL, |ar| {
-        Ok(vec![draw(ar, a, params, title, log)?])
+        Ok(vec![draw(ar, a, boundary, title, log)?])
     })
 }

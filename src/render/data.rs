@@ -1,16 +1,14 @@
 //! What the plots draw, read from the CSV files our commands write or built in memory.
 //!
-//! - sweep.csv / harmonics.csv: `omega, [direction,] converged, ...columns` ([`SweepData`]);
+//! - sweep.csv / harmonics.csv: `omega, [direction,] converged, ...columns`
+//!   ([`crate::results::SweepTable`]; the bifurcation labels from the sibling sweep.json);
 //! - atlas.csv: long format `omega, <param>, converged, iterations, ...` ([`AtlasData`]);
 //! - time histories: `tau, method, excitation, d1p, tf, d2` ([`TimeHistoryData`]).
 
-use crate::error::{Error, InvalidInput, Result};
-use crate::params::{HbmSettings, Params};
+use crate::error::{Error, Result};
+use crate::params::Params;
 use crate::results::write::Table;
-use crate::results::Summary;
-use crate::sweep::arclength::LabelKind;
-use crate::sweep::SweepResult;
-use std::collections::BTreeMap;
+use crate::results::{LabelKind, SpecialPoint};
 use std::path::Path;
 
 fn missing(path: &Path, column: &str, what: &str) -> Error {
@@ -22,47 +20,6 @@ fn missing(path: &Path, column: &str, what: &str) -> Error {
 
 fn parse_bool(s: &str) -> bool {
     matches!(s, "true" | "1" | "yes")
-}
-
-/// A frequency response: one row per (branch, Ω).
-#[derive(Debug, Clone, Default)]
-pub struct SweepData {
-    pub omega: Vec<f64>,
-    /// The `direction` column ("up"/"down"); empty strings where the file has none.
-    pub branch: Vec<String>,
-    pub converged: Vec<bool>,
-    /// Every other numeric column by name.
-    pub columns: BTreeMap<String, Vec<f64>>,
-    /// nh: the number of d2_amp_n columns minus one.
-    pub harmonics: usize,
-    /// The `stable` column (Floquet, issue 7): `None` where it is `nan` or absent.
-    pub stable: Vec<Option<bool>>,
-    /// The rows are an arclength curve (an `s` column): drawn in row order, never sorted by Ω,
-    /// because the curve turns back at folds.
-    pub arclength: bool,
-    /// Folds, period doublings, Neimark–Sacker and branch points (sweep.json's
-    /// `stability.labels`).
-    pub labels: Vec<SpecialPoint>,
-}
-
-/// A labelled point of a curve, as sweep.json's `stability.labels` lists it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SpecialPoint {
-    pub kind: LabelKind,
-    pub omega: f64,
-    /// The arclength there (0 on a grid sweep).
-    pub s: f64,
-}
-
-impl SpecialPoint {
-    /// From the labels of a continuation.
-    pub fn from_label(l: &crate::sweep::arclength::Label) -> SpecialPoint {
-        SpecialPoint {
-            kind: l.kind,
-            omega: l.omega,
-            s: l.s,
-        }
-    }
 }
 
 fn label_kind(s: &str) -> Option<LabelKind> {
@@ -101,180 +58,6 @@ pub fn sibling_labels(path: &Path) -> Vec<SpecialPoint> {
                 .collect()
         })
         .unwrap_or_default()
-}
-
-impl SweepData {
-    /// Reads a sweep.csv-shaped table (also harmonics.csv). `omega` and `converged` are required.
-    pub fn from_table(t: &Table, path: &Path) -> Result<SweepData> {
-        let omega = t
-            .f64_column("omega")
-            .ok_or_else(|| missing(path, "omega", "frequency response"))?;
-        let converged: Vec<bool> = t
-            .str_column("converged")
-            .ok_or_else(|| missing(path, "converged", "frequency response"))?
-            .into_iter()
-            .map(parse_bool)
-            .collect();
-        let branch = t
-            .str_column("direction")
-            .map(|v| v.into_iter().map(str::to_string).collect())
-            .unwrap_or_else(|| vec![String::new(); omega.len()]);
-        let stable = match t.str_column("stable") {
-            Some(v) => v
-                .into_iter()
-                .map(|x| match x {
-                    "true" => Some(true),
-                    "false" => Some(false),
-                    _ => None,
-                })
-                .collect(),
-            None => vec![None; omega.len()],
-        };
-        let mut columns = BTreeMap::new();
-        for name in &t.header {
-            if matches!(
-                name.as_str(),
-                "omega" | "converged" | "direction" | "stable"
-            ) {
-                continue;
-            }
-            if let Some(c) = t.f64_column(name) {
-                columns.insert(name.clone(), c);
-            }
-        }
-        let harmonics = (0..)
-            .take_while(|n| columns.contains_key(&format!("d2_amp_{n}")))
-            .count()
-            .saturating_sub(1);
-        Ok(SweepData {
-            arclength: columns.contains_key("s"),
-            omega,
-            branch,
-            converged,
-            columns,
-            harmonics,
-            stable,
-            labels: Vec::new(),
-        })
-    }
-
-    /// The columns of a finished sweep, computed through [`Summary`] as sweep.csv's are.
-    pub fn from_sweep(r: &SweepResult, params: &Params, settings: &HbmSettings) -> SweepData {
-        let mut d = SweepData {
-            harmonics: settings.harmonics,
-            ..Default::default()
-        };
-        let names = crate::results::write::result_columns(settings.harmonics, true);
-        for n in names
-            .iter()
-            .chain(["iterations".to_string(), "residual".to_string()].iter())
-        {
-            d.columns
-                .insert(n.clone(), Vec::with_capacity(r.points.len()));
-        }
-        for p in &r.points {
-            d.omega.push(p.omega);
-            d.branch.push(p.branch.as_str().to_string());
-            d.converged.push(p.solution.converged());
-            d.stable.push(None);
-            let s = Summary::from_coeffs(params, p.omega, settings, &p.solution.coeffs);
-            let vals = crate::results::write::result_numbers(&s, true);
-            for (n, v) in names.iter().zip(vals) {
-                d.columns.get_mut(n).expect("column").push(v);
-            }
-            d.columns
-                .get_mut("iterations")
-                .expect("column")
-                .push(p.solution.iterations as f64);
-            d.columns
-                .get_mut("residual")
-                .expect("column")
-                .push(p.solution.residual);
-        }
-        d
-    }
-
-    /// A column by name, or an error naming it.
-    pub fn column(&self, name: &str) -> Result<&[f64]> {
-        self.columns.get(name).map(|v| v.as_slice()).ok_or_else(|| {
-            Error::from(InvalidInput::new(
-                "column",
-                name,
-                format!(
-                    "one of the file's columns: {}",
-                    self.columns.keys().cloned().collect::<Vec<_>>().join(", ")
-                ),
-            ))
-        })
-    }
-
-    /// Row indices per branch, each sorted by Ω ascending. One unnamed branch when the file has
-    /// no direction column. An arclength file's branches are its curves, in row order (a new
-    /// curve starts where `s` falls back), named "curve k" when there are several.
-    pub fn branches(&self) -> Vec<(String, Vec<usize>)> {
-        if self.arclength {
-            let s = &self.columns["s"];
-            let mut curves: Vec<Vec<usize>> = Vec::new();
-            for i in 0..self.omega.len() {
-                if i == 0 || s[i] < s[i - 1] {
-                    curves.push(Vec::new());
-                }
-                curves.last_mut().expect("pushed").push(i);
-            }
-            let many = curves.len() > 1;
-            return curves
-                .into_iter()
-                .enumerate()
-                .map(|(k, idx)| {
-                    let name = if many {
-                        format!("curve {}", k + 1)
-                    } else {
-                        String::new()
-                    };
-                    (name, idx)
-                })
-                .collect();
-        }
-        let mut names: Vec<String> = Vec::new();
-        for b in &self.branch {
-            if !names.contains(b) {
-                names.push(b.clone());
-            }
-        }
-        names
-            .into_iter()
-            .map(|name| {
-                let mut idx: Vec<usize> = (0..self.omega.len())
-                    .filter(|&i| self.branch[i] == name)
-                    .collect();
-                idx.sort_by(|&a, &b| self.omega[a].total_cmp(&self.omega[b]));
-                (name, idx)
-            })
-            .collect()
-    }
-
-    /// The Ω span of the data.
-    pub fn omega_span(&self) -> (f64, f64) {
-        span(&self.omega)
-    }
-}
-
-pub(crate) fn span(x: &[f64]) -> (f64, f64) {
-    let lo = x
-        .iter()
-        .copied()
-        .filter(|v| v.is_finite())
-        .fold(f64::INFINITY, f64::min);
-    let hi = x
-        .iter()
-        .copied()
-        .filter(|v| v.is_finite())
-        .fold(f64::NEG_INFINITY, f64::max);
-    if lo.is_finite() {
-        (lo, hi)
-    } else {
-        (0.0, 1.0)
-    }
 }
 
 /// An Ω × parameter atlas, in long format.
@@ -316,6 +99,24 @@ impl AtlasData {
             param,
         })
     }
+
+    /// The distinct Ω of the cells, ascending.
+    pub fn omega_axis(&self) -> Vec<f64> {
+        axis_values(&self.omega)
+    }
+
+    /// The distinct parameter values of the cells, ascending.
+    pub fn value_axis(&self) -> Vec<f64> {
+        axis_values(&self.value)
+    }
+}
+
+/// The distinct finite values of `v`, ascending (values within 1e-12 relative are one).
+pub fn axis_values(v: &[f64]) -> Vec<f64> {
+    let mut u: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    u.sort_by(f64::total_cmp);
+    u.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * (1.0 + b.abs()));
+    u
 }
 
 /// Time histories, one or more methods (mhbm, tanh, coulomb, analytic, ...).

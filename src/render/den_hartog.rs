@@ -1,12 +1,13 @@
 //! Kind 8: Den Hartog's magnification factor x0/(T_p/K) against Ω (Fig. 18): the MHBM with
-//! nh = 12, 24 and 48 against the closed form of [`crate::analytic::den_hartog::non_stop`],
-//! drawn only where that closed form holds (no stops).
+//! nh = 12, 24 and 48 against the non-stop closed form ([`NonStopCurve`]), drawn only where
+//! that closed form holds (no stops).
 
-use super::data::SweepData;
-use super::omega_plot::{self, Annotations, Curve, CurveStyle, Marker, OmegaPlot};
+use super::omega_plot::{self, Curve, CurveStyle, Marker, OmegaPlot};
 use super::{render_png, style, Area, PanelMap, RenderInfo};
-use crate::analytic::den_hartog::{non_stop, valid_intervals};
 use crate::error::Result;
+use crate::results::annotations::NonStopCurve;
+use crate::results::table::span;
+use crate::results::{Annotations, Column, SweepTable};
 use std::path::Path;
 
 /// One MHBM series (one per branch).
@@ -17,41 +18,48 @@ pub struct MagnificationSeries {
 
 impl MagnificationSeries {
     /// The `magnification` column of a den-hartog sweep.
-    pub fn from_sweep(d: &SweepData, label: &str, st: CurveStyle) -> Result<MagnificationSeries> {
+    pub fn from_sweep(d: &SweepTable, label: &str, st: CurveStyle) -> Result<MagnificationSeries> {
         Ok(MagnificationSeries {
-            curves: Curve::from_sweep(d, "magnification", label, st)?,
+            curves: Curve::from_sweep(d, Column::Magnification, label, st)?,
         })
     }
 }
 
-/// The closed form on `points` Ω between lo and hi; NaN (a gap) where it does not hold.
-pub fn closed_form_curve(tp: f64, lo: f64, hi: f64, points: usize) -> Curve {
-    let w: Vec<f64> = (0..points)
-        .map(|k| lo + (hi - lo) * k as f64 / (points - 1) as f64)
-        .collect();
-    let y: Vec<f64> = w
-        .iter()
-        .map(|&w| non_stop(tp, w).map(|s| s.magnification).unwrap_or(f64::NAN))
-        .collect();
-    let iv = valid_intervals(tp, &w);
-    let where_ = iv
+/// The closed form as a curve; NaN (a gap) where it does not hold.
+pub fn closed_form_curve(closed: &NonStopCurve) -> Curve {
+    let where_ = closed
+        .valid_intervals
         .iter()
         .map(|i| format!("{}–{}", style::g(i[0]), style::g(i[1])))
         .collect::<Vec<_>>()
         .join(", ");
     Curve::solved(
         format!("Den Hartog closed form (non-stop; holds for Ω in {where_})"),
-        w,
-        y,
+        closed.omega.clone(),
+        closed.magnification.clone(),
         CurveStyle::line(0).with_width(3),
     )
 }
 
-pub fn plot(series: &[MagnificationSeries], tp: f64, title: &str) -> OmegaPlot {
+/// The Ω span of the series (the closed form is drawn over it).
+pub fn omega_span(series: &[MagnificationSeries]) -> (f64, f64) {
+    let xs: Vec<f64> = series
+        .iter()
+        .flat_map(|s| s.curves.iter().flat_map(|c| c.x.iter().copied()))
+        .collect();
+    span(&xs)
+}
+
+/// The closed form for T_p = `tp` over the series' Ω span, as the plot draws it.
+pub fn closed_form(series: &[MagnificationSeries], tp: f64) -> NonStopCurve {
+    let (lo, hi) = omega_span(series);
+    NonStopCurve::new(tp, lo, hi, 800)
+}
+
+pub fn plot(series: &[MagnificationSeries], closed: &NonStopCurve, title: &str) -> OmegaPlot {
     let mut curves: Vec<Curve> = series.iter().flat_map(|s| s.curves.clone()).collect();
-    let xs: Vec<f64> = curves.iter().flat_map(|c| c.x.clone()).collect();
-    let (lo, hi) = super::data::span(&xs);
-    let mut cf = closed_form_curve(tp, lo, hi, 800);
+    let (lo, hi) = omega_span(series);
+    let mut cf = closed_form_curve(closed);
     cf.style.marker = None;
     curves.insert(0, cf);
     OmegaPlot {
@@ -77,16 +85,21 @@ pub fn nh_style(k: usize) -> CurveStyle {
     s
 }
 
-pub fn draw(area: &Area, series: &[MagnificationSeries], tp: f64, title: &str) -> Result<PanelMap> {
-    omega_plot::draw(area, &plot(series, tp, title))
+pub fn draw(
+    area: &Area,
+    series: &[MagnificationSeries],
+    closed: &NonStopCurve,
+    title: &str,
+) -> Result<PanelMap> {
+    omega_plot::draw(area, &plot(series, closed, title))
 }
 
 pub fn render(
     path: &Path,
     series: &[MagnificationSeries],
-    tp: f64,
+    closed: &NonStopCurve,
     title: &str,
 ) -> Result<RenderInfo> {
-    let p = plot(series, tp, title);
+    let p = plot(series, closed, title);
     render_png(path, style::PANEL, |a| Ok(vec![omega_plot::draw(a, &p)?]))
 }

@@ -1,21 +1,21 @@
 //! Kind 2: the max–min of δ2 against Ω (Figs. 3b, 7b), with the mean dashed.
 
-use super::data::SweepData;
-use super::omega_plot::{self, Annotations, OmegaPlot};
+use super::omega_plot::{self, OmegaPlot};
 use super::{render_png, style, Area, PanelMap, RenderInfo};
 use crate::error::Result;
+use crate::results::{Annotations, Signal, SweepTable};
 use std::path::Path;
 
 /// The panel of kind 2 for one sweep.
-pub fn plot(d: &SweepData, ann: &Annotations, title: &str) -> Result<OmegaPlot> {
-    super::velocity_band::band_plot(d, ann, title, "d2", "δ₂", 2)
+pub fn plot(d: &SweepTable, ann: &Annotations, title: &str) -> Result<OmegaPlot> {
+    super::velocity_band::band_plot(d, ann, title, Signal::D2, "δ₂", 2)
 }
 
-pub fn draw(area: &Area, d: &SweepData, ann: &Annotations, title: &str) -> Result<PanelMap> {
+pub fn draw(area: &Area, d: &SweepTable, ann: &Annotations, title: &str) -> Result<PanelMap> {
     omega_plot::draw(area, &plot(d, ann, title)?)
 }
 
-pub fn render(path: &Path, d: &SweepData, ann: &Annotations, title: &str) -> Result<RenderInfo> {
+pub fn render(path: &Path, d: &SweepTable, ann: &Annotations, title: &str) -> Result<RenderInfo> {
     let p = plot(d, ann, title)?;
     render_png(path, style::PANEL, |a| Ok(vec![omega_plot::draw(a, &p)?]))
 }

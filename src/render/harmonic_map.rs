@@ -3,9 +3,9 @@
 //! or log colour scale. Both take thousands of Ω.
 
 use super::colormap::{ColorScale, MISSING};
-use super::data::SweepData;
 use super::{perr, render_png, style, Area, PanelMap, RenderInfo};
 use crate::error::{InvalidInput, Result};
+use crate::results::{Column, SweepTable};
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -20,8 +20,8 @@ pub struct HarmonicMap {
 
 impl HarmonicMap {
     /// From the d2_amp_n columns of a sweep.csv or harmonics.csv (first branch, sorted by Ω).
-    pub fn from_sweep(d: &SweepData) -> Result<HarmonicMap> {
-        if d.harmonics == 0 && !d.columns.contains_key("d2_amp_0") {
+    pub fn from_sweep(d: &SweepTable) -> Result<HarmonicMap> {
+        if d.harmonics == 0 && !d.has(Column::D2Amp(0)) {
             return Err(InvalidInput::new(
                 "columns",
                 "no d2_amp_n",
@@ -30,7 +30,7 @@ impl HarmonicMap {
             .into());
         }
         let cols: Vec<&[f64]> = (0..=d.harmonics)
-            .map(|n| d.column(&format!("d2_amp_{n}")))
+            .map(|n| d.column(Column::D2Amp(n)))
             .collect::<Result<_>>()?;
         let (_, mut idx) = d.branches().into_iter().next().unwrap_or_default();
         if d.arclength {
@@ -166,7 +166,7 @@ pub fn draw_waterfall(area: &Area, m: &HarmonicMap, title: &str) -> Result<()> {
         return Err(InvalidInput::new("harmonic map", "no points", "at least one Ω").into());
     }
     let nh = m.harmonics();
-    let (x0, x1) = super::data::span(&m.omega);
+    let (x0, x1) = crate::results::table::span(&m.omega);
     let top = m
         .amplitudes
         .iter()
@@ -270,7 +270,7 @@ pub fn render_waterfall(path: &Path, m: &HarmonicMap, title: &str) -> Result<Ren
 /// shows what a slow sweep in the curve's own direction would follow: the points that are not
 /// unstable, each beyond the last one kept (so the map jumps at a fold, as the physical
 /// response does, instead of interleaving the two stable branches), in ascending Ω.
-pub fn sweep_following(d: &SweepData, rows: &[usize]) -> Vec<usize> {
+pub fn sweep_following(d: &SweepTable, rows: &[usize]) -> Vec<usize> {
     let (Some(&first), Some(&last)) = (rows.first(), rows.last()) else {
         return Vec::new();
     };
@@ -309,7 +309,7 @@ pub(super) fn draw_map_guides<DB: DrawingBackend>(
     alpha: f64,
     labelled: bool,
 ) -> Result<()> {
-    for n in super::omega_plot::Annotations::guides_in(x0, x1) {
+    for n in crate::results::Annotations::guides_in(x0, x1) {
         let w = 1.0 / n as f64;
         chart
             .draw_series(DashedLineSeries::new(

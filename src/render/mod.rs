@@ -30,11 +30,12 @@ pub mod style;
 pub mod time_history;
 pub mod velocity_band;
 
-pub use data::{AtlasData, SpecialPoint, SweepData, TimeHistoryData};
-pub use omega_plot::{Annotations, Curve, CurveStyle};
+pub use data::{AtlasData, TimeHistoryData};
+pub use omega_plot::{Curve, CurveStyle};
 
 use crate::error::{Error, Result};
 use crate::results::write::write_atomic;
+use crate::results::{Annotations, SweepTable};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -255,34 +256,38 @@ pub fn plot_file(input: &Path, kind: Kind, out: &Path, opts: &PlotOptions) -> Re
     let title = opts.title.clone().unwrap_or_else(|| data::title_for(input));
     match kind {
         Kind::VelocityBand | Kind::DisplacementBand | Kind::Rms | Kind::DenHartog => {
-            let mut d = SweepData::from_table(&table, input)?;
-            d.labels = data::sibling_labels(input);
+            let d = SweepTable::from_table(&table, input)?;
             let params = data::sibling_params(input);
-            let ann = Annotations::for_sweep(&d, params.as_ref());
+            let ann = Annotations::for_sweep(&d, params.as_ref(), data::sibling_labels(input));
             match kind {
                 Kind::VelocityBand => velocity_band::render(out, &d, &ann, &title),
                 Kind::DisplacementBand => displacement_band::render(out, &d, &ann, &title),
                 Kind::Rms => rms::render(
                     out,
-                    &[rms::RmsSeries::from_sweep(&d, "MHBM", CurveStyle::line(0))],
+                    &[rms::RmsSeries::from_sweep(
+                        &d,
+                        &ann.labels,
+                        "MHBM",
+                        CurveStyle::line(0),
+                    )],
                     &ann,
                     &title,
                     opts.log,
                 ),
-                _ => den_hartog::render(
-                    out,
-                    &[den_hartog::MagnificationSeries::from_sweep(
+                _ => {
+                    let series = [den_hartog::MagnificationSeries::from_sweep(
                         &d,
                         &format!("MHBM, nh = {}", d.harmonics),
                         den_hartog::nh_style(0),
-                    )?],
-                    params.map(|p| p.tp).unwrap_or(1.25),
-                    &title,
-                ),
+                    )?];
+                    let closed =
+                        den_hartog::closed_form(&series, params.map(|p| p.tp).unwrap_or(1.25));
+                    den_hartog::render(out, &series, &closed, &title)
+                }
             }
         }
         Kind::HarmonicMap | Kind::HarmonicWaterfall => {
-            let d = SweepData::from_table(&table, input)?;
+            let d = SweepTable::from_table(&table, input)?;
             let m = harmonic_map::HarmonicMap::from_sweep(&d)?;
             if kind == Kind::HarmonicMap {
                 harmonic_map::render_heat(out, &m, &title, opts.log)
@@ -292,8 +297,10 @@ pub fn plot_file(input: &Path, kind: Kind, out: &Path, opts: &PlotOptions) -> Re
         }
         Kind::Atlas => {
             let a = AtlasData::from_table(&table, input, "d2_rms")?;
-            let params = data::sibling_params(input);
-            atlas::render(out, &a, params.as_ref(), &title, opts.log)
+            let boundary = data::sibling_params(input)
+                .map(|p| atlas::boundary_points(&p, &a))
+                .unwrap_or_default();
+            atlas::render(out, &a, &boundary, &title, opts.log)
         }
         Kind::Time => {
             let t = TimeHistoryData::from_table(&table, input)?;
@@ -307,24 +314,26 @@ pub fn plot_file(input: &Path, kind: Kind, out: &Path, opts: &PlotOptions) -> Re
 }
 
 /// Renders kinds 1, 3 and 6 next to a sweep.csv: `velocity_band.png`, `rms.png`,
-/// `harmonic_map.png` in `dir`. The `sweep` command calls this unless `--no-plots`.
+/// `harmonic_map.png` in `dir`, marked with `ann`. The `sweep` command calls this unless
+/// `--no-plots`.
 pub fn standard_maps(
     dir: &Path,
-    data: &SweepData,
+    data: &SweepTable,
+    ann: &Annotations,
     params: &crate::params::Params,
 ) -> Result<Vec<RenderInfo>> {
     let title = style::params_title(params, data.harmonics);
-    let ann = Annotations::for_sweep(data, Some(params));
     let mut out = vec![
-        velocity_band::render(&dir.join("velocity_band.png"), data, &ann, &title)?,
+        velocity_band::render(&dir.join("velocity_band.png"), data, ann, &title)?,
         rms::render(
             &dir.join("rms.png"),
             &[rms::RmsSeries::from_sweep(
                 data,
+                &ann.labels,
                 "MHBM",
                 CurveStyle::line(0),
             )],
-            &ann,
+            ann,
             &title,
             false,
         )?,

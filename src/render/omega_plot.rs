@@ -3,13 +3,10 @@
 //! peak markers classified by [`crate::results::peaks`], and points that did not converge
 //! marked apart (as × on the Ω axis), never joined to their neighbours.
 
-use super::data::{SpecialPoint, SweepData};
 use super::{perr, style, Area, PanelMap};
-use crate::analytic::stick::stick_boundary;
 use crate::error::Result;
-use crate::params::{OmegaRange, Params};
-use crate::results::peaks::{branch_peaks, data_boundaries, Peak, PeakKind, PeakSettings};
-use crate::sweep::arclength::LabelKind;
+use crate::results::peaks::PeakKind;
+use crate::results::{Annotations, Column, LabelKind, SpecialPoint, SweepTable};
 use plotters::prelude::*;
 
 /// A point marker.
@@ -180,8 +177,8 @@ impl Curve {
     /// A column of a sweep, one curve per branch (sorted by Ω; an arclength curve in row
     /// order), with the rows' stability. A second grid branch is dashed.
     pub fn from_sweep(
-        d: &SweepData,
-        column: &str,
+        d: &SweepTable,
+        column: Column,
         label: &str,
         style: CurveStyle,
     ) -> Result<Vec<Curve>> {
@@ -249,23 +246,6 @@ pub struct Band {
     pub color: RGBColor,
 }
 
-/// The annotations of an Ω panel.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Annotations {
-    /// Orders n with a guide line at Ω = 1/n.
-    pub guides: Vec<usize>,
-    /// Intervals of pure stick.
-    pub stick_intervals: Vec<[f64; 2]>,
-    /// Where the stick intervals came from (for the legend).
-    pub stick_source: String,
-    /// Peaks of d2_rms.
-    pub peaks: Vec<Peak>,
-    /// Bifurcation labels of the sweep (placed on each panel's curve by [`special_marks`]).
-    pub labels: Vec<SpecialPoint>,
-    /// The stick-slip boundaries the peaks were classified against.
-    pub boundaries: Vec<f64>,
-}
-
 /// A bifurcation symbol at a point (Ω, y) of a panel's curve.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SpecialMark {
@@ -292,16 +272,16 @@ pub fn label_style(k: LabelKind) -> (Marker, RGBColor, &'static str) {
     }
 }
 
-/// Places each of `d.labels` on the curve of `column`: on an arclength curve between the two
+/// Places each of `labels` on the curve of `column`: on an arclength curve between the two
 /// rows whose s brackets the label's s (the pair whose Ω there is nearest the label's Ω, as
 /// curves restart s at 0); on a grid between the two rows of a branch that bracket its Ω,
 /// preferring the pair whose stability differs (the label sits where it changes). y is
 /// interpolated linearly between the pair.
-pub fn special_marks(d: &SweepData, labels: &[SpecialPoint], column: &str) -> Vec<SpecialMark> {
+pub fn special_marks(d: &SweepTable, labels: &[SpecialPoint], column: Column) -> Vec<SpecialMark> {
     let Ok(col) = d.column(column) else {
         return Vec::new();
     };
-    let s = d.columns.get("s");
+    let s = d.column(Column::Arclength).ok();
     let branches = d.branches();
     let mut out = Vec::new();
     for l in labels {
@@ -352,103 +332,6 @@ pub fn special_marks(d: &SweepData, labels: &[SpecialPoint], column: &str) -> Ve
                 omega: l.omega,
                 y,
             });
-        }
-    }
-    out
-}
-
-impl Annotations {
-    /// Guides at every 1/n inside [lo, hi], n ≤ 12.
-    pub fn guides_in(lo: f64, hi: f64) -> Vec<usize> {
-        (1..=12)
-            .filter(|&n| (lo..=hi).contains(&(1.0 / n as f64)))
-            .collect()
-    }
-
-    /// The annotations of a sweep: stick intervals from eq. (37) when the parameters are known
-    /// (else from the data: runs with stick_fraction = 1), and the classified peaks of d2_rms.
-    pub fn for_sweep(d: &SweepData, params: Option<&Params>) -> Annotations {
-        let (lo, hi) = d.omega_span();
-        let mut ann = Annotations {
-            guides: Annotations::guides_in(lo, hi),
-            ..Default::default()
-        };
-        let mut boundaries = Vec::new();
-        if let (Some(p), Ok(range)) = (
-            params,
-            OmegaRange::new(
-                lo,
-                hi.max(lo * (1.0 + 1e-9)),
-                ((hi - lo) / 2000.0).max(1e-9),
-            ),
-        ) {
-            if p.system.has_friction() {
-                let sb = stick_boundary(p, &range);
-                boundaries = sb.boundaries;
-                ann.stick_intervals = sb.stick_intervals;
-                ann.stick_source = "pure stick (eq. 37)".into();
-            }
-        }
-        if let Ok(sf) = d.column("stick_fraction") {
-            for (_, idx) in d.branches() {
-                let w: Vec<f64> = idx.iter().map(|&i| d.omega[i]).collect();
-                let s: Vec<f64> = idx.iter().map(|&i| sf[i]).collect();
-                let ok: Vec<bool> = idx.iter().map(|&i| d.converged[i]).collect();
-                if params.is_none() {
-                    ann.stick_intervals.extend(stick_runs(&w, &s, &ok));
-                    ann.stick_source = "pure stick (stick fraction = 1)".into();
-                    boundaries.extend(data_boundaries(&w, &s, &ok));
-                }
-            }
-        }
-        if let Ok(rms) = d.column("d2_rms") {
-            let per_branch = branch_peaks(
-                &d.branches(),
-                &d.omega,
-                rms,
-                &d.converged,
-                &boundaries,
-                &PeakSettings::default(),
-            );
-            for p in per_branch.into_iter().flat_map(|b| b.peaks) {
-                // Both branches find the same peak where the response is unique: keep one.
-                if !ann.peaks.iter().any(|q| (q.omega - p.omega).abs() < 1e-9) {
-                    ann.peaks.push(p);
-                }
-            }
-        }
-        ann.labels = d.labels.clone();
-        ann.boundaries = boundaries;
-        ann.peaks.sort_by(|a, b| a.omega.total_cmp(&b.omega));
-        ann
-    }
-}
-
-/// Runs of converged points with stick_fraction = 1, widened by half a grid step each side.
-pub fn stick_runs(omega: &[f64], stick_fraction: &[f64], ok: &[bool]) -> Vec<[f64; 2]> {
-    let mut out = Vec::new();
-    let n = omega.len();
-    let mut i = 0;
-    while i < n {
-        if ok[i] && stick_fraction[i] >= 1.0 - 1e-12 {
-            let a = i;
-            while i < n && ok[i] && stick_fraction[i] >= 1.0 - 1e-12 {
-                i += 1;
-            }
-            let b = i - 1;
-            let half_lo = if a > 0 {
-                0.5 * (omega[a] - omega[a - 1])
-            } else {
-                0.0
-            };
-            let half_hi = if b + 1 < n {
-                0.5 * (omega[b + 1] - omega[b])
-            } else {
-                0.0
-            };
-            out.push([omega[a] - half_lo, omega[b] + half_hi]);
-        } else {
-            i += 1;
         }
     }
     out
@@ -642,11 +525,13 @@ pub fn draw(area: &Area, plot: &OmegaPlot) -> Result<PanelMap> {
             }
         }
     }
-    let (x0, x1) = plot.x_range.unwrap_or_else(|| super::data::span(&xs));
+    let (x0, x1) = plot
+        .x_range
+        .unwrap_or_else(|| crate::results::table::span(&xs));
     let (mut y0, mut y1) = plot
         .y_range
         .map(|(a, b)| (ty(log, a), ty(log, b)))
-        .unwrap_or_else(|| super::data::span(&ys));
+        .unwrap_or_else(|| crate::results::table::span(&ys));
     if plot.y_range.is_none() {
         let pad = if y1 > y0 { 0.06 * (y1 - y0) } else { 0.5 };
         y0 -= pad;

@@ -2,10 +2,10 @@
 //! against 12, T_m = 0 against 0.2, μk = 1, 0.95, 0.9, analytic against MHBM against time
 //! integration (the last as markers). Peaks of the first series are marked and classified.
 
-use super::data::SweepData;
-use super::omega_plot::{self, Annotations, Curve, CurveStyle, OmegaPlot};
+use super::omega_plot::{self, Curve, CurveStyle, OmegaPlot};
 use super::{render_png, style, Area, PanelMap, RenderInfo};
 use crate::error::Result;
+use crate::results::{Annotations, Column, SpecialPoint, SweepTable};
 use std::path::Path;
 
 /// One overlaid series: curves of d2_rms (one per branch).
@@ -17,11 +17,16 @@ pub struct RmsSeries {
 }
 
 impl RmsSeries {
-    /// The d2_rms column of a sweep.
-    pub fn from_sweep(d: &SweepData, label: &str, st: CurveStyle) -> RmsSeries {
+    /// The d2_rms column of a sweep, with its bifurcation `labels` marked on the curve.
+    pub fn from_sweep(
+        d: &SweepTable,
+        labels: &[SpecialPoint],
+        label: &str,
+        st: CurveStyle,
+    ) -> RmsSeries {
         RmsSeries {
-            curves: Curve::from_sweep(d, "d2_rms", label, st).unwrap_or_default(),
-            specials: omega_plot::special_marks(d, &d.labels, "d2_rms"),
+            curves: Curve::from_sweep(d, Column::D2Rms, label, st).unwrap_or_default(),
+            specials: omega_plot::special_marks(d, labels, Column::D2Rms),
         }
     }
     /// Points known to be solved (analytic values, time integration at a few Ω).

@@ -1,28 +1,23 @@
 //! Kind 1: the max–mean–min band of δ1' against Ω (Figs. 3a, 7a, 12a).
 
-use super::data::SweepData;
-use super::omega_plot::{self, Annotations, Band, Curve, CurveStyle, OmegaPlot};
+use super::omega_plot::{self, Band, Curve, CurveStyle, OmegaPlot};
 use super::{render_png, style, Area, PanelMap, RenderInfo};
 use crate::error::Result;
+use crate::results::{Annotations, Signal, SweepTable};
 use std::path::Path;
 
-/// The max and min of `prefix` (d1p or d2) as curves of one style, and the mean dashed when
+/// The max and min of `signal` (δ1' or δ2) as curves of one style, and the mean dashed when
 /// `mean`. Labels: `"<label> max/min"`, `"<label> mean"`.
 pub fn extreme_curves(
-    d: &SweepData,
-    prefix: &str,
+    d: &SweepTable,
+    signal: Signal,
     label: &str,
     st: CurveStyle,
     mean: bool,
 ) -> Result<Vec<Curve>> {
     let mut out = Vec::new();
-    let mx = Curve::from_sweep(
-        d,
-        &format!("{prefix}_max"),
-        &format!("{label} max / min"),
-        st,
-    )?;
-    let mut mn = Curve::from_sweep(d, &format!("{prefix}_min"), "", st)?;
+    let mx = Curve::from_sweep(d, signal.max(), &format!("{label} max / min"), st)?;
+    let mut mn = Curve::from_sweep(d, signal.min(), "", st)?;
     for c in &mut mn {
         c.label.clear();
     }
@@ -34,7 +29,7 @@ pub fn extreme_curves(
         ms.width = st.width.max(2);
         out.extend(Curve::from_sweep(
             d,
-            &format!("{prefix}_mean"),
+            signal.mean(),
             &format!("{label} mean"),
             ms,
         )?);
@@ -42,15 +37,15 @@ pub fn extreme_curves(
     Ok(out)
 }
 
-/// The filled band between max and min of `prefix`, one per branch.
+/// The filled band between max and min of `signal`, one per branch.
 pub fn band(
-    d: &SweepData,
-    prefix: &str,
+    d: &SweepTable,
+    signal: Signal,
     label: &str,
     color: plotters::style::RGBColor,
 ) -> Result<Vec<Band>> {
-    let hi = d.column(&format!("{prefix}_max"))?;
-    let lo = d.column(&format!("{prefix}_min"))?;
+    let hi = d.column(signal.max())?;
+    let lo = d.column(signal.min())?;
     Ok(d.branches()
         .into_iter()
         .enumerate()
@@ -69,42 +64,42 @@ pub fn band(
         .collect())
 }
 
-/// The max–min band panel of one quantity (`d1p` for kind 1, `d2` for kind 2).
+/// The max–min band panel of one signal (δ1' for kind 1, δ2 for kind 2).
 pub fn band_plot(
-    d: &SweepData,
+    d: &SweepTable,
     ann: &Annotations,
     title: &str,
-    quantity: &str,
+    signal: Signal,
     symbol: &str,
     color: usize,
 ) -> Result<OmegaPlot> {
     Ok(OmegaPlot {
         title: title.to_string(),
-        y_label: style::column_label(quantity),
-        curves: extreme_curves(d, quantity, symbol, CurveStyle::line(color), true)?,
+        y_label: style::column_label(signal.prefix()),
+        curves: extreme_curves(d, signal, symbol, CurveStyle::line(color), true)?,
         bands: band(
             d,
-            quantity,
+            signal,
             &format!("{symbol} range over a period"),
             style::color(color),
         )?,
         annotations: ann.clone(),
         // Bifurcation symbols on the upper edge of the band.
-        specials: omega_plot::special_marks(d, &ann.labels, &format!("{quantity}_max")),
+        specials: omega_plot::special_marks(d, &ann.labels, signal.max()),
         ..Default::default()
     })
 }
 
 /// The panel of kind 1 for one sweep.
-pub fn plot(d: &SweepData, ann: &Annotations, title: &str) -> Result<OmegaPlot> {
-    band_plot(d, ann, title, "d1p", "δ₁′", 1)
+pub fn plot(d: &SweepTable, ann: &Annotations, title: &str) -> Result<OmegaPlot> {
+    band_plot(d, ann, title, Signal::D1p, "δ₁′", 1)
 }
 
-pub fn draw(area: &Area, d: &SweepData, ann: &Annotations, title: &str) -> Result<PanelMap> {
+pub fn draw(area: &Area, d: &SweepTable, ann: &Annotations, title: &str) -> Result<PanelMap> {
     omega_plot::draw(area, &plot(d, ann, title)?)
 }
 
-pub fn render(path: &Path, d: &SweepData, ann: &Annotations, title: &str) -> Result<RenderInfo> {
+pub fn render(path: &Path, d: &SweepTable, ann: &Annotations, title: &str) -> Result<RenderInfo> {
     let p = plot(d, ann, title)?;
     render_png(path, style::PANEL, |a| Ok(vec![omega_plot::draw(a, &p)?]))
 }

@@ -1,8 +1,19 @@
-//! Results: the per-point columns, peaks and their classification, and the writers.
+//! Results: the table of a sweep (the sweep.csv columns), what its plots mark (stick
+//! intervals, boundaries, peaks per branch, bifurcation labels), the stability of a sweep, the
+//! sweep.json report, and the writers.
 
+pub mod annotations;
+pub mod labels;
 pub mod npy;
 pub mod peaks;
+pub mod report;
+pub mod stability;
 pub mod summary;
+pub mod table;
 pub mod write;
 
+pub use annotations::{Annotations, SpecialPoint};
+pub use labels::{Label, LabelKind};
+pub use report::{arclength_outputs, grid_outputs, Provenance, SweepOutputs, SweepReport};
 pub use summary::{Summary, Waveforms};
+pub use table::{Column, Signal, SweepTable};

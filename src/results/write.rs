@@ -41,29 +41,10 @@ pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
 /// The result columns after `omega,direction,converged,iterations,residual` (the contract of
 /// sweep.csv), for nh harmonics; `magnification` is appended for Den Hartog.
 pub fn result_columns(nh: usize, magnification: bool) -> Vec<String> {
-    let mut cols: Vec<String> = [
-        "d1p_max",
-        "d1p_min",
-        "d1p_mean",
-        "d2_max",
-        "d2_min",
-        "d2_mean",
-        "d2_rms",
-        "d2_rms_ac",
-        "tf_max",
-        "tf_min",
-        "stick_fraction",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    for n in 0..=nh {
-        cols.push(format!("d2_amp_{n}"));
-    }
-    if magnification {
-        cols.push("magnification".into());
-    }
-    cols
+    super::Column::summary_columns(nh, magnification)
+        .into_iter()
+        .map(|c| c.name())
+        .collect()
 }
 
 /// A number as CSV text: shortest round-trip form (exponent notation for very small or large
