@@ -40,6 +40,7 @@
 
 pub mod analytic;
 pub mod bench;
+pub mod case;
 pub mod cli;
 pub mod error;
 pub mod eval;
@@ -50,6 +51,7 @@ pub mod model;
 pub mod newton;
 pub mod params;
 pub mod render;
+pub mod reproduce;
 pub mod results;
 pub mod stability;
 pub mod sweep;

@@ -9,6 +9,7 @@
 pub mod arclength;
 pub mod atlas;
 pub mod coarse_fine;
+pub mod resolve;
 
 use crate::analytic::{one_term::one_term, stick};
 use crate::error::Result;

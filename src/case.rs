@@ -1,0 +1,405 @@
+//! Case files (TOML) and what overrides them, merged and validated in one pass before any work
+//! starts ([`Problem`]). Overrides (the command-line flags) win over the case file; the case
+//! file over the defaults (the paper's driveline case, nh = 12, N = 256, σ = 50).
+
+use crate::error::{Error, InvalidInput, Result};
+use crate::model::units::{Physical, PhysicalFrequency, Scales};
+use crate::params::{FrictionKind, HbmSettings, OmegaRange, Params, System};
+use crate::sweep::Direction;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// `omega` in a case file: `"START:STOP:STEP"` or `{ start, stop, step }`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum OmegaSpec {
+    Text(String),
+    Table { start: f64, stop: f64, step: f64 },
+}
+
+impl OmegaSpec {
+    pub fn to_range(&self) -> std::result::Result<OmegaRange, InvalidInput> {
+        match self {
+            OmegaSpec::Text(s) => OmegaRange::parse("omega", s),
+            OmegaSpec::Table { start, stop, step } => {
+                let r = OmegaRange {
+                    start: *start,
+                    stop: *stop,
+                    step: *step,
+                };
+                r.validate("omega")?;
+                Ok(r)
+            }
+        }
+    }
+}
+
+/// The `[physical]` table: a driveline in SI units (eq. 1, 41) and its frequency axis.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CasePhysical {
+    /// Ī1, kg·m² (torsional systems).
+    pub inertia_1: Option<f64>,
+    /// Ī2 (Ī_e for Den Hartog), kg·m².
+    pub inertia_2: f64,
+    /// K̄, N·m/rad.
+    pub stiffness: f64,
+    /// C̄, N·m·s/rad.
+    #[serde(default)]
+    pub damping: f64,
+    /// C̄12 of the linear variant, N·m·s/rad.
+    pub damping_12: Option<f64>,
+    /// T̄_sf, N·m.
+    pub friction_torque: f64,
+    /// T̄_m, N·m.
+    #[serde(default)]
+    pub mean_torque: f64,
+    /// T̄_p, N·m.
+    pub pulsating_torque: f64,
+    /// ω̄ range "START:STOP:STEP" in rad/s.
+    pub omega_rad_s: Option<String>,
+    /// Engine speed range "START:STOP:STEP" in rpm (ω̄ = (N_e/2)·Ω̄_e), with `cylinders`.
+    pub engine_rpm: Option<String>,
+    pub cylinders: Option<u32>,
+}
+
+/// A case file. Every key is optional; unknown keys are an error.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CaseFile {
+    /// A one-line title (figure captions, JSON).
+    pub title: Option<String>,
+    /// What the case shows, for the `paper` index.
+    pub description: Option<String>,
+    /// A series label, inside `[[series]]`.
+    pub label: Option<String>,
+    pub system: Option<String>,
+    pub friction: Option<String>,
+    pub i1: Option<f64>,
+    pub zeta: Option<f64>,
+    pub zeta1: Option<f64>,
+    pub tm: Option<f64>,
+    pub tp: Option<f64>,
+    pub sigma: Option<f64>,
+    #[serde(alias = "mu-k")]
+    pub mu_k: Option<f64>,
+    pub alpha: Option<f64>,
+    pub gamma: Option<f64>,
+    pub force: Option<f64>,
+    pub harmonics: Option<usize>,
+    pub samples: Option<usize>,
+    pub tol: Option<f64>,
+    pub max_iterations: Option<usize>,
+    pub omega: Option<OmegaSpec>,
+    /// Single frequencies of interest (time histories, spectra, validation), e.g. [0.5, 0.9].
+    pub omega_list: Option<Vec<f64>>,
+    pub direction: Option<String>,
+    pub backend: Option<String>,
+    /// The atlas's second axis, "NAME=START:STOP:STEP" (`stickslip atlas`; others ignore it).
+    pub vary: Option<String>,
+    pub physical: Option<CasePhysical>,
+    /// Overlaid series (figures that compare nh, T_m, μk, ...): each overrides the case's keys.
+    #[serde(default)]
+    pub series: Vec<CaseFile>,
+}
+
+impl CaseFile {
+    pub fn read(path: &Path) -> Result<CaseFile> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::CaseFile {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        toml::from_str(&text).map_err(|e| Error::CaseFile {
+            path: path.display().to_string(),
+            message: e.to_string().trim().to_string(),
+        })
+    }
+}
+
+/// The backend flag.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BackendChoice {
+    Auto,
+    Cpu,
+    Gpu,
+}
+
+impl BackendChoice {
+    pub fn parse(s: &str) -> std::result::Result<Self, InvalidInput> {
+        match s {
+            "auto" => Ok(BackendChoice::Auto),
+            "cpu" => Ok(BackendChoice::Cpu),
+            "gpu" => Ok(BackendChoice::Gpu),
+            _ => Err(InvalidInput::new("backend", s, "one of auto, cpu, gpu")),
+        }
+    }
+}
+
+/// What overrides a case file's keys (the command-line flags); `None` keeps the case's value.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Overrides {
+    /// torsional | simplified | linear | den-hartog | duffing
+    pub system: Option<String>,
+    /// I1 = Ī1/Ī2, eq. (2b)
+    pub i1: Option<f64>,
+    /// ζ, eq. (2d)
+    pub zeta: Option<f64>,
+    /// ζ1 of the linear variant, eq. (5)
+    pub zeta1: Option<f64>,
+    /// T_m, mean torque / T_sf, eq. (2e)
+    pub tm: Option<f64>,
+    /// T_p, pulsating torque / T_sf, eq. (2f)
+    pub tp: Option<f64>,
+    /// tanh (eq. 31) | decaying (eq. 40)
+    pub friction: Option<String>,
+    /// σ, the conditioning factor of eq. (31)
+    pub sigma: Option<f64>,
+    /// μk of eq. (40), in (0, 1]
+    pub mu_k: Option<f64>,
+    /// α of eq. (40), >= 0
+    pub alpha: Option<f64>,
+    /// γ, cubic stiffness (duffing)
+    pub gamma: Option<f64>,
+    /// F, forcing amplitude (duffing)
+    pub force: Option<f64>,
+    /// nh, the number of harmonics (default 12)
+    pub harmonics: Option<usize>,
+    /// N, samples per period: a power of two > 4·nh (default 256)
+    pub samples: Option<usize>,
+    /// ε of eq. (30) (default 1e-10)
+    pub tol: Option<f64>,
+    /// Newton iterations before a point is declared failed (default 60)
+    pub max_iterations: Option<usize>,
+    /// Ω grid START:STOP:STEP (START < STOP; the order is --direction)
+    pub omega: Option<String>,
+    /// auto | up | down | both
+    pub direction: Option<String>,
+    /// auto | cpu | gpu
+    pub backend: Option<String>,
+}
+
+/// A merged, validated problem.
+#[derive(Debug, Clone, Serialize)]
+pub struct Problem {
+    pub title: Option<String>,
+    pub description: Option<String>,
+    pub case: Option<PathBuf>,
+    pub params: Params,
+    pub settings: HbmSettings,
+    /// The Ω grid, where the case or the flags give one.
+    pub range: Option<OmegaRange>,
+    pub direction: Direction,
+    pub backend: BackendChoice,
+    /// Present where the case was given in SI units.
+    pub scales: Option<Scales>,
+    /// Single frequencies of interest from the case file (`omega_list`).
+    pub omega_list: Vec<f64>,
+    /// Overlaid series of the case file, each resolved like the case itself.
+    pub series: Vec<(String, Params, HbmSettings)>,
+}
+
+fn apply_case(
+    case: &CaseFile,
+    params: &mut Params,
+    settings: &mut HbmSettings,
+) -> std::result::Result<(), InvalidInput> {
+    if let Some(s) = &case.system {
+        params.system = System::parse(s)?;
+    }
+    if let Some(s) = &case.friction {
+        params.friction = FrictionKind::parse(s)?;
+    }
+    // Values are set raw here; one `validate` after all layers names any bad field.
+    macro_rules! set {
+        ($($f:ident),*) => { $( if let Some(v) = case.$f { params.$f = v; } )* };
+    }
+    set!(i1, zeta, zeta1, tm, tp, sigma, mu_k, alpha, gamma, force);
+    if let Some(v) = case.harmonics {
+        settings.harmonics = v;
+    }
+    if let Some(v) = case.samples {
+        settings.samples = v;
+    }
+    if let Some(v) = case.tol {
+        settings.tol = v;
+    }
+    if let Some(v) = case.max_iterations {
+        settings.max_iterations = v;
+    }
+    Ok(())
+}
+
+impl Overrides {
+    /// Reads the case file (if any), applies these overrides, and validates everything.
+    pub fn resolve(&self, case_path: Option<&Path>) -> Result<Problem> {
+        let case = match case_path {
+            Some(p) => CaseFile::read(p)?,
+            None => CaseFile::default(),
+        };
+        let mut params = Params::default();
+        let mut settings = HbmSettings::default();
+        apply_case(&case, &mut params, &mut settings)?;
+        let mut range = match &case.omega {
+            Some(o) => Some(o.to_range()?),
+            None => None,
+        };
+        let mut scales = None;
+        if let Some(ph) = &case.physical {
+            let phys = Physical {
+                inertia_1: ph.inertia_1,
+                inertia_2: ph.inertia_2,
+                stiffness: ph.stiffness,
+                damping: ph.damping,
+                damping_12: ph.damping_12,
+                friction_torque: ph.friction_torque,
+                mean_torque: ph.mean_torque,
+                pulsating_torque: ph.pulsating_torque,
+            };
+            let (p, s) = phys.to_params(&params)?;
+            params = p;
+            let freq = PhysicalFrequency {
+                omega_rad_s: ph.omega_rad_s.clone(),
+                engine_rpm: ph.engine_rpm.clone(),
+                cylinders: ph.cylinders,
+            };
+            if freq.omega_rad_s.is_some() || freq.engine_rpm.is_some() {
+                if case.omega.is_some() {
+                    return Err(InvalidInput::new(
+                        "omega",
+                        "given twice",
+                        "either omega or physical.omega_rad_s / physical.engine_rpm",
+                    )
+                    .into());
+                }
+                range = Some(freq.to_range(&s)?);
+            }
+            scales = Some(s);
+        }
+        // Flags override the case.
+        if let Some(s) = &self.system {
+            params.system = System::parse(s)?;
+        }
+        if let Some(s) = &self.friction {
+            params.friction = FrictionKind::parse(s)?;
+        }
+        macro_rules! flag {
+            ($($f:ident),*) => { $( if let Some(v) = self.$f { params.$f = v; } )* };
+        }
+        flag!(i1, zeta, zeta1, tm, tp, sigma, mu_k, alpha, gamma, force);
+        if let Some(v) = self.harmonics {
+            settings.harmonics = v;
+        }
+        if let Some(v) = self.samples {
+            settings.samples = v;
+        }
+        if let Some(v) = self.tol {
+            settings.tol = v;
+        }
+        if let Some(v) = self.max_iterations {
+            settings.max_iterations = v;
+        }
+        if let Some(o) = &self.omega {
+            range = Some(OmegaRange::parse("omega", o)?);
+        }
+        let direction = Direction::parse(
+            self.direction
+                .as_deref()
+                .or(case.direction.as_deref())
+                .unwrap_or("auto"),
+        )?;
+        let backend = BackendChoice::parse(
+            self.backend
+                .as_deref()
+                .or(case.backend.as_deref())
+                .unwrap_or("auto"),
+        )?;
+        params.validate()?;
+        settings.validate()?;
+        // Series: the case, then the series' own keys, then the flags that were given.
+        let mut series = Vec::new();
+        for (i, s) in case.series.iter().enumerate() {
+            if !s.series.is_empty()
+                || s.physical.is_some()
+                || s.omega.is_some()
+                || s.omega_list.is_some()
+            {
+                return Err(InvalidInput::new(
+                    format!("series[{i}]"),
+                    "nested series, physical or omega",
+                    "only parameter keys and a label inside [[series]]",
+                )
+                .into());
+            }
+            let mut p = params;
+            let mut st = settings;
+            apply_case(s, &mut p, &mut st)?;
+            p.validate().map_err(|e| {
+                InvalidInput::new(format!("series[{i}].{}", e.field), e.value, e.allowed)
+            })?;
+            st.validate().map_err(|e| {
+                InvalidInput::new(format!("series[{i}].{}", e.field), e.value, e.allowed)
+            })?;
+            series.push((
+                s.label.clone().unwrap_or_else(|| format!("series {i}")),
+                p,
+                st,
+            ));
+        }
+        let omega_list = case.omega_list.clone().unwrap_or_default();
+        for (i, &w) in omega_list.iter().enumerate() {
+            if !(w.is_finite() && w > 0.0) {
+                return Err(
+                    InvalidInput::new(format!("omega_list[{i}]"), w, "Omega > 0, finite").into(),
+                );
+            }
+        }
+        Ok(Problem {
+            omega_list,
+            title: case.title.clone(),
+            description: case.description.clone(),
+            case: case_path.map(Path::to_path_buf),
+            params,
+            settings,
+            range,
+            direction,
+            backend,
+            scales,
+            series,
+        })
+    }
+}
+
+impl Problem {
+    /// The problem of a case file as it stands.
+    pub fn from_case(path: &Path) -> Result<Problem> {
+        Overrides::default().resolve(Some(path))
+    }
+
+    /// The Ω grid, or an error naming the missing field.
+    pub fn range(&self) -> std::result::Result<OmegaRange, InvalidInput> {
+        self.range.ok_or_else(|| {
+            InvalidInput::new(
+                "omega",
+                "missing",
+                "--omega START:STOP:STEP or `omega` in the case file",
+            )
+        })
+    }
+
+    /// A one-line description of the parameters, for titles.
+    pub fn caption(&self) -> String {
+        caption(&self.params, &self.settings)
+    }
+
+    /// Where the problem came from, as the reports record it.
+    pub fn provenance(&self) -> crate::results::Provenance {
+        crate::results::Provenance {
+            title: self.title.clone(),
+            case: self.case.clone(),
+            scales: self.scales,
+        }
+    }
+}
+
+pub use crate::results::report::caption;
