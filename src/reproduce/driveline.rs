@@ -183,12 +183,13 @@ pub(super) fn fig_driveline(c: &Gallery, id: &str, title: &str) -> Result<(Figur
                 .replace(',', "_")
                 .replace('.', "p")
         );
-        let mut cols: Vec<String> = ["d1p_max", "d1p_min", "d2_rms", "stick_fraction"]
-            .iter()
-            .map(|s| s.to_string())
-            .collect();
-        cols.extend(amp_cols(s.harmonics));
-        let cols: Vec<&str> = cols.iter().map(|s| s.as_str()).collect();
+        let mut cols = vec![
+            Column::D1pMax,
+            Column::D1pMin,
+            Column::D2Rms,
+            Column::StickFraction,
+        ];
+        cols.extend((0..=s.harmonics).map(Column::D2Amp));
         write_columns(&c.path(&f), &d, &cols)?;
         files.push(f);
         solved.push((label.clone(), *p, d));
@@ -218,7 +219,7 @@ pub(super) fn fig_driveline(c: &Gallery, id: &str, title: &str) -> Result<(Figur
             a_curves.extend(max_min_curves(&name, &num.0, num.1, num.2, st));
             // MHBM (first series) against the integration at the marker frequencies.
             let (_, _, d) = &solved[0];
-            let rms = d.column_named("d2_rms")?;
+            let rms = d.column(Column::D2Rms)?;
             let mut worst = (0.0f64, 0.0);
             for (k, &x) in num.0.iter().enumerate() {
                 if let Some(i) = d.omega.iter().position(|w| (w - x).abs() < 1e-9) {
@@ -251,14 +252,14 @@ pub(super) fn fig_driveline(c: &Gallery, id: &str, title: &str) -> Result<(Figur
     a_ann.peaks.clear();
     let parameters = series_title(&pb.params, pb.settings.harmonics, &series);
     let a = OmegaPlot {
-        title: sub("a", &parameters),
+        title: panel_title("a", &parameters),
         y_label: style::column_label("d1p"),
         curves: a_curves,
         annotations: a_ann,
         ..Default::default()
     };
     let b = OmegaPlot {
-        title: sub("b", "rms of δ₂ (peaks of the first series marked)"),
+        title: panel_title("b", "rms of δ₂ (peaks of the first series marked)"),
         y_label: style::column_label("d2_rms"),
         curves: b_curves,
         annotations: ann,
@@ -296,7 +297,7 @@ pub(super) fn fig12(c: &Gallery) -> Result<(FigureEntry, Solved)> {
         "Fig. 12: the driveline under significant stick-slip, 12 against 3 harmonics",
     )?;
     let (_, p, d12) = &solved[0];
-    let peaks = peaks_of(d12, "d2_rms", p);
+    let peaks = peaks_of(d12, Column::D2Rms, p);
     let o = orders(&peaks);
     let want = [3usize, 4, 5, 7];
     let found: Vec<usize> = want.iter().copied().filter(|n| o.contains(n)).collect();
@@ -341,7 +342,7 @@ pub(super) fn fig12(c: &Gallery) -> Result<(FigureEntry, Solved)> {
             .zip(&d3.converged)
             .map(|(a, b)| *a && *b)
             .collect();
-        let r = rel_diff(d3.column_named("d2_rms")?, d12.column_named("d2_rms")?, &ok);
+        let r = rel_diff(d3.column(Column::D2Rms)?, d12.column(Column::D2Rms)?, &ok);
         e.claims.push(Claim {
             paper: "Three harmonic terms are not sufficient under significant stick-slip".into(),
             computed: format!("nh = 3 against nh = 12: largest difference in δ₂ rms = {:.1}% of the largest δ₂ rms", 100.0 * r),
@@ -352,7 +353,7 @@ pub(super) fn fig12(c: &Gallery) -> Result<(FigureEntry, Solved)> {
         paper: "The primary resonance (Ω ≈ 1) is not excited: the interface sticks there".into(),
         computed: format!(
             "stick fraction at the top of the range: {:.2}; {}",
-            d12.column_named("stick_fraction")?
+            d12.column(Column::StickFraction)?
                 .iter()
                 .zip(&d12.omega)
                 .filter(|(_, w)| **w > 0.95)
@@ -456,12 +457,12 @@ pub(super) fn fig14(c: &Gallery) -> Result<FigureEntry> {
         "Fig. 14: the driveline without mean torque (T_m = 0, T_p = 1)",
     )?;
     let (_, p, d) = &solved[0];
-    let peaks = peaks_of(d, "d2_rms", p);
+    let peaks = peaks_of(d, Column::D2Rms, p);
     let o = orders(&peaks);
     let sym = d
-        .column_named("d1p_max")?
+        .column(Column::D1pMax)?
         .iter()
-        .zip(d.column_named("d1p_min")?)
+        .zip(d.column(Column::D1pMin)?)
         .zip(&d.converged)
         .filter(|(_, &ok)| ok)
         .map(|((a, b), _)| (a + b).abs())
@@ -492,13 +493,13 @@ pub(super) fn fig17(c: &Gallery) -> Result<FigureEntry> {
             let w: Vec<f64> = idx.iter().map(|&i| d.omega[i]).collect();
             let s: Vec<f64> = idx
                 .iter()
-                .map(|&i| d.column_named("stick_fraction").unwrap()[i])
+                .map(|&i| d.column(Column::StickFraction).unwrap()[i])
                 .collect();
             let ok: Vec<bool> = idx.iter().map(|&i| d.converged[i]).collect();
             b.extend(data_boundaries(&w, &s, &ok));
         }
         let top = b.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let peaks = peaks_of(d, "d2_rms", p);
+        let peaks = peaks_of(d, Column::D2Rms, p);
         let big = peaks.iter().map(|q| q.value).fold(0.0f64, f64::max);
         bounds.push((
             label.clone(),

@@ -12,10 +12,10 @@ pub(super) fn fig03(c: &Gallery) -> Result<FigureEntry> {
         guides: Annotations::guides_in(lo, hi),
         ..Default::default()
     };
-    let mut a = rd::velocity_band::plot(
+    let mut a = render::velocity_band::plot(
         &d,
         &ann,
-        &sub("a", &style::params_title(&p, pb.settings.harmonics)),
+        &panel_title("a", &style::params_title(&p, pb.settings.harmonics)),
     )?;
     a.curves.push(Curve::solved(
         "⟨δ₁′⟩ = T_m/(2ζ₁), eq. (6a)",
@@ -23,7 +23,7 @@ pub(super) fn fig03(c: &Gallery) -> Result<FigureEntry> {
         vec![m1, m1],
         CurveStyle::dashed(2).with_width(2),
     ));
-    let mut b = rd::displacement_band::plot(&d, &ann, &sub("b", "max–min of δ₂"))?;
+    let mut b = render::displacement_band::plot(&d, &ann, &panel_title("b", "max–min of δ₂"))?;
     b.curves.push(Curve::solved(
         "⟨δ₂⟩ = T_m, eq. (6b)",
         vec![lo, hi],
@@ -35,20 +35,25 @@ pub(super) fn fig03(c: &Gallery) -> Result<FigureEntry> {
         &c.path("fig03.csv"),
         &d,
         &[
-            "d1p_max", "d1p_mean", "d1p_min", "d2_max", "d2_mean", "d2_min",
+            Column::D1pMax,
+            Column::D1pMean,
+            Column::D1pMin,
+            Column::D2Max,
+            Column::D2Mean,
+            Column::D2Min,
         ],
     )?;
     let dev1 = d
-        .column_named("d1p_mean")?
+        .column(Column::D1pMean)?
         .iter()
         .map(|v| (v - m1).abs())
         .fold(0.0f64, f64::max);
     let dev2 = d
-        .column_named("d2_mean")?
+        .column(Column::D2Mean)?
         .iter()
         .map(|v| (v - m2).abs())
         .fold(0.0f64, f64::max);
-    let peaks = peaks_of(&d, "d2_max", &p);
+    let peaks = peaks_of(&d, Column::D2Max, &p);
     Ok(FigureEntry {
         id: "fig03".into(),
         title: "Fig. 3: the linear variant (friction replaced by a viscous coupling 2ζ₁δ₁′)".into(),

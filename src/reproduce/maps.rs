@@ -68,12 +68,12 @@ pub(super) fn fig_map(c: &Gallery, id: &str, title: &str) -> Result<FigureEntry>
     let (d, _, note) = solve_resolved(&p, &pb.settings, pb.range()?, pb.direction)?;
     let m = HarmonicMap::from_sweep(&d)?;
     let t = style::params_title(&p, pb.settings.harmonics);
-    rd::harmonic_map::render_waterfall(
+    render::harmonic_map::render_waterfall(
         &c.path(&format!("{id}.png")),
         &m,
         &format!("3-D harmonic map of δ₂: {t}"),
     )?;
-    rd::harmonic_map::render_heat(
+    render::harmonic_map::render_heat(
         &c.path(&format!("{id}_heatmap.png")),
         &m,
         &format!("|b_n| of δ₂, log colour: {t}"),
@@ -86,10 +86,10 @@ pub(super) fn fig_map(c: &Gallery, id: &str, title: &str) -> Result<FigureEntry>
     }
     s.push('\n');
     for i in 0..m.omega.len() {
-        s.push_str(&format!("{},{}", short(m.omega[i]), m.converged[i]));
+        s.push_str(&format!("{},{}", seven_digits(m.omega[i]), m.converged[i]));
         for a in &m.amplitudes[i] {
             s.push(',');
-            s.push_str(&short(*a));
+            s.push_str(&seven_digits(*a));
         }
         s.push('\n');
     }
@@ -184,20 +184,25 @@ pub(super) fn fig18(c: &Gallery) -> Result<FigureEntry> {
             s.samples = (4 * s.harmonics + 1).next_power_of_two();
         }
         let d = solve(p, &s, range, Direction::Down)?;
-        series.push(rd::den_hartog::MagnificationSeries::from_sweep(
+        series.push(render::den_hartog::MagnificationSeries::from_sweep(
             &d,
             &format!("MHBM, {label}"),
-            rd::den_hartog::nh_style(k),
+            render::den_hartog::nh_style(k),
         )?);
         let f = format!("fig18_{}.csv", label.replace([' ', '='], ""));
         write_columns(
             &c.path(&f),
             &d,
-            &["magnification", "d2_max", "d2_min", "stick_fraction"],
+            &[
+                Column::Magnification,
+                Column::D2Max,
+                Column::D2Min,
+                Column::StickFraction,
+            ],
         )?;
         files.push(f);
         // Against the closed form on its valid range (the grid is the same, swept down).
-        let mag = d.column_named("magnification")?;
+        let mag = d.column(Column::Magnification)?;
         let mut worst: f64 = 0.0;
         let mut at = 0.0;
         let mut n = 0;
@@ -258,8 +263,8 @@ pub(super) fn fig18(c: &Gallery) -> Result<FigureEntry> {
         agrees: None,
     });
     let t = style::params_title(&pb.params, 0);
-    let closed = rd::den_hartog::closed_form(&series, pb.params.tp);
-    rd::den_hartog::render(
+    let closed = render::den_hartog::closed_form(&series, pb.params.tp);
+    render::den_hartog::render(
         &c.path("fig18.png"),
         &series,
         &closed,
@@ -294,8 +299,8 @@ pub(super) fn atlas_tm(c: &Gallery) -> Result<FigureEntry> {
         let mut p = base;
         p.set_tm(tm)?;
         let d = solve(&p, &settings, range, Direction::Down)?;
-        let rms = d.column_named("d2_rms")?;
-        let sf = d.column_named("stick_fraction")?;
+        let rms = d.column(Column::D2Rms)?;
+        let sf = d.column(Column::StickFraction)?;
         for i in 0..d.omega.len() {
             omega.push(d.omega[i]);
             value.push(tm);
@@ -303,16 +308,16 @@ pub(super) fn atlas_tm(c: &Gallery) -> Result<FigureEntry> {
             z.push(rms[i]);
             csv.push_str(&format!(
                 "{},{},{},{},{}\n",
-                short(d.omega[i]),
-                short(tm),
+                seven_digits(d.omega[i]),
+                seven_digits(tm),
                 d.converged[i],
-                short(rms[i]),
-                short(sf[i])
+                seven_digits(rms[i]),
+                seven_digits(sf[i])
             ));
         }
     }
     write_atomic(&c.path("atlas_tm.csv"), csv.as_bytes())?;
-    let a = rd::AtlasData {
+    let a = render::AtlasData {
         param: "tm".into(),
         omega,
         value,
@@ -328,8 +333,8 @@ pub(super) fn atlas_tm(c: &Gallery) -> Result<FigureEntry> {
         g(base.sigma),
         settings.harmonics
     );
-    let boundary = rd::atlas::boundary_points(&base, &a);
-    rd::atlas::render(&c.path("atlas_tm.png"), &a, &boundary, &t, false)?;
+    let boundary = render::atlas::boundary_points(&base, &a);
+    render::atlas::render(&c.path("atlas_tm.png"), &a, &boundary, &t, false)?;
     let failed = conv.iter().filter(|c| !**c).count();
     Ok(FigureEntry {
         id: "atlas_tm".into(),

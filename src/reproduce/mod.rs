@@ -30,7 +30,7 @@ use crate::render::data::{TimeHistoryData, TimeSeries};
 use crate::render::harmonic_map::HarmonicMap;
 use crate::render::omega_plot::{self, Curve, CurveStyle, LegendAt, Marker, OmegaPlot};
 use crate::render::style::{self, g};
-use crate::render::{self as rd, render_png, spectrum, time_history};
+use crate::render::{self, render_png, spectrum, time_history};
 use crate::results::peaks::{branch_peaks, data_boundaries, Peak, PeakKind, PeakSettings};
 use crate::results::write::{write_atomic, write_json};
 use crate::results::{Annotations, Column, Signal, SweepTable, Waveforms};
@@ -243,7 +243,7 @@ fn point(
 }
 
 /// A few decimals for CSV data (7 significant digits keeps the gallery small).
-fn short(x: f64) -> String {
+fn seven_digits(x: f64) -> String {
     if x.is_finite() {
         let s = format!("{x:.7e}");
         // 1.2345670e-1 → parse back for the shortest text of that rounded value.
@@ -254,44 +254,37 @@ fn short(x: f64) -> String {
 }
 
 /// Writes the drawn columns of a sweep (sweep.csv names, 7 significant digits).
-fn write_columns(path: &Path, d: &SweepTable, cols: &[&str]) -> Result<()> {
+fn write_columns(path: &Path, d: &SweepTable, cols: &[Column]) -> Result<()> {
     let mut s = String::from("omega,direction,converged");
     for c in cols {
         s.push(',');
-        s.push_str(c);
+        s.push_str(&c.name());
     }
     s.push('\n');
-    let data: Vec<&[f64]> = cols
-        .iter()
-        .map(|c| d.column_named(c))
-        .collect::<Result<_>>()?;
+    let data: Vec<&[f64]> = cols.iter().map(|&c| d.column(c)).collect::<Result<_>>()?;
     for i in 0..d.omega.len() {
         s.push_str(&format!(
             "{},{},{}",
-            short(d.omega[i]),
+            seven_digits(d.omega[i]),
             d.branch[i],
             d.converged[i]
         ));
         for c in &data {
             s.push(',');
-            s.push_str(&short(c[i]));
+            s.push_str(&seven_digits(c[i]));
         }
         s.push('\n');
     }
     write_atomic(path, s.as_bytes())
 }
 
-fn amp_cols(nh: usize) -> Vec<String> {
-    (0..=nh).map(|n| format!("d2_amp_{n}")).collect()
-}
-
-fn sub(label: &str, s: &str) -> String {
+fn panel_title(label: &str, s: &str) -> String {
     format!("({label}) {s}")
 }
 
 /// Peaks of a sweep's d2_rms (or another column), per branch, with the boundaries of eq. (37)
 /// where the system has a stick state, else those seen in the data.
-fn peaks_of(d: &SweepTable, column: &str, params: &Params) -> Vec<Peak> {
+fn peaks_of(d: &SweepTable, column: Column, params: &Params) -> Vec<Peak> {
     let (lo, hi) = d.omega_span();
     let mut boundaries = Vec::new();
     if params.system.has_friction() {
@@ -299,7 +292,7 @@ fn peaks_of(d: &SweepTable, column: &str, params: &Params) -> Vec<Peak> {
             boundaries = analytic::stick::stick_boundary(params, &r).boundaries;
         }
     }
-    let Ok(col) = d.column_named(column) else {
+    let Ok(col) = d.column(column) else {
         return vec![];
     };
     let per_branch = branch_peaks(
@@ -387,7 +380,7 @@ fn extremes(
     st: CurveStyle,
     mean: bool,
 ) -> Result<Vec<Curve>> {
-    rd::velocity_band::extreme_curves(d, signal, label, st, mean)
+    render::velocity_band::extreme_curves(d, signal, label, st, mean)
 }
 
 fn analytic_extremes(
@@ -472,6 +465,67 @@ fn rel_diff(a: &[f64], b: &[f64], ok: &[bool]) -> f64 {
 // ---------------------------------------------------------------------------------------------
 // The figures.
 
+/// A group of figures solved together (Fig. 11 reuses the sweeps of Fig. 12).
+type Figures = fn(&Gallery) -> Result<Vec<FigureEntry>>;
+
+/// The figure groups in the order they are solved, each with its name for progress.
+const FIGURES: [(&str, Figures); 15] = [
+    ("fig03", |c| Ok(vec![fig03(c)?])),
+    ("fig06", |c| {
+        Ok(vec![fig_simplified_time(
+            c,
+            "fig06",
+            "Fig. 6: time histories of the simplified system (I₁ = 0.01, T_p = 4.5)",
+        )?])
+    }),
+    ("fig07", |c| {
+        Ok(vec![fig_simplified_freq(
+            c,
+            "fig07",
+            "Fig. 7: frequency response of the simplified system, continuous slip",
+        )?])
+    }),
+    ("fig08", |c| Ok(vec![fig08(c)?])),
+    ("fig09", |c| {
+        Ok(vec![fig_simplified_freq(
+            c,
+            "fig09",
+            "Fig. 9: frequency response of the simplified system with stick-slip (I₁ = 0.04, T_p = 1)",
+        )?])
+    }),
+    ("fig10", |c| {
+        Ok(vec![fig_simplified_time(
+            c,
+            "fig10",
+            "Fig. 10: time histories of the simplified system with stick-slip",
+        )?])
+    }),
+    ("fig12 + fig11", |c| {
+        let (e, solved) = fig12(c)?;
+        Ok(vec![fig11(c, &solved)?, e])
+    }),
+    ("fig13", |c| Ok(vec![fig13(c)?])),
+    ("fig14", |c| Ok(vec![fig14(c)?])),
+    ("fig15", |c| Ok(vec![fig15(c)?])),
+    ("fig16", |c| {
+        Ok(vec![fig_map(
+            c,
+            "fig16",
+            "Fig. 16: the 3-D harmonic map of the driveline",
+        )?])
+    }),
+    ("fig17", |c| Ok(vec![fig17(c)?])),
+    ("fig18", |c| Ok(vec![fig18(c)?])),
+    ("fig19", |c| {
+        Ok(vec![fig_map(
+            c,
+            "fig19",
+            "Fig. 19: the 3-D harmonic map of Den Hartog's damper",
+        )?])
+    }),
+    ("atlas", |c| Ok(vec![atlas_tm(c)?])),
+];
+
 /// Runs every figure; returns the index entries.
 ///
 /// `markers` draws the "numerical solution" markers, `integrators` the time histories;
@@ -491,9 +545,9 @@ pub fn regenerate(
         all: integrators,
     };
     let mut entries = Vec::new();
-    let mut timed = |name: &str, f: &mut dyn FnMut() -> Result<Vec<FigureEntry>>| -> Result<()> {
+    for (name, figures) in FIGURES {
         let t = Instant::now();
-        let mut es = f()?;
+        let mut es = figures(&c)?;
         let s = t.elapsed().as_secs_f64();
         progress(name, s);
         let n = es.len() as f64;
@@ -501,58 +555,7 @@ pub fn regenerate(
             e.seconds = s / n;
         }
         entries.extend(es);
-        Ok(())
-    };
-    timed("fig03", &mut || Ok(vec![fig03(&c)?]))?;
-    timed("fig06", &mut || {
-        Ok(vec![fig_simplified_time(
-            &c,
-            "fig06",
-            "Fig. 6: time histories of the simplified system (I₁ = 0.01, T_p = 4.5)",
-        )?])
-    })?;
-    timed("fig07", &mut || {
-        Ok(vec![fig_simplified_freq(
-            &c,
-            "fig07",
-            "Fig. 7: frequency response of the simplified system, continuous slip",
-        )?])
-    })?;
-    timed("fig08", &mut || Ok(vec![fig08(&c)?]))?;
-    timed("fig09", &mut || {
-        Ok(vec![fig_simplified_freq(&c, "fig09", "Fig. 9: frequency response of the simplified system with stick-slip (I₁ = 0.04, T_p = 1)")?])
-    })?;
-    timed("fig10", &mut || {
-        Ok(vec![fig_simplified_time(
-            &c,
-            "fig10",
-            "Fig. 10: time histories of the simplified system with stick-slip",
-        )?])
-    })?;
-    timed("fig12 + fig11", &mut || {
-        let (e, solved) = fig12(&c)?;
-        Ok(vec![fig11(&c, &solved)?, e])
-    })?;
-    timed("fig13", &mut || Ok(vec![fig13(&c)?]))?;
-    timed("fig14", &mut || Ok(vec![fig14(&c)?]))?;
-    timed("fig15", &mut || Ok(vec![fig15(&c)?]))?;
-    timed("fig16", &mut || {
-        Ok(vec![fig_map(
-            &c,
-            "fig16",
-            "Fig. 16: the 3-D harmonic map of the driveline",
-        )?])
-    })?;
-    timed("fig17", &mut || Ok(vec![fig17(&c)?]))?;
-    timed("fig18", &mut || Ok(vec![fig18(&c)?]))?;
-    timed("fig19", &mut || {
-        Ok(vec![fig_map(
-            &c,
-            "fig19",
-            "Fig. 19: the 3-D harmonic map of Den Hartog's damper",
-        )?])
-    })?;
-    timed("atlas", &mut || Ok(vec![atlas_tm(&c)?]))?;
+    }
     // The paper's figures in order, then the extras.
     entries.sort_by_key(|e| (!e.id.starts_with("fig"), e.id.clone()));
     Ok(entries)

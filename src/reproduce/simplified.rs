@@ -183,7 +183,7 @@ pub(super) fn fig_simplified_freq(c: &Gallery, id: &str, title: &str) -> Result<
         b_curves.extend(max_min_curves(&name, &num.0, num.3, num.4, st));
     }
     let a = OmegaPlot {
-        title: sub("a", &style::params_title(&p, pb.settings.harmonics)),
+        title: panel_title("a", &style::params_title(&p, pb.settings.harmonics)),
         y_label: style::column_label("d1p"),
         curves: a_curves,
         annotations: ann.clone(),
@@ -191,7 +191,7 @@ pub(super) fn fig_simplified_freq(c: &Gallery, id: &str, title: &str) -> Result<
         ..Default::default()
     };
     let b = OmegaPlot {
-        title: sub("b", "max–min of δ₂"),
+        title: panel_title("b", "max–min of δ₂"),
         y_label: style::column_label("d2"),
         curves: b_curves,
         annotations: ann.clone(),
@@ -202,12 +202,12 @@ pub(super) fn fig_simplified_freq(c: &Gallery, id: &str, title: &str) -> Result<
         &c.path(&format!("{id}.csv")),
         &d,
         &[
-            "d1p_max",
-            "d1p_mean",
-            "d1p_min",
-            "d2_max",
-            "d2_min",
-            "stick_fraction",
+            Column::D1pMax,
+            Column::D1pMean,
+            Column::D1pMin,
+            Column::D2Max,
+            Column::D2Min,
+            Column::StickFraction,
         ],
     )?;
     // The analytic series as their own CSV.
@@ -215,17 +215,17 @@ pub(super) fn fig_simplified_freq(c: &Gallery, id: &str, title: &str) -> Result<
     for (i, wi) in w.iter().enumerate() {
         s.push_str(&format!(
             "{},{},{},{},{},{}\n",
-            short(*wi),
-            short(an1.0[i]),
-            short(an1.2[i]),
-            short(an1.1[i]),
-            short(an2.0[i]),
-            short(an2.1[i])
+            seven_digits(*wi),
+            seven_digits(an1.0[i]),
+            seven_digits(an1.2[i]),
+            seven_digits(an1.1[i]),
+            seven_digits(an2.0[i]),
+            seven_digits(an2.1[i])
         ));
     }
     write_atomic(&c.path(&format!("{id}_one_term.csv")), s.as_bytes())?;
     let mut claims = Vec::new();
-    let peaks = peaks_of(&d, "d2_max", &p);
+    let peaks = peaks_of(&d, Column::D2Max, &p);
     if id == "fig07" {
         let ok: Vec<bool> = an2
             .0
@@ -234,8 +234,8 @@ pub(super) fn fig_simplified_freq(c: &Gallery, id: &str, title: &str) -> Result<
             .zip(&d.converged)
             .map(|(a, b)| a && *b)
             .collect();
-        let rd2 = rel_diff(&an2.0, d.column_named("d2_max")?, &ok);
-        let rd1 = rel_diff(&an1.0, d.column_named("d1p_max")?, &ok);
+        let rd2 = rel_diff(&an2.0, d.column(Column::D2Max)?, &ok);
+        let rd1 = rel_diff(&an1.0, d.column(Column::D1pMax)?, &ok);
         let o = orders(&peaks);
         claims.push(Claim {
             paper: "Super-harmonic resonances of δ₂ at Ω = 1/3 and 1/2 (and the primary at 1), absent from the linear system".into(),
@@ -248,7 +248,7 @@ pub(super) fn fig_simplified_freq(c: &Gallery, id: &str, title: &str) -> Result<
             agrees: Some(rd2 < 0.1),
         });
     } else {
-        let sf = d.column_named("stick_fraction")?;
+        let sf = d.column(Column::StickFraction)?;
         let max_sf = sf
             .iter()
             .zip(&d.converged)
@@ -355,7 +355,7 @@ pub(super) fn fig08(c: &Gallery) -> Result<FigureEntry> {
             st,
             false,
         )?);
-        let peaks = peaks_of(&d, "d2_max", p);
+        let peaks = peaks_of(&d, Column::D2Max, p);
         let o = orders(&peaks);
         let even = o.iter().any(|n| n % 2 == 0 && *n > 1);
         claims.push(Claim {
@@ -374,7 +374,11 @@ pub(super) fn fig08(c: &Gallery) -> Result<FigureEntry> {
             "fig08_{}.csv",
             label.replace([' ', '='], "").replace('.', "p")
         );
-        write_columns(&c.path(&f), &d, &["d1p_max", "d1p_min", "d2_max", "d2_min"])?;
+        write_columns(
+            &c.path(&f),
+            &d,
+            &[Column::D1pMax, Column::D1pMin, Column::D2Max, Column::D2Min],
+        )?;
         files.push(f);
         if first_ann.is_none() {
             first_ann = Some(ann_for(&d, p));
@@ -383,7 +387,7 @@ pub(super) fn fig08(c: &Gallery) -> Result<FigureEntry> {
     let ann = first_ann.unwrap_or_default();
     let p0 = pb.params;
     let a = OmegaPlot {
-        title: sub(
+        title: panel_title(
             "a",
             &format!(
                 "simplified: I₁ = {}, ζ = {}, T_p = {}, T_m = 0 and 0.2",
@@ -398,7 +402,7 @@ pub(super) fn fig08(c: &Gallery) -> Result<FigureEntry> {
         ..Default::default()
     };
     let b = OmegaPlot {
-        title: sub("b", "max–min of δ₂"),
+        title: panel_title("b", "max–min of δ₂"),
         y_label: style::column_label("d2"),
         curves: b_curves,
         annotations: ann,
