@@ -562,7 +562,7 @@ pub fn sweep_with_stability(cfg: &SweepConfig) -> Result<RunCount> {
     let mut ev = CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics).sequential();
     let (result, stats) = sweep::sweep_with_stats(&mut ev, cfg)?;
     let (stability, _) =
-        crate::cli::continuation::grid_stability(&cfg.params, &cfg.settings, &result);
+        crate::results::stability::grid_stability(&cfg.params, &cfg.settings, &result);
     std::hint::black_box(&stability);
     Ok(RunCount {
         points: result.points.len(),

@@ -12,7 +12,6 @@ use crate::sweep::arclength::{ArclengthSettings, Predictor};
 use clap::Args;
 
 pub use crate::results::report::Continuation;
-pub use crate::results::stability::grid_stability;
 
 /// The continuation flags of `sweep`.
 #[derive(Debug, Clone, Default, Args)]

@@ -4,7 +4,7 @@
 //! and an `index.md` that sets the paper's claims beside what was computed
 //! (`stickslip paper`).
 //!
-//! One file per group of figures ([`linear`], [`simplified`], [`driveline`], [`maps`]), each
+//! One file per group of figures (`linear.rs`, `simplified.rs`, `driveline.rs`, `maps.rs`), each
 //! figure returning its [`FigureEntry`] (plots and data written, claims checked);
 //! [`regenerate`] runs them all and [`write_index`] writes index.md and paper.json. The
 //! time-domain series (Figs. 6, 10, 13, 15 and the "numerical solution" markers of Figs. 7,
