@@ -4,11 +4,12 @@
 //!
 //! `cargo run --release --example custom_plot`
 
-use stickslip::render::{rms, Annotations, CurveStyle, SweepData};
+use stickslip::render::{rms, CurveStyle};
+use stickslip::results::{Annotations, SweepTable};
 use stickslip::sweep::{sweep, Direction, SweepConfig};
 use stickslip::{CpuEvaluator, HbmSettings, OmegaRange, Params};
 
-fn sweep_table(harmonics: usize, samples: usize) -> stickslip::Result<SweepData> {
+fn sweep_table(harmonics: usize, samples: usize) -> stickslip::Result<SweepTable> {
     let cfg = SweepConfig {
         params: Params::default(),
         settings: HbmSettings::new(harmonics, samples)?,
@@ -17,18 +18,18 @@ fn sweep_table(harmonics: usize, samples: usize) -> stickslip::Result<SweepData>
     };
     let mut evaluator = CpuEvaluator::new(samples, harmonics);
     let result = sweep(&mut evaluator, &cfg)?;
-    Ok(SweepData::from_sweep(&result, &cfg.params, &cfg.settings))
+    Ok(SweepTable::from_sweep(&result, &cfg.params, &cfg.settings))
 }
 
 fn main() -> stickslip::Result<()> {
     let fine = sweep_table(12, 256)?;
     let coarse = sweep_table(3, 256)?;
     let series = [
-        rms::RmsSeries::from_sweep(&fine, "MHBM, nh = 12", CurveStyle::line(0)),
-        rms::RmsSeries::from_sweep(&coarse, "MHBM, nh = 3", CurveStyle::dashed(1)),
+        rms::RmsSeries::from_sweep(&fine, &[], "MHBM, nh = 12", CurveStyle::line(0)),
+        rms::RmsSeries::from_sweep(&coarse, &[], "MHBM, nh = 3", CurveStyle::dashed(1)),
     ];
     // Stick-slip boundaries (eq. 37) and the classified peaks of the nh = 12 curve.
-    let annotations = Annotations::for_sweep(&fine, Some(&Params::default()));
+    let annotations = Annotations::for_sweep(&fine, Some(&Params::default()), Vec::new());
 
     let dir = std::env::temp_dir().join(format!("stickslip-example-plot-{}", std::process::id()));
     std::fs::create_dir_all(&dir).map_err(|e| stickslip::Error::io(&dir, e))?;

@@ -4,7 +4,7 @@
 //!
 //! `cargo run --release --example sweep`
 
-use stickslip::render::SweepData;
+use stickslip::results::{Column, SweepTable};
 use stickslip::sweep::{sweep, Direction, SweepConfig};
 use stickslip::{CpuEvaluator, HbmSettings, OmegaRange, Params};
 
@@ -27,8 +27,8 @@ fn main() -> stickslip::Result<()> {
     );
 
     // The sweep.csv columns of every point (eq. 19-22 evaluated on the N samples).
-    let table = SweepData::from_sweep(&result, &cfg.params, &cfg.settings);
-    let d2_rms = table.column("d2_rms")?;
+    let table = SweepTable::from_sweep(&result, &cfg.params, &cfg.settings);
+    let d2_rms = table.column(Column::D2Rms)?;
     for (branch, rows) in table.branches() {
         let best = rows
             .iter()

@@ -39,6 +39,7 @@
 //! [`eval::Evaluator`] trait is the only place where the backend differs.
 
 pub mod analytic;
+pub mod case;
 pub mod cli;
 pub mod error;
 pub mod eval;
@@ -50,6 +51,7 @@ pub mod newton;
 pub mod observe;
 pub mod params;
 pub mod render;
+pub mod reproduce;
 pub mod results;
 pub mod solver;
 pub mod stability;

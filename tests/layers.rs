@@ -148,7 +148,11 @@ fn no_module_imports_from_a_layer_above_its_own() {
         unknown.is_empty(),
         "modules not placed in a layer: {unknown:?}"
     );
-    assert!(wrong.is_empty(), "imports from a higher layer:\n{}", wrong.join("\n"));
+    assert!(
+        wrong.is_empty(),
+        "imports from a higher layer:\n{}",
+        wrong.join("\n")
+    );
 }
 
 #[test]

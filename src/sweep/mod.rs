@@ -19,6 +19,7 @@ pub mod atlas;
 pub mod coarse_fine;
 pub mod grid;
 pub mod parallel;
+pub mod resolve;
 pub mod sequential;
 pub mod strategy;
 
