@@ -2,10 +2,13 @@
 //! lavapipe included), at batch sizes 1, 64, 1024 and 16384, with the split of a GPU batch
 //! (pack, upload, kernel, readback, unpack) and the host's assembly + LU solves.
 //!
-//! A plain timing bench (medians over repeats), not criterion: the unit is a whole batch and
-//! the figures are the library's own `eval::gpu::bench::throughput`, which `stickslip bench`
-//! prints too. Run: `cargo bench --bench gpu_evaluator` (env `STICKSLIP_BENCH_NH`,
+//! A plain timing bench (medians over repeats), not criterion: the unit is a whole batch, and
+//! the measurement is `common/throughput.rs` (benchmark code, not the library's API). Run: `cargo bench --bench gpu_evaluator` (env `STICKSLIP_BENCH_NH`,
 //! `STICKSLIP_BENCH_N`, `STICKSLIP_BENCH_SIZES=1,64,1024,16384` to change the workload).
+
+#[cfg(feature = "gpu")]
+#[path = "common/throughput.rs"]
+mod throughput;
 
 fn main() {
     #[cfg(feature = "gpu")]
@@ -25,8 +28,7 @@ fn main() {
             .ok()
             .map(|s| s.split(',').filter_map(|x| x.trim().parse().ok()).collect())
             .unwrap_or_else(|| vec![1, 64, 1024, 16384]);
-        let rows = stickslip::eval::gpu::bench::throughput(&sizes, &settings, 1.0)
-            .expect("throughput bench");
+        let rows = throughput::throughput(&sizes, &settings, 1.0).expect("throughput bench");
         println!(
             "machine: {} ({} threads)",
             stickslip::eval::cpu_model(),

@@ -40,7 +40,6 @@
 
 pub mod analytic;
 pub mod case;
-pub mod cli;
 pub mod error;
 pub mod eval;
 pub mod hbm;

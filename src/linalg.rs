@@ -162,7 +162,7 @@ unsafe fn lu_factor_avx2(a: &mut [f64], n: usize, ld: usize, piv: &mut [usize]) 
 /// Whether the running CPU has AVX2 (cached by the standard library after the first call).
 #[cfg(target_arch = "x86_64")]
 #[inline]
-pub(crate) fn avx2() -> bool {
+pub fn avx2() -> bool {
     std::arch::is_x86_feature_detected!("avx2")
 }
 

@@ -1,8 +1,10 @@
 //! The `stickslip` binary: parse, run, map errors to exit codes.
 
+mod cli;
+
 use clap::Parser;
+use cli::{run, Cli};
 use std::process::ExitCode;
-use stickslip::cli::{run, Cli};
 
 fn main() -> ExitCode {
     let cli = Cli::parse();

@@ -77,7 +77,12 @@ fn imports(code: &str) -> Vec<String> {
                             break;
                         }
                     }
-                    ',' if depth == 1 => at_start = true,
+                    ',' if depth == 1 => {
+                        if !name.is_empty() {
+                            found.push(std::mem::take(&mut name));
+                        }
+                        at_start = true;
+                    }
                     c if depth == 1 && at_start && (c.is_alphanumeric() || c == '_') => {
                         name.push(c)
                     }
@@ -121,6 +126,11 @@ fn no_module_imports_from_a_layer_above_its_own() {
             .to_string();
         if top == "lib" || top == "main" || top == "cli" {
             continue; // the crate root and the command line sit above every layer
+        }
+        if top == "error" {
+            // The crate's error type lifts the typed errors of the modules (`#[from]`), as
+            // every layer returns it: naming them is its job, not an arrow of the data flow.
+            continue;
         }
         let Some(own) = layer_of(&top) else {
             unknown.push(top);

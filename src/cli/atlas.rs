@@ -1,16 +1,16 @@
 //! `stickslip atlas`: Ω × one parameter, every cell a converged MHBM solution.
 //!
 //! Writes `DIR/atlas.csv` (long format), one `DIR/<column>.npy` grid per column (`[lanes, Ω]`),
-//! `DIR/axis_omega.npy`, `DIR/axis_<name>.npy` and `DIR/atlas.json`. See [`crate::sweep::atlas`].
+//! `DIR/axis_omega.npy`, `DIR/axis_<name>.npy` and `DIR/atlas.json`. See [`stickslip::sweep::atlas`].
 
 use super::case::{CaseFile, Problem, ProblemArgs};
-use crate::error::{Error, InvalidInput, Result};
-use crate::results::atlas_files::write_atlas;
-use crate::sweep::atlas::{AtlasConfig, AtlasOutcome, Vary};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::ops::ControlFlow;
 use std::path::PathBuf;
+use stickslip::error::{Error, InvalidInput, Result};
+use stickslip::results::atlas_files::write_atlas;
+use stickslip::sweep::atlas::{AtlasConfig, AtlasOutcome, Vary};
 
 #[derive(Debug, Clone, Args)]
 pub struct AtlasArgs {
@@ -99,7 +99,7 @@ pub fn run(args: &AtlasArgs) -> Result<()> {
         );
         b
     };
-    let mut solver = crate::solver::Solver::new(evaluator, cfg.settings);
+    let mut solver = stickslip::solver::Solver::new(evaluator, cfg.settings);
     let outcome = write_atlas(&mut solver, &cfg, &mut |p| {
         bar.set_position(p.cells_done as u64);
         if p.group_written {

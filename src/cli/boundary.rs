@@ -1,10 +1,10 @@
 //! `stickslip boundary`: the stick-slip boundaries of eq. (33)-(37) and the pure-stick intervals.
 
 use super::case::ProblemArgs;
-use crate::analytic::stick::{max_stick_torque, stick_boundary};
-use crate::error::{InvalidInput, Result};
-use crate::params::OmegaRange;
 use clap::Args;
+use stickslip::analytic::stick::{max_stick_torque, stick_boundary};
+use stickslip::error::{InvalidInput, Result};
+use stickslip::params::OmegaRange;
 
 #[derive(Debug, Clone, Args)]
 pub struct BoundaryArgs {

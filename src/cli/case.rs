@@ -1,10 +1,10 @@
 //! The problem flags shared by the commands; the case model and its validation are
-//! [`crate::case`].
+//! [`stickslip::case`].
 
-pub use crate::case::{caption, BackendChoice, CaseFile, Overrides, Problem};
-use crate::error::Result;
 use clap::Args;
 use std::path::PathBuf;
+pub use stickslip::case::{caption, BackendChoice, CaseFile, Overrides, Problem};
+use stickslip::error::Result;
 
 /// The problem flags shared by `sweep`, `boundary`, `atlas`, `time`, `validate`, ...
 #[derive(Debug, Clone, Default, Args)]

@@ -1,5 +1,5 @@
 //! `stickslip sweep --continuation arclength|grid`: the continuation flags. The stability
-//! columns and report are built by [`crate::results`].
+//! columns and report are built by [`stickslip::results`].
 //!
 //! sweep.csv gains two columns after the contract's last one: `stable` (true/false; `nan`
 //! with `--no-stability` or where the point did not converge) and `max_multiplier` (max |μ|
@@ -7,11 +7,11 @@
 //! rows are the curve's points in order (not on a uniform Ω grid; `direction` is the local
 //! direction of Ω along the curve, up or down).
 
-use crate::error::InvalidInput;
-use crate::sweep::arclength::{ArclengthSettings, Predictor};
 use clap::Args;
+use stickslip::error::InvalidInput;
+use stickslip::sweep::arclength::{ArclengthSettings, Predictor};
 
-pub use crate::results::report::Continuation;
+pub use stickslip::results::report::Continuation;
 
 /// The continuation flags of `sweep`.
 #[derive(Debug, Clone, Default, Args)]

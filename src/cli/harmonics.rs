@@ -1,25 +1,25 @@
 //! `stickslip harmonics`: the dense harmonic map of Fig. 16, |b_n| of δ2 for n = 0..nh over a
-//! fine Ω grid, solved by the coarse-fine strategy ([`crate::sweep::coarse_fine`]).
+//! fine Ω grid, solved by the coarse-fine strategy ([`stickslip::sweep::coarse_fine`]).
 //!
 //! Writes DIR/harmonics.csv (omega, converged, d2_amp_0..nh; Ω ascending), DIR/harmonics.npy
 //! (shape [Ω, nh + 1], NaN where a point did not converge) and DIR/harmonics.json.
 
 use super::case::ProblemArgs;
-use crate::error::{Error, InvalidInput, Result};
-use crate::eval::BackendInfo;
-use crate::params::{HbmSettings, OmegaRange, Params};
-use crate::results::npy;
-use crate::results::write::{num, write_atomic, write_json};
-use crate::results::Summary;
-use crate::sweep::coarse_fine::{
-    coarse_fine, CoarseFineConfig, CoarseFineCounts, CoarseFineTimings, Multiplicity,
-};
-use crate::sweep::{Direction, SweepConfig};
 use clap::Args;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::path::PathBuf;
 use std::time::Instant;
+use stickslip::error::{Error, InvalidInput, Result};
+use stickslip::eval::BackendInfo;
+use stickslip::params::{HbmSettings, OmegaRange, Params};
+use stickslip::results::npy;
+use stickslip::results::write::{num, write_atomic, write_json};
+use stickslip::results::Summary;
+use stickslip::sweep::coarse_fine::{
+    coarse_fine, CoarseFineConfig, CoarseFineCounts, CoarseFineTimings, Multiplicity,
+};
+use stickslip::sweep::{Direction, SweepConfig};
 
 /// The grid of Fig. 16 at ten times its resolution, when neither --omega nor the case gives one.
 pub const DEFAULT_RANGE: OmegaRange = OmegaRange {
@@ -120,13 +120,13 @@ pub fn run(args: &HarmonicsArgs) -> Result<()> {
         coarse_factor: args.coarse_factor,
         probes: true,
     };
-    let mut solver = crate::solver::Solver::new(evaluator, settings);
+    let mut solver = stickslip::solver::Solver::new(evaluator, settings);
     let result = coarse_fine(&mut solver, &cfg)?;
     super::warn_if_fell_back(&solver.info());
 
     let t = Instant::now();
     // One primary solution per grid point (the start of `auto` lies on two legs: the first).
-    let mut at: Vec<Option<&crate::newton::Solution>> = vec![None; grid.len()];
+    let mut at: Vec<Option<&stickslip::newton::Solution>> = vec![None; grid.len()];
     for p in &result.sweep.points {
         let i = ((p.omega - range.start) / range.step).round() as usize;
         debug_assert_eq!(grid[i], p.omega);

@@ -14,11 +14,11 @@ pub mod sweep;
 pub mod time;
 pub mod validate;
 
-use crate::error::Result;
-use crate::eval::Evaluator;
-use crate::params::HbmSettings;
 use case::BackendChoice;
 use clap::{Parser, Subcommand};
+use stickslip::error::Result;
+use stickslip::eval::Evaluator;
+use stickslip::params::HbmSettings;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -71,11 +71,11 @@ pub fn run(cli: &Cli) -> Result<()> {
 /// The evaluator for a backend choice, chosen once here (see `eval::backend::select`).
 pub fn make_evaluator(choice: BackendChoice, settings: &HbmSettings) -> Result<Box<dyn Evaluator>> {
     let kind = match choice {
-        BackendChoice::Auto => crate::eval::backend::BackendKind::Auto,
-        BackendChoice::Cpu => crate::eval::backend::BackendKind::Cpu,
-        BackendChoice::Gpu => crate::eval::backend::BackendKind::Gpu,
+        BackendChoice::Auto => stickslip::eval::backend::BackendKind::Auto,
+        BackendChoice::Cpu => stickslip::eval::backend::BackendKind::Cpu,
+        BackendChoice::Gpu => stickslip::eval::backend::BackendKind::Gpu,
     };
-    crate::eval::backend::select_observed(
+    stickslip::eval::backend::select_observed(
         kind,
         settings.samples,
         settings.harmonics,
@@ -85,7 +85,7 @@ pub fn make_evaluator(choice: BackendChoice, settings: &HbmSettings) -> Result<B
 
 /// Says on stderr that a device failed mid-run and the CPU backend took over, if it did (the
 /// results are complete either way; `info` is the evaluator's description after the run).
-pub fn warn_if_fell_back(info: &crate::eval::BackendInfo) {
+pub fn warn_if_fell_back(info: &stickslip::eval::BackendInfo) {
     if info.kind.contains("fallback") {
         eprintln!(
             "warning: {}; the remaining batches ran on the CPU backend",

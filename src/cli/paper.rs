@@ -1,11 +1,11 @@
-//! `stickslip paper`: regenerates the paper's gallery ([`crate::reproduce`]) into a folder.
+//! `stickslip paper`: regenerates the paper's gallery ([`stickslip::reproduce`]) into a folder.
 
-use crate::error::{InvalidInput, Result};
-use crate::integrate::Method;
-use crate::reproduce::{regenerate, write_index, TimeDomain};
 use clap::Args;
 use std::path::PathBuf;
 use std::time::Instant;
+use stickslip::error::{InvalidInput, Result};
+use stickslip::integrate::Method;
+use stickslip::reproduce::{regenerate, write_index, TimeDomain};
 
 #[derive(Debug, Clone, Args)]
 pub struct PaperArgs {

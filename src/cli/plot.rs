@@ -1,9 +1,9 @@
 //! `stickslip plot FILE.csv --kind KIND [--out PNG] [--log]`: renders a written result again.
 
-use crate::error::Result;
-use crate::render::{plot_file, Kind, PlotOptions};
 use clap::Args;
 use std::path::PathBuf;
+use stickslip::error::Result;
+use stickslip::render::{plot_file, Kind, PlotOptions};
 
 #[derive(Debug, Clone, Args)]
 pub struct PlotArgs {
@@ -29,7 +29,7 @@ pub fn run(args: &PlotArgs) -> Result<()> {
     // Validate everything before reading or drawing anything.
     let kind = Kind::parse(&args.kind)?;
     if !args.input.is_file() {
-        return Err(crate::error::InvalidInput::new(
+        return Err(stickslip::error::InvalidInput::new(
             "FILE.csv",
             args.input.display(),
             "an existing CSV file written by stickslip",
@@ -39,7 +39,7 @@ pub fn run(args: &PlotArgs) -> Result<()> {
     let out = match &args.out {
         Some(o) => {
             if o.extension().and_then(|e| e.to_str()) != Some("png") {
-                return Err(crate::error::InvalidInput::new(
+                return Err(stickslip::error::InvalidInput::new(
                     "out",
                     o.display(),
                     "a path ending in .png",

@@ -1,8 +1,8 @@
 //! Progress bars on stderr, drawn from what the library reports to an [`Observer`].
 
-use crate::observe::{Observer, Task};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::sync::Mutex;
+use stickslip::observe::{Observer, Task};
 
 /// One progress bar per task, on stderr (hidden where stderr is not a terminal).
 #[derive(Default)]

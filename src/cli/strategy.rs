@@ -1,10 +1,10 @@
 //! `--strategy` for `stickslip sweep`: the library's [`Strategy`] as a command-line value, and
 //! what each strategy writes and says besides sweep.csv.
 
-use crate::error::Result;
-use crate::results::write::write_json;
-use crate::sweep::strategy::{Strategy, StrategyOutcome, StrategyReport};
 use std::path::Path;
+use stickslip::error::Result;
+use stickslip::results::write::write_json;
+use stickslip::sweep::strategy::{Strategy, StrategyOutcome, StrategyReport};
 
 /// How `stickslip sweep` solves its grid.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]

@@ -1,16 +1,16 @@
 //! `stickslip sweep`: continuation in Ω, written as sweep.csv and sweep.json. The table, the
-//! report and the plots' annotations come from [`crate::results::grid_outputs`] and
-//! [`crate::results::arclength_outputs`].
+//! report and the plots' annotations come from [`stickslip::results::grid_outputs`] and
+//! [`stickslip::results::arclength_outputs`].
 
 use super::case::{BackendChoice, Problem, ProblemArgs};
 use super::continuation::{Continuation, ContinuationArgs};
-use crate::error::{InvalidInput, Result};
-use crate::results::SweepOutputs;
-use crate::sweep::arclength::ArclengthResult;
-use crate::sweep::SweepConfig;
 use clap::Args;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
+use stickslip::error::{InvalidInput, Result};
+use stickslip::results::SweepOutputs;
+use stickslip::sweep::arclength::ArclengthResult;
+use stickslip::sweep::SweepConfig;
 
 #[derive(Debug, Clone, Args)]
 pub struct SweepArgs {
@@ -62,9 +62,9 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     };
     let evaluator = super::make_evaluator(backend_choice, &problem.settings)?;
     let backend = evaluator.info();
-    let mut solver = crate::solver::Solver::new(evaluator, problem.settings);
+    let mut solver = stickslip::solver::Solver::new(evaluator, problem.settings);
     // All input is valid: only now create the output folder.
-    std::fs::create_dir_all(&args.out).map_err(|e| crate::error::Error::io(&args.out, e))?;
+    std::fs::create_dir_all(&args.out).map_err(|e| stickslip::error::Error::io(&args.out, e))?;
     let cfg = SweepConfig {
         params: problem.params,
         settings: problem.settings,
@@ -84,10 +84,10 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     if continuation == Continuation::Arclength {
         let t0 = Instant::now();
         let result =
-            crate::sweep::arclength::arclength_sweep(&mut solver, &cfg, &arclength_settings)?;
+            stickslip::sweep::arclength::arclength_sweep(&mut solver, &cfg, &arclength_settings)?;
         super::warn_if_fell_back(&solver.info());
         let solve_s = t0.elapsed().as_secs_f64();
-        let outputs = crate::results::arclength_outputs(
+        let outputs = stickslip::results::arclength_outputs(
             &cfg,
             &result,
             &arclength_settings,
@@ -103,11 +103,11 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         return Ok(());
     }
     let t0 = Instant::now();
-    let outcome = crate::sweep::run_strategy(args.strategy.into(), &mut solver, &cfg)?;
+    let outcome = stickslip::sweep::run_strategy(args.strategy.into(), &mut solver, &cfg)?;
     super::warn_if_fell_back(&solver.info());
     super::strategy::write_report(&outcome, &args.out, args.quiet)?;
     let result = outcome.sweep;
-    let outputs = crate::results::grid_outputs(
+    let outputs = stickslip::results::grid_outputs(
         &cfg,
         &result,
         arclength_settings.stability,
@@ -150,7 +150,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
 /// The standard maps next to the csv, unless `--no-plots`.
 fn write_maps(args: &SweepArgs, problem: &Problem, outputs: &SweepOutputs) -> Result<()> {
     if !args.no_plots {
-        crate::render::standard_maps(
+        stickslip::render::standard_maps(
             &args.out,
             &outputs.table,
             &outputs.annotations,
@@ -173,7 +173,7 @@ fn report_arclength(args: &SweepArgs, result: &ArclengthResult, solve_s: f64) {
             .iter()
             .map(|p| p.omega)
             .fold(f64::NEG_INFINITY, f64::max);
-        if c.end != crate::sweep::arclength::EndReason::LeftRange {
+        if c.end != stickslip::sweep::arclength::EndReason::LeftRange {
             eprintln!(
                 "sweep: warning: curve {} ended ({:?}) at Omega in [{lo}, {hi}] before leaving the range; \
                  try a smaller --ds-min, or --continuation grid",
@@ -190,9 +190,4 @@ fn report_arclength(args: &SweepArgs, result: &ArclengthResult, solve_s: f64) {
         solve_s,
         args.out.display()
     );
-}
-
-/// The sweep.csv path inside an output folder.
-pub fn csv_path(dir: &Path) -> PathBuf {
-    dir.join("sweep.csv")
 }

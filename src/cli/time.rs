@@ -2,18 +2,18 @@
 //! exact Coulomb, as DIR/time.csv (tau,method,excitation,d1p,tf,d2) and DIR/time.json.
 
 use super::case::{caption, Problem, ProblemArgs};
-use crate::error::{Error, InvalidInput, Result};
-use crate::integrate::{
-    self, solve_mhbm, steady_state_observed, Initial, IntegrationSettings, Method, Periodicity,
-    SteadyState,
-};
-use crate::params::System;
-use crate::results::write::{num, write_atomic, write_json};
-use crate::results::{Summary, Waveforms};
 use clap::Args;
 use serde::Serialize;
 use std::f64::consts::TAU;
 use std::path::PathBuf;
+use stickslip::error::{Error, InvalidInput, Result};
+use stickslip::integrate::{
+    self, solve_mhbm, steady_state_observed, Initial, IntegrationSettings, Method, Periodicity,
+    SteadyState,
+};
+use stickslip::params::System;
+use stickslip::results::write::{num, write_atomic, write_json};
+use stickslip::results::{Summary, Waveforms};
 
 /// The integration flags shared by `time` and `validate`.
 #[derive(Debug, Clone, Args)]
@@ -112,8 +112,8 @@ pub struct TimeReport {
     pub version: &'static str,
     pub caption: String,
     pub case: Option<PathBuf>,
-    pub params: crate::params::Params,
-    pub settings: crate::params::HbmSettings,
+    pub params: stickslip::params::Params,
+    pub settings: stickslip::params::HbmSettings,
     pub omega: f64,
     pub period: f64,
     pub periods_written: usize,
@@ -407,19 +407,21 @@ pub fn run(args: &TimeArgs) -> Result<()> {
     } else if !args.no_plots {
         // Kind 4 from the csv text just written, so the picture is the file's data: one panel
         // each for T_e, δ1', T_f and δ2 against τ, one line per method.
-        let table = crate::results::write::Table::parse(&csv).map_err(|m| Error::Render {
+        let table = stickslip::results::write::Table::parse(&csv).map_err(|m| Error::Render {
             path: "time.csv".into(),
             message: m,
         })?;
-        let mut data =
-            crate::render::TimeHistoryData::from_table(&table, std::path::Path::new("time.csv"))?;
+        let mut data = stickslip::render::TimeHistoryData::from_table(
+            &table,
+            std::path::Path::new("time.csv"),
+        )?;
         data.omega = Some(omega);
         let title = format!(
             "{}, Ω = {}",
-            crate::render::style::params_title(&p, s.harmonics),
-            crate::render::style::g(omega)
+            stickslip::render::style::params_title(&p, s.harmonics),
+            stickslip::render::style::g(omega)
         );
-        crate::render::time_history::render(&args.out.join("time.png"), &data, &title)?;
+        stickslip::render::time_history::render(&args.out.join("time.png"), &data, &title)?;
     }
     if !quiet {
         eprintln!("time: wrote {}", args.out.join("time.csv").display());

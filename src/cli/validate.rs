@@ -3,13 +3,13 @@
 
 use super::case::ProblemArgs;
 use super::time::IntegrationArgs;
-use crate::error::{Error, InvalidInput, Result};
-use crate::integrate::validate::Limits;
-use crate::integrate::ValidationConfig;
-use crate::params::OmegaRange;
-use crate::results::write::{write_atomic, write_json};
 use clap::Args;
 use std::path::PathBuf;
+use stickslip::error::{Error, InvalidInput, Result};
+use stickslip::integrate::validate::Limits;
+use stickslip::integrate::ValidationConfig;
+use stickslip::params::OmegaRange;
+use stickslip::results::write::{write_atomic, write_json};
 
 #[derive(Debug, Clone, Args)]
 pub struct ValidateArgs {
@@ -81,7 +81,7 @@ pub fn run(args: &ValidateArgs) -> Result<()> {
     }
     let integration = args.integration.settings(1)?;
     let initial = args.integration.initial()?;
-    if initial != crate::integrate::Initial::Mhbm {
+    if initial != stickslip::integrate::Initial::Mhbm {
         return Err(InvalidInput::new(
             "initial",
             &args.integration.initial,
@@ -100,11 +100,11 @@ pub fn run(args: &ValidateArgs) -> Result<()> {
     // Every Ω and setting is checked inside `validate` before the first point is computed;
     // the folder is created only after that succeeds, so check here first as well.
     for &w in &cfg.omegas {
-        crate::integrate::steady::check_inputs(
+        stickslip::integrate::steady::check_inputs(
             &cfg.params,
             w,
             &cfg.settings,
-            crate::integrate::Method::Smooth,
+            stickslip::integrate::Method::Smooth,
             &cfg.integration,
         )?;
     }
@@ -116,7 +116,7 @@ pub fn run(args: &ValidateArgs) -> Result<()> {
             cfg.omegas.len()
         );
     }
-    let report = crate::integrate::validate_observed(&cfg, &super::progress::Bars::new())?;
+    let report = stickslip::integrate::validate_observed(&cfg, &super::progress::Bars::new())?;
     let md = report.to_markdown();
     write_atomic(&args.out.join("validate.md"), md.as_bytes())?;
     write_json(&args.out.join("validate.json"), &report)?;

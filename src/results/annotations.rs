@@ -4,12 +4,12 @@
 //! Den Hartog's non-stop closed form (Fig. 18) and the boundary over an atlas (eq. 37 with one
 //! parameter varied). sweep.json's `peaks` block is built here as the plots mark them.
 
-use super::labels::LabelKind;
 use super::peaks::{branch_peaks, data_boundaries, Peak, PeakReport, PeakSettings};
 use super::table::{Column, SweepTable};
 use crate::analytic::den_hartog::{non_stop, valid_intervals};
 use crate::analytic::stick::stick_boundary;
 use crate::params::{OmegaRange, Params};
+use crate::stability::labels::LabelKind;
 
 /// A labelled point of a curve, as sweep.json's `stability.labels` lists it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -22,7 +22,7 @@ pub struct SpecialPoint {
 
 impl SpecialPoint {
     /// From the labels of a continuation or a grid.
-    pub fn from_label(l: &super::labels::Label) -> SpecialPoint {
+    pub fn from_label(l: &crate::stability::labels::Label) -> SpecialPoint {
         SpecialPoint {
             kind: l.kind,
             omega: l.omega,

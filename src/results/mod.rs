@@ -4,7 +4,6 @@
 
 pub mod annotations;
 pub mod atlas_files;
-pub mod labels;
 pub mod npy;
 pub mod peaks;
 pub mod report;
@@ -13,8 +12,8 @@ pub mod summary;
 pub mod table;
 pub mod write;
 
+pub use crate::stability::labels::{Label, LabelKind};
 pub use annotations::{Annotations, SpecialPoint};
-pub use labels::{Label, LabelKind};
 pub use report::{arclength_outputs, grid_outputs, Provenance, SweepOutputs, SweepReport};
 pub use summary::{Summary, Waveforms};
 pub use table::{Column, Signal, SweepTable};

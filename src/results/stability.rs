@@ -3,9 +3,9 @@
 //! for a grid sweep and for an arclength continuation; and the arclength block (how each curve
 //! ended, steps taken and refused).
 
-use super::labels::{labels, Label, LabelPoint};
 use crate::hbm::aft::Aft;
 use crate::params::{HbmSettings, Params};
+use crate::stability::labels::{labels, Label, LabelPoint};
 use crate::stability::{self, Complex, Stability};
 use crate::sweep::arclength::{ArclengthResult, ArclengthSettings, EndReason};
 use crate::sweep::SweepResult;

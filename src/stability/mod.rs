@@ -32,6 +32,7 @@
 //! The multipliers μ = e^{λT}, T = 2π/Ω, do not depend on which copy is picked, once the
 //! copies are resolved (nh large enough).
 
+pub mod labels;
 pub mod monodromy;
 
 use crate::error::{Error, Result};

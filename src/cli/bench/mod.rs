@@ -2,10 +2,10 @@
 
 pub mod workloads;
 
-use crate::error::{InvalidInput, Result};
-use crate::results::write::write_json;
 use clap::Args;
 use std::path::PathBuf;
+use stickslip::error::{InvalidInput, Result};
+use stickslip::results::write::write_json;
 use workloads::BenchOptions;
 
 #[derive(Debug, Clone, Args)]
@@ -53,7 +53,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     // The report's folder before the run, which takes minutes: not a missing folder after.
     if let Some(dir) = args.out.as_deref().and_then(std::path::Path::parent) {
         if !dir.as_os_str().is_empty() {
-            std::fs::create_dir_all(dir).map_err(|e| crate::error::Error::io(dir, e))?;
+            std::fs::create_dir_all(dir).map_err(|e| stickslip::error::Error::io(dir, e))?;
         }
     }
     let report = workloads::run(&BenchOptions {

@@ -8,7 +8,7 @@
 //!
 //! - (a) the paper's sweep (Ω 1.0 → 0.12 step 0.002, nh = 12, N = 256, σ = 50) on one thread,
 //!   continuation and the sweep.csv columns included;
-//! - (b) the same on all cores with [`crate::sweep::parallel_segments`];
+//! - (b) the same on all cores with [`stickslip::sweep::parallel_segments`];
 //! - (c) the 441 × 81 (Ω × T_m) atlas through the atlas engine (`stickslip atlas`): the lanes
 //!   of a thread's share advance together, one Newton batch per Ω step, files written;
 //! - (d) the evaluator's batch throughput through the [`Evaluator`] trait;
@@ -16,21 +16,21 @@
 //! - (f) issue 7's check: arclength continuation against the grid sweep on the same span;
 //! - (g) the sweep of (a) with the Floquet columns (Hill's method per point), as `sweep` runs.
 
-use crate::error::{Error, Result};
-use crate::eval::backend::BackendKind;
-use crate::eval::cpu::CpuEvaluator;
-use crate::eval::{BackendInfo, Batch, Evaluation, Evaluator, Point};
-use crate::hbm::aft::Aft;
-use crate::hbm::jacobian::{jacobian_direct, jacobian_fast, jacobian_scratch_len};
-use crate::model::Operators;
-use crate::newton::NewtonStats;
-use crate::params::{HbmSettings, OmegaRange, Params};
-use crate::results::atlas_files::write_atlas;
-use crate::results::summary::{Summary, SummaryWorkspace};
-use crate::sweep::atlas::{AtlasConfig, AtlasOutcome, Vary};
-use crate::sweep::{self, parallel_segments_with_work, Direction, SegmentOptions, SweepConfig};
 use serde::Serialize;
 use std::time::Instant;
+use stickslip::error::{Error, Result};
+use stickslip::eval::backend::BackendKind;
+use stickslip::eval::cpu::CpuEvaluator;
+use stickslip::eval::{BackendInfo, Batch, Evaluation, Evaluator, Point};
+use stickslip::hbm::aft::Aft;
+use stickslip::hbm::jacobian::{jacobian_direct, jacobian_fast, jacobian_scratch_len};
+use stickslip::model::Operators;
+use stickslip::newton::NewtonStats;
+use stickslip::params::{HbmSettings, OmegaRange, Params};
+use stickslip::results::atlas_files::write_atlas;
+use stickslip::results::summary::{Summary, SummaryWorkspace};
+use stickslip::sweep::atlas::{AtlasConfig, AtlasOutcome, Vary};
+use stickslip::sweep::{self, parallel_segments_with_work, Direction, SegmentOptions, SweepConfig};
 
 /// What to run.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -229,8 +229,11 @@ pub fn run(options: &BenchOptions) -> Result<BenchReport> {
     // (d) on the adapter that `--backend auto` would pick (a hardware GPU where there is one),
     // and on the CPU backend beside it when that adapter is not the CPU.
     let (s_n, s_h) = (cfg.settings.samples, cfg.settings.harmonics);
-    let mut evaluators: Vec<Box<dyn Evaluator>> =
-        vec![crate::eval::backend::select(BackendKind::Auto, s_n, s_h)?];
+    let mut evaluators: Vec<Box<dyn Evaluator>> = vec![stickslip::eval::backend::select(
+        BackendKind::Auto,
+        s_n,
+        s_h,
+    )?];
     let adapter = evaluators[0].info();
     if adapter.kind != "cpu" {
         evaluators.push(Box::new(CpuEvaluator::new(s_n, s_h)));
@@ -295,7 +298,7 @@ pub fn run(options: &BenchOptions) -> Result<BenchReport> {
         version: env!("CARGO_PKG_VERSION").to_string(),
         date: utc_now(),
         machine: Machine {
-            cpu_model: crate::eval::cpu_model(),
+            cpu_model: stickslip::eval::cpu_model(),
             cores,
             threads,
             os: std::env::consts::OS.to_string(),
@@ -367,7 +370,7 @@ fn paired_ratio(
 fn avx2() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        crate::linalg::avx2()
+        stickslip::linalg::avx2()
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
@@ -487,15 +490,15 @@ pub fn grid_sweep_only(cfg: &SweepConfig) -> Result<RunCount> {
 /// stability. Its "points" are the curve's points (not on the grid); the ratio of interest is
 /// the wall time of the whole span against the grid's.
 pub fn arclength_only(cfg: &SweepConfig) -> Result<RunCount> {
-    let mut solver = crate::solver::Solver::new(
+    let mut solver = stickslip::solver::Solver::new(
         Box::new(CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics).sequential()),
         cfg.settings,
     );
-    let settings = crate::sweep::arclength::ArclengthSettings {
+    let settings = stickslip::sweep::arclength::ArclengthSettings {
         stability: false,
         ..Default::default()
     };
-    let r = crate::sweep::arclength::arclength_sweep(&mut solver, cfg, &settings)?;
+    let r = stickslip::sweep::arclength::arclength_sweep(&mut solver, cfg, &settings)?;
     let converged = r
         .curves
         .iter()
@@ -508,13 +511,13 @@ pub fn arclength_only(cfg: &SweepConfig) -> Result<RunCount> {
     })
 }
 
-/// The sweep.csv columns of a converged point, as [`crate::sweep::PointWork`] for the
+/// The sweep.csv columns of a converged point, as [`stickslip::sweep::PointWork`] for the
 /// parallel sweep (each segment computes its own points' columns).
 struct Columns<'a> {
     cfg: &'a SweepConfig,
 }
 
-impl crate::sweep::PointWork for Columns<'_> {
+impl stickslip::sweep::PointWork for Columns<'_> {
     type Workspace = SummaryWorkspace;
     type Output = Option<Summary>;
     fn workspace(&self) -> SummaryWorkspace {
@@ -534,7 +537,7 @@ impl crate::sweep::PointWork for Columns<'_> {
 
 /// The sweep of (a)/(b) with the sweep.csv columns of every converged point.
 pub fn sweep_with_columns(cfg: &SweepConfig, parallel: bool) -> Result<RunCount> {
-    use crate::sweep::PointWork;
+    use stickslip::sweep::PointWork;
     let work = Columns { cfg };
     let (result, summaries, stats) = if parallel {
         let (result, summaries, report) = parallel_segments_with_work(
@@ -566,7 +569,7 @@ pub fn sweep_with_stability(cfg: &SweepConfig) -> Result<RunCount> {
     let mut ev = CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics).sequential();
     let (result, stats) = sweep::sweep_with_stats(&mut ev, cfg)?;
     let (stability, _) =
-        crate::results::stability::grid_stability(&cfg.params, &cfg.settings, &result);
+        stickslip::results::stability::grid_stability(&cfg.params, &cfg.settings, &result);
     std::hint::black_box(&stability);
     Ok(RunCount {
         points: result.points.len(),
@@ -575,7 +578,7 @@ pub fn sweep_with_stability(cfg: &SweepConfig) -> Result<RunCount> {
     })
 }
 
-/// The atlas (c) through the atlas engine itself ([`crate::results::atlas_files::write_atlas`], what
+/// The atlas (c) through the atlas engine itself ([`stickslip::results::atlas_files::write_atlas`], what
 /// `stickslip atlas` runs), on the CPU backend: every lane (one T_m) runs the sequential
 /// sweep's continuation in Ω, the lanes of a thread's share advancing together as one Newton
 /// batch per Ω step; then the sweep.csv columns of every cell, and atlas.csv plus one .npy
@@ -594,7 +597,7 @@ pub fn atlas_run(cfg: &SweepConfig, vary: Vary) -> Result<RunCount> {
         resume: false,
         group_lanes: None,
     };
-    let mut solver = crate::solver::Solver::cpu(cfg.settings);
+    let mut solver = stickslip::solver::Solver::cpu(cfg.settings);
     let outcome = write_atlas(&mut solver, &atlas, &mut |_| {
         std::ops::ControlFlow::Continue(())
     });

@@ -9,7 +9,7 @@
 //! # Design choices, and the measurements behind them
 //!
 //! Figures are medians on lavapipe (llvmpipe, LLVM 15, 256 bits: the host's own two cores) at
-//! nh = 12, N = 256, from [`bench::throughput`] (BENCHMARKS.md, the GPU evaluator on lavapipe,
+//! nh = 12, N = 256, from the `gpu_evaluator` bench (BENCHMARKS.md, the GPU evaluator on lavapipe,
 //! session 2); at 16,384 points a batch splits into: pack 4.3 ms, upload 3.0 ms, kernel
 //! 58.9 ms, readback 3.1 ms, unpack 6.4 ms.
 //!
@@ -43,7 +43,6 @@
 //! operators of another nh) is `Error::Invalid` or `Error::WrongLength` instead: no fallback
 //! hides it.
 
-pub mod bench;
 pub mod layout;
 
 use super::{BackendInfo, Batch, Evaluation, Evaluator};

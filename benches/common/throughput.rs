@@ -1,17 +1,17 @@
 //! Evaluator throughput, CPU twin against the WGSL kernel, and the split of a GPU batch.
 //! The `bench` command and `benches/gpu_evaluator.rs` call [`throughput`].
 
-use super::GpuEvaluator;
-use crate::error::Result;
-use crate::eval::cpu::CpuEvaluator;
-use crate::eval::{Batch, Evaluation, Evaluator, Point};
-use crate::hbm::aft::Aft;
-use crate::model::Operators;
-use crate::newton::{AssemblyScratch, Newton};
-use crate::params::{HbmSettings, Params};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
+use stickslip::error::Result;
+use stickslip::eval::cpu::CpuEvaluator;
+use stickslip::eval::gpu::GpuEvaluator;
+use stickslip::eval::{Batch, Evaluation, Evaluator, Point};
+use stickslip::hbm::aft::Aft;
+use stickslip::model::Operators;
+use stickslip::newton::{AssemblyScratch, Newton};
+use stickslip::params::{HbmSettings, Params};
 
 /// One batch size. Times are medians over repeats, in milliseconds per batch.
 #[derive(Debug, Clone, Serialize)]
@@ -202,7 +202,7 @@ pub fn throughput(
             g.set_profiling(false);
             let (gms, _) = time_ms(budget_s, || g.evaluate(&batch, &mut gout))?;
             g.set_profiling(true);
-            let mut splits: Vec<super::GpuTimings> = Vec::new();
+            let mut splits: Vec<stickslip::eval::gpu::GpuTimings> = Vec::new();
             g.take_timings();
             time_ms(budget_s, || {
                 g.evaluate(&batch, &mut gout)?;
@@ -220,7 +220,7 @@ pub fn throughput(
             })?;
             row.gpu_round_sequential_ms = Some(seq);
             row.gpu_round_overlapped_ms = Some(ovl);
-            let med = |f: fn(&super::GpuTimings) -> f64| {
+            let med = |f: fn(&stickslip::eval::gpu::GpuTimings) -> f64| {
                 Some(median(splits.iter().map(|t| f(t) * 1e3).collect()))
             };
             row.gpu_eval_ms = Some(gms);

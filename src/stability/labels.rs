@@ -2,7 +2,7 @@
 //! Neimark–Sacker points and branch points, found from the Floquet multipliers of consecutive
 //! points (a multiplier leaving the unit circle) and the sign of the bordered determinant.
 
-use crate::stability::{Complex, Stability, STABILITY_TOLERANCE};
+use super::{Complex, Stability, STABILITY_TOLERANCE};
 use serde::Serialize;
 
 /// Special points along a curve.
