@@ -1,0 +1,568 @@
+//! Pseudo-arclength continuation in Ω: traces a response curve through folds, where the
+//! fixed grid of section 5.2 jumps, and labels its stability and bifurcations.
+//!
+//! The unknowns are y = (a, Ω). A step goes from a solution y_i with unit tangent t_i:
+//!
+//! * **predictor**: y = y_i + ds·t_i (tangent), or along the secant through y_(i−1), y_i;
+//! * **corrector**: bordered Newton on R(a, Ω) = 0 and the hyperplane t_i·W²·(y − y_i) = ds:
+//!
+//!   ```text
+//!   [ J      ∂R/∂Ω ] [Δa]   [R]        J = A + M·G·P (eq. 27), with G = Δ⁺ diag(∂f/∂v) Δ
+//!   [ (W²t)ᵀ       ] [ΔΩ] = [h]        ∂R/∂Ω = A'·a + M'·c + M·G·P'·a (analytic)
+//!   ```
+//!
+//!   R and ∂f/∂v come from an [`Evaluator`] (so a batch of curves runs on the GPU just as a
+//!   grid does); J is assembled on the host by [`AssemblyScratch::jacobian`]; the Fourier
+//!   coefficients of f are recovered from the residue as c = M⁻¹·(R + Q − A·a);
+//! * **tangent** at the new point: [J ∂R/∂Ω; (W²t_i)ᵀ]·t = (0, 1), normalised, ‖W·t‖ = 1. The
+//!   last row makes t·W²·t_i > 0: the curve cannot turn back on itself. A step whose tangent
+//!   turns by more than [`ArclengthSettings::max_turn_deg`] is refused and cut (it jumped
+//!   branches or skipped a sharp corner), unless the step is already at its minimum.
+//!
+//! **Scaling.** W = diag(1/α, ..., 1/α, 1/β) with β the width of the Ω range and α the largest
+//! ‖a‖ met so far (at least ‖Q‖, the excitation): Ω and the harmonics weigh alike, and ds is a
+//! fraction of the range's size in both.
+//!
+//! **Step control.** After a converged step, ds ← ds·clamp(n*/n, 1/2, 2) with n the Newton
+//! iterations and n* = [`ArclengthSettings::target_iterations`], within [ds_min, ds_max]. A
+//! failed corrector halves ds; below ds_min the curve ends (`step-too-small`).
+//!
+//! **End.** Leaving the Ω range ends the curve with a last point solved exactly on the range's
+//! end (Ω fixed); so does reaching `max_steps`.
+//!
+//! **Labels.** Folds (turning points of Ω: the tangent's Ω component changes sign; each fold is
+//! then located by regula falsi on that component, and inserted as a point of its own), period
+//! doubling (a real multiplier leaves the unit circle through −1), Neimark–Sacker (a complex
+//! pair leaves it), and branch points (the determinant of the bordered tangent matrix changes
+//! sign; or a real multiplier crosses +1 away from a fold). Multipliers are Hill's
+//! ([`crate::stability`]).
+//!
+//! **Batches.** [`trace_batch`] advances several curves (lanes: other parameters, other
+//! starts) together: every corrector iteration of every lane goes to the evaluator as one batch.
+
+use crate::analytic::stick;
+use crate::error::{Error, InvalidInput, Result};
+use crate::eval::{Batch, Evaluation, Evaluator, Point};
+use crate::hbm::aft::Aft;
+use crate::linalg::{lu_factor_strided, lu_solve_strided, norm, padded_stride};
+use crate::model::Operators;
+use crate::newton::AssemblyScratch;
+use crate::params::{HbmSettings, OmegaRange, Params};
+use crate::solver::{CorrectorPass, SinglePoints, Solver};
+pub use crate::stability::labels::{labels, Label, LabelKind, LabelPoint};
+use crate::stability::{self, Stability};
+use crate::sweep::grid::{robust_start, Branch, Direction, StartInfo, SweepConfig};
+use rayon::prelude::*;
+use serde::Serialize;
+
+mod corrector;
+mod trace;
+
+use corrector::*;
+use trace::*;
+pub use trace::{trace, trace_batch};
+
+/// Which predictor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Predictor {
+    Tangent,
+    Secant,
+}
+
+impl Predictor {
+    pub fn parse(s: &str) -> std::result::Result<Self, InvalidInput> {
+        match s {
+            "tangent" => Ok(Predictor::Tangent),
+            "secant" => Ok(Predictor::Secant),
+            _ => Err(InvalidInput::new("predictor", s, "one of tangent, secant")),
+        }
+    }
+}
+
+/// The settings of the continuation (steps are in the scaled arclength, see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ArclengthSettings {
+    /// The first step.
+    pub ds: f64,
+    pub ds_min: f64,
+    pub ds_max: f64,
+    /// n*, the Newton iterations per step the step control aims at.
+    pub target_iterations: usize,
+    /// A corrector that has not converged after this many iterations fails (the step is cut).
+    pub max_corrector_iterations: usize,
+    /// The curve ends after this many accepted steps.
+    pub max_steps: usize,
+    pub predictor: Predictor,
+    /// The largest angle (degrees, in the scaled space) between consecutive tangents.
+    pub max_turn_deg: f64,
+    /// β: Ω's scale. None: the width of the Ω range.
+    pub omega_scale: Option<f64>,
+    /// α: the coefficients' scale. None: max(‖Q‖, the largest ‖a‖ met so far).
+    pub amplitude_scale: Option<f64>,
+    /// Compute Hill's multipliers at every point (and the labels that need them).
+    pub stability: bool,
+    /// Locate each fold precisely (regula falsi on dΩ/ds) and insert it as a point.
+    pub refine_folds: bool,
+}
+
+impl Default for ArclengthSettings {
+    fn default() -> Self {
+        ArclengthSettings {
+            ds: 0.005,
+            ds_min: 1e-6,
+            ds_max: 0.02,
+            target_iterations: 4,
+            max_corrector_iterations: 12,
+            max_steps: 20_000,
+            predictor: Predictor::Tangent,
+            max_turn_deg: 30.0,
+            omega_scale: None,
+            amplitude_scale: None,
+            stability: true,
+            refine_folds: true,
+        }
+    }
+}
+
+impl ArclengthSettings {
+    pub fn validate(&self) -> std::result::Result<(), InvalidInput> {
+        let pos = |field: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(InvalidInput::new(field, v, "a finite number > 0"))
+            }
+        };
+        pos("ds", self.ds)?;
+        pos("ds-min", self.ds_min)?;
+        pos("ds-max", self.ds_max)?;
+        if !(self.ds_min <= self.ds && self.ds <= self.ds_max) {
+            return Err(InvalidInput::new(
+                "ds",
+                self.ds,
+                format!("ds-min = {} <= ds <= ds-max = {}", self.ds_min, self.ds_max),
+            ));
+        }
+        if self.target_iterations == 0 {
+            return Err(InvalidInput::new("target-iterations", 0, "an integer >= 1"));
+        }
+        if self.max_corrector_iterations < 2 {
+            return Err(InvalidInput::new(
+                "max-corrector-iterations",
+                self.max_corrector_iterations,
+                "an integer >= 2",
+            ));
+        }
+        if self.max_steps == 0 {
+            return Err(InvalidInput::new("max-steps", 0, "an integer >= 1"));
+        }
+        if !(self.max_turn_deg > 0.0 && self.max_turn_deg < 180.0) {
+            return Err(InvalidInput::new(
+                "max-turn-deg",
+                self.max_turn_deg,
+                "an angle in (0, 180) degrees",
+            ));
+        }
+        if let Some(v) = self.omega_scale {
+            pos("omega-scale", v)?;
+        }
+        if let Some(v) = self.amplitude_scale {
+            pos("amplitude-scale", v)?;
+        }
+        Ok(())
+    }
+}
+
+/// One solution on the curve.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ContinuationPoint {
+    pub omega: f64,
+    /// The scaled arclength from the curve's first point.
+    pub s: f64,
+    /// The coefficients a (layout of eq. 19).
+    pub coeffs: Vec<f64>,
+    /// Corrector iterations of the step that found it.
+    pub iterations: usize,
+    /// ‖R‖ at the point.
+    pub residual: f64,
+    /// Every stored point converged (failed steps are cut and retried, never stored).
+    pub converged: bool,
+    /// dΩ/ds, the tangent's Ω component (scaled): its sign changes at a fold.
+    pub d_omega_ds: f64,
+    /// Hill's multipliers (when requested).
+    pub stability: Option<Stability>,
+    /// True for a point inserted by fold refinement.
+    pub refined: bool,
+    /// The unit tangent (y-space, not scaled) and the sign of the bordered determinant.
+    #[serde(skip)]
+    pub tangent: Vec<f64>,
+    #[serde(skip)]
+    pub det_sign: f64,
+    #[serde(skip)]
+    pub slopes: Vec<f64>,
+}
+
+impl ContinuationPoint {
+    /// "up" where Ω increases along the curve, "down" where it decreases.
+    /// What the labeller reads of this point.
+    pub fn label_point(&self) -> LabelPoint<'_> {
+        LabelPoint {
+            omega: self.omega,
+            s: self.s,
+            det_sign: self.det_sign,
+            stability: self.stability.as_ref(),
+        }
+    }
+
+    pub fn branch(&self) -> Branch {
+        if self.d_omega_ds >= 0.0 {
+            Branch::Up
+        } else {
+            Branch::Down
+        }
+    }
+}
+
+/// Why a curve ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EndReason {
+    LeftRange,
+    MaxSteps,
+    StepTooSmall,
+    StartFailed,
+}
+
+/// One traced curve.
+#[derive(Debug, Clone, Serialize)]
+pub struct Curve {
+    pub params: Params,
+    pub points: Vec<ContinuationPoint>,
+    pub labels: Vec<Label>,
+    pub end: EndReason,
+    /// Accepted and refused steps, corrector iterations and evaluated points in all.
+    pub steps: usize,
+    pub refused_steps: usize,
+    pub iterations: usize,
+}
+
+/// Where one curve starts.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CurveSpec {
+    pub params: Params,
+    pub omega: f64,
+    /// The direction of Ω at the start.
+    pub direction: Branch,
+    /// A converged solution at `omega`, where known; otherwise a robust start is made.
+    pub start: Option<Vec<f64>>,
+}
+
+/// The arclength continuation of a sweep configuration (the `sweep --continuation arclength`
+/// command), with the same direction semantics as the grid sweep.
+#[derive(Debug, Clone, Serialize)]
+pub struct ArclengthResult {
+    pub curves: Vec<Curve>,
+    pub starts: Vec<StartInfo>,
+}
+
+impl ArclengthResult {
+    pub fn points(&self) -> usize {
+        self.curves.iter().map(|c| c.points.len()).sum()
+    }
+}
+
+/// Runs the continuation for a sweep configuration: `up` starts at the range's start heading
+/// up, `down` at its stop heading down, `both` traces those two curves as one batch, and `auto`
+/// starts like the grid sweep (in pure stick, eq. 37, where there is any; otherwise at the top)
+/// and, from a start inside the range, traces both ways and joins the two halves into one curve.
+pub fn arclength_sweep(
+    solver: &mut Solver,
+    cfg: &SweepConfig,
+    al: &ArclengthSettings,
+) -> Result<ArclengthResult> {
+    al.validate()?;
+    cfg.params.validate()?;
+    cfg.settings.validate()?;
+    cfg.range.validate("omega")?;
+    let p = cfg.params;
+    let (lo, hi) = (cfg.range.start, cfg.range.stop);
+    let spec = |omega: f64, direction: Branch| CurveSpec {
+        params: p,
+        omega,
+        direction,
+        start: None,
+    };
+    let info = |omega: f64, branch: Branch, curve: &Curve| StartInfo {
+        branch,
+        omega,
+        in_pure_stick: stick::is_pure_stick(&p, omega),
+        method: if curve.end == EndReason::StartFailed {
+            "none".into()
+        } else {
+            "robust start, then arclength".into()
+        },
+    };
+    let run = |solver: &mut Solver, specs: &[CurveSpec]| trace_batch(solver, &cfg.range, al, specs);
+    let (curves, starts) = match cfg.direction {
+        Direction::Up => {
+            let c = run(solver, &[spec(lo, Branch::Up)])?;
+            let s = vec![info(lo, Branch::Up, &c[0])];
+            (c, s)
+        }
+        Direction::Down => {
+            let c = run(solver, &[spec(hi, Branch::Down)])?;
+            let s = vec![info(hi, Branch::Down, &c[0])];
+            (c, s)
+        }
+        Direction::Both => {
+            let c = run(solver, &[spec(lo, Branch::Up), spec(hi, Branch::Down)])?;
+            let s = vec![info(lo, Branch::Up, &c[0]), info(hi, Branch::Down, &c[1])];
+            (c, s)
+        }
+        Direction::Auto => {
+            let grid = cfg.range.points();
+            let stuck: Vec<bool> = grid.iter().map(|&w| stick::is_pure_stick(&p, w)).collect();
+            let n = grid.len();
+            let start = if stuck[n - 1] || !stuck.iter().any(|&x| x) {
+                None
+            } else if stuck[0] {
+                Some(lo)
+            } else {
+                crate::sweep::grid::middle_of_longest_stick_run(&stuck).map(|i| grid[i])
+            };
+            match start {
+                None => {
+                    let c = run(solver, &[spec(hi, Branch::Down)])?;
+                    let s = vec![info(hi, Branch::Down, &c[0])];
+                    (c, s)
+                }
+                Some(w) if w == lo => {
+                    let c = run(solver, &[spec(lo, Branch::Up)])?;
+                    let s = vec![info(lo, Branch::Up, &c[0])];
+                    (c, s)
+                }
+                Some(w) => {
+                    let mut c = run(solver, &[spec(w, Branch::Down), spec(w, Branch::Up)])?;
+                    let up = c.pop().expect("two lanes");
+                    let down = c.pop().expect("two lanes");
+                    let s = vec![info(w, Branch::Down, &down), info(w, Branch::Up, &up)];
+                    (vec![join(down, up, &cfg.settings, al, &cfg.range)], s)
+                }
+            }
+        }
+    };
+    Ok(ArclengthResult { curves, starts })
+}
+
+/// Joins a curve traced down from a start and one traced up from the same start into one
+/// curve ordered by Ω's first direction, from the low end.
+fn join(
+    down: Curve,
+    up: Curve,
+    settings: &HbmSettings,
+    al: &ArclengthSettings,
+    range: &OmegaRange,
+) -> Curve {
+    if down.points.is_empty() {
+        return up;
+    }
+    if up.points.is_empty() {
+        let mut d = down;
+        reverse(&mut d);
+        return d;
+    }
+    let mut d = down;
+    reverse(&mut d);
+    let offset = d.points.len() - 1;
+    let mut points = d.points;
+    points.pop(); // the shared start point appears in both halves
+    points.extend(up.points);
+    let dim = settings.n_coeffs();
+    let beta = al.omega_scale.unwrap_or(range.stop - range.start);
+    let alpha = al.amplitude_scale.unwrap_or_else(|| {
+        points.iter().map(|p| norm(&p.coeffs)).fold(
+            norm(&Operators::new(&up.params, range.start, settings).q),
+            f64::max,
+        )
+    });
+    recompute_s(&mut points, &weights(dim, alpha, beta));
+    let mut labels: Vec<Label> = d.labels;
+    labels.extend(up.labels.into_iter().map(|mut l| {
+        l.index += offset;
+        l
+    }));
+    for l in labels.iter_mut() {
+        l.s = points[l.index.min(points.len() - 1)].s;
+    }
+    labels.sort_by(|x, y| x.s.total_cmp(&y.s));
+    Curve {
+        params: up.params,
+        points,
+        labels,
+        end: up.end,
+        steps: d.steps + up.steps,
+        refused_steps: d.refused_steps + up.refused_steps,
+        iterations: d.iterations + up.iterations,
+    }
+}
+
+/// Reverses a curve's order (tangents flip, labels re-index).
+fn reverse(c: &mut Curve) {
+    let n = c.points.len();
+    c.points.reverse();
+    let total = c.points.first().map(|p| p.s).unwrap_or(0.0);
+    for p in c.points.iter_mut() {
+        p.s = total - p.s;
+        p.d_omega_ds = -p.d_omega_ds;
+        p.det_sign = -p.det_sign;
+        p.tangent.iter_mut().for_each(|x| *x = -*x);
+    }
+    for l in c.labels.iter_mut() {
+        // A fold sits at its index; the others just after theirs: keep them between the same pair.
+        l.index = match l.kind {
+            LabelKind::Fold => n - 1 - l.index,
+            _ => n - l.index,
+        };
+        l.s = total - l.s;
+    }
+    c.labels.reverse();
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::cpu::CpuEvaluator;
+    use crate::params::System;
+
+    /// ∂R/∂Ω from the operators' analytic derivatives (and c recovered from R) against central
+    /// differences of R evaluated by the CPU evaluator, for every system.
+    #[test]
+    fn r_omega_matches_finite_differences() {
+        let settings = HbmSettings::new(5, 64).unwrap();
+        let dim = settings.n_coeffs();
+        let mut bordered = BorderedSystem::new(settings);
+        let mut ev = CpuEvaluator::new(64, 5);
+        let mut eval = Evaluation::default();
+        for system in System::ALL {
+            let params = Params {
+                system,
+                sigma: 5.0,
+                ..Params::default()
+            };
+            let a: Vec<f64> = (0..dim)
+                .map(|i| 0.3 * ((i as f64) * 1.3).sin() + 0.1)
+                .collect();
+            let w = 0.81;
+            let mut residue_at = |omega: f64| {
+                let pts = [Point { omega, params }];
+                let ops = [Operators::new(&params, omega, &settings)];
+                ev.evaluate(
+                    &Batch {
+                        settings: &settings,
+                        points: &pts,
+                        ops: &ops,
+                        coeffs: &a,
+                    },
+                    &mut eval,
+                )
+                .unwrap();
+                (eval.residues[..dim].to_vec(), eval.slopes[..64].to_vec())
+            };
+            let (r, g) = residue_at(w);
+            let h = 1e-6;
+            let (rp, _) = residue_at(w + h);
+            let (rm, _) = residue_at(w - h);
+            let ops = Operators::new(&params, w, &settings);
+            let mut ro = vec![0.0; dim];
+            bordered.r_omega(&params, &ops, &a, w, &r, &g, &mut ro);
+            for i in 0..dim {
+                let fd = (rp[i] - rm[i]) / (2.0 * h);
+                // Central differences: O(h²) truncation plus O(ε/h) round-off, ~1e-9 here.
+                assert!(
+                    (fd - ro[i]).abs() <= 1e-6 * (1.0 + fd.abs()),
+                    "{system:?} row {i}: fd {fd} vs analytic {}",
+                    ro[i]
+                );
+            }
+        }
+    }
+
+    /// Two halves traced down and up from a start inside the range, joined, give the curve
+    /// traced from the low end: same folds, s increasing, labels on the fold points.
+    #[test]
+    fn halves_join_into_one_curve() {
+        let settings = HbmSettings::new(1, 16).unwrap();
+        let range = OmegaRange::new(0.5, 2.0, 0.01).unwrap();
+        let cfg = ArclengthSettings::default();
+        let params = Params {
+            system: System::Duffing,
+            zeta: 0.05,
+            gamma: 0.1,
+            force: 0.5,
+            ..Params::default()
+        };
+        let mut solver = Solver::cpu(settings);
+        let spec = |omega: f64, direction: Branch| CurveSpec {
+            params,
+            omega,
+            direction,
+            start: None,
+        };
+        // Ω = 1.8: above both folds, on the single (lower) branch.
+        let mut halves = trace_batch(
+            &mut solver,
+            &range,
+            &cfg,
+            &[spec(1.8, Branch::Down), spec(1.8, Branch::Up)],
+        )
+        .unwrap();
+        let up = halves.pop().unwrap();
+        let down = halves.pop().unwrap();
+        let joined = join(down, up, &settings, &cfg, &range);
+        let whole = trace(&mut solver, &range, &cfg, &spec(0.5, Branch::Up)).unwrap();
+        assert_eq!(joined.points.first().unwrap().omega, 0.5);
+        assert_eq!(joined.points.last().unwrap().omega, 2.0);
+        assert!(joined.points.windows(2).all(|w| w[1].s > w[0].s));
+        let folds = |c: &Curve| -> Vec<f64> {
+            c.labels
+                .iter()
+                .filter(|l| l.kind == LabelKind::Fold)
+                .map(|l| {
+                    // The label points at the fold point itself.
+                    assert_eq!(c.points[l.index].omega, l.omega);
+                    l.omega
+                })
+                .collect()
+        };
+        let (a, b) = (folds(&joined), folds(&whole));
+        assert_eq!(a.len(), 2);
+        for (x, y) in a.iter().zip(&b) {
+            // The same folds located from different points: agreement to the refinement's tolerance.
+            assert!((x - y).abs() < 1e-8, "{x} vs {y}");
+        }
+        // Orientation: Ω increases along the joined curve at its start, as along the whole.
+        assert!(joined.points[0].d_omega_ds > 0.0);
+    }
+
+    #[test]
+    fn settings_are_validated_with_the_field_name() {
+        let bad = ArclengthSettings {
+            ds: -1.0,
+            ..Default::default()
+        };
+        assert_eq!(bad.validate().unwrap_err().field, "ds");
+        let bad = ArclengthSettings {
+            ds_min: 0.1,
+            ds: 0.01,
+            ..Default::default()
+        };
+        assert_eq!(bad.validate().unwrap_err().field, "ds");
+        let bad = ArclengthSettings {
+            max_turn_deg: 200.0,
+            ..Default::default()
+        };
+        assert_eq!(bad.validate().unwrap_err().field, "max-turn-deg");
+        assert_eq!(Predictor::parse("chord").unwrap_err().field, "predictor");
+    }
+}
