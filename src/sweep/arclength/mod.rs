@@ -66,11 +66,14 @@ pub use trace::{trace, trace_batch};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Predictor {
+    /// y = y_i + ds·t_i, along the unit tangent at the last point.
     Tangent,
+    /// Along the secant through the last two points (the tangent at the first step).
     Secant,
 }
 
 impl Predictor {
+    /// Parses `tangent` or `secant` (the `--predictor` flag); errs naming the field otherwise.
     pub fn parse(s: &str) -> std::result::Result<Self, InvalidInput> {
         match s {
             "tangent" => Ok(Predictor::Tangent),
@@ -85,7 +88,9 @@ impl Predictor {
 pub struct ArclengthSettings {
     /// The first step.
     pub ds: f64,
+    /// The smallest step: a corrector that fails there ends the curve (`step-too-small`).
     pub ds_min: f64,
+    /// The largest step the step control may take.
     pub ds_max: f64,
     /// n*, the Newton iterations per step the step control aims at.
     pub target_iterations: usize,
@@ -93,6 +98,7 @@ pub struct ArclengthSettings {
     pub max_corrector_iterations: usize,
     /// The curve ends after this many accepted steps.
     pub max_steps: usize,
+    /// How each step's first guess is formed.
     pub predictor: Predictor,
     /// The largest angle (degrees, in the scaled space) between consecutive tangents.
     pub max_turn_deg: f64,
@@ -126,6 +132,8 @@ impl Default for ArclengthSettings {
 }
 
 impl ArclengthSettings {
+    /// Checks every setting (steps positive and ordered, iteration counts, the turn angle, the
+    /// scales); errs naming the flag, the value and what is allowed.
     pub fn validate(&self) -> std::result::Result<(), InvalidInput> {
         let pos = |field: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
@@ -177,6 +185,7 @@ impl ArclengthSettings {
 /// One solution on the curve.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ContinuationPoint {
+    /// Ω, eq. (2i).
     pub omega: f64,
     /// The scaled arclength from the curve's first point.
     pub s: f64,
@@ -197,14 +206,16 @@ pub struct ContinuationPoint {
     /// The unit tangent (y-space, not scaled) and the sign of the bordered determinant.
     #[serde(skip)]
     pub tangent: Vec<f64>,
+    /// The sign of the determinant of the bordered tangent matrix: a change between two
+    /// points marks a branch point.
     #[serde(skip)]
     pub det_sign: f64,
+    /// ∂f/∂v at the N samples of the point (the diagonal of eq. 32), for Hill's method.
     #[serde(skip)]
     pub slopes: Vec<f64>,
 }
 
 impl ContinuationPoint {
-    /// "up" where Ω increases along the curve, "down" where it decreases.
     /// What the labeller reads of this point.
     pub fn label_point(&self) -> LabelPoint<'_> {
         LabelPoint {
@@ -215,6 +226,8 @@ impl ContinuationPoint {
         }
     }
 
+    /// [`Branch::Up`] where Ω increases along the curve here, [`Branch::Down`] where it
+    /// decreases.
     pub fn branch(&self) -> Branch {
         if self.d_omega_ds >= 0.0 {
             Branch::Up
@@ -228,29 +241,41 @@ impl ContinuationPoint {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum EndReason {
+    /// The curve left the Ω range; its last point is solved on the range's end.
     LeftRange,
+    /// [`ArclengthSettings::max_steps`] steps were taken.
     MaxSteps,
+    /// The corrector failed at [`ArclengthSettings::ds_min`].
     StepTooSmall,
+    /// No converged start was found at the curve's first Ω.
     StartFailed,
 }
 
 /// One traced curve.
 #[derive(Debug, Clone, Serialize)]
 pub struct Curve {
+    /// The problem the curve solves.
     pub params: Params,
+    /// Its points in the order traced (through folds), fold points inserted.
     pub points: Vec<ContinuationPoint>,
+    /// Folds, period doublings, Neimark–Sacker and branch points along it.
     pub labels: Vec<Label>,
+    /// Why it ended.
     pub end: EndReason,
-    /// Accepted and refused steps, corrector iterations and evaluated points in all.
+    /// Accepted steps.
     pub steps: usize,
+    /// Steps refused (the corrector failed or the tangent turned too far) and retried.
     pub refused_steps: usize,
+    /// Corrector iterations in all.
     pub iterations: usize,
 }
 
 /// Where one curve starts.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CurveSpec {
+    /// The problem.
     pub params: Params,
+    /// Ω at the start.
     pub omega: f64,
     /// The direction of Ω at the start.
     pub direction: Branch,
@@ -262,11 +287,14 @@ pub struct CurveSpec {
 /// command), with the same direction semantics as the grid sweep.
 #[derive(Debug, Clone, Serialize)]
 pub struct ArclengthResult {
+    /// The curves traced (one, or two for `both`; `auto` joins its halves into one).
     pub curves: Vec<Curve>,
+    /// How each curve was started.
     pub starts: Vec<StartInfo>,
 }
 
 impl ArclengthResult {
+    /// The points of all curves.
     pub fn points(&self) -> usize {
         self.curves.iter().map(|c| c.points.len()).sum()
     }
