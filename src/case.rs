@@ -3,6 +3,7 @@
 //! file over the defaults (the paper's driveline case, nh = 12, N = 256, σ = 50).
 
 use crate::error::{Error, InvalidInput, Result};
+use crate::eval::backend::BackendKind;
 use crate::model::units::{Physical, PhysicalFrequency, Scales};
 use crate::params::{FrictionKind, HbmSettings, OmegaRange, Params, System};
 use crate::sweep::Direction;
@@ -116,26 +117,6 @@ impl CaseFile {
     }
 }
 
-/// The backend flag.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum BackendChoice {
-    Auto,
-    Cpu,
-    Gpu,
-}
-
-impl BackendChoice {
-    pub fn parse(s: &str) -> std::result::Result<Self, InvalidInput> {
-        match s {
-            "auto" => Ok(BackendChoice::Auto),
-            "cpu" => Ok(BackendChoice::Cpu),
-            "gpu" => Ok(BackendChoice::Gpu),
-            _ => Err(InvalidInput::new("backend", s, "one of auto, cpu, gpu")),
-        }
-    }
-}
-
 /// What overrides a case file's keys (the command-line flags); `None` keeps the case's value.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Overrides {
@@ -190,7 +171,7 @@ pub struct Problem {
     /// The Ω grid, where the case or the flags give one.
     pub range: Option<OmegaRange>,
     pub direction: Direction,
-    pub backend: BackendChoice,
+    pub backend: BackendKind,
     /// Present where the case was given in SI units.
     pub scales: Option<Scales>,
     /// Single frequencies of interest from the case file (`omega_list`).
@@ -308,7 +289,7 @@ impl Overrides {
                 .or(case.direction.as_deref())
                 .unwrap_or("auto"),
         )?;
-        let backend = BackendChoice::parse(
+        let backend = BackendKind::parse(
             self.backend
                 .as_deref()
                 .or(case.backend.as_deref())

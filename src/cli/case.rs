@@ -3,7 +3,7 @@
 
 use clap::Args;
 use std::path::PathBuf;
-pub use stickslip::case::{caption, BackendChoice, CaseFile, Overrides, Problem};
+pub use stickslip::case::{caption, CaseFile, Overrides, Problem};
 use stickslip::error::Result;
 
 /// The problem flags shared by `sweep`, `boundary`, `atlas`, `time`, `validate`, ...

@@ -14,7 +14,6 @@ pub mod sweep;
 pub mod time;
 pub mod validate;
 
-use case::BackendChoice;
 use clap::{Parser, Subcommand};
 use stickslip::error::Result;
 use stickslip::eval::Evaluator;
@@ -69,12 +68,10 @@ pub fn run(cli: &Cli) -> Result<()> {
 }
 
 /// The evaluator for a backend choice, chosen once here (see `eval::backend::select`).
-pub fn make_evaluator(choice: BackendChoice, settings: &HbmSettings) -> Result<Box<dyn Evaluator>> {
-    let kind = match choice {
-        BackendChoice::Auto => stickslip::eval::backend::BackendKind::Auto,
-        BackendChoice::Cpu => stickslip::eval::backend::BackendKind::Cpu,
-        BackendChoice::Gpu => stickslip::eval::backend::BackendKind::Gpu,
-    };
+pub fn make_evaluator(
+    kind: stickslip::eval::backend::BackendKind,
+    settings: &HbmSettings,
+) -> Result<Box<dyn Evaluator>> {
     stickslip::eval::backend::select_observed(
         kind,
         settings.samples,

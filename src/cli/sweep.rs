@@ -2,12 +2,13 @@
 //! report and the plots' annotations come from [`stickslip::results::grid_outputs`] and
 //! [`stickslip::results::arclength_outputs`].
 
-use super::case::{BackendChoice, Problem, ProblemArgs};
+use super::case::{Problem, ProblemArgs};
 use super::continuation::{Continuation, ContinuationArgs};
 use clap::Args;
 use std::path::PathBuf;
 use std::time::Instant;
 use stickslip::error::{InvalidInput, Result};
+use stickslip::eval::backend::BackendKind;
 use stickslip::results::SweepOutputs;
 use stickslip::sweep::arclength::ArclengthResult;
 use stickslip::sweep::SweepConfig;
@@ -51,13 +52,13 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     }
     // Segments run one CPU evaluator per core: `auto` means the CPU backend there.
     let backend_choice = match (segments, problem.backend) {
-        (true, BackendChoice::Gpu) => return Err(InvalidInput::new(
+        (true, BackendKind::Gpu) => return Err(InvalidInput::new(
             "backend",
             "gpu",
             "cpu or auto with --strategy segments (each segment runs the CPU twin on its own core)",
         )
         .into()),
-        (true, _) => BackendChoice::Cpu,
+        (true, _) => BackendKind::Cpu,
         (false, b) => b,
     };
     let evaluator = super::make_evaluator(backend_choice, &problem.settings)?;

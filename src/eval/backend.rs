@@ -36,7 +36,7 @@ impl BackendKind {
             "auto" => Ok(BackendKind::Auto),
             "cpu" => Ok(BackendKind::Cpu),
             "gpu" => Ok(BackendKind::Gpu),
-            _ => Err(InvalidInput::new("backend", s, "one of auto, gpu, cpu")),
+            _ => Err(InvalidInput::new("backend", s, "one of auto, cpu, gpu")),
         }
     }
 }
@@ -275,7 +275,7 @@ mod tests {
         assert_eq!(BackendKind::parse("cpu").unwrap(), BackendKind::Cpu);
         let e = BackendKind::parse("cuda").unwrap_err();
         assert_eq!(e.field, "backend");
-        assert!(e.to_string().contains("auto, gpu, cpu"));
+        assert!(e.to_string().contains("auto, cpu, gpu"));
         assert_eq!(
             select(BackendKind::Cpu, 256, 12).unwrap().info().kind,
             "cpu"
