@@ -41,8 +41,11 @@ pub fn viridis(t: f64) -> RGBColor {
 /// A value → colour map over [lo, hi], linear or log10.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ColorScale {
+    /// The value at viridis 0; values below take that colour.
     pub lo: f64,
+    /// The value at viridis 1; values above take that colour.
     pub hi: f64,
+    /// Interpolate in log10 of the value (then `lo` > 0).
     pub log: bool,
 }
 
@@ -81,6 +84,7 @@ impl ColorScale {
         }
     }
 
+    /// The colour of value `v`: viridis at [`ColorScale::t`].
     pub fn color(&self, v: f64) -> RGBColor {
         viridis(self.t(v))
     }

@@ -65,11 +65,15 @@ pub fn sibling_labels(path: &Path) -> Vec<SpecialPoint> {
 pub struct AtlasData {
     /// The parameter's name (atlas.csv's second column: tm, tp, i1, zeta, mu-k, sigma).
     pub param: String,
+    /// Ω of each cell (eq. 2i), one per row.
     pub omega: Vec<f64>,
+    /// The parameter's value of each cell, one per row.
     pub value: Vec<f64>,
+    /// Whether each cell's solution converged (cells that did not are drawn grey).
     pub converged: Vec<bool>,
     /// The drawn field (d2_rms by default).
     pub field: String,
+    /// The `field` column, one value per row.
     pub z: Vec<f64>,
 }
 
@@ -124,17 +128,24 @@ pub fn axis_values(v: &[f64]) -> Vec<f64> {
 pub struct TimeHistoryData {
     /// The excitation frequency, when known (for τ in periods and the spectrum's orders).
     pub omega: Option<f64>,
+    /// One series per method, in the order the rows first name them.
     pub series: Vec<TimeSeries>,
 }
 
 /// One method's time history.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct TimeSeries {
+    /// The method's name, as in the `method` column (mhbm, tanh, coulomb, analytic, ...).
     pub method: String,
+    /// Dimensionless time τ of each sample (eq. 2j).
     pub tau: Vec<f64>,
+    /// Excitation torque T_e over T_sf (the right side of eq. 3a), per sample.
     pub excitation: Vec<f64>,
+    /// δ1' = θ1' − θ2', the slip velocity across the friction interface (eq. 4a), per sample.
     pub d1p: Vec<f64>,
+    /// Friction torque T_f = f(δ1') over T_sf (eq. 4b), per sample.
     pub tf: Vec<f64>,
+    /// δ2 = θ2, the downstream relative displacement (eq. 4b), per sample.
     pub d2: Vec<f64>,
 }
 

@@ -11,7 +11,7 @@
 //! | 4 `time` | [`time_history`] | T_e, δ1', T_f, δ2 over periods, methods overlaid (Figs. 6, 10, 13) |
 //! | 5 `spectrum` | [`spectrum`] | FFT of δ2 as amplitude per harmonic (Fig. 15) |
 //! | 6 `harmonic-map` | [`harmonic_map`] | n × Ω × |b_n|: waterfall and heat map (Figs. 16, 19) |
-//! | 7 `atlas` | [`atlas`] | Ω × a parameter heat map with colour bar (the GPU issue's atlas) |
+//! | 7 `atlas` | [`atlas`] | Ω × a parameter heat map with colour bar (atlas.csv) |
 //! | 8 `den-hartog` | [`den_hartog`] | magnification, MHBM nh = 12, 24, 48 against the closed form (Fig. 18) |
 //!
 //! Every drawing function returns the pixel geometry of its panels ([`PanelMap`]), so tests
@@ -49,8 +49,11 @@ pub type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 pub struct PanelMap {
     /// Data range of the x axis (as drawn; log10 of the data when `log_x`).
     pub x_range: (f64, f64),
+    /// Data range of the y axis (as drawn; log10 of the data when `log_y`).
     pub y_range: (f64, f64),
+    /// The x axis is logarithmic: [`PanelMap::to_pixel`] takes log10 of x first.
     pub log_x: bool,
+    /// The y axis is logarithmic: [`PanelMap::to_pixel`] takes log10 of y first.
     pub log_y: bool,
     /// Pixel box of the plotting area: (left, top, right, bottom), inclusive, in image pixels.
     pub pixels: (i32, i32, i32, i32),
@@ -106,9 +109,14 @@ impl PanelMap {
 /// What a render call produced.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct RenderInfo {
+    /// The PNG file written.
     pub path: PathBuf,
+    /// Image width in pixels.
     pub width: u32,
+    /// Image height in pixels.
     pub height: u32,
+    /// The pixel map of each panel, top to bottom (empty for the 3-D waterfall, which has no
+    /// linear map).
     pub panels: Vec<PanelMap>,
 }
 
@@ -176,18 +184,28 @@ pub fn render_png(
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Kind {
+    /// Kind 1: the max–mean–min band of δ1' against Ω ([`velocity_band`]).
     VelocityBand,
+    /// Kind 2: the max–min band of δ2 against Ω ([`displacement_band`]).
     DisplacementBand,
+    /// Kind 3: δ2 rms against Ω ([`rms`]).
     Rms,
+    /// Kind 4: T_e, δ1', T_f and δ2 against τ ([`time_history`]).
     Time,
+    /// Kind 5: the spectrum |b_n| of δ2 with its last period ([`spectrum`]).
     Spectrum,
+    /// Kind 6: the heat map of |b_n| of δ2 over n × Ω ([`harmonic_map::render_heat`]).
     HarmonicMap,
+    /// Kind 6 as a 3-D waterfall, one |b_n|(Ω) curve per n ([`harmonic_map::render_waterfall`]).
     HarmonicWaterfall,
+    /// Kind 7: an atlas.csv as an Ω × parameter heat map ([`atlas`]).
     Atlas,
+    /// Kind 8: Den Hartog's magnification factor against the closed form ([`den_hartog`]).
     DenHartog,
 }
 
 impl Kind {
+    /// Every kind, by number (the waterfall after the heat map).
     pub const ALL: [Kind; 9] = [
         Kind::VelocityBand,
         Kind::DisplacementBand,
@@ -200,6 +218,7 @@ impl Kind {
         Kind::DenHartog,
     ];
 
+    /// The kebab-case name that `--kind` and the serialized form use.
     pub fn as_str(self) -> &'static str {
         match self {
             Kind::VelocityBand => "velocity-band",
@@ -214,8 +233,8 @@ impl Kind {
         }
     }
 
-    /// Accepts the name or the number (1-8; 6 is the heat map, `harmonic-waterfall`
-    /// its 3-D twin).
+    /// Accepts the name or the kind's number (1-8; 6 is the heat map, `harmonic-waterfall`
+    /// its 3-D twin); errs with the accepted names on anything else.
     pub fn parse(s: &str) -> std::result::Result<Kind, crate::error::InvalidInput> {
         let by_number = match s {
             "1" => Some(Kind::VelocityBand),

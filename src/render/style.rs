@@ -21,10 +21,13 @@ pub fn ensure_fonts() {
     });
 }
 
-/// Text sizes in pixels, for a 1200-pixel-wide figure.
+/// Titles, in pixels (all text sizes here are for a 1200-pixel-wide figure).
 pub const TITLE_SIZE: u32 = 26;
+/// Axis descriptions, in pixels.
 pub const LABEL_SIZE: u32 = 24;
+/// Tick labels, in pixels.
 pub const TICK_SIZE: u32 = 20;
+/// Legend entries, in pixels.
 pub const LEGEND_SIZE: u32 = 19;
 
 /// A single panel's default size.
@@ -41,6 +44,7 @@ pub const PALETTE: [RGBColor; 7] = [
     RGBColor(86, 180, 233),  // sky blue
 ];
 
+/// Palette colour `i` ([`PALETTE`]), cycling after the seventh.
 pub fn color(i: usize) -> RGBColor {
     PALETTE[i % PALETTE.len()]
 }
@@ -51,19 +55,25 @@ pub const STICK_SHADE: RGBColor = RGBColor(222, 226, 232);
 pub const GUIDE: RGBColor = RGBColor(150, 150, 150);
 /// Marks of points that did not converge (never joined to the curve).
 pub const NOT_CONVERGED: RGBColor = RGBColor(200, 0, 0);
-/// Peak markers.
+/// Markers of transitional peaks, at a stick-slip boundary of eq. (37) (squares).
 pub const PEAK_TRANSITIONAL: RGBColor = RGBColor(213, 94, 0);
+/// Markers of primary and super-harmonic resonance peaks, near Ω = 1/n (triangles).
 pub const PEAK_RESONANT: RGBColor = RGBColor(0, 114, 178);
+/// Markers of peaks that are neither transitional nor resonant (circles).
 pub const PEAK_OTHER: RGBColor = RGBColor(110, 110, 110);
-/// Bifurcation symbols (issue 7), apart from the palette and the peak markers; each kind also
-/// has its own shape.
+/// Folds, a Floquet multiplier through +1 (diamonds). The bifurcation colours stay apart from
+/// the palette and the peak markers, and each kind also has its own shape.
 pub const FOLD: RGBColor = RGBColor(120, 40, 170);
+/// Period doublings, a Floquet multiplier through −1 (inverted triangles).
 pub const PERIOD_DOUBLING: RGBColor = RGBColor(200, 0, 160);
+/// Neimark–Sacker bifurcations, a complex pair of multipliers leaving the unit circle (circles).
 pub const NEIMARK_SACKER: RGBColor = RGBColor(0, 120, 120);
+/// Branch points (plus signs).
 pub const BRANCH_POINT: RGBColor = RGBColor(140, 70, 0);
 
-/// Axis labels: symbol and quantity.
+/// The default x label: Ω of eq. (2i). Axis labels give symbol and quantity.
 pub const OMEGA_LABEL: &str = "Ω (dimensionless excitation frequency)";
+/// The x label of time panels when Ω is known: τ of eq. (2j) in periods P = 2π/Ω.
 pub const TAU_LABEL: &str = "τ/P (time in excitation periods)";
 
 /// The y label of a result column of sweep.csv.
