@@ -13,6 +13,7 @@ use std::path::Path;
 /// One MHBM series (one per branch).
 #[derive(Debug, Clone)]
 pub struct MagnificationSeries {
+    /// Magnification x0/(T_p/K) against Ω, one curve per branch.
     pub curves: Vec<Curve>,
 }
 
@@ -56,6 +57,8 @@ pub fn closed_form(series: &[MagnificationSeries], tp: f64) -> NonStopCurve {
     NonStopCurve::new(tp, lo, hi, 800)
 }
 
+/// The panel of kind 8: the closed form (a thick line, no markers) under the MHBM series,
+/// with the Ω = 1/n guides over the series' span.
 pub fn plot(series: &[MagnificationSeries], closed: &NonStopCurve, title: &str) -> OmegaPlot {
     let mut curves: Vec<Curve> = series.iter().flat_map(|s| s.curves.clone()).collect();
     let (lo, hi) = omega_span(series);
@@ -85,6 +88,7 @@ pub fn nh_style(k: usize) -> CurveStyle {
     s
 }
 
+/// Draws [`plot`] into `area` and returns its pixel map.
 pub fn draw(
     area: &Area,
     series: &[MagnificationSeries],
@@ -94,6 +98,7 @@ pub fn draw(
     omega_plot::draw(area, &plot(series, closed, title))
 }
 
+/// Renders [`plot`] to a 1200 × 750 PNG at `path`; errs when drawing or writing fails.
 pub fn render(
     path: &Path,
     series: &[MagnificationSeries],

@@ -11,10 +11,13 @@ pub fn plot(d: &SweepTable, ann: &Annotations, title: &str) -> Result<OmegaPlot>
     super::velocity_band::band_plot(d, ann, title, Signal::D2, "δ₂", 2)
 }
 
+/// Draws [`plot`] into `area` and returns its pixel map; errs when a δ2 column is missing.
 pub fn draw(area: &Area, d: &SweepTable, ann: &Annotations, title: &str) -> Result<PanelMap> {
     omega_plot::draw(area, &plot(d, ann, title)?)
 }
 
+/// Renders [`plot`] to a 1200 × 750 PNG at `path`; errs when a δ2 column is missing or
+/// drawing or writing fails.
 pub fn render(path: &Path, d: &SweepTable, ann: &Annotations, title: &str) -> Result<RenderInfo> {
     let p = plot(d, ann, title)?;
     render_png(path, style::PANEL, |a| Ok(vec![omega_plot::draw(a, &p)?]))

@@ -1,5 +1,5 @@
 //! The frequency-response panel shared by kinds 1, 2, 3 and 8: curves and bands against Ω with
-//! the annotations of the issue — guide lines at Ω = 1/n, shading of pure stick (eq. 37),
+//! their annotations: guide lines at Ω = 1/n, shading of pure stick (eq. 37),
 //! peak markers classified by [`crate::results::peaks`], and points that did not converge
 //! marked apart (as × on the Ω axis), never joined to their neighbours.
 
@@ -12,24 +12,36 @@ use plotters::prelude::*;
 /// A point marker.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Marker {
+    /// An open circle (also Neimark–Sacker labels and unclassified peaks).
     Circle,
+    /// A diagonal cross × (also points that did not converge).
     Cross,
+    /// An open square (also transitional peaks).
     Square,
+    /// A filled triangle pointing up (also resonance peaks).
     Triangle,
+    /// A plus sign + (also branch points).
     Plus,
     /// Bifurcation symbols (folds, branch points): filled.
     Diamond,
+    /// A filled triangle pointing down (period doublings).
     InvertedTriangle,
 }
 
 /// How a curve is drawn.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CurveStyle {
+    /// Colour of the line and the markers.
     pub color: RGBColor,
+    /// Line width in pixels.
     pub width: u32,
+    /// Join the points by a line (false: markers only).
     pub line: bool,
+    /// Dash the line (10 on, 6 off, in pixels); an unstable stretch of a dashed curve is dotted.
     pub dashed: bool,
+    /// The marker drawn on the points, if any.
     pub marker: Option<Marker>,
+    /// Half the marker's width in pixels.
     pub marker_size: u32,
     /// Draw a marker at every k-th point only (dense analytic curves stay readable).
     pub marker_every: usize,
@@ -63,14 +75,17 @@ impl CurveStyle {
             ..CurveStyle::line(i)
         }
     }
+    /// With marker `m` on the points.
     pub fn with_marker(mut self, m: Marker) -> CurveStyle {
         self.marker = Some(m);
         self
     }
+    /// With a marker on every `k`-th point only (k = 0 counts as 1).
     pub fn every(mut self, k: usize) -> CurveStyle {
         self.marker_every = k.max(1);
         self
     }
+    /// With a line `w` pixels wide.
     pub fn with_width(mut self, w: u32) -> CurveStyle {
         self.width = w;
         self
@@ -80,12 +95,17 @@ impl CurveStyle {
 /// One series against Ω. Points with `ok = false` (not converged) are never joined.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Curve {
+    /// The legend entry; empty: the curve is not in the legend.
     pub label: String,
+    /// Abscissa of each point: Ω, or τ (τ/P) on a time panel.
     pub x: Vec<f64>,
+    /// Ordinate of each point, in data units (the panel takes log10 where it is log-scaled).
     pub y: Vec<f64>,
+    /// Whether each point converged; the others cut the line and are marked × on the Ω axis.
     pub ok: Vec<bool>,
+    /// How the curve is drawn.
     pub style: CurveStyle,
-    /// Floquet stability per point (issue 7): `Some(false)` stretches are drawn dashed. Empty or
+    /// Floquet stability per point: `Some(false)` stretches are drawn dashed. Empty or
     /// `None`: unknown, drawn in the curve's own style.
     pub stable: Vec<Option<bool>>,
 }
@@ -95,10 +115,13 @@ pub struct Curve {
 pub struct Segment {
     /// The run is Floquet-unstable (drawn dashed).
     pub unstable: bool,
+    /// The run's points (x, y), in curve order.
     pub points: Vec<(f64, f64)>,
 }
 
 impl Curve {
+    /// A curve through (`x`, `y`) with convergence flags `ok` (all of one length); stability
+    /// unknown.
     pub fn new(
         label: impl Into<String>,
         x: Vec<f64>,
@@ -238,19 +261,28 @@ impl Curve {
 /// A filled band between two curves (e.g. the max–min of δ1').
 #[derive(Debug, Clone, PartialEq)]
 pub struct Band {
+    /// The legend entry (on the first drawn piece; empty: none).
     pub label: String,
+    /// Ω of each point.
     pub x: Vec<f64>,
+    /// The lower edge (the minimum over a period) at each point.
     pub lo: Vec<f64>,
+    /// The upper edge (the maximum over a period) at each point.
     pub hi: Vec<f64>,
+    /// Whether each point converged; the band has a gap where not.
     pub ok: Vec<bool>,
+    /// Fill colour, drawn at 22 % opacity.
     pub color: RGBColor,
 }
 
 /// A bifurcation symbol at a point (Ω, y) of a panel's curve.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SpecialMark {
+    /// Which bifurcation; sets the symbol and colour ([`label_style`]).
     pub kind: LabelKind,
+    /// Ω of the label.
     pub omega: f64,
+    /// The curve's value at `omega`, interpolated between its rows ([`special_marks`]).
     pub y: f64,
 }
 
@@ -343,9 +375,13 @@ pub const UNSTABLE_DASH: (u32, u32) = (5, 5);
 /// Where a panel's legend sits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum LegendAt {
+    /// Upper right corner of the plotting area (the default).
     UpperRight,
+    /// Upper left corner of the plotting area.
     UpperLeft,
+    /// Lower right corner of the plotting area.
     LowerRight,
+    /// Lower left corner of the plotting area.
     LowerLeft,
 }
 
@@ -363,16 +399,26 @@ impl LegendAt {
 /// An Ω panel.
 #[derive(Debug, Clone, Default)]
 pub struct OmegaPlot {
+    /// Caption above the panel; empty: none.
     pub title: String,
+    /// Label of the x axis; empty: [`style::OMEGA_LABEL`].
     pub x_label: String,
+    /// Label of the y axis: symbol and quantity (see [`style::column_label`]).
     pub y_label: String,
+    /// Curves, drawn in order over the bands.
     pub curves: Vec<Curve>,
+    /// Filled bands, drawn under the curves and over the stick shading.
     pub bands: Vec<Band>,
+    /// Stick shading, Ω = 1/n guides and peak markers; its `labels` are not drawn (see `specials`).
     pub annotations: Annotations,
     /// Peaks drawn at their (Ω, value) (d2_rms panels); elsewhere as ticks on the top edge.
     pub peaks_on_curve: bool,
+    /// A log10 y axis (values ≤ 0 are not drawn).
     pub log_y: bool,
+    /// Fixed x range; None: the span of the data.
     pub x_range: Option<(f64, f64)>,
+    /// Fixed y range in data units (not log10); None: the span of the data, padded below
+    /// and, for the legend, more above.
     pub y_range: Option<(f64, f64)>,
     /// Where the legend goes.
     pub legend_pos: Option<LegendAt>,

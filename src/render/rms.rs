@@ -11,6 +11,7 @@ use std::path::Path;
 /// One overlaid series: curves of d2_rms (one per branch).
 #[derive(Debug, Clone)]
 pub struct RmsSeries {
+    /// δ2 rms against Ω, one curve per branch (or one of given points).
     pub curves: Vec<Curve>,
     /// The sweep's bifurcation labels on its d2_rms curve.
     pub specials: Vec<omega_plot::SpecialMark>,
@@ -38,6 +39,8 @@ impl RmsSeries {
     }
 }
 
+/// The panel of kind 3: the series overlaid on `ann`, with their bifurcation symbols and
+/// the peaks at their (Ω, δ2 rms); `log` makes the y axis log10.
 pub fn plot(series: &[RmsSeries], ann: &Annotations, title: &str, log: bool) -> OmegaPlot {
     OmegaPlot {
         title: title.to_string(),
@@ -51,6 +54,7 @@ pub fn plot(series: &[RmsSeries], ann: &Annotations, title: &str, log: bool) -> 
     }
 }
 
+/// Draws [`plot`] into `area` and returns its pixel map.
 pub fn draw(
     area: &Area,
     series: &[RmsSeries],
@@ -61,6 +65,7 @@ pub fn draw(
     omega_plot::draw(area, &plot(series, ann, title, log))
 }
 
+/// Renders [`plot`] to a 1200 × 750 PNG at `path`; errs when drawing or writing fails.
 pub fn render(
     path: &Path,
     series: &[RmsSeries],
