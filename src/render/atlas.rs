@@ -141,6 +141,8 @@ pub fn draw(
     Ok(PanelMap::linear(chart.as_coord_spec(), (x0, x1), (y0, y1)))
 }
 
+/// Renders [`draw`] to a 1200 × 750 PNG at `path`; errs when the atlas has no cells or
+/// drawing or writing fails.
 pub fn render(
     path: &Path,
     a: &AtlasData,

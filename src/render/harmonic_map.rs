@@ -12,7 +12,9 @@ use std::path::Path;
 /// |b_n| of δ2 for n = 0..=nh over an ascending Ω grid.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HarmonicMap {
+    /// Ω of each column of cells, ascending.
     pub omega: Vec<f64>,
+    /// Whether the point at `omega[i]` converged (its cells are grey when not).
     pub converged: Vec<bool>,
     /// `amplitudes[i][n]` = |b_n| at `omega[i]`.
     pub amplitudes: Vec<Vec<f64>>,
@@ -46,6 +48,7 @@ impl HarmonicMap {
         })
     }
 
+    /// nh, the highest harmonic order in the map (0 when it is empty).
     pub fn harmonics(&self) -> usize {
         self.amplitudes.first().map(|a| a.len() - 1).unwrap_or(0)
     }
@@ -153,6 +156,7 @@ pub fn draw_heat(area: &Area, m: &HarmonicMap, title: &str, log: bool) -> Result
     Ok(PanelMap::linear(chart.as_coord_spec(), (x0, x1), (y0, y1)))
 }
 
+/// Renders [`draw_heat`] to a 1200 × 750 PNG at `path`; `log` makes the colour scale log10.
 pub fn render_heat(path: &Path, m: &HarmonicMap, title: &str, log: bool) -> Result<RenderInfo> {
     render_png(path, style::PANEL, |a| {
         Ok(vec![draw_heat(a, m, title, log)?])
@@ -259,6 +263,8 @@ pub fn draw_waterfall(area: &Area, m: &HarmonicMap, title: &str) -> Result<()> {
     Ok(())
 }
 
+/// Renders [`draw_waterfall`] to a 1200 × 900 PNG at `path`; its
+/// [`RenderInfo::panels`] is empty (a 3-D chart has no linear pixel map).
 pub fn render_waterfall(path: &Path, m: &HarmonicMap, title: &str) -> Result<RenderInfo> {
     render_png(path, (1200, 900), |a| {
         draw_waterfall(a, m, title)?;

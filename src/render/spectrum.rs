@@ -186,6 +186,8 @@ pub fn last_period(d: &TimeHistoryData) -> TimeHistoryData {
     out
 }
 
+/// Renders [`draw`] to a 1200 × 1100 PNG at `path`; errs when `d` has no series, Ω is
+/// unknown or not > 0, or drawing or writing fails.
 pub fn render(path: &Path, d: &TimeHistoryData, title: &str, n_max: usize) -> Result<RenderInfo> {
     if d.series.is_empty() {
         return Err(

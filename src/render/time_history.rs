@@ -10,19 +10,25 @@ use std::path::Path;
 /// A quantity of a time history.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Quantity {
+    /// Excitation torque T_e over T_sf (the right side of eq. 3a).
     Excitation,
+    /// δ1', the slip velocity across the friction interface (eq. 4a).
     D1p,
+    /// Friction torque T_f = f(δ1') over T_sf (eq. 4b).
     Tf,
+    /// δ2, the downstream relative displacement (eq. 4b).
     D2,
 }
 
 impl Quantity {
+    /// All four, in the order the panels stack (T_e on top).
     pub const ALL: [Quantity; 4] = [
         Quantity::Excitation,
         Quantity::D1p,
         Quantity::Tf,
         Quantity::D2,
     ];
+    /// The column of the time-history CSV that holds this quantity.
     pub fn column(self) -> &'static str {
         match self {
             Quantity::Excitation => "excitation",
@@ -39,6 +45,7 @@ impl Quantity {
             Quantity::D2 => "δ₂",
         }
     }
+    /// This quantity's samples in series `s`.
     pub fn values(self, s: &TimeSeries) -> &[f64] {
         match self {
             Quantity::Excitation => &s.excitation,
@@ -133,6 +140,8 @@ pub fn render_quantities(
     render_png(path, (1200, h), |a| draw(a, d, quantities, title))
 }
 
+/// Renders all four quantities stacked ([`render_quantities`]); errs when `d` has no series
+/// or drawing or writing fails.
 pub fn render(path: &Path, d: &TimeHistoryData, title: &str) -> Result<RenderInfo> {
     render_quantities(path, d, &Quantity::ALL, title)
 }
