@@ -14,7 +14,9 @@ use crate::stability::labels::LabelKind;
 /// A labelled point of a curve, as sweep.json's `stability.labels` lists it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SpecialPoint {
+    /// What the point is: a fold, a period doubling, a Neimark-Sacker or a branch point.
     pub kind: LabelKind,
+    /// Ω of the point, eq. (2i).
     pub omega: f64,
     /// The arclength there (0 on a grid sweep).
     pub s: f64,
@@ -174,8 +176,11 @@ pub fn stick_runs(omega: &[f64], stick_fraction: &[f64], ok: &[bool]) -> Vec<[f6
 /// gap) where the closed form does not hold, and the intervals where it does.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NonStopCurve {
+    /// The Ω grid, eq. (2i).
     pub omega: Vec<f64>,
+    /// x0/(T_p/K) at each Ω (eq. 44 with ζ = 0); NaN where the non-stop form does not hold.
     pub magnification: Vec<f64>,
+    /// The [lo, hi] Ω intervals where the non-stop solution holds.
     pub valid_intervals: Vec<[f64; 2]>,
 }
 

@@ -126,8 +126,11 @@ pub fn write_f64(path: &Path, shape: &[usize], data: &[f64]) -> Result<()> {
 /// An array read back from an NPY file (values widened to f64).
 #[derive(Debug, Clone, PartialEq)]
 pub struct NpyArray {
+    /// The element type the file stores.
     pub dtype: Dtype,
+    /// The array's dimensions, C order.
     pub shape: Vec<usize>,
+    /// The values in C order, widened to f64 (bool as 0/1).
     pub data: Vec<f64>,
     /// The header's length in bytes, magic included (a multiple of 64 for our files).
     pub header_len: usize,
@@ -215,6 +218,7 @@ pub fn read(path: &Path) -> Result<NpyArray> {
 
 /// A streamed NPY file: the header is written at creation, values are appended in C order.
 pub struct NpyStream<W: Write> {
+    /// The element type each pushed value is converted to.
     pub dtype: Dtype,
     out: W,
 }
@@ -240,10 +244,13 @@ impl<W: Write> NpyStream<W> {
         }
     }
 
+    /// The underlying writer (to flush or sync it).
     pub fn get_mut(&mut self) -> &mut W {
         &mut self.out
     }
 
+    /// Ends the stream, returning the writer; the file is complete once every value of the
+    /// header's shape was pushed.
     pub fn into_inner(self) -> W {
         self.out
     }

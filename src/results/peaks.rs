@@ -12,12 +12,23 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum PeakKind {
-    /// At a stick-slip boundary Ω_b of eq. (37) (`boundary` = Ω_b).
-    Transitional { boundary: f64 },
-    /// Near Ω = 1/n, n ≥ 2 (`order` = n, `detuning` = n·Ω − 1).
-    SuperHarmonic { order: usize, detuning: f64 },
+    /// At a stick-slip boundary Ω_b of eq. (37).
+    Transitional {
+        /// Ω_b, the boundary nearest the peak.
+        boundary: f64,
+    },
+    /// Near Ω = 1/n, n ≥ 2.
+    SuperHarmonic {
+        /// n, the harmonic of T_f that drives the resonance.
+        order: usize,
+        /// n·Ω − 1 at the peak.
+        detuning: f64,
+    },
     /// Near Ω = 1: the primary resonance.
-    Primary { detuning: f64 },
+    Primary {
+        /// Ω − 1 at the peak.
+        detuning: f64,
+    },
     /// Neither: reported, never forced into a class.
     Unclassified,
 }
@@ -46,6 +57,7 @@ pub struct Peak {
     pub prominence: f64,
     /// The index of the peak in the input arrays.
     pub index: usize,
+    /// Its class: transitional, super-harmonic, primary or unclassified.
     pub kind: PeakKind,
 }
 
@@ -432,14 +444,16 @@ pub struct BranchPeaks {
     pub peaks: Vec<Peak>,
 }
 
-/// The peaks of a sweep's d2_rms and their classification, as sweep.json lists them (issue 4).
+/// The peaks of a sweep's d2_rms and their classification, as sweep.json lists them.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PeakReport {
     /// The curve searched (d2_rms).
     pub quantity: String,
     /// The stick-slip boundaries Ω_b a transitional peak is tested against (eq. 37).
     pub boundaries: Vec<f64>,
+    /// The prominence and detuning thresholds the peaks were found and classified with.
     pub settings: PeakSettings,
+    /// The peaks of each branch (or arclength curve).
     pub branches: Vec<BranchPeaks>,
 }
 

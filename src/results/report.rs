@@ -29,6 +29,7 @@ pub enum Continuation {
 }
 
 impl Continuation {
+    /// From its command-line spelling, `arclength` or `grid`; errs on any other.
     pub fn parse(s: &str) -> std::result::Result<Self, InvalidInput> {
         match s {
             "arclength" => Ok(Continuation::Arclength),
@@ -90,17 +91,24 @@ pub struct Provenance {
 /// A failed point, as listed in sweep.json.
 #[derive(Debug, Clone, Serialize)]
 pub struct FailedPoint {
+    /// Ω of the point, eq. (2i).
     pub omega: f64,
+    /// Its branch: "up" or "down".
     pub direction: String,
+    /// Why Newton stopped: a [`StopReason`](crate::error::StopReason) in kebab case.
     pub reason: String,
+    /// Newton iterations taken (eq. 29-30).
     pub iterations: usize,
+    /// ‖R‖ of the last iterate.
     pub residual: f64,
 }
 
 /// A point solved on a single-precision device and polished in f64.
 #[derive(Debug, Clone, Serialize)]
 pub struct DeviceResidual {
+    /// Ω of the point, eq. (2i).
     pub omega: f64,
+    /// Its branch: "up" or "down".
     pub direction: String,
     /// ‖R‖ in f32 on the device.
     pub device_residual: f64,
@@ -111,17 +119,24 @@ pub struct DeviceResidual {
 /// Where continuation broke off and the point was solved afresh.
 #[derive(Debug, Clone, Serialize)]
 pub struct Restart {
+    /// Ω of the point solved afresh.
     pub omega: f64,
+    /// Its branch: "up" or "down".
     pub direction: String,
 }
 
 /// The points of a sweep and the work they took.
 #[derive(Debug, Clone, Serialize)]
 pub struct Counts {
+    /// Rows of the table (grid points of every branch, or points of every curve).
     pub points: usize,
+    /// Points where Newton converged.
     pub converged: usize,
+    /// Points where it did not.
     pub failed: usize,
+    /// Grid points that needed a subdivided Ω step; on an arclength sweep, refused steps.
     pub subdivided_steps: usize,
+    /// Newton (or corrector) iterations over the whole sweep.
     pub newton_iterations: usize,
 }
 
@@ -139,24 +154,40 @@ pub struct Timings {
 /// sweep.json.
 #[derive(Debug, Clone, Serialize)]
 pub struct SweepReport {
+    /// "stickslip".
     pub program: &'static str,
+    /// The crate version that wrote the report.
     pub version: &'static str,
+    /// The case's title, if it has one.
     pub title: Option<String>,
+    /// A one-line description of the parameters ([`caption`]).
     pub caption: String,
+    /// The case file the problem was read from.
     pub case: Option<PathBuf>,
+    /// The system, its friction law and its dimensionless parameters (eq. 2a-h).
     pub params: Params,
+    /// nh, N and the Newton settings.
     pub settings: HbmSettings,
+    /// The Ω grid: start, stop, step.
     pub omega: OmegaRange,
+    /// Which branches were swept: auto, up, down or both.
     pub direction: Direction,
+    /// The backend that evaluated the residue.
     pub backend: BackendInfo,
+    /// The physical scales of a case given in physical units.
     pub scales: Option<Scales>,
+    /// How each branch (or curve) was started.
     pub starts: Vec<StartInfo>,
+    /// The stick-slip boundaries and pure-stick intervals of eq. (37) on this grid (torsional,
+    /// simplified and Den Hartog systems).
     pub stick_boundary: Option<stick::StickBoundary>,
     /// Den Hartog: where the non-stop closed form holds on this grid.
     pub den_hartog_non_stop_intervals: Option<Vec<[f64; 2]>>,
     /// Linear variant: the means of eq. (6).
     pub linear_means: Option<[f64; 2]>,
+    /// Points, converged and failed, and the work they took.
     pub counts: Counts,
+    /// Every point where Newton did not converge, with why.
     pub failed: Vec<FailedPoint>,
     /// Where continuation broke off and the point was solved afresh: a fold or a jump between
     /// branches lies just before it (possible hysteresis; compare `--direction both`).
@@ -167,6 +198,7 @@ pub struct SweepReport {
     pub device_residuals: Vec<DeviceResidual>,
     /// Whether N resolves the smoothed friction reversal (see `results::summary::samples_per_reversal`).
     pub regularisation: Regularisation,
+    /// Wall times of the solve and the output.
     pub timings: Timings,
     /// The csv columns, in order.
     pub columns: Vec<String>,
@@ -185,8 +217,11 @@ pub struct SweepReport {
 /// standard maps mark (the annotations).
 #[derive(Debug, Clone)]
 pub struct SweepOutputs {
+    /// sweep.csv.
     pub table: SweepTable,
+    /// The guides, stick intervals, peaks and labels the Ω maps mark.
     pub annotations: Annotations,
+    /// sweep.json.
     pub report: SweepReport,
 }
 

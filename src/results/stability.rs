@@ -15,11 +15,15 @@ use serde::Serialize;
 /// The stability of one point, as listed in sweep.json.
 #[derive(Debug, Clone, Serialize)]
 pub struct PointStability {
+    /// Ω of the point, eq. (2i).
     pub omega: f64,
     /// The arclength (arclength sweeps only).
     pub s: Option<f64>,
+    /// The branch, as the csv's `direction` column: "up" or "down".
     pub direction: String,
+    /// max |μ| ≤ 1 + [`stability::STABILITY_TOLERANCE`].
     pub stable: bool,
+    /// max |μ| over the Floquet multipliers μ.
     pub max_multiplier: f64,
     /// The multiplier of largest modulus.
     pub leading_multiplier: Complex,
@@ -57,25 +61,37 @@ pub struct StabilityReport {
     pub points: Vec<PointStability>,
     /// Points whose multipliers could not be computed.
     pub failed: usize,
+    /// Points in `points` that are not stable.
     pub unstable_points: usize,
 }
 
 /// The arclength block of sweep.json.
 #[derive(Debug, Clone, Serialize)]
 pub struct ArclengthReport {
+    /// The settings the continuation ran with.
     pub settings: ArclengthSettings,
+    /// One entry per traced curve, in the order traced.
     pub curves: Vec<CurveReport>,
 }
 
 /// One curve of an arclength sweep.
 #[derive(Debug, Clone, Serialize)]
 pub struct CurveReport {
+    /// The number of points on the curve.
     pub points: usize,
+    /// Why the curve ended: it left the Ω range, took the most steps, or its step became too
+    /// small (or it never started).
     pub end: EndReason,
+    /// Predictor-corrector steps tried, the refused ones included.
     pub steps: usize,
+    /// Steps refused (the corrector failed or the curve turned too sharply) and retried at
+    /// half the step.
     pub refused_steps: usize,
+    /// Newton corrector iterations over the whole curve.
     pub corrector_iterations: usize,
+    /// The smallest Ω on the curve (+∞ for a curve without points).
     pub omega_min: f64,
+    /// The largest Ω on the curve (−∞ for a curve without points).
     pub omega_max: f64,
 }
 

@@ -79,17 +79,25 @@ impl Waveforms {
 /// The result columns of one point (see the README for their meaning).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Summary {
+    /// max δ1' over the period (δ' for the one-mass systems).
     pub d1p_max: f64,
+    /// min δ1' over the period.
     pub d1p_min: f64,
+    /// The mean of δ1' over the period.
     pub d1p_mean: f64,
+    /// max δ2 over the period (δ, x for the one-mass systems).
     pub d2_max: f64,
+    /// min δ2 over the period.
     pub d2_min: f64,
+    /// The mean of δ2 over the period.
     pub d2_mean: f64,
     /// sqrt(mean(δ2²)), the mean included.
     pub d2_rms: f64,
     /// sqrt(mean((δ2 − mean δ2)²)).
     pub d2_rms_ac: f64,
+    /// max of the friction torque T_f = f(δ1') over the period.
     pub tf_max: f64,
+    /// min of T_f over the period.
     pub tf_min: f64,
     /// The share of samples with |d1p| below [`Law::stick_threshold`].
     pub stick_fraction: f64,
@@ -320,6 +328,8 @@ impl Summary {
         })
     }
 
+    /// The columns of sampled waveforms (a harmonic-balance solution or a time integration),
+    /// with the stick threshold of `params`' friction law.
     pub fn from_waveforms(params: &Params, w: &Waveforms) -> Summary {
         Summary::from_samples(
             &w.d1p,
@@ -354,6 +364,7 @@ pub struct SummaryWorkspace {
 }
 
 impl SummaryWorkspace {
+    /// Buffers and FFT plans for nh and N of `settings`.
     pub fn new(settings: &HbmSettings) -> SummaryWorkspace {
         let aft = Aft::new(settings.samples);
         let scratch = aft.scratch();

@@ -18,25 +18,37 @@ use std::path::Path;
 /// A column of sweep.csv. The README documents their meaning; [`Column::name`] is the header.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Column {
+    /// Ω, the dimensionless excitation frequency, eq. (2i).
     Omega,
     /// The branch: "up" or "down" (an arclength row: the local direction of Ω on its curve).
     Direction,
+    /// Whether Newton converged at this point (a row that did not holds its last iterate).
     Converged,
     /// Newton iterations (eq. 29-30).
     Iterations,
     /// ‖R‖ at the solution.
     Residual,
+    /// max δ1' over one period of N samples (δ' for the one-mass systems), eq. (4).
     D1pMax,
+    /// min δ1' over one period.
     D1pMin,
+    /// The mean of δ1' over one period.
     D1pMean,
+    /// max δ2 over one period (δ, x for the one-mass systems), eq. (4).
     D2Max,
+    /// min δ2 over one period.
     D2Min,
+    /// The mean of δ2 over one period.
     D2Mean,
     /// sqrt(mean(δ2²)), the mean included.
     D2Rms,
+    /// The rms of δ2 without its mean.
     D2RmsAc,
+    /// max of the friction torque T_f = f(δ1') over one period (units of T_sf, eq. 2e-h).
     TfMax,
+    /// min of T_f = f(δ1') over one period.
     TfMin,
+    /// The share of samples in (regularised) stick: |δ1'| below [`Law::stick_threshold`].
     StickFraction,
     /// |b_n| of δ2, n = 0..=nh.
     D2Amp(usize),
@@ -148,6 +160,7 @@ impl Signal {
         }
     }
 
+    /// The column of the signal's maximum over a period.
     pub fn max(self) -> Column {
         match self {
             Signal::D1p => Column::D1pMax,
@@ -155,6 +168,7 @@ impl Signal {
         }
     }
 
+    /// The column of the signal's minimum over a period.
     pub fn min(self) -> Column {
         match self {
             Signal::D1p => Column::D1pMin,
@@ -162,6 +176,7 @@ impl Signal {
         }
     }
 
+    /// The column of the signal's mean over a period.
     pub fn mean(self) -> Column {
         match self {
             Signal::D1p => Column::D1pMean,
@@ -178,6 +193,7 @@ pub struct Regularisation {
     pub min_samples_per_reversal: Option<f64>,
     /// Points where a reversal is narrower than one sample: lower σ or raise N there.
     pub under_resolved_points: usize,
+    /// What to change (σ or N) when some point is under-resolved; None when none is.
     pub advice: Option<String>,
 }
 
@@ -219,9 +235,11 @@ impl Regularisation {
 pub struct SweepTable {
     /// The columns in csv order.
     pub header: Vec<Column>,
+    /// Ω of each row, eq. (2i).
     pub omega: Vec<f64>,
     /// The `direction` column ("up"/"down"); empty strings where the file has none.
     pub branch: Vec<String>,
+    /// The `converged` column: whether Newton converged at the row's point.
     pub converged: Vec<bool>,
     /// The `stable` column: `None` where it is `nan` or absent.
     pub stable: Vec<Option<bool>>,
@@ -524,6 +542,7 @@ impl SweepTable {
         self.omega.len()
     }
 
+    /// Whether the table has no rows.
     pub fn is_empty(&self) -> bool {
         self.omega.is_empty()
     }

@@ -91,11 +91,15 @@ pub fn result_values(s: &Summary, magnification: bool) -> Vec<String> {
 /// A minimal CSV reader for files this crate wrote (no quoting needed: no field has a comma).
 #[derive(Debug, Clone)]
 pub struct Table {
+    /// The column names of the first non-empty line, trimmed.
     pub header: Vec<String>,
+    /// The fields of each further non-empty line, trimmed, as many as the header has.
     pub rows: Vec<Vec<String>>,
 }
 
 impl Table {
+    /// Reads and parses a CSV file; errs with [`Error::Io`] if it cannot be read and
+    /// [`Error::CaseFile`] if it does not parse.
     pub fn read(path: &Path) -> Result<Table> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
         Table::parse(&text).map_err(|m| Error::CaseFile {
@@ -104,6 +108,8 @@ impl Table {
         })
     }
 
+    /// Parses CSV text; errs (with the message) on an empty text or a row whose field count
+    /// differs from the header's.
     pub fn parse(text: &str) -> std::result::Result<Table, String> {
         let mut lines = text.lines().filter(|l| !l.trim().is_empty());
         let header: Vec<String> = lines
@@ -128,6 +134,7 @@ impl Table {
         Ok(Table { header, rows })
     }
 
+    /// The index of the column named `name`; None if the header has no such column.
     pub fn column(&self, name: &str) -> Option<usize> {
         self.header.iter().position(|h| h == name)
     }
