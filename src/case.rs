@@ -13,11 +13,22 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum OmegaSpec {
+    /// `"START:STOP:STEP"`, as the `--omega` flag takes it.
     Text(String),
-    Table { start: f64, stop: f64, step: f64 },
+    /// `{ start, stop, step }`.
+    Table {
+        /// The lowest Ω, eq. (2i).
+        start: f64,
+        /// The highest Ω.
+        stop: f64,
+        /// The spacing ΔΩ.
+        step: f64,
+    },
 }
 
 impl OmegaSpec {
+    /// The validated Ω grid; errs (field `omega`) when the text does not parse or
+    /// 0 < START < STOP, STEP > 0 does not hold.
     pub fn to_range(&self) -> std::result::Result<OmegaRange, InvalidInput> {
         match self {
             OmegaSpec::Text(s) => OmegaRange::parse("omega", s),
@@ -60,6 +71,7 @@ pub struct CasePhysical {
     pub omega_rad_s: Option<String>,
     /// Engine speed range "START:STOP:STEP" in rpm (ω̄ = (N_e/2)·Ω̄_e), with `cylinders`.
     pub engine_rpm: Option<String>,
+    /// N_e, the cylinders of the four-stroke engine: `engine_rpm` fires at ω̄ = (N_e/2)·Ω̄_e.
     pub cylinders: Option<u32>,
 }
 
@@ -73,30 +85,50 @@ pub struct CaseFile {
     pub description: Option<String>,
     /// A series label, inside `[[series]]`.
     pub label: Option<String>,
+    /// torsional | simplified | linear | den-hartog | duffing.
     pub system: Option<String>,
+    /// tanh (eq. 31) | decaying (eq. 40).
     pub friction: Option<String>,
+    /// I1 = Ī1/Ī2, eq. (2b).
     pub i1: Option<f64>,
+    /// ζ, eq. (2d).
     pub zeta: Option<f64>,
+    /// ζ1 of the linear variant, eq. (5).
     pub zeta1: Option<f64>,
+    /// T_m, mean torque / T_sf, eq. (2e).
     pub tm: Option<f64>,
+    /// T_p, pulsating torque / T_sf, eq. (2f).
     pub tp: Option<f64>,
+    /// σ, the conditioning factor of eq. (31).
     pub sigma: Option<f64>,
+    /// μk of eq. (40), in (0, 1] (`mu-k` is accepted too).
     #[serde(alias = "mu-k")]
     pub mu_k: Option<f64>,
+    /// α of eq. (40), ≥ 0.
     pub alpha: Option<f64>,
+    /// γ, the cubic stiffness (duffing).
     pub gamma: Option<f64>,
+    /// F, the forcing amplitude (duffing).
     pub force: Option<f64>,
+    /// nh, the number of harmonics.
     pub harmonics: Option<usize>,
+    /// N, samples per period: a power of two > 4·nh.
     pub samples: Option<usize>,
+    /// ε of eq. (30).
     pub tol: Option<f64>,
+    /// Newton iterations before a point is declared failed.
     pub max_iterations: Option<usize>,
+    /// The Ω grid (eq. 2i); or give it in SI units in `[physical]`, not both.
     pub omega: Option<OmegaSpec>,
     /// Single frequencies of interest (time histories, spectra, validation), e.g. [0.5, 0.9].
     pub omega_list: Option<Vec<f64>>,
+    /// auto | up | down | both.
     pub direction: Option<String>,
+    /// auto | cpu | gpu.
     pub backend: Option<String>,
     /// The atlas's second axis, "NAME=START:STOP:STEP" (`stickslip atlas`; others ignore it).
     pub vary: Option<String>,
+    /// The driveline in SI units, converted to the dimensionless parameters (eq. 2).
     pub physical: Option<CasePhysical>,
     /// Overlaid series (figures that compare nh, T_m, μk, ...): each overrides the case's keys.
     #[serde(default)]
@@ -104,6 +136,8 @@ pub struct CaseFile {
 }
 
 impl CaseFile {
+    /// Reads and parses a case file; errs with [`Error::CaseFile`] when it cannot be read,
+    /// is not TOML or has an unknown key.
     pub fn read(path: &Path) -> Result<CaseFile> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::CaseFile {
             path: path.display().to_string(),
@@ -120,12 +154,16 @@ impl CaseFile {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum BackendChoice {
+    /// A hardware GPU adapter when there is one, else the CPU.
     Auto,
+    /// The CPU evaluator in f64.
     Cpu,
+    /// Any wgpu adapter, software ones included; an error when there is none.
     Gpu,
 }
 
 impl BackendChoice {
+    /// From its spelling, `auto`, `cpu` or `gpu`; errs on any other.
     pub fn parse(s: &str) -> std::result::Result<Self, InvalidInput> {
         match s {
             "auto" => Ok(BackendChoice::Auto),
@@ -182,14 +220,21 @@ pub struct Overrides {
 /// A merged, validated problem.
 #[derive(Debug, Clone, Serialize)]
 pub struct Problem {
+    /// The case's one-line title.
     pub title: Option<String>,
+    /// What the case shows, for the `paper` index.
     pub description: Option<String>,
+    /// The case file read, if any.
     pub case: Option<PathBuf>,
+    /// The system, friction law and dimensionless parameters, validated.
     pub params: Params,
+    /// nh, N, ε and the iteration limit, validated.
     pub settings: HbmSettings,
     /// The Ω grid, where the case or the flags give one.
     pub range: Option<OmegaRange>,
+    /// Which branches a sweep traces (default auto).
     pub direction: Direction,
+    /// Where the residue is evaluated (default auto).
     pub backend: BackendChoice,
     /// Present where the case was given in SI units.
     pub scales: Option<Scales>,
