@@ -53,6 +53,7 @@ pub trait Integrator {
 /// The time-domain integrators: DOPRI5 on the smoothed law, or exact Coulomb (event
 /// driven, torsional and den-hartog only), from the MHBM state, to a periodic steady state.
 pub struct TimeDomain {
+    /// DOPRI5 on the case's smooth law, or exact Coulomb friction.
     pub method: Method,
 }
 
@@ -113,7 +114,9 @@ fn rms_of_period(x: &[f64]) -> f64 {
 /// One claim of the paper beside what was computed.
 #[derive(Debug, Clone, Serialize)]
 pub struct Claim {
+    /// What the paper says ("—" for a note with no claim of the paper behind it).
     pub paper: String,
+    /// What was computed, in words and numbers.
     pub computed: String,
     /// true: agrees; false: disagrees (said plainly); None: not checkable here.
     pub agrees: Option<bool>,
@@ -122,15 +125,23 @@ pub struct Claim {
 /// One figure of the index.
 #[derive(Debug, Clone, Serialize)]
 pub struct FigureEntry {
+    /// The figure's file stem ("fig11"); the paper's figures sort first by it.
     pub id: String,
+    /// The index's heading ("Fig. 11: ...").
     pub title: String,
+    /// The parameters the figure was computed with, in one line.
     pub parameters: String,
+    /// What the figure draws.
     pub shows: String,
+    /// The PNG files, relative to the output directory.
     pub images: Vec<String>,
+    /// The data files (CSV, JSON) beside the images.
     pub data: Vec<String>,
+    /// The paper's claims set beside what was computed.
     pub claims: Vec<Claim>,
     /// Series not drawn yet, and why.
     pub pending: Vec<String>,
+    /// Wall time, seconds: its group's time shared evenly among the group's figures.
     pub seconds: f64,
 }
 

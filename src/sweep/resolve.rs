@@ -19,6 +19,7 @@ pub const MAX_SAMPLES: usize = 8192;
 /// A sweep solved with the N that converged the most points.
 #[derive(Debug, Clone)]
 pub struct Resolved {
+    /// The sweep with the fewest failed points over the N tried (the lowest such N).
     pub result: SweepResult,
     /// The settings of `result` (N raised where that converged more points).
     pub settings: HbmSettings,
