@@ -19,6 +19,7 @@ pub enum StopReason {
 }
 
 impl StopReason {
+    /// The kebab-case name, as written in reports (the same spelling serde uses).
     pub fn as_str(self) -> &'static str {
         match self {
             StopReason::Converged => "converged",
@@ -43,6 +44,7 @@ pub struct InvalidInput {
 }
 
 impl InvalidInput {
+    /// The error for `field` = `value`, with `allowed` saying what would be accepted.
     pub fn new(field: impl Into<String>, value: impl ToString, allowed: impl Into<String>) -> Self {
         InvalidInput {
             field: field.into(),
@@ -55,66 +57,110 @@ impl InvalidInput {
 /// Errors of the stickslip library.
 #[derive(Debug, Error)]
 pub enum Error {
+    /// An input that validation rejected (see [`InvalidInput`]).
     #[error(transparent)]
     Invalid(#[from] InvalidInput),
+    /// A vector or batch given to a solver, evaluator or writer has the wrong length.
     #[error("wrong length of {what}: expected {expected}, found {found}")]
     WrongLength {
+        /// Which argument (`guesses`, `points`, ...).
         what: &'static str,
+        /// The length the call needs.
         expected: usize,
+        /// The length it was given.
         found: usize,
     },
+    /// Newton's method (eq. 29) did not converge at a point where a solution is required.
     #[error("Newton diverged at Omega = {omega}: {reason:?} after {iterations} iterations")]
     NewtonDiverged {
+        /// Ω of the point, the dimensionless excitation frequency (eq. 2i).
         omega: f64,
+        /// Why the iteration stopped.
         reason: StopReason,
+        /// The iterations spent before it stopped.
         iterations: usize,
     },
+    /// A case file (TOML) could not be read or parsed.
     #[error("case file {path}: {message}")]
-    CaseFile { path: String, message: String },
+    CaseFile {
+        /// The case file's path.
+        path: String,
+        /// The reader's or the TOML parser's message.
+        message: String,
+    },
+    /// The evaluation backend failed (no device, a device lost, a shader or buffer error).
     #[error("backend: {0}")]
     Backend(String),
+    /// Reading or writing a file failed.
     #[error("I/O error on {path}: {source}")]
     Io {
+        /// The file or directory concerned.
         path: String,
+        /// The operating system's error.
         #[source]
         source: std::io::Error,
     },
+    /// Serialising or parsing JSON (a report, a cached result) failed.
     #[error("JSON: {0}")]
     Json(#[from] serde_json::Error),
+    /// Drawing or encoding a plot failed.
     #[error("rendering {path}: {message}")]
-    Render { path: String, message: String },
+    Render {
+        /// The image being drawn.
+        path: String,
+        /// The plotting or encoding library's message.
+        message: String,
+    },
     /// A time integration could not be continued (a step failed, or the events stalled).
     #[error("time integration at Omega = {omega}: {source}")]
     TimeIntegration {
+        /// Ω of the run, the dimensionless excitation frequency (eq. 2i).
         omega: f64,
+        /// What the driver reported.
         #[source]
         source: crate::integrate::drivers::DriverError,
     },
     /// The real Schur form (the eigensolvers' fallback) did not converge.
     #[error("Schur decomposition of a {size}x{size} matrix did not converge")]
-    SchurNotConverged { size: usize },
+    SchurNotConverged {
+        /// The order of the matrix.
+        size: usize,
+    },
     /// Hill's method found fewer distinct candidates than the system has exponents.
     #[error("Hill's method at Omega = {omega}: only {found} of {expected} physical exponents could be identified")]
     HillExponentsMissing {
+        /// Ω of the point, the dimensionless excitation frequency (eq. 2i).
         omega: f64,
+        /// The distinct candidates found.
         found: usize,
+        /// The number of Floquet exponents (the state dimension).
         expected: usize,
     },
     /// Hill's selection fails Liouville's identity: the truncation does not resolve the spectrum.
     #[error("Hill's method at Omega = {omega}: the spectrum is not resolved with {harmonics} harmonics (Liouville's identity fails by {liouville_error:.3e})")]
     HillUnresolved {
+        /// Ω of the point, the dimensionless excitation frequency (eq. 2i).
         omega: f64,
+        /// The harmonics nh of the Hill truncation.
         harmonics: usize,
+        /// |Σ Re λ − (1/T)∫ tr A dτ|, the misfit of Liouville's identity.
         liouville_error: f64,
     },
     /// A method written for one friction element was given a model with another number.
     #[error("{method} handles one friction element; the model has {found}")]
-    FrictionElements { method: &'static str, found: usize },
+    FrictionElements {
+        /// The method's name.
+        method: &'static str,
+        /// The model's number of friction elements.
+        found: usize,
+    },
+    /// Any other failure, with its message (a parallel segment or the gallery giving up).
     #[error("{0}")]
     Other(String),
 }
 
 impl Error {
+    /// An [`Error::Io`] for `path`.
     pub fn io(path: impl AsRef<std::path::Path>, source: std::io::Error) -> Self {
         Error::Io {
             path: path.as_ref().display().to_string(),
@@ -123,4 +169,5 @@ impl Error {
     }
 }
 
+/// The library's result type, [`Error`] by default.
 pub type Result<T, E = Error> = std::result::Result<T, E>;

@@ -21,6 +21,7 @@ pub enum LabelKind {
 }
 
 impl LabelKind {
+    /// The kebab-case name, as written in the reports (the same spelling serde uses).
     pub fn as_str(self) -> &'static str {
         match self {
             LabelKind::Fold => "fold",
@@ -34,6 +35,7 @@ impl LabelKind {
 /// A labelled special point.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Label {
+    /// What kind of special point.
     pub kind: LabelKind,
     /// Ω of the point (for a refined fold: the located fold; otherwise interpolated linearly
     /// between the two points that bracket it).
@@ -50,6 +52,7 @@ pub struct Label {
 /// a grid point its Ω and multipliers (s = 0, no determinant sign: `det_sign` 0).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LabelPoint<'a> {
+    /// Ω of the point, the dimensionless excitation frequency (eq. 2i).
     pub omega: f64,
     /// The arclength (0 on a grid).
     pub s: f64,

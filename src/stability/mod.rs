@@ -60,7 +60,9 @@ pub const LIOUVILLE_TOLERANCE: f64 = 1e-3;
 /// A complex number for the JSON outputs.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Complex {
+    /// Real part.
     pub re: f64,
+    /// Imaginary part.
     pub im: f64,
 }
 
@@ -342,6 +344,7 @@ pub struct SlopeSpectrum {
 }
 
 impl SlopeSpectrum {
+    /// The spectrum of the slopes g = ∂f/∂v at the N samples of one period (the AFT's analysis).
     pub fn new(aft: &Aft, slopes: &[f64]) -> SlopeSpectrum {
         let n_full = aft.samples / 2 - 1;
         let mut gh = vec![0.0; 2 * n_full + 1];
