@@ -10,16 +10,34 @@ use crate::params::{FrictionKind, Params, System};
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Law {
     /// f = tanh(σv), ∂f/∂v = σ(1 − tanh²(σv)), eq. (31a,b).
-    Tanh { sigma: f64 },
+    Tanh {
+        /// σ, the conditioning factor of eq. (31).
+        sigma: f64,
+    },
     /// f = [μk + (1 − μk)e^(−α|v|)]·tanh(σv), eq. (40a); slope eq. (40b).
-    Decaying { sigma: f64, mu_k: f64, alpha: f64 },
+    Decaying {
+        /// σ, the conditioning factor of eq. (40).
+        sigma: f64,
+        /// μk, the kinetic friction coefficient normalised by μs = 1, eq. (38)-(40).
+        mu_k: f64,
+        /// α, the decay rate of eq. (38)-(40).
+        alpha: f64,
+    },
     /// f = 2ζ1·v, eq. (5).
-    Viscous { zeta1: f64 },
+    Viscous {
+        /// ζ1, the viscous damping ratio of the linear variant, eq. (5).
+        zeta1: f64,
+    },
     /// f = γ·x³ (Duffing).
-    Cubic { gamma: f64 },
+    Cubic {
+        /// γ, the cubic stiffness of the Duffing oscillator.
+        gamma: f64,
+    },
 }
 
 impl Law {
+    /// The law of `p`'s system: viscous for the linear variant, cubic for Duffing, otherwise
+    /// `p`'s friction law with its σ (and μk, α).
     pub fn of(p: &Params) -> Law {
         match p.system {
             System::Linear => Law::Viscous { zeta1: p.zeta1 },
@@ -116,6 +134,7 @@ fn eval_slice_generic(law: &Law, v: &[f64], f: &mut [f64], g: &mut [f64]) {
 /// a·b + c, rounded twice ([`Plain`]) or once ([`Fused`], a hardware FMA where the caller is
 /// built with it), so that one source serves both builds of the hot loops.
 pub trait MulAdd {
+    /// a·b + c.
     fn mul_add(a: f64, b: f64, c: f64) -> f64;
 }
 

@@ -37,6 +37,7 @@ use rustfft::num_complex::Complex64;
 /// The linear operators of one point (one Ω, one parameter set), per harmonic n = 0..=nh.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Operators {
+    /// nh, the number of harmonics: every per-harmonic operator holds nh + 1 entries.
     pub harmonics: usize,
     /// A_n, acting on the unknowns.
     pub a: Vec<Complex64>,
@@ -48,6 +49,8 @@ pub struct Operators {
     pub d1p: Vec<Complex64>,
     /// δ2 = S·a + T·c: S for the one-mass systems (δ itself), T = H⁻¹ for the torsional ones.
     pub s: Vec<Complex64>,
+    /// T_n, acting on c in δ2 = S·a + T·c: H_n⁻¹ for the torsional systems (eq. 21b, 7b), zero
+    /// for the one-mass ones.
     pub t: Vec<Complex64>,
     /// Q, the excitation in the real layout (length 2nh + 1).
     pub q: Vec<f64>,
@@ -63,6 +66,7 @@ pub fn h_block(n: usize, omega: f64, zeta: f64) -> Complex64 {
 }
 
 impl Operators {
+    /// The operators of `params`' system at Ω = `omega`, truncated to `settings.harmonics`.
     pub fn new(params: &Params, omega: f64, settings: &HbmSettings) -> Operators {
         let mut ops = Operators {
             harmonics: 0,
@@ -196,8 +200,11 @@ pub fn unknowns_are_velocity(system: System) -> bool {
 /// ∂R/∂Ω = A'·a + M'·c + M·G·P'·a.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OmegaDerivative {
+    /// ∂A_n/∂Ω.
     pub a: Vec<Complex64>,
+    /// ∂M_n/∂Ω (zero but for the torsional and linear systems).
     pub m: Vec<Complex64>,
+    /// ∂P_n/∂Ω (zero but for Den Hartog's).
     pub p: Vec<Complex64>,
     /// True where P' = 0 (all systems but Den Hartog's): the M·G·P'·a term vanishes.
     pub p_is_zero: bool,

@@ -126,6 +126,7 @@ pub struct PhysicalFrequency {
     /// Engine speed START:STOP:STEP in rpm, with `cylinders`.
     #[serde(default)]
     pub engine_rpm: Option<String>,
+    /// N_e, the number of engine cylinders (1 to 32), needed with `engine_rpm`.
     #[serde(default)]
     pub cylinders: Option<u32>,
 }
