@@ -16,10 +16,13 @@ pub trait Driver {
         times: &[f64],
         sink: &mut SampleSink<'_>,
     ) -> Result<(), DriverError>;
+    /// The current state, in [`crate::model::state_space`]'s order.
     fn state(&self) -> &[f64];
+    /// The current (dimensionless) time τ.
     fn time(&self) -> f64;
     /// T_f at the current state.
     fn tf_now(&self) -> f64;
+    /// The stepper's counts of steps and right-hand-side evaluations so far.
     fn stats(&self) -> Stats;
     /// Stick/slip transitions so far (0 for the smooth law).
     fn events(&self) -> usize;
@@ -28,10 +31,19 @@ pub trait Driver {
 /// Why a trajectory could not be continued.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DriverError {
+    /// A DOPRI5 step failed.
     #[error(transparent)]
     Step(#[from] StepError),
+    /// More than 50 transitions in a row fell within 1e-9·max(|t|, 1) of each other.
     #[error("{count} stick-slip transitions within {span:e} time units near t = {t}: the event sequence does not progress (Zeno behaviour)")]
-    Zeno { t: f64, count: usize, span: f64 },
+    Zeno {
+        /// The time of the last transition.
+        t: f64,
+        /// The transitions in the burst.
+        count: usize,
+        /// The time they spanned.
+        span: f64,
+    },
 }
 
 /// The index of the first of the (ascending) `times` after `t`: the samples still to come.
@@ -69,12 +81,15 @@ fn sample_span(
 
 /// The smooth law (tanh, decaying, viscous, cubic) by DOPRI5.
 pub struct SmoothDriver {
+    /// The right-hand side integrated.
     pub rhs: Smooth,
+    /// The stepper, with the current time and state.
     pub stepper: Dopri5,
     buf: Vec<f64>,
 }
 
 impl SmoothDriver {
+    /// Starts at (t0, y0) with the tolerances `tol` and steps no longer than `h_max`.
     pub fn new(rhs: Smooth, t0: f64, y0: &[f64], tol: Tolerances, h_max: f64) -> Self {
         let stepper = Dopri5::new(&rhs, t0, y0, tol, h_max, 0.0);
         SmoothDriver {
@@ -126,7 +141,9 @@ impl Driver for SmoothDriver {
 /// Exact Coulomb friction, event-driven: each mode is a smooth ODE; transitions are located
 /// by root finding on the dense output and the integration restarts there.
 pub struct CoulombDriver {
+    /// The right-hand side integrated, with the current mode.
     pub rhs: Coulomb,
+    /// The stepper, with the current time and state; restarted at each transition.
     pub stepper: Dopri5,
     events: usize,
     /// Events at (nearly) the same time in a row, for the Zeno guard.

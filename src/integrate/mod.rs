@@ -115,6 +115,9 @@ impl Default for IntegrationSettings {
 }
 
 impl IntegrationSettings {
+    /// Checks the settings before any integration: rtol in [1e-14, 0.1), atol in (0, 0.1),
+    /// period_tol in (0, 1), 1 ≤ record_periods ≤ max_periods and transient_periods <
+    /// max_periods. Errs with the offending field, spelled as the CLI flag.
     pub fn validate(&self) -> Result<(), InvalidInput> {
         let pos = |field: &str, v: f64, max: f64| {
             if v.is_finite() && v > 0.0 && v < max {

@@ -13,6 +13,7 @@ pub struct Smooth {
 }
 
 impl Smooth {
+    /// The state equations of `params`' system at Ω = `omega`.
     pub fn new(params: &Params, omega: f64) -> Self {
         Smooth {
             model: StateSpace::new(params, omega),
@@ -51,6 +52,7 @@ pub enum Mode {
 pub struct Coulomb {
     /// The state equations.
     pub model: StateSpace,
+    /// The current mode (stick, or slip in one direction); the drivers switch it at events.
     pub mode: Mode,
 }
 
@@ -60,6 +62,7 @@ impl Coulomb {
         StateSpace::has_stick_state(system)
     }
 
+    /// The state equations of `params`' system at Ω = `omega`, starting in `mode`.
     pub fn new(params: &Params, omega: f64, mode: Mode) -> Self {
         Coulomb {
             model: StateSpace::new(params, omega),

@@ -40,7 +40,9 @@ pub enum Periodicity {
     /// motion repeats after k periods instead (k = 2..4), `None` where it repeats after none of
     /// them (quasi-periodic or chaotic). Such a response is never summarised into numbers.
     NotPeriodic {
+        /// The largest relative difference between the last two periods (as `difference`).
         last_difference: f64,
+        /// k = 2..4 where the motion repeats after k periods (within 10·`period_tol`).
         subharmonic: Option<usize>,
     },
 }
@@ -50,9 +52,13 @@ pub enum Periodicity {
 pub struct PeriodSamples {
     /// τ of each sample (k·P/N from the start of this period).
     pub tau: Vec<f64>,
+    /// δ1' (δ' and x' for the one-mass systems) at each sample, the `d1p` column.
     pub d1p: Vec<f64>,
+    /// δ2 (δ and x for the one-mass systems) at each sample, the `d2` column.
     pub d2: Vec<f64>,
+    /// The transmitted friction torque T_f (or the nonlinear force) at each sample.
     pub tf: Vec<f64>,
+    /// The excitation T_m + T_p·sin(Ωτ), eq. (3a) (F·cos(Ωτ) for Duffing), at each sample.
     pub excitation: Vec<f64>,
 }
 
@@ -71,16 +77,21 @@ impl PeriodSamples {
 /// The result of one steady-state integration.
 #[derive(Debug, Clone, Serialize)]
 pub struct SteadyState {
+    /// Ω, the dimensionless excitation frequency (eq. 2i).
     pub omega: f64,
+    /// Which integration (the smooth law or exact Coulomb).
     pub method: Method,
     /// What the integration started from, in words.
     pub initial: String,
+    /// The state at τ = 0, in the order of [`crate::model::state_space`].
     pub initial_state: Vec<f64>,
+    /// Whether the trajectory settled to a period-P orbit.
     pub periodicity: Periodicity,
     /// Periods integrated in all.
     pub periods: usize,
     /// The largest relative difference between the last two periods.
     pub difference: f64,
+    /// DOPRI5's step and evaluation counts over the whole run.
     pub stats: Stats,
     /// Stick/slip transitions in the last period (exact Coulomb).
     pub events_per_period: usize,
@@ -92,10 +103,12 @@ pub struct SteadyState {
     pub waveforms: Waveforms,
     /// The sweep.csv columns; `None` where the response is not periodic.
     pub summary: Option<Summary>,
+    /// Wall-clock time of the run, in seconds.
     pub elapsed_s: f64,
 }
 
 impl SteadyState {
+    /// Whether two successive periods agreed ([`Periodicity::Periodic`]).
     pub fn is_periodic(&self) -> bool {
         self.periodicity == Periodicity::Periodic
     }

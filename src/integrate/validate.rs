@@ -11,9 +11,13 @@ use serde::Serialize;
 /// What to validate.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ValidationConfig {
+    /// The case's parameters.
     pub params: Params,
+    /// The harmonic-balance settings (nh, N) of the MHBM solutions and of the sampled periods.
     pub settings: HbmSettings,
+    /// The Ω to validate at, each > 0.
     pub omegas: Vec<f64>,
+    /// Tolerances and period limits of the two integrations.
     pub integration: IntegrationSettings,
     /// Include exact Coulomb where the system has it.
     pub coulomb: bool,
@@ -21,12 +25,16 @@ pub struct ValidationConfig {
     pub limits: Limits,
 }
 
-/// Relative limits of the verdict (the acceptance criteria).
+/// Relative limits of the verdict: the largest [`Difference::relative`] accepted per column.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Limits {
+    /// The limit for max δ1' (the `d1p_max` column).
     pub d1p_max: f64,
+    /// The limit for min δ1' (the `d1p_min` column).
     pub d1p_min: f64,
+    /// The limit for rms δ2 (the `d2_rms` column).
     pub d2_rms: f64,
+    /// The limit for max δ2 (the `d2_max` column).
     pub d2_max: f64,
 }
 
@@ -46,9 +54,13 @@ impl Default for Limits {
 /// stick, has no meaningful relative difference of its own).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Difference {
+    /// The compared method's number.
     pub value: f64,
+    /// The reference's number (the smoothed integration's).
     pub reference: f64,
+    /// What the difference is divided by (at least 1e-12).
     pub scale: f64,
+    /// |value − reference| / scale.
     pub relative: f64,
 }
 
@@ -67,13 +79,18 @@ impl Difference {
 /// `method` against `reference` in the four validated columns.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Comparison {
+    /// max δ1', relative to the reference's peak |δ1'|.
     pub d1p_max: Difference,
+    /// min δ1', relative to the reference's peak |δ1'|.
     pub d1p_min: Difference,
+    /// rms δ2, relative to the reference's own.
     pub d2_rms: Difference,
+    /// max δ2, relative to the reference's peak |δ2|.
     pub d2_max: Difference,
 }
 
 impl Comparison {
+    /// `value` against `reference`, each column scaled as [`Difference`] says.
     pub fn new(value: &Summary, reference: &Summary) -> Self {
         let d1p_peak = reference.d1p_max.abs().max(reference.d1p_min.abs());
         let d2_peak = reference.d2_max.abs().max(reference.d2_min.abs());
@@ -85,6 +102,7 @@ impl Comparison {
         }
     }
 
+    /// Whether every relative difference is within its limit.
     pub fn within(&self, l: &Limits) -> bool {
         self.d1p_max.relative <= l.d1p_max
             && self.d1p_min.relative <= l.d1p_min
@@ -96,16 +114,21 @@ impl Comparison {
 /// One method's outcome at one Ω.
 #[derive(Debug, Clone, Serialize)]
 pub struct MethodOutcome {
+    /// `mhbm`, the smooth integration's label (`tanh`, `rk45`) or `coulomb`.
     pub method: String,
     /// converged, not-converged (MHBM), periodic, not-periodic, subharmonic-K, failed.
     pub status: String,
+    /// The sweep.csv columns; `None` where it did not converge or is not periodic.
     pub summary: Option<Summary>,
     /// Newton iterations (MHBM) or periods integrated.
     pub work: usize,
+    /// Accepted DOPRI5 steps in all (0 for the MHBM).
     pub steps: usize,
+    /// Stick/slip transitions in the last period (exact Coulomb; 0 otherwise).
     pub events_per_period: usize,
     /// The last successive-period difference (integrations; 0 for the MHBM).
     pub difference: f64,
+    /// Wall-clock time of this method at this Ω, in seconds.
     pub elapsed_s: f64,
 }
 
@@ -145,6 +168,7 @@ pub enum Verdict {
 }
 
 impl Verdict {
+    /// The name in validate.md (`DISAGREE` in capitals, to stand out).
     pub fn as_str(self) -> &'static str {
         match self {
             Verdict::Agree => "agree",
@@ -157,26 +181,38 @@ impl Verdict {
 /// Everything at one Ω.
 #[derive(Debug, Clone, Serialize)]
 pub struct ValidationPoint {
+    /// Ω, the dimensionless excitation frequency (eq. 2i).
     pub omega: f64,
+    /// The harmonic-balance solution.
     pub mhbm: MethodOutcome,
+    /// The integration with the case's smooth law.
     pub smooth: MethodOutcome,
+    /// The exact-Coulomb integration, where asked for and the system has a stick state.
     pub coulomb: Option<MethodOutcome>,
     /// MHBM against the smoothed integration (the pass criterion).
     pub mhbm_vs_smooth: Option<Comparison>,
     /// Exact Coulomb against the smoothed integration (information: the effect of σ).
     pub coulomb_vs_smooth: Option<Comparison>,
+    /// Whether MHBM and the smooth integration agree within the limits.
     pub verdict: Verdict,
 }
 
 /// The whole validation.
 #[derive(Debug, Clone, Serialize)]
 pub struct ValidationReport {
+    /// The version of stickslip that wrote the report.
     pub version: &'static str,
+    /// What was validated.
     pub config: ValidationConfig,
+    /// One entry per Ω, in the order of `config.omegas`.
     pub points: Vec<ValidationPoint>,
+    /// Points where MHBM and the smooth integration agree.
     pub agree: usize,
+    /// Points where they differ by more than a limit.
     pub disagree: usize,
+    /// Points with nothing to compare.
     pub undecided: usize,
+    /// Wall-clock time of the whole validation, in seconds.
     pub elapsed_s: f64,
 }
 
