@@ -82,6 +82,8 @@
 //! `examples/` has runnable programs for a sweep, an atlas, a time history and a custom plot
 //! (`cargo run --release --example sweep`).
 
+#![warn(missing_docs)]
+
 pub mod analytic;
 pub mod case;
 pub mod error;
