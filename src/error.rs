@@ -154,9 +154,45 @@ pub enum Error {
         /// The model's number of friction elements.
         found: usize,
     },
-    /// Any other failure, with its message (a parallel segment or the gallery giving up).
-    #[error("{0}")]
-    Other(String),
+    /// The parallel segments of a branch did not tile its grid (an internal invariant).
+    #[error("parallel sweep: a segment over {start}..{end} where one from {due} was due")]
+    SegmentGap {
+        /// The segment's first grid index.
+        start: usize,
+        /// One past its last grid index.
+        end: usize,
+        /// The grid index the next segment had to start at.
+        due: usize,
+    },
+    /// A time integration ended without a periodic steady state where a figure needs one.
+    #[error("no periodic steady state within {periods} periods ({periodicity}): not drawn")]
+    NotPeriodic {
+        /// The periods integrated.
+        periods: usize,
+        /// What the integration found instead (subharmonic, not settled, ...).
+        periodicity: String,
+    },
+    /// A figure's harmonic-balance point did not converge.
+    #[error("{figure}: the MHBM did not converge at Omega = {omega}")]
+    FigureNotConverged {
+        /// The figure's id (`fig13`, ...).
+        figure: String,
+        /// Ω, eq. (2i).
+        omega: f64,
+    },
+    /// `validate --strict`: the harmonic balance and the integrations disagree somewhere.
+    #[error("validate: {disagree} of {points} points disagree (see {report})")]
+    ValidationDisagrees {
+        /// Points where they disagree.
+        disagree: usize,
+        /// Points compared.
+        points: usize,
+        /// The report that lists them.
+        report: String,
+    },
+    /// A thread pool could not be built.
+    #[error("thread pool: {0}")]
+    ThreadPool(#[from] rayon::ThreadPoolBuildError),
 }
 
 impl Error {

@@ -8,7 +8,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::ops::ControlFlow;
 use std::path::PathBuf;
-use stickslip::error::{Error, InvalidInput, Result};
+use stickslip::error::{InvalidInput, Result};
 use stickslip::results::atlas_files::write_atlas;
 use stickslip::sweep::atlas::{AtlasConfig, AtlasOutcome, Vary};
 
@@ -94,7 +94,7 @@ pub fn run(args: &AtlasArgs) -> Result<()> {
             ProgressStyle::with_template(
                 "{elapsed_precise} [{bar:40}] {pos}/{len} cells ({per_sec}, eta {eta}) {msg}",
             )
-            .map_err(|e| Error::Other(e.to_string()))?
+            .expect("a valid template")
             .progress_chars("=> "),
         );
         b

@@ -130,12 +130,11 @@ pub fn run(args: &ValidateArgs) -> Result<()> {
         );
     }
     if args.strict && report.disagree > 0 {
-        return Err(Error::Other(format!(
-            "validate: {} of {} points disagree (see {})",
-            report.disagree,
-            report.points.len(),
-            args.out.join("validate.md").display()
-        )));
+        return Err(Error::ValidationDisagrees {
+            disagree: report.disagree,
+            points: report.points.len(),
+            report: args.out.join("validate.md").display().to_string(),
+        });
     }
     Ok(())
 }

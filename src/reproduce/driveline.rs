@@ -29,9 +29,10 @@ pub(super) fn fig_time(
             )],
         };
         if !ok {
-            return Err(Error::Other(format!(
-                "{id}: the MHBM did not converge at Omega = {w}"
-            )));
+            return Err(Error::FigureNotConverged {
+                figure: id.to_string(),
+                omega: w,
+            });
         }
         files.push(c.add_integrations(id, &p, w, &mut th, &mut pending)?);
         datas.push(th);

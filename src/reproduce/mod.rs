@@ -79,10 +79,10 @@ impl Integrator for TimeDomain {
         );
         Some(r.and_then(|s| {
             if !s.is_periodic() {
-                return Err(Error::Other(format!(
-                    "no periodic steady state within {} periods ({:?}): not drawn",
-                    s.periods, s.periodicity
-                )));
+                return Err(Error::NotPeriodic {
+                    periods: s.periods,
+                    periodicity: format!("{:?}", s.periodicity),
+                });
             }
             let w = &s.waveforms;
             let n = w.d1p.len();

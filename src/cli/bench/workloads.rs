@@ -1,5 +1,7 @@
-//! The fixed workloads of `stickslip bench` (issue 6), as a library so that tests, the CLI
-//! and scripts run the same code.
+//! The fixed workloads of `stickslip bench`, as a module so that the CLI
+//! and scripts run the same code. (It is longer than the project's 800-line guide because it
+//! holds all seven workloads, (a) to (g), side by side with their one timing harness and the
+//! report they fill: splitting them would separate each workload from the figure it reports.)
 //!
 //! Every workload is timed over several repeats and reports the median; "µs per point" is
 //! the wall time of a repeat over the points that converged in it (a point that did not
@@ -13,7 +15,7 @@
 //!   of a thread's share advance together, one Newton batch per Ω step, files written;
 //! - (d) the evaluator's batch throughput through the [`Evaluator`] trait;
 //! - (e) the friction Jacobian of eq. (27) as written against the fast form, same slopes;
-//! - (f) issue 7's check: arclength continuation against the grid sweep on the same span;
+//! - (f) arclength continuation against the grid sweep on the same span;
 //! - (g) the sweep of (a) with the Floquet columns (Hill's method per point), as `sweep` runs.
 
 use serde::Serialize;
@@ -179,7 +181,7 @@ pub fn run(options: &BenchOptions) -> Result<BenchReport> {
         rayon::ThreadPoolBuilder::new()
             .num_threads(n)
             .build()
-            .map_err(|e| Error::Other(format!("thread pool: {e}")))
+            .map_err(Error::from)
     };
     let one = pool(1)?;
     let all = pool(threads)?;
@@ -256,7 +258,7 @@ pub fn run(options: &BenchOptions) -> Result<BenchReport> {
         }
     }
     if options.wants("f") {
-        // (f): issue 7's speed check, the same Ω span by the grid sweep and by arclength
+        // (f): the arclength speed check, the same Ω span by the grid sweep and by arclength
         // continuation, both without stability (which costs the same extra for either).
         workloads.push(one.install(|| {
             measure(
@@ -279,7 +281,7 @@ pub fn run(options: &BenchOptions) -> Result<BenchReport> {
     }
     if options.wants("g") {
         // (g): the same sweep with the Floquet columns of sweep.csv (stable, max_multiplier:
-        // Hill's method per point, issue 7), as `stickslip sweep` computes them by default.
+        // Hill's method per point), as `stickslip sweep` computes them by default.
         workloads.push(all.install(|| {
             measure(
                 "g",
@@ -608,9 +610,8 @@ pub fn atlas_run(cfg: &SweepConfig, vary: Vary) -> Result<RunCount> {
             converged: counts.converged,
             stats: counts.newton,
         }),
-        AtlasOutcome::Interrupted { .. } => {
-            Err(Error::Other("the bench atlas was interrupted".into()))
-        }
+        // The observer above never stops the run.
+        AtlasOutcome::Interrupted { .. } => unreachable!("the bench atlas is never stopped"),
     }
 }
 
@@ -793,7 +794,7 @@ impl BenchReport {
         if let (Some(a), Some(b)) = (by_id("a"), by_id("b")) {
             let _ = writeln!(
                 s,
-                "(a) / (b): {:.2}x on {} threads, medians (issue 6 asks >= 1.8x on 2 cores); fastest repeats {:.2}x",
+                "(a) / (b): {:.2}x on {} threads, medians (target >= 1.8x on 2 cores); fastest repeats {:.2}x",
                 a.median_ms / b.median_ms,
                 b.threads,
                 a.min_ms / b.min_ms
@@ -817,7 +818,7 @@ impl BenchReport {
         if f.len() == 2 {
             let _ = writeln!(
                 s,
-                "(f) arclength / grid wall time for the same Omega span: {:.2}x (issue 7 asks <= 3x)",
+                "(f) arclength / grid wall time for the same Omega span: {:.2}x (target <= 3x)",
                 f[1].median_ms / f[0].median_ms
             );
         }

@@ -407,10 +407,11 @@ where
             self.continuation(worker_state, b, e, Origin::Tracker(tracker), None)
         })?;
         if done.points.len() != n {
-            return Err(Error::Other(format!(
-                "parallel sweep: {} of {n} points came back",
-                done.points.len()
-            )));
+            return Err(Error::WrongLength {
+                what: "parallel sweep points",
+                expected: n,
+                found: done.points.len(),
+            });
         }
         Ok((start, done))
     }
@@ -693,9 +694,11 @@ fn assemble<T>(
     let mut at = 0;
     for Piece { start, end, slot } in pieces {
         if start != at || end <= start {
-            return Err(Error::Other(format!(
-                "parallel sweep: a segment over {start}..{end} where one from {at} was due"
-            )));
+            return Err(Error::SegmentGap {
+                start,
+                end,
+                due: at,
+            });
         }
         at = end;
         let check = std::mem::take(&mut done.check);
@@ -716,7 +719,7 @@ fn assemble<T>(
             _ => {
                 *redone += 1;
                 if done.points.is_empty() {
-                    return Err(Error::Other("parallel sweep: segment 0 is missing".into()));
+                    return Err(Error::SegmentGap { start, end, due: 0 });
                 }
                 redo(start, end, std::mem::take(&mut done.tracker))?
             }

@@ -132,12 +132,12 @@ fn assemble_passes_a_segment_error_on() {
         Piece {
             start: 4,
             end: 8,
-            slot: Some(Err(Error::Other("segment failed".into()))),
+            slot: Some(Err(Error::Backend("segment failed".into()))),
         },
     ];
     let start = finished(0, 0, 0.0, None);
     let r = assemble(slots, start, &mut 0, |_, _, _| unreachable!("no redo"));
-    assert!(matches!(r, Err(Error::Other(m)) if m == "segment failed"));
+    assert!(matches!(r, Err(Error::Backend(m)) if m == "segment failed"));
 }
 
 /// A tail is cut where the later of the two pieces finishes first: with uniform
