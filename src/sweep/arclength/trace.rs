@@ -47,88 +47,7 @@ pub fn trace_batch(
     let cos_max = cfg.max_turn_deg.to_radians().cos();
 
     // Starts: a converged solution at each lane's first Ω.
-    let mut lanes: Vec<Lane> = Vec::with_capacity(specs.len());
-    let mut first_jobs: Vec<(usize, Job)> = Vec::new();
-    for (li, spec) in specs.iter().enumerate() {
-        spec.params.validate()?;
-        let start = match &spec.start {
-            Some(a) if a.len() == dim => Some(a.clone()),
-            Some(a) => {
-                return Err(Error::WrongLength {
-                    what: "continuation start",
-                    expected: dim,
-                    found: a.len(),
-                })
-            }
-            None => {
-                // The start in f64 (on the host where the evaluator is single precision).
-                solver.set_single_points(SinglePoints::OnHost);
-                let start = robust_start(solver, &spec.params, spec.omega);
-                solver.set_single_points(SinglePoints::OnEvaluator);
-                let (s, _) = start?;
-                s.converged().then_some(s.coeffs)
-            }
-        };
-        let q_norm = norm(&Operators::new(&spec.params, spec.omega, settings).q);
-        let mut lane = Lane {
-            params: spec.params,
-            points: Vec::new(),
-            ds: cfg.ds,
-            alpha: cfg.amplitude_scale.unwrap_or(q_norm.max(1e-12)),
-            end: None,
-            steps: 0,
-            refused: 0,
-            iterations: 0,
-        };
-        match start {
-            None => lane.end = Some(EndReason::StartFailed),
-            Some(a) => {
-                if cfg.amplitude_scale.is_none() {
-                    lane.alpha = lane.alpha.max(norm(&a));
-                }
-                let mut y = a;
-                y.push(spec.omega);
-                let sign = if spec.direction == Branch::Up {
-                    1.0
-                } else {
-                    -1.0
-                };
-                let mut reference = vec![0.0; dim + 1];
-                reference[dim] = sign;
-                // Polish at fixed Ω through the bordered corrector: gives R and the slopes there.
-                first_jobs.push((
-                    li,
-                    Job::new(spec.params, y, Constraint::Omega(spec.omega), reference),
-                ));
-            }
-        }
-        lanes.push(lane);
-    }
-    {
-        let jobs = correct_held(
-            solver,
-            &mut bordered,
-            &mut eval,
-            &mut first_jobs,
-            cfg.max_corrector_iterations,
-        )?;
-        for ((li, _), job) in first_jobs.iter().zip(jobs) {
-            let lane = &mut lanes[*li];
-            if job.outcome != Some(true) {
-                lane.end = Some(EndReason::StartFailed);
-                continue;
-            }
-            let w2 = weights(dim, lane.alpha, beta);
-            let n = settings.samples;
-            let (g, r) = job.slopes.split_at(n);
-            match bordered.tangent(&lane.params, &job.y, r, g, &job.reference, &w2) {
-                Some(tangent) => lane
-                    .points
-                    .push(converged_point(&job, 0.0, tangent, g, false)),
-                None => lane.end = Some(EndReason::StartFailed),
-            }
-        }
-    }
+    let mut lanes = start_lanes(solver, &mut bordered, &mut eval, cfg, specs, beta)?;
 
     // Steps: all lanes that are still going, one predictor-corrector round at a time.
     loop {
@@ -313,6 +232,104 @@ pub fn trace_batch(
         curves.push(curve);
     }
     Ok(curves)
+}
+
+/// The lanes of [`trace_batch`] at their starts: each start solved (a robust start where the
+/// spec gives none), polished at fixed Ω through the bordered corrector, and its tangent;
+/// a lane whose start fails ends at once (`start-failed`).
+fn start_lanes(
+    solver: &mut Solver,
+    bordered: &mut BorderedSystem,
+    eval: &mut Evaluation,
+    cfg: &ArclengthSettings,
+    specs: &[CurveSpec],
+    beta: f64,
+) -> Result<Vec<Lane>> {
+    let settings = &solver.settings().clone();
+    let dim = settings.n_coeffs();
+    let mut lanes: Vec<Lane> = Vec::with_capacity(specs.len());
+    let mut first_jobs: Vec<(usize, Job)> = Vec::new();
+    for (li, spec) in specs.iter().enumerate() {
+        spec.params.validate()?;
+        let start = match &spec.start {
+            Some(a) if a.len() == dim => Some(a.clone()),
+            Some(a) => {
+                return Err(Error::WrongLength {
+                    what: "continuation start",
+                    expected: dim,
+                    found: a.len(),
+                })
+            }
+            None => {
+                // The start in f64 (on the host where the evaluator is single precision).
+                solver.set_single_points(SinglePoints::OnHost);
+                let start = robust_start(solver, &spec.params, spec.omega);
+                solver.set_single_points(SinglePoints::OnEvaluator);
+                let (s, _) = start?;
+                s.converged().then_some(s.coeffs)
+            }
+        };
+        let q_norm = norm(&Operators::new(&spec.params, spec.omega, settings).q);
+        let mut lane = Lane {
+            params: spec.params,
+            points: Vec::new(),
+            ds: cfg.ds,
+            alpha: cfg.amplitude_scale.unwrap_or(q_norm.max(1e-12)),
+            end: None,
+            steps: 0,
+            refused: 0,
+            iterations: 0,
+        };
+        match start {
+            None => lane.end = Some(EndReason::StartFailed),
+            Some(a) => {
+                if cfg.amplitude_scale.is_none() {
+                    lane.alpha = lane.alpha.max(norm(&a));
+                }
+                let mut y = a;
+                y.push(spec.omega);
+                let sign = if spec.direction == Branch::Up {
+                    1.0
+                } else {
+                    -1.0
+                };
+                let mut reference = vec![0.0; dim + 1];
+                reference[dim] = sign;
+                // Polish at fixed Ω through the bordered corrector: gives R and the slopes there.
+                first_jobs.push((
+                    li,
+                    Job::new(spec.params, y, Constraint::Omega(spec.omega), reference),
+                ));
+            }
+        }
+        lanes.push(lane);
+    }
+    {
+        let jobs = correct_held(
+            solver,
+            bordered,
+            eval,
+            &mut first_jobs,
+            cfg.max_corrector_iterations,
+        )?;
+        for ((li, _), job) in first_jobs.iter().zip(jobs) {
+            let lane = &mut lanes[*li];
+            if job.outcome != Some(true) {
+                lane.end = Some(EndReason::StartFailed);
+                continue;
+            }
+            let w2 = weights(dim, lane.alpha, beta);
+            let n = settings.samples;
+            let (g, r) = job.slopes.split_at(n);
+            match bordered.tangent(&lane.params, &job.y, r, g, &job.reference, &w2) {
+                Some(tangent) => lane
+                    .points
+                    .push(converged_point(&job, 0.0, tangent, g, false)),
+                None => lane.end = Some(EndReason::StartFailed),
+            }
+        }
+    }
+    Ok(lanes)
 }
 
 /// The curve point of a converged corrector job, at arclength `s`, with its unit tangent, the
