@@ -24,6 +24,8 @@ pub trait Observer: Sync {
     fn advance(&self, _units: u64, _message: &str) {}
     /// The task ended (done, converged early, or failed).
     fn finish(&self) {}
+    /// Something worth saying about the run (a method's statistics).
+    fn note(&self, _message: &str) {}
     /// Something the caller should know that does not stop the computation.
     fn warning(&self, _message: &str) {}
 }

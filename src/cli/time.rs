@@ -3,17 +3,13 @@
 
 use super::case::{caption, Problem, ProblemArgs};
 use clap::Args;
-use serde::Serialize;
-use std::f64::consts::TAU;
 use std::path::PathBuf;
 use stickslip::error::{Error, InvalidInput, Result};
-use stickslip::integrate::{
-    self, solve_mhbm, steady_state_observed, Initial, IntegrationSettings, Method, Periodicity,
-    SteadyState,
-};
+use stickslip::integrate::time_report::{time_histories, TimeRequest};
+use stickslip::integrate::{self, Initial, IntegrationSettings, Method};
+use stickslip::observe::{Observer, Task};
 use stickslip::params::System;
-use stickslip::results::write::{num, write_atomic, write_json};
-use stickslip::results::{Summary, Waveforms};
+use stickslip::results::write::{write_atomic, write_json};
 
 /// The integration flags shared by `time` and `validate`.
 #[derive(Debug, Clone, Args)]
@@ -94,34 +90,6 @@ pub struct TimeArgs {
     pub no_plots: bool,
 }
 
-/// One method's entry in time.json.
-#[derive(Debug, Clone, Serialize)]
-pub struct MethodReport {
-    pub method: String,
-    /// converged / not-converged (MHBM); periodic / not-periodic / subharmonic-K (integrations).
-    pub status: String,
-    /// The sweep.csv columns (absent where not converged or not periodic).
-    pub summary: Option<Summary>,
-    pub detail: serde_json::Value,
-}
-
-/// time.json.
-#[derive(Debug, Clone, Serialize)]
-pub struct TimeReport {
-    pub program: &'static str,
-    pub version: &'static str,
-    pub caption: String,
-    pub case: Option<PathBuf>,
-    pub params: stickslip::params::Params,
-    pub settings: stickslip::params::HbmSettings,
-    pub omega: f64,
-    pub period: f64,
-    pub periods_written: usize,
-    pub integration: IntegrationSettings,
-    pub methods: Vec<MethodReport>,
-    pub columns: Vec<&'static str>,
-}
-
 /// A single Ω from `--omega` (or a one-entry `omega_list` in the case), and the problem without it.
 fn single_omega(problem: &ProblemArgs) -> Result<(f64, Problem)> {
     let mut p = problem.clone();
@@ -195,39 +163,6 @@ fn parse_methods(s: &str, system: System) -> std::result::Result<(bool, bool, bo
     Ok((m, t, c))
 }
 
-fn status_of(s: &SteadyState) -> String {
-    match &s.periodicity {
-        Periodicity::Periodic => "periodic".into(),
-        Periodicity::NotPeriodic {
-            subharmonic: Some(k),
-            ..
-        } => format!("subharmonic-{k}"),
-        Periodicity::NotPeriodic { .. } => "not-periodic".into(),
-    }
-}
-
-fn push_rows(
-    out: &mut String,
-    label: &str,
-    tau0: f64,
-    tau: &[f64],
-    e: &[f64],
-    d1p: &[f64],
-    tf: &[f64],
-    d2: &[f64],
-) {
-    for k in 0..tau.len() {
-        out.push_str(&format!(
-            "{},{label},{},{},{},{}\n",
-            num(tau[k] - tau0),
-            num(e[k]),
-            num(d1p[k]),
-            num(tf[k]),
-            num(d2[k])
-        ));
-    }
-}
-
 /// Runs the time command.
 pub fn run(args: &TimeArgs) -> Result<()> {
     let (omega, problem) = single_omega(&args.problem)?;
@@ -254,160 +189,31 @@ pub fn run(args: &TimeArgs) -> Result<()> {
             args.periods
         );
     }
-    let period = TAU / omega;
-    let n = s.samples;
-    let mut csv = String::from("tau,method,excitation,d1p,tf,d2\n");
-    let mut reports = Vec::new();
-    // The MHBM once, reused as the integrations' start.
-    let mhbm = if use_mhbm || initial == Initial::Mhbm {
-        Some(solve_mhbm(&p, omega, &s)?)
-    } else {
-        None
-    };
-    let start = match (&initial, &mhbm) {
-        (Initial::Mhbm, Some((sol, _))) if sol.converged() => {
-            Initial::State(integrate::state_from_coeffs(&p, omega, &s, &sol.coeffs))
-        }
-        (Initial::Mhbm, _) => {
-            if !quiet {
-                eprintln!("time: the MHBM did not converge at Omega = {omega}: the integrations start from rest");
-            }
-            Initial::Rest
-        }
-        (other, _) => other.clone(),
-    };
-    if use_mhbm {
-        let (sol, how) = mhbm.as_ref().expect("solved above");
-        if sol.converged() {
-            let w = Waveforms::from_coeffs(&p, omega, &s, &sol.coeffs);
-            for k in 0..args.periods {
-                let tau: Vec<f64> = (0..n)
-                    .map(|j| (k as f64 + j as f64 / n as f64) * period)
-                    .collect();
-                push_rows(
-                    &mut csv,
-                    "mhbm",
-                    0.0,
-                    &tau,
-                    &w.excitation,
-                    &w.d1p,
-                    &w.tf,
-                    &w.d2,
-                );
-            }
-        } else if !quiet {
-            eprintln!(
-                "time: MHBM not converged at Omega = {omega} ({}): not written",
-                sol.reason.as_str()
-            );
-        }
-        reports.push(MethodReport {
-            method: "mhbm".into(),
-            status: if sol.converged() {
-                "converged".into()
-            } else {
-                format!("not-converged ({})", sol.reason.as_str())
-            },
-            summary: sol
-                .converged()
-                .then(|| Summary::from_coeffs(&p, omega, &s, &sol.coeffs)),
-            detail: serde_json::json!({
-                "iterations": sol.iterations,
-                "residual": sol.residual,
-                "start": how,
-            }),
-        });
-    }
-    let mut methods = Vec::new();
-    if use_smooth {
-        methods.push(Method::Smooth);
-    }
-    if use_coulomb {
-        methods.push(Method::Coulomb);
-    }
-    for m in methods {
-        let r = steady_state_observed(
-            &p,
-            omega,
-            &s,
-            m,
-            &start,
-            &cfg,
-            &super::progress::Bars::new(),
-        )?;
-        let status = status_of(&r);
-        // A trajectory that is not periodic is written under a label that says so, never as a
-        // steady state.
-        let label = if r.is_periodic() {
-            m.label(p.system).to_string()
-        } else {
-            if !quiet {
-                eprintln!(
-                    "time: {} integration at Omega = {omega} is {status} after {} periods: the last {} period(s) are written as `{}-{status}`",
-                    m.label(p.system), r.periods, r.history.len(), m.label(p.system)
-                );
-            }
-            format!("{}-{status}", m.label(p.system))
-        };
-        let tau0 = r.history.first().map(|h| h.tau[0]).unwrap_or(0.0);
-        for h in &r.history {
-            push_rows(
-                &mut csv,
-                &label,
-                tau0,
-                &h.tau,
-                &h.excitation,
-                &h.d1p,
-                &h.tf,
-                &h.d2,
-            );
-        }
-        if !quiet {
-            eprintln!(
-                "time: {} {status}: {} periods, {} steps ({} per period), {} rejected, {} events per period, {:.3} s",
-                m.label(p.system), r.periods, r.stats.accepted, r.steps_per_period, r.stats.rejected, r.events_per_period, r.elapsed_s
-            );
-        }
-        reports.push(MethodReport {
-            method: m.label(p.system).into(),
-            status,
-            summary: r.summary.clone(),
-            detail: serde_json::json!({
-                "initial": r.initial,
-                "initial_state": r.initial_state,
-                "periods": r.periods,
-                "difference": r.difference,
-                "steps_per_period": r.steps_per_period,
-                "events_per_period": r.events_per_period,
-                "stats": r.stats,
-                "elapsed_s": r.elapsed_s,
-            }),
-        });
-    }
-    write_atomic(&args.out.join("time.csv"), csv.as_bytes())?;
-    let report = TimeReport {
-        program: "stickslip time",
-        version: env!("CARGO_PKG_VERSION"),
-        caption: caption(&p, &s),
-        case: problem.case.clone(),
+    let request = TimeRequest {
         params: p,
         settings: s,
         omega,
-        period,
-        periods_written: args.periods,
+        periods: args.periods,
+        mhbm: use_mhbm,
+        smooth: use_smooth,
+        coulomb: use_coulomb,
+        initial,
         integration: cfg,
-        methods: reports,
-        columns: vec!["tau", "method", "excitation", "d1p", "tf", "d2"],
+        caption: caption(&p, &s),
+        case: problem.case.clone(),
     };
-    write_json(&args.out.join("time.json"), &report)?;
-    if !args.no_plots && csv.lines().count() <= 1 {
+    let histories = time_histories(&request, &Messages::new(quiet))?;
+    let csv = &histories.csv;
+    write_atomic(&args.out.join("time.csv"), csv.as_bytes())?;
+    write_json(&args.out.join("time.json"), &histories.report)?;
+    if !args.no_plots && !histories.has_rows() {
         if !quiet {
             eprintln!("time: no method produced a time history: time.png not drawn");
         }
     } else if !args.no_plots {
         // Kind 4 from the csv text just written, so the picture is the file's data: one panel
         // each for T_e, δ1', T_f and δ2 against τ, one line per method.
-        let table = stickslip::results::write::Table::parse(&csv).map_err(|m| Error::Render {
+        let table = stickslip::results::write::Table::parse(csv).map_err(|m| Error::Render {
             path: "time.csv".into(),
             message: m,
         })?;
@@ -427,4 +233,40 @@ pub fn run(args: &TimeArgs) -> Result<()> {
         eprintln!("time: wrote {}", args.out.join("time.csv").display());
     }
     Ok(())
+}
+
+/// What `time` says on stderr: the library's notes and warnings as `time: ...` lines (none
+/// with --quiet), and its progress bars.
+struct Messages {
+    quiet: bool,
+    bars: super::progress::Bars,
+}
+
+impl Messages {
+    fn new(quiet: bool) -> Messages {
+        Messages {
+            quiet,
+            bars: super::progress::Bars::new(),
+        }
+    }
+}
+
+impl Observer for Messages {
+    fn start(&self, task: &Task) {
+        self.bars.start(task);
+    }
+    fn advance(&self, units: u64, message: &str) {
+        self.bars.advance(units, message);
+    }
+    fn finish(&self) {
+        self.bars.finish();
+    }
+    fn note(&self, message: &str) {
+        if !self.quiet {
+            eprintln!("time: {message}");
+        }
+    }
+    fn warning(&self, message: &str) {
+        self.note(message);
+    }
 }

@@ -43,6 +43,7 @@ pub mod dopri5;
 pub mod drivers;
 pub mod models;
 pub mod steady;
+pub mod time_report;
 pub mod validate;
 
 pub use dopri5::{Dopri5, Stats, Tolerances};

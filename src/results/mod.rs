@@ -4,6 +4,7 @@
 
 pub mod annotations;
 pub mod atlas_files;
+pub mod harmonic_map;
 pub mod npy;
 pub mod peaks;
 pub mod report;
