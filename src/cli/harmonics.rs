@@ -101,18 +101,7 @@ pub fn run(args: &HarmonicsArgs) -> Result<()> {
             result.timings.total_s,
             args.out.display()
         );
-        if !result.multiplicities.is_empty() {
-            eprintln!(
-                "harmonics: warning: {} Omega interval(s) with two or more solutions (see harmonics.json):",
-                result.multiplicities.len()
-            );
-            for m in &result.multiplicities {
-                eprintln!(
-                    "  Omega {} .. {} ({} points)",
-                    m.omega_start, m.omega_stop, m.points
-                );
-            }
-        }
+        super::warn_multiplicities("harmonics", "see harmonics.json", &result.multiplicities);
     }
     Ok(())
 }

@@ -90,3 +90,25 @@ pub fn warn_if_fell_back(info: &stickslip::eval::BackendInfo) {
         );
     }
 }
+
+/// Names on stderr the Ω intervals where a batched strategy found two or more solutions (none
+/// printed where there are none); `command` prefixes the line, `where_` says where they are.
+pub fn warn_multiplicities(
+    command: &str,
+    where_: &str,
+    multiplicities: &[stickslip::sweep::coarse_fine::Multiplicity],
+) {
+    if multiplicities.is_empty() {
+        return;
+    }
+    eprintln!(
+        "{command}: warning: {} Omega interval(s) with two or more solutions ({where_}):",
+        multiplicities.len()
+    );
+    for m in multiplicities {
+        eprintln!(
+            "  Omega {} .. {} ({} points)",
+            m.omega_start, m.omega_stop, m.points
+        );
+    }
+}

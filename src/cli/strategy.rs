@@ -40,17 +40,12 @@ pub fn write_report(outcome: &StrategyOutcome, out_dir: &Path, quiet: bool) -> R
         StrategyReport::Sequential => Ok(()),
         StrategyReport::Segments(report) => write_json(&out_dir.join("segments.json"), report),
         StrategyReport::CoarseFine(report) => {
-            if !quiet && !report.multiplicities.is_empty() {
-                eprintln!(
-                    "sweep: warning: {} Omega interval(s) with two or more solutions (rows after the primary ones in sweep.csv; see coarse_fine.json):",
-                    report.multiplicities.len()
+            if !quiet {
+                super::warn_multiplicities(
+                    "sweep",
+                    "rows after the primary ones in sweep.csv; see coarse_fine.json",
+                    &report.multiplicities,
                 );
-                for m in &report.multiplicities {
-                    eprintln!(
-                        "  Omega {} .. {} ({} points)",
-                        m.omega_start, m.omega_stop, m.points
-                    );
-                }
             }
             write_json(&out_dir.join("coarse_fine.json"), report)
         }
