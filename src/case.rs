@@ -221,34 +221,47 @@ pub struct Problem {
     pub series: Vec<(String, Params, HbmSettings)>,
 }
 
+/// Layers the problem keys of `$src` (a case file or the flags, which use the same names) over
+/// `$params` and `$settings`. Values are set raw; one `validate` after all layers names any
+/// bad field.
+macro_rules! apply_keys {
+    ($src:expr, $params:expr, $settings:expr) => {
+        apply_keys!(@ $src, $params, $settings; i1, zeta, zeta1, tm, tp, sigma, mu_k, alpha, gamma, force)
+    };
+    (@ $src:expr, $params:expr, $settings:expr; $($f:ident),*) => {{
+        let src = $src;
+        if let Some(s) = &src.system {
+            $params.system = System::parse(s)?;
+        }
+        if let Some(s) = &src.friction {
+            $params.friction = FrictionKind::parse(s)?;
+        }
+        $(
+            if let Some(v) = src.$f {
+                $params.$f = v;
+            }
+        )*
+        if let Some(v) = src.harmonics {
+            $settings.harmonics = v;
+        }
+        if let Some(v) = src.samples {
+            $settings.samples = v;
+        }
+        if let Some(v) = src.tol {
+            $settings.tol = v;
+        }
+        if let Some(v) = src.max_iterations {
+            $settings.max_iterations = v;
+        }
+    }};
+}
+
 fn apply_case(
     case: &CaseFile,
     params: &mut Params,
     settings: &mut HbmSettings,
 ) -> std::result::Result<(), InvalidInput> {
-    if let Some(s) = &case.system {
-        params.system = System::parse(s)?;
-    }
-    if let Some(s) = &case.friction {
-        params.friction = FrictionKind::parse(s)?;
-    }
-    // Values are set raw here; one `validate` after all layers names any bad field.
-    macro_rules! set {
-        ($($f:ident),*) => { $( if let Some(v) = case.$f { params.$f = v; } )* };
-    }
-    set!(i1, zeta, zeta1, tm, tp, sigma, mu_k, alpha, gamma, force);
-    if let Some(v) = case.harmonics {
-        settings.harmonics = v;
-    }
-    if let Some(v) = case.samples {
-        settings.samples = v;
-    }
-    if let Some(v) = case.tol {
-        settings.tol = v;
-    }
-    if let Some(v) = case.max_iterations {
-        settings.max_iterations = v;
-    }
+    apply_keys!(case, params, settings);
     Ok(())
 }
 
@@ -299,28 +312,7 @@ impl Overrides {
             scales = Some(s);
         }
         // Flags override the case.
-        if let Some(s) = &self.system {
-            params.system = System::parse(s)?;
-        }
-        if let Some(s) = &self.friction {
-            params.friction = FrictionKind::parse(s)?;
-        }
-        macro_rules! flag {
-            ($($f:ident),*) => { $( if let Some(v) = self.$f { params.$f = v; } )* };
-        }
-        flag!(i1, zeta, zeta1, tm, tp, sigma, mu_k, alpha, gamma, force);
-        if let Some(v) = self.harmonics {
-            settings.harmonics = v;
-        }
-        if let Some(v) = self.samples {
-            settings.samples = v;
-        }
-        if let Some(v) = self.tol {
-            settings.tol = v;
-        }
-        if let Some(v) = self.max_iterations {
-            settings.max_iterations = v;
-        }
+        apply_keys!(self, params, settings);
         if let Some(o) = &self.omega {
             range = Some(OmegaRange::parse("omega", o)?);
         }
