@@ -73,7 +73,7 @@ fn kernels(c: &mut Criterion) {
     });
     let (mut f, mut g) = (vec![0.0; n], vec![0.0; n]);
     c.bench_function("friction tanh f and df/dv, 256 samples", |b| {
-        b.iter(|| k.ops.law.eval_slice(black_box(&k.v), &mut f, &mut g))
+        b.iter(|| k.ops.laws[0].eval_slice(black_box(&k.v), &mut f, &mut g))
     });
     let mut gh = vec![0.0; 4 * nh + 1];
     k.aft.analyze(&k.slopes, &mut gh, &mut aws);

@@ -5,6 +5,9 @@
 use crate::error::{Error, InvalidInput, Result};
 use crate::eval::backend::BackendKind;
 use crate::model::units::{Physical, PhysicalFrequency, Scales};
+use crate::params::network::{
+    ClutchSpec, InertiaSpec, Network, NetworkRef, NetworkSpec, SpringSpec, TorqueSpec,
+};
 use crate::params::{FrictionKind, HbmSettings, OmegaRange, Params, System};
 use crate::sweep::Direction;
 use serde::{Deserialize, Serialize};
@@ -134,6 +137,23 @@ pub struct CaseFile {
     /// Overlaid series (figures that compare nh, T_m, μk, ...): each overrides the case's keys.
     #[serde(default)]
     pub series: Vec<CaseFile>,
+    /// Engine speed "START:STOP:STEP" in rpm of a driveline (with `cylinders`):
+    /// Ω = (cylinders/2)·rpm·2π/60, the firing frequency of a four-stroke engine.
+    pub engine_rpm: Option<String>,
+    /// The cylinders of a driveline's four-stroke engine (with `engine_rpm`), 1 to 32.
+    pub cylinders: Option<u32>,
+    /// The inertias of a driveline (`system = "driveline"`).
+    #[serde(default)]
+    pub inertia: Vec<InertiaSpec>,
+    /// Its springs and viscous dampers.
+    #[serde(default)]
+    pub spring: Vec<SpringSpec>,
+    /// Its dry-friction interfaces.
+    #[serde(default)]
+    pub clutch: Vec<ClutchSpec>,
+    /// Its torques (mean and engine orders).
+    #[serde(default)]
+    pub torque: Vec<TorqueSpec>,
 }
 
 impl CaseFile {
@@ -219,6 +239,77 @@ pub struct Problem {
     pub omega_list: Vec<f64>,
     /// Overlaid series of the case file, each resolved like the case itself.
     pub series: Vec<(String, Params, HbmSettings)>,
+    /// A driveline's engine: Ω = (cylinders/2)·rpm·2π/60 (the `rpm` column).
+    pub engine: Option<EngineAxis>,
+}
+
+/// The engine-speed axis of a driveline case: `engine_rpm` and `cylinders`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EngineAxis {
+    /// The cylinders of the four-stroke engine.
+    pub cylinders: u32,
+}
+
+impl EngineAxis {
+    /// Ω per rpm: (cylinders/2)·2π/60.
+    pub fn omega_per_rpm(&self) -> f64 {
+        self.cylinders as f64 / 2.0 * std::f64::consts::TAU / 60.0
+    }
+
+    /// The engine speed in rpm at Ω (rounded to 1e-9 rpm, so a grid given in rpm reads back
+    /// as given).
+    pub fn rpm(&self, omega: f64) -> f64 {
+        (omega / self.omega_per_rpm() * 1e9).round() / 1e9
+    }
+}
+
+/// The keys of the built-in systems, which a driveline case must not give (its elements carry
+/// their own numbers).
+const BUILT_IN_KEYS: [&str; 10] = [
+    "i1", "zeta", "zeta1", "tm", "tp", "friction", "mu_k", "alpha", "gamma", "force",
+];
+
+/// Whether `$src` (a case or the flags) gives any of [`BUILT_IN_KEYS`]; the first one given.
+macro_rules! built_in_key {
+    ($src:expr) => {{
+        let src = $src;
+        let given = [
+            src.i1.is_some(),
+            src.zeta.is_some(),
+            src.zeta1.is_some(),
+            src.tm.is_some(),
+            src.tp.is_some(),
+            src.friction.is_some(),
+            src.mu_k.is_some(),
+            src.alpha.is_some(),
+            src.gamma.is_some(),
+            src.force.is_some(),
+        ];
+        given.iter().position(|&g| g).map(|i| BUILT_IN_KEYS[i])
+    }};
+}
+
+/// The network of a driveline case: its elements, with `sigma_default` (the case's `sigma`)
+/// for clutches that give none and `sigma_all` (the `--sigma` flag) over every clutch.
+fn driveline_network(
+    case: &CaseFile,
+    sigma_default: Option<f64>,
+    sigma_all: Option<f64>,
+) -> std::result::Result<Network, InvalidInput> {
+    let mut spec = NetworkSpec {
+        inertia: case.inertia.clone(),
+        spring: case.spring.clone(),
+        clutch: case.clutch.clone(),
+        torque: case.torque.clone(),
+    };
+    for c in spec.clutch.iter_mut() {
+        if let Some(s) = sigma_all {
+            c.sigma = Some(s);
+        } else if c.sigma.is_none() {
+            c.sigma = sigma_default;
+        }
+    }
+    Network::new(spec)
 }
 
 /// Layers the problem keys of `$src` (a case file or the flags, which use the same names) over
@@ -328,6 +419,85 @@ impl Overrides {
                 .or(case.backend.as_deref())
                 .unwrap_or("auto"),
         )?;
+        let mut engine = None;
+        let has_elements = !(case.inertia.is_empty()
+            && case.spring.is_empty()
+            && case.clutch.is_empty()
+            && case.torque.is_empty());
+        if params.system == System::Driveline {
+            if let Some(key) = built_in_key!(&case).or(built_in_key!(self)) {
+                return Err(InvalidInput::new(
+                    key,
+                    "given",
+                    "no value for system = \"driveline\": its [[inertia]], [[spring]], [[clutch]] and [[torque]] elements carry their own numbers",
+                )
+                .into());
+            }
+            let net = driveline_network(&case, case.sigma, self.sigma)?;
+            settings.interfaces = net.n_interfaces();
+            net.check_orders(settings.harmonics)?;
+            params.network = Some(NetworkRef(std::sync::Arc::new(net)));
+            params.validate()?;
+            settings.validate()?;
+            match (&case.engine_rpm, case.cylinders) {
+                (Some(rpm), Some(cylinders)) => {
+                    if !(1..=32).contains(&cylinders) {
+                        return Err(InvalidInput::new(
+                            "cylinders",
+                            cylinders,
+                            "an integer from 1 to 32",
+                        )
+                        .into());
+                    }
+                    let axis = EngineAxis { cylinders };
+                    let r = OmegaRange::parse("engine_rpm", rpm)?;
+                    if case.omega.is_some() {
+                        return Err(InvalidInput::new(
+                            "omega",
+                            "given twice",
+                            "either omega or engine_rpm with cylinders",
+                        )
+                        .into());
+                    }
+                    let f = axis.omega_per_rpm();
+                    if self.omega.is_none() {
+                        range = Some(OmegaRange::new(r.start * f, r.stop * f, r.step * f)?);
+                    }
+                    engine = Some(axis);
+                }
+                (Some(_), None) => {
+                    return Err(InvalidInput::new(
+                        "cylinders",
+                        "missing",
+                        "the number of cylinders of the four-stroke engine (with engine_rpm)",
+                    )
+                    .into())
+                }
+                (None, Some(c)) => {
+                    return Err(InvalidInput::new(
+                        "engine_rpm",
+                        "missing",
+                        format!("engine_rpm = \"START:STOP:STEP\" with cylinders = {c}"),
+                    )
+                    .into())
+                }
+                (None, None) => {}
+            }
+        } else if has_elements {
+            return Err(InvalidInput::new(
+                "system",
+                params.system.as_str(),
+                "system = \"driveline\" for a case with [[inertia]], [[spring]], [[clutch]] or [[torque]] elements",
+            )
+            .into());
+        } else if case.engine_rpm.is_some() || case.cylinders.is_some() {
+            return Err(InvalidInput::new(
+                "engine_rpm",
+                "given",
+                "engine_rpm and cylinders at the top level for a driveline; [physical] for the built-in systems",
+            )
+            .into());
+        }
         params.validate()?;
         settings.validate()?;
         // Series: the case, then the series' own keys, then the flags that were given.
@@ -345,7 +515,7 @@ impl Overrides {
                 )
                 .into());
             }
-            let mut p = params;
+            let mut p = params.clone();
             let mut st = settings;
             apply_case(s, &mut p, &mut st)?;
             p.validate().map_err(|e| {
@@ -380,6 +550,7 @@ impl Overrides {
             backend,
             scales,
             series,
+            engine,
         })
     }
 }

@@ -9,7 +9,9 @@
 use crate::error::{Result, StopReason};
 use crate::eval::{Batch, Evaluation, Evaluator, Point};
 use crate::hbm::aft::{Aft, AftScratch};
-use crate::hbm::jacobian::{jacobian_direct, jacobian_fast_strided, jacobian_scratch_len};
+use crate::hbm::jacobian::{
+    jacobian_direct, jacobian_fast_strided, jacobian_interfaces, jacobian_scratch_len,
+};
 use crate::linalg::{lu_factor_strided, lu_solve_strided, norm, padded_stride};
 use crate::model::Operators;
 use crate::params::HbmSettings;
@@ -101,6 +103,8 @@ impl NewtonStats {
 /// Host-side buffers for the assembly and solve of one point.
 pub struct AssemblyScratch {
     gh: Vec<f64>,
+    /// The slopes' coefficients of every interface (networks).
+    gh_all: Vec<f64>,
     gtab: Vec<f64>,
     /// A padded LU buffer for points that keep no factors of their own.
     jac: Vec<f64>,
@@ -116,6 +120,7 @@ impl AssemblyScratch {
         let dim = 2 * nh + 1;
         AssemblyScratch {
             gh: vec![0.0; 4 * nh + 1],
+            gh_all: Vec::new(),
             gtab: vec![0.0; jacobian_scratch_len(nh)],
             jac: vec![0.0; dim * padded_stride(dim)],
             piv: vec![0; dim],
@@ -125,13 +130,41 @@ impl AssemblyScratch {
     }
 
     /// J = A + M·G·P from the slopes ∂f/∂v at the samples. Returns the Jacobian (row-major,
-    /// (2nh+1)², unpadded).
+    /// (nf·(2nh+1))², unpadded).
     pub fn jacobian(&mut self, aft: &Aft, ops: &Operators, slopes: &[f64]) -> &[f64] {
-        let dim = 2 * ops.harmonics + 1;
-        aft.analyze(slopes, &mut self.gh, &mut self.aft);
-        self.dense.resize(dim * dim, 0.0);
-        jacobian_fast_strided(ops, &self.gh, &mut self.gtab, &mut self.dense, dim);
+        let dim = ops.interfaces * (2 * ops.harmonics + 1);
+        let mut dense = std::mem::take(&mut self.dense);
+        dense.resize(dim * dim, 0.0);
+        self.fill_jacobian(aft, ops, slopes, &mut dense, dim);
+        self.dense = dense;
         &self.dense
+    }
+
+    /// The fast Jacobian into `lu` with rows of stride `ld`, for one interface or several.
+    fn fill_jacobian(
+        &mut self,
+        aft: &Aft,
+        ops: &Operators,
+        slopes: &[f64],
+        lu: &mut [f64],
+        ld: usize,
+    ) {
+        let nh = ops.harmonics;
+        if ops.interfaces == 1 {
+            aft.analyze(slopes, &mut self.gh, &mut self.aft);
+            jacobian_fast_strided(ops, &self.gh, &mut self.gtab, lu, ld);
+            return;
+        }
+        let (n, gl) = (aft.samples, 4 * nh + 1);
+        self.gh_all.resize(ops.interfaces * gl, 0.0);
+        for k in 0..ops.interfaces {
+            aft.analyze(
+                &slopes[k * n..(k + 1) * n],
+                &mut self.gh_all[k * gl..(k + 1) * gl],
+                &mut self.aft,
+            );
+        }
+        jacobian_interfaces(ops, &self.gh_all, &mut self.gtab, lu, ld);
     }
 
     /// Solves J·x = r for the Jacobian built from `slopes`. False when J is singular.
@@ -145,6 +178,7 @@ impl AssemblyScratch {
     ) -> bool {
         let mut jac = std::mem::take(&mut self.jac);
         let mut piv = std::mem::take(&mut self.piv);
+        size_lu(&mut jac, &mut piv, r.len());
         let ok = self.factor_into(aft, ops, slopes, JacobianForm::Fast, &mut jac, &mut piv)
             && solve_finite(&jac, &piv, r, x);
         self.jac = jac;
@@ -162,12 +196,15 @@ impl AssemblyScratch {
         lu: &mut [f64],
         piv: &mut [usize],
     ) -> bool {
-        let dim = 2 * ops.harmonics + 1;
+        let dim = ops.interfaces * (2 * ops.harmonics + 1);
         let ld = padded_stride(dim);
+        if lu.len() < dim * ld {
+            return false;
+        }
         match form {
-            JacobianForm::Fast => {
-                aft.analyze(slopes, &mut self.gh, &mut self.aft);
-                jacobian_fast_strided(ops, &self.gh, &mut self.gtab, lu, ld);
+            JacobianForm::Fast => self.fill_jacobian(aft, ops, slopes, lu, ld),
+            JacobianForm::Direct if ops.interfaces != 1 => {
+                self.fill_jacobian(aft, ops, slopes, lu, ld)
             }
             JacobianForm::Direct => {
                 let j = jacobian_direct(ops, slopes);
@@ -177,6 +214,17 @@ impl AssemblyScratch {
             }
         }
         lu_factor_strided(lu, dim, ld, piv)
+    }
+}
+
+/// Grows an LU buffer and its pivots to a system of `dim` unknowns (a network's nf·(2nh+1)).
+fn size_lu(jac: &mut Vec<f64>, piv: &mut Vec<usize>, dim: usize) {
+    let len = dim * padded_stride(dim);
+    if jac.len() < len {
+        jac.resize(len, 0.0);
+    }
+    if piv.len() < dim {
+        piv.resize(dim, 0);
     }
 }
 
@@ -341,6 +389,7 @@ fn process(
         if slot.lu.is_empty() {
             let mut jac = std::mem::take(&mut ws.jac);
             let mut piv = std::mem::take(&mut ws.piv);
+            size_lu(&mut jac, &mut piv, r.len());
             let ok = ws.factor_into(aft, op, g, rules.form, &mut jac, &mut piv)
                 && solve_finite(&jac, &piv, r, &mut slot.dir);
             ws.jac = jac;
@@ -483,7 +532,7 @@ impl Newton {
     ) -> Result<Vec<Solution>> {
         let settings = self.settings;
         let dim = settings.n_coeffs();
-        let n_samples = settings.samples;
+        let n_samples = settings.slopes_len();
         if guesses.len() != points.len() * dim {
             self.spare_ops.append(&mut self.ops);
             return Err(crate::error::Error::WrongLength {
@@ -491,6 +540,23 @@ impl Newton {
                 expected: points.len() * dim,
                 found: guesses.len(),
             });
+        }
+        if dim == 0 {
+            // A network with no clutch is linear: nothing to solve, its response is the
+            // recovery alone (`Network::response`).
+            self.spare_ops.append(&mut self.ops);
+            self.stats.points += points.len();
+            return Ok(points
+                .iter()
+                .map(|_| Solution {
+                    coeffs: Vec::new(),
+                    iterations: 0,
+                    residual: 0.0,
+                    step: 0.0,
+                    reason: StopReason::Converged,
+                    device_residual: None,
+                })
+                .collect());
         }
         let rules = Rules {
             tol: settings.tol,

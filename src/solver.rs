@@ -98,7 +98,7 @@ pub fn polish(
             device[i].coeffs.len() == dim && device[i].coeffs.iter().all(|x| x.is_finite())
         })
         .collect();
-    let pts: Vec<Point> = finite.iter().map(|&i| points[i]).collect();
+    let pts: Vec<Point> = finite.iter().map(|&i| points[i].clone()).collect();
     let guesses: Vec<f64> = finite
         .iter()
         .flat_map(|&i| device[i].coeffs.iter().copied())
@@ -301,7 +301,7 @@ impl<'a> Solver<'a> {
     pub fn solve_one(&mut self, params: &Params, omega: f64, guess: &[f64]) -> Result<Solution> {
         let point = Point {
             omega,
-            params: *params,
+            params: params.clone(),
         };
         if self.polishes() {
             if self.single_points == SinglePoints::OnHost {

@@ -28,7 +28,7 @@ fn tmp(name: &str) -> std::path::PathBuf {
 fn small_atlas(out: &Path, group_lanes: Option<usize>, resume: bool) -> AtlasConfig {
     let params = Params::default();
     AtlasConfig {
-        params,
+        params: params.clone(),
         settings: HbmSettings::default(),
         omega: OmegaRange::new(0.12, 1.0, 0.022).unwrap(),
         direction: Direction::Auto,
@@ -114,7 +114,7 @@ fn small_atlas_matches_sequential_sweeps_cell_by_cell() {
         let seq = sweep(
             &mut CpuEvaluator::new(256, 12),
             &SweepConfig {
-                params: p,
+                params: p.clone(),
                 settings: HbmSettings::default(),
                 range: cfg.omega,
                 direction: Direction::Auto,
@@ -316,7 +316,7 @@ fn coarse_fine_agrees_with_the_sequential_sweep_where_unique() {
     let seq = sweep(&mut ev, &cfg).unwrap();
     let cf = coarse_fine(
         &mut Solver::borrowing(&mut ev, cfg.settings),
-        &CoarseFineConfig::new(cfg),
+        &CoarseFineConfig::new(cfg.clone()),
     )
     .unwrap();
     assert_eq!(cf.sweep.points.len(), seq.points.len());
@@ -350,7 +350,7 @@ fn check_alternates(cfg: &SweepConfig, cf: &stickslip::sweep::coarse_fine::Coars
     for alt in &cf.alternates {
         let pt = [Point {
             omega: alt.omega,
-            params: cfg.params,
+            params: cfg.params.clone(),
         }];
         let ops = [Operators::new(&cfg.params, alt.omega, &settings)];
         let mut out = Evaluation::default();
@@ -390,7 +390,7 @@ fn coarse_fine_reports_the_duffing_hysteresis_as_two_branches() {
     // the down sweep the other one.
     let (params, range) = problems::duffing_jump_case();
     let cfg = SweepConfig {
-        params,
+        params: params.clone(),
         settings: HbmSettings::default(),
         range,
         direction: Direction::Up,
@@ -401,13 +401,13 @@ fn coarse_fine_reports_the_duffing_hysteresis_as_two_branches() {
         &mut ev,
         &SweepConfig {
             direction: Direction::Down,
-            ..cfg
+            ..cfg.clone()
         },
     )
     .unwrap();
     let cf = coarse_fine(
         &mut Solver::borrowing(&mut ev, cfg.settings),
-        &CoarseFineConfig::new(cfg),
+        &CoarseFineConfig::new(cfg.clone()),
     )
     .unwrap();
     let rms = |c: &[f64], w: f64| Summary::from_coeffs(&params, w, &cfg.settings, c).d2_rms;
@@ -675,7 +675,7 @@ fn atlas_and_coarse_fine_through_the_gpu_evaluator() {
     let seq = sweep(&mut CpuEvaluator::new(256, 12), &cfg).unwrap();
     let cf = coarse_fine(
         &mut Solver::borrowing(&mut gpu, cfg.settings),
-        &CoarseFineConfig::new(cfg),
+        &CoarseFineConfig::new(cfg.clone()),
     )
     .unwrap();
     let grid = cfg.range.points();

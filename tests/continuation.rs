@@ -278,7 +278,7 @@ fn reduced_hill_matrix_gives_the_full_matrix_multipliers() {
     let params = Params::default();
     let settings = HbmSettings::default();
     let cfg = SweepConfig {
-        params,
+        params: params.clone(),
         settings,
         range: OmegaRange::new(0.5, 1.0, 0.01).unwrap(),
         direction: Direction::Auto,
@@ -461,7 +461,7 @@ fn lanes_advance_together_as_they_would_alone() {
             start: None,
         },
         CurveSpec {
-            params: weak,
+            params: weak.clone(),
             omega: 2.0,
             direction: Branch::Down,
             start: None,
@@ -501,7 +501,7 @@ fn paper_case(params: Params, name: &str) {
     let range = OmegaRange::new(0.12, 1.0, 0.002).unwrap();
     let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics);
     let cfg = SweepConfig {
-        params,
+        params: params.clone(),
         settings,
         range,
         direction: Direction::Both,
@@ -588,7 +588,7 @@ fn paper_case(params: Params, name: &str) {
                 &mut ev,
                 &[Point {
                     omega: p.omega,
-                    params,
+                    params: params.clone(),
                 }],
                 &guess,
             )

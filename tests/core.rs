@@ -36,7 +36,7 @@ fn linear_means_are_exact_at_every_omega() {
     let (m1, m2) = linear_means(&p);
     assert_eq!((m1, m2), (0.625, 0.5));
     let cfg = SweepConfig {
-        params: p,
+        params: p.clone(),
         settings: s,
         range: OmegaRange::new(0.1, 1.5, 0.01).unwrap(),
         direction: Direction::Auto,
@@ -134,7 +134,7 @@ fn mean_friction_torque_equals_mean_torque() {
     let r = sweep(
         &mut ev,
         &SweepConfig {
-            params: p,
+            params: p.clone(),
             settings: s,
             range,
             direction: Direction::Down,
@@ -220,7 +220,7 @@ fn paper_case_sweep() {
     let (p, s, range) = paper_case();
     let mut ev = CpuEvaluator::new(s.samples, s.harmonics);
     let cfg = SweepConfig {
-        params: p,
+        params: p.clone(),
         settings: s,
         range,
         direction: Direction::Both,
@@ -326,7 +326,7 @@ fn zero_mean_torque_is_symmetric() {
     let r = sweep(
         &mut ev,
         &SweepConfig {
-            params: p,
+            params: p.clone(),
             settings: s,
             range: OmegaRange::new(0.12, 1.0, 0.01).unwrap(),
             direction: Direction::Auto,
@@ -390,7 +390,7 @@ fn den_hartog_converges_to_the_closed_form_as_harmonics_grow() {
             };
             let pp = Params {
                 sigma: 50.0 * nh as f64 / 12.0,
-                ..p
+                ..p.clone()
             };
             let sol = solve_at(&pp, w, &s);
             let m = Summary::from_coeffs(&pp, w, &s, &sol.coeffs)

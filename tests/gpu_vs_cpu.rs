@@ -50,7 +50,7 @@ fn variants() -> Vec<(&'static str, Params)> {
         } else {
             1.0
         },
-        ..base
+        ..base.clone()
     };
     vec![
         (
@@ -97,7 +97,7 @@ fn points_of(params: &Params, count: usize) -> Vec<Point> {
     (0..count)
         .map(|i| {
             let t = i as f64 / (count - 1) as f64;
-            let mut p = *params;
+            let mut p = params.clone();
             p.sigma = [20.0, 50.0, 80.0][i % 3];
             p.tm = params.tm * (0.6 + 0.8 * t);
             p.tp = params.tp * (0.8 + 0.4 * ((i * 7) % 5) as f64 / 4.0);
@@ -146,7 +146,7 @@ fn case(settings: &HbmSettings, per_variant: usize) -> Case {
             // to ±20 % per coefficient plus an offset, so that R is O(1).
             for k in 0..2 {
                 case.names.push(name);
-                case.points.push(*p);
+                case.points.push(p.clone());
                 case.ops.push(Operators::new(&p.params, p.omega, settings));
                 for (j, c) in s.coeffs.iter().enumerate() {
                     let wiggle = (((i * 31 + j * 17 + k * 7) % 41) as f64 / 20.0 - 1.0) * 0.2;
@@ -181,7 +181,7 @@ fn term_scale(ops: &Operators, a: &[f64], settings: &HbmSettings) -> f64 {
     );
     Operators::apply(&ops.p, a, &mut v_coeffs);
     aft.synthesize(&v_coeffs, &mut v, &mut ws);
-    let f: Vec<f64> = v.iter().map(|&x| ops.law.force(x)).collect();
+    let f: Vec<f64> = v.iter().map(|&x| ops.laws[0].force(x)).collect();
     aft.analyze(&f, &mut c, &mut ws);
     Operators::apply(&ops.a, a, &mut y);
     let aa = inf_norm(&y);

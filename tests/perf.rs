@@ -83,7 +83,7 @@ fn columns(s: &Summary) -> Vec<f64> {
 fn optimised_sweep_gives_the_reference_columns() {
     let (params, settings, range) = problems::paper_case();
     let cfg = SweepConfig {
-        params,
+        params: params.clone(),
         settings,
         range,
         direction: Direction::Auto,
@@ -202,7 +202,7 @@ fn parallel_segments_agree_with_the_sequential_sweep() {
     let pool = two_threads();
     for direction in [Direction::Auto, Direction::Both] {
         let cfg = SweepConfig {
-            params,
+            params: params.clone(),
             settings,
             range,
             direction,
@@ -239,7 +239,7 @@ fn parallel_segments_follow_the_sequential_branch_through_a_hysteresis() {
     for settings in [HbmSettings::default(), HbmSettings::new(1, 16).unwrap()] {
         for direction in [Direction::Up, Direction::Down] {
             let cfg = SweepConfig {
-                params,
+                params: params.clone(),
                 settings,
                 range,
                 direction,
@@ -287,7 +287,7 @@ fn idle_workers_take_the_tails_of_slow_segments() {
     let (params, settings, range) = problems::paper_case();
     let (duffing, duffing_range) = problems::duffing_jump_case();
     let paper = |direction| SweepConfig {
-        params,
+        params: params.clone(),
         settings,
         range,
         direction,
@@ -330,7 +330,7 @@ fn idle_workers_take_the_tails_of_slow_segments() {
 fn bench_atlas_converges_where_sequential_lanes_do() {
     let (params, settings, _) = problems::paper_case();
     let cfg = SweepConfig {
-        params,
+        params: params.clone(),
         settings,
         range: OmegaRange::new(0.2, 1.0, 0.01).unwrap(),
         direction: Direction::Auto,
@@ -344,7 +344,10 @@ fn bench_atlas_converges_where_sequential_lanes_do() {
     let mut expected = 0;
     for &tm in &vary.values() {
         let lane = SweepConfig {
-            params: Params { tm, ..params },
+            params: Params {
+                tm,
+                ..params.clone()
+            },
             ..cfg
         };
         let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics).sequential();

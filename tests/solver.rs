@@ -113,7 +113,7 @@ fn single_points_go_where_the_strategy_says() {
     let settings = HbmSettings::default();
     let (pts, zeros) = points(&settings);
     let guess = &zeros[..settings.n_coeffs()];
-    let (p, w) = (pts[1].params, pts[1].omega);
+    let (p, w) = (pts[1].params.clone(), pts[1].omega);
     let mut solver = Solver::new(
         Box::new(SinglePrecision(CpuEvaluator::new(256, 12))),
         settings,

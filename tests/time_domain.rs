@@ -404,7 +404,7 @@ fn bad_input_is_refused_before_any_work() {
     }
     let lin = Params {
         system: System::Linear,
-        ..p
+        ..p.clone()
     };
     let e = steady_state(&lin, 0.5, &s, Method::Coulomb, &Initial::Rest, &ok).unwrap_err();
     assert!(e.to_string().contains("coulomb"), "{e}");
@@ -810,7 +810,7 @@ fn every_model_and_law_matches_its_integration() {
     ];
     for (p, omega, tight) in sets {
         let cfg = ValidationConfig {
-            params: p,
+            params: p.clone(),
             settings: HbmSettings::default(),
             omegas: vec![omega],
             integration: IntegrationSettings::default(),

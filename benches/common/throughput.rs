@@ -103,7 +103,7 @@ pub fn workload(
     let mut coeffs = Vec::with_capacity(n * dim);
     for i in 0..n {
         let j = i % base.len();
-        points.push(base[j]);
+        points.push(base[j].clone());
         let pert = 1.0 + 1e-3 * ((i / base.len()) % 7) as f64;
         coeffs.extend(sols[j].coeffs.iter().map(|x| x * pert));
     }

@@ -24,6 +24,8 @@ pub fn max_stick_torque(p: &Params, omega: f64) -> Option<f64> {
         // Eq. (44) stuck: δ' = 0 with δ = T_m needs f = T_p·sin(Ωτ).
         System::DenHartog => Some(p.tp),
         System::Linear | System::Duffing => None,
+        // Every clutch stuck: max over the clutches of max_t |F_j(t)|/T_sf,j.
+        System::Driveline => p.network.as_ref().map(|n| n.stuck_torque_ratio(omega)),
     }
 }
 

@@ -53,7 +53,7 @@ pub fn config(args: &AtlasArgs) -> Result<(AtlasConfig, Problem)> {
     })?;
     let vary = Vary::parse(&spec, &problem.params)?;
     let cfg = AtlasConfig {
-        params: problem.params,
+        params: problem.params.clone(),
         settings: problem.settings,
         omega,
         direction: problem.direction,

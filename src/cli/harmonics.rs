@@ -54,7 +54,7 @@ pub fn run(args: &HarmonicsArgs) -> Result<()> {
     let backend = evaluator.info();
     std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
     let settings = problem.settings;
-    let params = problem.params;
+    let params = problem.params.clone();
     let grid = range.points();
     if !args.quiet {
         eprintln!(
@@ -68,7 +68,7 @@ pub fn run(args: &HarmonicsArgs) -> Result<()> {
     }
     let cfg = CoarseFineConfig {
         sweep: SweepConfig {
-            params,
+            params: params.clone(),
             settings,
             range,
             direction: problem.direction,

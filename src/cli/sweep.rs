@@ -67,7 +67,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     // All input is valid: only now create the output folder.
     std::fs::create_dir_all(&args.out).map_err(|e| stickslip::error::Error::io(&args.out, e))?;
     let cfg = SweepConfig {
-        params: problem.params,
+        params: problem.params.clone(),
         settings: problem.settings,
         range,
         direction: problem.direction,

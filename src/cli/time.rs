@@ -190,7 +190,7 @@ pub fn run(args: &TimeArgs) -> Result<()> {
         );
     }
     let request = TimeRequest {
-        params: p,
+        params: p.clone(),
         settings: s,
         omega,
         periods: args.periods,

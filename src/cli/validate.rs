@@ -90,7 +90,7 @@ pub fn run(args: &ValidateArgs) -> Result<()> {
         .into());
     }
     let cfg = ValidationConfig {
-        params: problem.params,
+        params: problem.params.clone(),
         settings: problem.settings,
         omegas: list,
         integration,

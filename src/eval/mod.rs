@@ -16,7 +16,7 @@ use crate::params::{HbmSettings, Params};
 use serde::{Deserialize, Serialize};
 
 /// One point of a batch: an excitation frequency and a parameter set.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Point {
     /// Ω, eq. (2i).
     pub omega: f64,
@@ -58,6 +58,17 @@ impl Batch<'_> {
                 found: self.coeffs.len(),
             });
         }
+        if let Some(op) = self
+            .ops
+            .iter()
+            .find(|o| o.interfaces != self.settings.interfaces)
+        {
+            return Err(crate::error::Error::WrongLength {
+                what: "interfaces of the operators (the settings' nf)",
+                expected: self.settings.interfaces,
+                found: op.interfaces,
+            });
+        }
         if self.ops.len() != self.len() {
             return Err(crate::error::Error::WrongLength {
                 what: "batch operators",
@@ -82,7 +93,7 @@ impl Evaluation {
     /// Sizes both buffers for `points` rows of 2nh + 1 residues and N slopes.
     pub fn resize(&mut self, points: usize, settings: &HbmSettings) {
         self.residues.resize(points * settings.n_coeffs(), 0.0);
-        self.slopes.resize(points * settings.samples, 0.0);
+        self.slopes.resize(points * settings.slopes_len(), 0.0);
     }
 }
 

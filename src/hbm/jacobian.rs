@@ -200,6 +200,89 @@ fn jacobian_blocks<const USE_M: bool, const USE_P: bool>(
     }
 }
 
+/// J = A + M·G·P for nf interfaces (a network), into rows of stride `ld`: block (i, j) of
+/// (2nh+1)² is A_ij + Σ_k M_ik·G_k·P_kj, with G_k the friction matrix of interface k from
+/// `gh_all` (nf rows of the 4nh + 1 coefficients of ∂f_k/∂v_k, as [`friction_matrix_fast`]
+/// takes them). Blocks of M and P that vanish at every harmonic are skipped (a network has
+/// P = 1 and M diagonal but at n = 0). `tmp` is resized to 2·(2nh+1)².
+pub fn jacobian_interfaces(
+    ops: &Operators,
+    gh_all: &[f64],
+    tmp: &mut Vec<f64>,
+    jac: &mut [f64],
+    ld: usize,
+) {
+    let nf = ops.interfaces;
+    let nh = ops.harmonics;
+    let d = 2 * nh + 1;
+    let total = nf * d;
+    let gl = 4 * nh + 1;
+    tmp.resize(2 * d * d, 0.0);
+    for row in 0..total {
+        jac[row * ld..row * ld + total]
+            .iter_mut()
+            .for_each(|x| *x = 0.0);
+    }
+    let at = |n: usize, i: usize, j: usize| (n * nf + i) * nf + j;
+    let nonzero = |op: &[rustfft::num_complex::Complex64], i: usize, j: usize| {
+        (0..=nh).any(|n| op[at(n, i, j)].norm_sqr() != 0.0)
+    };
+    for k in 0..nf {
+        let (g, x) = tmp.split_at_mut(d * d);
+        friction_matrix_fast(&gh_all[k * gl..(k + 1) * gl], nh, g);
+        for j in (0..nf).filter(|&j| nonzero(&ops.p, k, j)) {
+            // X = G_k·P_kj: P mixes the (sin, cos) columns of each harmonic.
+            x.copy_from_slice(g);
+            let p0 = ops.p[at(0, k, j)].re;
+            for r in 0..d {
+                x[r * d] *= p0;
+                for n in 1..=nh {
+                    let o = ops.p[at(n, k, j)];
+                    let (xs, xc) = (x[r * d + si(n)], x[r * d + ci(n)]);
+                    x[r * d + si(n)] = xs * o.re + xc * o.im;
+                    x[r * d + ci(n)] = -xs * o.im + xc * o.re;
+                }
+            }
+            for i in (0..nf).filter(|&i| nonzero(&ops.m, i, k)) {
+                // Block (i, j) += M_ik·X: M mixes the (sin, cos) rows of each harmonic.
+                let m0 = ops.m[at(0, i, k)].re;
+                let (r0, c0) = (i * d, j * d);
+                if m0 != 0.0 {
+                    for col in 0..d {
+                        jac[r0 * ld + c0 + col] += m0 * x[col];
+                    }
+                }
+                for n in 1..=nh {
+                    let o = ops.m[at(n, i, k)];
+                    if o.norm_sqr() == 0.0 {
+                        continue;
+                    }
+                    let (rs, rc) = ((r0 + si(n)) * ld + c0, (r0 + ci(n)) * ld + c0);
+                    for col in 0..d {
+                        let (s, c) = (x[si(n) * d + col], x[ci(n) * d + col]);
+                        jac[rs + col] += o.re * s - o.im * c;
+                        jac[rc + col] += o.im * s + o.re * c;
+                    }
+                }
+            }
+        }
+    }
+    for i in 0..nf {
+        for j in 0..nf {
+            let (r0, c0) = (i * d, j * d);
+            jac[r0 * ld + c0] += ops.a[at(0, i, j)].re;
+            for n in 1..=nh {
+                let o = ops.a[at(n, i, j)];
+                let (s, c) = (si(n), ci(n));
+                jac[(r0 + s) * ld + c0 + s] += o.re;
+                jac[(r0 + s) * ld + c0 + c] -= o.im;
+                jac[(r0 + c) * ld + c0 + s] += o.im;
+                jac[(r0 + c) * ld + c0 + c] += o.re;
+            }
+        }
+    }
+}
+
 /// Δ⁺·diag(g)·Δ as written in eq. (27)-(28): O(N·nh²). The reference for the fast form.
 pub fn friction_matrix_direct(g: &[f64], nh: usize, out: &mut [f64]) {
     let dim = 2 * nh + 1;

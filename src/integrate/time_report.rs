@@ -105,7 +105,7 @@ impl TimeHistories {
 
 /// Computes the time histories of `request` (see the module doc).
 pub fn time_histories(request: &TimeRequest, observer: &dyn Observer) -> Result<TimeHistories> {
-    let (p, s, omega) = (request.params, request.settings, request.omega);
+    let (p, s, omega) = (request.params.clone(), request.settings, request.omega);
     let (use_mhbm, use_smooth, use_coulomb) = (request.mhbm, request.smooth, request.coulomb);
     let initial = &request.initial;
     let cfg = request.integration;

@@ -53,6 +53,18 @@ impl Law {
         }
     }
 
+    /// The law of a driveline clutch (unit saturation: its torque is T_sf·f).
+    pub fn of_clutch(c: &crate::params::network::ClutchLaw) -> Law {
+        match c.kind {
+            FrictionKind::Tanh => Law::Tanh { sigma: c.sigma },
+            FrictionKind::Decaying => Law::Decaying {
+                sigma: c.sigma,
+                mu_k: c.mu_k,
+                alpha: c.alpha,
+            },
+        }
+    }
+
     /// f(v).
     #[inline]
     pub fn force(&self, v: f64) -> f64 {

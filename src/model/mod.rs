@@ -25,6 +25,7 @@
 //! | duffing     | x        | H            | 1                      | 1     | x itself    |
 
 pub mod friction;
+pub mod network;
 pub mod state_space;
 pub mod units;
 
@@ -35,10 +36,17 @@ use crate::params::{HbmSettings, Params, System};
 use rustfft::num_complex::Complex64;
 
 /// The linear operators of one point (one Ω, one parameter set), per harmonic n = 0..=nh.
+///
+/// With nf interfaces (a driveline network) A, M and P hold an nf×nf complex block per
+/// harmonic, entry (n, i, j) at `(n·nf + i)·nf + j`, acting on the nf signals one after another
+/// (2nh + 1 coefficients each); Q and the unknowns have that layout too. The built-in systems
+/// have nf = 1, where the blocks are the numbers of the table above.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Operators {
-    /// nh, the number of harmonics: every per-harmonic operator holds nh + 1 entries.
+    /// nh, the number of harmonics: every per-harmonic operator holds nh + 1 entries (blocks).
     pub harmonics: usize,
+    /// nf, the interfaces (nonlinear elements); 1 for the built-in systems.
+    pub interfaces: usize,
     /// A_n, acting on the unknowns.
     pub a: Vec<Complex64>,
     /// M_n, acting on the coefficients c of f.
@@ -52,10 +60,10 @@ pub struct Operators {
     /// T_n, acting on c in δ2 = S·a + T·c: H_n⁻¹ for the torsional systems (eq. 21b, 7b), zero
     /// for the one-mass ones.
     pub t: Vec<Complex64>,
-    /// Q, the excitation in the real layout (length 2nh + 1).
+    /// Q, the excitation in the real layout (length nf·(2nh + 1)).
     pub q: Vec<f64>,
-    /// The nonlinearity.
-    pub law: Law,
+    /// The nonlinearity of each interface (one for the built-in systems).
+    pub laws: Vec<Law>,
 }
 
 /// H_n = (1 − n²Ω²) + i·2ζnΩ, eq. (21e): the downstream path (or the one-mass oscillator).
@@ -70,6 +78,7 @@ impl Operators {
     pub fn new(params: &Params, omega: f64, settings: &HbmSettings) -> Operators {
         let mut ops = Operators {
             harmonics: 0,
+            interfaces: 1,
             a: Vec::new(),
             m: Vec::new(),
             p: Vec::new(),
@@ -77,7 +86,7 @@ impl Operators {
             s: Vec::new(),
             t: Vec::new(),
             q: Vec::new(),
-            law: Law::of(params),
+            laws: Vec::new(),
         };
         ops.set(params, omega, settings);
         ops
@@ -95,6 +104,26 @@ impl Operators {
         };
         let ops = self;
         ops.harmonics = nh;
+        if let (System::Driveline, Some(net)) = (params.system, params.network.as_ref()) {
+            let nf = net.n_interfaces();
+            ops.interfaces = nf;
+            let blocks = (nh + 1) * nf * nf;
+            for v in [&mut ops.a, &mut ops.m, &mut ops.p] {
+                v.clear();
+                v.resize(blocks, zero);
+            }
+            for v in [&mut ops.d1p, &mut ops.s, &mut ops.t] {
+                v.clear();
+            }
+            ops.q.clear();
+            ops.q.resize(nf * (2 * nh + 1), 0.0);
+            ops.laws.clear();
+            ops.laws
+                .extend(net.clutches.iter().map(|c| Law::of_clutch(&c.law)));
+            net.fill_operators(omega, nh, &mut ops.a, &mut ops.m, &mut ops.p, &mut ops.q);
+            return;
+        }
+        ops.interfaces = 1;
         refill(&mut ops.a, zero);
         refill(&mut ops.m, one);
         refill(&mut ops.p, one);
@@ -103,7 +132,8 @@ impl Operators {
         refill(&mut ops.t, zero);
         ops.q.clear();
         ops.q.resize(2 * nh + 1, 0.0);
-        ops.law = Law::of(params);
+        ops.laws.clear();
+        ops.laws.push(Law::of(params));
         let i1 = params.i1;
         for n in 0..=nh {
             let h = h_block(n, omega, params.zeta);
@@ -129,6 +159,9 @@ impl Operators {
                     ops.a[n] = h;
                     ops.d1p[n] = omega * d;
                     ops.s[n] = one;
+                }
+                System::Driveline => {
+                    unreachable!("a driveline carries its network (Params::validate)")
                 }
             }
         }
@@ -168,6 +201,34 @@ impl Operators {
             let o = op[n];
             y[2 * n - 1] += o.re * s - o.im * c;
             y[2 * n] += o.im * s + o.re * c;
+        }
+    }
+
+    /// Row i of an nf×nf block operator applied to the nf signals of `x`:
+    /// y = Σ_j op_ij·x_j (y has 2nh + 1 entries). Zero blocks are skipped.
+    pub fn apply_block_row(op: &[Complex64], nf: usize, i: usize, x: &[f64], y: &mut [f64]) {
+        y.iter_mut().for_each(|v| *v = 0.0);
+        Self::apply_block_row_add(op, nf, i, x, y);
+    }
+
+    /// The same, added: y += Σ_j op_ij·x_j.
+    pub fn apply_block_row_add(op: &[Complex64], nf: usize, i: usize, x: &[f64], y: &mut [f64]) {
+        let dim = y.len();
+        let nh = (dim - 1) / 2;
+        for j in 0..nf {
+            let xj = &x[j * dim..(j + 1) * dim];
+            let at = |n: usize| op[(n * nf + i) * nf + j];
+            let o = at(0);
+            y[0] += o.re * xj[0];
+            for n in 1..=nh {
+                let o = at(n);
+                if o.re == 0.0 && o.im == 0.0 {
+                    continue;
+                }
+                let (s, c) = (xj[2 * n - 1], xj[2 * n]);
+                y[2 * n - 1] += o.re * s - o.im * c;
+                y[2 * n] += o.im * s + o.re * c;
+            }
         }
     }
 
@@ -242,6 +303,9 @@ impl Operators {
                     out.p[n] = d;
                 }
                 System::Duffing => out.a[n] = dh,
+                System::Driveline => {
+                    unreachable!("the arclength continuation refuses drivelines before it starts")
+                }
             }
         }
         out

@@ -85,9 +85,10 @@ impl StateSpace {
             System::Torsional | System::Simplified | System::Linear => (3, 0, 0, 1),
             System::DenHartog => (2, 1, 1, 0),
             System::Duffing => (2, 0, 1, 0),
+            System::Driveline => (0, 0, 0, 0),
         };
         StateSpace {
-            params: *params,
+            params: params.clone(),
             omega,
             law: Law::of(params),
             dim,
@@ -102,6 +103,8 @@ impl StateSpace {
         match system {
             System::Torsional | System::Simplified | System::Linear => 3,
             System::DenHartog | System::Duffing => 2,
+            // 2N, the network's own size: see `Network::rates`.
+            System::Driveline => 0,
         }
     }
 
@@ -132,6 +135,9 @@ impl StateSpace {
         match self.params.system {
             System::Torsional | System::Simplified | System::Linear => vec![d1p, d2, d2p],
             System::DenHartog | System::Duffing => vec![d2, d1p],
+            System::Driveline => {
+                unreachable!("a network has its own state equations (model::network)")
+            }
         }
     }
 
@@ -193,6 +199,9 @@ impl StateSpace {
                 dz[0] = z[1];
                 dz[1] = te - 2.0 * p.zeta * z[1] - z[0] - force(0);
             }
+            System::Driveline => {
+                unreachable!("a network has its own state equations (model::network)")
+            }
         }
     }
 
@@ -209,7 +218,7 @@ impl StateSpace {
             System::Torsional => (te + p.i1 * (2.0 * p.zeta * z[2] + z[1])) / (1.0 + p.i1),
             System::Simplified => te,
             System::DenHartog => te - z[0],
-            System::Linear | System::Duffing => f64::NAN,
+            System::Linear | System::Duffing | System::Driveline => f64::NAN,
         }
     }
 
@@ -231,6 +240,9 @@ impl StateSpace {
             ),
             System::DenHartog => (vec![0.0, 1.0, -1.0, -2.0 * z], vec![0.0, 0.0, 0.0, -1.0]),
             System::Duffing => (vec![0.0, 1.0, -1.0, -2.0 * z], vec![0.0, 0.0, -1.0, 0.0]),
+            System::Driveline => {
+                unreachable!("a network has its own state equations (model::network)")
+            }
         };
         Linearisation {
             dim: self.dim,

@@ -81,7 +81,7 @@ impl Physical {
                 "a finite number >= 0",
             ));
         }
-        let mut p = *base;
+        let mut p = base.clone();
         let wn = (k / i2).sqrt();
         p.zeta = self.damping / (2.0 * (k * i2).sqrt());
         p.tm = self.mean_torque / tsf;

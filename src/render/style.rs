@@ -173,6 +173,12 @@ pub fn params_title(p: &Params, harmonics: usize) -> String {
             g(p.gamma),
             g(p.force)
         ),
+        System::Driveline => format!(
+            "{}{nh}",
+            p.network
+                .as_ref()
+                .map_or("driveline".into(), |n| n.describe())
+        ),
     }
 }
 

@@ -12,7 +12,7 @@ pub(super) fn fig_time(
     title: &str,
     spectra: bool,
 ) -> Result<(FigureEntry, Vec<TimeHistoryData>)> {
-    let p = pb.params;
+    let p = pb.params.clone();
     let mut datas = Vec::new();
     let mut files = Vec::new();
     let mut pending = Vec::new();
@@ -148,7 +148,7 @@ pub(super) fn fig_driveline(c: &Gallery, id: &str, title: &str) -> Result<(Figur
     let series: Vec<(String, Params, HbmSettings)> = if pb.series.is_empty() {
         vec![(
             format!("MHBM, nh = {}", pb.settings.harmonics),
-            pb.params,
+            pb.params.clone(),
             pb.settings,
         )]
     } else {
@@ -193,7 +193,7 @@ pub(super) fn fig_driveline(c: &Gallery, id: &str, title: &str) -> Result<(Figur
         cols.extend((0..=s.harmonics).map(Column::D2Amp));
         write_columns(&c.path(&f), &d, &cols)?;
         files.push(f);
-        solved.push((label.clone(), *p, d));
+        solved.push((label.clone(), p.clone(), d));
     }
     let mut pending = Vec::new();
     if id == "fig12" {

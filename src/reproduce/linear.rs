@@ -4,7 +4,7 @@ use super::*;
 
 pub(super) fn fig03(c: &Gallery) -> Result<FigureEntry> {
     let pb = c.problem("fig03")?;
-    let p = pb.params;
+    let p = pb.params.clone();
     let d = solve(&p, &pb.settings, pb.range()?, Direction::Up)?;
     let (m1, m2) = analytic::linear_means(&p);
     let (lo, hi) = d.omega_span();

@@ -64,7 +64,7 @@ pub(super) fn fig15(c: &Gallery) -> Result<FigureEntry> {
 
 pub(super) fn fig_map(c: &Gallery, id: &str, title: &str) -> Result<FigureEntry> {
     let pb = c.problem(id)?;
-    let p = pb.params;
+    let p = pb.params.clone();
     let (d, _, note) = solve_resolved(&p, &pb.settings, pb.range()?, pb.direction)?;
     let m = HarmonicMap::from_sweep(&d)?;
     let t = style::params_title(&p, pb.settings.harmonics);
@@ -164,7 +164,7 @@ pub(super) fn fig18(c: &Gallery) -> Result<FigureEntry> {
     let mut files = Vec::new();
     let range = pb.range()?;
     let list: Vec<(String, Params, HbmSettings)> = if pb.series.is_empty() {
-        vec![("nh = 12".into(), pb.params, pb.settings)]
+        vec![("nh = 12".into(), pb.params.clone(), pb.settings)]
     } else {
         pb.series.clone()
     };
@@ -296,7 +296,7 @@ pub(super) fn atlas_tm(c: &Gallery) -> Result<FigureEntry> {
     let mut csv = String::from("omega,tm,converged,d2_rms,stick_fraction\n");
     for k in 0..=40 {
         let tm = 0.02 * k as f64;
-        let mut p = base;
+        let mut p = base.clone();
         p.set_tm(tm)?;
         let d = solve(&p, &settings, range, Direction::Down)?;
         let rms = d.column(Column::D2Rms)?;

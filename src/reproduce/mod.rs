@@ -673,7 +673,16 @@ mod tests {
         let s = HbmSettings::default();
         let series: Vec<(String, Params, HbmSettings)> = [1.0, 0.95, 0.9]
             .iter()
-            .map(|&m| (format!("mu_k = {m}"), Params { mu_k: m, ..base }, s))
+            .map(|&m| {
+                (
+                    format!("mu_k = {m}"),
+                    Params {
+                        mu_k: m,
+                        ..base.clone()
+                    },
+                    s,
+                )
+            })
             .collect();
         let t = series_title(&base, s.harmonics, &series);
         assert!(t.contains("μk = 1, 0.95, 0.9"), "{t}");

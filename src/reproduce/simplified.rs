@@ -7,7 +7,7 @@ use super::*;
 /// MHBM (and time integration when available).
 pub(super) fn fig_simplified_time(c: &Gallery, id: &str, title: &str) -> Result<FigureEntry> {
     let pb = c.problem(id)?;
-    let p = pb.params;
+    let p = pb.params.clone();
     let omegas = if pb.omega_list.is_empty() {
         vec![0.5, 0.9]
     } else {
@@ -119,7 +119,7 @@ pub(super) fn fig_simplified_time(c: &Gallery, id: &str, title: &str) -> Result<
 /// Figs. 7 and 9: frequency responses of the simplified system, analytic against MHBM.
 pub(super) fn fig_simplified_freq(c: &Gallery, id: &str, title: &str) -> Result<FigureEntry> {
     let pb = c.problem(id)?;
-    let p = pb.params;
+    let p = pb.params.clone();
     // Down from the top of the range: continuous slip converges there and the continuation
     // carries it to low Ω, where |δ1'| grows as 1/Ω.
     let (d, used, note) = solve_resolved(&p, &pb.settings, pb.range()?, Direction::Down)?;

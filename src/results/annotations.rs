@@ -217,7 +217,7 @@ pub fn atlas_boundary(
     };
     for k in 0..=200 {
         let v = lo + (hi - lo) * k as f64 / 200.0;
-        let mut p = *params;
+        let mut p = params.clone();
         if p.set_by_name(name, v).is_err() {
             continue;
         }

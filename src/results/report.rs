@@ -74,6 +74,13 @@ pub fn caption(p: &Params, s: &HbmSettings) -> String {
             "duffing: ζ = {}, γ = {}, F = {}, nh = {}",
             p.zeta, p.gamma, p.force, s.harmonics
         ),
+        System::Driveline => format!(
+            "{}, nh = {}",
+            p.network
+                .as_ref()
+                .map_or("driveline".into(), |n| n.describe()),
+            s.harmonics
+        ),
     }
 }
 
@@ -281,7 +288,7 @@ fn report(
         title: provenance.title.clone(),
         caption: caption(p, &cfg.settings),
         case: provenance.case.clone(),
-        params: *p,
+        params: p.clone(),
         settings: cfg.settings,
         omega: range,
         direction: cfg.direction,

@@ -103,7 +103,7 @@ pub fn grid_stability(
     settings: &HbmSettings,
     result: &SweepResult,
 ) -> (Vec<Option<Stability>>, StabilityReport) {
-    let (params, settings) = (*params, *settings);
+    let (params, settings) = (params.clone(), *settings);
     let aft = Aft::new(settings.samples);
     let st: Vec<Option<Stability>> = result
         .points

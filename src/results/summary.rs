@@ -43,7 +43,7 @@ impl Waveforms {
         Operators::apply(&ops.p, coeffs, &mut tmp);
         let mut v = vec![0.0; n];
         aft.synthesize(&tmp, &mut v, &mut ws);
-        let tf: Vec<f64> = v.iter().map(|&x| ops.law.force(x)).collect();
+        let tf: Vec<f64> = v.iter().map(|&x| ops.laws[0].force(x)).collect();
         let mut c = vec![0.0; dim];
         aft.analyze(&tf, &mut c, &mut ws);
         // d1p = V·a.
@@ -411,7 +411,7 @@ impl SummaryWorkspace {
         // The nonlinearity's argument and force.
         Operators::apply(&ops.p, coeffs, &mut self.tmp);
         aft.synthesize(&self.tmp, &mut self.v, ws);
-        ops.law.eval_slice(&self.v, &mut self.tf, &mut self.slope);
+        ops.laws[0].eval_slice(&self.v, &mut self.tf, &mut self.slope);
         aft.analyze(&self.tf, &mut self.c, ws);
         // d1p = V·a: for the friction systems V = P (the slip velocity is δ1' itself), and
         // the samples of v serve as they are.
@@ -431,7 +431,7 @@ impl SummaryWorkspace {
             &self.d2,
             &self.tf,
             &self.b,
-            ops.law.stick_threshold(),
+            ops.laws[0].stick_threshold(),
             params.system,
             params.tp,
         )

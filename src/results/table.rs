@@ -666,7 +666,7 @@ mod tests {
         };
         let settings = HbmSettings::default();
         let cfg = SweepConfig {
-            params,
+            params: params.clone(),
             settings,
             range: OmegaRange::new(0.8, 1.2, 0.05).unwrap(),
             direction: Direction::Both,

@@ -548,7 +548,7 @@ pub fn slopes_of(
     let mut v = vec![0.0; settings.samples];
     let mut ws = aft.scratch();
     aft.synthesize(&vc, &mut v, &mut ws);
-    v.iter().map(|&x| ops.law.eval(x).1).collect()
+    v.iter().map(|&x| ops.laws[0].eval(x).1).collect()
 }
 
 #[cfg(test)]

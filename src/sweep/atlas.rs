@@ -118,7 +118,7 @@ impl Vary {
             return Err(InvalidInput::new("vary", text, why));
         }
         for v in self.values() {
-            let mut p = *base;
+            let mut p = base.clone();
             p.set_by_name(&self.name, v)
                 .map_err(|e| InvalidInput::new("vary", format!("{text} (value {v})"), e.allowed))?;
         }
@@ -453,7 +453,7 @@ fn solve_group_on(
             kinds.push(kind);
             points.push(Point {
                 omega: grid[lane.index()],
-                params: lane.params,
+                params: lane.params.clone(),
             });
             guesses.extend(g);
         }
@@ -665,11 +665,11 @@ pub fn run_atlas(
         let mut lanes: Vec<Lane> = values[l0..l1]
             .iter()
             .map(|&v| {
-                let mut p = cfg.params;
+                let mut p = cfg.params.clone();
                 p.set_by_name(&cfg.vary.name, v)
                     .expect("every value was validated");
                 Lane {
-                    params: p,
+                    params: p.clone(),
                     legs: plan(cfg.direction, &grid, &p),
                     leg: 0,
                     pos: 0,
@@ -723,7 +723,7 @@ pub fn run_atlas(
                 first_lane: l0,
                 values: &values[l0..l1],
                 omega: &grid,
-                params: lanes.iter().map(|l| l.params).collect(),
+                params: lanes.iter().map(|l| l.params.clone()).collect(),
                 solutions: lanes.iter().map(|l| l.cells.as_slice()).collect(),
             },
             &state,

@@ -42,7 +42,7 @@ pub const SAME_SOLUTION: f64 = 1e-6;
 const SAME_PREDICTOR: f64 = 1e-9;
 
 /// Settings of a coarse-fine sweep.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct CoarseFineConfig {
     /// The problem and the fine grid (`range`) with the direction of the sequential sweep.
     pub sweep: SweepConfig,
@@ -265,7 +265,7 @@ struct Replay {
 
 fn coarse_fine_on(solver: &mut Solver, cfg: &CoarseFineConfig) -> Result<CoarseFineResult> {
     let t_all = Instant::now();
-    let params = cfg.sweep.params;
+    let params = cfg.sweep.params.clone();
     let grid = cfg.sweep.range.points();
     let n = grid.len();
     let mut timings = CoarseFineTimings::default();
@@ -366,7 +366,7 @@ impl Phases {
         solver: &mut Solver,
         counts: &mut CoarseFineCounts,
     ) -> Result<Vec<Vec<Option<Solution>>>> {
-        let (params, grid) = (self.params, &self.grid);
+        let (params, grid) = (self.params.clone(), &self.grid);
         let mut jobs: Vec<(usize, usize)> = Vec::new(); // (leg, fine index)
         let mut points = Vec::new();
         let mut guesses = Vec::new();
@@ -378,7 +378,7 @@ impl Phases {
                     jobs.push((s, i));
                     points.push(Point {
                         omega: grid[i],
-                        params,
+                        params: params.clone(),
                     });
                     guesses.extend(g);
                 }
@@ -404,7 +404,7 @@ impl Phases {
         batch: &[Vec<Option<Solution>>],
         counts: &mut CoarseFineCounts,
     ) -> Result<Vec<Vec<Option<Predicted>>>> {
-        let (params, grid) = (self.params, &self.grid);
+        let (params, grid) = (self.params.clone(), &self.grid);
         let mut pred_jobs: Vec<(usize, usize)> = Vec::new(); // (leg, position in the leg)
         let mut pred_guesses: Vec<Vec<f64>> = Vec::new();
         let mut points = Vec::new();
@@ -431,7 +431,7 @@ impl Phases {
                 pred_jobs.push((s, j));
                 points.push(Point {
                     omega: grid[i],
-                    params,
+                    params: params.clone(),
                 });
                 guesses.extend_from_slice(&g);
                 pred_guesses.push(g);
@@ -460,7 +460,7 @@ impl Phases {
         batch: &mut [Vec<Option<Solution>>],
         counts: &mut CoarseFineCounts,
     ) -> Result<Replay> {
-        let (params, grid) = (self.params, &self.grid);
+        let (params, grid) = (self.params.clone(), &self.grid);
         let n = grid.len();
         let mut result_points: Vec<SweepPoint> = Vec::with_capacity(n + 1);
         let mut starts = Vec::new();
@@ -556,7 +556,7 @@ impl Phases {
     /// primary one, the fine points around it are solved from that branch, and the new
     /// solutions become alternates.
     fn probe(&self, solver: &mut Solver, replay: &mut Replay) -> Result<()> {
-        let (params, grid, coarse_idx) = (self.params, &self.grid, &self.coarse_idx);
+        let (params, grid, coarse_idx) = (self.params.clone(), &self.grid, &self.coarse_idx);
         let mut jobs = Vec::new();
         let mut points = Vec::new();
         let mut guesses = Vec::new();
@@ -590,7 +590,7 @@ impl Phases {
                         jobs.push((i, branch));
                         points.push(Point {
                             omega: grid[i],
-                            params,
+                            params: params.clone(),
                         });
                         guesses.extend(g);
                     }

@@ -134,7 +134,7 @@ impl SweepResult {
 }
 
 /// What a sweep needs.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct SweepConfig {
     /// The problem's parameters.
     pub params: Params,
@@ -184,7 +184,7 @@ pub fn robust_start(
         let mut sigma = 1.0f64.min(params.sigma);
         let mut guess = zeros.clone();
         loop {
-            let mut p = *params;
+            let mut p = params.clone();
             p.sigma = sigma;
             let s = solver.solve_one(&p, omega, &guess)?;
             if !s.converged() {
@@ -199,13 +199,13 @@ pub fn robust_start(
     }
     // Also try the decaying law's homotopy in μk from the Coulomb law.
     if params.friction == FrictionKind::Decaying && params.mu_k < 1.0 {
-        let mut p = *params;
+        let mut p = params.clone();
         p.mu_k = 1.0;
         if let Ok((s, _)) = robust_start_tanh(solver, &p, omega) {
             let mut guess = s.coeffs;
             let steps = 5;
             for k in 1..=steps {
-                let mut q = *params;
+                let mut q = params.clone();
                 q.mu_k = 1.0 - (1.0 - params.mu_k) * k as f64 / steps as f64;
                 let s = solver.solve_one(&q, omega, &guess)?;
                 if !s.converged() {

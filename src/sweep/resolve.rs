@@ -36,7 +36,7 @@ pub fn sweep_cpu(
 ) -> Result<SweepResult> {
     let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics);
     let cfg = SweepConfig {
-        params: *params,
+        params: params.clone(),
         settings: *settings,
         range,
         direction,

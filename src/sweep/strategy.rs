@@ -111,7 +111,7 @@ pub fn run_strategy(
             })
         }
         Strategy::CoarseFine => {
-            let cf_cfg = CoarseFineConfig::new(*cfg);
+            let cf_cfg = CoarseFineConfig::new(cfg.clone());
             let r = coarse_fine(solver, &cf_cfg)?;
             let report = CoarseFineReport {
                 coarse_factor: cf_cfg.coarse_factor,

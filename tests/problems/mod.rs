@@ -18,7 +18,7 @@ pub fn evaluate_one(
     let ops = [Operators::new(p, w, s)];
     let pts = [Point {
         omega: w,
-        params: *p,
+        params: p.clone(),
     }];
     let mut out = Evaluation::default();
     ev.evaluate(
@@ -150,7 +150,7 @@ pub fn all_models() -> Vec<(&'static str, Params, f64)> {
         Params {
             sigma: 5.0,
             tp: 1.5,
-            ..s
+            ..s.clone()
         },
         0.6,
     ));
@@ -201,7 +201,7 @@ pub fn atlas_run(
     use stickslip::sweep::atlas::{AtlasConfig, AtlasOutcome};
     let out_dir = scratch_dir("atlas-run", &vary.name);
     let atlas = AtlasConfig {
-        params: cfg.params,
+        params: cfg.params.clone(),
         settings: cfg.settings,
         omega: cfg.range,
         direction: cfg.direction,

@@ -213,7 +213,7 @@ pub fn run(options: &BenchOptions) -> Result<BenchReport> {
     // As `stickslip atlas cases/atlas-tm.toml`: the paper's case, direction auto.
     let atlas_cfg = SweepConfig {
         direction: Direction::Auto,
-        ..cfg
+        ..cfg.clone()
     };
     let atlas_repeats = options.repeats.unwrap_or(atlas_repeats);
     if options.wants("c") {
@@ -590,7 +590,7 @@ pub fn atlas_run(cfg: &SweepConfig, vary: Vary) -> Result<RunCount> {
     let out_dir =
         std::env::temp_dir().join(format!("stickslip-bench-atlas-{}", std::process::id()));
     let atlas = AtlasConfig {
-        params: cfg.params,
+        params: cfg.params.clone(),
         settings: cfg.settings,
         omega: cfg.range,
         direction: cfg.direction,
@@ -660,7 +660,7 @@ fn evaluator_batch(cfg: &SweepConfig, n: usize) -> (Vec<Point>, Vec<Operators>, 
     let points: Vec<Point> = (0..n)
         .map(|i| Point {
             omega: 0.12 + 0.88 * i as f64 / n.max(2) as f64,
-            params: cfg.params,
+            params: cfg.params.clone(),
         })
         .collect();
     let ops = points

@@ -59,9 +59,9 @@ impl Evaluator for CpuEvaluator {
     fn evaluate(&mut self, batch: &Batch, out: &mut Evaluation) -> Result<()> {
         let settings = batch.settings;
         let dim = settings.n_coeffs();
-        let n = settings.samples;
-        if n != self.aft.samples || self.scratch.harmonics != settings.harmonics {
-            self.aft = Aft::new(n);
+        let n = settings.slopes_len();
+        if settings.samples != self.aft.samples || self.scratch.harmonics != settings.harmonics {
+            self.aft = Aft::new(settings.samples);
             self.scratch = ResidueScratch::new(&self.aft, settings.harmonics);
         }
         batch.check_lengths()?;

@@ -472,7 +472,7 @@ impl GpuEvaluator {
                     found: ops.harmonics,
                 });
             }
-            self.host_laws.push(LawParams::of(&ops.law));
+            self.host_laws.push(LawParams::of(&ops.laws[0]));
             layout::pack_ops(ops, &mut self.host_ops);
         }
         self.host_coeffs.extend(
@@ -625,6 +625,12 @@ impl GpuEvaluator {
                 "samples",
                 settings.samples,
                 format!("a power of two <= {MAX_SAMPLES} on the GPU backend (or --backend cpu)"),
+            )));
+        }
+        if settings.interfaces != 1 {
+            return Err(Error::Backend(format!(
+                "the WGSL kernel evaluates one friction interface per point; this batch has {} (use --backend cpu)",
+                settings.interfaces
             )));
         }
         batch.check_lengths()?;

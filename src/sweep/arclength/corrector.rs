@@ -143,7 +143,7 @@ impl BorderedSystem {
                 &mut self.aft_ws,
             );
             for x in b3[..self.settings.samples].iter_mut() {
-                *x = ops.law.force(*x);
+                *x = ops.laws[0].force(*x);
             }
             self.aft.analyze(
                 &b3[..self.settings.samples],
@@ -324,7 +324,7 @@ pub(super) fn correct_once(
             .iter()
             .map(|&i| Point {
                 omega: jobs[i].y[dim],
-                params: jobs[i].params,
+                params: jobs[i].params.clone(),
             })
             .collect();
         let ops: Vec<Operators> = points

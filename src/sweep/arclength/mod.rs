@@ -313,10 +313,10 @@ pub fn arclength_sweep(
     cfg.params.validate()?;
     cfg.settings.validate()?;
     cfg.range.validate("omega")?;
-    let p = cfg.params;
+    let p = cfg.params.clone();
     let (lo, hi) = (cfg.range.start, cfg.range.stop);
     let spec = |omega: f64, direction: Branch| CurveSpec {
-        params: p,
+        params: p.clone(),
         omega,
         direction,
         start: None,
@@ -483,7 +483,10 @@ mod tests {
                 .collect();
             let w = 0.81;
             let mut residue_at = |omega: f64| {
-                let pts = [Point { omega, params }];
+                let pts = [Point {
+                    omega,
+                    params: params.clone(),
+                }];
                 let ops = [Operators::new(&params, omega, &settings)];
                 ev.evaluate(
                     &Batch {
@@ -532,7 +535,7 @@ mod tests {
         };
         let mut solver = Solver::cpu(settings);
         let spec = |omega: f64, direction: Branch| CurveSpec {
-            params,
+            params: params.clone(),
             omega,
             direction,
             start: None,

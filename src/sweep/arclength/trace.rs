@@ -85,7 +85,7 @@ pub fn trace_batch(
             let y: Vec<f64> = y0.iter().zip(&dir).map(|(y, t)| y + lane.ds * t).collect();
             let normal: Vec<f64> = dir.iter().zip(&w2).map(|(t, w)| t * w).collect();
             jobs.push(Job::new(
-                lane.params,
+                lane.params.clone(),
                 y,
                 Constraint::Plane {
                     normal,
@@ -156,7 +156,12 @@ pub fn trace_batch(
                             .collect();
                         boundary.push((
                             li,
-                            Job::new(lane.params, y, Constraint::Omega(wb), p.tangent.clone()),
+                            Job::new(
+                                lane.params.clone(),
+                                y,
+                                Constraint::Omega(wb),
+                                p.tangent.clone(),
+                            ),
                         ));
                         lane.end = Some(EndReason::LeftRange);
                         // Keep p until the boundary point replaces it.
@@ -271,7 +276,7 @@ fn start_lanes(
         };
         let q_norm = norm(&Operators::new(&spec.params, spec.omega, settings).q);
         let mut lane = Lane {
-            params: spec.params,
+            params: spec.params.clone(),
             points: Vec::new(),
             ds: cfg.ds,
             alpha: cfg.amplitude_scale.unwrap_or(q_norm.max(1e-12)),
@@ -298,7 +303,12 @@ fn start_lanes(
                 // Polish at fixed Ω through the bordered corrector: gives R and the slopes there.
                 first_jobs.push((
                     li,
-                    Job::new(spec.params, y, Constraint::Omega(spec.omega), reference),
+                    Job::new(
+                        spec.params.clone(),
+                        y,
+                        Constraint::Omega(spec.omega),
+                        reference,
+                    ),
                 ));
             }
         }
@@ -439,7 +449,7 @@ pub(super) fn finish_curve(
     recompute_s(&mut curve.points, &w2);
     if cfg.stability {
         let aft = Aft::new(settings.samples);
-        let params = curve.params;
+        let params = curve.params.clone();
         let results: Vec<Result<Stability>> = curve
             .points
             .par_iter()
@@ -524,7 +534,7 @@ pub(super) fn locate_fold(
             .map(|(l, h)| l + frac * (h - l))
             .collect();
         let mut jobs = [Job::new(
-            *params,
+            params.clone(),
             y,
             Constraint::Plane {
                 normal: normal.clone(),

@@ -3,7 +3,10 @@
 //! Every setter validates and returns `Result`, so a value that is not allowed is refused with
 //! the field's name, the value and what is allowed, before any work starts.
 
+pub mod network;
+
 use crate::error::InvalidInput;
+use network::NetworkRef;
 use serde::{Deserialize, Serialize};
 
 /// Which equations of motion.
@@ -20,10 +23,14 @@ pub enum System {
     DenHartog,
     /// The Duffing oscillator x'' + 2ζx' + x + γx³ = F·cos(Ωτ): a textbook check for continuation.
     Duffing,
+    /// A torsional network of the case's elements (`[[inertia]]`, `[[spring]]`, `[[clutch]]`,
+    /// `[[torque]]`): [`Params::network`].
+    Driveline,
 }
 
 impl System {
-    /// Every system, in the order the CLI lists them.
+    /// The built-in systems, in the order the CLI lists them (the driveline is the case's own
+    /// network and has no built-in parameters).
     pub const ALL: [System; 5] = [
         System::Torsional,
         System::Simplified,
@@ -40,6 +47,7 @@ impl System {
             System::Linear => "linear",
             System::DenHartog => "den-hartog",
             System::Duffing => "duffing",
+            System::Driveline => "driveline",
         }
     }
 
@@ -47,12 +55,13 @@ impl System {
     pub fn parse(s: &str) -> Result<Self, InvalidInput> {
         System::ALL
             .into_iter()
+            .chain([System::Driveline])
             .find(|k| k.as_str() == s)
             .ok_or_else(|| {
                 InvalidInput::new(
                     "system",
                     s,
-                    "one of torsional, simplified, linear, den-hartog, duffing",
+                    "one of torsional, simplified, linear, den-hartog, duffing, driveline",
                 )
             })
     }
@@ -61,7 +70,7 @@ impl System {
     pub fn has_friction(self) -> bool {
         matches!(
             self,
-            System::Torsional | System::Simplified | System::DenHartog
+            System::Torsional | System::Simplified | System::DenHartog | System::Driveline
         )
     }
 }
@@ -97,7 +106,7 @@ impl FrictionKind {
 
 /// The dimensionless parameters of one problem. Fields are public for reading; use the
 /// validating setters (or [`Params::validate`]) to change them.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Params {
     /// The equations of motion the parameters belong to.
     pub system: System,
@@ -123,6 +132,9 @@ pub struct Params {
     pub gamma: f64,
     /// F, the forcing amplitude of the Duffing oscillator (cos Ωτ).
     pub force: f64,
+    /// The network of the driveline system (`None` for the built-in systems).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub network: Option<NetworkRef>,
 }
 
 impl Default for Params {
@@ -141,6 +153,7 @@ impl Default for Params {
             alpha: 2.0,
             gamma: 0.1,
             force: 0.5,
+            network: None,
         }
     }
 }
@@ -174,6 +187,13 @@ fn non_negative(field: &str, v: f64) -> Result<f64, InvalidInput> {
 impl Params {
     /// Checks every field. Called once after a case and its flags are merged.
     pub fn validate(&self) -> Result<(), InvalidInput> {
+        if self.system == System::Driveline && self.network.is_none() {
+            return Err(InvalidInput::new(
+                "system",
+                "driveline",
+                "a case file with [[inertia]], [[spring]], [[clutch]] and [[torque]] elements",
+            ));
+        }
         positive("i1", self.i1)?;
         non_negative("zeta", self.zeta)?;
         positive("zeta1", self.zeta1)?;
@@ -292,6 +312,18 @@ pub struct HbmSettings {
     pub tol: f64,
     /// Newton iterations before giving up.
     pub max_iterations: usize,
+    /// nf, the friction interfaces: the unknowns are nf slip signals of 2nh + 1 coefficients
+    /// each, one after another (1 for the built-in systems).
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub interfaces: usize,
+}
+
+fn one() -> usize {
+    1
+}
+
+fn is_one(n: &usize) -> bool {
+    *n == 1
 }
 
 impl Default for HbmSettings {
@@ -302,6 +334,7 @@ impl Default for HbmSettings {
             samples: 256,
             tol: 1e-10,
             max_iterations: 60,
+            interfaces: 1,
         }
     }
 }
@@ -349,12 +382,29 @@ impl HbmSettings {
         if self.max_iterations == 0 {
             return Err(InvalidInput::new("max-iterations", 0, "an integer >= 1"));
         }
+        if self.interfaces > 64 {
+            return Err(InvalidInput::new(
+                "clutch",
+                self.interfaces,
+                "at most 64 clutches",
+            ));
+        }
         Ok(())
     }
 
-    /// 2·nh + 1, the length of a coefficient vector.
+    /// nf·(2·nh + 1), the length of a point's unknowns (2nh + 1 for one interface).
     pub fn n_coeffs(&self) -> usize {
+        self.interfaces * self.coeffs_per_interface()
+    }
+
+    /// 2·nh + 1, the coefficients of one signal.
+    pub fn coeffs_per_interface(&self) -> usize {
         2 * self.harmonics + 1
+    }
+
+    /// nf·N, the slopes ∂f/∂v of a point (N per interface, one after another).
+    pub fn slopes_len(&self) -> usize {
+        self.interfaces * self.samples
     }
 }
 

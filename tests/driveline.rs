@@ -1,0 +1,299 @@
+//! Torsional networks (`system = "driveline"`): the paper's systems written as networks against
+//! the built-in models, a linear network against its closed form, and the refusals.
+
+mod problems;
+
+use std::sync::Arc;
+use stickslip::eval::cpu::CpuEvaluator;
+use stickslip::model::Operators;
+use stickslip::params::network::{Network, NetworkRef, NetworkSpec};
+use stickslip::params::{HbmSettings, OmegaRange, Params, System};
+use stickslip::sweep::{sweep, Direction, SweepConfig};
+
+fn network(text: &str) -> Network {
+    let spec: NetworkSpec = toml::from_str(text).expect("a network");
+    Network::new(spec).expect("a valid network")
+}
+
+fn driveline(net: Network) -> Params {
+    Params {
+        system: System::Driveline,
+        network: Some(NetworkRef(Arc::new(net))),
+        ..Params::default()
+    }
+}
+
+/// {i1: I1, i2: 1; spring i2–ground k = 1, c = 2ζ; clutch i1–i2 capacity 1; torque at i1}.
+fn paper_network(p: &Params) -> Network {
+    network(&format!(
+        r#"
+        inertia = [{{ name = "i1", inertia = {} }}, {{ name = "i2", inertia = 1.0 }}]
+        spring = [{{ name = "shaft", between = ["i2", "ground"], stiffness = 1.0, damping = {} }}]
+        clutch = [{{ name = "clutch", between = ["i1", "i2"], capacity = 1.0, sigma = {} }}]
+        torque = [{{ name = "engine", at = "i1", mean = {}, orders = [{{ order = 1, amplitude = {} }}] }}]
+        "#,
+        p.i1,
+        2.0 * p.zeta,
+        p.sigma,
+        p.tm,
+        p.tp
+    ))
+}
+
+/// The spring twist's coefficients of a network solution (θa − θb from the recovery).
+fn twist_coeffs(
+    net: &Network,
+    omega: f64,
+    s: &HbmSettings,
+    coeffs: &[f64],
+    spring: usize,
+) -> Vec<f64> {
+    let params = driveline(net.clone());
+    let ops = Operators::new(&params, omega, s);
+    let aft = stickslip::hbm::aft::Aft::new(s.samples);
+    let mut ws = aft.scratch();
+    let dim = s.coeffs_per_interface();
+    let nf = net.n_interfaces();
+    let mut torque = vec![0.0; nf * dim];
+    for j in 0..nf {
+        let mut v = vec![0.0; s.samples];
+        aft.synthesize(&coeffs[j * dim..(j + 1) * dim], &mut v, &mut ws);
+        let f: Vec<f64> = v
+            .iter()
+            .map(|&x| net.clutches[j].capacity * ops.laws[j].force(x))
+            .collect();
+        aft.analyze(&f, &mut torque[j * dim..(j + 1) * dim], &mut ws);
+    }
+    let resp = net.response(omega, s.harmonics, coeffs, &torque);
+    let ends = net.springs[spring].ends;
+    let angle = |nd: stickslip::params::network::Node, k: usize| {
+        nd.index().map_or(0.0, |i| resp.angles[i][k])
+    };
+    (0..dim)
+        .map(|k| angle(ends[0], k) - angle(ends[1], k))
+        .collect()
+}
+
+/// The paper's torsional system (Table 1, Fig. 12) as a network reproduces `--system
+/// torsional` point by point: δ1' ↔ the clutch slip, δ2 ↔ the spring twist.
+#[test]
+fn the_paper_torsional_system_as_a_network_reproduces_the_built_in_model() {
+    let (builtin, mut settings, _) = problems::paper_case();
+    // A tighter ε than the default 1e-10: the two residues differ by the factor M of eq. (26)
+    // (the network's is eq. 26 divided by it), so each solve stops at a slightly different
+    // iterate; at 1e-12 both lie within ~1e-12 of the exact root, well inside the 1e-10 asked.
+    settings.tol = 1e-12;
+    let range = OmegaRange::new(0.2, 1.0, 0.01).unwrap();
+    let net = paper_network(&builtin);
+    let params = driveline(net.clone());
+    let reference = sweep(
+        &mut CpuEvaluator::new(settings.samples, settings.harmonics),
+        &SweepConfig {
+            params: builtin.clone(),
+            settings,
+            range,
+            direction: Direction::Up,
+        },
+    )
+    .unwrap();
+    let result = sweep(
+        &mut CpuEvaluator::new(settings.samples, settings.harmonics),
+        &SweepConfig {
+            params,
+            settings,
+            range,
+            direction: Direction::Up,
+        },
+    )
+    .unwrap();
+    assert_eq!(reference.points.len(), result.points.len());
+    let mut worst: f64 = 0.0;
+    for (r, n) in reference.points.iter().zip(&result.points) {
+        assert!(
+            r.solution.converged() && n.solution.converged(),
+            "Ω = {}",
+            r.omega
+        );
+        let scale = r.solution.coeffs.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+        for (a, b) in r.solution.coeffs.iter().zip(&n.solution.coeffs) {
+            worst = worst.max((a - b).abs() / scale);
+        }
+        // δ2 of the built-in model: H⁻¹·c (eq. 21b), from its own waveforms.
+        let wf = stickslip::results::Waveforms::from_coeffs(
+            &builtin,
+            r.omega,
+            &settings,
+            &r.solution.coeffs,
+        );
+        let twist = twist_coeffs(&net, n.omega, &settings, &n.solution.coeffs, 0);
+        let d2_scale = wf.d2_coeffs.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+        for (a, b) in wf.d2_coeffs.iter().zip(&twist) {
+            worst = worst.max((a - b).abs() / d2_scale);
+        }
+    }
+    eprintln!("largest relative difference {worst:e}");
+    assert!(worst < 1e-10, "largest relative difference {worst:e}");
+}
+
+/// Den Hartog's damper {m: 1; spring m–ground; clutch m–ground} reproduces `--system
+/// den-hartog`: the built-in's unknown is δ, the network's the slip δ' = ΩD·δ.
+#[test]
+fn den_hartog_as_a_network_reproduces_the_built_in_model() {
+    let builtin = Params {
+        system: System::DenHartog,
+        zeta: 0.0,
+        tp: 1.25,
+        tm: 0.0,
+        ..Params::default()
+    };
+    let mut settings = HbmSettings::new(12, 256).unwrap();
+    settings.tol = 1e-12;
+    let net = network(
+        r#"
+        inertia = [{ name = "m", inertia = 1.0 }]
+        spring = [{ name = "k", between = ["m", "ground"], stiffness = 1.0 }]
+        clutch = [{ name = "c", between = ["m", "ground"], capacity = 1.0 }]
+        torque = [{ name = "p", at = "m", orders = [{ order = 1, amplitude = 1.25 }] }]
+        "#,
+    );
+    let range = OmegaRange::new(0.5, 1.4, 0.01).unwrap();
+    let reference = sweep(
+        &mut CpuEvaluator::new(settings.samples, settings.harmonics),
+        &SweepConfig {
+            params: builtin.clone(),
+            settings,
+            range,
+            direction: Direction::Up,
+        },
+    )
+    .unwrap();
+    let result = sweep(
+        &mut CpuEvaluator::new(settings.samples, settings.harmonics),
+        &SweepConfig {
+            params: driveline(net.clone()),
+            settings,
+            range,
+            direction: Direction::Up,
+        },
+    )
+    .unwrap();
+    let mut worst: f64 = 0.0;
+    for (r, n) in reference.points.iter().zip(&result.points) {
+        assert!(
+            r.solution.converged() && n.solution.converged(),
+            "Ω = {}",
+            r.omega
+        );
+        let twist = twist_coeffs(&net, n.omega, &settings, &n.solution.coeffs, 0);
+        let scale = r.solution.coeffs.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+        for (a, b) in r.solution.coeffs.iter().zip(&twist) {
+            worst = worst.max((a - b).abs() / scale);
+        }
+    }
+    eprintln!("largest relative difference {worst:e}");
+    assert!(worst < 1e-10, "largest relative difference {worst:e}");
+}
+
+/// Two clutches, one of them in parallel with a spring, and a vehicle on road load (a part tied
+/// to ground only by a damper, so it turns at a mean speed).
+const TWO_CLUTCHES: &str = r#"
+inertia = [
+  { name = "engine", inertia = 4.0 },
+  { name = "hub", inertia = 0.6 },
+  { name = "gearbox", inertia = 1.0 },
+  { name = "vehicle", inertia = 20.0 },
+]
+spring = [
+  { name = "damper", between = ["hub", "gearbox"], stiffness = 1.5, damping = 0.03 },
+  { name = "washer", between = ["hub", "gearbox"], stiffness = 0.5 },
+  { name = "shaft", between = ["gearbox", "vehicle"], stiffness = 3.0, damping = 0.05 },
+  { name = "road", between = ["vehicle", "ground"], damping = 0.8 },
+]
+clutch = [
+  { name = "tcc", between = ["engine", "hub"], capacity = 1.0, sigma = 30.0 },
+  { name = "hysteresis", between = ["hub", "gearbox"], capacity = 0.15, sigma = 30.0 },
+]
+torque = [{ name = "engine_torque", at = "engine", mean = 0.5, orders = [
+  { order = 1, amplitude = 1.2 }, { order = 2, amplitude = 0.3, phase = 0.7 } ] }]
+"#;
+
+/// The nf-interface residue and the fast Jacobian of J = A + M·G·P against central
+/// differences of that residue, for two clutches.
+#[test]
+fn the_jacobian_of_two_interfaces_matches_finite_differences() {
+    let net = network(TWO_CLUTCHES);
+    let params = driveline(net);
+    let mut s = HbmSettings::new(5, 64).unwrap();
+    s.interfaces = 2;
+    let omega = 0.83;
+    let dim = s.n_coeffs();
+    let a: Vec<f64> = (0..dim)
+        .map(|i| 0.05 * ((i * 37 % 11) as f64 - 5.0))
+        .collect();
+    let mut ev = CpuEvaluator::new(s.samples, s.harmonics);
+    let (_, slopes) = problems::evaluate_one(&mut ev, &params, omega, &s, &a);
+    let ops = Operators::new(&params, omega, &s);
+    let aft = stickslip::hbm::aft::Aft::new(s.samples);
+    let mut ws = stickslip::newton::AssemblyScratch::new(&aft, s.harmonics);
+    let jac = ws.jacobian(&aft, &ops, &slopes).to_vec();
+    let h = 1e-6;
+    let mut worst: f64 = 0.0;
+    for j in 0..dim {
+        let (mut ap, mut am) = (a.clone(), a.clone());
+        ap[j] += h;
+        am[j] -= h;
+        let (rp, _) = problems::evaluate_one(&mut ev, &params, omega, &s, &ap);
+        let (rm, _) = problems::evaluate_one(&mut ev, &params, omega, &s, &am);
+        for i in 0..dim {
+            let fd = (rp[i] - rm[i]) / (2.0 * h);
+            worst = worst.max((fd - jac[i * dim + j]).abs() / (1.0 + jac[i * dim + j].abs()));
+        }
+    }
+    // Central differences: O(h²·R''') ≈ 1e-12·σ² plus round-off 1e-16/h ≈ 1e-10: 1e-6 is ample
+    // and far below any error of a wrong block (O(1)).
+    assert!(worst < 1e-6, "worst {worst:e}");
+}
+
+/// A network with no clutch is linear: every harmonic solves exactly, with no Newton step, and
+/// matches the closed form of a two-mass chain, θ = Z⁻¹T by Cramer's rule.
+#[test]
+fn a_network_without_clutches_matches_its_closed_form() {
+    let (i1, i2, k1, c1, k2, c2) = (2.0, 0.5, 3.0, 0.1, 1.0, 0.05);
+    let net = network(&format!(
+        r#"
+        inertia = [{{ name = "a", inertia = {i1} }}, {{ name = "b", inertia = {i2} }}]
+        spring = [{{ name = "ground_spring", between = ["a", "ground"], stiffness = {k1}, damping = {c1} }},
+                  {{ name = "coupling", between = ["a", "b"], stiffness = {k2}, damping = {c2} }}]
+        torque = [{{ name = "t", at = "a", mean = 0.3, orders = [{{ order = 1, amplitude = 1.0 }}, {{ order = 3, amplitude = 0.2, phase = 1.0 }}] }}]
+        "#
+    ));
+    let mut s = HbmSettings::new(4, 32).unwrap();
+    s.interfaces = 0;
+    let params = driveline(net.clone());
+    for omega in [0.3, 0.9, 1.7] {
+        let mut solver = stickslip::solver::Solver::cpu(s);
+        let sol = solver.solve_one(&params, omega, &[]).unwrap();
+        assert!(sol.converged() && sol.residual == 0.0);
+        let resp = net.response(omega, s.harmonics, &[], &[]);
+        use rustfft::num_complex::Complex64 as C;
+        for (n, t) in [(1usize, C::new(1.0, 0.0)), (3, C::from_polar(0.2, 1.0))] {
+            let w = n as f64 * omega;
+            let z11 = C::new(k1 + k2 - w * w * i1, w * (c1 + c2));
+            let z12 = C::new(-k2, -w * c2);
+            let z22 = C::new(k2 - w * w * i2, w * c2);
+            let det = z11 * z22 - z12 * z12;
+            let (ta, tb) = (t * z22 / det, -t * z12 / det);
+            for (i, want) in [(0, ta), (1, tb)] {
+                let got = C::new(resp.angles[i][2 * n - 1], resp.angles[i][2 * n]);
+                // Round-off of a 2×2 solve: 1e-13 relative.
+                assert!(
+                    (got - want).norm() < 1e-13 * (1.0 + want.norm()),
+                    "Ω {omega} n {n}: {got} vs {want}"
+                );
+            }
+        }
+        // The mean: K·θ0 = T0 with the chain grounded through a: θa = θb = 0.3/k1.
+        assert!((resp.angles[0][0] - 0.3 / k1).abs() < 1e-14);
+        assert!((resp.angles[1][0] - 0.3 / k1).abs() < 1e-14);
+    }
+}
