@@ -1,0 +1,456 @@
+//! The results of a torsional network (`system = "driveline"`): one period of every element's
+//! motion ([`NetworkPeriod`], from the harmonic balance or from a time integration, so the two
+//! compare one to one), its per-element numbers ([`ElementSummary`]) and the sweep.csv of a
+//! driveline ([`DrivelineTable`]) with the columns the README lists:
+//!
+//! `omega,direction,converged,iterations,residual`, then `rpm` when the case gives engine_rpm,
+//! then per clutch `NAME.slip_max,NAME.slip_min,NAME.slip_mean,NAME.torque_max,NAME.torque_min,
+//! NAME.stick_fraction`, per spring `NAME.twist_max,NAME.twist_min,NAME.twist_mean,
+//! NAME.twist_rms,NAME.twist_rms_ac,NAME.twist_amp_0..NAME.twist_amp_<nh>`, per inertia
+//! `NAME.accel_rms_ac`, then `stable,max_multiplier`.
+
+use super::write::{num, write_atomic};
+use crate::error::Result;
+use crate::hbm::aft::Aft;
+use crate::model::network::TwistKind;
+use crate::model::{Law, Operators};
+use crate::params::network::{Network, Node};
+use crate::params::{HbmSettings, Params};
+use crate::sweep::SweepResult;
+use serde::Serialize;
+use std::path::Path;
+
+/// One period of a network's motion at N samples.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct NetworkPeriod {
+    /// Each clutch's slip θa' − θb' at the samples.
+    pub slips: Vec<Vec<f64>>,
+    /// Each clutch's torque T_sf·f(slip) at the samples.
+    pub torques: Vec<Vec<f64>>,
+    /// Each spring's twist θa − θb at the samples (the mean twist included; see `kinds`).
+    pub twists: Vec<Vec<f64>>,
+    /// Each inertia's angular acceleration at the samples.
+    pub accels: Vec<Vec<f64>>,
+    /// Whether each spring's mean twist is determined, arbitrary or drifting.
+    #[serde(skip)]
+    pub kinds: Vec<TwistKind>,
+}
+
+impl NetworkPeriod {
+    /// The period of a harmonic-balance solution `coeffs` (nf slip signals) at Ω: the slips
+    /// and torques by the AFT, every inertia by [`Network::response`].
+    pub fn from_hbm(
+        net: &Network,
+        params: &Params,
+        omega: f64,
+        settings: &HbmSettings,
+        coeffs: &[f64],
+    ) -> NetworkPeriod {
+        let nh = settings.harmonics;
+        let dim = settings.coeffs_per_interface();
+        let n = settings.samples;
+        let aft = Aft::new(n);
+        let mut ws = aft.scratch();
+        let ops = Operators::new(params, omega, settings);
+        let nf = net.n_interfaces();
+        let mut slips = Vec::with_capacity(nf);
+        let mut torques = Vec::with_capacity(nf);
+        let mut torque_coeffs = vec![0.0; nf * dim];
+        for j in 0..nf {
+            let mut v = vec![0.0; n];
+            aft.synthesize(&coeffs[j * dim..(j + 1) * dim], &mut v, &mut ws);
+            let cap = net.clutches[j].capacity;
+            let f: Vec<f64> = v.iter().map(|&x| cap * ops.laws[j].force(x)).collect();
+            aft.analyze(&f, &mut torque_coeffs[j * dim..(j + 1) * dim], &mut ws);
+            slips.push(v);
+            torques.push(f);
+        }
+        let resp = net.response(omega, nh, coeffs, &torque_coeffs);
+        let kinds: Vec<TwistKind> = net
+            .springs
+            .iter()
+            .map(|s| net.twist_kind(&s.ends, &resp.mean_speeds))
+            .collect();
+        let angle = |nd: Node, k: usize| nd.index().map_or(0.0, |i| resp.angles[i][k]);
+        let twists = net
+            .springs
+            .iter()
+            .map(|s| {
+                let c: Vec<f64> = (0..dim)
+                    .map(|k| angle(s.ends[0], k) - angle(s.ends[1], k))
+                    .collect();
+                let mut x = vec![0.0; n];
+                aft.synthesize(&c, &mut x, &mut ws);
+                x
+            })
+            .collect();
+        let accels = resp
+            .angles
+            .iter()
+            .map(|a| {
+                // θ'' of harmonic h is −(hΩ)²·θ_h; the mean speed is constant.
+                let mut c = vec![0.0; dim];
+                for h in 1..=nh {
+                    let w2 = (h as f64 * omega).powi(2);
+                    c[2 * h - 1] = -w2 * a[2 * h - 1];
+                    c[2 * h] = -w2 * a[2 * h];
+                }
+                let mut x = vec![0.0; n];
+                aft.synthesize(&c, &mut x, &mut ws);
+                x
+            })
+            .collect();
+        NetworkPeriod {
+            slips,
+            torques,
+            twists,
+            accels,
+            kinds,
+        }
+    }
+}
+
+/// The numbers of one clutch over a period.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ClutchSummary {
+    /// max slip.
+    pub slip_max: f64,
+    /// min slip.
+    pub slip_min: f64,
+    /// The mean slip.
+    pub slip_mean: f64,
+    /// max torque.
+    pub torque_max: f64,
+    /// min torque.
+    pub torque_min: f64,
+    /// The share of samples in (regularised) stick, |slip| < [`Law::stick_threshold`].
+    pub stick_fraction: f64,
+}
+
+/// The numbers of one spring over a period.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SpringSummary {
+    /// max twist (`nan` where the mean twist is not determined).
+    pub twist_max: f64,
+    /// min twist.
+    pub twist_min: f64,
+    /// The mean twist.
+    pub twist_mean: f64,
+    /// sqrt(mean(twist²)), the mean included.
+    pub twist_rms: f64,
+    /// The rms of the twist without its mean (`nan` only where the ends drift apart).
+    pub twist_rms_ac: f64,
+    /// |b_n| of the twist, n = 0..=nh (|b_0| = |mean|).
+    pub twist_amp: Vec<f64>,
+}
+
+/// Every element's numbers over one period.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ElementSummary {
+    /// Per clutch, in file order.
+    pub clutches: Vec<ClutchSummary>,
+    /// Per spring.
+    pub springs: Vec<SpringSummary>,
+    /// Per inertia: the rms of its angular acceleration without the mean.
+    pub accel_rms_ac: Vec<f64>,
+}
+
+fn mean(x: &[f64]) -> f64 {
+    x.iter().sum::<f64>() / x.len() as f64
+}
+
+fn rms(x: &[f64]) -> f64 {
+    (x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64).sqrt()
+}
+
+fn rms_ac(x: &[f64]) -> f64 {
+    let m = mean(x);
+    (x.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / x.len() as f64).sqrt()
+}
+
+fn max(x: &[f64]) -> f64 {
+    x.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+}
+
+fn min(x: &[f64]) -> f64 {
+    x.iter().copied().fold(f64::INFINITY, f64::min)
+}
+
+impl ElementSummary {
+    /// The numbers of `period` (N samples, a power of two > 4·nh for the amplitudes).
+    pub fn from_period(net: &Network, period: &NetworkPeriod, harmonics: usize) -> ElementSummary {
+        let clutches = period
+            .slips
+            .iter()
+            .zip(&period.torques)
+            .zip(&net.clutches)
+            .map(|((s, t), c)| {
+                let threshold = Law::of_clutch(&c.law).stick_threshold();
+                ClutchSummary {
+                    slip_max: max(s),
+                    slip_min: min(s),
+                    slip_mean: mean(s),
+                    torque_max: max(t),
+                    torque_min: min(t),
+                    stick_fraction: s.iter().filter(|v| v.abs() < threshold).count() as f64
+                        / s.len() as f64,
+                }
+            })
+            .collect();
+        let n = period.twists.first().map_or(0, |t| t.len());
+        let aft = (n >= 2 && n % 2 == 0).then(|| Aft::new(n));
+        let springs = period
+            .twists
+            .iter()
+            .zip(&period.kinds)
+            .map(|(x, kind)| {
+                let mut b = vec![0.0; 2 * harmonics + 1];
+                if let Some(aft) = &aft {
+                    aft.analyze(x, &mut b, &mut aft.scratch());
+                }
+                let mut amp: Vec<f64> = (0..=harmonics)
+                    .map(|h| {
+                        if h == 0 {
+                            b[0].abs()
+                        } else {
+                            b[2 * h - 1].hypot(b[2 * h])
+                        }
+                    })
+                    .collect();
+                let mut s = SpringSummary {
+                    twist_max: max(x),
+                    twist_min: min(x),
+                    twist_mean: mean(x),
+                    twist_rms: rms(x),
+                    twist_rms_ac: rms_ac(x),
+                    twist_amp: Vec::new(),
+                };
+                match kind {
+                    TwistKind::Determined => {}
+                    TwistKind::Offset => {
+                        s.twist_max = f64::NAN;
+                        s.twist_min = f64::NAN;
+                        s.twist_mean = f64::NAN;
+                        s.twist_rms = f64::NAN;
+                        amp[0] = f64::NAN;
+                    }
+                    TwistKind::Drifting => {
+                        s = SpringSummary {
+                            twist_max: f64::NAN,
+                            twist_min: f64::NAN,
+                            twist_mean: f64::NAN,
+                            twist_rms: f64::NAN,
+                            twist_rms_ac: f64::NAN,
+                            twist_amp: Vec::new(),
+                        };
+                        amp.iter_mut().for_each(|a| *a = f64::NAN);
+                    }
+                }
+                s.twist_amp = amp;
+                s
+            })
+            .collect();
+        ElementSummary {
+            clutches,
+            springs,
+            accel_rms_ac: period.accels.iter().map(|a| rms_ac(a)).collect(),
+        }
+    }
+
+    /// The per-element columns' headers, in the csv order.
+    pub fn columns(net: &Network, harmonics: usize) -> Vec<String> {
+        let mut cols = Vec::new();
+        for c in &net.clutches {
+            for q in [
+                "slip_max",
+                "slip_min",
+                "slip_mean",
+                "torque_max",
+                "torque_min",
+                "stick_fraction",
+            ] {
+                cols.push(format!("{}.{q}", c.name));
+            }
+        }
+        for s in &net.springs {
+            for q in [
+                "twist_max",
+                "twist_min",
+                "twist_mean",
+                "twist_rms",
+                "twist_rms_ac",
+            ] {
+                cols.push(format!("{}.{q}", s.name));
+            }
+            for h in 0..=harmonics {
+                cols.push(format!("{}.twist_amp_{h}", s.name));
+            }
+        }
+        for name in &net.inertia_names {
+            cols.push(format!("{name}.accel_rms_ac"));
+        }
+        cols
+    }
+
+    /// The values of [`ElementSummary::columns`], in that order.
+    pub fn values(&self) -> Vec<f64> {
+        let mut v = Vec::new();
+        for c in &self.clutches {
+            v.extend([
+                c.slip_max,
+                c.slip_min,
+                c.slip_mean,
+                c.torque_max,
+                c.torque_min,
+                c.stick_fraction,
+            ]);
+        }
+        for s in &self.springs {
+            v.extend([
+                s.twist_max,
+                s.twist_min,
+                s.twist_mean,
+                s.twist_rms,
+                s.twist_rms_ac,
+            ]);
+            v.extend(&s.twist_amp);
+        }
+        v.extend(&self.accel_rms_ac);
+        v
+    }
+}
+
+/// One row of a driveline's sweep.csv.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DrivelineRow {
+    /// Ω.
+    pub omega: f64,
+    /// "up" or "down".
+    pub direction: &'static str,
+    /// Whether Newton converged (a row that did not holds its last iterate's numbers).
+    pub converged: bool,
+    /// Newton iterations.
+    pub iterations: usize,
+    /// ‖R‖.
+    pub residual: f64,
+    /// The engine speed, where the case gives engine_rpm.
+    pub rpm: Option<f64>,
+    /// The per-element numbers.
+    pub elements: ElementSummary,
+}
+
+/// A driveline's sweep table: the rows of sweep.csv and its header.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DrivelineTable {
+    /// The header, in order.
+    pub header: Vec<String>,
+    /// One row per (branch, Ω).
+    pub rows: Vec<DrivelineRow>,
+    /// Why some twist columns are `nan` (drifting or undetermined mean twists), for sweep.json.
+    pub notes: Vec<String>,
+}
+
+impl DrivelineTable {
+    /// The table of a grid sweep of `params`' network; `rpm` converts Ω to engine speed where
+    /// the case gives one.
+    pub fn from_grid(
+        params: &Params,
+        settings: &HbmSettings,
+        result: &SweepResult,
+        rpm: Option<&dyn Fn(f64) -> f64>,
+    ) -> DrivelineTable {
+        let net = params
+            .network
+            .as_ref()
+            .expect("a driveline carries its network");
+        let mut header: Vec<String> = ["omega", "direction", "converged", "iterations", "residual"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        if rpm.is_some() {
+            header.push("rpm".into());
+        }
+        header.extend(ElementSummary::columns(net, settings.harmonics));
+        header.push("stable".into());
+        header.push("max_multiplier".into());
+        let rows: Vec<DrivelineRow> = result
+            .points
+            .iter()
+            .map(|p| {
+                let period = NetworkPeriod::from_hbm(
+                    net,
+                    params,
+                    p.omega,
+                    settings,
+                    &p.solution.coeffs,
+                );
+                DrivelineRow {
+                    omega: p.omega,
+                    direction: p.branch.as_str(),
+                    converged: p.solution.converged(),
+                    iterations: p.solution.iterations,
+                    residual: p.solution.residual,
+                    rpm: rpm.map(|f| f(p.omega)),
+                    elements: ElementSummary::from_period(net, &period, settings.harmonics),
+                }
+            })
+            .collect();
+        let mut notes = Vec::new();
+        if let Some(p) = result.points.iter().find(|p| p.solution.converged()) {
+            let period =
+                NetworkPeriod::from_hbm(net, params, p.omega, settings, &p.solution.coeffs);
+            for (s, kind) in net.springs.iter().zip(&period.kinds) {
+                match kind {
+                    TwistKind::Determined => {}
+                    TwistKind::Offset => notes.push(format!(
+                        "{}: its ends turn at one mean speed in parts that no spring ties together, \
+                         so its mean twist is arbitrary: twist_max, twist_min, twist_mean, twist_rms \
+                         and twist_amp_0 are nan (the oscillation is given)",
+                        s.name
+                    )),
+                    TwistKind::Drifting => notes.push(format!(
+                        "{}: its two ends turn at different mean speeds (a slipping clutch or a \
+                         damper to a turning part), so its twist grows without bound: its twist \
+                         columns are nan",
+                        s.name
+                    )),
+                }
+            }
+        }
+        DrivelineTable {
+            header,
+            rows,
+            notes,
+        }
+    }
+
+    /// The csv text.
+    pub fn to_csv(&self) -> String {
+        let mut out = self.header.join(",");
+        out.push('\n');
+        for r in &self.rows {
+            let mut fields = vec![
+                num(r.omega),
+                r.direction.to_string(),
+                r.converged.to_string(),
+                r.iterations.to_string(),
+                num(r.residual),
+            ];
+            if let Some(rpm) = r.rpm {
+                fields.push(num(rpm));
+            }
+            fields.extend(r.elements.values().into_iter().map(num));
+            // Stability of networks is not computed yet: `nan`, as for `--no-stability`.
+            fields.push("nan".into());
+            fields.push("nan".into());
+            out.push_str(&fields.join(","));
+            out.push('\n');
+        }
+        out
+    }
+
+    /// Writes DIR/sweep.csv whole or not at all.
+    pub fn write_csv(&self, dir: &Path) -> Result<()> {
+        write_atomic(&dir.join("sweep.csv"), self.to_csv().as_bytes())
+    }
+}
