@@ -70,7 +70,7 @@ fn bad_input_is_refused_before_any_work() {
         p.display().to_string()
     };
     let malformed = write("malformed.toml", "i1 = = 3\n");
-    let unknown = write("unknown.toml", "i1 = 10.0\ninertia = 3.0\n");
+    let unknown = write("unknown.toml", "i1 = 10.0\ninertias = 3.0\n");
     let nan_case = write("nan.toml", "tp = nan\n");
     let cases: Vec<(Vec<String>, &str, &str)> = vec![
         (vec!["--i1".into(), "0".into()], "i1", "> 0"),
@@ -133,7 +133,7 @@ fn bad_input_is_refused_before_any_work() {
         (
             vec![unknown.clone()],
             "unknown.toml",
-            "unknown field `inertia`",
+            "unknown field `inertias`",
         ),
         (vec![nan_case.clone()], "tp", "finite"),
     ];

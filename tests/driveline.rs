@@ -297,3 +297,187 @@ fn a_network_without_clutches_matches_its_closed_form() {
         assert!((resp.angles[1][0] - 0.3 / k1).abs() < 1e-14);
     }
 }
+
+fn case_dir(name: &str) -> std::path::PathBuf {
+    let d = problems::scratch_dir("driveline", name);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// `sweep` on a driveline case writes the columns of the README in their order, marks the
+/// drifting road-load damper `nan` with its reason in sweep.json, and draws its maps.
+#[test]
+fn a_driveline_sweep_writes_its_columns() {
+    let dir = case_dir("columns");
+    let out = dir.join("out");
+    let o = problems::stickslip()
+        .args([
+            "sweep",
+            "cases/driveline-two-clutch.toml",
+            "--omega",
+            "0.3:0.9:0.05",
+            "--harmonics",
+            "12",
+            "--samples",
+            "256",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let table = stickslip::results::write::Table::read(&out.join("sweep.csv")).unwrap();
+    let mut want: Vec<String> = ["omega", "direction", "converged", "iterations", "residual"]
+        .map(String::from)
+        .to_vec();
+    for c in ["tcc", "hysteresis"] {
+        for q in [
+            "slip_max",
+            "slip_min",
+            "slip_mean",
+            "torque_max",
+            "torque_min",
+            "stick_fraction",
+        ] {
+            want.push(format!("{c}.{q}"));
+        }
+    }
+    for s in ["damper", "shaft", "road"] {
+        for q in [
+            "twist_max",
+            "twist_min",
+            "twist_mean",
+            "twist_rms",
+            "twist_rms_ac",
+        ] {
+            want.push(format!("{s}.{q}"));
+        }
+        for n in 0..=12 {
+            want.push(format!("{s}.twist_amp_{n}"));
+        }
+    }
+    for i in ["engine", "hub", "gearbox", "vehicle"] {
+        want.push(format!("{i}.accel_rms_ac"));
+    }
+    want.extend(["stable".into(), "max_multiplier".into()]);
+    assert_eq!(table.header, want);
+    assert_eq!(table.rows.len(), 13);
+    assert!(table
+        .str_column("converged")
+        .unwrap()
+        .iter()
+        .all(|c| *c == "true"));
+    // The vehicle turns at a mean speed against the road damper: its twist drifts.
+    assert!(table
+        .str_column("road.twist_rms")
+        .unwrap()
+        .iter()
+        .all(|c| *c == "nan"));
+    // The washer sits in parallel with the damper springs: its mean slip is zero exactly
+    // (kinematically), to round-off of the condensation.
+    for m in table.f64_column("hysteresis.slip_mean").unwrap() {
+        assert!(m.abs() < 1e-9, "{m}");
+    }
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
+    assert_eq!(json["system"], "driveline");
+    assert_eq!(json["counts"]["converged"], 13);
+    assert!(json["notes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|n| n.as_str().unwrap().starts_with("road:")));
+    assert!(out.join("slip.png").exists() && out.join("twist_rms.png").exists());
+}
+
+/// A case in engine speed: Ω = (cylinders/2)·rpm·2π/60 and an `rpm` column after `residual`.
+#[test]
+fn an_engine_speed_grid_adds_the_rpm_column() {
+    let dir = case_dir("rpm");
+    let text = std::fs::read_to_string("cases/driveline-paper.toml")
+        .unwrap()
+        .replace(
+            "omega = \"0.12:1.0:0.002\"",
+            "engine_rpm = \"600:900:100\"\ncylinders = 4",
+        );
+    // Dimensionless time: these rpm give Ω = 125.7 to 188.5; the point is the mapping.
+    std::fs::write(dir.join("rpm.toml"), text).unwrap();
+    let out = dir.join("out");
+    let o = problems::stickslip()
+        .arg("sweep")
+        .arg(dir.join("rpm.toml"))
+        .args(["--quiet", "--no-plots", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let table = stickslip::results::write::Table::read(&out.join("sweep.csv")).unwrap();
+    assert_eq!(table.header[5], "rpm");
+    let rpm = table.f64_column("rpm").unwrap();
+    let omega = table.f64_column("omega").unwrap();
+    let mut sorted = rpm.clone();
+    sorted.sort_by(f64::total_cmp);
+    assert_eq!(sorted, vec![600.0, 700.0, 800.0, 900.0]);
+    for (r, w) in rpm.iter().zip(&omega) {
+        assert!(
+            (w - r * 2.0 * std::f64::consts::TAU / 60.0).abs() < 1e-9 * w,
+            "{r} rpm at Ω {w}"
+        );
+    }
+}
+
+/// Bad networks are refused before any work, with exit code 2, naming the element, the key
+/// and the value; no output folder is made.
+#[test]
+fn bad_networks_are_refused_before_any_work() {
+    let dir = case_dir("refused");
+    let base = std::fs::read_to_string("cases/driveline-two-clutch.toml").unwrap();
+    let cases: Vec<(&str, String, &str, &str)> = vec![
+        ("unknown node", base.replace("between = [\"gearbox\", \"vehicle\"]", "between = [\"gearbox\", \"wheel\"]"), "spring.shaft.between", "wheel"),
+        ("self", base.replace("between = [\"gearbox\", \"vehicle\"]", "between = [\"gearbox\", \"gearbox\"]"), "spring.shaft.between", "two different nodes"),
+        ("duplicate", base.replace("name = \"shaft\"", "name = \"damper\""), "spring.damper.name", "used once"),
+        ("inertia with no element", format!("{base}\n[[inertia]]\nname = \"spare\"\ninertia = 1.0\n"), "inertia.spare", "connects"),
+        ("inertia <= 0", base.replace("inertia = 0.6", "inertia = 0.0"), "inertia.hub.inertia", "> 0"),
+        ("stiffness < 0", base.replace("stiffness = 3.0", "stiffness = -3.0"), "spring.shaft.stiffness", ">= 0"),
+        ("damping < 0", base.replace("damping = 0.8", "damping = -0.8"), "spring.road.damping", ">= 0"),
+        ("capacity <= 0", base.replace("capacity = 0.15", "capacity = 0.0"), "clutch.hysteresis.capacity", "> 0"),
+        ("order <= 0", base.replace("order = 2,", "order = 0,"), "torque.engine_torque.orders.order", ">= 1"),
+        ("order > harmonics", base.replace("order = 2,", "order = 30,"), "torque.engine_torque.orders.order", "harmonics = 24"),
+        ("no path to ground", base.replace("stiffness = 0.0\ndamping = 0.8", "stiffness = 0.0\ndamping = 0.8\n").replace("[[spring]]\nname = \"road\"               # road load: a pure damper to ground\nbetween = [\"vehicle\", \"ground\"]\nstiffness = 0.0\ndamping = 0.8\n", ""), "torque.engine_torque.mean", "no path to ground"),
+        ("built-in key", format!("tm = 0.3\n{base}"), "tm", "driveline"),
+    ];
+    for (what, text, field, allowed) in cases {
+        assert_ne!(text, base, "{what}: the edit did not apply");
+        let path = dir.join("case.toml");
+        std::fs::write(&path, &text).unwrap();
+        let out = dir.join("out");
+        let o = problems::stickslip()
+            .arg("sweep")
+            .arg(&path)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{what}: {err}");
+        assert!(err.contains(field), "{what}: no {field} in: {err}");
+        assert!(err.contains(allowed), "{what}: no {allowed} in: {err}");
+        assert!(!out.exists(), "{what}: an output folder was made");
+    }
+    // Elements under a built-in system.
+    std::fs::write(
+        dir.join("case.toml"),
+        base.replace("system = \"driveline\"", "system = \"torsional\""),
+    )
+    .unwrap();
+    let o = problems::stickslip()
+        .arg("sweep")
+        .arg(dir.join("case.toml"))
+        .arg("--out")
+        .arg(dir.join("out"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("system = \"driveline\""));
+}

@@ -41,6 +41,16 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     let problem = args.problem.resolve()?;
     let range = problem.range()?;
     let (continuation, arclength_settings) = args.continuation.resolve()?;
+    if problem.params.system == stickslip::params::System::Driveline
+        && continuation == Continuation::Arclength
+    {
+        return Err(InvalidInput::new(
+            "continuation",
+            "arclength",
+            "grid for a driveline (the pseudo-arclength corrector takes the built-in systems only, for now)",
+        )
+        .into());
+    }
     let segments = args.strategy == super::strategy::StrategyArg::Segments;
     if segments && continuation == Continuation::Arclength {
         return Err(InvalidInput::new(
@@ -108,6 +118,39 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     super::warn_if_fell_back(&solver.info());
     super::strategy::write_report(&outcome, &args.out, args.quiet)?;
     let result = outcome.sweep;
+    if cfg.params.system == stickslip::params::System::Driveline {
+        let outputs = stickslip::results::driveline::DrivelineOutputs::from_grid(
+            &cfg,
+            &result,
+            backend,
+            &provenance,
+            problem.engine.map(|e| e.cylinders),
+            t0.elapsed().as_secs_f64(),
+        );
+        outputs.write(&args.out)?;
+        if !args.no_plots {
+            stickslip::render::driveline::standard_maps(
+                &args.out,
+                &outputs.table,
+                &problem.params,
+            )?;
+        }
+        if !args.quiet {
+            let c = &outputs.report.counts;
+            for note in &outputs.report.notes {
+                eprintln!("sweep: note: {note}");
+            }
+            eprintln!(
+                "sweep: {} points, {} converged, {} failed in {:.3} s -> {}",
+                c.points,
+                c.converged,
+                c.failed,
+                outputs.report.timings.solve_s,
+                args.out.display()
+            );
+        }
+        return Ok(());
+    }
     let outputs = stickslip::results::grid_outputs(
         &cfg,
         &result,

@@ -22,6 +22,7 @@ pub mod colormap;
 pub mod data;
 pub mod den_hartog;
 pub mod displacement_band;
+pub mod driveline;
 pub mod harmonic_map;
 pub mod omega_plot;
 pub mod rms;

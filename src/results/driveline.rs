@@ -377,13 +377,8 @@ impl DrivelineTable {
             .points
             .iter()
             .map(|p| {
-                let period = NetworkPeriod::from_hbm(
-                    net,
-                    params,
-                    p.omega,
-                    settings,
-                    &p.solution.coeffs,
-                );
+                let period =
+                    NetworkPeriod::from_hbm(net, params, p.omega, settings, &p.solution.coeffs);
                 DrivelineRow {
                     omega: p.omega,
                     direction: p.branch.as_str(),
@@ -452,5 +447,144 @@ impl DrivelineTable {
     /// Writes DIR/sweep.csv whole or not at all.
     pub fn write_csv(&self, dir: &Path) -> Result<()> {
         write_atomic(&dir.join("sweep.csv"), self.to_csv().as_bytes())
+    }
+}
+
+/// sweep.json of a driveline.
+#[derive(Debug, Clone, Serialize)]
+pub struct DrivelineReport {
+    /// "stickslip".
+    pub program: &'static str,
+    /// The crate version that wrote the report.
+    pub version: &'static str,
+    /// "driveline".
+    pub system: &'static str,
+    /// The case's title.
+    pub title: Option<String>,
+    /// One line on the network.
+    pub caption: String,
+    /// The case file.
+    pub case: Option<std::path::PathBuf>,
+    /// The network as the case gave it (σ filled in).
+    pub network: crate::params::network::NetworkSpec,
+    /// nh, N, the Newton settings and nf.
+    pub settings: HbmSettings,
+    /// The Ω grid.
+    pub omega: crate::params::OmegaRange,
+    /// The engine's cylinders, where the grid was given in rpm (Ω = (cylinders/2)·rpm·2π/60).
+    pub cylinders: Option<u32>,
+    /// Which branches were swept.
+    pub direction: crate::sweep::Direction,
+    /// The backend that evaluated the residue.
+    pub backend: crate::eval::BackendInfo,
+    /// How each branch started.
+    pub starts: Vec<crate::sweep::StartInfo>,
+    /// Points, converged and failed.
+    pub counts: super::report::Counts,
+    /// Every point where Newton did not converge, with why.
+    pub failed: Vec<super::report::FailedPoint>,
+    /// Where continuation broke off and the point was solved afresh.
+    pub restarts: Vec<super::report::Restart>,
+    /// Why some columns are `nan`, and what is not computed for networks.
+    pub notes: Vec<String>,
+    /// Wall times.
+    pub timings: super::report::Timings,
+    /// The csv columns, in order.
+    pub columns: Vec<String>,
+}
+
+/// What `stickslip sweep` writes for a driveline: the table and sweep.json.
+#[derive(Debug, Clone)]
+pub struct DrivelineOutputs {
+    /// sweep.csv.
+    pub table: DrivelineTable,
+    /// sweep.json.
+    pub report: DrivelineReport,
+}
+
+impl DrivelineOutputs {
+    /// The outputs of a grid sweep of a driveline (any strategy). `cylinders` gives the `rpm`
+    /// column where the case's grid is in engine speed.
+    pub fn from_grid(
+        cfg: &crate::sweep::SweepConfig,
+        result: &SweepResult,
+        backend: crate::eval::BackendInfo,
+        provenance: &super::Provenance,
+        cylinders: Option<u32>,
+        solve_s: f64,
+    ) -> DrivelineOutputs {
+        let t0 = std::time::Instant::now();
+        let per_rpm = cylinders.map(|c| c as f64 / 2.0 * std::f64::consts::TAU / 60.0);
+        let to_rpm = move |w: f64| (w / per_rpm.unwrap_or(1.0) * 1e9).round() / 1e9;
+        let table = DrivelineTable::from_grid(
+            &cfg.params,
+            &cfg.settings,
+            result,
+            per_rpm.is_some().then_some(&to_rpm as &dyn Fn(f64) -> f64),
+        );
+        let net = cfg.params.network.as_ref().expect("a driveline");
+        let mut notes = table.notes.clone();
+        notes.push(
+            "stability (Floquet multipliers) is not computed for networks yet: stable and \
+             max_multiplier are nan"
+                .into(),
+        );
+        let n = result.points.len();
+        let report = DrivelineReport {
+            program: "stickslip",
+            version: env!("CARGO_PKG_VERSION"),
+            system: "driveline",
+            title: provenance.title.clone(),
+            caption: net.describe(),
+            case: provenance.case.clone(),
+            network: net.spec.clone(),
+            settings: cfg.settings,
+            omega: cfg.range,
+            cylinders,
+            direction: cfg.direction,
+            backend,
+            starts: result.starts.clone(),
+            counts: super::report::Counts {
+                points: n,
+                converged: result.converged(),
+                failed: result.failed(),
+                subdivided_steps: result.subdivided,
+                newton_iterations: result.points.iter().map(|x| x.solution.iterations).sum(),
+            },
+            failed: result
+                .points
+                .iter()
+                .filter(|x| !x.solution.converged())
+                .map(|x| super::report::FailedPoint {
+                    omega: x.omega,
+                    direction: x.branch.as_str().into(),
+                    reason: x.solution.reason.as_str().into(),
+                    iterations: x.solution.iterations,
+                    residual: x.solution.residual,
+                })
+                .collect(),
+            restarts: result
+                .restarts()
+                .into_iter()
+                .map(|(b, w)| super::report::Restart {
+                    omega: w,
+                    direction: b.as_str().into(),
+                })
+                .collect(),
+            notes,
+            timings: super::report::Timings {
+                solve_s,
+                output_s: t0.elapsed().as_secs_f64(),
+                us_per_point: solve_s * 1e6 / n.max(1) as f64,
+            },
+            columns: table.header.clone(),
+        };
+        DrivelineOutputs { table, report }
+    }
+
+    /// Writes DIR/sweep.csv and DIR/sweep.json (each whole or not at all).
+    pub fn write(&self, dir: &Path) -> Result<()> {
+        self.table.write_csv(dir)?;
+        super::write::write_json(&dir.join("sweep.json"), &self.report)
     }
 }
