@@ -481,3 +481,126 @@ fn bad_networks_are_refused_before_any_work() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("system = \"driveline\""));
 }
+
+/// `atlas --vary NAME.KEY` varies any scalar key of any element; a path that does not exist
+/// or a key that is not the element's is refused before any work (exit 2, named).
+#[test]
+fn the_atlas_varies_any_element_key() {
+    let dir = case_dir("atlas");
+    let out = dir.join("out");
+    let o = problems::stickslip()
+        .args([
+            "atlas",
+            "cases/driveline-two-clutch.toml",
+            "--omega",
+            "0.3:0.9:0.1",
+            "--vary",
+            "engine_torque.amplitude.2=0:0.4:0.2",
+            "--harmonics",
+            "8",
+            "--samples",
+            "64",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let table = stickslip::results::write::Table::read(&out.join("atlas.csv")).unwrap();
+    assert_eq!(
+        &table.header[..4],
+        [
+            "omega",
+            "engine_torque.amplitude.2",
+            "converged",
+            "iterations"
+        ]
+    );
+    assert_eq!(table.rows.len(), 7 * 3);
+    assert!(out.join("shaft.twist_rms.npy").exists());
+    // The lane with amplitude.2 = 0 is the network with its second order switched off: it
+    // equals an independent sweep of a case file written that way.
+    let zero: Vec<f64> = table
+        .rows
+        .iter()
+        .filter(|r| r[1] == "0.0")
+        .map(|r| {
+            r[table.column("damper.twist_rms").unwrap()]
+                .parse()
+                .unwrap()
+        })
+        .collect();
+    let base = std::fs::read_to_string("cases/driveline-two-clutch.toml").unwrap();
+    std::fs::write(
+        dir.join("zero.toml"),
+        base.replace(
+            "amplitude = 0.3, phase = 0.7",
+            "amplitude = 0.0, phase = 0.7",
+        ),
+    )
+    .unwrap();
+    let sweep_out = dir.join("sweep");
+    let o = problems::stickslip()
+        .arg("sweep")
+        .arg(dir.join("zero.toml"))
+        .args([
+            "--omega",
+            "0.3:0.9:0.1",
+            "--direction",
+            "up",
+            "--harmonics",
+            "8",
+            "--samples",
+            "64",
+            "--quiet",
+            "--no-plots",
+            "--out",
+        ])
+        .arg(&sweep_out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let sweep = stickslip::results::write::Table::read(&sweep_out.join("sweep.csv")).unwrap();
+    let want = sweep.f64_column("damper.twist_rms").unwrap();
+    assert_eq!(zero.len(), want.len());
+    for (a, b) in zero.iter().zip(&want) {
+        // Both are converged solutions of one problem from the same kind of continuation:
+        // they agree to the Newton tolerance.
+        assert!((a - b).abs() < 1e-8 * (1.0 + b.abs()), "{a} vs {b}");
+    }
+    for (path, allowed) in [
+        (
+            "gearbox.stiffness=1:2:0.5",
+            "a key of inertia \"gearbox\": inertia",
+        ),
+        (
+            "clutch9.capacity=1:2:0.5",
+            "NAME.KEY with NAME one of the elements",
+        ),
+        (
+            "engine_torque.amplitude.3=0:1:0.5",
+            "an order N it has (1, 2)",
+        ),
+        ("tcc.capacity=0:1:0.5", "> 0"),
+        ("tm=0:1:0.5", "NAME.KEY"),
+    ] {
+        let o = problems::stickslip()
+            .args([
+                "atlas",
+                "cases/driveline-two-clutch.toml",
+                "--omega",
+                "0.3:0.9:0.1",
+                "--vary",
+                path,
+                "--out",
+            ])
+            .arg(dir.join("refused"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{path}: {err}");
+        assert!(err.contains(allowed), "{path}: no {allowed:?} in {err}");
+        assert!(!dir.join("refused").exists());
+    }
+}

@@ -258,6 +258,11 @@ impl Params {
     /// Sets a parameter by its flag name (`tm`, `tp`, `i1`, `zeta`, `zeta1`, `mu-k`, `alpha`,
     /// `sigma`, `gamma`, `force`): the atlas varies one of them.
     pub fn set_by_name(&mut self, name: &str, v: f64) -> Result<&mut Self, InvalidInput> {
+        if let Some(net) = self.network.as_ref().filter(|_| name.contains('.')) {
+            let changed = net.with_value(name, v)?;
+            self.network = Some(NetworkRef(std::sync::Arc::new(changed)));
+            return Ok(self);
+        }
         match name {
             "tm" => self.set_tm(v),
             "tp" => self.set_tp(v),
@@ -285,6 +290,9 @@ impl Params {
 
     /// Reads a parameter by its flag name (see [`Params::set_by_name`]).
     pub fn get_by_name(&self, name: &str) -> Option<f64> {
+        if let Some(net) = self.network.as_ref().filter(|_| name.contains('.')) {
+            return net.value(name).ok();
+        }
         Some(match name {
             "tm" => self.tm,
             "tp" => self.tp,

@@ -613,6 +613,108 @@ impl Network {
         )
     }
 
+    /// The value at a `--vary` path `NAME.KEY` (see [`Network::with_value`]); errs naming the
+    /// path and what it may be.
+    pub fn value(&self, path: &str) -> Result<f64, InvalidInput> {
+        let mut spec = self.spec.clone();
+        Ok(*Self::slot(&mut spec, path)?)
+    }
+
+    /// The network with the scalar at `path` set to `v`, validated as a new network: `NAME.KEY`
+    /// with NAME an element and KEY one of its keys (`inertia`; `stiffness`, `damping`;
+    /// `capacity`, `sigma`, `mu_k`, `alpha`; `mean`, `amplitude.N`, `phase.N` for engine
+    /// order N of a torque). Errs (field `vary`) for a path that does not exist or a key that
+    /// does not belong to the element, and as [`Network::new`] for a value it refuses.
+    pub fn with_value(&self, path: &str, v: f64) -> Result<Network, InvalidInput> {
+        let mut spec = self.spec.clone();
+        *Self::slot(&mut spec, path)? = v;
+        Network::new(spec)
+    }
+
+    fn slot<'a>(spec: &'a mut NetworkSpec, path: &str) -> Result<&'a mut f64, InvalidInput> {
+        let (name, key) = path.split_once('.').ok_or_else(|| {
+            bad(
+                "vary".into(),
+                path,
+                "NAME.KEY with NAME an element of the network",
+            )
+        })?;
+        let names: Vec<String> = spec
+            .inertia
+            .iter()
+            .map(|e| e.name.clone())
+            .chain(spec.spring.iter().map(|e| e.name.clone()))
+            .chain(spec.clutch.iter().map(|e| e.name.clone()))
+            .chain(spec.torque.iter().map(|e| e.name.clone()))
+            .collect();
+        let wrong_key = |kind: &str, keys: &str| {
+            bad(
+                "vary".into(),
+                path,
+                &format!("a key of {kind} {name:?}: {keys}"),
+            )
+        };
+        if let Some(e) = spec.inertia.iter_mut().find(|e| e.name == name) {
+            return match key {
+                "inertia" => Ok(&mut e.inertia),
+                _ => Err(wrong_key("inertia", "inertia")),
+            };
+        }
+        if let Some(e) = spec.spring.iter_mut().find(|e| e.name == name) {
+            return match key {
+                "stiffness" => Ok(&mut e.stiffness),
+                "damping" => Ok(&mut e.damping),
+                _ => Err(wrong_key("spring", "stiffness, damping")),
+            };
+        }
+        if let Some(e) = spec.clutch.iter_mut().find(|e| e.name == name) {
+            let decaying = e.friction.as_deref() == Some("decaying");
+            return match key {
+                "capacity" => Ok(&mut e.capacity),
+                "sigma" => Ok(e.sigma.get_or_insert(DEFAULT_SIGMA)),
+                "mu_k" | "mu-k" if decaying => Ok(e.mu_k.get_or_insert(1.0)),
+                "alpha" if decaying => Ok(e.alpha.get_or_insert(0.0)),
+                _ if decaying => Err(wrong_key("clutch", "capacity, sigma, mu_k, alpha")),
+                _ => Err(wrong_key(
+                    "clutch",
+                    "capacity, sigma (mu_k and alpha with friction = \"decaying\")",
+                )),
+            };
+        }
+        if let Some(e) = spec.torque.iter_mut().find(|e| e.name == name) {
+            let orders: Vec<String> = e.orders.iter().map(|o| o.order.to_string()).collect();
+            let keys = format!(
+                "mean, amplitude.N, phase.N for an order N it has ({})",
+                orders.join(", ")
+            );
+            if key == "mean" {
+                return Ok(&mut e.mean);
+            }
+            let (what, order) = key
+                .split_once('.')
+                .ok_or_else(|| wrong_key("torque", &keys))?;
+            let order: i64 = order.parse().map_err(|_| wrong_key("torque", &keys))?;
+            let o = e
+                .orders
+                .iter_mut()
+                .find(|o| o.order == order)
+                .ok_or_else(|| wrong_key("torque", &keys))?;
+            return match what {
+                "amplitude" => Ok(&mut o.amplitude),
+                "phase" => Ok(&mut o.phase),
+                _ => Err(wrong_key("torque", &keys)),
+            };
+        }
+        Err(bad(
+            "vary".into(),
+            path,
+            &format!(
+                "NAME.KEY with NAME one of the elements: {}",
+                names.join(", ")
+            ),
+        ))
+    }
+
     /// N, the number of inertias.
     pub fn n_inertias(&self) -> usize {
         self.inertias.len()

@@ -11,10 +11,10 @@
 use crate::error::{Error, Result};
 use crate::eval::BackendInfo;
 use crate::params::{HbmSettings, Params};
+use crate::results::driveline::{ElementSummary, NetworkPeriod};
 use crate::results::npy::{self, Dtype};
 use crate::results::summary::SummaryWorkspace;
 use crate::results::write::{num, result_columns, result_numbers, temp_path, write_json};
-use crate::results::Summary;
 use crate::solver::Solver;
 use crate::sweep::atlas::{
     run_atlas, AtlasConfig, AtlasCounts, AtlasOutcome, AtlasProgress, AtlasSink, AtlasTally,
@@ -143,12 +143,16 @@ fn npy_fields(cfg: &AtlasConfig) -> Vec<(String, Dtype)> {
         ("converged".to_string(), Dtype::Bool),
         ("iterations".to_string(), Dtype::U32),
     ];
-    f.extend(
-        result_columns(cfg.settings.harmonics, cfg.magnification())
-            .into_iter()
-            .map(|c| (c, Dtype::F64)),
-    );
+    f.extend(cell_columns(cfg).into_iter().map(|c| (c, Dtype::F64)));
     f
+}
+
+/// The result columns of a cell: sweep.csv's (per element for a driveline).
+fn cell_columns(cfg: &AtlasConfig) -> Vec<String> {
+    match &cfg.params.network {
+        Some(net) => ElementSummary::columns(net, cfg.settings.harmonics),
+        None => result_columns(cfg.settings.harmonics, cfg.magnification()),
+    }
 }
 
 /// The atlas.csv header: Ω, the varied parameter, converged, iterations, then the sweep.csv
@@ -160,7 +164,7 @@ pub fn csv_header(cfg: &AtlasConfig) -> Vec<String> {
         "converged".into(),
         "iterations".into(),
     ];
-    h.extend(result_columns(cfg.settings.harmonics, cfg.magnification()));
+    h.extend(cell_columns(cfg));
     h
 }
 
@@ -274,7 +278,8 @@ impl AtlasSink for AtlasFiles {
         let settings = self.cfg.settings;
         // The result columns of every cell, in parallel (None where not converged).
         let t = std::time::Instant::now();
-        let summaries: Vec<Option<Summary>> = group
+        let magnification = self.cfg.magnification();
+        let summaries: Vec<Option<Vec<f64>>> = group
             .solutions
             .par_iter()
             .zip(&group.params)
@@ -288,7 +293,23 @@ impl AtlasSink for AtlasFiles {
                         .map(|(&w, c)| {
                             c.as_ref()
                                 .filter(|s| s.converged())
-                                .map(|s| ws.summary(params, w, &s.coeffs))
+                                .map(|s| match &params.network {
+                                    Some(net) => {
+                                        let period = NetworkPeriod::from_hbm(
+                                            net, params, w, &settings, &s.coeffs,
+                                        );
+                                        ElementSummary::from_period(
+                                            net,
+                                            &period,
+                                            settings.harmonics,
+                                        )
+                                        .values()
+                                    }
+                                    None => result_numbers(
+                                        &ws.summary(params, w, &s.coeffs),
+                                        magnification,
+                                    ),
+                                })
                         })
                         .collect::<Vec<_>>()
                 },
@@ -297,7 +318,6 @@ impl AtlasSink for AtlasFiles {
             .collect();
         let columns_s = t.elapsed().as_secs_f64();
         let t = std::time::Instant::now();
-        let magnification = self.cfg.magnification();
         let fields = &self.fields;
         // Rows lane by lane, Ω ascending; the same order in every file. Each lane's text and
         // bytes are formatted in parallel, then written in order.
@@ -317,7 +337,7 @@ impl AtlasSink for AtlasFiles {
                     let summary = &summaries[lane_no * n_omega + i];
                     let conv = summary.is_some();
                     let numbers = match summary {
-                        Some(s) => result_numbers(s, magnification),
+                        Some(s) => s.clone(),
                         None => vec![f64::NAN; fields.len() - 2],
                     };
                     push_num(&mut csv, w);

@@ -56,7 +56,10 @@ impl Vary {
             .split_once('=')
             .ok_or_else(|| InvalidInput::new("vary", spec, allowed_names.clone()))?;
         let name = name.trim();
-        if !VARY_NAMES.contains(&name) {
+        if base.system == System::Driveline {
+            // Every scalar key of every element: NAME.KEY, checked by the network itself.
+            base.network.as_ref().map(|n| n.value(name)).transpose()?;
+        } else if !VARY_NAMES.contains(&name) {
             return Err(InvalidInput::new("vary", name, allowed_names));
         }
         let bad = || {
@@ -87,7 +90,11 @@ impl Vary {
     /// Checks the range, the name's relevance to `base` and every value.
     pub fn validate(&self, base: &Params) -> Result<(), InvalidInput> {
         let text = format!("{}={}:{}:{}", self.name, self.start, self.stop, self.step);
-        if !VARY_NAMES.contains(&self.name.as_str()) {
+        if base.system == System::Driveline {
+            if let Some(net) = &base.network {
+                net.value(&self.name)?;
+            }
+        } else if !VARY_NAMES.contains(&self.name.as_str()) {
             return Err(InvalidInput::new(
                 "vary",
                 &self.name,
@@ -141,6 +148,9 @@ impl Vary {
 fn irrelevant(name: &str, base: &Params) -> Option<String> {
     let sys = base.system;
     let need = |ok: bool, what: &str| (!ok).then(|| what.to_string());
+    if sys == System::Driveline {
+        return None;
+    }
     match name {
         "tm" | "tp" => need(
             sys != System::Duffing,
