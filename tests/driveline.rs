@@ -388,7 +388,30 @@ fn a_driveline_sweep_writes_its_columns() {
         .unwrap()
         .iter()
         .any(|n| n.as_str().unwrap().starts_with("road:")));
-    assert!(out.join("slip.png").exists() && out.join("twist_rms.png").exists());
+    // The maps decode, one slip panel per clutch; `plot` redraws them from the csv alone and
+    // refuses a kind that has no driveline form.
+    for (name, kind, height) in [("slip.png", "1", 1250), ("twist_rms.png", "3", 1125)] {
+        let drawn = image::open(out.join(name)).unwrap();
+        assert_eq!((drawn.width(), drawn.height()), (1200, height), "{name}");
+        let again = out.join(format!("again_{name}"));
+        let o = problems::stickslip()
+            .args(["plot", "--kind", kind, "--out"])
+            .arg(&again)
+            .arg(out.join("sweep.csv"))
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let redrawn = image::open(&again).unwrap();
+        assert_eq!((redrawn.width(), redrawn.height()), (1200, height));
+    }
+    let o = problems::stickslip()
+        .args(["plot", "--kind", "6", "--out"])
+        .arg(out.join("map.png"))
+        .arg(out.join("sweep.csv"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("for a driveline sweep.csv"));
 }
 
 /// A case in engine speed: Ω = (cylinders/2)·rpm·2π/60 and an `rpm` column after `residual`.

@@ -33,6 +33,10 @@ pub struct HarmonicsArgs {
     /// No progress output
     #[arg(long)]
     pub quiet: bool,
+    /// For a driveline: the spring whose twist the map shows (its engine-order map; the first
+    /// spring when not given)
+    #[arg(long)]
+    pub element: Option<String>,
 }
 
 /// Runs the harmonics command.
@@ -50,6 +54,8 @@ pub fn run(args: &HarmonicsArgs) -> Result<()> {
     if args.coarse_factor == 0 {
         return Err(InvalidInput::new("coarse-factor", 0, "an integer >= 1").into());
     }
+    let signal =
+        stickslip::results::harmonic_map::MapSignal::of(&problem.params, args.element.as_deref())?;
     let evaluator = super::make_evaluator(problem.backend, &problem.settings)?;
     let backend = evaluator.info();
     std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
@@ -89,6 +95,7 @@ pub fn run(args: &HarmonicsArgs) -> Result<()> {
         args.coarse_factor,
         problem.title.clone(),
         backend,
+        signal,
     );
     map.write(&args.out)?;
     let converged = map.report.converged;

@@ -131,8 +131,9 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         if !args.no_plots {
             stickslip::render::driveline::standard_maps(
                 &args.out,
+                "",
                 &outputs.table,
-                &problem.params,
+                &outputs.report.caption,
             )?;
         }
         if !args.quiet {

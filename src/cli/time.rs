@@ -95,6 +95,14 @@ fn single_omega(problem: &ProblemArgs) -> Result<(f64, Problem)> {
     let mut p = problem.clone();
     let flag = p.omega.take();
     let resolved = p.resolve()?;
+    if resolved.params.system == stickslip::params::System::Driveline {
+        return Err(InvalidInput::new(
+            "system",
+            "driveline",
+            "a built-in system for `time`: the time integration of networks is not wired to this command yet (sweep, atlas, harmonics, boundary and plot take a driveline)",
+        )
+        .into());
+    }
     let omega = match flag {
         Some(s) => s.trim().parse::<f64>().map_err(|_| {
             InvalidInput::new(

@@ -73,6 +73,14 @@ pub fn run(args: &ValidateArgs) -> Result<()> {
     let mut pa = args.problem.clone();
     let flag = pa.omega.take();
     let problem = pa.resolve()?;
+    if problem.params.system == stickslip::params::System::Driveline {
+        return Err(InvalidInput::new(
+            "system",
+            "driveline",
+            "a built-in system for `validate`: the time integration of networks is not wired to this command yet (sweep, atlas, harmonics, boundary and plot take a driveline)",
+        )
+        .into());
+    }
     let list = omegas(flag.as_deref(), &problem.omega_list, problem.range)?;
     if list.len() > 1000 {
         return Err(

@@ -7,7 +7,6 @@
 use super::omega_plot::{self, Band, Curve, CurveStyle, OmegaPlot};
 use super::{render_png, style, RenderInfo};
 use crate::error::Result;
-use crate::params::Params;
 use crate::results::driveline::DrivelineTable;
 use crate::results::Annotations;
 use std::path::Path;
@@ -65,9 +64,8 @@ fn stick_intervals(x: &[f64], stuck: &[bool]) -> Vec<[f64; 2]> {
 }
 
 /// The slip panel of clutch `j`.
-pub fn slip_plot(table: &DrivelineTable, params: &Params, j: usize) -> OmegaPlot {
-    let net = params.network.as_ref().expect("a driveline");
-    let name = &net.clutches[j].name;
+pub fn slip_plot(table: &DrivelineTable, j: usize) -> OmegaPlot {
+    let name = &table.clutches[j];
     let (x, x_label) = x_axis(table);
     let c = |f: &dyn Fn(usize) -> f64, rows: &[usize]| rows.iter().map(|&i| f(i)).collect();
     let mut bands = Vec::new();
@@ -121,12 +119,11 @@ pub fn slip_plot(table: &DrivelineTable, params: &Params, j: usize) -> OmegaPlot
 }
 
 /// The twist-rms panel: every spring's twist rms (its oscillation where the mean twist is not
-/// determined).
-pub fn twist_plot(table: &DrivelineTable, params: &Params, title: &str) -> OmegaPlot {
-    let net = params.network.as_ref().expect("a driveline");
+/// determined), or with `ac` the rms of the twist without its mean.
+pub fn twist_plot(table: &DrivelineTable, title: &str, ac_only: bool) -> OmegaPlot {
     let (x, x_label) = x_axis(table);
     let mut curves = Vec::new();
-    for (s, spring) in net.springs.iter().enumerate() {
+    for (s, spring) in table.springs.iter().enumerate() {
         // A drifting element (its ends turn apart) has no twist to draw.
         if table
             .rows
@@ -135,10 +132,11 @@ pub fn twist_plot(table: &DrivelineTable, params: &Params, title: &str) -> Omega
         {
             continue;
         }
-        let ac = table
-            .rows
-            .iter()
-            .all(|r| !r.elements.springs[s].twist_rms.is_finite());
+        let ac = ac_only
+            || table
+                .rows
+                .iter()
+                .all(|r| !r.elements.springs[s].twist_rms.is_finite());
         for (b, rows) in branches(table).iter().enumerate() {
             let ok: Vec<bool> = rows.iter().map(|&i| table.rows[i].converged).collect();
             let y = rows
@@ -153,8 +151,8 @@ pub fn twist_plot(table: &DrivelineTable, params: &Params, title: &str) -> Omega
                 })
                 .collect();
             let label = match (b, ac) {
-                (0, false) => format!("{}: twist rms", spring.name),
-                (0, true) => format!("{}: twist rms (ac)", spring.name),
+                (0, false) => format!("{spring}: twist_rms"),
+                (0, true) => format!("{spring}: twist_rms_ac"),
                 _ => String::new(),
             };
             curves.push(Curve::new(
@@ -169,41 +167,69 @@ pub fn twist_plot(table: &DrivelineTable, params: &Params, title: &str) -> Omega
     OmegaPlot {
         title: title.to_string(),
         x_label,
-        y_label: "twist rms (θa − θb)".into(),
+        y_label: if ac_only {
+            "twist rms without the mean (θa − θb)".into()
+        } else {
+            "twist rms (θa − θb)".into()
+        },
         curves,
         log_y: true,
         ..Default::default()
     }
 }
 
-/// Writes DIR/slip.png and DIR/twist_rms.png for a driveline sweep.
+/// Writes DIR/{prefix}slip.png and DIR/{prefix}twist_rms.png for a driveline sweep (the twist
+/// with its mean above, without it below: the mean twist under the mean torque dwarfs the
+/// vibration of a loaded driveline).
 pub fn standard_maps(
     dir: &Path,
+    prefix: &str,
     table: &DrivelineTable,
-    params: &Params,
+    title: &str,
 ) -> Result<Vec<RenderInfo>> {
-    let net = params.network.as_ref().expect("a driveline");
     let mut out = Vec::new();
-    let nf = net.n_interfaces();
-    if nf > 0 {
-        let plots: Vec<OmegaPlot> = (0..nf).map(|j| slip_plot(table, params, j)).collect();
+    if !table.clutches.is_empty() {
+        out.push(render_slip(&dir.join(format!("{prefix}slip.png")), table)?);
+    }
+    if !table.springs.is_empty() {
+        out.push(render_twist(
+            &dir.join(format!("{prefix}twist_rms.png")),
+            table,
+            title,
+        )?);
+    }
+    Ok(out)
+}
+
+/// Every clutch's slip panel, one above the other, to a PNG at `path`.
+pub fn render_slip(path: &Path, table: &DrivelineTable) -> Result<RenderInfo> {
+    let nf = table.clutches.len();
+    {
+        let plots: Vec<OmegaPlot> = (0..nf).map(|j| slip_plot(table, j)).collect();
         let size = (
             style::PANEL.0,
             style::PANEL.1 * 2 / 3 * nf as u32 + style::PANEL.1 / 3,
         );
-        out.push(render_png(&dir.join("slip.png"), size, |a| {
+        render_png(path, size, |a| {
             a.split_evenly((nf, 1))
                 .iter()
                 .zip(&plots)
                 .map(|(area, p)| omega_plot::draw(area, p))
                 .collect()
-        })?);
+        })
     }
-    if !net.springs.is_empty() {
-        let p = twist_plot(table, params, &net.describe());
-        out.push(render_png(&dir.join("twist_rms.png"), style::PANEL, |a| {
-            Ok(vec![omega_plot::draw(a, &p)?])
-        })?);
-    }
-    Ok(out)
+}
+
+/// Every spring's twist rms, with its mean (a) and without it (b), to a PNG at `path`.
+pub fn render_twist(path: &Path, table: &DrivelineTable, title: &str) -> Result<RenderInfo> {
+    let with_mean = twist_plot(table, &format!("(a) {title}"), false);
+    let ac = twist_plot(table, "(b) the vibration: twist rms without its mean", true);
+    let size = (style::PANEL.0, style::PANEL.1 * 3 / 2);
+    render_png(path, size, |a| {
+        let parts = a.split_evenly((2, 1));
+        Ok(vec![
+            omega_plot::draw(&parts[0], &with_mean)?,
+            omega_plot::draw(&parts[1], &ac)?,
+        ])
+    })
 }

@@ -18,6 +18,10 @@ pub struct HarmonicMap {
     pub converged: Vec<bool>,
     /// `amplitudes[i][n]` = |b_n| at `omega[i]`.
     pub amplitudes: Vec<Vec<f64>>,
+    /// The x axis's label; empty: Ω (the x values may be engine speed instead).
+    pub x_label: String,
+    /// The y axis's label; empty: the harmonic order of δ2.
+    pub y_label: String,
 }
 
 impl HarmonicMap {
@@ -45,6 +49,8 @@ impl HarmonicMap {
                 .iter()
                 .map(|&i| cols.iter().map(|c| c[i]).collect())
                 .collect(),
+            x_label: String::new(),
+            y_label: String::new(),
         })
     }
 
@@ -125,8 +131,16 @@ pub fn draw_heat(area: &Area, m: &HarmonicMap, title: &str, log: bool) -> Result
     chart
         .configure_mesh()
         .disable_mesh()
-        .x_desc(style::OMEGA_LABEL)
-        .y_desc("n (harmonic order of δ₂)")
+        .x_desc(if m.x_label.is_empty() {
+            style::OMEGA_LABEL
+        } else {
+            m.x_label.as_str()
+        })
+        .y_desc(if m.y_label.is_empty() {
+            "n (harmonic order of δ₂)"
+        } else {
+            m.y_label.as_str()
+        })
         .axis_desc_style((style::FONT, style::LABEL_SIZE))
         .label_style((style::FONT, style::TICK_SIZE))
         .x_labels(10)

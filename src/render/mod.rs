@@ -274,6 +274,19 @@ pub struct PlotOptions {
 pub fn plot_file(input: &Path, kind: Kind, out: &Path, opts: &PlotOptions) -> Result<RenderInfo> {
     let table = crate::results::write::Table::read(input)?;
     let title = opts.title.clone().unwrap_or_else(|| data::title_for(input));
+    if crate::results::driveline::DrivelineTable::is_driveline_header(&table.header) {
+        let d = crate::results::driveline::DrivelineTable::from_table(&table)?;
+        return match kind {
+            Kind::VelocityBand => driveline::render_slip(out, &d),
+            Kind::Rms => driveline::render_twist(out, &d, &title),
+            _ => Err(crate::error::InvalidInput::new(
+                "kind",
+                kind.as_str(),
+                "velocity-band (every clutch's slip) or rms (every spring's twist) for a driveline sweep.csv",
+            )
+            .into()),
+        };
+    }
     match kind {
         Kind::VelocityBand | Kind::DisplacementBand | Kind::Rms | Kind::DenHartog => {
             let d = SweepTable::from_table(&table, input)?;

@@ -13,6 +13,7 @@
 mod driveline;
 mod linear;
 mod maps;
+mod network;
 mod simplified;
 
 use driveline::{fig11, fig12, fig13, fig14, fig17};
@@ -481,7 +482,7 @@ fn rel_diff(a: &[f64], b: &[f64], ok: &[bool]) -> f64 {
 type Figures = fn(&Gallery) -> Result<Vec<FigureEntry>>;
 
 /// The figure groups in the order they are solved, each with its name for progress.
-const FIGURES: [(&str, Figures); 15] = [
+const FIGURES: [(&str, Figures); 16] = [
     ("fig03", |c| Ok(vec![fig03(c)?])),
     ("fig06", |c| {
         Ok(vec![fig_simplified_time(
@@ -536,6 +537,7 @@ const FIGURES: [(&str, Figures); 15] = [
         )?])
     }),
     ("atlas", |c| Ok(vec![atlas_tm(c)?])),
+    ("driveline", network::real_driveline),
 ];
 
 /// Runs every figure; returns the index entries.

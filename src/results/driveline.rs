@@ -344,6 +344,10 @@ pub struct DrivelineRow {
 pub struct DrivelineTable {
     /// The header, in order.
     pub header: Vec<String>,
+    /// The clutches' names, in file order.
+    pub clutches: Vec<String>,
+    /// The springs' names.
+    pub springs: Vec<String>,
     /// One row per (branch, Ω).
     pub rows: Vec<DrivelineRow>,
     /// Why some twist columns are `nan` (drifting or undetermined mean twists), for sweep.json.
@@ -414,9 +418,104 @@ impl DrivelineTable {
         }
         DrivelineTable {
             header,
+            clutches: net.clutches.iter().map(|c| c.name.clone()).collect(),
+            springs: net.springs.iter().map(|s| s.name.clone()).collect(),
             rows,
             notes,
         }
+    }
+
+    /// Whether a csv header is a driveline's (its per-element columns `NAME.slip_max` or
+    /// `NAME.twist_rms`).
+    pub fn is_driveline_header(header: &[String]) -> bool {
+        header
+            .iter()
+            .any(|h| h.ends_with(".slip_max") || h.ends_with(".twist_rms"))
+    }
+
+    /// Reads a driveline sweep.csv back (for `plot`); errs naming a missing column.
+    pub fn from_table(t: &super::write::Table) -> Result<DrivelineTable> {
+        let names = |suffix: &str| -> Vec<String> {
+            t.header
+                .iter()
+                .filter_map(|h| h.strip_suffix(suffix).map(str::to_string))
+                .collect()
+        };
+        let clutches = names(".slip_max");
+        let springs = names(".twist_rms");
+        let inertias = names(".accel_rms_ac");
+        let harmonics = springs.first().map_or(0, |s| {
+            (0..)
+                .take_while(|n| t.column(&format!("{s}.twist_amp_{n}")).is_some())
+                .count()
+                .saturating_sub(1)
+        });
+        let col = |name: &str| -> Result<usize> {
+            t.column(name).ok_or_else(|| {
+                crate::error::InvalidInput::new(
+                    "columns",
+                    format!("no {name}"),
+                    "a driveline sweep.csv as `sweep` writes it",
+                )
+                .into()
+            })
+        };
+        let f = |row: &[String], i: usize| row[i].parse::<f64>().unwrap_or(f64::NAN);
+        let (omega, direction, converged) = (col("omega")?, col("direction")?, col("converged")?);
+        let (iterations, residual) = (col("iterations")?, col("residual")?);
+        let rpm = t.column("rpm");
+        let mut rows = Vec::with_capacity(t.rows.len());
+        for r in &t.rows {
+            let mut e = ElementSummary {
+                clutches: Vec::new(),
+                springs: Vec::new(),
+                accel_rms_ac: Vec::new(),
+            };
+            for c in &clutches {
+                let g = |q: &str| -> Result<f64> { Ok(f(r, col(&format!("{c}.{q}"))?)) };
+                e.clutches.push(ClutchSummary {
+                    slip_max: g("slip_max")?,
+                    slip_min: g("slip_min")?,
+                    slip_mean: g("slip_mean")?,
+                    torque_max: g("torque_max")?,
+                    torque_min: g("torque_min")?,
+                    stick_fraction: g("stick_fraction")?,
+                });
+            }
+            for s in &springs {
+                let g = |q: &str| -> Result<f64> { Ok(f(r, col(&format!("{s}.{q}"))?)) };
+                e.springs.push(SpringSummary {
+                    twist_max: g("twist_max")?,
+                    twist_min: g("twist_min")?,
+                    twist_mean: g("twist_mean")?,
+                    twist_rms: g("twist_rms")?,
+                    twist_rms_ac: g("twist_rms_ac")?,
+                    twist_amp: (0..=harmonics)
+                        .map(|n| g(&format!("twist_amp_{n}")))
+                        .collect::<Result<_>>()?,
+                });
+            }
+            for i in &inertias {
+                e.accel_rms_ac
+                    .push(f(r, col(&format!("{i}.accel_rms_ac"))?));
+            }
+            rows.push(DrivelineRow {
+                omega: f(r, omega),
+                direction: if r[direction] == "down" { "down" } else { "up" },
+                converged: r[converged] == "true",
+                iterations: r[iterations].parse().unwrap_or(0),
+                residual: f(r, residual),
+                rpm: rpm.map(|i| f(r, i)),
+                elements: e,
+            });
+        }
+        Ok(DrivelineTable {
+            header: t.header.clone(),
+            clutches,
+            springs,
+            rows,
+            notes: Vec::new(),
+        })
     }
 
     /// The csv text.

@@ -66,6 +66,8 @@ pub struct HarmonicsReport {
     pub multiplicities: Vec<Multiplicity>,
     /// The other solutions found.
     pub alternates: Vec<Alternate>,
+    /// What the map is of: δ2, or a driveline spring's twist.
+    pub signal: MapSignal,
 }
 
 /// A harmonic map: the csv text, the grid for the .npy file and the report.
@@ -80,8 +82,90 @@ pub struct HarmonicMap {
     started: Instant,
 }
 
-fn amplitudes(params: &Params, omega: f64, settings: &HbmSettings, coeffs: &[f64]) -> Vec<f64> {
-    Summary::from_coeffs(params, omega, settings, coeffs).d2_amp
+/// What a harmonic map shows: δ2 of the built-in systems, or the twist of one spring of a
+/// driveline (its engine-order map).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub enum MapSignal {
+    /// δ2 (δ, x for the one-mass systems): columns `d2_amp_n`.
+    D2,
+    /// The twist of spring `index` of the network, named `name`: columns `NAME.twist_amp_n`.
+    Twist {
+        /// The spring's index in file order.
+        index: usize,
+        /// Its name.
+        name: String,
+    },
+}
+
+impl MapSignal {
+    /// The signal of `params`: δ2, or for a driveline the spring called `element` (the first
+    /// spring when `None`); errs naming the allowed springs.
+    pub fn of(
+        params: &Params,
+        element: Option<&str>,
+    ) -> std::result::Result<MapSignal, crate::error::InvalidInput> {
+        let Some(net) = &params.network else {
+            if let Some(e) = element {
+                return Err(crate::error::InvalidInput::new(
+                    "element",
+                    e,
+                    "no value for a built-in system (its map is of δ2)",
+                ));
+            }
+            return Ok(MapSignal::D2);
+        };
+        let names: Vec<&str> = net.springs.iter().map(|s| s.name.as_str()).collect();
+        let index = match element {
+            None if !names.is_empty() => 0,
+            None => {
+                return Err(crate::error::InvalidInput::new(
+                    "element",
+                    "none",
+                    "a network with a [[spring]] (the map is of a spring's twist)",
+                ))
+            }
+            Some(e) => names.iter().position(|n| *n == e).ok_or_else(|| {
+                crate::error::InvalidInput::new(
+                    "element",
+                    e,
+                    format!("the name of a [[spring]]: {}", names.join(", ")),
+                )
+            })?,
+        };
+        Ok(MapSignal::Twist {
+            index,
+            name: names[index].to_string(),
+        })
+    }
+
+    /// The csv column of harmonic n.
+    pub fn column(&self, n: usize) -> String {
+        match self {
+            MapSignal::D2 => format!("d2_amp_{n}"),
+            MapSignal::Twist { name, .. } => format!("{name}.twist_amp_{n}"),
+        }
+    }
+}
+
+fn amplitudes(
+    params: &Params,
+    omega: f64,
+    settings: &HbmSettings,
+    coeffs: &[f64],
+    signal: &MapSignal,
+) -> Vec<f64> {
+    match (signal, &params.network) {
+        (MapSignal::Twist { index, .. }, Some(net)) => {
+            let period = crate::results::driveline::NetworkPeriod::from_hbm(
+                net, params, omega, settings, coeffs,
+            );
+            crate::results::driveline::ElementSummary::from_period(net, &period, settings.harmonics)
+                .springs[*index]
+                .twist_amp
+                .clone()
+        }
+        _ => Summary::from_coeffs(params, omega, settings, coeffs).d2_amp,
+    }
 }
 
 impl HarmonicMap {
@@ -97,6 +181,7 @@ impl HarmonicMap {
         coarse_factor: usize,
         title: Option<String>,
         backend: BackendInfo,
+        signal: MapSignal,
     ) -> HarmonicMap {
         let started = Instant::now();
         let nh = settings.harmonics;
@@ -114,11 +199,11 @@ impl HarmonicMap {
             .zip(at.par_iter())
             .map(|(&w, s)| {
                 s.filter(|s| s.converged())
-                    .map(|s| amplitudes(&params, w, &settings, &s.coeffs))
+                    .map(|s| amplitudes(&params, w, &settings, &s.coeffs, &signal))
             })
             .collect();
         let mut columns = vec!["omega".to_string(), "converged".to_string()];
-        columns.extend((0..=nh).map(|n| format!("d2_amp_{n}")));
+        columns.extend((0..=nh).map(|n| signal.column(n)));
         let mut csv = columns.join(",");
         csv.push('\n');
         let mut grid_values = Vec::with_capacity(grid.len() * (nh + 1));
@@ -149,7 +234,7 @@ impl HarmonicMap {
             .map(|p| Alternate {
                 omega: p.omega,
                 direction: p.branch.as_str(),
-                d2_amp: amplitudes(&params, p.omega, &settings, &p.solution.coeffs),
+                d2_amp: amplitudes(&params, p.omega, &settings, &p.solution.coeffs, &signal),
             })
             .collect();
         let report = HarmonicsReport {
@@ -161,9 +246,13 @@ impl HarmonicMap {
             direction,
             backend,
             layout: format!(
-                "harmonics.npy is float64 [{}, {}]: row i is omega[i] (harmonics.csv order, ascending), column n is |b_n| of d2 (n = 0..{nh}); NaN where not converged",
+                "harmonics.npy is float64 [{}, {}]: row i is omega[i] (harmonics.csv order, ascending), column n is |b_n| of {} (n = 0..{nh}); NaN where not converged",
                 grid.len(),
-                nh + 1
+                nh + 1,
+                match &signal {
+                    MapSignal::D2 => "d2".to_string(),
+                    MapSignal::Twist { name, .. } => format!("the twist of spring {name}"),
+                }
             ),
             columns,
             points: grid.len(),
@@ -174,6 +263,7 @@ impl HarmonicMap {
             output_s: 0.0,
             multiplicities: result.multiplicities.clone(),
             alternates,
+            signal,
         };
         HarmonicMap {
             csv,
