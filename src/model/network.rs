@@ -39,21 +39,24 @@ impl Network {
             }
             q[i * dim] = red.q0[i];
         }
-        for n in 1..=nh {
-            let w = n as f64 * omega;
-            for i in 0..nf {
-                m[at(n, i, i)] = Complex64::new(cap[i], 0.0);
-            }
-            let (zhat, qn) = self.condensed(w, &self.torque_harmonic(n));
-            let iw = Complex64::new(0.0, w);
-            for i in 0..nf {
-                for j in 0..nf {
-                    a[at(n, i, j)] = zhat[(i, j)] / iw;
+        CONDENSE.with(|cell| {
+            let mut ws = cell.borrow_mut();
+            for n in 1..=nh {
+                let w = n as f64 * omega;
+                for i in 0..nf {
+                    m[at(n, i, i)] = Complex64::new(cap[i], 0.0);
                 }
-                q[i * dim + 2 * n - 1] = qn[i].re;
-                q[i * dim + 2 * n] = qn[i].im;
+                self.condense_into(w, n, &mut ws);
+                let iw = Complex64::new(0.0, w);
+                for i in 0..nf {
+                    for j in 0..nf {
+                        a[at(n, i, j)] = ws.zhat[i * nf + j] / iw;
+                    }
+                    q[i * dim + 2 * n - 1] = ws.q[i].re;
+                    q[i * dim + 2 * n] = ws.q[i].im;
+                }
             }
-        }
+        });
         for n in 0..=nh {
             for i in 0..nf {
                 p[at(n, i, i)] = Complex64::new(1.0, 0.0);
@@ -114,6 +117,113 @@ impl Network {
         worst
     }
 
+    /// Ẑ(w) and Q(w) of harmonic n (w = nΩ) into `ws`, allocation-free: ΦᵀZΦ is factorised
+    /// within its band (partial pivoting widens the upper band to lower + upper), so a chain
+    /// costs O(N) per harmonic; [`Network::condensed`] is the dense reference.
+    fn condense_into(&self, w: f64, n: usize, ws: &mut CondenseWork) {
+        let red = &*self.reduced;
+        let nf = red.nf;
+        let m = red.phi.ncols();
+        let cols = nf + 1;
+        let z = |which: usize, i: usize, j: usize| {
+            let [k, c, mm] = &red.proj[which];
+            Complex64::new(k[(i, j)] - w * w * mm[(i, j)], w * c[(i, j)])
+        };
+        let excite = |t: &Vec<Vec<(f64, f64)>>, i: usize| {
+            t.get(n - 1)
+                .map_or(Complex64::new(0.0, 0.0), |v| Complex64::new(v[i].0, v[i].1))
+        };
+        ws.zhat.clear();
+        ws.q.clear();
+        for i in 0..nf {
+            for j in 0..nf {
+                ws.zhat.push(z(PROJ_PSI_PSI, i, j));
+            }
+            ws.q.push(excite(&red.t_psi, i));
+        }
+        if m == 0 {
+            return;
+        }
+        let zero = Complex64::new(0.0, 0.0);
+        ws.a.clear();
+        ws.a.resize(m * m, zero);
+        ws.x.clear();
+        ws.x.resize(m * cols, zero);
+        let (lo, hi) = red.band;
+        for i in 0..m {
+            for j in i.saturating_sub(lo)..(i + hi + 1).min(m) {
+                ws.a[i * m + j] = z(PROJ_PHI_PHI, i, j);
+            }
+            for j in 0..nf {
+                ws.x[i * cols + j] = z(PROJ_PHI_PSI, i, j);
+            }
+            ws.x[i * cols + nf] = excite(&red.t_phi, i);
+        }
+        // Gaussian elimination with partial pivoting inside the band.
+        let upper = lo + hi;
+        for k in 0..m {
+            let last = (k + lo).min(m - 1);
+            let mut p = k;
+            for r in k + 1..=last {
+                if ws.a[r * m + k].norm_sqr() > ws.a[p * m + k].norm_sqr() {
+                    p = r;
+                }
+            }
+            if p != k {
+                for j in k..(k + upper + 1).min(m) {
+                    ws.a.swap(k * m + j, p * m + j);
+                }
+                for j in 0..cols {
+                    ws.x.swap(k * cols + j, p * cols + j);
+                }
+            }
+            let pivot = ws.a[k * m + k];
+            if pivot.norm_sqr() == 0.0 {
+                ws.x.iter_mut()
+                    .for_each(|v| *v = Complex64::new(f64::NAN, f64::NAN));
+                break;
+            }
+            let inv = Complex64::new(1.0, 0.0) / pivot;
+            for r in k + 1..=last {
+                let f = ws.a[r * m + k] * inv;
+                if f.norm_sqr() == 0.0 {
+                    continue;
+                }
+                for j in k..(k + upper + 1).min(m) {
+                    let v = ws.a[k * m + j];
+                    ws.a[r * m + j] -= f * v;
+                }
+                for j in 0..cols {
+                    let v = ws.x[k * cols + j];
+                    ws.x[r * cols + j] -= f * v;
+                }
+            }
+        }
+        for k in (0..m).rev() {
+            let inv = Complex64::new(1.0, 0.0) / ws.a[k * m + k];
+            for j in 0..cols {
+                let mut v = ws.x[k * cols + j];
+                for c in k + 1..(k + upper + 1).min(m) {
+                    v -= ws.a[k * m + c] * ws.x[c * cols + j];
+                }
+                ws.x[k * cols + j] = v * inv;
+            }
+        }
+        // Ẑ −= ΨᵀZΦ·X[:, :nf], Q −= ΨᵀZΦ·X[:, nf]: ΨᵀZΦ is nonzero only next to the clutches.
+        for i in 0..nf {
+            for r in 0..m {
+                let zpf = z(PROJ_PSI_PHI, i, r);
+                if zpf.norm_sqr() == 0.0 {
+                    continue;
+                }
+                for j in 0..nf {
+                    ws.zhat[i * nf + j] -= zpf * ws.x[r * cols + j];
+                }
+                ws.q[i] -= zpf * ws.x[r * cols + nf];
+            }
+        }
+    }
+
     /// Z(w) = K − w²M + iwC projected: returns the four blocks pᵀZq.
     fn projected(&self, w: f64, which: usize) -> DMatrix<Complex64> {
         let [k, c, mm] = &self.reduced.proj[which];
@@ -122,8 +232,9 @@ impl Network {
         })
     }
 
-    /// Ẑ(w) and Q(w) of the module doc for an excitation vector `t` (N entries).
-    fn condensed(&self, w: f64, t: &[Complex64]) -> (DMatrix<Complex64>, DVector<Complex64>) {
+    /// Ẑ(w) and Q(w) of the module doc for an excitation vector `t` (N entries), by a dense
+    /// LU: the reference of [`Network::condense_into`], and the stuck torques' path.
+    pub fn condensed(&self, w: f64, t: &[Complex64]) -> (DMatrix<Complex64>, DVector<Complex64>) {
         let red = &*self.reduced;
         let t = DVector::from_column_slice(t);
         let to_c = |m: &DMatrix<f64>| m.map(|x| Complex64::new(x, 0.0));
@@ -253,6 +364,19 @@ impl Network {
     }
 }
 
+/// Reused buffers of [`Network::condense_into`], one per thread.
+#[derive(Default)]
+struct CondenseWork {
+    a: Vec<Complex64>,
+    x: Vec<Complex64>,
+    zhat: Vec<Complex64>,
+    q: Vec<Complex64>,
+}
+
+thread_local! {
+    static CONDENSE: std::cell::RefCell<CondenseWork> = std::cell::RefCell::new(CondenseWork::default());
+}
+
 /// See [`Network::twist_kind`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TwistKind {
@@ -272,4 +396,58 @@ pub struct NetworkResponse {
     pub angles: Vec<Vec<f64>>,
     /// The mean speed v0 of each inertia (0 where it is tied to ground).
     pub mean_speeds: Vec<f64>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::network::NetworkSpec;
+
+    fn chain(n: usize) -> Network {
+        let mut text = String::from("inertia = [{ name = \"m0\", inertia = 4.0 }");
+        for k in 1..n {
+            text.push_str(&format!(
+                ", {{ name = \"m{k}\", inertia = {} }}",
+                0.3 + 0.05 * k as f64
+            ));
+        }
+        text.push_str("]\nspring = [");
+        let mut springs: Vec<String> = (1..n - 1)
+            .map(|k| format!("{{ name = \"s{k}\", between = [\"m{k}\", \"m{}\"], stiffness = {}, damping = 0.03 }}", k + 1, 3.0 + k as f64))
+            .collect();
+        springs.push(format!(
+            "{{ name = \"g\", between = [\"m{}\", \"ground\"], stiffness = 2.0, damping = 0.05 }}",
+            n - 1
+        ));
+        springs.push("{ name = \"x\", between = [\"m2\", \"m5\"], stiffness = 0.7 }".into());
+        text.push_str(&springs.join(", "));
+        text.push_str("]\nclutch = [{ name = \"c1\", between = [\"m0\", \"m1\"], capacity = 1.0 }, { name = \"c2\", between = [\"m4\", \"m5\"], capacity = 0.4 }, { name = \"c3\", between = [\"m7\", \"ground\"], capacity = 0.2 }]\n");
+        text.push_str("torque = [{ name = \"t\", at = \"m0\", mean = 0.5, orders = [{ order = 1, amplitude = 1.5 }, { order = 3, amplitude = 0.5, phase = 0.3 }] }]\n");
+        let spec: NetworkSpec = toml::from_str(&text).unwrap();
+        Network::new(spec).unwrap()
+    }
+
+    /// The banded, allocation-free condensation against the dense LU of nalgebra, on a chain
+    /// with a cross spring (a wider band), a clutch to ground and excited and quiet harmonics.
+    #[test]
+    fn the_banded_condensation_equals_the_dense_one() {
+        let net = chain(12);
+        let mut ws = CondenseWork::default();
+        for n in 1..=4 {
+            for w in [0.2, 0.77, 1.9] {
+                let wn = n as f64 * w;
+                let (zhat, q) = net.condensed(wn, &net.torque_harmonic(n));
+                net.condense_into(wn, n, &mut ws);
+                let nf = net.n_interfaces();
+                let scale = zhat.iter().fold(1.0f64, |m, z| m.max(z.norm()));
+                for i in 0..nf {
+                    for j in 0..nf {
+                        // Two eliminations of one well-conditioned system: round-off, 1e-12.
+                        assert!((zhat[(i, j)] - ws.zhat[i * nf + j]).norm() < 1e-12 * scale);
+                    }
+                    assert!((q[i] - ws.q[i]).norm() < 1e-12 * (1.0 + q[i].norm()));
+                }
+            }
+        }
+    }
 }

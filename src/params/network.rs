@@ -21,7 +21,8 @@
 //!
 //! **Condensation, harmonic n ≥ 1** (w = nΩ, Z = K − w²M + iwC, e^{iwt} acting on s + ic as in
 //! [`super::Operators`]). Write θ = Ψ·δ + Φ·φ with δ = Bᵀθ the interface twists, Ψ = B(BᵀB)⁻¹
-//! and Φ an orthonormal basis of null(Bᵀ) (the network with every clutch stuck). Then
+//! and Φ a basis of null(Bᵀ) (the network with every clutch stuck: one column per group of
+//! inertias the clutches join, which keeps ΦᵀZΦ as sparse as the network). Then
 //! Φᵀ·Z·Φ·φ = Φᵀ(T − Z·Ψ·δ), since ΦᵀB = 0, and Ψᵀ of the equations gives the clutch torques:
 //!
 //! ```text
@@ -261,10 +262,17 @@ pub(crate) struct Reduced {
     pub(crate) b: DMatrix<f64>,
     /// Ψ = B(BᵀB)⁻¹, N × nf.
     pub(crate) psi: DMatrix<f64>,
-    /// Φ, N × (N − nf), orthonormal, BᵀΦ = 0.
+    /// Φ, N × (N − nf), the merge basis of null(Bᵀ) ([`Network::merge_basis`]).
     pub(crate) phi: DMatrix<f64>,
     /// Projections X_pq = pᵀ·X·q of K, C and M (p, q ∈ {Φ, Ψ}).
     pub(crate) proj: [[DMatrix<f64>; 3]; 4],
+    /// Φᵀ·T_n and Ψᵀ·T_n for every excited order n (index n − 1), as (re, im) pairs.
+    pub(crate) t_phi: Vec<Vec<(f64, f64)>>,
+    /// Ψᵀ·T_n.
+    pub(crate) t_psi: Vec<Vec<(f64, f64)>>,
+    /// The lower and upper bandwidths of the stuck network's ΦᵀZΦ (the merge basis keeps a
+    /// chain tridiagonal, so its factorisation costs O(N) per harmonic).
+    pub(crate) band: (usize, usize),
     /// n = 0: A0, M0 (nf × nf, M0 without the capacities) and Q0.
     pub(crate) a0: DMatrix<f64>,
     pub(crate) m0: DMatrix<f64>,
@@ -785,6 +793,42 @@ impl Network {
         }
     }
 
+    /// A basis of null(Bᵀ), the motions with every clutch stuck: one indicator column per
+    /// group of inertias that the clutches join (groups joined to ground drop out). Unlike an
+    /// orthonormal basis it keeps the stuck network's stiffness as sparse as the network (a
+    /// chain stays a chain), ordered by each group's first inertia.
+    fn merge_basis(&self) -> DMatrix<f64> {
+        let n = self.n_inertias();
+        let mut uf = UnionFind((0..=n).collect());
+        for c in &self.clutches {
+            let id = |nd: Node| nd.index().unwrap_or(n);
+            uf.union(id(c.ends[0]), id(c.ends[1]));
+        }
+        let ground = uf.find(n);
+        let mut roots: Vec<usize> = Vec::new();
+        let mut of = vec![usize::MAX; n];
+        for (i, slot) in of.iter_mut().enumerate() {
+            let r = uf.find(i);
+            if r == ground {
+                continue;
+            }
+            *slot = match roots.iter().position(|&x| x == r) {
+                Some(p) => p,
+                None => {
+                    roots.push(r);
+                    roots.len() - 1
+                }
+            };
+        }
+        let mut phi = DMatrix::zeros(n, roots.len());
+        for (i, &g) in of.iter().enumerate() {
+            if g != usize::MAX {
+                phi[(i, g)] = 1.0;
+            }
+        }
+        phi
+    }
+
     fn reduce(&self) -> Result<Reduced, InvalidInput> {
         let n = self.n_inertias();
         let nf = self.n_interfaces();
@@ -817,7 +861,7 @@ impl Network {
                 b[(bb, j)] = -1.0;
             }
         }
-        // Ψ = B(BᵀB)⁻¹ (BᵀB is invertible: no clutch loop), Φ = null(Bᵀ) orthonormal.
+        // Ψ = B(BᵀB)⁻¹ (BᵀB is invertible: no clutch loop), Φ the merge basis of null(Bᵀ).
         let btb = b.transpose() * &b;
         let psi = if nf > 0 {
             &b * btb
@@ -827,7 +871,7 @@ impl Network {
         } else {
             DMatrix::zeros(n, 0)
         };
-        let phi = orthonormal_complement(&b);
+        let phi = self.merge_basis();
         let project = |p: &DMatrix<f64>, q: &DMatrix<f64>| {
             [
                 p.transpose() * &k * q,
@@ -841,6 +885,38 @@ impl Network {
             project(&psi, &phi),
             project(&psi, &psi),
         ];
+        let excite = |basis: &DMatrix<f64>| -> Vec<Vec<(f64, f64)>> {
+            (1..=self.max_order())
+                .map(|n| {
+                    let t = self.torque_harmonic(n);
+                    (0..basis.ncols())
+                        .map(|c| {
+                            (0..n_rows(basis)).fold((0.0, 0.0), |(re, im), r| {
+                                (re + basis[(r, c)] * t[r].re, im + basis[(r, c)] * t[r].im)
+                            })
+                        })
+                        .collect()
+                })
+                .collect()
+        };
+        let (t_phi, t_psi) = (excite(&phi), excite(&psi));
+        let band = {
+            let [kk, cc, mm] = &proj[PROJ_PHI_PHI];
+            let m = kk.nrows();
+            let (mut lo, mut hi) = (0, 0);
+            for i in 0..m {
+                for j in 0..m {
+                    if kk[(i, j)] != 0.0 || cc[(i, j)] != 0.0 || mm[(i, j)] != 0.0 {
+                        if i > j {
+                            lo = lo.max(i - j);
+                        } else {
+                            hi = hi.max(j - i);
+                        }
+                    }
+                }
+            }
+            (lo, hi)
+        };
 
         // Stiffness components (springs with k > 0), ground as node n.
         let mut uf = UnionFind((0..=n).collect());
@@ -950,6 +1026,9 @@ impl Network {
             psi,
             phi,
             proj,
+            t_phi,
+            t_psi,
+            band,
             a0,
             m0,
             q0,
@@ -996,6 +1075,9 @@ impl Reduced {
                 [z(), z(), z()],
                 [z(), z(), z()],
             ],
+            t_phi: Vec::new(),
+            t_psi: Vec::new(),
+            band: (0, 0),
             a0: z(),
             m0: z(),
             q0: DVector::zeros(0),
@@ -1011,16 +1093,8 @@ impl Reduced {
     }
 }
 
-/// An orthonormal basis of null(Bᵀ) (N × (N − rank B)), from the eigenvectors of I − P_B.
-fn orthonormal_complement(b: &DMatrix<f64>) -> DMatrix<f64> {
-    let n = b.nrows();
-    if b.ncols() == 0 {
-        return DMatrix::identity(n, n);
-    }
-    let btb = b.transpose() * b;
-    let proj = b * btb.try_inverse().expect("full column rank") * b.transpose();
-    let comp = DMatrix::identity(n, n) - proj;
-    eigenvectors_above(&comp, 0.5)
+fn n_rows(m: &DMatrix<f64>) -> usize {
+    m.nrows()
 }
 
 /// The orthonormal eigenvectors of a symmetric projector with eigenvalue > `threshold`.

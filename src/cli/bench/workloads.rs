@@ -292,6 +292,36 @@ pub fn run(options: &BenchOptions) -> Result<BenchReport> {
             )
         })?);
     }
+    if options.wants("h") {
+        // (h): the paper's sweep of (a) solved only (no columns), by the built-in model and by
+        // the same system written as a network (cases/driveline-paper.toml), timed in
+        // alternation on one thread: the cost of the general condensation per point.
+        let net = network_sweep(PAPER_NETWORK, &cfg);
+        workloads.extend(one.install(|| {
+            alternate(
+                &["h", "h"],
+                &[
+                    ("paper sweep, solve only, built-in model, 1 thread", &cfg),
+                    ("paper sweep, solve only, as a network, 1 thread", &net),
+                ],
+                repeats,
+            )
+        })?);
+    }
+    if options.wants("i") {
+        // (i): a chain of 20 inertias with two clutches (one in parallel with a spring), solve
+        // only, one thread, over the paper's number of points.
+        let chain = chain_sweep();
+        workloads.push(one.install(|| {
+            measure(
+                "i",
+                "chain of 20 inertias, 2 clutches, solve only, 1 thread",
+                1,
+                repeats,
+                || solve_only(&chain),
+            )
+        })?);
+    }
     let jacobian = options
         .wants("e")
         .then(|| one.install(|| jacobian_comparison(&cfg, if options.quick { 50 } else { 400 })));
@@ -407,12 +437,24 @@ fn measure(
         times.push(t.elapsed().as_secs_f64());
         cpu.push(cpu_seconds() - c);
     }
-    let med = median(&mut times.clone());
-    let (q1, q3) = quartiles(&times);
-    let cpu_med = median(&mut cpu);
+    Ok(workload_of(id, name, threads, &times, &mut cpu, &count))
+}
+
+/// The figures of one workload from its repeats' wall and CPU times.
+fn workload_of(
+    id: &str,
+    name: &str,
+    threads: usize,
+    times: &[f64],
+    cpu: &mut [f64],
+    count: &RunCount,
+) -> Workload {
+    let med = median(&mut times.to_vec());
+    let (q1, q3) = quartiles(times);
+    let cpu_med = median(cpu);
     let conv = count.converged.max(1) as f64;
     let s = count.stats;
-    Ok(Workload {
+    Workload {
         id: id.into(),
         name: name.into(),
         threads,
@@ -431,7 +473,7 @@ fn measure(
         max_ms: times.iter().cloned().fold(0.0, f64::max) * 1e3,
         q1_ms: q1 * 1e3,
         q3_ms: q3 * 1e3,
-    })
+    }
 }
 
 /// CPU time of this process so far, in seconds (NaN where the clock is not available).
@@ -563,6 +605,98 @@ pub fn sweep_with_columns(cfg: &SweepConfig, parallel: bool) -> Result<RunCount>
         converged: result.converged(),
         stats,
     })
+}
+
+/// The paper's system as a network (cases/driveline-paper.toml's elements).
+const PAPER_NETWORK: &str = r#"
+inertia = [{ name = "i1", inertia = 10.0 }, { name = "i2", inertia = 1.0 }]
+spring = [{ name = "shaft", between = ["i2", "ground"], stiffness = 1.0, damping = 0.04 }]
+clutch = [{ name = "clutch", between = ["i1", "i2"], capacity = 1.0, sigma = 50.0 }]
+torque = [{ name = "engine", at = "i1", mean = 0.5, orders = [{ order = 1, amplitude = 1.5 }] }]
+"#;
+
+/// `cfg` with its system replaced by the network of `text` (its range and settings kept).
+fn network_sweep(text: &str, cfg: &SweepConfig) -> SweepConfig {
+    let spec: stickslip::params::network::NetworkSpec =
+        toml::from_str(text).expect("the bench's network parses");
+    let net = stickslip::params::network::Network::new(spec).expect("the bench's network is valid");
+    let mut settings = cfg.settings;
+    settings.interfaces = net.n_interfaces();
+    SweepConfig {
+        params: Params {
+            system: stickslip::params::System::Driveline,
+            network: Some(stickslip::params::network::NetworkRef(std::sync::Arc::new(
+                net,
+            ))),
+            ..Params::default()
+        },
+        settings,
+        range: cfg.range,
+        direction: cfg.direction,
+    }
+}
+
+/// Workload (i)'s network: engine –clutch– 19 inertias in a chain of springs to ground, a
+/// second clutch in parallel with the spring in the middle; nh = 12, N = 256, 441 points.
+fn chain_sweep() -> SweepConfig {
+    let mut text = String::from("inertia = [{ name = \"m0\", inertia = 4.0 }");
+    for k in 1..20 {
+        text.push_str(&format!(", {{ name = \"m{k}\", inertia = 0.5 }}"));
+    }
+    text.push_str("]\nspring = [");
+    let springs: Vec<String> = (1..19)
+        .map(|k| {
+            format!(
+                "{{ name = \"s{k}\", between = [\"m{k}\", \"m{}\"], stiffness = 6.0, damping = 0.03 }}",
+                k + 1
+            )
+        })
+        .chain(std::iter::once(
+            "{ name = \"g\", between = [\"m19\", \"ground\"], stiffness = 2.0, damping = 0.05 }".to_string(),
+        ))
+        .collect();
+    text.push_str(&springs.join(", "));
+    text.push_str("]\nclutch = [{ name = \"c1\", between = [\"m0\", \"m1\"], capacity = 1.0, sigma = 50.0 }, { name = \"c2\", between = [\"m10\", \"m11\"], capacity = 0.4, sigma = 50.0 }]\n");
+    text.push_str("torque = [{ name = \"t\", at = \"m0\", mean = 0.5, orders = [{ order = 1, amplitude = 1.5 }] }]\n");
+    let mut cfg = network_sweep(&text, &paper_sweep());
+    cfg.range = OmegaRange::new(0.12, 1.0, 0.002).expect("a valid range");
+    cfg
+}
+
+/// The sequential sweep of `cfg` on one thread, without the result columns.
+fn solve_only(cfg: &SweepConfig) -> Result<RunCount> {
+    let mut ev = CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics).sequential();
+    let (result, stats) = sweep::sweep_with_stats(&mut ev, cfg)?;
+    Ok(RunCount {
+        points: result.points.len(),
+        converged: result.converged(),
+        stats,
+    })
+}
+
+/// Workloads timed in alternation (a repeat of each in turn), so that a drifting machine
+/// slows them alike; one [`Workload`] per config, in order, with its own medians.
+fn alternate(ids: &[&str], cfgs: &[(&str, &SweepConfig)], repeats: usize) -> Result<Vec<Workload>> {
+    let mut times: Vec<Vec<f64>> = vec![Vec::new(); cfgs.len()];
+    let mut cpu: Vec<Vec<f64>> = vec![Vec::new(); cfgs.len()];
+    let mut counts: Vec<RunCount> = vec![RunCount::default(); cfgs.len()];
+    for (_, c) in cfgs {
+        solve_only(c)?;
+    }
+    for _ in 0..repeats.max(1) {
+        for (k, (_, c)) in cfgs.iter().enumerate() {
+            let c0 = cpu_seconds();
+            let t = Instant::now();
+            counts[k] = solve_only(c)?;
+            times[k].push(t.elapsed().as_secs_f64());
+            cpu[k].push(cpu_seconds() - c0);
+        }
+    }
+    Ok(cfgs
+        .iter()
+        .enumerate()
+        .map(|(k, (name, _))| workload_of(ids[k], name, 1, &times[k], &mut cpu[k], &counts[k]))
+        .collect())
 }
 
 /// Workload (g): the sequential sweep of (a), then the stability columns of every point
@@ -813,6 +947,21 @@ impl BenchReport {
                 p.ceiling_threads,
                 p.ceiling_ratio
             );
+        }
+        let h: Vec<&Workload> = self.workloads.iter().filter(|w| w.id == "h").collect();
+        if h.len() == 2 {
+            let _ = writeln!(
+                s,
+                "(h) the paper's system as a network / built in, per converged point: {:.2}x (target <= 1.5x)",
+                h[1].us_per_point / h[0].us_per_point
+            );
+            if let Some(i) = by_id("i") {
+                let _ = writeln!(
+                    s,
+                    "(i) 20 inertias, 2 clutches / the paper's system (built in), per converged point: {:.2}x (target <= 5x)",
+                    i.us_per_point / h[0].us_per_point
+                );
+            }
         }
         let f: Vec<&Workload> = self.workloads.iter().filter(|w| w.id == "f").collect();
         if f.len() == 2 {
