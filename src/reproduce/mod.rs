@@ -629,14 +629,16 @@ pub fn index_markdown(entries: &[FigureEntry], total_s: f64) -> String {
         }
         s.push_str(&format!("- **Parameters:** {}\n", e.parameters));
         s.push_str(&format!("- **Shows:** {}\n", e.shows));
-        s.push_str(&format!(
-            "- **Data:** {}\n",
-            e.data
-                .iter()
-                .map(|d| format!("[`{d}`]({d})"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        ));
+        if !e.data.is_empty() {
+            s.push_str(&format!(
+                "- **Data:** {}\n",
+                e.data
+                    .iter()
+                    .map(|d| format!("[`{d}`]({d})"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+        }
         s.push_str(&format!("- **Time:** {:.2} s\n\n", e.seconds));
         if !e.claims.is_empty() {
             s.push_str("| | The paper | Computed |\n|---|---|---|\n");
