@@ -821,7 +821,17 @@ impl Network {
         let mut sr = DMatrix::zeros(rr + nf, rr);
         sr.view_mut((0, 0), (rr, rr)).copy_from(&cwr);
         sr.view_mut((rr, 0), (nf, rr)).copy_from(&gr);
-        let y = left_null_space(&sr, nf);
+        let mut y = left_null_space(&sr, nf);
+        // Clear the eigensolver's round-off (~1e-16; y is orthonormal, so its entries are
+        // O(1)): where the mean balance leaves a clutch's mean slip free, A0's row must be
+        // exactly 0. A residue of 1e-17 there makes u0 = (F0 − T0)/1e-17 ≈ 1e16, with the
+        // clutch saturated, a spurious root of the balance that Newton does converge to
+        // (‖R‖ ~ 1e-17: every clutch torque at ±T_sf and the residue cancelled by A0·u0).
+        y.apply(|x| {
+            if x.abs() < 1e-12 {
+                *x = 0.0;
+            }
+        });
         let y1 = y.rows(0, rr).into_owned();
         let y2 = y.rows(rr, nf).into_owned();
         let a0 = y2.transpose();
@@ -1066,6 +1076,37 @@ mod tests {
                 "n {n}: {qn} vs {qp}"
             );
         }
+    }
+
+    /// The engine of a vehicle on road load is tied to the rest by the clutch alone, so the
+    /// mean balance fixes the clutch's mean torque (F0 = T_m) and leaves its mean slip free:
+    /// A0 must be exactly 0. It was 7.8e-17 (the eigensolver's round-off), and Newton from
+    /// zeros at Ω = 0.5 converged (‖R‖ = 6e-17) to u0 = 9e15 with the clutch saturated,
+    /// A0·u0 = 0.7 cancelling F0 − T_m = 1 − 0.3.
+    #[test]
+    fn a_free_mean_slip_has_no_round_off_in_the_mean_balance() {
+        let net = Network::new(spec(
+            r#"
+            inertia = [{ name = "engine", inertia = 1.0 }, { name = "hub", inertia = 0.2 },
+                       { name = "gearbox", inertia = 1.0 }, { name = "wheel", inertia = 2.0 },
+                       { name = "vehicle", inertia = 30.0 }]
+            spring = [{ name = "damper", between = ["hub", "gearbox"], stiffness = 4.0, damping = 0.04 },
+                      { name = "shaft", between = ["gearbox", "wheel"], stiffness = 8.0, damping = 0.08 },
+                      { name = "tyre", between = ["wheel", "vehicle"], stiffness = 3.0, damping = 0.2 },
+                      { name = "road", between = ["vehicle", "ground"], damping = 1.5 }]
+            clutch = [{ name = "clutch", between = ["engine", "hub"], capacity = 1.0, sigma = 30.0 }]
+            torque = [{ name = "t", at = "engine", mean = 0.3, orders = [{ order = 1, amplitude = 12.0 }] }]
+            "#,
+        ))
+        .unwrap();
+        let nh = 2;
+        let zero = Complex64::new(0.0, 0.0);
+        let (mut a, mut m, mut p) = (vec![zero; nh + 1], vec![zero; nh + 1], vec![zero; nh + 1]);
+        let mut q = vec![0.0; 2 * nh + 1];
+        net.fill_operators(0.5, nh, &mut a, &mut m, &mut p, &mut q);
+        assert_eq!(a[0], zero);
+        // M0·F0 = Q0 is F0 = T_m up to the sign.
+        assert!((q[0] / m[0].re - 0.3).abs() < 1e-15, "{:?} {}", m[0], q[0]);
     }
 
     #[test]
