@@ -377,13 +377,8 @@ impl DrivelineTable {
             .points
             .iter()
             .map(|p| {
-                let period = NetworkPeriod::from_hbm(
-                    net,
-                    params,
-                    p.omega,
-                    settings,
-                    &p.solution.coeffs,
-                );
+                let period =
+                    NetworkPeriod::from_hbm(net, params, p.omega, settings, &p.solution.coeffs);
                 DrivelineRow {
                     omega: p.omega,
                     direction: p.branch.as_str(),
