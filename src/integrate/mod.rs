@@ -38,15 +38,25 @@
 //! 8000 steps per period), but even that is ~0.2-0.4 s per steady state on one core, so no
 //! implicit (Rosenbrock/Radau) method is provided; the exact-Coulomb integration, which has no
 //! fast mode at all, is 20-90 times cheaper wherever stick dominates.
+//!
+//! **Torsional networks** (`system = "driveline"`) integrate their whole state [θ, θ'] with the
+//! smooth laws by DOPRI5 in [`network`] ([`network_steady_state`]), period after period from
+//! rest or from a harmonic-balance solution, into the [`crate::results::driveline::NetworkPeriod`] that
+//! the harmonic balance fills too.
 
 pub mod dopri5;
 pub mod drivers;
 pub mod models;
+pub mod network;
 pub mod steady;
 pub mod time_report;
 pub mod validate;
 
 pub use dopri5::{Dopri5, Stats, Tolerances};
+pub use network::{
+    network_state_from_hbm, network_steady_state, NetworkIntegration, NetworkStart,
+    NetworkSteadyState,
+};
 pub use steady::{
     solve_mhbm, state_from_coeffs, steady_state, steady_state_observed, Initial, PeriodSamples,
     Periodicity, SteadyState,

@@ -227,6 +227,15 @@ impl Network {
         self.reduced.grounded[i]
     }
 
+    /// The floating stiffness component of inertia i (the inertias that springs with k > 0
+    /// join, numbered from 0 in file order of their first member), or `None` where springs tie
+    /// it to ground. In a periodic steady state every inertia of one component turns at the
+    /// same mean speed, and a grounded one at none.
+    pub fn stiffness_component(&self, i: usize) -> Option<usize> {
+        let c = self.reduced.component[i];
+        (c != usize::MAX).then_some(c)
+    }
+
     /// The state equations z' = F(t, z) of the whole network with smooth laws, z = [θ, θ']
     /// (2N states): M·θ'' = T(t) − C·θ' − K·θ − B·F(Bᵀθ').
     pub fn rates(&self, omega: f64, t: f64, z: &[f64], dz: &mut [f64]) {
