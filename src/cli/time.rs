@@ -95,14 +95,6 @@ fn single_omega(problem: &ProblemArgs) -> Result<(f64, Problem)> {
     let mut p = problem.clone();
     let flag = p.omega.take();
     let resolved = p.resolve()?;
-    if resolved.params.system == stickslip::params::System::Driveline {
-        return Err(InvalidInput::new(
-            "system",
-            "driveline",
-            "a built-in system for `time`: the time integration of networks is not wired to this command yet (sweep, atlas, harmonics, boundary and plot take a driveline)",
-        )
-        .into());
-    }
     let omega = match flag {
         Some(s) => s.trim().parse::<f64>().map_err(|_| {
             InvalidInput::new(
@@ -174,6 +166,9 @@ fn parse_methods(s: &str, system: System) -> std::result::Result<(bool, bool, bo
 /// Runs the time command.
 pub fn run(args: &TimeArgs) -> Result<()> {
     let (omega, problem) = single_omega(&args.problem)?;
+    if problem.params.system == stickslip::params::System::Driveline {
+        return run_driveline(args, omega, &problem);
+    }
     let (p, s) = (problem.params, problem.settings);
     if args.periods == 0 || args.periods > 10_000 {
         return Err(
@@ -277,4 +272,71 @@ impl Observer for Messages {
     fn warning(&self, message: &str) {
         self.note(message);
     }
+}
+
+/// `time` on a driveline: one period of every element by the MHBM and by a DOPRI5
+/// integration of the whole network from the MHBM state, in time.csv (`tau,method`, then
+/// `NAME.slip`, `NAME.torque` per clutch and `NAME.twist` per spring) and time.json.
+fn run_driveline(args: &TimeArgs, omega: f64, problem: &Problem) -> Result<()> {
+    if !(omega.is_finite() && omega > 0.0) {
+        return Err(InvalidInput::new("omega", omega, "a finite number > 0").into());
+    }
+    let cfg = stickslip::integrate::network::NetworkIntegration::default();
+    cfg.validate()?;
+    std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
+    let quiet = args.integration.quiet;
+    let caption = problem.caption();
+    if !quiet {
+        eprintln!("time: {caption} | Omega {omega} | MHBM and DOPRI5 of the whole network");
+    }
+    let (cmp, hbm, run) = stickslip::integrate::network_report::compare_at(
+        &problem.params,
+        omega,
+        &problem.settings,
+        &cfg,
+        &Default::default(),
+    )?;
+    let csv = stickslip::integrate::network_report::time_csv(
+        &problem.params,
+        omega,
+        &[("mhbm", &hbm), ("dopri5", &run.period)],
+    );
+    write_atomic(&args.out.join("time.csv"), csv.as_bytes())?;
+    stickslip::results::write::write_json(
+        &args.out.join("time.json"),
+        &serde_json::json!({
+            "program": "stickslip",
+            "version": env!("CARGO_PKG_VERSION"),
+            "system": "driveline",
+            "caption": caption,
+            "case": problem.case,
+            "omega": omega,
+            "settings": problem.settings,
+            "integration": cfg,
+            "mhbm_converged": cmp.mhbm_converged,
+            "periodic": run.periodic,
+            "periods": run.periods,
+            "difference": run.difference,
+            "mean_speeds": run.mean_speeds,
+            "comparison": cmp,
+        }),
+    )?;
+    if !quiet {
+        eprintln!(
+            "time: MHBM {} | DOPRI5 {} after {} periods -> {}",
+            if cmp.mhbm_converged {
+                "converged"
+            } else {
+                "did not converge"
+            },
+            if run.periodic {
+                "periodic"
+            } else {
+                "not periodic"
+            },
+            run.periods,
+            args.out.display()
+        );
+    }
+    Ok(())
 }

@@ -74,12 +74,7 @@ pub fn run(args: &ValidateArgs) -> Result<()> {
     let flag = pa.omega.take();
     let problem = pa.resolve()?;
     if problem.params.system == stickslip::params::System::Driveline {
-        return Err(InvalidInput::new(
-            "system",
-            "driveline",
-            "a built-in system for `validate`: the time integration of networks is not wired to this command yet (sweep, atlas, harmonics, boundary and plot take a driveline)",
-        )
-        .into());
+        return run_driveline(args, flag.as_deref(), &problem);
     }
     let list = omegas(flag.as_deref(), &problem.omega_list, problem.range)?;
     if list.len() > 1000 {
@@ -141,6 +136,50 @@ pub fn run(args: &ValidateArgs) -> Result<()> {
         return Err(Error::ValidationDisagrees {
             disagree: report.disagree,
             points: report.points.len(),
+            report: args.out.join("validate.md").display().to_string(),
+        });
+    }
+    Ok(())
+}
+
+/// `validate` on a driveline: the MHBM against a DOPRI5 integration of the whole network at
+/// every Ω, element by element (validate.md, validate.json); errs with
+/// [`Error::ValidationDisagrees`] after writing them where a point disagrees.
+fn run_driveline(
+    args: &ValidateArgs,
+    flag: Option<&str>,
+    problem: &stickslip::case::Problem,
+) -> Result<()> {
+    let list = omegas(flag, &problem.omega_list, problem.range)?;
+    if list.len() > 1000 {
+        return Err(
+            InvalidInput::new("omega", list.len(), "at most 1000 points to validate").into(),
+        );
+    }
+    let cfg = stickslip::integrate::network::NetworkIntegration::default();
+    cfg.validate()?;
+    std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
+    let v = stickslip::integrate::network_report::validate_network(
+        &problem.params,
+        &list,
+        &problem.settings,
+        &cfg,
+        &Default::default(),
+    )?;
+    let md = v.markdown(&problem.caption());
+    stickslip::results::write::write_atomic(&args.out.join("validate.md"), md.as_bytes())?;
+    stickslip::results::write::write_json(&args.out.join("validate.json"), &v)?;
+    let bad = v.disagreeing();
+    eprintln!(
+        "validate: {} of {} points agree -> {}",
+        list.len() - bad,
+        list.len(),
+        args.out.display()
+    );
+    if bad > 0 {
+        return Err(Error::ValidationDisagrees {
+            disagree: bad,
+            points: list.len(),
             report: args.out.join("validate.md").display().to_string(),
         });
     }

@@ -48,6 +48,7 @@ pub mod dopri5;
 pub mod drivers;
 pub mod models;
 pub mod network;
+pub mod network_report;
 pub mod steady;
 pub mod time_report;
 pub mod validate;
