@@ -1,6 +1,11 @@
 // The residue kernel: for one point per invocation, a → v(τ_k) → f, ∂f/∂v → c = Δ⁺f → R (eq. 26).
-// Twin: src/eval/cpu/residue.rs (`residue`), step for step. Every model is R = A·a + M·c − Q with
-// per-harmonic complex operators A, M, P packed by the host (see src/model/mod.rs).
+// Twin: src/eval/cpu/residue.rs (`residue`, and `residue_interfaces` for nf > 1), step for step;
+// keep the two in sync. Every model is R = A·a + M·c − Q with per-harmonic complex operators
+// A, M, P packed by the host (see src/model/mod.rs): with nf = INTERFACES friction interfaces
+// they are nf×nf blocks per harmonic, v_i = Σ_j P_ij·a_j, one sample loop per interface gives
+// f_i, ∂f_i/∂v_i and c_i = Δ⁺f_i, and R_i = Σ_j A_ij·a_j + M_ij·c_j − Q_i. INTERFACES is a
+// compile-time constant, so that at nf = 1 every loop over interfaces has a constant trip
+// count of one and the kernel is the single-interface one.
 // Needs shared/layout.wgsl and shared/friction.wgsl (the host concatenates them in front:
 // `eval::gpu::shader_source`).
 //
@@ -21,11 +26,13 @@ const WG: u32 = 64u;
 @group(0) @binding(5) var<storage, read_write> residues: array<f32>;
 @group(0) @binding(6) var<storage, read_write> slopes: array<f32>;
 
-// y = op·x for harmonic n of a per-harmonic operator at `base` in this point's ops row
-// (Operators::apply): returns (y_sin, y_cos), or (y_0, 0) for n = 0.
-fn apply_pair(row: u32, base: u32, n: u32, xs: f32, xc: f32) -> vec2<f32> {
-    let re = ops[row + base + 2u * n];
-    let im = ops[row + base + 2u * n + 1u];
+// y = op_ij·x for harmonic n of the nf×nf block operator at `base` in this point's ops row,
+// entry (n, i, j) at pair (n·nf + i)·nf + j (Operators::apply_block_row; Operators::apply at
+// nf = 1): returns (y_sin, y_cos), or (y_0, 0) for n = 0.
+fn apply_pair(row: u32, base: u32, n: u32, i: u32, j: u32, xs: f32, xc: f32) -> vec2<f32> {
+    let at = row + base + 2u * ((n * INTERFACES + i) * INTERFACES + j);
+    let re = ops[at];
+    let im = ops[at + 1u];
     if (n == 0u) {
         return vec2<f32>(re * xs, 0.0);
     }
@@ -39,62 +46,98 @@ fn residue(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let row = point * OPS_STRIDE;
-    let a_row = point * N_COEFFS;
-    let law = laws[point];
+    let a_row = point * N_UNKNOWNS;
 
-    // v = Δ·P·a: first the coefficients P·a, eq. (22a).
+    // c_i = Δ⁺ f_i of every interface, one after another: every R_i needs all of them.
+    var c: array<f32, N_UNKNOWNS>;
+    // The coefficients of v_i, one interface at a time.
     var v_coeffs: array<f32, N_COEFFS>;
-    v_coeffs[0] = apply_pair(row, OPS_P, 0u, coeffs[a_row], 0.0).x;
-    for (var n = 1u; n <= HARMONICS; n++) {
-        let y = apply_pair(row, OPS_P, n, coeffs[a_row + 2u * n - 1u], coeffs[a_row + 2u * n]);
-        v_coeffs[2u * n - 1u] = y.x;
-        v_coeffs[2u * n] = y.y;
-    }
-
-    // Synthesis at each sample, f and ∂f/∂v there (eq. 31 / 40), and at once the sums of
-    // c = Δ⁺ f, so that f is never stored.
-    var c: array<f32, N_COEFFS>;
     // (cos nθ_k, sin nθ_k) for n = 1..nh at the current sample.
     var basis: array<vec2<f32>, HARMONICS>;
-    for (var k = 0u; k < SAMPLES; k++) {
-        var v = v_coeffs[0];
-        // e^{i(n+1)θ} = e^{inθ}·e^{iθ} from the exactly rounded table value: each product adds
-        // ~ε_f32, so after n steps the error is ≲ n·ε_f32; reseeding from the table every 16
-        // harmonics keeps it below 16·ε_f32 ≈ 1e-6 for any nh.
-        let w1 = twiddles[k];
-        var w = w1;
+    for (var i = 0u; i < INTERFACES; i++) {
+        let law = laws[point * INTERFACES + i];
+        let ci = i * N_COEFFS;
+        let slope_row = (point * INTERFACES + i) * SAMPLES;
+
+        // v_i = Δ·Σ_j P_ij·a_j: first the coefficients Σ_j P_ij·a_j, eq. (22a).
+        v_coeffs[0] = apply_pair(row, OPS_P, 0u, i, 0u, coeffs[a_row], 0.0).x;
+        for (var j = 1u; j < INTERFACES; j++) {
+            v_coeffs[0] += apply_pair(row, OPS_P, 0u, i, j, coeffs[a_row + j * N_COEFFS], 0.0).x;
+        }
         for (var n = 1u; n <= HARMONICS; n++) {
-            basis[n - 1u] = w;
-            v += v_coeffs[2u * n - 1u] * w.y + v_coeffs[2u * n] * w.x;
-            if (((n + 1u) & 15u) == 0u) {
-                w = twiddles[((n + 1u) * k) & (SAMPLES - 1u)];
-            } else {
-                w = vec2<f32>(w.x * w1.x - w.y * w1.y, w.y * w1.x + w.x * w1.y);
+            let s = a_row + 2u * n - 1u;
+            var y = apply_pair(row, OPS_P, n, i, 0u, coeffs[s], coeffs[s + 1u]);
+            for (var j = 1u; j < INTERFACES; j++) {
+                let aj = a_row + j * N_COEFFS;
+                y += apply_pair(row, OPS_P, n, i, j, coeffs[aj + 2u * n - 1u], coeffs[aj + 2u * n]);
+            }
+            v_coeffs[2u * n - 1u] = y.x;
+            v_coeffs[2u * n] = y.y;
+        }
+
+        // Synthesis at each sample, f_i and ∂f_i/∂v_i there (eq. 31 / 40), and at once the sums
+        // of c_i = Δ⁺ f_i, so that f is never stored. The sums go to an array of this interface
+        // alone, indexed by n only, and are copied into c after the loop: summed into c at
+        // i·(2nh + 1) + ... directly, the kernel took twice as long on lavapipe at nf = 1
+        // (32 ms against 16 ms at 1024 points, nh = 12, N = 256).
+        var sums: array<f32, N_COEFFS>;
+        for (var k = 0u; k < SAMPLES; k++) {
+            var v = v_coeffs[0];
+            // e^{i(n+1)θ} = e^{inθ}·e^{iθ} from the exactly rounded table value: each product
+            // adds ~ε_f32, so after n steps the error is ≲ n·ε_f32; reseeding from the table
+            // every 16 harmonics keeps it below 16·ε_f32 ≈ 1e-6 for any nh.
+            let w1 = twiddles[k];
+            var w = w1;
+            for (var n = 1u; n <= HARMONICS; n++) {
+                basis[n - 1u] = w;
+                v += v_coeffs[2u * n - 1u] * w.y + v_coeffs[2u * n] * w.x;
+                if (((n + 1u) & 15u) == 0u) {
+                    w = twiddles[((n + 1u) * k) & (SAMPLES - 1u)];
+                } else {
+                    w = vec2<f32>(w.x * w1.x - w.y * w1.y, w.y * w1.x + w.x * w1.y);
+                }
+            }
+            let fg = law_eval(law, v);
+            slopes[slope_row + k] = fg.y;
+            sums[0] += fg.x;
+            for (var n = 1u; n <= HARMONICS; n++) {
+                let w = basis[n - 1u];
+                sums[2u * n - 1u] += fg.x * w.y;
+                sums[2u * n] += fg.x * w.x;
             }
         }
-        let fg = law_eval(law, v);
-        slopes[point * SAMPLES + k] = fg.y;
-        c[0] += fg.x;
-        for (var n = 1u; n <= HARMONICS; n++) {
-            let w = basis[n - 1u];
-            c[2u * n - 1u] += fg.x * w.y;
-            c[2u * n] += fg.x * w.x;
+        // Δ⁺ weights: 1/N for the mean, 2/N for the sin and cos rows.
+        c[ci] = sums[0] / f32(SAMPLES);
+        for (var m = 1u; m < N_COEFFS; m++) {
+            c[ci + m] = 2.0 * sums[m] / f32(SAMPLES);
         }
     }
-    // Δ⁺ weights: 1/N for the mean, 2/N for the sin and cos rows.
-    c[0] = c[0] / f32(SAMPLES);
-    for (var i = 1u; i < N_COEFFS; i++) {
-        c[i] = 2.0 * c[i] / f32(SAMPLES);
-    }
 
-    // R = A·a + M·c − Q.
-    residues[a_row] = apply_pair(row, OPS_A, 0u, coeffs[a_row], 0.0).x
-        + apply_pair(row, OPS_M, 0u, c[0], 0.0).x - ops[row + OPS_Q];
-    for (var n = 1u; n <= HARMONICS; n++) {
-        let s = 2u * n - 1u;
-        let ra = apply_pair(row, OPS_A, n, coeffs[a_row + s], coeffs[a_row + s + 1u]);
-        let rm = apply_pair(row, OPS_M, n, c[s], c[s + 1u]);
-        residues[a_row + s] = ra.x + rm.x - ops[row + OPS_Q + s];
-        residues[a_row + s + 1u] = ra.y + rm.y - ops[row + OPS_Q + s + 1u];
+    // R_i = Σ_j A_ij·a_j + Σ_j M_ij·c_j − Q_i.
+    for (var i = 0u; i < INTERFACES; i++) {
+        let ri = a_row + i * N_COEFFS;
+        let qi = row + OPS_Q + i * N_COEFFS;
+        var r0 = apply_pair(row, OPS_A, 0u, i, 0u, coeffs[a_row], 0.0).x;
+        for (var j = 1u; j < INTERFACES; j++) {
+            r0 += apply_pair(row, OPS_A, 0u, i, j, coeffs[a_row + j * N_COEFFS], 0.0).x;
+        }
+        for (var j = 0u; j < INTERFACES; j++) {
+            r0 += apply_pair(row, OPS_M, 0u, i, j, c[j * N_COEFFS], 0.0).x;
+        }
+        residues[ri] = r0 - ops[qi];
+        for (var n = 1u; n <= HARMONICS; n++) {
+            let s = 2u * n - 1u;
+            var r = apply_pair(row, OPS_A, n, i, 0u, coeffs[a_row + s], coeffs[a_row + s + 1u]);
+            for (var j = 1u; j < INTERFACES; j++) {
+                let aj = a_row + j * N_COEFFS;
+                r += apply_pair(row, OPS_A, n, i, j, coeffs[aj + s], coeffs[aj + s + 1u]);
+            }
+            for (var j = 0u; j < INTERFACES; j++) {
+                let cj = j * N_COEFFS;
+                r += apply_pair(row, OPS_M, n, i, j, c[cj + s], c[cj + s + 1u]);
+            }
+            residues[ri + s] = r.x - ops[qi + s];
+            residues[ri + s + 1u] = r.y - ops[qi + s + 1u];
+        }
     }
 }

@@ -3,42 +3,12 @@
 
 mod problems;
 
-use std::sync::Arc;
+use problems::{driveline, network, paper_network, TWO_CLUTCHES};
 use stickslip::eval::cpu::CpuEvaluator;
 use stickslip::model::Operators;
-use stickslip::params::network::{Network, NetworkRef, NetworkSpec};
+use stickslip::params::network::Network;
 use stickslip::params::{HbmSettings, OmegaRange, Params, System};
 use stickslip::sweep::{sweep, Direction, SweepConfig};
-
-fn network(text: &str) -> Network {
-    let spec: NetworkSpec = toml::from_str(text).expect("a network");
-    Network::new(spec).expect("a valid network")
-}
-
-fn driveline(net: Network) -> Params {
-    Params {
-        system: System::Driveline,
-        network: Some(NetworkRef(Arc::new(net))),
-        ..Params::default()
-    }
-}
-
-/// {i1: I1, i2: 1; spring i2–ground k = 1, c = 2ζ; clutch i1–i2 capacity 1; torque at i1}.
-fn paper_network(p: &Params) -> Network {
-    network(&format!(
-        r#"
-        inertia = [{{ name = "i1", inertia = {} }}, {{ name = "i2", inertia = 1.0 }}]
-        spring = [{{ name = "shaft", between = ["i2", "ground"], stiffness = 1.0, damping = {} }}]
-        clutch = [{{ name = "clutch", between = ["i1", "i2"], capacity = 1.0, sigma = {} }}]
-        torque = [{{ name = "engine", at = "i1", mean = {}, orders = [{{ order = 1, amplitude = {} }}] }}]
-        "#,
-        p.i1,
-        2.0 * p.zeta,
-        p.sigma,
-        p.tm,
-        p.tp
-    ))
-}
 
 /// The spring twist's coefficients of a network solution (θa − θb from the recovery).
 fn twist_coeffs(
@@ -193,29 +163,6 @@ fn den_hartog_as_a_network_reproduces_the_built_in_model() {
     eprintln!("largest relative difference {worst:e}");
     assert!(worst < 1e-10, "largest relative difference {worst:e}");
 }
-
-/// Two clutches, one of them in parallel with a spring, and a vehicle on road load (a part tied
-/// to ground only by a damper, so it turns at a mean speed).
-const TWO_CLUTCHES: &str = r#"
-inertia = [
-  { name = "engine", inertia = 4.0 },
-  { name = "hub", inertia = 0.6 },
-  { name = "gearbox", inertia = 1.0 },
-  { name = "vehicle", inertia = 20.0 },
-]
-spring = [
-  { name = "damper", between = ["hub", "gearbox"], stiffness = 1.5, damping = 0.03 },
-  { name = "washer", between = ["hub", "gearbox"], stiffness = 0.5 },
-  { name = "shaft", between = ["gearbox", "vehicle"], stiffness = 3.0, damping = 0.05 },
-  { name = "road", between = ["vehicle", "ground"], damping = 0.8 },
-]
-clutch = [
-  { name = "tcc", between = ["engine", "hub"], capacity = 1.0, sigma = 30.0 },
-  { name = "hysteresis", between = ["hub", "gearbox"], capacity = 0.15, sigma = 30.0 },
-]
-torque = [{ name = "engine_torque", at = "engine", mean = 0.5, orders = [
-  { order = 1, amplitude = 1.2 }, { order = 2, amplitude = 0.3, phase = 0.7 } ] }]
-"#;
 
 /// The nf-interface residue and the fast Jacobian of J = A + M·G·P against central
 /// differences of that residue, for two clutches.

@@ -6,10 +6,17 @@
 
 #![cfg(feature = "gpu")]
 
+mod problems;
+
+use problems::{driveline, network, paper_network, TWO_CLUTCHES};
 use stickslip::eval::backend::{self, BackendKind, Fallback};
-use stickslip::eval::gpu::{GpuEvaluator, MAX_SAMPLES};
+use stickslip::eval::gpu::{GpuEvaluator, MAX_SAMPLES, MAX_UNKNOWNS};
 use stickslip::eval::{Batch, Evaluation, Evaluator, Point};
+use stickslip::hbm::aft::Aft;
 use stickslip::model::Operators;
+use stickslip::params::OmegaRange;
+use stickslip::solver::Solver;
+use stickslip::sweep::{sweep, Direction, SweepConfig};
 use stickslip::{CpuEvaluator, FrictionKind, HbmSettings, Newton, Params, System};
 
 /// Printed past libtest's capture (which takes only the print macros), so a skip is visible in
@@ -466,4 +473,388 @@ fn a_lost_device_falls_back_to_the_cpu_and_no_point_is_lost() {
         }
     }
     assert!(compared >= 20, "only {compared} points compared");
+}
+
+// ---- nf friction interfaces per point (driveline networks) ----
+
+/// TWO_CLUTCHES with the washer's clutch on the decaying law (eq. 40) at another σ, so that the
+/// two interfaces of a point have different laws (the kernel reads nf laws per point).
+fn two_clutches_decaying() -> String {
+    let washer =
+        r#"{ name = "hysteresis", between = ["hub", "gearbox"], capacity = 0.15, sigma = 30.0 }"#;
+    assert!(TWO_CLUTCHES.contains(washer));
+    TWO_CLUTCHES.replace(
+        washer,
+        r#"{ name = "hysteresis", between = ["hub", "gearbox"], capacity = 0.15, friction = "decaying", sigma = 60.0, mu_k = 0.7, alpha = 2.0 }"#,
+    )
+}
+
+/// TWO_CLUTCHES with a third clutch across the shaft (nf = 3: blocks with off-diagonal terms
+/// in every row).
+fn three_clutches() -> String {
+    let last =
+        r#"{ name = "hysteresis", between = ["hub", "gearbox"], capacity = 0.15, sigma = 30.0 },"#;
+    assert!(TWO_CLUTCHES.contains(last));
+    TWO_CLUTCHES.replace(
+        last,
+        &format!(
+            "{last}\n  {}",
+            r#"{ name = "lockup", between = ["gearbox", "vehicle"], capacity = 0.8, sigma = 40.0 },"#
+        ),
+    )
+}
+
+/// The settings of a network: nh = 12, N = 256 (the paper's), nf = its clutches.
+fn network_settings(params: &Params) -> HbmSettings {
+    HbmSettings {
+        interfaces: params.network.as_ref().expect("a network").n_interfaces(),
+        ..HbmSettings::default()
+    }
+}
+
+/// A CPU sweep of `params` over `range` (upwards): the converged points (Ω, coefficients).
+fn converged_sweep(
+    params: &Params,
+    settings: &HbmSettings,
+    range: OmegaRange,
+) -> Vec<(f64, Vec<f64>)> {
+    let result = sweep(
+        &mut CpuEvaluator::new(settings.samples, settings.harmonics),
+        &SweepConfig {
+            params: params.clone(),
+            settings: *settings,
+            range,
+            direction: Direction::Up,
+        },
+    )
+    .unwrap();
+    result
+        .points
+        .into_iter()
+        .filter(|p| p.solution.converged())
+        .map(|p| (p.omega, p.solution.coeffs))
+        .collect()
+}
+
+/// The terms' scale of R_i = Σ_j A_ij·a_j + Σ_j M_ij·c_j − Q_i at a point of nf interfaces:
+/// the largest ‖·‖∞ of the A and M rows and of Q (as [`term_scale`] for one interface).
+fn term_scale_interfaces(ops: &Operators, a: &[f64], settings: &HbmSettings) -> f64 {
+    let (nf, dim, n) = (
+        ops.interfaces,
+        settings.coeffs_per_interface(),
+        settings.samples,
+    );
+    let aft = Aft::new(n);
+    let mut ws = aft.scratch();
+    let (mut v_coeffs, mut v, mut y) = (vec![0.0; dim], vec![0.0; n], vec![0.0; dim]);
+    let mut c = vec![0.0; nf * dim];
+    for i in 0..nf {
+        Operators::apply_block_row(&ops.p, nf, i, a, &mut v_coeffs);
+        aft.synthesize(&v_coeffs, &mut v, &mut ws);
+        let f: Vec<f64> = v.iter().map(|&x| ops.laws[i].force(x)).collect();
+        aft.analyze(&f, &mut c[i * dim..(i + 1) * dim], &mut ws);
+    }
+    let mut scale = inf_norm(&ops.q);
+    for i in 0..nf {
+        Operators::apply_block_row(&ops.a, nf, i, a, &mut y);
+        scale = scale.max(inf_norm(&y));
+        Operators::apply_block_row(&ops.m, nf, i, &c, &mut y);
+        scale = scale.max(inf_norm(&y));
+    }
+    scale
+}
+
+/// The share of samples in (regularised) stick, |v_i| < the law's stick threshold, of each
+/// interface of an f64 solution.
+fn stick_fractions(ops: &Operators, a: &[f64], settings: &HbmSettings) -> Vec<f64> {
+    let (nf, dim, n) = (
+        ops.interfaces,
+        settings.coeffs_per_interface(),
+        settings.samples,
+    );
+    let aft = Aft::new(n);
+    let mut ws = aft.scratch();
+    let (mut v_coeffs, mut v) = (vec![0.0; dim], vec![0.0; n]);
+    (0..nf)
+        .map(|i| {
+            Operators::apply_block_row(&ops.p, nf, i, a, &mut v_coeffs);
+            aft.synthesize(&v_coeffs, &mut v, &mut ws);
+            let t = ops.laws[i].stick_threshold();
+            v.iter().filter(|x| x.abs() < t).count() as f64 / n as f64
+        })
+        .collect()
+}
+
+#[test]
+fn residues_and_slopes_of_several_interfaces_match_the_cpu_twin() {
+    let Some(mut g) = gpu() else { return };
+    let range = OmegaRange::new(0.1, 1.6, 0.025).unwrap();
+    for (name, text) in [
+        ("two clutches", TWO_CLUTCHES.to_string()),
+        ("two clutches, decaying washer", two_clutches_decaying()),
+        ("three clutches", three_clutches()),
+    ] {
+        let params = driveline(network(&text));
+        let settings = network_settings(&params);
+        let (nf, dim, n) = (settings.interfaces, settings.n_coeffs(), settings.samples);
+        let sols = converged_sweep(&params, &settings, range);
+        assert!(sols.len() >= 40, "{name}: {} converged", sols.len());
+        let (mut points, mut ops, mut coeffs) = (vec![], vec![], vec![]);
+        for (i, (omega, s)) in sols.iter().enumerate() {
+            // The solution (R ≈ 0) and a perturbation of it (R = O(1)), as `case` does.
+            for k in 0..2 {
+                points.push(Point {
+                    omega: *omega,
+                    params: params.clone(),
+                });
+                ops.push(Operators::new(&params, *omega, &settings));
+                for (j, c) in s.iter().enumerate() {
+                    let wiggle = (((i * 31 + j * 17 + k * 7) % 41) as f64 / 20.0 - 1.0) * 0.2;
+                    coeffs.push(if k == 0 {
+                        *c
+                    } else {
+                        c * (1.0 + wiggle) + 0.01 * wiggle
+                    });
+                }
+            }
+        }
+        assert_eq!(ops[0].interfaces, nf);
+        let batch = Batch {
+            settings: &settings,
+            points: &points,
+            ops: &ops,
+            coeffs: &coeffs,
+        };
+        let (mut on_cpu, mut on_gpu, mut chunked) = (
+            Evaluation::default(),
+            Evaluation::default(),
+            Evaluation::default(),
+        );
+        CpuEvaluator::new(n, settings.harmonics)
+            .evaluate(&batch, &mut on_cpu)
+            .unwrap();
+        g.evaluate(&batch, &mut on_gpu).unwrap();
+        assert_eq!(on_gpu.residues.len(), points.len() * dim);
+        assert_eq!(on_gpu.slopes.len(), points.len() * nf * n);
+        // Dispatches of 7 points into one output: bit for bit the same.
+        g.set_max_points_per_pass(7);
+        g.evaluate(&batch, &mut chunked).unwrap();
+        g.set_max_points_per_pass(usize::MAX);
+        assert_eq!(chunked.residues, on_gpu.residues, "{name}");
+        assert_eq!(chunked.slopes, on_gpu.slopes, "{name}");
+        let (mut worst_r, mut worst_g): (f64, f64) = (0.0, 0.0);
+        for i in 0..points.len() {
+            let a = &coeffs[i * dim..(i + 1) * dim];
+            let scale = term_scale_interfaces(&ops[i], a, &settings);
+            let dr: Vec<f64> = on_cpu.residues[i * dim..(i + 1) * dim]
+                .iter()
+                .zip(&on_gpu.residues[i * dim..(i + 1) * dim])
+                .map(|(x, y)| x - y)
+                .collect();
+            let er = inf_norm(&dr) / scale;
+            // Each interface's slopes against their own largest value (σ_i sets their scale).
+            let mut eg: f64 = 0.0;
+            for f in 0..nf {
+                let row = (i * nf + f) * n..(i * nf + f + 1) * n;
+                let g_cpu = &on_cpu.slopes[row.clone()];
+                let dg: Vec<f64> = g_cpu
+                    .iter()
+                    .zip(&on_gpu.slopes[row])
+                    .map(|(x, y)| x - y)
+                    .collect();
+                eg = eg.max(inf_norm(&dg) / inf_norm(g_cpu).max(f64::MIN_POSITIVE));
+            }
+            worst_r = worst_r.max(er);
+            worst_g = worst_g.max(eg);
+            // The bound of the single-interface test: f32 rounds at 6e-8, the sums over
+            // N = 256 samples and 2nh + 1 = 25 terms, the nf ≤ 3 blocks of a row and σ·|v| ≤
+            // 60·O(1) in the laws amplify that by at most ~1e3.
+            assert!(
+                er <= 1e-4 && eg <= 1e-4,
+                "{name} point {i} (omega = {}): residue error {er:.2e} of the terms' scale \
+                 {scale:.3e}, slope error {eg:.2e}",
+                points[i].omega
+            );
+        }
+        eprintln!(
+            "{name:>30} (nf = {nf}, {} points): worst residue error {worst_r:.2e}, worst slope \
+             error {worst_g:.2e}",
+            points.len()
+        );
+    }
+}
+
+#[test]
+fn newton_on_the_device_for_networks_matches_cpu_solves() {
+    let Some(mut g) = gpu() else { return };
+    for (name, params, range) in [
+        (
+            "paper's system as a network",
+            driveline(paper_network(&Params::default())),
+            OmegaRange::new(0.12, 1.0, 0.01).unwrap(),
+        ),
+        (
+            "two clutches",
+            driveline(network(TWO_CLUTCHES)),
+            OmegaRange::new(0.1, 1.6, 0.01).unwrap(),
+        ),
+    ] {
+        let settings = network_settings(&params);
+        // Every fifth grid point, each from the solution 5 steps (ΔΩ = 0.05) before it: a
+        // continuation predictor a few Newton steps away from the root.
+        let branch = converged_sweep(&params, &settings, range);
+        let (mut pts, mut guesses) = (vec![], vec![]);
+        for k in (5..branch.len()).step_by(5) {
+            pts.push(Point {
+                omega: branch[k].0,
+                params: params.clone(),
+            });
+            guesses.extend_from_slice(&branch[k - 5].1);
+        }
+        let mut cpu = CpuEvaluator::new(settings.samples, settings.harmonics);
+        let reference = Newton::new(settings)
+            .solve(&mut cpu, &pts, &guesses)
+            .unwrap();
+        // One device evaluator for both networks: its pipeline is rebuilt for each nf.
+        let mut solver = Solver::borrowing(&mut g, settings);
+        assert!(solver.polishes());
+        let polished = solver.solve_batch_polished(&pts, &guesses).unwrap();
+        assert_eq!(solver.info().kind, "gpu");
+        let (mut compared, mut stick_slip, mut worst) = (0, 0, 0.0f64);
+        let (mut device_its, mut polish_its, mut cpu_its) = (0, 0, 0);
+        for (i, (r, p)) in reference.iter().zip(&polished).enumerate() {
+            let omega = pts[i].omega;
+            if !r.converged() {
+                continue;
+            }
+            assert!(
+                p.converged(),
+                "{name} Ω = {omega}: CPU converged, device + polish did not: {p:?}"
+            );
+            assert!(p.polished_residual() <= settings.tol);
+            assert!(p.device_residual.is_finite());
+            assert!(p.polish_iterations <= stickslip::solver::POLISH_MAX_STEPS);
+            let d: Vec<f64> = r
+                .coeffs
+                .iter()
+                .zip(&p.solution.coeffs)
+                .map(|(x, y)| x - y)
+                .collect();
+            // As for the built-in systems: both meet ε = 1e-10 of eq. (30) in f64 at the same
+            // isolated root; 1e-8 relative leaves a margin of 100 for the conditioning of J.
+            let rel = inf_norm(&d) / (1.0 + inf_norm(&r.coeffs));
+            assert!(
+                rel <= 1e-8,
+                "{name} Ω = {omega}: polished differs by {rel:.2e}"
+            );
+            worst = worst.max(rel);
+            let ops = Operators::new(&params, omega, &settings);
+            let stick = stick_fractions(&ops, &r.coeffs, &settings);
+            if stick.iter().any(|&s| s > 0.0 && s < 1.0) {
+                stick_slip += 1;
+            }
+            compared += 1;
+            device_its += p.device_iterations;
+            polish_its += p.polish_iterations;
+            cpu_its += r.iterations;
+        }
+        eprintln!(
+            "{name} (nf = {}): {compared} of {} points compared, {stick_slip} with stick-slip, \
+             worst difference {worst:.2e}; Newton iterations per point {:.2} on the CPU, {:.2} \
+             on the device + {:.2} f64 polish steps",
+            settings.interfaces,
+            pts.len(),
+            cpu_its as f64 / compared as f64,
+            device_its as f64 / compared as f64,
+            polish_its as f64 / compared as f64
+        );
+        assert!(
+            compared * 10 >= pts.len() * 9,
+            "{name}: only {compared} of {} compared",
+            pts.len()
+        );
+        assert!(
+            stick_slip >= 3,
+            "{name}: only {stick_slip} stick-slip points compared"
+        );
+        assert!(
+            stick_slip < compared,
+            "{name}: no point in pure slip compared"
+        );
+    }
+}
+
+/// A point with more unknowns than the kernel's private arrays take is refused before any
+/// work, naming the limit; a network without clutches (no unknowns) evaluates to nothing.
+#[test]
+fn networks_beyond_the_kernel_are_refused_and_empty_ones_pass() {
+    let Some(mut g) = gpu() else { return };
+    let params = driveline(network(TWO_CLUTCHES));
+    // nf = 2 at nh = 256 (N = 2048): 2·513 = 1026 > 1025 unknowns per point.
+    let mut settings = HbmSettings::new(256, 2048).unwrap();
+    settings.interfaces = 2;
+    assert!(settings.n_coeffs() > MAX_UNKNOWNS);
+    let pts = [Point {
+        omega: 0.5,
+        params: params.clone(),
+    }];
+    let ops = [Operators::new(&params, 0.5, &settings)];
+    let coeffs = vec![0.0; settings.n_coeffs()];
+    let batch = Batch {
+        settings: &settings,
+        points: &pts,
+        ops: &ops,
+        coeffs: &coeffs,
+    };
+    let mut out = Evaluation::default();
+    match g.evaluate(&batch, &mut out) {
+        Err(e @ stickslip::Error::Invalid(_)) => {
+            let msg = e.to_string();
+            assert!(msg.contains("1025") && msg.contains("clutch"), "{msg}");
+            eprintln!("refused: {msg}");
+        }
+        other => panic!("nf·(2nh + 1) = 1026 accepted: {other:?}"),
+    }
+    // One fewer harmonic fits: 2·511 = 1022.
+    let mut settings = HbmSettings::new(255, 2048).unwrap();
+    settings.interfaces = 2;
+    let ops = [Operators::new(&params, 0.5, &settings)];
+    let coeffs = vec![0.0; settings.n_coeffs()];
+    let batch = Batch {
+        settings: &settings,
+        points: &pts,
+        ops: &ops,
+        coeffs: &coeffs,
+    };
+    g.evaluate(&batch, &mut out).unwrap();
+    assert!(out
+        .residues
+        .iter()
+        .chain(&out.slopes)
+        .all(|x| x.is_finite()));
+    // No clutch: nothing to evaluate, and no kernel is built.
+    let linear = driveline(network(
+        r#"
+        inertia = [{ name = "a", inertia = 2.0 }]
+        spring = [{ name = "k", between = ["a", "ground"], stiffness = 1.0, damping = 0.1 }]
+        torque = [{ name = "t", at = "a", orders = [{ order = 1, amplitude = 1.0 }] }]
+        "#,
+    ));
+    let settings = HbmSettings {
+        interfaces: 0,
+        ..HbmSettings::default()
+    };
+    let pts = [Point {
+        omega: 0.5,
+        params: linear.clone(),
+    }];
+    let ops = [Operators::new(&linear, 0.5, &settings)];
+    let batch = Batch {
+        settings: &settings,
+        points: &pts,
+        ops: &ops,
+        coeffs: &[],
+    };
+    g.evaluate(&batch, &mut out).unwrap();
+    assert!(out.residues.is_empty() && out.slopes.is_empty());
 }

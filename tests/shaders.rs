@@ -1,13 +1,14 @@
 //! The residue shader, assembled exactly as the GPU backend compiles it
 //! (`eval::gpu::shader_source`), parsed and validated by naga (the naga wgpu 30 uses) for every
-//! (nh, N) the backend accepts, with the capabilities of the features it requests. Any parse or
+//! (nh, N) the backend accepts at nf = 1 and for nf = 2 and larger numbers of interfaces at a
+//! few (nh, N) up to the kernel's limit, with the capabilities of the features it requests. Any parse or
 //! validation error fails the test, with naga's report. Needs no adapter.
 #![cfg(feature = "gpu")]
 
 use naga::valid::{Capabilities, ValidationFlags, Validator};
 use stickslip::eval::gpu::{
-    bind_group_layout_entries, shader_source, ENTRY_POINT, MAX_SAMPLES, REQUIRED_FEATURES,
-    WORKGROUP,
+    bind_group_layout_entries, shader_source, ENTRY_POINT, MAX_SAMPLES, MAX_UNKNOWNS,
+    REQUIRED_FEATURES, WORKGROUP,
 };
 use stickslip::HbmSettings;
 
@@ -69,9 +70,34 @@ fn residue_shader_validates_for_every_size_the_backend_takes() {
         sizes.len()
     );
     for &(harmonics, samples) in &sizes {
-        let source = shader_source(harmonics, samples);
+        let source = shader_source(harmonics, samples, 1);
         if let Err(report) = validate(&source) {
             panic!("residue.wgsl at nh = {harmonics}, N = {samples}:\n{report}");
+        }
+    }
+}
+
+/// nf = 1, 2, 3 and 8 interfaces at small, the paper's and large (nh, N), and the largest nf
+/// the kernel takes ([`MAX_UNKNOWNS`] unknowns nf·(2nh + 1) per point) at a few nh, up to
+/// nf = 64 (the most clutches the settings allow).
+#[test]
+fn residue_shader_validates_for_several_interfaces() {
+    let mut cases = Vec::new();
+    for (nh, n) in [(1, 8), (5, 64), (12, 256), (24, 1024)] {
+        for nf in [1, 2, 3, 8] {
+            cases.push((nh, n, nf));
+        }
+    }
+    for (nh, n) in [(7, 32), (12, 256), (255, 2048)] {
+        cases.push((nh, n, (MAX_UNKNOWNS / (2 * nh + 1)).min(64)));
+    }
+    assert!(cases.contains(&(7, 32, 64)) && cases.contains(&(255, 2048, 2)));
+    for (harmonics, samples, interfaces) in cases {
+        assert!(HbmSettings::new(harmonics, samples).is_ok());
+        assert!(interfaces * (2 * harmonics + 1) <= MAX_UNKNOWNS);
+        let source = shader_source(harmonics, samples, interfaces);
+        if let Err(report) = validate(&source) {
+            panic!("residue.wgsl at nh = {harmonics}, N = {samples}, nf = {interfaces}:\n{report}");
         }
     }
 }
@@ -80,7 +106,7 @@ fn residue_shader_validates_for_every_size_the_backend_takes() {
 /// resources it declares match the backend's bind group layout, binding for binding.
 #[test]
 fn residue_entry_point_and_bindings_match_the_backend() {
-    let source = shader_source(12, 256);
+    let source = shader_source(12, 256, 2);
     let module = validate(&source).unwrap_or_else(|report| panic!("{report}"));
     let entry = module
         .entry_points
@@ -141,7 +167,7 @@ fn residue_entry_point_and_bindings_match_the_backend() {
 /// requests no `SHADER_F64` (f64 on the device is not portable: garbage on lavapipe).
 #[test]
 fn a_shader_error_fails_validation() {
-    let source = shader_source(12, 256);
+    let source = shader_source(12, 256, 1);
     let syntax = source.replace("fn residue(", "fn residue(,");
     assert!(validate(&syntax).is_err(), "a syntax error went through");
     let wide = format!("{source}\nfn widen(x: f32) -> f64 {{ return f64(x) * 2.0lf; }}\n");

@@ -3,8 +3,10 @@
 
 use std::path::PathBuf;
 use std::process::Command;
+use std::sync::Arc;
 use stickslip::eval::{Batch, Evaluation, Evaluator, Point};
 use stickslip::model::Operators;
+use stickslip::params::network::{Network, NetworkRef, NetworkSpec};
 use stickslip::params::{FrictionKind, HbmSettings, OmegaRange, Params, System};
 
 /// R and ∂f/∂v at the samples for one point (p, Ω = w, coefficients a) through `ev`.
@@ -220,3 +222,58 @@ pub fn atlas_run(
         AtlasOutcome::Interrupted { .. } => panic!("the atlas was interrupted"),
     }
 }
+
+/// The network of a TOML text (the case file's [[inertia]], [[spring]], [[clutch]], [[torque]]).
+pub fn network(text: &str) -> Network {
+    let spec: NetworkSpec = toml::from_str(text).expect("a network");
+    Network::new(spec).expect("a valid network")
+}
+
+/// `system = "driveline"` on `net`, the other parameters at their defaults.
+pub fn driveline(net: Network) -> Params {
+    Params {
+        system: System::Driveline,
+        network: Some(NetworkRef(Arc::new(net))),
+        ..Params::default()
+    }
+}
+
+/// {i1: I1, i2: 1; spring i2–ground k = 1, c = 2ζ; clutch i1–i2 capacity 1; torque at i1}.
+pub fn paper_network(p: &Params) -> Network {
+    network(&format!(
+        r#"
+        inertia = [{{ name = "i1", inertia = {} }}, {{ name = "i2", inertia = 1.0 }}]
+        spring = [{{ name = "shaft", between = ["i2", "ground"], stiffness = 1.0, damping = {} }}]
+        clutch = [{{ name = "clutch", between = ["i1", "i2"], capacity = 1.0, sigma = {} }}]
+        torque = [{{ name = "engine", at = "i1", mean = {}, orders = [{{ order = 1, amplitude = {} }}] }}]
+        "#,
+        p.i1,
+        2.0 * p.zeta,
+        p.sigma,
+        p.tm,
+        p.tp
+    ))
+}
+
+/// Two clutches, one of them in parallel with a spring, and a vehicle on road load (a part tied
+/// to ground only by a damper, so it turns at a mean speed).
+pub const TWO_CLUTCHES: &str = r#"
+inertia = [
+  { name = "engine", inertia = 4.0 },
+  { name = "hub", inertia = 0.6 },
+  { name = "gearbox", inertia = 1.0 },
+  { name = "vehicle", inertia = 20.0 },
+]
+spring = [
+  { name = "damper", between = ["hub", "gearbox"], stiffness = 1.5, damping = 0.03 },
+  { name = "washer", between = ["hub", "gearbox"], stiffness = 0.5 },
+  { name = "shaft", between = ["gearbox", "vehicle"], stiffness = 3.0, damping = 0.05 },
+  { name = "road", between = ["vehicle", "ground"], damping = 0.8 },
+]
+clutch = [
+  { name = "tcc", between = ["engine", "hub"], capacity = 1.0, sigma = 30.0 },
+  { name = "hysteresis", between = ["hub", "gearbox"], capacity = 0.15, sigma = 30.0 },
+]
+torque = [{ name = "engine_torque", at = "engine", mean = 0.5, orders = [
+  { order = 1, amplitude = 1.2 }, { order = 2, amplitude = 0.3, phase = 0.7 } ] }]
+"#;

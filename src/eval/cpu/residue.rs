@@ -1,4 +1,6 @@
 //! CPU twin of `shaders/residue.wgsl`: for one point, a → v(τ_k) → f, ∂f/∂v → c → R (eq. 26).
+//! [`residue`] is the kernel at nf = 1 and `residue_interfaces` its loops over nf interfaces
+//! (one sample loop per interface, then R block row by block row); keep the two in sync.
 
 use crate::hbm::aft::{Aft, AftScratch};
 use crate::model::Operators;

@@ -16,20 +16,21 @@ pub struct Dims {
     pub harmonics: u32,
     /// N, eq. (22), likewise.
     pub samples: u32,
-    /// f32 values per point in the ops buffer: 6(nh + 1) + 2nh + 1.
+    /// f32 values per point in the ops buffer: 6(nh + 1)·nf² + nf·(2nh + 1) ([`ops_stride`]).
     pub ops_stride: u32,
     /// Workgroups per row of the 2-D dispatch (x extent, at most 65535).
     pub row: u32,
+    /// nf, the friction interfaces per point, for inspection like `harmonics`.
+    pub interfaces: u32,
     /// Padding of the uniform to 32 bytes, a multiple of 16 as WGSL uniforms need.
-    pub pad0: u32,
-    /// Padding, as `pad0`.
     pub pad1: u32,
-    /// Padding, as `pad0`.
+    /// Padding, as `pad1`.
     pub pad2: u32,
 }
 
-/// The nonlinearity of one point. Keep in sync with `struct LawParams` in
-/// `shaders/shared/layout.wgsl` (kinds: 0 tanh, 1 decaying, 2 viscous, 3 cubic).
+/// The nonlinearity of one interface of a point (the laws buffer holds nf per point, interface
+/// after interface). Keep in sync with `struct LawParams` in `shaders/shared/layout.wgsl`
+/// (kinds: 0 tanh, 1 decaying, 2 viscous, 3 cubic).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
 pub struct LawParams {
@@ -70,12 +71,14 @@ impl LawParams {
     }
 }
 
-/// f32 values per point in the ops buffer: A, M, P as (re, im) per harmonic, then Q.
-pub fn ops_stride(harmonics: usize) -> usize {
-    6 * (harmonics + 1) + 2 * harmonics + 1
+/// f32 values per point in the ops buffer (`OPS_STRIDE` in layout.wgsl): A, M, P as nf×nf
+/// blocks of (re, im) pairs per harmonic, 2(nh + 1)·nf² each, then Q, nf·(2nh + 1).
+pub fn ops_stride(harmonics: usize, interfaces: usize) -> usize {
+    6 * (harmonics + 1) * interfaces * interfaces + interfaces * (2 * harmonics + 1)
 }
 
-/// Appends one point's operators in the order of `OPS_A, OPS_M, OPS_P, OPS_Q` (layout.wgsl).
+/// Appends one point's operators in the order of `OPS_A, OPS_M, OPS_P, OPS_Q` (layout.wgsl),
+/// each in the host order of [`Operators`] (block entry (n, i, j) at `(n·nf + i)·nf + j`).
 pub fn pack_ops(ops: &Operators, out: &mut Vec<f32>) {
     for op in [&ops.a, &ops.m, &ops.p] {
         for z in op.iter() {
@@ -102,7 +105,7 @@ mod tests {
 
     /// Size and alignment of a WGSL struct, by naga's layouter (the rules wgpu validates with).
     fn wgsl_layout(name: &str) -> (u32, u32) {
-        let src = super::super::shader_source(12, 256);
+        let src = super::super::shader_source(12, 256, 1);
         let module = naga::front::wgsl::parse_str(&src).expect("the kernel parses");
         let mut layouter = naga::proc::Layouter::default();
         layouter.update(module.to_ctx()).expect("layout");
@@ -139,16 +142,79 @@ mod tests {
         assert_eq!(std::mem::size_of::<[f32; 2]>(), 8);
     }
 
+    /// A u32 constant of the assembled kernel, as naga's constant evaluation leaves it.
+    fn wgsl_u32(src: &str, name: &str) -> u32 {
+        let module = naga::front::wgsl::parse_str(src).expect("the kernel parses");
+        let (_, c) = module
+            .constants
+            .iter()
+            .find(|(_, c)| c.name.as_deref() == Some(name))
+            .unwrap_or_else(|| panic!("const {name} in the kernel"));
+        match module.global_expressions[c.init] {
+            naga::Expression::Literal(naga::Literal::U32(v)) => v,
+            ref e => panic!("{name} = {e:?}, not a u32 literal"),
+        }
+    }
+
+    /// `OPS_STRIDE` and the offsets of Q and of the blocks in layout.wgsl against
+    /// [`ops_stride`] and the packing of [`pack_ops`], for one and several interfaces.
+    #[test]
+    fn ops_stride_matches_wgsl() {
+        for (nh, n, nf) in [(12, 256, 1), (3, 16, 1), (12, 256, 2), (5, 64, 7)] {
+            let src = super::super::shader_source(nh, n, nf);
+            let blocks = 2 * (nh + 1) * nf * nf;
+            assert_eq!(wgsl_u32(&src, "OPS_STRIDE") as usize, ops_stride(nh, nf));
+            assert_eq!(wgsl_u32(&src, "OPS_M") as usize, blocks);
+            assert_eq!(wgsl_u32(&src, "OPS_P") as usize, 2 * blocks);
+            assert_eq!(wgsl_u32(&src, "OPS_Q") as usize, 3 * blocks);
+            assert_eq!(wgsl_u32(&src, "N_UNKNOWNS") as usize, nf * (2 * nh + 1));
+        }
+    }
+
     #[test]
     fn ops_row_has_the_wgsl_stride() {
         let settings = crate::params::HbmSettings::default();
         let ops = Operators::new(&crate::params::Params::default(), 0.5, &settings);
         let mut row = Vec::new();
         pack_ops(&ops, &mut row);
-        assert_eq!(row.len(), ops_stride(settings.harmonics));
+        assert_eq!(row.len(), ops_stride(settings.harmonics, 1));
         // Q sits at OPS_Q = 6(nh + 1): T_m then T_p (eq. 3a).
         let q0 = 6 * (settings.harmonics + 1);
         assert_eq!(row[q0], 0.5);
         assert_eq!(row[q0 + 1], 1.5);
+    }
+
+    /// nf = 3 interfaces (hand-made blocks): the row is A, M, P with (nh + 1)·nf² pairs each in
+    /// the host order, then Q, and has the stride `OPS_STRIDE` has.
+    #[test]
+    fn ops_row_of_several_interfaces_is_in_host_order() {
+        use rustfft::num_complex::Complex64;
+        let (nh, nf) = (2, 3);
+        let blocks = (nh + 1) * nf * nf;
+        let z = |k: usize, base: f64| Complex64::new(base + k as f64, -(base + k as f64));
+        let mut ops = Operators::new(
+            &crate::params::Params::default(),
+            0.5,
+            &crate::params::HbmSettings::new(nh, 16).unwrap(),
+        );
+        ops.interfaces = nf;
+        ops.a = (0..blocks).map(|k| z(k, 1000.0)).collect();
+        ops.m = (0..blocks).map(|k| z(k, 2000.0)).collect();
+        ops.p = (0..blocks).map(|k| z(k, 3000.0)).collect();
+        ops.q = (0..nf * (2 * nh + 1)).map(|k| 4000.0 + k as f64).collect();
+        let mut row = Vec::new();
+        pack_ops(&ops, &mut row);
+        assert_eq!(row.len(), ops_stride(nh, nf));
+        let pairs = 2 * blocks;
+        // Entry (n, i, j) of M at pair (n·nf + i)·nf + j after A.
+        let (n, i, j) = (2, 1, 2);
+        let at = pairs + 2 * ((n * nf + i) * nf + j);
+        assert_eq!(row[at], 2000.0 + ((n * nf + i) * nf + j) as f32);
+        assert_eq!(row[at + 1], -row[at]);
+        assert_eq!(row[3 * pairs], 4000.0);
+        assert_eq!(
+            *row.last().unwrap(),
+            4000.0 + (nf * (2 * nh + 1) - 1) as f32
+        );
     }
 }

@@ -21,9 +21,9 @@
 //!
 //! **Operators packed per point, not rebuilt on the device.** The host already builds the
 //! per-harmonic operators A, M, P, Q of every point once per Newton solve (`Operators::new`).
-//! Packed in f32 they are 6(nh + 1) + 2nh + 1 = 103 values (412 bytes) per point at nh = 12,
-//! less than the slopes read back (N = 256 values, 1 KiB): the whole upload is 5 % of the
-//! kernel time. Rebuilding them in WGSL would save part of those 5 % but duplicate
+//! Packed in f32 they are 6(nh + 1) + 2nh + 1 = 103 values (412 bytes) per point at nh = 12
+//! (6(nh + 1)·nf² + nf·(2nh + 1) with nf interfaces), less than the slopes read back (N = 256
+//! values, 1 KiB): the whole upload is 5 % of the kernel time. Rebuilding them in WGSL would save part of those 5 % but duplicate
 //! `model::Operators::new` for five systems in a second language, and the kernel would no
 //! longer be the twin of `eval::cpu::residue::residue`, which takes the same packed operators.
 //!
@@ -36,12 +36,20 @@
 //! and keeps that projection in f64. On a discrete GPU over PCIe the balance may move:
 //! `scripts/gpu-bench.sh` measures the same split there.
 //!
+//! **nf friction interfaces per point** (driveline networks) are a third compile-time size,
+//! `INTERFACES`, next to nh and N: the ops row holds nf×nf blocks of A, M, P per harmonic, the
+//! laws nf per point, the rows of unknowns and residues nf·(2nh + 1) values and the slopes nf·N,
+//! and the kernel runs one sample loop per interface. At nf = 1 those loops have a constant trip
+//! count of one, so the single-interface kernel is unchanged (same time on lavapipe). The
+//! kernel keeps the coefficients c of every interface in a private array of nf·(2nh + 1) f32,
+//! bounded by [`MAX_UNKNOWNS`].
+//!
 //! Every device error (validation, out of memory, a lost device, a failed map, and an error
 //! wgpu raises outside the error scopes of a batch) surfaces as `Err(Error::Backend)` from
 //! [`GpuEvaluator::evaluate`]; [`crate::eval::backend::Fallback`] then reruns the batch on the
-//! CPU twin. Input the kernel cannot take (N not a power of two or above [`MAX_SAMPLES`],
-//! operators of another nh) is `Error::Invalid` or `Error::WrongLength` instead: no fallback
-//! hides it.
+//! CPU twin. Input the kernel cannot take (N not a power of two or above [`MAX_SAMPLES`], more
+//! than [`MAX_UNKNOWNS`] unknowns per point, operators of another nh or nf) is `Error::Invalid`
+//! or `Error::WrongLength` instead: no fallback hides it.
 
 pub mod layout;
 
@@ -66,15 +74,24 @@ pub const REQUIRED_FEATURES: wgpu::Features = wgpu::Features::empty();
 /// is computed), so this is the host's sizing of the per-point buffers (the slopes, N f32
 /// each), not a device limit.
 pub const MAX_SAMPLES: usize = 2048;
+/// The most unknowns nf·(2nh + 1) of a point the kernel takes. Its private arrays hold the
+/// coefficients c of every interface (nf·(2nh + 1) f32, plus 2nh + 1 and 2nh for one
+/// interface's v and basis) per invocation; 1025 = 2·512 + 1 is the largest single-interface row
+/// the settings allow (nh ≤ 512), so nf = 1 is never refused and nf > 1 never needs more
+/// private memory per invocation than the single-interface kernel at its largest nh (e.g.
+/// nf = 2 up to nh = 255, nf = 64 up to nh = 7).
+pub const MAX_UNKNOWNS: usize = 1025;
 /// The most points one dispatch takes; a larger batch is split into dispatches of at most this
 /// many (fewer where the adapter's buffer limits say so).
 const MAX_POINTS_PER_PASS: usize = 1 << 18;
 
-/// The WGSL source the backend compiles for one (nh, N): the compile-time sizes `HARMONICS`
-/// and `SAMPLES`, then the shared files (layout, friction law), then the kernel.
-pub fn shader_source(harmonics: usize, samples: usize) -> String {
+/// The WGSL source the backend compiles for one (nh, N, nf): the compile-time sizes
+/// `HARMONICS`, `SAMPLES` and `INTERFACES`, then the shared files (layout, friction law), then
+/// the kernel.
+pub fn shader_source(harmonics: usize, samples: usize, interfaces: usize) -> String {
     format!(
-        "const HARMONICS: u32 = {harmonics}u;\nconst SAMPLES: u32 = {samples}u;\n{}\n{}\n{}",
+        "const HARMONICS: u32 = {harmonics}u;\nconst SAMPLES: u32 = {samples}u;\n\
+         const INTERFACES: u32 = {interfaces}u;\n{}\n{}\n{}",
         include_str!("../../../shaders/shared/layout.wgsl"),
         include_str!("../../../shaders/shared/friction.wgsl"),
         include_str!("../../../shaders/residue.wgsl"),
@@ -132,6 +149,7 @@ pub struct GpuTimings {
 struct Pipeline {
     harmonics: usize,
     samples: usize,
+    interfaces: usize,
     pipeline: wgpu::ComputePipeline,
     twiddles: wgpu::Buffer,
 }
@@ -140,6 +158,7 @@ struct Buffers {
     capacity: usize,
     harmonics: usize,
     samples: usize,
+    interfaces: usize,
     dims: wgpu::Buffer,
     laws: wgpu::Buffer,
     ops: wgpu::Buffer,
@@ -161,6 +180,8 @@ pub struct GpuEvaluator {
     /// Two sets, so that one batch can be in flight while the host works on the other.
     buffers: [Option<Buffers>; 2],
     max_points_per_pass: usize,
+    /// The adapter's largest storage binding (and buffer), in bytes.
+    max_binding: usize,
     lost: Arc<AtomicBool>,
     lost_message: Arc<Mutex<String>>,
     /// The first error wgpu raised outside an error scope, if any.
@@ -259,10 +280,11 @@ impl GpuEvaluator {
         });
         let binding = limits.max_storage_buffer_binding_size as usize;
         let buffer = limits.max_buffer_size as usize;
-        // The slopes buffer is the largest per point (N f32); the readback holds slopes + R.
+        // At nf = 1 the readback (slopes + R) is the largest buffer per point, at most this;
+        // a batch with more per point (nf > 1) is cut further by `points_per_pass`.
         let per_point_max = (MAX_SAMPLES + 2 * 512 + 1) * 4;
-        let max_points_per_pass =
-            (binding.min(buffer) / per_point_max).clamp(1, MAX_POINTS_PER_PASS);
+        let max_binding = binding.min(buffer);
+        let max_points_per_pass = (max_binding / per_point_max).clamp(1, MAX_POINTS_PER_PASS);
         Ok(GpuEvaluator {
             info,
             device,
@@ -272,6 +294,7 @@ impl GpuEvaluator {
             pipeline: None,
             buffers: [None, None],
             max_points_per_pass,
+            max_binding,
             lost,
             lost_message,
             uncaptured,
@@ -329,9 +352,28 @@ impl GpuEvaluator {
         Ok(())
     }
 
-    fn ensure_pipeline(&mut self, harmonics: usize, samples: usize) -> Result<()> {
+    /// The bytes per point of the largest buffer a batch of `settings` needs: the readback
+    /// (residues and slopes) or the ops row.
+    fn bytes_per_point(settings: &crate::params::HbmSettings) -> usize {
+        let readback = settings.n_coeffs() + settings.slopes_len();
+        let ops = layout::ops_stride(settings.harmonics, settings.interfaces);
+        readback.max(ops) * 4
+    }
+
+    /// Points per dispatch for a batch of `settings`: the cap, and no more than fit in the
+    /// adapter's largest binding.
+    fn points_per_pass(&self, settings: &crate::params::HbmSettings) -> usize {
+        (self.max_binding / Self::bytes_per_point(settings)).clamp(1, self.max_points_per_pass)
+    }
+
+    fn ensure_pipeline(
+        &mut self,
+        harmonics: usize,
+        samples: usize,
+        interfaces: usize,
+    ) -> Result<()> {
         if let Some(p) = &self.pipeline {
-            if p.harmonics == harmonics && p.samples == samples {
+            if p.harmonics == harmonics && p.samples == samples && p.interfaces == interfaces {
                 return Ok(());
             }
         }
@@ -340,7 +382,9 @@ impl GpuEvaluator {
             .device
             .create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some("residue.wgsl"),
-                source: wgpu::ShaderSource::Wgsl(shader_source(harmonics, samples).into()),
+                source: wgpu::ShaderSource::Wgsl(
+                    shader_source(harmonics, samples, interfaces).into(),
+                ),
             });
         let pipeline = self
             .device
@@ -366,6 +410,7 @@ impl GpuEvaluator {
         self.pipeline = Some(Pipeline {
             harmonics,
             samples,
+            interfaces,
             pipeline,
             twiddles,
         });
@@ -373,17 +418,28 @@ impl GpuEvaluator {
         Ok(())
     }
 
-    fn ensure_buffers(&mut self, slot: usize, points: usize, harmonics: usize, samples: usize) {
+    fn ensure_buffers(
+        &mut self,
+        slot: usize,
+        points: usize,
+        settings: &crate::params::HbmSettings,
+    ) {
+        let (harmonics, samples, interfaces) =
+            (settings.harmonics, settings.samples, settings.interfaces);
         if let Some(b) = &self.buffers[slot] {
-            if b.capacity >= points && b.harmonics == harmonics && b.samples == samples {
+            if b.capacity >= points
+                && b.harmonics == harmonics
+                && b.samples == samples
+                && b.interfaces == interfaces
+            {
                 return;
             }
         }
         let capacity = points
             .next_power_of_two()
-            .min(self.max_points_per_pass)
+            .min(self.points_per_pass(settings))
             .max(points);
-        let dim = 2 * harmonics + 1;
+        let (dim, slopes_len) = (settings.n_coeffs(), settings.slopes_len());
         let buf = |label: &str, bytes: usize, usage: wgpu::BufferUsages| {
             self.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
@@ -400,14 +456,22 @@ impl GpuEvaluator {
             std::mem::size_of::<Dims>(),
             U::UNIFORM | U::COPY_DST,
         );
-        let laws = buf("laws", capacity * std::mem::size_of::<LawParams>(), input);
-        let ops = buf("ops", capacity * layout::ops_stride(harmonics) * 4, input);
+        let laws = buf(
+            "laws",
+            capacity * interfaces * std::mem::size_of::<LawParams>(),
+            input,
+        );
+        let ops = buf(
+            "ops",
+            capacity * layout::ops_stride(harmonics, interfaces) * 4,
+            input,
+        );
         let coeffs = buf("coeffs", capacity * dim * 4, input);
         let residues = buf("residues", capacity * dim * 4, output);
-        let slopes = buf("slopes", capacity * samples * 4, output);
+        let slopes = buf("slopes", capacity * slopes_len * 4, output);
         let readback = buf(
             "readback",
-            capacity * (dim + samples) * 4,
+            capacity * (dim + slopes_len) * 4,
             U::MAP_READ | U::COPY_DST,
         );
         let twiddles = &self.pipeline.as_ref().expect("pipeline first").twiddles;
@@ -429,6 +493,7 @@ impl GpuEvaluator {
             capacity,
             harmonics,
             samples,
+            interfaces,
             dims,
             laws,
             ops,
@@ -456,8 +521,8 @@ impl GpuEvaluator {
         range: std::ops::Range<usize>,
     ) -> Result<InFlight> {
         let settings = batch.settings;
-        let (nh, n) = (settings.harmonics, settings.samples);
-        let dim = settings.n_coeffs();
+        let (nh, nf) = (settings.harmonics, settings.interfaces);
+        let (dim, slopes_len) = (settings.n_coeffs(), settings.slopes_len());
         let count = range.len();
         let t0 = Instant::now();
         self.host_laws.clear();
@@ -472,7 +537,14 @@ impl GpuEvaluator {
                     found: ops.harmonics,
                 });
             }
-            self.host_laws.push(LawParams::of(&ops.laws[0]));
+            if ops.laws.len() != nf {
+                return Err(Error::WrongLength {
+                    what: "operator laws (one per interface)",
+                    expected: nf,
+                    found: ops.laws.len(),
+                });
+            }
+            self.host_laws.extend(ops.laws.iter().map(LawParams::of));
             layout::pack_ops(ops, &mut self.host_ops);
         }
         self.host_coeffs.extend(
@@ -480,7 +552,15 @@ impl GpuEvaluator {
                 .iter()
                 .map(|&x| x as f32),
         );
-        self.ensure_buffers(slot, count, nh, n);
+        let stride = layout::ops_stride(nh, nf);
+        if self.host_ops.len() != count * stride {
+            return Err(Error::WrongLength {
+                what: "packed operators (A, M, P blocks and Q of each point)",
+                expected: count * stride,
+                found: self.host_ops.len(),
+            });
+        }
+        self.ensure_buffers(slot, count, settings);
         let t1 = Instant::now();
         self.timings.pack += (t1 - t0).as_secs_f64();
 
@@ -489,10 +569,10 @@ impl GpuEvaluator {
         let dims = Dims {
             points: count as u32,
             harmonics: nh as u32,
-            samples: n as u32,
-            ops_stride: layout::ops_stride(nh) as u32,
+            samples: settings.samples as u32,
+            ops_stride: stride as u32,
             row: ROW as u32,
-            pad0: 0,
+            interfaces: nf as u32,
             pad1: 0,
             pad2: 0,
         };
@@ -531,7 +611,7 @@ impl GpuEvaluator {
             pass.dispatch_workgroups(x, y, 1);
         }
         let res_bytes = (count * dim * 4) as u64;
-        let slope_bytes = (count * n * 4) as u64;
+        let slope_bytes = (count * slopes_len * 4) as u64;
         if self.profiling {
             self.queue.submit([encoder.finish()]);
             self.wait()?;
@@ -576,7 +656,7 @@ impl GpuEvaluator {
         settings: &crate::params::HbmSettings,
         out: &mut Evaluation,
     ) -> Result<()> {
-        let (dim, n) = (settings.n_coeffs(), settings.samples);
+        let (dim, n) = (settings.n_coeffs(), settings.slopes_len());
         let count = job.range.len();
         self.wait()?;
         self.check_device()?;
@@ -616,8 +696,9 @@ impl GpuEvaluator {
         Ok(())
     }
 
-    /// Checks a batch before any work: sizes, lengths, and the pipeline for its (nh, N).
-    fn prepare(&mut self, batch: &Batch, out: &mut Evaluation) -> Result<()> {
+    /// Checks a batch before any work: sizes, lengths, and the pipeline for its (nh, N, nf).
+    /// Returns false where there is nothing to dispatch (no points, or no unknowns).
+    fn prepare(&mut self, batch: &Batch, out: &mut Evaluation) -> Result<bool> {
         self.check_device()?;
         let settings = batch.settings;
         if settings.samples > MAX_SAMPLES || !settings.samples.is_power_of_two() {
@@ -627,18 +708,39 @@ impl GpuEvaluator {
                 format!("a power of two <= {MAX_SAMPLES} on the GPU backend (or --backend cpu)"),
             )));
         }
-        if settings.interfaces != 1 {
-            return Err(Error::Backend(format!(
-                "the WGSL kernel evaluates one friction interface per point; this batch has {} (use --backend cpu)",
-                settings.interfaces
+        let nf = settings.interfaces;
+        if settings.n_coeffs() > MAX_UNKNOWNS {
+            let dim = settings.coeffs_per_interface();
+            return Err(Error::Invalid(crate::error::InvalidInput::new(
+                "clutch",
+                nf,
+                format!(
+                    "at most {MAX_UNKNOWNS} unknowns nf*(2*harmonics + 1) per point on the GPU \
+                     backend (the kernel's per-invocation arrays); here {nf} * {dim} = {}: at \
+                     harmonics = {}, nf <= {} (or fewer harmonics, or --backend cpu)",
+                    settings.n_coeffs(),
+                    settings.harmonics,
+                    MAX_UNKNOWNS / dim
+                ),
             )));
         }
         batch.check_lengths()?;
         out.resize(batch.len(), settings);
-        if !batch.is_empty() {
-            self.ensure_pipeline(settings.harmonics, settings.samples)?;
+        // A network without clutches has no unknowns: nothing to evaluate (and no kernel:
+        // WGSL has no arrays of length 0).
+        if batch.is_empty() || nf == 0 {
+            return Ok(false);
         }
-        Ok(())
+        let per_point = Self::bytes_per_point(settings);
+        if per_point > self.max_binding {
+            return Err(Error::Backend(format!(
+                "one point needs {per_point} bytes in one buffer (nh = {}, N = {}, nf = {nf}), \
+                 above the adapter's largest storage binding of {} bytes (use --backend cpu)",
+                settings.harmonics, settings.samples, self.max_binding
+            )));
+        }
+        self.ensure_pipeline(settings.harmonics, settings.samples, nf)?;
+        Ok(true)
     }
 
     /// Double buffering: evaluates `batch` in `parts` consecutive parts and calls
@@ -651,12 +753,16 @@ impl GpuEvaluator {
         out: &mut Evaluation,
         mut host: impl FnMut(std::ops::Range<usize>, &Evaluation),
     ) -> Result<()> {
-        self.prepare(batch, out)?;
         let len = batch.len();
-        if len == 0 {
+        if !self.prepare(batch, out)? {
+            if len > 0 {
+                host(0..len, out);
+            }
             return Ok(());
         }
-        let per = len.div_ceil(parts.max(1)).min(self.max_points_per_pass);
+        let per = len
+            .div_ceil(parts.max(1))
+            .min(self.points_per_pass(batch.settings));
         let ranges: Vec<_> = (0..len.div_ceil(per))
             .map(|k| k * per..((k + 1) * per).min(len))
             .collect();
@@ -698,10 +804,13 @@ impl Evaluator for GpuEvaluator {
     }
 
     fn evaluate(&mut self, batch: &Batch, out: &mut Evaluation) -> Result<()> {
-        self.prepare(batch, out)?;
+        if !self.prepare(batch, out)? {
+            return Ok(());
+        }
+        let per = self.points_per_pass(batch.settings);
         let mut start = 0;
         while start < batch.len() {
-            let end = (start + self.max_points_per_pass).min(batch.len());
+            let end = (start + per).min(batch.len());
             let job = self.begin(0, batch, start..end)?;
             self.end(job, batch.settings, out)?;
             start = end;
