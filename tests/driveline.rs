@@ -574,3 +574,70 @@ fn the_atlas_varies_any_element_key() {
         assert!(!dir.join("refused").exists());
     }
 }
+
+/// `time` and `validate` on a driveline: the MHBM against the DOPRI5 integration of the whole
+/// network, from the command line, with the contract columns and a verdict per Ω.
+#[test]
+fn time_and_validate_take_a_driveline() {
+    let dir = case_dir("time");
+    let out = dir.join("time");
+    let o = problems::stickslip()
+        .args([
+            "time",
+            "cases/driveline-two-clutch.toml",
+            "--omega",
+            "0.5",
+            "--harmonics",
+            "24",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let t = stickslip::results::write::Table::read(&out.join("time.csv")).unwrap();
+    assert_eq!(
+        t.header,
+        [
+            "tau",
+            "method",
+            "tcc.slip",
+            "tcc.torque",
+            "hysteresis.slip",
+            "hysteresis.torque",
+            "damper.twist",
+            "shaft.twist",
+            "road.twist"
+        ]
+    );
+    let methods = t.str_column("method").unwrap();
+    assert_eq!(methods.iter().filter(|m| **m == "mhbm").count(), 512);
+    assert_eq!(methods.iter().filter(|m| **m == "dopri5").count(), 512);
+    let out = dir.join("validate");
+    let o = problems::stickslip()
+        .args([
+            "validate",
+            "cases/driveline-two-clutch.toml",
+            "--omega",
+            "0.4,0.8,1.2",
+            "--harmonics",
+            "24",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("validate.json")).unwrap()).unwrap();
+    let points = v["points"].as_array().unwrap();
+    assert_eq!(points.len(), 3);
+    for p in points {
+        // 1 % (twist rms) and 3 % (slip_max) at nh = 24: tests/driveline_time.rs measures
+        // 0.1-0.5 % on this network.
+        assert_eq!(p["agrees"], true, "{p}");
+    }
+    assert!(std::fs::read_to_string(out.join("validate.md"))
+        .unwrap()
+        .contains("3 of 3 points agree"));
+}

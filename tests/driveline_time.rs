@@ -583,3 +583,32 @@ fn bad_input_is_refused_before_any_work() {
         ));
     }
 }
+
+/// A robust start on a network: where Newton from zeros fails, the σ-homotopy scales every
+/// clutch's σ together (a driveline's own σ, not the built-in `sigma` key) and converges.
+#[test]
+fn a_robust_start_converges_on_a_network_where_zeros_fail() {
+    let net = Network::new(toml::from_str::<NetworkSpec>(ROAD_LOAD).unwrap()).unwrap();
+    let params = Params {
+        system: System::Driveline,
+        network: Some(NetworkRef(Arc::new(net.clone()))),
+        ..Params::default()
+    };
+    let mut s = HbmSettings::new(24, 256).unwrap();
+    s.interfaces = net.n_interfaces();
+    let mut fixed = 0;
+    for omega in [0.4, 0.5, 0.6, 0.7] {
+        let mut solver = stickslip::solver::Solver::cpu_sequential(s);
+        let zeros = solver
+            .solve_one(&params, omega, &vec![0.0; s.n_coeffs()])
+            .unwrap();
+        let (robust, how) = stickslip::sweep::robust_start(&mut solver, &params, omega).unwrap();
+        assert!(robust.converged(), "Ω = {omega}: {how}");
+        if !zeros.converged() {
+            fixed += 1;
+            assert_eq!(how, "sigma-homotopy");
+        }
+    }
+    // The case is chosen so that zeros fail somewhere: otherwise this tests nothing.
+    assert!(fixed >= 1, "zeros converged everywhere");
+}

@@ -214,7 +214,11 @@ impl NetworkValidation {
         for p in &self.points {
             s.push_str(&format!("| {} | {} |", num(p.omega), p.periods));
             for d in &p.twist_rms {
-                s.push_str(&format!(" {:.3} |", 100.0 * d));
+                if d.is_nan() {
+                    s.push_str(" drifts |");
+                } else {
+                    s.push_str(&format!(" {:.3} |", 100.0 * d));
+                }
             }
             for (d, c) in p.slip_max.iter().zip(&p.mhbm.clutches) {
                 s.push_str(&format!(" {:.3} | {:.3} |", 100.0 * d, c.stick_fraction));

@@ -288,6 +288,37 @@ impl Params {
         }
     }
 
+    /// σ of the friction law: the case's σ, or a driveline's largest clutch σ.
+    pub fn sigma_max(&self) -> f64 {
+        match &self.network {
+            Some(n) => n.clutches.iter().map(|c| c.law.sigma).fold(0.0, f64::max),
+            None => self.sigma,
+        }
+    }
+
+    /// These parameters with the conditioning σ set to `sigma` (a driveline's clutches all
+    /// scaled by sigma / [`Params::sigma_max`], keeping their ratios): the σ-homotopy of a
+    /// robust start. Errs as the setters do.
+    pub fn with_sigma(&self, sigma: f64) -> Result<Params, InvalidInput> {
+        let mut p = self.clone();
+        match &self.network {
+            Some(n) => {
+                let scale = sigma / self.sigma_max();
+                let mut spec = n.spec.clone();
+                for c in spec.clutch.iter_mut() {
+                    c.sigma = c.sigma.map(|s| s * scale);
+                }
+                p.network = Some(NetworkRef(std::sync::Arc::new(network::Network::new(
+                    spec,
+                )?)));
+            }
+            None => {
+                p.set_sigma(sigma)?;
+            }
+        }
+        Ok(p)
+    }
+
     /// Reads a parameter by its flag name (see [`Params::set_by_name`]).
     pub fn get_by_name(&self, name: &str) -> Option<f64> {
         if let Some(net) = self.network.as_ref().filter(|_| name.contains('.')) {

@@ -179,22 +179,23 @@ pub fn robust_start(
             return Ok((s, "one-term (eq. 17)".into()));
         }
     }
-    if params.system.has_friction() && params.sigma > 1.0 {
-        // σ-homotopy: a smooth law first, then sharpen it by factors of 1.5.
-        let mut sigma = 1.0f64.min(params.sigma);
+    let target = params.sigma_max();
+    if params.system.has_friction() && target > 1.0 {
+        // σ-homotopy: a smooth law first, then sharpen it by factors of 1.5 (every clutch of a
+        // driveline in proportion).
+        let mut sigma = 1.0f64.min(target);
         let mut guess = zeros.clone();
         loop {
-            let mut p = params.clone();
-            p.sigma = sigma;
+            let p = params.with_sigma(sigma)?;
             let s = solver.solve_one(&p, omega, &guess)?;
             if !s.converged() {
                 break;
             }
-            if sigma >= params.sigma {
+            if sigma >= target {
                 return Ok((s, "sigma-homotopy".into()));
             }
             guess = s.coeffs;
-            sigma = (sigma * 1.5).min(params.sigma);
+            sigma = (sigma * 1.5).min(target);
         }
     }
     // Also try the decaying law's homotopy in μk from the Coulomb law.
