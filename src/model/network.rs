@@ -81,12 +81,17 @@ impl Network {
             .svd(true, true)
             .solve(&red.q0, 1e-12)
             .unwrap_or_else(|_| DVector::zeros(nf));
-        let harmonics: Vec<(f64, DVector<Complex64>)> = (1..=nh)
-            .map(|n| {
-                let w = n as f64 * omega;
-                (w, self.condensed(w, &self.torque_harmonic(n)).1)
-            })
-            .collect();
+        // The banded solve of the operators (sweeps ask this at every start and boundary).
+        let harmonics: Vec<(f64, DVector<Complex64>)> = CONDENSE.with(|cell| {
+            let mut ws = cell.borrow_mut();
+            (1..=nh)
+                .map(|n| {
+                    let w = n as f64 * omega;
+                    self.condense_into(w, n, &mut ws);
+                    (w, DVector::from_column_slice(&ws.q))
+                })
+                .collect()
+        });
         let excited: Vec<usize> = (0..nh)
             .filter(|&n| harmonics[n].1.iter().any(|q| q.norm() > 0.0))
             .collect();
@@ -122,12 +127,14 @@ impl Network {
     /// costs O(N) per harmonic; [`Network::condensed`] is the dense reference.
     fn condense_into(&self, w: f64, n: usize, ws: &mut CondenseWork) {
         let red = &*self.reduced;
+        let pk = &red.packed;
         let nf = red.nf;
         let m = red.phi.ncols();
         let cols = nf + 1;
-        let z = |which: usize, i: usize, j: usize| {
-            let [k, c, mm] = &red.proj[which];
-            Complex64::new(k[(i, j)] - w * w * mm[(i, j)], w * c[(i, j)])
+        let w2 = w * w;
+        // K − w²M + iwC of one packed entry.
+        let z = |blk: &[Vec<f64>; 3], e: usize| {
+            Complex64::new(blk[0][e] - w2 * blk[2][e], w * blk[1][e])
         };
         let excite = |t: &Vec<Vec<(f64, f64)>>, i: usize| {
             t.get(n - 1)
@@ -137,47 +144,46 @@ impl Network {
         ws.q.clear();
         for i in 0..nf {
             for j in 0..nf {
-                ws.zhat.push(z(PROJ_PSI_PSI, i, j));
+                ws.zhat.push(z(&pk.pp, i * nf + j));
             }
             ws.q.push(excite(&red.t_psi, i));
         }
         if m == 0 {
             return;
         }
-        let zero = Complex64::new(0.0, 0.0);
-        ws.a.clear();
-        ws.a.resize(m * m, zero);
-        ws.x.clear();
-        ws.x.resize(m * cols, zero);
         let (lo, hi) = red.band;
-        for i in 0..m {
-            for j in i.saturating_sub(lo)..(i + hi + 1).min(m) {
-                ws.a[i * m + j] = z(PROJ_PHI_PHI, i, j);
-            }
-            for j in 0..nf {
-                ws.x[i * cols + j] = z(PROJ_PHI_PSI, i, j);
-            }
-            ws.x[i * cols + nf] = excite(&red.t_phi, i);
-        }
-        // Gaussian elimination with partial pivoting inside the band.
         let upper = lo + hi;
+        let width = pk.width;
+        ws.a.clear();
+        ws.a.extend((0..m * width).map(|e| z(&pk.ff, e)));
+        ws.x.clear();
+        for i in 0..m {
+            for j in 0..nf {
+                ws.x.push(z(&pk.fp, i * nf + j));
+            }
+            ws.x.push(excite(&red.t_phi, i));
+        }
+        // Entry (i, j) of the band at i·width + j + lo − i.
+        let at = |i: usize, j: usize| i * width + j + lo - i;
+        // Gaussian elimination with partial pivoting inside the band.
         for k in 0..m {
             let last = (k + lo).min(m - 1);
             let mut p = k;
             for r in k + 1..=last {
-                if ws.a[r * m + k].norm_sqr() > ws.a[p * m + k].norm_sqr() {
+                if ws.a[at(r, k)].norm_sqr() > ws.a[at(p, k)].norm_sqr() {
                     p = r;
                 }
             }
+            let right = (k + upper).min(m - 1);
             if p != k {
-                for j in k..(k + upper + 1).min(m) {
-                    ws.a.swap(k * m + j, p * m + j);
+                for j in k..=right {
+                    ws.a.swap(at(k, j), at(p, j));
                 }
                 for j in 0..cols {
                     ws.x.swap(k * cols + j, p * cols + j);
                 }
             }
-            let pivot = ws.a[k * m + k];
+            let pivot = ws.a[at(k, k)];
             if pivot.norm_sqr() == 0.0 {
                 ws.x.iter_mut()
                     .for_each(|v| *v = Complex64::new(f64::NAN, f64::NAN));
@@ -185,13 +191,13 @@ impl Network {
             }
             let inv = Complex64::new(1.0, 0.0) / pivot;
             for r in k + 1..=last {
-                let f = ws.a[r * m + k] * inv;
+                let f = ws.a[at(r, k)] * inv;
                 if f.norm_sqr() == 0.0 {
                     continue;
                 }
-                for j in k..(k + upper + 1).min(m) {
-                    let v = ws.a[k * m + j];
-                    ws.a[r * m + j] -= f * v;
+                for j in k..=right {
+                    let v = ws.a[at(k, j)];
+                    ws.a[at(r, j)] -= f * v;
                 }
                 for j in 0..cols {
                     let v = ws.x[k * cols + j];
@@ -200,11 +206,12 @@ impl Network {
             }
         }
         for k in (0..m).rev() {
-            let inv = Complex64::new(1.0, 0.0) / ws.a[k * m + k];
+            let inv = Complex64::new(1.0, 0.0) / ws.a[at(k, k)];
+            let right = (k + upper).min(m - 1);
             for j in 0..cols {
                 let mut v = ws.x[k * cols + j];
-                for c in k + 1..(k + upper + 1).min(m) {
-                    v -= ws.a[k * m + c] * ws.x[c * cols + j];
+                for c in k + 1..=right {
+                    v -= ws.a[at(k, c)] * ws.x[c * cols + j];
                 }
                 ws.x[k * cols + j] = v * inv;
             }
@@ -212,10 +219,11 @@ impl Network {
         // Ẑ −= ΨᵀZΦ·X[:, :nf], Q −= ΨᵀZΦ·X[:, nf]: ΨᵀZΦ is nonzero only next to the clutches.
         for i in 0..nf {
             for r in 0..m {
-                let zpf = z(PROJ_PSI_PHI, i, r);
-                if zpf.norm_sqr() == 0.0 {
+                let e = i * m + r;
+                if pk.pf[0][e] == 0.0 && pk.pf[1][e] == 0.0 && pk.pf[2][e] == 0.0 {
                     continue;
                 }
+                let zpf = z(&pk.pf, e);
                 for j in 0..nf {
                     ws.zhat[i * nf + j] -= zpf * ws.x[r * cols + j];
                 }

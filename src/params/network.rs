@@ -273,6 +273,8 @@ pub(crate) struct Reduced {
     /// The lower and upper bandwidths of the stuck network's ΦᵀZΦ (the merge basis keeps a
     /// chain tridiagonal, so its factorisation costs O(N) per harmonic).
     pub(crate) band: (usize, usize),
+    /// The projections packed for the per-harmonic solve ([`Packed`]).
+    pub(crate) packed: Packed,
     /// n = 0: A0, M0 (nf × nf, M0 without the capacities) and Q0.
     pub(crate) a0: DMatrix<f64>,
     pub(crate) m0: DMatrix<f64>,
@@ -288,6 +290,51 @@ pub(crate) struct Reduced {
     pub(crate) component: Vec<usize>,
     /// Whether each inertia's component is tied to ground by a spring.
     pub(crate) grounded: Vec<bool>,
+}
+
+/// K, C and M of the condensation's blocks packed flat for the per-harmonic solve: ΦᵀXΦ in
+/// band storage (row i holds columns i − lo ..= i + lo + hi, the room partial pivoting needs),
+/// ΦᵀXΨ (m × nf), ΨᵀXΦ (nf × m) and ΨᵀXΨ (nf × nf) row-major. Index 0, 1, 2: K, C, M.
+#[derive(Debug, Default)]
+pub(crate) struct Packed {
+    /// Entries per band row: lo + (lo + hi) + 1.
+    pub(crate) width: usize,
+    pub(crate) ff: [Vec<f64>; 3],
+    pub(crate) fp: [Vec<f64>; 3],
+    pub(crate) pf: [Vec<f64>; 3],
+    pub(crate) pp: [Vec<f64>; 3],
+}
+
+impl Packed {
+    fn new(proj: &[[DMatrix<f64>; 3]; 4], (lo, hi): (usize, usize)) -> Packed {
+        let m = proj[PROJ_PHI_PHI][0].nrows();
+        let width = 2 * lo + hi + 1;
+        let ff = std::array::from_fn(|x| {
+            let a = &proj[PROJ_PHI_PHI][x];
+            let mut v = vec![0.0; m * width];
+            for i in 0..m {
+                for j in i.saturating_sub(lo)..(i + hi + 1).min(m) {
+                    v[i * width + j + lo - i] = a[(i, j)];
+                }
+            }
+            v
+        });
+        let flat = |which: usize| -> [Vec<f64>; 3] {
+            std::array::from_fn(|x| {
+                let a = &proj[which][x];
+                (0..a.nrows())
+                    .flat_map(|i| (0..a.ncols()).map(move |j| a[(i, j)]))
+                    .collect()
+            })
+        };
+        Packed {
+            width,
+            ff,
+            fp: flat(PROJ_PHI_PSI),
+            pf: flat(PROJ_PSI_PHI),
+            pp: flat(PROJ_PSI_PSI),
+        }
+    }
 }
 
 pub(crate) const PROJ_PHI_PHI: usize = 0;
@@ -900,6 +947,7 @@ impl Network {
                 .collect()
         };
         let (t_phi, t_psi) = (excite(&phi), excite(&psi));
+
         let band = {
             let [kk, cc, mm] = &proj[PROJ_PHI_PHI];
             let m = kk.nrows();
@@ -917,6 +965,7 @@ impl Network {
             }
             (lo, hi)
         };
+        let packed = Packed::new(&proj, band);
 
         // Stiffness components (springs with k > 0), ground as node n.
         let mut uf = UnionFind((0..=n).collect());
@@ -1038,6 +1087,7 @@ impl Network {
             proj,
             t_phi,
             t_psi,
+            packed,
             band,
             a0,
             m0,
@@ -1087,6 +1137,7 @@ impl Reduced {
             ],
             t_phi: Vec::new(),
             t_psi: Vec::new(),
+            packed: Packed::default(),
             band: (0, 0),
             a0: z(),
             m0: z(),
