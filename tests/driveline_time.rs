@@ -137,7 +137,10 @@ fn longest_stick_run(slip: &[f64], threshold: f64) -> usize {
     longest
 }
 
-/// The regime of a period, `None` where it is ambiguous (runs of 3 to 7 samples).
+/// The regime of a period. A clutch's stuck run shorter than N/32 samples (8 of 256) is its
+/// slip passing through the tanh band at a reversal, not a stick: with σ = 150 that passage
+/// takes 3-7 samples, with σ = 30 up to 2. `None` is left for a period none of the three
+/// describes.
 fn regime(net: &Network, period: &NetworkPeriod) -> Option<Regime> {
     let runs: Vec<usize> = period
         .slips
@@ -148,9 +151,9 @@ fn regime(net: &Network, period: &NetworkPeriod) -> Option<Regime> {
     let n = period.slips[0].len();
     if runs.iter().all(|&r| r == n) {
         Some(Regime::PureStick)
-    } else if runs.iter().any(|&r| (8..n).contains(&r)) {
+    } else if runs.iter().any(|&r| (n / 32..n).contains(&r)) {
         Some(Regime::StickSlip)
-    } else if runs.iter().any(|&r| r <= 2) {
+    } else if runs.iter().any(|&r| r < n / 32) {
         Some(Regime::ContinuousSlip)
     } else {
         None
@@ -611,4 +614,54 @@ fn a_robust_start_converges_on_a_network_where_zeros_fail() {
     }
     // The case is chosen so that zeros fail somewhere: otherwise this tests nothing.
     assert!(fixed >= 1, "zeros converged everywhere");
+}
+
+/// (b′) The two-clutch topology (a clutch in parallel with the damper springs) through all three
+/// regimes: with a small mean torque (the vehicle still turns against the road) and a sharper
+/// law (σ = 150), the
+/// friction washer slips continuously (it only passes through zero) above the stuck band of
+/// Ω ≈ 1.7-1.9, both clutches stick-slip at low Ω, and both hold at 1.8.
+const TWO_CLUTCHES_SLIPPING: &str = r#"
+inertia = [
+  { name = "engine", inertia = 4.0 },
+  { name = "hub", inertia = 0.6 },
+  { name = "gearbox", inertia = 1.0 },
+  { name = "vehicle", inertia = 20.0 },
+]
+spring = [
+  { name = "damper", between = ["hub", "gearbox"], stiffness = 1.5, damping = 0.03 },
+  { name = "shaft", between = ["gearbox", "vehicle"], stiffness = 3.0, damping = 0.05 },
+  { name = "road", between = ["vehicle", "ground"], damping = 0.8 },
+]
+clutch = [
+  { name = "tcc", between = ["engine", "hub"], capacity = 1.0, sigma = 150.0 },
+  { name = "hysteresis", between = ["hub", "gearbox"], capacity = 0.1, sigma = 150.0 },
+]
+torque = [{ name = "engine_torque", at = "engine", mean = 0.05, orders = [
+  { order = 1, amplitude = 2.5 }, { order = 2, amplitude = 0.3, phase = 0.7 } ] }]
+"#;
+
+#[test]
+fn two_clutches_through_all_three_regimes_match_their_integration() {
+    use Regime::*;
+    let points = [
+        (0.3, StickSlip),
+        (0.5, StickSlip),
+        (0.7, StickSlip),
+        (0.9, ContinuousSlip),
+        (1.3, StickSlip),
+        (1.8, PureStick),
+        (2.2, ContinuousSlip),
+        (2.6, ContinuousSlip),
+        (3.0, ContinuousSlip),
+    ];
+    let range = OmegaRange::new(0.2, 3.0, 0.01).unwrap();
+    let found = compare(
+        "two clutches slipping",
+        TWO_CLUTCHES_SLIPPING,
+        range,
+        Direction::Up,
+        &points,
+    );
+    assert!(found.twist.value < 0.01 && found.slip.value < 0.03);
 }
