@@ -13,7 +13,8 @@
 //!         v
 //! model: each system as R(a) = A·a + M·c(a) − Q (A, M, P per harmonic,    [model]
 //!         |   eq. 21, 23, 26) and as state equations z' = F(τ, z) with its
-//!         |   friction elements and linearisation; f and ∂f/∂v (eq. 31, 40)
+//!         |   friction elements and linearisation; f and ∂f/∂v (eq. 31, 40);
+//!         |   a driveline network condensed onto its nf clutches (nf×nf blocks)
 //!         v
 //! harmonic balance: AFT with rustfft (eq. 22), Δ⁺ as the exact projection, [hbm]
 //!         |   the friction Jacobian from the harmonics of ∂f/∂v (fast eq. 27)

@@ -241,7 +241,7 @@ impl Network {
     }
 
     /// Ẑ(w) and Q(w) of the module doc for an excitation vector `t` (N entries), by a dense
-    /// LU: the reference of [`Network::condense_into`], and the stuck torques' path.
+    /// LU: the reference of the banded per-harmonic solve the operators use.
     pub fn condensed(&self, w: f64, t: &[Complex64]) -> (DMatrix<Complex64>, DVector<Complex64>) {
         let red = &*self.reduced;
         let t = DVector::from_column_slice(t);

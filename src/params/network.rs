@@ -20,7 +20,7 @@
 //! with T(t) = mean + Σ amplitude·sin(order·ω·t + phase) at each torque's inertia.
 //!
 //! **Condensation, harmonic n ≥ 1** (w = nΩ, Z = K − w²M + iwC, e^{iwt} acting on s + ic as in
-//! [`super::Operators`]). Write θ = Ψ·δ + Φ·φ with δ = Bᵀθ the interface twists, Ψ = B(BᵀB)⁻¹
+//! [`crate::model::Operators`]). Write θ = Ψ·δ + Φ·φ with δ = Bᵀθ the interface twists, Ψ = B(BᵀB)⁻¹
 //! and Φ a basis of null(Bᵀ) (the network with every clutch stuck: one column per group of
 //! inertias the clutches join, which keeps ΦᵀZΦ as sparse as the network). Then
 //! Φᵀ·Z·Φ·φ = Φᵀ(T − Z·Ψ·δ), since ΦᵀB = 0, and Ψᵀ of the equations gives the clutch torques:
