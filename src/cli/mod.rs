@@ -72,6 +72,28 @@ pub fn make_evaluator(
     kind: stickslip::eval::backend::BackendKind,
     settings: &HbmSettings,
 ) -> Result<Box<dyn Evaluator>> {
+    use stickslip::eval::backend::BackendKind;
+    // A network too large for the kernel's per-point arrays: `auto` takes the CPU at once and
+    // `gpu` is refused here, before any folder is made.
+    #[cfg(feature = "gpu")]
+    let kind = {
+        let max = stickslip::eval::gpu::MAX_UNKNOWNS;
+        match kind {
+            BackendKind::Auto if settings.n_coeffs() > max => BackendKind::Cpu,
+            BackendKind::Gpu if settings.n_coeffs() > max => {
+                return Err(stickslip::error::InvalidInput::new(
+                    "backend",
+                    "gpu",
+                    format!(
+                        "at most {max} unknowns nf*(2*harmonics + 1) per point on the GPU backend; here {} (fewer harmonics, or --backend cpu)",
+                        settings.n_coeffs()
+                    ),
+                )
+                .into())
+            }
+            k => k,
+        }
+    };
     stickslip::eval::backend::select_observed(
         kind,
         settings.samples,
