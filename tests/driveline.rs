@@ -641,3 +641,82 @@ fn time_and_validate_take_a_driveline() {
         .unwrap()
         .contains("3 of 3 points agree"));
 }
+
+/// `harmonics --element SPRING` on an engine case: the engine-order map of that spring's
+/// twist, with an `rpm` column, equal to the twist amplitudes a sweep writes.
+#[test]
+fn harmonics_writes_the_engine_order_map_of_a_spring() {
+    let dir = case_dir("harmonics");
+    let out = dir.join("out");
+    let args = [
+        "--harmonics",
+        "8",
+        "--samples",
+        "64",
+        "--direction",
+        "up",
+        "--quiet",
+    ];
+    let text = std::fs::read_to_string("cases/passenger-car.toml")
+        .unwrap()
+        .replace(
+            "engine_rpm = \"700:6000:10\"",
+            "engine_rpm = \"800:1200:50\"",
+        );
+    std::fs::write(dir.join("car.toml"), text).unwrap();
+    let o = problems::stickslip()
+        .arg("harmonics")
+        .arg(dir.join("car.toml"))
+        .args(["--element", "damper", "--coarse-factor", "2"])
+        .args(args)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let map = stickslip::results::write::Table::read(&out.join("harmonics.csv")).unwrap();
+    assert_eq!(
+        &map.header[..4],
+        ["omega", "rpm", "converged", "damper.twist_amp_0"]
+    );
+    assert_eq!(
+        map.f64_column("rpm").unwrap(),
+        (0..9).map(|k| 800.0 + 50.0 * k as f64).collect::<Vec<_>>()
+    );
+    let sweep_out = dir.join("sweep");
+    let o = problems::stickslip()
+        .arg("sweep")
+        .arg(dir.join("car.toml"))
+        .args(args)
+        .args(["--no-plots", "--out"])
+        .arg(&sweep_out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let sweep = stickslip::results::write::Table::read(&sweep_out.join("sweep.csv")).unwrap();
+    for n in [1, 2, 4] {
+        let col = format!("damper.twist_amp_{n}");
+        for (a, b) in map
+            .f64_column(&col)
+            .unwrap()
+            .iter()
+            .zip(sweep.f64_column(&col).unwrap())
+        {
+            // Converged solutions of one problem: equal to the Newton tolerance.
+            assert!((a - b).abs() <= 1e-8 * (1.0 + b.abs()), "{col}: {a} vs {b}");
+        }
+    }
+    let o = problems::stickslip()
+        .args([
+            "harmonics",
+            "cases/passenger-car.toml",
+            "--element",
+            "clutch",
+            "--out",
+        ])
+        .arg(dir.join("refused"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("the name of a [[spring]]"));
+}

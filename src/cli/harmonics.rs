@@ -96,6 +96,7 @@ pub fn run(args: &HarmonicsArgs) -> Result<()> {
         problem.title.clone(),
         backend,
         signal,
+        problem.engine.map(|e| e.omega_per_rpm()),
     );
     map.write(&args.out)?;
     let converged = map.report.converged;

@@ -182,6 +182,7 @@ impl HarmonicMap {
         title: Option<String>,
         backend: BackendInfo,
         signal: MapSignal,
+        omega_per_rpm: Option<f64>,
     ) -> HarmonicMap {
         let started = Instant::now();
         let nh = settings.harmonics;
@@ -202,13 +203,23 @@ impl HarmonicMap {
                     .map(|s| amplitudes(&params, w, &settings, &s.coeffs, &signal))
             })
             .collect();
-        let mut columns = vec!["omega".to_string(), "converged".to_string()];
+        // An engine case: Ω = omega_per_rpm·rpm, and an `rpm` column after `omega`.
+        let rpm = |w: f64| omega_per_rpm.map(|f| (w / f * 1e9).round() / 1e9);
+        let mut columns = vec!["omega".to_string()];
+        if omega_per_rpm.is_some() {
+            columns.push("rpm".into());
+        }
+        columns.push("converged".into());
         columns.extend((0..=nh).map(|n| signal.column(n)));
         let mut csv = columns.join(",");
         csv.push('\n');
         let mut grid_values = Vec::with_capacity(grid.len() * (nh + 1));
         for (&w, row) in grid.iter().zip(&rows) {
             csv.push_str(&num(w));
+            if let Some(r) = rpm(w) {
+                csv.push(',');
+                csv.push_str(&num(r));
+            }
             csv.push_str(if row.is_some() { ",true" } else { ",false" });
             match row {
                 Some(a) => {
