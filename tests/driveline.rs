@@ -720,3 +720,90 @@ fn harmonics_writes_the_engine_order_map_of_a_spring() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("the name of a [[spring]]"));
 }
+
+/// Floquet stability of a network by the condensed Hill determinant against Hill's method of
+/// the built-in model, on the paper's system with a steep negative-slope law (μk = 0.3,
+/// α = 10, ζ = 0.005), whose down branch is unstable over Ω ≈ 0.464-0.518.
+#[test]
+fn network_floquet_stability_matches_the_built_in_hill_method() {
+    let builtin = Params {
+        friction: stickslip::params::FrictionKind::Decaying,
+        mu_k: 0.3,
+        alpha: 10.0,
+        zeta: 0.005,
+        ..Params::default()
+    };
+    let settings = HbmSettings::default();
+    let net = network(
+        r#"
+        inertia = [{ name = "i1", inertia = 10.0 }, { name = "i2", inertia = 1.0 }]
+        spring = [{ name = "shaft", between = ["i2", "ground"], stiffness = 1.0, damping = 0.01 }]
+        clutch = [{ name = "clutch", between = ["i1", "i2"], capacity = 1.0, friction = "decaying", sigma = 50.0, mu_k = 0.3, alpha = 10.0 }]
+        torque = [{ name = "engine", at = "i1", mean = 0.5, orders = [{ order = 1, amplitude = 1.5 }] }]
+        "#,
+    );
+    let params = driveline(net);
+    let range = OmegaRange::new(0.44, 0.56, 0.004).unwrap();
+    let run = |p: &Params| {
+        sweep(
+            &mut CpuEvaluator::new(settings.samples, settings.harmonics),
+            &SweepConfig {
+                params: p.clone(),
+                settings,
+                range,
+                direction: Direction::Down,
+            },
+        )
+        .unwrap()
+    };
+    // The built-in sweep's solutions are the network's too (its unknowns are the clutch slip,
+    // δ1'): checked by the network's own residue, so the verdicts below are on one orbit. (The
+    // network's own continuation loses this branch below the fold at Ω ≈ 0.518, where its
+    // line search on a residue scaled by 1/M of eq. 26 fails; the built-in one keeps it.)
+    let reference = run(&builtin);
+    let (hill, _) = stickslip::results::stability::grid_stability(&builtin, &settings, &reference);
+    let (mut unstable, mut agree, mut compared) = (0, 0, 0);
+    let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics);
+    for (r, h) in reference.points.iter().zip(&hill) {
+        let Some(h) = h.as_ref() else {
+            continue;
+        };
+        let (res, _) =
+            problems::evaluate_one(&mut ev, &params, r.omega, &settings, &r.solution.coeffs);
+        let norm = res.iter().map(|x| x * x).sum::<f64>().sqrt();
+        // The built-in residue is below 1e-10; the network's is that divided by |M| ≤ ~1e2.
+        assert!(norm < 1e-8, "Ω {}: the network's residue {norm:e}", r.omega);
+        let p = r;
+        let f = stickslip::stability::network::network_floquet(
+            &params,
+            p.omega,
+            &settings,
+            &p.solution.coeffs,
+        )
+        .unwrap();
+        eprintln!(
+            "Ω {:.3}: built-in stable {} |μ| {:.4} ({}) | network {:?} |μ| {:.4} ({} evaluations)",
+            r.omega,
+            h.stable,
+            h.max_multiplier,
+            h.method,
+            f.stable(),
+            f.max_multiplier,
+            f.evaluations
+        );
+        compared += 1;
+        if f.stable() == Some(h.stable) {
+            agree += 1;
+        }
+        if !h.stable {
+            unstable += 1;
+        }
+    }
+    // 14 unstable and 6 stable points of the built-in sweep's converged ones (it does not
+    // converge above the fold from its start at 0.56): every verdict agrees.
+    assert!(
+        unstable >= 10 && compared - unstable >= 5,
+        "{unstable} unstable of {compared}"
+    );
+    assert_eq!(agree, compared);
+}

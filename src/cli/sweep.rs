@@ -126,6 +126,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
             &provenance,
             problem.engine.map(|e| e.cylinders),
             t0.elapsed().as_secs_f64(),
+            arclength_settings.stability,
         );
         outputs.write(&args.out)?;
         if !args.no_plots {

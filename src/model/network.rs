@@ -126,18 +126,39 @@ impl Network {
     /// within its band (partial pivoting widens the upper band to lower + upper), so a chain
     /// costs O(N) per harmonic; [`Network::condensed`] is the dense reference.
     fn condense_into(&self, w: f64, n: usize, ws: &mut CondenseWork) {
+        self.condense_at(Complex64::new(0.0, w), n, ws)
+    }
+
+    /// Ẑ(s) of the interfaces at a complex frequency s (nf×nf, row-major): the interface
+    /// impedance of the stuck network, Z(s) = K + s·C + s²·M; at s = iw it is the Ẑ of the
+    /// operators. Floquet analysis evaluates it at s = λ + inΩ.
+    pub fn impedance(&self, s: Complex64) -> Vec<Complex64> {
+        CONDENSE.with(|cell| {
+            let mut ws = cell.borrow_mut();
+            // n = 0: no excitation column is needed, Ẑ alone.
+            self.condense_at(s, 0, &mut ws);
+            ws.zhat.clone()
+        })
+    }
+
+    /// [`Network::condense_into`] at a complex s; `n` ≥ 1 selects the excitation of harmonic
+    /// n for Q (none for n = 0).
+    fn condense_at(&self, s: Complex64, n: usize, ws: &mut CondenseWork) {
         let red = &*self.reduced;
         let pk = &red.packed;
         let nf = red.nf;
         let m = red.phi.ncols();
         let cols = nf + 1;
-        let w2 = w * w;
-        // K − w²M + iwC of one packed entry.
+        let (re, im) = (s.re, s.im);
+        let (s2re, s2im) = (re * re - im * im, 2.0 * re * im);
+        // K + s·C + s²·M of one packed entry (K − w²M + iwC at s = iw, bit for bit).
         let z = |blk: &[Vec<f64>; 3], e: usize| {
-            Complex64::new(blk[0][e] - w2 * blk[2][e], w * blk[1][e])
+            let (k, c, mm) = (blk[0][e], blk[1][e], blk[2][e]);
+            Complex64::new(k + re * c + s2re * mm, im * c + s2im * mm)
         };
         let excite = |t: &Vec<Vec<(f64, f64)>>, i: usize| {
-            t.get(n - 1)
+            n.checked_sub(1)
+                .and_then(|k| t.get(k))
                 .map_or(Complex64::new(0.0, 0.0), |v| Complex64::new(v[i].0, v[i].1))
         };
         ws.zhat.clear();

@@ -25,7 +25,7 @@ fn passenger_car(c: &Gallery) -> Result<FigureEntry> {
     let net = params.network.clone().expect("a driveline");
     let result = sweep_cpu(&params, &settings, range, Direction::Auto)?;
     let rpm = |w: f64| engine.rpm(w);
-    let table = DrivelineTable::from_grid(&params, &settings, &result, Some(&rpm));
+    let table = DrivelineTable::from_grid(&params, &settings, &result, Some(&rpm), true);
     write_atomic(&c.path("car_sweep.csv"), table.to_csv().as_bytes())?;
     crate::render::driveline::standard_maps(&c.out, "car_", &table, &net.describe())?;
 
@@ -133,6 +133,18 @@ fn passenger_car(c: &Gallery) -> Result<FigureEntry> {
         });
     }
     let failed = table.rows.iter().filter(|r| !r.converged).count();
+    let verdicts: Vec<bool> = table.rows.iter().filter_map(|r| r.stable).collect();
+    claims.push(Claim {
+        paper: "—".into(),
+        computed: format!(
+            "Floquet stability (the condensed Hill determinant): {} of {} converged points stable, {} unstable, {} not settled",
+            verdicts.iter().filter(|s| **s).count(),
+            table.rows.iter().filter(|r| r.converged).count(),
+            verdicts.iter().filter(|s| !**s).count(),
+            table.rows.iter().filter(|r| r.converged && r.stable.is_none()).count()
+        ),
+        agrees: None,
+    });
     claims.push(Claim {
         paper: "—".into(),
         computed: format!(
@@ -151,7 +163,7 @@ fn passenger_car(c: &Gallery) -> Result<FigureEntry> {
         images: vec!["car_slip.png".into(), "car_twist_rms.png".into(), "car_orders.png".into()],
         data: vec!["car_sweep.csv".into()],
         claims,
-        pending: vec!["the Floquet stability of networks is not computed yet".into()],
+        pending: vec!["the largest Floquet multiplier of a network is not located (only its stability is counted)".into()],
         seconds: 0.0,
     })
 }
@@ -164,7 +176,7 @@ fn paper_as_network(c: &Gallery) -> Result<FigureEntry> {
     let builtin = paper.params.clone();
     let b = sweep_cpu(&builtin, &paper.settings, range, Direction::Down)?;
     let t = SweepTable::from_sweep(&b, &builtin, &paper.settings);
-    let nt = DrivelineTable::from_grid(&net_pb.params, &net_pb.settings, &a, None);
+    let nt = DrivelineTable::from_grid(&net_pb.params, &net_pb.settings, &a, None, false);
     let d1p = t.column(Column::D1pMax)?;
     let d2 = t.column(Column::D2Rms)?;
     let mut worst: f64 = 0.0;

@@ -337,6 +337,8 @@ pub struct DrivelineRow {
     pub rpm: Option<f64>,
     /// The per-element numbers.
     pub elements: ElementSummary,
+    /// Floquet stability (`None`: not computed, not converged, or the count did not settle).
+    pub stable: Option<bool>,
 }
 
 /// A driveline's sweep table: the rows of sweep.csv and its header.
@@ -362,6 +364,7 @@ impl DrivelineTable {
         settings: &HbmSettings,
         result: &SweepResult,
         rpm: Option<&dyn Fn(f64) -> f64>,
+        stability: bool,
     ) -> DrivelineTable {
         let net = params
             .network
@@ -377,10 +380,34 @@ impl DrivelineTable {
         header.extend(ElementSummary::columns(net, settings.harmonics));
         header.push("stable".into());
         header.push("max_multiplier".into());
+        // The Floquet verdict of every converged point (the condensed Hill determinant,
+        // `stability::network`), in parallel.
+        let verdicts: Vec<Option<bool>> = {
+            use rayon::prelude::*;
+            result
+                .points
+                .par_iter()
+                .map(|p| {
+                    (stability && p.solution.converged())
+                        .then(|| {
+                            crate::stability::network::network_floquet(
+                                params,
+                                p.omega,
+                                settings,
+                                &p.solution.coeffs,
+                            )
+                            .ok()
+                            .and_then(|f| f.stable())
+                        })
+                        .flatten()
+                })
+                .collect()
+        };
         let rows: Vec<DrivelineRow> = result
             .points
             .iter()
-            .map(|p| {
+            .zip(&verdicts)
+            .map(|(p, &stable)| {
                 let period =
                     NetworkPeriod::from_hbm(net, params, p.omega, settings, &p.solution.coeffs);
                 DrivelineRow {
@@ -391,6 +418,7 @@ impl DrivelineTable {
                     residual: p.solution.residual,
                     rpm: rpm.map(|f| f(p.omega)),
                     elements: ElementSummary::from_period(net, &period, settings.harmonics),
+                    stable,
                 }
             })
             .collect();
@@ -507,6 +535,7 @@ impl DrivelineTable {
                 residual: f(r, residual),
                 rpm: rpm.map(|i| f(r, i)),
                 elements: e,
+                stable: t.column("stable").and_then(|i| r[i].parse().ok()),
             });
         }
         Ok(DrivelineTable {
@@ -534,8 +563,8 @@ impl DrivelineTable {
                 fields.push(num(rpm));
             }
             fields.extend(r.elements.values().into_iter().map(num));
-            // Stability of networks is not computed yet: `nan`, as for `--no-stability`.
-            fields.push("nan".into());
+            fields.push(r.stable.map_or("nan".into(), |s| s.to_string()));
+            // The largest multiplier is not located for networks (stability::network).
             fields.push("nan".into());
             out.push_str(&fields.join(","));
             out.push('\n');
@@ -611,6 +640,7 @@ impl DrivelineOutputs {
         provenance: &super::Provenance,
         cylinders: Option<u32>,
         solve_s: f64,
+        stability: bool,
     ) -> DrivelineOutputs {
         let t0 = std::time::Instant::now();
         let per_rpm = cylinders.map(|c| c as f64 / 2.0 * std::f64::consts::TAU / 60.0);
@@ -620,14 +650,31 @@ impl DrivelineOutputs {
             &cfg.settings,
             result,
             per_rpm.is_some().then_some(&to_rpm as &dyn Fn(f64) -> f64),
+            stability,
         );
         let net = cfg.params.network.as_ref().expect("a driveline");
         let mut notes = table.notes.clone();
-        notes.push(
-            "stability (Floquet multipliers) is not computed for networks yet: stable and \
-             max_multiplier are nan"
-                .into(),
-        );
+        if stability {
+            let unknown = table
+                .rows
+                .iter()
+                .filter(|r| r.converged && r.stable.is_none())
+                .count();
+            notes.push(format!(
+                "stable: no Floquet exponent with Re λ > 0, counted by the argument principle on \
+                 the condensed Hill determinant (stability::network); max_multiplier is not \
+                 located for networks and is nan{}",
+                if unknown > 0 {
+                    format!(
+                        "; at {unknown} converged points the count did not settle (stable = nan)"
+                    )
+                } else {
+                    String::new()
+                }
+            ));
+        } else {
+            notes.push("--no-stability: stable and max_multiplier are nan".into());
+        }
         let n = result.points.len();
         let report = DrivelineReport {
             program: "stickslip",

@@ -34,6 +34,7 @@
 
 pub mod labels;
 pub mod monodromy;
+pub mod network;
 
 use crate::error::{Error, Result};
 use crate::hbm::aft::Aft;

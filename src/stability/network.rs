@@ -1,0 +1,275 @@
+//! Floquet stability of a network's periodic solution, in the condensed form: its cost follows
+//! the interfaces and the harmonics, not the size of the network.
+//!
+//! A perturbation δθ = e^{λt}·Σ_n Θ_n e^{inΩt} of a periodic solution obeys, harmonic by
+//! harmonic, Z(s_n)·Θ_n + B·δF_n = 0 with s_n = λ + inΩ, and the clutches respond to their
+//! slip perturbation δu = Bᵀδθ' by δF = T_sf·g(t)·δu (g = ∂f/∂v along the orbit). Condensed onto
+//! the interfaces exactly as the harmonic balance is (`params::network`), δF_n = −Ẑ(s_n)·δu_n/s_n,
+//! so the Floquet exponents λ are the zeros of det T(λ) with
+//!
+//! ```text
+//!     T(λ)[n, m] = Ẑ(λ + inΩ)/(λ + inΩ)·δ_nm + T_sf·ĝ_{n−m},     n, m = −nh..nh,
+//! ```
+//!
+//! ĝ_k the complex Fourier coefficients of each clutch's slope (a Hill matrix of nf·(2nh + 1)
+//! rows, nonlinear in λ). T(0) is the Newton Jacobian in complex form. The periodic solution is
+//! unstable where some λ has Re λ > 0: we count the zeros of det T in the right part of one
+//! strip of exponents, Re λ ∈ (ε, R], Im λ ∈ (c − Ω/2, c + Ω/2] (exponents repeat every iΩ; the
+//! central strip is the one the truncation resolves; c = Ω/100 keeps a period-doubling pair
+//! off the edges), by the argument principle: the winding of det T along the rectangle's edge,
+//! sampled adaptively. No pole of T lies inside: Ẑ(s)/s has its poles at the stuck network's
+//! eigenvalues (Re < 0 where it is damped) and at s = 0 (Re λ = 0). The count is the verdict;
+//! the largest multiplier is not located (`max_multiplier` is `nan`, see [`NetworkFloquet`]).
+
+use crate::error::{InvalidInput, Result};
+use crate::hbm::aft::Aft;
+use crate::model::Law;
+use crate::params::{HbmSettings, Params};
+use rustfft::num_complex::Complex64;
+
+/// The verdict on one periodic solution of a network.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NetworkFloquet {
+    /// Floquet exponents with Re λ > ε in one strip; `None` where the count did not settle
+    /// (the winding was not close to an integer, or the sampling budget ran out).
+    pub unstable: Option<usize>,
+    /// max |μ|: `nan`, not located. The count of unstable exponents settles at the case's nh
+    /// (it matches the monodromy matrix of the built-in model point for point in the tests),
+    /// but where the rightmost exponent lies does not: a bisection of it at nh = 12 was 2-50 %
+    /// off the monodromy's multiplier, as the built-in Hill matrix is where it falls back.
+    pub max_multiplier: f64,
+    /// Evaluations of det T(λ) it took.
+    pub evaluations: usize,
+}
+
+impl NetworkFloquet {
+    /// Stable (no exponent to the right of ε), unstable, or unknown.
+    pub fn stable(&self) -> Option<bool> {
+        self.unstable.map(|k| k == 0)
+    }
+}
+
+/// det T(λ) as (ln |det|, arg det) of one periodic solution.
+struct Hill<'a> {
+    net: &'a crate::params::network::Network,
+    omega: f64,
+    nh: usize,
+    nf: usize,
+    /// T_sf,j·ĝ^{(j)}_k for k = −2nh..=2nh (index k + 2nh), per clutch.
+    g: Vec<Vec<Complex64>>,
+    mat: Vec<Complex64>,
+    evaluations: usize,
+}
+
+impl Hill<'_> {
+    fn log_det(&mut self, lambda: Complex64) -> Option<(f64, f64)> {
+        self.evaluations += 1;
+        let (nh, nf) = (self.nh, self.nf);
+        let d = nf * (2 * nh + 1);
+        self.mat.clear();
+        self.mat.resize(d * d, Complex64::new(0.0, 0.0));
+        for a in 0..=2 * nh {
+            let n = a as f64 - nh as f64;
+            let s = lambda + Complex64::new(0.0, n * self.omega);
+            let zh = self.net.impedance(s);
+            for i in 0..nf {
+                for j in 0..nf {
+                    self.mat[(a * nf + i) * d + a * nf + j] += zh[i * nf + j] / s;
+                }
+                for b in 0..=2 * nh {
+                    // ĝ_{n−m} with n − m = a − b.
+                    let k = a + 2 * nh - b;
+                    self.mat[(a * nf + i) * d + b * nf + i] += self.g[i][k];
+                }
+            }
+        }
+        lu_log_det(&mut self.mat, d)
+    }
+}
+
+/// ln |det A| and arg det A of a dense complex matrix (row-major, destroyed), by LU with
+/// partial pivoting; `None` where A is singular or not finite.
+fn lu_log_det(a: &mut [Complex64], d: usize) -> Option<(f64, f64)> {
+    let (mut log_abs, mut arg) = (0.0, 0.0);
+    for k in 0..d {
+        let p =
+            (k..d).max_by(|&x, &y| a[x * d + k].norm_sqr().total_cmp(&a[y * d + k].norm_sqr()))?;
+        if p != k {
+            for j in 0..d {
+                a.swap(k * d + j, p * d + j);
+            }
+            arg += std::f64::consts::PI;
+        }
+        let pivot = a[k * d + k];
+        if !(pivot.norm_sqr() > 0.0 && pivot.is_finite()) {
+            return None;
+        }
+        log_abs += pivot.norm().ln();
+        arg += pivot.arg();
+        let inv = Complex64::new(1.0, 0.0) / pivot;
+        for r in k + 1..d {
+            let f = a[r * d + k] * inv;
+            if f.norm_sqr() == 0.0 {
+                continue;
+            }
+            for j in k + 1..d {
+                let v = a[k * d + j];
+                a[r * d + j] -= f * v;
+            }
+        }
+    }
+    Some((log_abs, arg))
+}
+
+/// The angle difference b − a wrapped to (−π, π].
+fn wrap(x: f64) -> f64 {
+    let t = std::f64::consts::TAU;
+    let mut y = x % t;
+    if y > std::f64::consts::PI {
+        y -= t;
+    } else if y <= -std::f64::consts::PI {
+        y += t;
+    }
+    y
+}
+
+/// Samples per edge of the contour before refinement.
+const PIECES: usize = 8;
+
+/// The largest number of det evaluations one count may take before it is called unknown.
+const BUDGET: usize = 20_000;
+
+/// The winding number of det T along the rectangle [x0, x1] × [y0, y1] (counter-clockwise),
+/// sampled so that the argument turns by less than π/4 between samples.
+fn winding(h: &mut Hill, x0: f64, x1: f64, y0: f64, y1: f64) -> Option<f64> {
+    let corners = [
+        Complex64::new(x0, y0),
+        Complex64::new(x1, y0),
+        Complex64::new(x1, y1),
+        Complex64::new(x0, y1),
+        Complex64::new(x0, y0),
+    ];
+    let mut total = 0.0;
+    for edge in corners.windows(2) {
+        let (a, b) = (edge[0], edge[1]);
+        let length = (b - a).norm();
+        // A stack of sub-segments (t0, t1, arg0, arg1) along a → b.
+        let at = |t: f64| a + (b - a) * t;
+        let arg_at = |h: &mut Hill, t: f64| h.log_det(at(t)).map(|x| x.1);
+        // At least PIECES samples per edge before the adaptive refinement, so that a turn of
+        // the argument cannot hide between two samples that happen to agree.
+        let ts: Vec<f64> = (0..=PIECES).map(|k| k as f64 / PIECES as f64).collect();
+        let args: Vec<f64> = ts.iter().map(|&t| arg_at(h, t)).collect::<Option<_>>()?;
+        let mut stack: Vec<(f64, f64, f64, f64)> = (0..PIECES)
+            .rev()
+            .map(|k| (ts[k], ts[k + 1], args[k], args[k + 1]))
+            .collect();
+        while let Some((t0, t1, a0, a1)) = stack.pop() {
+            let step = wrap(a1 - a0);
+            if step.abs() < std::f64::consts::FRAC_PI_4
+                || (t1 - t0) * length < 1e-12 * length.max(1.0)
+            {
+                if step.abs() >= std::f64::consts::FRAC_PI_2 {
+                    // Unresolved even at the finest step: a zero on the path.
+                    return None;
+                }
+                total += step;
+                continue;
+            }
+            if h.evaluations > BUDGET {
+                return None;
+            }
+            let tm = 0.5 * (t0 + t1);
+            let am = arg_at(h, tm)?;
+            // Later half first onto the stack, so the path is summed in order (not needed
+            // for the sum, but it keeps the stack small).
+            stack.push((tm, t1, am, a1));
+            stack.push((t0, tm, a0, am));
+        }
+    }
+    Some(total / std::f64::consts::TAU)
+}
+
+/// The Floquet verdict of the periodic solution `coeffs` (nf slip signals) of `params`'
+/// network at Ω. Errs where `params` is not a driveline.
+pub fn network_floquet(
+    params: &Params,
+    omega: f64,
+    settings: &HbmSettings,
+    coeffs: &[f64],
+) -> Result<NetworkFloquet> {
+    let net = params.network.as_deref().ok_or_else(|| {
+        InvalidInput::new(
+            "system",
+            params.system.as_str(),
+            "a driveline with its network",
+        )
+    })?;
+    let (nh, nf, n) = (settings.harmonics, net.n_interfaces(), settings.samples);
+    let dim = 2 * nh + 1;
+    if nf == 0 {
+        // A linear network is as stable as its stuck network: damped everywhere it is damped.
+        return Ok(NetworkFloquet {
+            unstable: Some(0),
+            max_multiplier: f64::NAN,
+            evaluations: 0,
+        });
+    }
+    let aft = Aft::new(n);
+    let mut ws = aft.scratch();
+    let mut g_max: f64 = 0.0;
+    let g: Vec<Vec<Complex64>> = (0..nf)
+        .map(|j| {
+            let mut v = vec![0.0; n];
+            aft.synthesize(&coeffs[j * dim..(j + 1) * dim], &mut v, &mut ws);
+            let law = Law::of_clutch(&net.clutches[j].law);
+            let cap = net.clutches[j].capacity;
+            let slopes: Vec<f64> = v.iter().map(|&x| cap * law.eval(x).1).collect();
+            g_max = g_max.max(slopes.iter().fold(0.0f64, |m, s| m.max(s.abs())));
+            (0..=4 * nh)
+                .map(|i| {
+                    let k = i as f64 - 2.0 * nh as f64;
+                    slopes
+                        .iter()
+                        .enumerate()
+                        .map(|(t, &s)| {
+                            Complex64::from_polar(
+                                s,
+                                -k * std::f64::consts::TAU * t as f64 / n as f64,
+                            )
+                        })
+                        .sum::<Complex64>()
+                        / n as f64
+                })
+                .collect()
+        })
+        .collect();
+    let i_min = net.inertias.iter().copied().fold(f64::INFINITY, f64::min);
+    let mut h = Hill {
+        net,
+        omega,
+        nh,
+        nf,
+        g,
+        mat: Vec::new(),
+        evaluations: 0,
+    };
+    // The strip of one set of exponents, nudged off a period-doubling pair's edge; ε is the
+    // exponent of |μ| = 1 + 1e-6; R bounds any growth rate the clutches' slopes can give (the
+    // fastest an inertia can be driven by them) with room.
+    let (y0, y1) = (-0.5 * omega + 0.01 * omega, 0.5 * omega + 0.01 * omega);
+    let eps = 1e-6 * omega / std::f64::consts::TAU;
+    let right = 4.0 * (omega + g_max / i_min);
+    let count = |h: &mut Hill, x0: f64| -> Option<usize> {
+        // The winding along the rectangle's edge, rounded where it is close to an integer.
+        let w = winding(h, x0, right, y0, y1)?;
+        let k = w.round();
+        ((w - k).abs() < 0.2 && k >= 0.0).then_some(k as usize)
+    };
+    let unstable = count(&mut h, eps);
+    Ok(NetworkFloquet {
+        unstable,
+        max_multiplier: f64::NAN,
+        evaluations: h.evaluations,
+    })
+}
