@@ -5,6 +5,8 @@
 //!
 //! Run with `--nocapture` to see the worst differences each network reaches.
 
+mod problems;
+
 use std::sync::Arc;
 use stickslip::error::Error;
 use stickslip::eval::cpu::CpuEvaluator;
@@ -59,28 +61,9 @@ clutch = [{ name = "clutch", between = ["engine", "hub"], capacity = 1.0, sigma 
 torque = [{ name = "engine_torque", at = "engine", orders = [{ order = 1, amplitude = 16.0 }] }]
 "#;
 
-/// (b) The network of tests/driveline.rs: two clutches, one of them in parallel with two
-/// springs, and a vehicle on road load (a mean rotation).
-const TWO_CLUTCHES: &str = r#"
-inertia = [
-  { name = "engine", inertia = 4.0 },
-  { name = "hub", inertia = 0.6 },
-  { name = "gearbox", inertia = 1.0 },
-  { name = "vehicle", inertia = 20.0 },
-]
-spring = [
-  { name = "damper", between = ["hub", "gearbox"], stiffness = 1.5, damping = 0.03 },
-  { name = "washer", between = ["hub", "gearbox"], stiffness = 0.5 },
-  { name = "shaft", between = ["gearbox", "vehicle"], stiffness = 3.0, damping = 0.05 },
-  { name = "road", between = ["vehicle", "ground"], damping = 0.8 },
-]
-clutch = [
-  { name = "tcc", between = ["engine", "hub"], capacity = 1.0, sigma = 30.0 },
-  { name = "hysteresis", between = ["hub", "gearbox"], capacity = 0.15, sigma = 30.0 },
-]
-torque = [{ name = "engine_torque", at = "engine", mean = 0.5, orders = [
-  { order = 1, amplitude = 1.2 }, { order = 2, amplitude = 0.3, phase = 0.7 } ] }]
-"#;
+/// (b) The network of tests/driveline.rs (`problems::TWO_CLUTCHES`): two clutches, one of them
+/// in parallel with two springs, and a vehicle on road load (a mean rotation).
+use problems::TWO_CLUTCHES;
 
 /// (c) A vehicle on road load: the driven side (hub to vehicle) is tied to ground only by the
 /// road's damper, so with the mean torque it turns at a mean speed (T_m/c_road = 0.2) and the
@@ -618,8 +601,7 @@ fn a_robust_start_converges_on_a_network_where_zeros_fail() {
 
 /// (b′) The two-clutch topology (a clutch in parallel with the damper springs) through all three
 /// regimes: with a small mean torque (the vehicle still turns against the road) and a sharper
-/// law (σ = 150), the
-/// friction washer slips continuously (it only passes through zero) above the stuck band of
+/// law (σ = 150), the friction washer slips continuously (it only passes through zero) above the stuck band of
 /// Ω ≈ 1.7-1.9, both clutches stick-slip at low Ω, and both hold at 1.8.
 const TWO_CLUTCHES_SLIPPING: &str = r#"
 inertia = [

@@ -209,13 +209,7 @@ impl NetworkSteadyState {
 
 /// The network of a driveline's parameters, or the error that names what is missing.
 fn network_of(params: &Params) -> std::result::Result<&Network, InvalidInput> {
-    params.network.as_deref().ok_or_else(|| {
-        InvalidInput::new(
-            "system",
-            params.system.as_str(),
-            "a driveline with its network ([[inertia]], [[spring]], [[clutch]], [[torque]])",
-        )
-    })
+    params.driveline()
 }
 
 /// The state z = [θ(0), θ'(0)] of a harmonic-balance solution `coeffs` (nf slip signals of

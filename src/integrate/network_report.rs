@@ -4,7 +4,7 @@
 //! README's acceptance limits name (1 % and 3 %).
 
 use super::network::{network_steady_state, NetworkIntegration, NetworkStart, NetworkSteadyState};
-use crate::error::{InvalidInput, Result};
+use crate::error::Result;
 use crate::model::network::TwistKind;
 use crate::params::{HbmSettings, Params};
 use crate::results::driveline::{ElementSummary, NetworkPeriod};
@@ -75,13 +75,7 @@ pub fn mhbm_period(
     omega: f64,
     settings: &HbmSettings,
 ) -> Result<(Vec<f64>, NetworkPeriod, bool)> {
-    let net = params.network.as_deref().ok_or_else(|| {
-        InvalidInput::new(
-            "system",
-            params.system.as_str(),
-            "a driveline with its network",
-        )
-    })?;
+    let net = params.driveline()?;
     let mut solver = crate::solver::Solver::cpu_sequential(*settings);
     let (s, _) = crate::sweep::robust_start(&mut solver, params, omega)?;
     let period = NetworkPeriod::from_hbm(net, params, omega, settings, &s.coeffs);
@@ -96,13 +90,7 @@ pub fn compare_at(
     cfg: &NetworkIntegration,
     limits: &NetworkLimits,
 ) -> Result<(NetworkPointComparison, NetworkPeriod, NetworkSteadyState)> {
-    let net = params.network.as_deref().ok_or_else(|| {
-        InvalidInput::new(
-            "system",
-            params.system.as_str(),
-            "a driveline with its network",
-        )
-    })?;
+    let net = params.driveline()?;
     let (coeffs, hbm, converged) = mhbm_period(params, omega, settings)?;
     let start = if converged {
         NetworkStart::Hbm(coeffs)
@@ -164,13 +152,7 @@ pub fn validate_network(
     cfg: &NetworkIntegration,
     limits: &NetworkLimits,
 ) -> Result<NetworkValidation> {
-    let net = params.network.as_deref().ok_or_else(|| {
-        InvalidInput::new(
-            "system",
-            params.system.as_str(),
-            "a driveline with its network",
-        )
-    })?;
+    let net = params.driveline()?;
     use rayon::prelude::*;
     let points = omegas
         .par_iter()

@@ -288,6 +288,17 @@ impl Params {
         }
     }
 
+    /// The driveline's network; errs (field `system`) for a built-in system.
+    pub fn driveline(&self) -> Result<&network::Network, InvalidInput> {
+        self.network.as_deref().ok_or_else(|| {
+            InvalidInput::new(
+                "system",
+                self.system.as_str(),
+                "a driveline with its network ([[inertia]], [[spring]], [[clutch]], [[torque]])",
+            )
+        })
+    }
+
     /// σ of the friction law: the case's σ, or a driveline's largest clutch σ.
     pub fn sigma_max(&self) -> f64 {
         match &self.network {

@@ -21,7 +21,7 @@
 //! eigenvalues (Re < 0 where it is damped) and at s = 0 (Re λ = 0). The count is the verdict;
 //! the largest multiplier is not located (`max_multiplier` is `nan`, see [`NetworkFloquet`]).
 
-use crate::error::{InvalidInput, Result};
+use crate::error::Result;
 use crate::hbm::aft::Aft;
 use crate::model::Law;
 use crate::params::{HbmSettings, Params};
@@ -198,13 +198,7 @@ pub fn network_floquet(
     settings: &HbmSettings,
     coeffs: &[f64],
 ) -> Result<NetworkFloquet> {
-    let net = params.network.as_deref().ok_or_else(|| {
-        InvalidInput::new(
-            "system",
-            params.system.as_str(),
-            "a driveline with its network",
-        )
-    })?;
+    let net = params.driveline()?;
     let (nh, nf, n) = (settings.harmonics, net.n_interfaces(), settings.samples);
     let dim = 2 * nh + 1;
     if nf == 0 {
