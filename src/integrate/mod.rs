@@ -175,3 +175,22 @@ impl IntegrationSettings {
         Ok(())
     }
 }
+
+/// Whether a transient has settled onto its period-P orbit: the last two periods differ by
+/// `diff` ≤ `tol`, and the transient that is left is within `tol` too. The successive difference
+/// of a transient decaying by ρ = diff/prev_diff per period understates its distance from the
+/// orbit by ρ/(1 − ρ) (lightly damped systems: ρ → 1), so that is added; a difference below
+/// tol/100 is settled whatever ρ. Shared by the steady states of the built-in systems and of
+/// networks.
+pub fn settled(diff: f64, prev_diff: f64, tol: f64) -> bool {
+    if !(diff.is_finite() && diff <= tol) {
+        return false;
+    }
+    let rho = diff / prev_diff;
+    let remaining = if rho.is_finite() && rho < 1.0 {
+        diff * rho / (1.0 - rho)
+    } else {
+        f64::INFINITY
+    };
+    remaining <= tol || diff <= 1e-2 * tol
+}

@@ -540,19 +540,9 @@ pub fn network_steady_state(
             diff = period_difference(&cmp, before);
         }
         last = Some((rec, cmp));
-        if periods >= cfg.min_periods && diff.is_finite() && diff <= cfg.period_tol {
-            // The successive difference of a transient decaying by ρ per period understates
-            // its distance from the orbit by ρ/(1 − ρ) (lightly damped networks: ρ → 1).
-            let rho = diff / prev_diff;
-            let remaining = if rho.is_finite() && rho < 1.0 {
-                diff * rho / (1.0 - rho)
-            } else {
-                f64::INFINITY
-            };
-            if remaining <= cfg.period_tol || diff <= 1e-2 * cfg.period_tol {
-                periodic = true;
-                break;
-            }
+        if periods >= cfg.min_periods && super::settled(diff, prev_diff, cfg.period_tol) {
+            periodic = true;
+            break;
         }
     }
     let (rec, _) = last.expect("at least one period (max_periods >= 2)");

@@ -337,18 +337,8 @@ pub fn steady_state_observed(
             };
             observer.advance(1, &message);
         }
-        if !converged && diff.is_finite() && diff <= cfg.period_tol {
-            // The successive difference of a transient decaying by ρ per period understates
-            // the distance to the orbit by ρ/(1 − ρ) (lightly damped systems: ρ → 1).
-            let rho = diff / prev_diff;
-            let remaining = if rho.is_finite() && rho < 1.0 {
-                diff * rho / (1.0 - rho)
-            } else {
-                f64::INFINITY
-            };
-            if remaining <= cfg.period_tol || diff <= 1e-2 * cfg.period_tol {
-                converged = true;
-            }
+        if !converged && super::settled(diff, prev_diff, cfg.period_tol) {
+            converged = true;
         }
         // Once steady, go on only until the K periods asked for are on record.
         if converged && history.len() >= cfg.record_periods {
