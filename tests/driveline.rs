@@ -807,3 +807,23 @@ fn network_floquet_stability_matches_the_built_in_hill_method() {
     );
     assert_eq!(agree, compared);
 }
+
+/// The built-in systems' integrations and Hill's method refuse a driveline with an error
+/// (never a panic): networks have `integrate::network` and `stability::network`.
+#[test]
+fn the_built_in_paths_refuse_a_driveline() {
+    let params = driveline(paper_network(&Params::default()));
+    let s = HbmSettings::default();
+    let e = stickslip::integrate::steady_state(
+        &params,
+        0.5,
+        &s,
+        stickslip::integrate::Method::Smooth,
+        &stickslip::integrate::Initial::Rest,
+        &Default::default(),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("integrate::network"), "{e}");
+    let e = stickslip::stability::one_element_matrices(&params, 0.5, "Hill's method").unwrap_err();
+    assert!(e.to_string().contains("stability::network"), "{e}");
+}

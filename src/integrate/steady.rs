@@ -125,6 +125,13 @@ pub fn check_inputs(
     if !(omega.is_finite() && omega > 0.0) {
         return Err(InvalidInput::new("omega", omega, "a finite number > 0"));
     }
+    if params.system == System::Driveline {
+        return Err(InvalidInput::new(
+            "system",
+            "driveline",
+            "a built-in system (integrate::network integrates a driveline's whole network)",
+        ));
+    }
     params.validate()?;
     settings.validate()?;
     cfg.validate()?;

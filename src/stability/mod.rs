@@ -165,6 +165,15 @@ pub fn one_element_matrices(
     omega: f64,
     method: &'static str,
 ) -> Result<(usize, Vec<f64>, Vec<f64>)> {
+    if params.system == crate::params::System::Driveline {
+        // A network's stability is the condensed Hill determinant's (`stability::network`).
+        return Err(crate::error::InvalidInput::new(
+            "system",
+            "driveline",
+            format!("a built-in system for {method} (stability::network takes a network)"),
+        )
+        .into());
+    }
     let lin = StateSpace::new(params, omega).linearisation();
     let a1 = lin
         .single_coupling()
