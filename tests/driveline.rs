@@ -10,6 +10,25 @@ use stickslip::params::network::Network;
 use stickslip::params::{HbmSettings, OmegaRange, Params, System};
 use stickslip::sweep::{sweep, Direction, SweepConfig};
 
+/// A sequential sweep of `params` on the CPU backend.
+fn cpu_sweep(
+    params: &Params,
+    settings: HbmSettings,
+    range: OmegaRange,
+    direction: Direction,
+) -> stickslip::sweep::SweepResult {
+    sweep(
+        &mut CpuEvaluator::new(settings.samples, settings.harmonics),
+        &SweepConfig {
+            params: params.clone(),
+            settings,
+            range,
+            direction,
+        },
+    )
+    .unwrap()
+}
+
 /// The spring twist's coefficients of a network solution (θa − θb from the recovery).
 fn twist_coeffs(
     net: &Network,
@@ -56,26 +75,8 @@ fn the_paper_torsional_system_as_a_network_reproduces_the_built_in_model() {
     let range = OmegaRange::new(0.2, 1.0, 0.01).unwrap();
     let net = paper_network(&builtin);
     let params = driveline(net.clone());
-    let reference = sweep(
-        &mut CpuEvaluator::new(settings.samples, settings.harmonics),
-        &SweepConfig {
-            params: builtin.clone(),
-            settings,
-            range,
-            direction: Direction::Up,
-        },
-    )
-    .unwrap();
-    let result = sweep(
-        &mut CpuEvaluator::new(settings.samples, settings.harmonics),
-        &SweepConfig {
-            params,
-            settings,
-            range,
-            direction: Direction::Up,
-        },
-    )
-    .unwrap();
+    let reference = cpu_sweep(&builtin, settings, range, Direction::Up);
+    let result = cpu_sweep(&params, settings, range, Direction::Up);
     assert_eq!(reference.points.len(), result.points.len());
     let mut worst: f64 = 0.0;
     for (r, n) in reference.points.iter().zip(&result.points) {
@@ -127,26 +128,8 @@ fn den_hartog_as_a_network_reproduces_the_built_in_model() {
         "#,
     );
     let range = OmegaRange::new(0.5, 1.4, 0.01).unwrap();
-    let reference = sweep(
-        &mut CpuEvaluator::new(settings.samples, settings.harmonics),
-        &SweepConfig {
-            params: builtin.clone(),
-            settings,
-            range,
-            direction: Direction::Up,
-        },
-    )
-    .unwrap();
-    let result = sweep(
-        &mut CpuEvaluator::new(settings.samples, settings.harmonics),
-        &SweepConfig {
-            params: driveline(net.clone()),
-            settings,
-            range,
-            direction: Direction::Up,
-        },
-    )
-    .unwrap();
+    let reference = cpu_sweep(&builtin, settings, range, Direction::Up);
+    let result = cpu_sweep(&driveline(net.clone()), settings, range, Direction::Up);
     let mut worst: f64 = 0.0;
     for (r, n) in reference.points.iter().zip(&result.points) {
         assert!(
@@ -744,18 +727,7 @@ fn network_floquet_stability_matches_the_built_in_hill_method() {
     );
     let params = driveline(net);
     let range = OmegaRange::new(0.44, 0.56, 0.004).unwrap();
-    let run = |p: &Params| {
-        sweep(
-            &mut CpuEvaluator::new(settings.samples, settings.harmonics),
-            &SweepConfig {
-                params: p.clone(),
-                settings,
-                range,
-                direction: Direction::Down,
-            },
-        )
-        .unwrap()
-    };
+    let run = |p: &Params| cpu_sweep(p, settings, range, Direction::Down);
     // The built-in sweep's solutions are the network's too (its unknowns are the clutch slip,
     // δ1'): checked by the network's own residue, so the verdicts below are on one orbit. (The
     // network's own continuation loses this branch below the fold at Ω ≈ 0.518, where its
