@@ -729,10 +729,38 @@ fn network_floquet_stability_matches_the_built_in_hill_method() {
     let range = OmegaRange::new(0.44, 0.56, 0.004).unwrap();
     let run = |p: &Params| cpu_sweep(p, settings, range, Direction::Down);
     // The built-in sweep's solutions are the network's too (its unknowns are the clutch slip,
-    // δ1'): checked by the network's own residue, so the verdicts below are on one orbit. (The
-    // network's own continuation loses this branch below the fold at Ω ≈ 0.518, where its
-    // line search on a residue scaled by 1/M of eq. 26 fails; the built-in one keeps it.)
+    // δ1'): checked by the network's own residue, so the verdicts below are on one orbit.
     let reference = run(&builtin);
+    // The network's own continuation keeps the same branch through the fold at Ω ≈ 0.518 (its
+    // restarts there take the μk-homotopy over the clutches): the same points converge, to
+    // the same coefficients within a few Newton tolerances (two solves of one system, 1e-10
+    // each, through different but equivalent residues).
+    let own = run(&params);
+    for (a, b) in reference.points.iter().zip(&own.points) {
+        assert_eq!(a.omega, b.omega);
+        assert_eq!(
+            a.solution.converged(),
+            b.solution.converged(),
+            "Ω {}: built-in {:?}, network {:?}",
+            a.omega,
+            a.solution.reason,
+            b.solution.reason
+        );
+        if a.solution.converged() {
+            let diff = a
+                .solution
+                .coeffs
+                .iter()
+                .zip(&b.solution.coeffs)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f64::max);
+            assert!(
+                diff < 1e-8,
+                "Ω {}: coefficients differ by {diff:e}",
+                a.omega
+            );
+        }
+    }
     let (hill, _) = stickslip::results::stability::grid_stability(&builtin, &settings, &reference);
     let (mut unstable, mut agree, mut compared) = (0, 0, 0);
     let mut ev = CpuEvaluator::new(settings.samples, settings.harmonics);

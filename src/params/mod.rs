@@ -330,6 +330,44 @@ impl Params {
         Ok(p)
     }
 
+    /// True where a friction law has a kinetic level below its static one (the decaying law,
+    /// eq. 40, with μk < 1): the case's law, or any of a driveline's clutches.
+    pub fn has_falling_friction(&self) -> bool {
+        match &self.network {
+            Some(n) => n
+                .clutches
+                .iter()
+                .any(|c| c.law.kind == FrictionKind::Decaying && c.law.mu_k < 1.0),
+            None => self.friction == FrictionKind::Decaying && self.mu_k < 1.0,
+        }
+    }
+
+    /// These parameters with every decaying law's μk (eq. 40) moved from 1 (t = 0: the
+    /// tanh law of eq. 31) to its own value (t = 1), as μk(t) = 1 − (1 − μk)·t: the
+    /// μk-homotopy of a robust start, for the case's law or for every clutch of a driveline
+    /// at once. Errs as the setters do.
+    pub fn with_kinetic_blend(&self, t: f64) -> Result<Params, InvalidInput> {
+        let blend = |mu_k: f64| 1.0 - (1.0 - mu_k) * t;
+        let mut p = self.clone();
+        match &self.network {
+            Some(n) => {
+                let mut spec = n.spec.clone();
+                for (c, resolved) in spec.clutch.iter_mut().zip(&n.clutches) {
+                    if resolved.law.kind == FrictionKind::Decaying {
+                        c.mu_k = Some(blend(resolved.law.mu_k));
+                    }
+                }
+                p.network = Some(NetworkRef(std::sync::Arc::new(network::Network::new(
+                    spec,
+                )?)));
+            }
+            None => {
+                p.mu_k = blend(self.mu_k);
+            }
+        }
+        Ok(p)
+    }
+
     /// Reads a parameter by its flag name (see [`Params::set_by_name`]).
     pub fn get_by_name(&self, name: &str) -> Option<f64> {
         if let Some(net) = self.network.as_ref().filter(|_| name.contains('.')) {

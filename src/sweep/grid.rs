@@ -13,7 +13,7 @@
 use crate::analytic::{one_term::one_term, stick};
 use crate::error::Result;
 use crate::newton::Solution;
-use crate::params::{FrictionKind, HbmSettings, OmegaRange, Params, System};
+use crate::params::{HbmSettings, OmegaRange, Params, System};
 use crate::solver::Solver;
 use serde::Serialize;
 
@@ -198,16 +198,15 @@ pub fn robust_start(
             sigma = (sigma * 1.5).min(target);
         }
     }
-    // Also try the decaying law's homotopy in μk from the Coulomb law.
-    if params.friction == FrictionKind::Decaying && params.mu_k < 1.0 {
-        let mut p = params.clone();
-        p.mu_k = 1.0;
+    // Also try the decaying law's homotopy in μk from the tanh law (every clutch of a
+    // driveline at once).
+    if params.has_falling_friction() {
+        let p = params.with_kinetic_blend(0.0)?;
         if let Ok((s, _)) = robust_start_tanh(solver, &p, omega) {
             let mut guess = s.coeffs;
             let steps = 5;
             for k in 1..=steps {
-                let mut q = params.clone();
-                q.mu_k = 1.0 - (1.0 - params.mu_k) * k as f64 / steps as f64;
+                let q = params.with_kinetic_blend(k as f64 / steps as f64)?;
                 let s = solver.solve_one(&q, omega, &guess)?;
                 if !s.converged() {
                     break;
