@@ -726,6 +726,9 @@ fn network_floquet_stability_matches_the_built_in_hill_method() {
         "#,
     );
     let params = driveline(net);
+    let rho = stickslip::stability::network::growth_bound(params.driveline().unwrap());
+    // ρ = α(1 − μk)·(1/I1 + 1/I2) = 7·1.1 for this one clutch between two inertias.
+    assert!((rho - 7.7).abs() < 1e-12, "ρ = {rho}");
     let range = OmegaRange::new(0.44, 0.56, 0.004).unwrap();
     let run = |p: &Params| cpu_sweep(p, settings, range, Direction::Down);
     // The built-in sweep's solutions are the network's too (its unknowns are the clutch slip,
@@ -791,6 +794,14 @@ fn network_floquet_stability_matches_the_built_in_hill_method() {
             f.max_multiplier,
             f.evaluations
         );
+        // The energy bound of `stability::network`: no exponent right of ρ. The monodromy's
+        // largest multiplier gives the rightmost exponent, Re λ = ln|μ|·Ω/2π, independently.
+        let rightmost = h.max_multiplier.ln() * r.omega / std::f64::consts::TAU;
+        assert!(
+            rightmost <= rho,
+            "Ω {}: Re λ {rightmost} > ρ {rho}",
+            r.omega
+        );
         compared += 1;
         if f.stable() == Some(h.stable) {
             agree += 1;
@@ -806,6 +817,47 @@ fn network_floquet_stability_matches_the_built_in_hill_method() {
         "{unstable} unstable of {compared}"
     );
     assert_eq!(agree, compared);
+}
+
+/// The energy bound of `stability::network`: with a law that never falls (tanh) no periodic
+/// solution of a network can be unstable, so the verdict takes no evaluation. Checked against
+/// the built-in model's Floquet multipliers (monodromy or Hill) on the paper's Table 1 sweep,
+/// an independent computation that knows nothing of the bound: every |μ| ≤ 1 + 1e-6 (the
+/// tolerance of its own verdict).
+#[test]
+fn a_network_of_tanh_laws_is_stable_by_the_energy_bound() {
+    let builtin = Params::default();
+    let settings = HbmSettings::default();
+    let params = driveline(paper_network(&builtin));
+    assert_eq!(
+        stickslip::stability::network::growth_bound(params.driveline().unwrap()),
+        0.0
+    );
+    let range = OmegaRange::new(0.12, 1.0, 0.01).unwrap();
+    let reference = cpu_sweep(&builtin, settings, range, Direction::Up);
+    let (verdicts, _) =
+        stickslip::results::stability::grid_stability(&builtin, &settings, &reference);
+    let mut checked = 0;
+    for (p, v) in reference.points.iter().zip(&verdicts) {
+        let Some(v) = v else { continue };
+        assert!(
+            v.stable && v.max_multiplier <= 1.0 + 1e-6,
+            "Ω {}: |μ| {}",
+            p.omega,
+            v.max_multiplier
+        );
+        let f = stickslip::stability::network::network_floquet(
+            &params,
+            p.omega,
+            &settings,
+            &p.solution.coeffs,
+        )
+        .unwrap();
+        assert_eq!(f.stable(), Some(true));
+        assert_eq!(f.evaluations, 0);
+        checked += 1;
+    }
+    assert!(checked >= 80, "{checked} points");
 }
 
 /// The built-in systems' integrations and Hill's method refuse a driveline with an error

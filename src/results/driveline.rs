@@ -660,10 +660,15 @@ impl DrivelineOutputs {
                 .iter()
                 .filter(|r| r.converged && r.stable.is_none())
                 .count();
+            let how = if crate::stability::network::growth_bound(net) == 0.0 {
+                "true at every point by the energy bound: no clutch law falls, so no \
+                 perturbation's energy can grow (stability::network)"
+            } else {
+                "no Floquet exponent with Re λ > 0, counted by the argument principle on the \
+                 condensed Hill determinant (stability::network)"
+            };
             notes.push(format!(
-                "stable: no Floquet exponent with Re λ > 0, counted by the argument principle on \
-                 the condensed Hill determinant (stability::network); max_multiplier is not \
-                 located for networks and is nan{}",
+                "stable: {how}; max_multiplier is not located for networks and is nan{}",
                 if unknown > 0 {
                     format!(
                         "; at {unknown} converged points the count did not settle (stable = nan)"

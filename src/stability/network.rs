@@ -20,6 +20,20 @@
 //! sampled adaptively. No pole of T lies inside: Ẑ(s)/s has its poles at the stuck network's
 //! eigenvalues (Re < 0 where it is damped) and at s = 0 (Re λ = 0). The count is the verdict;
 //! the largest multiplier is not located (`max_multiplier` is `nan`, see [`NetworkFloquet`]).
+//!
+//! **The energy bound.** The perturbation obeys M·δθ'' + (C + B·G(t)·Bᵀ)·δθ' + K·δθ = 0 with
+//! M ≻ 0 and C, K ⪰ 0 (springs and dampers) and G = diag(T_sf,j·g_j(t)). Its energy
+//! E = ½δθ'ᵀMδθ' + ½δθᵀKδθ changes at dE/dt = −δθ'ᵀ(C + BGBᵀ)δθ' ≤ Σ_j g⁻_j·(b_jᵀδθ')², with
+//! g⁻_j the steepest fall T_sf,j·max(−g_j) of clutch j's law. So E(t) ≤ E(0)·e^{2ρt} with ρ the
+//! largest eigenvalue of D^½·BᵀM⁻¹B·D^½ (D = diag g⁻), and every exponent has Re λ ≤ ρ (a mode
+//! with E ≡ 0 has δθ' ≡ 0, λ = 0). Two consequences:
+//! * a network whose laws never fall (tanh, eq. 31; the decaying law, eq. 40, with μk = 1 or
+//!   α = 0) has ρ = 0: every periodic solution is stable, with no evaluation of T at all (the
+//!   verdict of the exact system, not of its truncation: the truncated slope series can dip
+//!   below zero between samples, the law cannot);
+//! * for a falling law (eq. 40: g ≥ −α(1 − μk)), the contour's right edge is a little beyond ρ
+//!   (Gershgorin's bound of it), not at the clutches' steepest positive slope, which keeps the
+//!   contour short where σ is large.
 
 use crate::error::Result;
 use crate::hbm::aft::Aft;
@@ -38,8 +52,70 @@ pub struct NetworkFloquet {
     /// but where the rightmost exponent lies does not: a bisection of it at nh = 12 was 2-50 %
     /// off the monodromy's multiplier, as the built-in Hill matrix is where it falls back.
     pub max_multiplier: f64,
-    /// Evaluations of det T(λ) it took.
+    /// Evaluations of det T(λ) it took (0 where the energy bound decided).
     pub evaluations: usize,
+    /// How the verdict was reached.
+    pub method: VerdictMethod,
+}
+
+/// How [`network_floquet`] reached its verdict.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VerdictMethod {
+    /// No law of the network falls (ρ = 0 in the module doc's energy bound): stable.
+    EnergyBound,
+    /// The count of the zeros of det T(λ) in Re λ ∈ (ε, 1.25ρ] by the argument principle.
+    ArgumentPrinciple,
+}
+
+impl VerdictMethod {
+    /// The name written into reports.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            VerdictMethod::EnergyBound => "energy bound",
+            VerdictMethod::ArgumentPrinciple => "argument principle",
+        }
+    }
+}
+
+/// ρ of the module doc's energy bound: every Floquet exponent of a periodic solution of `net`
+/// has Re λ ≤ ρ. Gershgorin's bound of the largest eigenvalue of D^½·BᵀM⁻¹B·D^½, with
+/// D = diag(g⁻_j) the steepest fall of each clutch's law times its capacity.
+pub fn growth_bound(net: &crate::params::network::Network) -> f64 {
+    use crate::params::network::Node;
+    use crate::params::FrictionKind;
+    let fall: Vec<f64> = net
+        .clutches
+        .iter()
+        .map(|c| match c.law.kind {
+            // f' = σ·m·(1 − tanh²) − α(1 − μk)·e^{−α|v|}·sgn(v)·tanh(σv) ≥ −α(1 − μk), eq. (40b).
+            FrictionKind::Decaying => c.capacity * c.law.alpha * (1.0 - c.law.mu_k),
+            FrictionKind::Tanh => 0.0,
+        })
+        .collect();
+    // (BᵀM⁻¹B)_ij = Σ over the inertias both clutches touch of ±1/I.
+    let touch = |c: &crate::params::network::Clutch, inertia: usize| -> f64 {
+        match (c.ends[0], c.ends[1]) {
+            (Node::Inertia(a), _) if a == inertia => 1.0,
+            (_, Node::Inertia(b)) if b == inertia => -1.0,
+            _ => 0.0,
+        }
+    };
+    let nf = net.clutches.len();
+    (0..nf)
+        .map(|i| {
+            (0..nf)
+                .map(|j| {
+                    let bmb: f64 = (0..net.inertias.len())
+                        .map(|n| {
+                            touch(&net.clutches[i], n) * touch(&net.clutches[j], n)
+                                / net.inertias[n]
+                        })
+                        .sum();
+                    (fall[i] * fall[j]).sqrt() * bmb.abs()
+                })
+                .sum::<f64>()
+        })
+        .fold(0.0, f64::max)
 }
 
 impl NetworkFloquet {
@@ -207,11 +283,21 @@ pub fn network_floquet(
             unstable: Some(0),
             max_multiplier: f64::NAN,
             evaluations: 0,
+            method: VerdictMethod::EnergyBound,
+        });
+    }
+    let rho = growth_bound(net);
+    if rho == 0.0 {
+        // No law falls: the energy of any perturbation never grows (module doc).
+        return Ok(NetworkFloquet {
+            unstable: Some(0),
+            max_multiplier: f64::NAN,
+            evaluations: 0,
+            method: VerdictMethod::EnergyBound,
         });
     }
     let aft = Aft::new(n);
     let mut ws = aft.scratch();
-    let mut g_max: f64 = 0.0;
     let g: Vec<Vec<Complex64>> = (0..nf)
         .map(|j| {
             let mut v = vec![0.0; n];
@@ -219,7 +305,6 @@ pub fn network_floquet(
             let law = Law::of_clutch(&net.clutches[j].law);
             let cap = net.clutches[j].capacity;
             let slopes: Vec<f64> = v.iter().map(|&x| cap * law.eval(x).1).collect();
-            g_max = g_max.max(slopes.iter().fold(0.0f64, |m, s| m.max(s.abs())));
             (0..=4 * nh)
                 .map(|i| {
                     let k = i as f64 - 2.0 * nh as f64;
@@ -238,7 +323,6 @@ pub fn network_floquet(
                 .collect()
         })
         .collect();
-    let i_min = net.inertias.iter().copied().fold(f64::INFINITY, f64::min);
     let mut h = Hill {
         net,
         omega,
@@ -249,11 +333,11 @@ pub fn network_floquet(
         evaluations: 0,
     };
     // The strip of one set of exponents, nudged off a period-doubling pair's edge; ε is the
-    // exponent of |μ| = 1 + 1e-6; R bounds any growth rate the clutches' slopes can give (the
-    // fastest an inertia can be driven by them) with room.
+    // exponent of |μ| = 1 + 1e-6; no exponent lies right of ρ (the energy bound), so the
+    // right edge is there with room, away from any zero on it.
     let (y0, y1) = (-0.5 * omega + 0.01 * omega, 0.5 * omega + 0.01 * omega);
     let eps = 1e-6 * omega / std::f64::consts::TAU;
-    let right = 4.0 * (omega + g_max / i_min);
+    let right = 1.25 * rho + 10.0 * eps;
     let count = |h: &mut Hill, x0: f64| -> Option<usize> {
         // The winding along the rectangle's edge, rounded where it is close to an integer.
         let w = winding(h, x0, right, y0, y1)?;
@@ -265,5 +349,6 @@ pub fn network_floquet(
         unstable,
         max_multiplier: f64::NAN,
         evaluations: h.evaluations,
+        method: VerdictMethod::ArgumentPrinciple,
     })
 }
