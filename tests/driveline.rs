@@ -704,8 +704,9 @@ fn harmonics_writes_the_engine_order_map_of_a_spring() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("the name of a [[spring]]"));
 }
 
-/// Floquet stability of a network by the condensed Hill determinant against Hill's method of
-/// the built-in model, on the paper's system with a steep negative-slope law (μk = 0.3,
+/// Floquet stability of a network (its monodromy matrix, and the argument principle on its
+/// condensed Hill determinant as a cross-check) against the built-in model's monodromy, on the
+/// paper's system with a steep negative-slope law (μk = 0.3,
 /// α = 10, ζ = 0.005), whose down branch is unstable over Ω ≈ 0.464-0.518.
 #[test]
 fn network_floquet_stability_matches_the_built_in_hill_method() {
@@ -784,16 +785,37 @@ fn network_floquet_stability_matches_the_built_in_hill_method() {
             &p.solution.coeffs,
         )
         .unwrap();
+        let count = stickslip::stability::network::count_unstable_exponents(
+            &params,
+            p.omega,
+            &settings,
+            &p.solution.coeffs,
+        )
+        .unwrap();
         eprintln!(
-            "Ω {:.3}: built-in stable {} |μ| {:.4} ({}) | network {:?} |μ| {:.4} ({} evaluations)",
+            "Ω {:.3}: built-in stable {} |μ| {:.6} ({}) | network {:?} |μ| {:.6} | Hill count {:?} ({} evaluations)",
             r.omega,
             h.stable,
             h.max_multiplier,
             h.method,
             f.stable(),
             f.max_multiplier,
-            f.evaluations
+            count.unstable,
+            count.evaluations
         );
+        // The network's monodromy (an exponential splitting, Richardson-combined) against the
+        // built-in model's RK4 monodromy (converged to ~1e-9): two integrations of the same
+        // variational equation in different coordinates; 1e-4 relative is 5x the splitting's
+        // error measured at this case's step count (2e-5).
+        assert!(
+            (f.max_multiplier - h.max_multiplier).abs() < 1e-4 * h.max_multiplier,
+            "Ω {}: |μ| {} against {}",
+            r.omega,
+            f.max_multiplier,
+            h.max_multiplier
+        );
+        // The frequency-domain count agrees with the time-domain verdict.
+        assert_eq!(count.stable(), Some(h.stable), "Ω {}", r.omega);
         // The energy bound of `stability::network`: no exponent right of ρ. The monodromy's
         // largest multiplier gives the rightmost exponent, Re λ = ln|μ|·Ω/2π, independently.
         let rightmost = h.max_multiplier.ln() * r.omega / std::f64::consts::TAU;
@@ -837,7 +859,7 @@ fn a_network_of_tanh_laws_is_stable_by_the_energy_bound() {
     let reference = cpu_sweep(&builtin, settings, range, Direction::Up);
     let (verdicts, _) =
         stickslip::results::stability::grid_stability(&builtin, &settings, &reference);
-    let mut checked = 0;
+    let (mut checked, mut worst) = (0, 0.0f64);
     for (p, v) in reference.points.iter().zip(&verdicts) {
         let Some(v) = v else { continue };
         assert!(
@@ -854,9 +876,22 @@ fn a_network_of_tanh_laws_is_stable_by_the_energy_bound() {
         )
         .unwrap();
         assert_eq!(f.stable(), Some(true));
-        assert_eq!(f.evaluations, 0);
+        assert_eq!(
+            f.method,
+            stickslip::stability::network::VerdictMethod::EnergyBound
+        );
+        // The network's monodromy against the built-in one (see the test above for 1e-4).
+        assert!(
+            (f.max_multiplier - v.max_multiplier).abs() < 1e-4 * v.max_multiplier,
+            "Ω {}: |μ| {} against {}",
+            p.omega,
+            f.max_multiplier,
+            v.max_multiplier
+        );
+        worst = worst.max((f.max_multiplier / v.max_multiplier - 1.0).abs());
         checked += 1;
     }
+    eprintln!("{checked} points, |μ| within {worst:e} relative of the built-in monodromy");
     assert!(checked >= 80, "{checked} points");
 }
 

@@ -337,8 +337,10 @@ pub struct DrivelineRow {
     pub rpm: Option<f64>,
     /// The per-element numbers.
     pub elements: ElementSummary,
-    /// Floquet stability (`None`: not computed, not converged, or the count did not settle).
+    /// Floquet stability (`None`: not computed, not converged, or undecided).
     pub stable: Option<bool>,
+    /// max |μ| of the monodromy matrix (`nan` where not computed).
+    pub max_multiplier: f64,
 }
 
 /// A driveline's sweep table: the rows of sweep.csv and its header.
@@ -382,7 +384,7 @@ impl DrivelineTable {
         header.push("max_multiplier".into());
         // The Floquet verdict of every converged point (the condensed Hill determinant,
         // `stability::network`), in parallel.
-        let verdicts: Vec<Option<bool>> = {
+        let verdicts: Vec<(Option<bool>, f64)> = {
             use rayon::prelude::*;
             result
                 .points
@@ -397,9 +399,9 @@ impl DrivelineTable {
                                 &p.solution.coeffs,
                             )
                             .ok()
-                            .and_then(|f| f.stable())
                         })
                         .flatten()
+                        .map_or((None, f64::NAN), |f| (f.stable(), f.max_multiplier))
                 })
                 .collect()
         };
@@ -407,7 +409,7 @@ impl DrivelineTable {
             .points
             .iter()
             .zip(&verdicts)
-            .map(|(p, &stable)| {
+            .map(|(p, &(stable, max_multiplier))| {
                 let period =
                     NetworkPeriod::from_hbm(net, params, p.omega, settings, &p.solution.coeffs);
                 DrivelineRow {
@@ -419,6 +421,7 @@ impl DrivelineTable {
                     rpm: rpm.map(|f| f(p.omega)),
                     elements: ElementSummary::from_period(net, &period, settings.harmonics),
                     stable,
+                    max_multiplier,
                 }
             })
             .collect();
@@ -536,6 +539,7 @@ impl DrivelineTable {
                 rpm: rpm.map(|i| f(r, i)),
                 elements: e,
                 stable: t.column("stable").and_then(|i| r[i].parse().ok()),
+                max_multiplier: t.column("max_multiplier").map_or(f64::NAN, |i| f(r, i)),
             });
         }
         Ok(DrivelineTable {
@@ -564,8 +568,7 @@ impl DrivelineTable {
             }
             fields.extend(r.elements.values().into_iter().map(num));
             fields.push(r.stable.map_or("nan".into(), |s| s.to_string()));
-            // The largest multiplier is not located for networks (stability::network).
-            fields.push("nan".into());
+            fields.push(num(r.max_multiplier));
             out.push_str(&fields.join(","));
             out.push('\n');
         }
@@ -664,15 +667,15 @@ impl DrivelineOutputs {
                 "true at every point by the energy bound: no clutch law falls, so no \
                  perturbation's energy can grow (stability::network)"
             } else {
-                "no Floquet exponent with Re λ > 0, counted by the argument principle on the \
-                 condensed Hill determinant (stability::network)"
+                "max_multiplier <= 1 + 1e-6"
             };
             notes.push(format!(
-                "stable: {how}; max_multiplier is not located for networks and is nan{}",
+                "stable: {how}; max_multiplier: the largest |μ| of the monodromy matrix of the \
+                 whole network, by an exponential splitting exact in the friction \
+                 (stability::network_monodromy; rotations of parts tied to ground by dampers \
+                 or clutches only are neutral and not counted){}",
                 if unknown > 0 {
-                    format!(
-                        "; at {unknown} converged points the count did not settle (stable = nan)"
-                    )
+                    format!("; at {unknown} converged points it failed (stable = nan)")
                 } else {
                     String::new()
                 }

@@ -35,6 +35,7 @@
 pub mod labels;
 pub mod monodromy;
 pub mod network;
+pub mod network_monodromy;
 
 use crate::error::{Error, Result};
 use crate::hbm::aft::Aft;

@@ -1,5 +1,13 @@
-//! Floquet stability of a network's periodic solution, in the condensed form: its cost follows
-//! the interfaces and the harmonics, not the size of the network.
+//! Floquet stability of a network's periodic solution: the verdict and the largest multiplier,
+//! at a cost that follows the interfaces, the harmonics and the network's size, not σ.
+//!
+//! [`network_floquet`] decides in two ways, both independent of the harmonic balance's
+//! truncation: where no clutch law falls, by the **energy bound** below (stable, no work);
+//! otherwise by the multipliers of the monodromy matrix, `stability::network_monodromy` (an
+//! exponential splitting exact in the stiff friction), whose largest |μ| it reports in every
+//! case. [`count_unstable_exponents`] is a frequency-domain cross-check of the verdict
+//! (the argument principle on the condensed Hill determinant, below); the tests hold the two
+//! and the built-in model's monodromy to one another.
 //!
 //! A perturbation δθ = e^{λt}·Σ_n Θ_n e^{inΩt} of a periodic solution obeys, harmonic by
 //! harmonic, Z(s_n)·Θ_n + B·δF_n = 0 with s_n = λ + inΩ, and the clutches respond to their
@@ -18,8 +26,9 @@
 //! central strip is the one the truncation resolves; c = Ω/100 keeps a period-doubling pair
 //! off the edges), by the argument principle: the winding of det T along the rectangle's edge,
 //! sampled adaptively. No pole of T lies inside: Ẑ(s)/s has its poles at the stuck network's
-//! eigenvalues (Re < 0 where it is damped) and at s = 0 (Re λ = 0). The count is the verdict;
-//! the largest multiplier is not located (`max_multiplier` is `nan`, see [`NetworkFloquet`]).
+//! eigenvalues (Re < 0 where it is damped) and at s = 0 (Re λ = 0). The count settles at the
+//! case's nh, but where the rightmost exponent lies does not (a bisection of it at nh = 12 was
+//! 2-50 % off the monodromy's multiplier): the multiplier comes from the monodromy matrix.
 //!
 //! **The energy bound.** The perturbation obeys M·δθ'' + (C + B·G(t)·Bᵀ)·δθ' + K·δθ = 0 with
 //! M ≻ 0 and C, K ⪰ 0 (springs and dampers) and G = diag(T_sf,j·g_j(t)). Its energy
@@ -28,9 +37,8 @@
 //! largest eigenvalue of D^½·BᵀM⁻¹B·D^½ (D = diag g⁻), and every exponent has Re λ ≤ ρ (a mode
 //! with E ≡ 0 has δθ' ≡ 0, λ = 0). Two consequences:
 //! * a network whose laws never fall (tanh, eq. 31; the decaying law, eq. 40, with μk = 1 or
-//!   α = 0) has ρ = 0: every periodic solution is stable, with no evaluation of T at all (the
-//!   verdict of the exact system, not of its truncation: the truncated slope series can dip
-//!   below zero between samples, the law cannot);
+//!   α = 0) has ρ = 0: every periodic solution is stable (|μ| ≤ 1), the verdict of the exact
+//!   system, not of a truncation of it;
 //! * for a falling law (eq. 40: g ≥ −α(1 − μk)), the contour's right edge is a little beyond ρ
 //!   (Gershgorin's bound of it), not at the clutches' steepest positive slope, which keeps the
 //!   contour short where σ is large.
@@ -44,18 +52,30 @@ use rustfft::num_complex::Complex64;
 /// The verdict on one periodic solution of a network.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NetworkFloquet {
+    /// Floquet multipliers with |μ| > 1 + 1e-6 (0 by the energy bound where no law falls).
+    pub unstable: Option<usize>,
+    /// max |μ| of the monodromy matrix (neutral rotations of parts tied to ground by dampers or
+    /// clutches only are not multipliers of it: `stability::network_monodromy`).
+    pub max_multiplier: f64,
+    /// How the verdict was reached.
+    pub method: VerdictMethod,
+}
+
+impl NetworkFloquet {
+    /// Stable (no multiplier outside the unit circle), unstable, or unknown.
+    pub fn stable(&self) -> Option<bool> {
+        self.unstable.map(|k| k == 0)
+    }
+}
+
+/// [`count_unstable_exponents`]'s answer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExponentCount {
     /// Floquet exponents with Re λ > ε in one strip; `None` where the count did not settle
     /// (the winding was not close to an integer, or the sampling budget ran out).
     pub unstable: Option<usize>,
-    /// max |μ|: `nan`, not located. The count of unstable exponents settles at the case's nh
-    /// (it matches the monodromy matrix of the built-in model point for point in the tests),
-    /// but where the rightmost exponent lies does not: a bisection of it at nh = 12 was 2-50 %
-    /// off the monodromy's multiplier, as the built-in Hill matrix is where it falls back.
-    pub max_multiplier: f64,
     /// Evaluations of det T(λ) it took (0 where the energy bound decided).
     pub evaluations: usize,
-    /// How the verdict was reached.
-    pub method: VerdictMethod,
 }
 
 /// How [`network_floquet`] reached its verdict.
@@ -63,8 +83,8 @@ pub struct NetworkFloquet {
 pub enum VerdictMethod {
     /// No law of the network falls (ρ = 0 in the module doc's energy bound): stable.
     EnergyBound,
-    /// The count of the zeros of det T(λ) in Re λ ∈ (ε, 1.25ρ] by the argument principle.
-    ArgumentPrinciple,
+    /// The multipliers of the monodromy matrix, |μ| ≤ 1 + 1e-6 as the built-in model's.
+    Monodromy,
 }
 
 impl VerdictMethod {
@@ -72,7 +92,7 @@ impl VerdictMethod {
     pub fn as_str(self) -> &'static str {
         match self {
             VerdictMethod::EnergyBound => "energy bound",
-            VerdictMethod::ArgumentPrinciple => "argument principle",
+            VerdictMethod::Monodromy => "monodromy",
         }
     }
 }
@@ -118,7 +138,7 @@ pub fn growth_bound(net: &crate::params::network::Network) -> f64 {
         .fold(0.0, f64::max)
 }
 
-impl NetworkFloquet {
+impl ExponentCount {
     /// Stable (no exponent to the right of ε), unstable, or unknown.
     pub fn stable(&self) -> Option<bool> {
         self.unstable.map(|k| k == 0)
@@ -267,7 +287,8 @@ fn winding(h: &mut Hill, x0: f64, x1: f64, y0: f64, y1: f64) -> Option<f64> {
 }
 
 /// The Floquet verdict of the periodic solution `coeffs` (nf slip signals) of `params`'
-/// network at Ω. Errs where `params` is not a driveline.
+/// network at Ω, and its largest multiplier (module doc). Errs where `params` is not a
+/// driveline.
 pub fn network_floquet(
     params: &Params,
     omega: f64,
@@ -275,25 +296,49 @@ pub fn network_floquet(
     coeffs: &[f64],
 ) -> Result<NetworkFloquet> {
     let net = params.driveline()?;
-    let (nh, nf, n) = (settings.harmonics, net.n_interfaces(), settings.samples);
-    let dim = 2 * nh + 1;
-    if nf == 0 {
+    if net.n_interfaces() == 0 {
         // A linear network is as stable as its stuck network: damped everywhere it is damped.
         return Ok(NetworkFloquet {
             unstable: Some(0),
             max_multiplier: f64::NAN,
-            evaluations: 0,
             method: VerdictMethod::EnergyBound,
         });
     }
-    let rho = growth_bound(net);
-    if rho == 0.0 {
-        // No law falls: the energy of any perturbation never grows (module doc).
-        return Ok(NetworkFloquet {
+    let max_multiplier =
+        super::network_monodromy::network_max_multiplier(params, omega, settings, coeffs)?;
+    Ok(if growth_bound(net) == 0.0 {
+        NetworkFloquet {
             unstable: Some(0),
-            max_multiplier: f64::NAN,
-            evaluations: 0,
+            max_multiplier,
             method: VerdictMethod::EnergyBound,
+        }
+    } else {
+        NetworkFloquet {
+            unstable: Some(usize::from(max_multiplier > 1.0 + 1e-6)),
+            max_multiplier,
+            method: VerdictMethod::Monodromy,
+        }
+    })
+}
+
+/// The number of Floquet exponents with Re λ > 0 of the periodic solution `coeffs` by the
+/// argument principle on the condensed Hill determinant (module doc), a frequency-domain
+/// cross-check of [`network_floquet`]. Errs where `params` is not a driveline.
+pub fn count_unstable_exponents(
+    params: &Params,
+    omega: f64,
+    settings: &HbmSettings,
+    coeffs: &[f64],
+) -> Result<ExponentCount> {
+    let net = params.driveline()?;
+    let (nh, nf, n) = (settings.harmonics, net.n_interfaces(), settings.samples);
+    let dim = 2 * nh + 1;
+    let rho = growth_bound(net);
+    if nf == 0 || rho == 0.0 {
+        // No clutch, or no law that falls: the energy bound.
+        return Ok(ExponentCount {
+            unstable: Some(0),
+            evaluations: 0,
         });
     }
     let aft = Aft::new(n);
@@ -345,10 +390,8 @@ pub fn network_floquet(
         ((w - k).abs() < 0.2 && k >= 0.0).then_some(k as usize)
     };
     let unstable = count(&mut h, eps);
-    Ok(NetworkFloquet {
+    Ok(ExponentCount {
         unstable,
-        max_multiplier: f64::NAN,
         evaluations: h.evaluations,
-        method: VerdictMethod::ArgumentPrinciple,
     })
 }
