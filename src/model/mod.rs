@@ -256,9 +256,9 @@ pub fn unknowns_are_velocity(system: System) -> bool {
     )
 }
 
-/// ∂A/∂Ω, ∂M/∂Ω and ∂P/∂Ω of one point, per harmonic (same storage as [`Operators`]).
-/// Q does not depend on Ω. Used by the arclength continuation's bordered Newton system,
-/// ∂R/∂Ω = A'·a + M'·c + M·G·P'·a.
+/// ∂A/∂Ω, ∂M/∂Ω and ∂P/∂Ω of one point, per harmonic (same storage as [`Operators`]), and
+/// ∂Q/∂Ω where Q depends on Ω (a network's). Used by the arclength continuation's bordered
+/// Newton system, ∂R/∂Ω = A'·a + M'·c + M·G·P'·a − Q'.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OmegaDerivative {
     /// ∂A_n/∂Ω.
@@ -269,6 +269,10 @@ pub struct OmegaDerivative {
     pub p: Vec<Complex64>,
     /// True where P' = 0 (all systems but Den Hartog's): the M·G·P'·a term vanishes.
     pub p_is_zero: bool,
+    /// ∂Q/∂Ω in the real layout of Q; empty where Q does not depend on Ω (the built-in
+    /// systems). A network's condensed excitation Q_n depends on Ω, its M and P do not:
+    /// ∂R/∂Ω = A'·a − Q' there.
+    pub q: Vec<f64>,
 }
 
 impl Operators {
@@ -276,15 +280,31 @@ impl Operators {
     ///
     /// With D_n = i·n and H_n = (1 − n²Ω²) + i·2ζnΩ (eq. 21e, 23), H'_n = −2n²Ω + i·2ζn:
     /// torsional and linear A' = I1·D, M' = I1·D²·(2Ω/H − Ω²H'/H²); simplified A' = I1·D;
-    /// Den Hartog A' = H', P' = D; Duffing A' = H'.
+    /// Den Hartog A' = H', P' = D; Duffing A' = H'. A driveline's come from its condensation
+    /// ([`crate::params::network::Network::fill_operators_d_omega`]).
     pub fn d_omega(params: &Params, omega: f64, settings: &HbmSettings) -> OmegaDerivative {
         let nh = settings.harmonics;
         let zero = Complex64::new(0.0, 0.0);
+        if let (System::Driveline, Some(net)) = (params.system, params.network.as_ref()) {
+            // nf×nf blocks per harmonic, as in `Operators::set` (Network::fill_operators_d_omega).
+            let nf = net.n_interfaces();
+            let blocks = (nh + 1) * nf * nf;
+            let mut out = OmegaDerivative {
+                a: vec![zero; blocks],
+                m: vec![zero; blocks],
+                p: vec![zero; blocks],
+                p_is_zero: true,
+                q: vec![0.0; nf * (2 * nh + 1)],
+            };
+            net.fill_operators_d_omega(omega, nh, &mut out.a, &mut out.q);
+            return out;
+        }
         let mut out = OmegaDerivative {
             a: vec![zero; nh + 1],
             m: vec![zero; nh + 1],
             p: vec![zero; nh + 1],
             p_is_zero: params.system != System::DenHartog,
+            q: Vec::new(),
         };
         let i1 = params.i1;
         for n in 0..=nh {
@@ -304,7 +324,7 @@ impl Operators {
                 }
                 System::Duffing => out.a[n] = dh,
                 System::Driveline => {
-                    unreachable!("the arclength continuation refuses drivelines before it starts")
+                    unreachable!("a driveline carries its network (Params::validate)")
                 }
             }
         }

@@ -64,6 +64,105 @@ impl Network {
         }
     }
 
+    /// ∂/∂Ω of the operators of [`Network::fill_operators`] at Ω, in their layout: `da` the
+    /// nf×nf blocks of ∂A_n/∂Ω, `dq` ∂Q/∂Ω (the interfaces one after another). M = diag(T_sf),
+    /// P = 1 and the mean block (A0, M0, Q0) do not depend on Ω, so these two are all of it.
+    ///
+    /// With w = nΩ, A_n = Ẑ(w)/(iw) gives ∂A_n/∂Ω = n·(Ẑ'(w) − Ẑ(w)/w)/(iw) and
+    /// ∂Q_n/∂Ω = n·Q'(w), where ' is d/dw of [`Network::condensed_d_w`]. The arclength
+    /// continuation's bordered Newton system takes ∂R/∂Ω = ∂A/∂Ω·a − ∂Q/∂Ω from them.
+    pub fn fill_operators_d_omega(
+        &self,
+        omega: f64,
+        nh: usize,
+        da: &mut [Complex64],
+        dq: &mut [f64],
+    ) {
+        let nf = self.reduced.nf;
+        let dim = 2 * nh + 1;
+        da.iter_mut().for_each(|z| *z = Complex64::new(0.0, 0.0));
+        dq.iter_mut().for_each(|x| *x = 0.0);
+        for n in 1..=nh {
+            let w = n as f64 * omega;
+            let (zhat, dzhat, dq_w) = self.condensed_d_w(w, &self.torque_harmonic(n));
+            let scale = n as f64 / Complex64::new(0.0, w);
+            for i in 0..nf {
+                for j in 0..nf {
+                    da[(n * nf + i) * nf + j] = scale * (dzhat[(i, j)] - zhat[(i, j)] / w);
+                }
+                dq[i * dim + 2 * n - 1] = n as f64 * dq_w[i].re;
+                dq[i * dim + 2 * n] = n as f64 * dq_w[i].im;
+            }
+        }
+    }
+
+    /// Ẑ(w) and the derivatives dẐ/dw and dQ/dw of the condensation (module doc of
+    /// `params::network`) for an excitation vector `t` (N entries), by a dense LU of ΦᵀZΦ.
+    ///
+    /// Z(w) = K − w²M + iwC is symmetric (so is each of K, C, M), hence ΨᵀZΦ = (ΦᵀZΨ)ᵀ and,
+    /// with X = (ΦᵀZΦ)⁻¹ΦᵀZΨ and y = (ΦᵀZΦ)⁻¹ΦᵀT, the condensation is Ẑ = UᵀZU and
+    /// Q = UᵀT with U = Ψ − ΦX. Differentiating, the terms in dX cancel in Ẑ' (ΦᵀZU = 0) and
+    /// dXᵀ·ΦᵀT = UᵀZ'Φy in Q': with Z' = dZ/dw = −2wM + iC,
+    ///
+    /// ```text
+    ///     dẐ/dw = UᵀZ'U,      dQ/dw = −UᵀZ'Φy
+    /// ```
+    ///
+    /// one factorisation of ΦᵀZΦ per harmonic, as for Ẑ itself. Where ΦᵀZΦ is singular (an
+    /// undamped resonance of the stuck network) every entry is NaN.
+    #[allow(clippy::type_complexity)]
+    pub fn condensed_d_w(
+        &self,
+        w: f64,
+        t: &[Complex64],
+    ) -> (DMatrix<Complex64>, DMatrix<Complex64>, DVector<Complex64>) {
+        let red = &*self.reduced;
+        let nf = red.nf;
+        let z_pp = self.projected(w, PROJ_PSI_PSI);
+        let dz_pp = self.projected_d_w(w, PROJ_PSI_PSI);
+        let m = red.phi.ncols();
+        if m == 0 {
+            // Every inertia is an interface's end: Ẑ = ΨᵀZΨ and Q = ΨᵀT, which is constant.
+            return (z_pp, dz_pp, DVector::zeros(nf));
+        }
+        let to_c = |x: &DMatrix<f64>| x.map(|v| Complex64::new(v, 0.0));
+        let t = DVector::from_column_slice(t);
+        let t_phi = to_c(&red.phi).transpose() * &t;
+        let z_fp = self.projected(w, PROJ_PHI_PSI);
+        let z_pf = self.projected(w, PROJ_PSI_PHI);
+        let dz_ff = self.projected_d_w(w, PROJ_PHI_PHI);
+        let dz_fp = self.projected_d_w(w, PROJ_PHI_PSI);
+        let dz_pf = self.projected_d_w(w, PROJ_PSI_PHI);
+        let mut rhs = DMatrix::zeros(m, nf + 1);
+        rhs.view_mut((0, 0), (m, nf)).copy_from(&z_fp);
+        rhs.set_column(nf, &t_phi);
+        let Some(sol) = self.projected(w, PROJ_PHI_PHI).lu().solve(&rhs) else {
+            let nan = Complex64::new(f64::NAN, f64::NAN);
+            return (
+                DMatrix::from_element(nf, nf, nan),
+                DMatrix::from_element(nf, nf, nan),
+                DVector::from_element(nf, nan),
+            );
+        };
+        let x = sol.columns(0, nf).into_owned();
+        let y = sol.column(nf).into_owned();
+        let zhat = &z_pp - &z_pf * &x;
+        // UᵀZ'U = Z'ψψ − Z'ψφX − XᵀZ'φψ + XᵀZ'φφX.
+        let dz_ff_x = &dz_ff * &x;
+        let dzhat = &dz_pp - &dz_pf * &x - x.transpose() * &dz_fp + x.transpose() * &dz_ff_x;
+        // −UᵀZ'Φy = −Z'ψφy + XᵀZ'φφy.
+        let dq = x.transpose() * (&dz_ff * &y) - &dz_pf * &y;
+        (zhat, dzhat, dq)
+    }
+
+    /// dZ/dw = −2wM + iC projected: the block pᵀZ'q (see [`Network::condensed_d_w`]).
+    fn projected_d_w(&self, w: f64, which: usize) -> DMatrix<Complex64> {
+        let [k, c, mm] = &self.reduced.proj[which];
+        DMatrix::from_fn(k.nrows(), k.ncols(), |i, j| {
+            Complex64::new(-2.0 * w * mm[(i, j)], c[(i, j)])
+        })
+    }
+
     /// The clutch torques with every clutch stuck (δ = 0, so F_n = Q_n of the condensation,
     /// and M0·F0 = Q0 at the mean, least squares where a stuck clutch shares its mean torque
     /// with a parallel spring and the split is statically indeterminate), as max over the

@@ -123,6 +123,19 @@ impl BorderedSystem {
     ) {
         let dim = self.settings.n_coeffs();
         let d = Operators::d_omega(params, omega, &self.settings);
+        if params.system == System::Driveline {
+            // A network's M = diag(T_sf) and P = 1 do not depend on Ω, its condensed Q does:
+            // ∂R/∂Ω = A'·a − Q', block row by block row.
+            let nf = ops.interfaces;
+            let per = self.settings.coeffs_per_interface();
+            for i in 0..nf {
+                Operators::apply_block_row(&d.a, nf, i, a, &mut out[i * per..(i + 1) * per]);
+            }
+            for (o, q) in out[..dim].iter_mut().zip(&d.q) {
+                *o -= q;
+            }
+            return;
+        }
         let [b0, b1, b2, b3] = &mut self.buf[..] else {
             unreachable!()
         };
@@ -311,7 +324,8 @@ pub(super) fn correct_once(
 ) -> Result<usize> {
     let settings = bordered.settings;
     let dim = settings.n_coeffs();
-    let n = settings.samples;
+    // ∂f/∂v of every interface (nf·N per point).
+    let n = settings.slopes_len();
     let mut evaluations = 0;
     loop {
         let active: Vec<usize> = (0..jobs.len())

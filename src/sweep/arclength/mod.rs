@@ -37,6 +37,15 @@
 //! sign; or a real multiplier crosses +1 away from a fold). Multipliers are Hill's
 //! ([`crate::stability`]).
 //!
+//! **Drivelines.** A network's unknowns are its nf clutch slips (nf·(2nh + 1) coefficients);
+//! ∂R/∂Ω = A'·a − Q' comes from the Ω-derivative of its condensation
+//! ([`crate::params::network::Network::fill_operators_d_omega`]). Its stability is the verdict
+//! of [`crate::stability::network`] (the count of Floquet exponents with Re λ > 0; the
+//! multipliers are not located). Folds and branch points are labelled as above; where the
+//! count changes elsewhere, the crossing is read from the change's parity: a complex pair
+//! (Neimark–Sacker) adds two exponents to the strip, a real multiplier through −1 (period
+//! doubling) one, and one through +1 is a fold or a branch point, labelled already.
+//!
 //! **Batches.** [`trace_batch`] advances several curves (lanes: other parameters, other
 //! starts) together: every corrector iteration of every lane goes to the evaluator as one batch.
 
@@ -47,9 +56,10 @@ use crate::hbm::aft::Aft;
 use crate::linalg::{lu_factor_strided, lu_solve_strided, norm, padded_stride};
 use crate::model::Operators;
 use crate::newton::AssemblyScratch;
-use crate::params::{HbmSettings, OmegaRange, Params};
+use crate::params::{HbmSettings, OmegaRange, Params, System};
 use crate::solver::{CorrectorPass, SinglePoints, Solver};
 pub use crate::stability::labels::{labels, Label, LabelKind, LabelPoint};
+use crate::stability::network::{network_floquet, NetworkFloquet};
 use crate::stability::{self, Stability};
 use crate::sweep::grid::{robust_start, Branch, Direction, StartInfo, SweepConfig};
 use rayon::prelude::*;
@@ -199,8 +209,12 @@ pub struct ContinuationPoint {
     pub converged: bool,
     /// dΩ/ds, the tangent's Ω component (scaled): its sign changes at a fold.
     pub d_omega_ds: f64,
-    /// Hill's multipliers (when requested).
+    /// Hill's multipliers (when requested; `None` for a driveline, see `network_floquet`).
     pub stability: Option<Stability>,
+    /// A driveline's Floquet verdict (when requested): the count of unstable exponents of
+    /// [`crate::stability::network`], whose multipliers are not located.
+    #[serde(skip)]
+    pub network_floquet: Option<NetworkFloquet>,
     /// True for a point inserted by fold refinement.
     pub refined: bool,
     /// The unit tangent (y-space, not scaled) and the sign of the bordered determinant.
@@ -223,6 +237,16 @@ impl ContinuationPoint {
             s: self.s,
             det_sign: self.det_sign,
             stability: self.stability.as_ref(),
+        }
+    }
+
+    /// Whether the point is stable: Hill's multipliers, or a driveline's verdict; `None`
+    /// where not computed (or, for a driveline, where the count did not settle).
+    pub fn stable(&self) -> Option<bool> {
+        match (&self.stability, &self.network_floquet) {
+            (Some(s), _) => Some(s.stable),
+            (None, Some(f)) => f.stable(),
+            (None, None) => None,
         }
     }
 
@@ -515,6 +539,115 @@ mod tests {
                     "{system:?} row {i}: fd {fd} vs analytic {}",
                     ro[i]
                 );
+            }
+        }
+    }
+
+    /// A driveline of a TOML network text, with its settings (nf interfaces).
+    fn driveline(text: &str, harmonics: usize, samples: usize) -> (Params, HbmSettings) {
+        let spec: crate::params::network::NetworkSpec = toml::from_str(text).unwrap();
+        let net = crate::params::network::Network::new(spec).unwrap();
+        let mut settings = HbmSettings::new(harmonics, samples).unwrap();
+        settings.interfaces = net.n_interfaces();
+        let params = Params {
+            system: System::Driveline,
+            network: Some(crate::params::network::NetworkRef(std::sync::Arc::new(net))),
+            ..Params::default()
+        };
+        (params, settings)
+    }
+
+    /// The paper's system as a network (nf = 1) and two clutches with a vehicle on road load
+    /// (nf = 2, a mean slip, a clutch in parallel with a spring, two engine orders).
+    const PAPER_NETWORK: &str = r#"
+        inertia = [{ name = "i1", inertia = 10.0 }, { name = "i2", inertia = 1.0 }]
+        spring = [{ name = "shaft", between = ["i2", "ground"], stiffness = 1.0, damping = 0.04 }]
+        clutch = [{ name = "clutch", between = ["i1", "i2"], capacity = 1.0, sigma = 5.0 }]
+        torque = [{ name = "engine", at = "i1", mean = 0.5, orders = [{ order = 1, amplitude = 1.5 }] }]
+    "#;
+    /// Den Hartog's damper: every inertia is a clutch's end, nothing is condensed (Φ empty).
+    const DEN_HARTOG_NETWORK: &str = r#"
+        inertia = [{ name = "m", inertia = 1.0 }]
+        spring = [{ name = "k", between = ["m", "ground"], stiffness = 1.0, damping = 0.1 }]
+        clutch = [{ name = "c", between = ["m", "ground"], capacity = 1.0, sigma = 5.0 }]
+        torque = [{ name = "p", at = "m", orders = [{ order = 1, amplitude = 1.25 }] }]
+    "#;
+    const TWO_CLUTCHES: &str = r#"
+        inertia = [{ name = "engine", inertia = 4.0 }, { name = "hub", inertia = 0.6 },
+                   { name = "gearbox", inertia = 1.0 }, { name = "vehicle", inertia = 20.0 }]
+        spring = [{ name = "damper", between = ["hub", "gearbox"], stiffness = 1.5, damping = 0.03 },
+                  { name = "washer", between = ["hub", "gearbox"], stiffness = 0.5 },
+                  { name = "shaft", between = ["gearbox", "vehicle"], stiffness = 3.0, damping = 0.05 },
+                  { name = "road", between = ["vehicle", "ground"], damping = 0.8 }]
+        clutch = [{ name = "tcc", between = ["engine", "hub"], capacity = 1.0, sigma = 3.0 },
+                  { name = "hysteresis", between = ["hub", "gearbox"], capacity = 0.15, sigma = 3.0,
+                    friction = "decaying", mu_k = 0.8, alpha = 1.0 }]
+        torque = [{ name = "engine_torque", at = "engine", mean = 0.5, orders = [
+                    { order = 1, amplitude = 1.2 }, { order = 2, amplitude = 0.3, phase = 0.7 },
+                    { order = 3, amplitude = 0.1, phase = -0.4 }] }]
+    "#;
+
+    /// ∂R/∂Ω of a network (the Ω-derivative of its condensation, A'·a − Q') against central
+    /// differences of the whole residue R(a, Ω) at fixed a, evaluated by the CPU evaluator
+    /// (which condenses the network afresh at each Ω), for nf = 1 (with and without inertias
+    /// to condense) and nf = 2.
+    #[test]
+    fn r_omega_of_a_network_matches_finite_differences() {
+        for (name, text) in [
+            ("paper network", PAPER_NETWORK),
+            ("den hartog network", DEN_HARTOG_NETWORK),
+            ("two clutches", TWO_CLUTCHES),
+        ] {
+            let (params, settings) = driveline(text, 5, 64);
+            let dim = settings.n_coeffs();
+            let mut bordered = BorderedSystem::new(settings);
+            let mut ev = CpuEvaluator::new(64, 5);
+            let mut eval = Evaluation::default();
+            let a: Vec<f64> = (0..dim)
+                .map(|i| 0.3 * ((i as f64) * 1.3).sin() + 0.1)
+                .collect();
+            let mut residue_at = |omega: f64| {
+                let pts = [Point {
+                    omega,
+                    params: params.clone(),
+                }];
+                let ops = [Operators::new(&params, omega, &settings)];
+                ev.evaluate(
+                    &Batch {
+                        settings: &settings,
+                        points: &pts,
+                        ops: &ops,
+                        coeffs: &a,
+                    },
+                    &mut eval,
+                )
+                .unwrap();
+                (
+                    eval.residues[..dim].to_vec(),
+                    eval.slopes[..settings.slopes_len()].to_vec(),
+                )
+            };
+            // Between resonances and on one (the stuck networks' first modes lie near 0.3-0.9).
+            for w in [0.23, 0.81, 1.37] {
+                let (r, g) = residue_at(w);
+                let h = 1e-6;
+                let (rp, _) = residue_at(w + h);
+                let (rm, _) = residue_at(w - h);
+                let ops = Operators::new(&params, w, &settings);
+                let mut ro = vec![0.0; dim];
+                bordered.r_omega(&params, &ops, &a, w, &r, &g, &mut ro);
+                let scale = ro.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+                for i in 0..dim {
+                    let fd = (rp[i] - rm[i]) / (2.0 * h);
+                    // Central differences: O(h²·R''') ≈ 1e-12·scale plus round-off
+                    // ε·|R|/h ≈ 1e-10; a wrong term (A' without −Ẑ/w, Q' left out, n missing)
+                    // is O(scale).
+                    assert!(
+                        (fd - ro[i]).abs() <= 1e-6 * scale,
+                        "{name} Ω = {w} row {i}: fd {fd} vs analytic {}",
+                        ro[i]
+                    );
+                }
             }
         }
     }

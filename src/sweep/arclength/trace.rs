@@ -113,7 +113,7 @@ pub fn trace_batch(
                     lane.alpha = lane.alpha.max(norm(&job.y[..dim]));
                 }
                 let w2 = weights(dim, lane.alpha, beta);
-                let n = settings.samples;
+                let n = settings.slopes_len();
                 let (g, r) = job.slopes.split_at(n);
                 if let Some((t, det)) =
                     bordered.tangent(&lane.params, &job.y, r, g, &last.tangent, &w2)
@@ -201,7 +201,7 @@ pub fn trace_batch(
                 }
                 let last = lane.points.last().expect("start point").clone();
                 let w2 = weights(dim, lane.alpha, beta);
-                let n = settings.samples;
+                let n = settings.slopes_len();
                 let (g, r) = job.slopes.split_at(n);
                 let tangent = bordered
                     .tangent(&lane.params, &job.y, r, g, &outside.tangent, &w2)
@@ -329,7 +329,7 @@ fn start_lanes(
                 continue;
             }
             let w2 = weights(dim, lane.alpha, beta);
-            let n = settings.samples;
+            let n = settings.slopes_len();
             let (g, r) = job.slopes.split_at(n);
             match bordered.tangent(&lane.params, &job.y, r, g, &job.reference, &w2) {
                 Some(tangent) => lane
@@ -361,6 +361,7 @@ pub(super) fn converged_point(
         converged: true,
         d_omega_ds: tangent[dim],
         stability: None,
+        network_floquet: None,
         refined,
         tangent,
         det_sign,
@@ -447,7 +448,20 @@ pub(super) fn finish_curve(
         }
     }
     recompute_s(&mut curve.points, &w2);
-    if cfg.stability {
+    let driveline = curve.params.system == System::Driveline;
+    if cfg.stability && driveline {
+        // The condensed Hill determinant's count (Hill's and the monodromy matrix refuse
+        // networks).
+        let params = curve.params.clone();
+        let results: Vec<Result<NetworkFloquet>> = curve
+            .points
+            .par_iter()
+            .map(|p| network_floquet(&params, p.omega, settings, &p.coeffs))
+            .collect();
+        for (p, f) in curve.points.iter_mut().zip(results) {
+            p.network_floquet = Some(f?);
+        }
+    } else if cfg.stability {
         let aft = Aft::new(settings.samples);
         let params = curve.params.clone();
         let results: Vec<Result<Stability>> = curve
@@ -465,7 +479,52 @@ pub(super) fn finish_curve(
         .map(ContinuationPoint::label_point)
         .collect();
     curve.labels = labels(&points, &folds);
+    if driveline {
+        add_count_labels(&curve.points, &folds, &mut curve.labels);
+    }
     Ok(())
+}
+
+/// The labels a driveline's Floquet verdicts give beside the folds and branch points (which
+/// `labels` finds from the tangent and the bordered determinant): where the count of unstable
+/// exponents changes between two points, a change by an even number is a complex pair through
+/// the unit circle (Neimark–Sacker), an odd one a real multiplier through −1 (period doubling)
+/// unless a fold or a branch point is there (a real multiplier through +1). The multipliers are
+/// not located, so the label sits midway between the two points and carries none.
+pub(super) fn add_count_labels(
+    points: &[ContinuationPoint],
+    folds: &[usize],
+    out: &mut Vec<Label>,
+) {
+    let near_fold = |i: usize| folds.iter().any(|&k| k == i || k + 1 == i || k == i + 1);
+    let count = |p: &ContinuationPoint| p.network_floquet.and_then(|f| f.unstable);
+    for i in 0..points.len().saturating_sub(1) {
+        let (a, b) = (&points[i], &points[i + 1]);
+        let (Some(na), Some(nb)) = (count(a), count(b)) else {
+            continue;
+        };
+        if na == nb {
+            continue;
+        }
+        let branch_point_here = out
+            .iter()
+            .any(|l| l.kind == LabelKind::BranchPoint && l.index == i + 1);
+        let kind = if na.abs_diff(nb) % 2 == 0 {
+            LabelKind::NeimarkSacker
+        } else if near_fold(i) || branch_point_here {
+            continue;
+        } else {
+            LabelKind::PeriodDoubling
+        };
+        out.push(Label {
+            kind,
+            omega: 0.5 * (a.omega + b.omega),
+            s: 0.5 * (a.s + b.s),
+            index: i + 1,
+            multiplier: None,
+        });
+    }
+    out.sort_by(|x, y| x.s.total_cmp(&y.s));
 }
 
 pub(super) fn recompute_s(points: &mut [ContinuationPoint], w2: &[f64]) {
@@ -554,7 +613,7 @@ pub(super) fn locate_fold(
         if job.outcome != Some(true) {
             return Ok(best);
         }
-        let (g, r) = job.slopes.split_at(settings.samples);
+        let (g, r) = job.slopes.split_at(settings.slopes_len());
         let Some((t, det)) = bordered.tangent(params, &job.y, r, g, &a.tangent, w2) else {
             return Ok(best);
         };
