@@ -41,16 +41,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     let problem = args.problem.resolve()?;
     let range = problem.range()?;
     let (continuation, arclength_settings) = args.continuation.resolve()?;
-    if problem.params.system == stickslip::params::System::Driveline
-        && continuation == Continuation::Arclength
-    {
-        return Err(InvalidInput::new(
-            "continuation",
-            "arclength",
-            "grid for a driveline (the pseudo-arclength corrector takes the built-in systems only, for now)",
-        )
-        .into());
-    }
+    let driveline = problem.params.system == stickslip::params::System::Driveline;
     let segments = args.strategy == super::strategy::StrategyArg::Segments;
     if segments && continuation == Continuation::Arclength {
         return Err(InvalidInput::new(
@@ -98,6 +89,26 @@ pub fn run(args: &SweepArgs) -> Result<()> {
             stickslip::sweep::arclength::arclength_sweep(&mut solver, &cfg, &arclength_settings)?;
         super::warn_if_fell_back(&solver.info());
         let solve_s = t0.elapsed().as_secs_f64();
+        if driveline {
+            let outputs = stickslip::results::driveline::DrivelineOutputs::from_arclength(
+                &cfg,
+                &result,
+                &arclength_settings,
+                backend,
+                &provenance,
+                problem.engine.map(|e| e.cylinders),
+                solve_s,
+            );
+            outputs.write(&args.out)?;
+            write_driveline_maps(args, &outputs)?;
+            if !args.quiet {
+                for note in &outputs.report.notes {
+                    eprintln!("sweep: note: {note}");
+                }
+                report_arclength(args, &result, solve_s);
+            }
+            return Ok(());
+        }
         let outputs = stickslip::results::arclength_outputs(
             &cfg,
             &result,
@@ -118,7 +129,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     super::warn_if_fell_back(&solver.info());
     super::strategy::write_report(&outcome, &args.out, args.quiet)?;
     let result = outcome.sweep;
-    if cfg.params.system == stickslip::params::System::Driveline {
+    if driveline {
         let outputs = stickslip::results::driveline::DrivelineOutputs::from_grid(
             &cfg,
             &result,
@@ -129,14 +140,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
             arclength_settings.stability,
         );
         outputs.write(&args.out)?;
-        if !args.no_plots {
-            stickslip::render::driveline::standard_maps(
-                &args.out,
-                "",
-                &outputs.table,
-                &outputs.report.caption,
-            )?;
-        }
+        write_driveline_maps(args, &outputs)?;
         if !args.quiet {
             let c = &outputs.report.counts;
             for note in &outputs.report.notes {
@@ -201,6 +205,22 @@ fn write_maps(args: &SweepArgs, problem: &Problem, outputs: &SweepOutputs) -> Re
             &outputs.table,
             &outputs.annotations,
             &problem.params,
+        )?;
+    }
+    Ok(())
+}
+
+/// A driveline's maps next to the csv (slip bands, twist rms), unless `--no-plots`.
+fn write_driveline_maps(
+    args: &SweepArgs,
+    outputs: &stickslip::results::driveline::DrivelineOutputs,
+) -> Result<()> {
+    if !args.no_plots {
+        stickslip::render::driveline::standard_maps(
+            &args.out,
+            "",
+            &outputs.table,
+            &outputs.report.caption,
         )?;
     }
     Ok(())

@@ -2,9 +2,11 @@
 //! (max–min, the mean as a line) and its pure-stick intervals shaded (where that clutch's
 //! stick fraction is 1), and `twist_rms.png`, every spring's twist rms overlaid (log scale).
 //! Both against Ω, or against engine speed in rpm where the case gives one. Points that did
-//! not converge cut the curves and are marked × on the axis, as on every Ω map.
+//! not converge cut the curves and are marked × on the axis, as on every Ω map. An arclength
+//! trace is drawn as its curves in the order traced, through its folds, its unstable stretches
+//! dashed and its labels (folds, bifurcations) marked as on the built-in systems' maps.
 
-use super::omega_plot::{self, Band, Curve, CurveStyle, OmegaPlot};
+use super::omega_plot::{self, Band, Curve, CurveStyle, OmegaPlot, SpecialMark};
 use super::{render_png, style, RenderInfo};
 use crate::error::Result;
 use crate::results::driveline::DrivelineTable;
@@ -30,16 +32,73 @@ fn x_axis(table: &DrivelineTable) -> (Vec<f64>, String) {
     }
 }
 
-/// The rows of one branch, in sweep order.
+/// Whether the table is an arclength trace (its rows carry s).
+fn is_arclength(table: &DrivelineTable) -> bool {
+    !table.rows.is_empty() && table.rows.iter().all(|r| r.arclength.is_some())
+}
+
+/// The rows of one branch, in sweep order: a grid's branches by direction, an arclength
+/// trace's curves (s starts again on each) through their turns of direction.
 fn branches(table: &DrivelineTable) -> Vec<Vec<usize>> {
+    let arclength = is_arclength(table);
     let mut out: Vec<Vec<usize>> = Vec::new();
     for (i, r) in table.rows.iter().enumerate() {
+        let same = |b: &Vec<usize>| {
+            let last = &table.rows[b[b.len() - 1]];
+            if arclength {
+                r.arclength > last.arclength
+            } else {
+                table.rows[b[0]].direction == r.direction
+            }
+        };
         match out.last_mut() {
-            Some(b) if table.rows[b[0]].direction == r.direction => b.push(i),
+            Some(b) if same(b) => b.push(i),
             _ => out.push(vec![i]),
         }
     }
     out
+}
+
+/// A curve of rows `rows`, with the rows' stability where the table is an arclength trace
+/// (a grid's driveline maps draw every point alike).
+fn curve(
+    table: &DrivelineTable,
+    label: String,
+    x: &[f64],
+    y: Vec<f64>,
+    rows: &[usize],
+    style: CurveStyle,
+) -> Curve {
+    let ok: Vec<bool> = rows.iter().map(|&i| table.rows[i].converged).collect();
+    let c = Curve::new(label, rows.iter().map(|&i| x[i]).collect(), y, ok, style);
+    if is_arclength(table) {
+        c.with_stability(rows.iter().map(|&i| table.rows[i].stable).collect())
+    } else {
+        c
+    }
+}
+
+/// The table's labels on the series `y` (one value per row): a fold at its row, the others
+/// midway between their row and the one before.
+fn special_marks(table: &DrivelineTable, x: &[f64], y: &dyn Fn(usize) -> f64) -> Vec<SpecialMark> {
+    table
+        .labels
+        .iter()
+        .filter(|l| l.index < table.rows.len())
+        .map(|l| {
+            let i = l.index;
+            let (xi, yi) = if l.kind == crate::results::LabelKind::Fold || i == 0 {
+                (x[i], y(i))
+            } else {
+                (0.5 * (x[i - 1] + x[i]), 0.5 * (y(i - 1) + y(i)))
+            };
+            SpecialMark {
+                kind: l.kind,
+                omega: xi,
+                y: yi,
+            }
+        })
+        .collect()
 }
 
 /// Intervals of x where `stuck` holds on consecutive converged rows (sorted by x).
@@ -86,18 +145,20 @@ pub fn slip_plot(table: &DrivelineTable, j: usize) -> OmegaPlot {
             ok: ok.clone(),
             color: style::color(j),
         });
-        curves.push(Curve::new(
+        curves.push(curve(
+            table,
             if b == 0 {
                 format!("{name}: mean slip")
             } else {
                 String::new()
             },
-            xs,
+            &x,
             c(&|i| cl(i).slip_mean, rows),
-            ok,
+            rows,
             CurveStyle::line(j),
         ));
     }
+    let specials = special_marks(table, &x, &|i| table.rows[i].elements.clutches[j].slip_mean);
     let stuck: Vec<bool> = table
         .rows
         .iter()
@@ -114,6 +175,7 @@ pub fn slip_plot(table: &DrivelineTable, j: usize) -> OmegaPlot {
             stick_source: "stick fraction = 1".into(),
             ..Default::default()
         },
+        specials,
         ..Default::default()
     }
 }
@@ -123,6 +185,7 @@ pub fn slip_plot(table: &DrivelineTable, j: usize) -> OmegaPlot {
 pub fn twist_plot(table: &DrivelineTable, title: &str, ac_only: bool) -> OmegaPlot {
     let (x, x_label) = x_axis(table);
     let mut curves = Vec::new();
+    let mut specials = Vec::new();
     for (s, spring) in table.springs.iter().enumerate() {
         // A drifting element (its ends turn apart) has no twist to draw.
         if table
@@ -137,31 +200,23 @@ pub fn twist_plot(table: &DrivelineTable, title: &str, ac_only: bool) -> OmegaPl
                 .rows
                 .iter()
                 .all(|r| !r.elements.springs[s].twist_rms.is_finite());
+        let value = |i: usize| {
+            let sp = &table.rows[i].elements.springs[s];
+            if ac {
+                sp.twist_rms_ac
+            } else {
+                sp.twist_rms
+            }
+        };
+        specials.extend(special_marks(table, &x, &value));
         for (b, rows) in branches(table).iter().enumerate() {
-            let ok: Vec<bool> = rows.iter().map(|&i| table.rows[i].converged).collect();
-            let y = rows
-                .iter()
-                .map(|&i| {
-                    let sp = &table.rows[i].elements.springs[s];
-                    if ac {
-                        sp.twist_rms_ac
-                    } else {
-                        sp.twist_rms
-                    }
-                })
-                .collect();
+            let y = rows.iter().map(|&i| value(i)).collect();
             let label = match (b, ac) {
                 (0, false) => format!("{spring}: twist_rms"),
                 (0, true) => format!("{spring}: twist_rms_ac"),
                 _ => String::new(),
             };
-            curves.push(Curve::new(
-                label,
-                rows.iter().map(|&i| x[i]).collect(),
-                y,
-                ok,
-                CurveStyle::line(s),
-            ));
+            curves.push(curve(table, label, &x, y, rows, CurveStyle::line(s)));
         }
     }
     OmegaPlot {
@@ -174,6 +229,7 @@ pub fn twist_plot(table: &DrivelineTable, title: &str, ac_only: bool) -> OmegaPl
         },
         curves,
         log_y: true,
+        specials,
         ..Default::default()
     }
 }

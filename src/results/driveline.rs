@@ -7,7 +7,8 @@
 //! then per clutch `NAME.slip_max,NAME.slip_min,NAME.slip_mean,NAME.torque_max,NAME.torque_min,
 //! NAME.stick_fraction`, per spring `NAME.twist_max,NAME.twist_min,NAME.twist_mean,
 //! NAME.twist_rms,NAME.twist_rms_ac,NAME.twist_amp_0..NAME.twist_amp_<nh>`, per inertia
-//! `NAME.accel_rms_ac`, then `stable,max_multiplier`.
+//! `NAME.accel_rms_ac`, then `stable,max_multiplier`; an arclength trace adds `s`, the scaled
+//! arclength, last (its rows are the curves' points in order, as for the built-in systems).
 
 use super::write::{num, write_atomic};
 use crate::error::Result;
@@ -16,6 +17,8 @@ use crate::model::network::TwistKind;
 use crate::model::{Law, Operators};
 use crate::params::network::{Network, Node};
 use crate::params::{HbmSettings, Params};
+use crate::stability::labels::Label;
+use crate::sweep::arclength::ArclengthResult;
 use crate::sweep::SweepResult;
 use serde::Serialize;
 use std::path::Path;
@@ -339,6 +342,9 @@ pub struct DrivelineRow {
     pub elements: ElementSummary,
     /// Floquet stability (`None`: not computed, not converged, or the count did not settle).
     pub stable: Option<bool>,
+    /// The scaled arclength s of an arclength trace's point (the `s` column, last); `None` on
+    /// a grid.
+    pub arclength: Option<f64>,
 }
 
 /// A driveline's sweep table: the rows of sweep.csv and its header.
@@ -354,6 +360,9 @@ pub struct DrivelineTable {
     pub rows: Vec<DrivelineRow>,
     /// Why some twist columns are `nan` (drifting or undetermined mean twists), for sweep.json.
     pub notes: Vec<String>,
+    /// The folds and bifurcations of an arclength trace, `index` the row at the point (a
+    /// fold) or just after it (the others); empty on a grid.
+    pub labels: Vec<Label>,
 }
 
 impl DrivelineTable {
@@ -370,16 +379,7 @@ impl DrivelineTable {
             .network
             .as_ref()
             .expect("a driveline carries its network");
-        let mut header: Vec<String> = ["omega", "direction", "converged", "iterations", "residual"]
-            .iter()
-            .map(|s| s.to_string())
-            .collect();
-        if rpm.is_some() {
-            header.push("rpm".into());
-        }
-        header.extend(ElementSummary::columns(net, settings.harmonics));
-        header.push("stable".into());
-        header.push("max_multiplier".into());
+        let header = Self::header(net, settings, rpm.is_some());
         // The Floquet verdict of every converged point (the condensed Hill determinant,
         // `stability::network`), in parallel.
         let verdicts: Vec<Option<bool>> = {
@@ -407,50 +407,107 @@ impl DrivelineTable {
             .points
             .iter()
             .zip(&verdicts)
-            .map(|(p, &stable)| {
-                let period =
-                    NetworkPeriod::from_hbm(net, params, p.omega, settings, &p.solution.coeffs);
-                DrivelineRow {
-                    omega: p.omega,
-                    direction: p.branch.as_str(),
-                    converged: p.solution.converged(),
-                    iterations: p.solution.iterations,
-                    residual: p.solution.residual,
-                    rpm: rpm.map(|f| f(p.omega)),
-                    elements: ElementSummary::from_period(net, &period, settings.harmonics),
-                    stable,
-                }
+            .map(|(p, &stable)| DrivelineRow {
+                omega: p.omega,
+                direction: p.branch.as_str(),
+                converged: p.solution.converged(),
+                iterations: p.solution.iterations,
+                residual: p.solution.residual,
+                rpm: rpm.map(|f| f(p.omega)),
+                elements: elements(net, params, settings, p.omega, &p.solution.coeffs),
+                stable,
+                arclength: None,
             })
             .collect();
-        let mut notes = Vec::new();
-        if let Some(p) = result.points.iter().find(|p| p.solution.converged()) {
-            let period =
-                NetworkPeriod::from_hbm(net, params, p.omega, settings, &p.solution.coeffs);
-            for (s, kind) in net.springs.iter().zip(&period.kinds) {
-                match kind {
-                    TwistKind::Determined => {}
-                    TwistKind::Offset => notes.push(format!(
-                        "{}: its ends turn at one mean speed in parts that no spring ties together, \
-                         so its mean twist is arbitrary: twist_max, twist_min, twist_mean, twist_rms \
-                         and twist_amp_0 are nan (the oscillation is given)",
-                        s.name
-                    )),
-                    TwistKind::Drifting => notes.push(format!(
-                        "{}: its two ends turn at different mean speeds (a slipping clutch or a \
-                         damper to a turning part), so its twist grows without bound: its twist \
-                         columns are nan",
-                        s.name
-                    )),
-                }
-            }
-        }
+        let notes = result
+            .points
+            .iter()
+            .find(|p| p.solution.converged())
+            .map(|p| twist_notes(net, params, settings, p.omega, &p.solution.coeffs))
+            .unwrap_or_default();
         DrivelineTable {
             header,
             clutches: net.clutches.iter().map(|c| c.name.clone()).collect(),
             springs: net.springs.iter().map(|s| s.name.clone()).collect(),
             rows,
             notes,
+            labels: Vec::new(),
         }
+    }
+
+    /// The table of an arclength trace of `params`' network: the curves' points as the rows,
+    /// in the order traced (`direction` the local direction of Ω), the grid's columns with
+    /// `s` last, each point's Floquet verdict (where computed), and the curves' labels.
+    pub fn from_arclength(
+        params: &Params,
+        settings: &HbmSettings,
+        result: &ArclengthResult,
+        rpm: Option<&dyn Fn(f64) -> f64>,
+    ) -> DrivelineTable {
+        use rayon::prelude::*;
+        let net = params
+            .network
+            .as_ref()
+            .expect("a driveline carries its network");
+        let mut header = Self::header(net, settings, rpm.is_some());
+        header.push("s".into());
+        let mut rows = Vec::with_capacity(result.points());
+        let mut labels = Vec::new();
+        for c in &result.curves {
+            let summaries: Vec<ElementSummary> = c
+                .points
+                .par_iter()
+                .map(|p| elements(net, params, settings, p.omega, &p.coeffs))
+                .collect();
+            let offset = rows.len();
+            labels.extend(c.labels.iter().map(|l| Label {
+                index: l.index + offset,
+                ..l.clone()
+            }));
+            for (p, e) in c.points.iter().zip(summaries) {
+                rows.push(DrivelineRow {
+                    omega: p.omega,
+                    direction: p.branch().as_str(),
+                    converged: p.converged,
+                    iterations: p.iterations,
+                    residual: p.residual,
+                    rpm: rpm.map(|f| f(p.omega)),
+                    elements: e,
+                    stable: p.stable(),
+                    arclength: Some(p.s),
+                });
+            }
+        }
+        let notes = result
+            .curves
+            .iter()
+            .find_map(|c| c.points.first())
+            .map(|p| twist_notes(net, params, settings, p.omega, &p.coeffs))
+            .unwrap_or_default();
+        DrivelineTable {
+            header,
+            clutches: net.clutches.iter().map(|c| c.name.clone()).collect(),
+            springs: net.springs.iter().map(|s| s.name.clone()).collect(),
+            rows,
+            notes,
+            labels,
+        }
+    }
+
+    /// The columns of a driveline's sweep.csv up to `max_multiplier` (`rpm` where the case
+    /// gives engine speed).
+    fn header(net: &Network, settings: &HbmSettings, rpm: bool) -> Vec<String> {
+        let mut header: Vec<String> = ["omega", "direction", "converged", "iterations", "residual"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        if rpm {
+            header.push("rpm".into());
+        }
+        header.extend(ElementSummary::columns(net, settings.harmonics));
+        header.push("stable".into());
+        header.push("max_multiplier".into());
+        header
     }
 
     /// Whether a csv header is a driveline's (its per-element columns `NAME.slip_max` or
@@ -492,6 +549,7 @@ impl DrivelineTable {
         let (omega, direction, converged) = (col("omega")?, col("direction")?, col("converged")?);
         let (iterations, residual) = (col("iterations")?, col("residual")?);
         let rpm = t.column("rpm");
+        let arclength = t.column("s");
         let mut rows = Vec::with_capacity(t.rows.len());
         for r in &t.rows {
             let mut e = ElementSummary {
@@ -536,6 +594,7 @@ impl DrivelineTable {
                 rpm: rpm.map(|i| f(r, i)),
                 elements: e,
                 stable: t.column("stable").and_then(|i| r[i].parse().ok()),
+                arclength: arclength.map(|i| f(r, i)),
             });
         }
         Ok(DrivelineTable {
@@ -544,6 +603,7 @@ impl DrivelineTable {
             springs,
             rows,
             notes: Vec::new(),
+            labels: Vec::new(),
         })
     }
 
@@ -566,6 +626,9 @@ impl DrivelineTable {
             fields.push(r.stable.map_or("nan".into(), |s| s.to_string()));
             // The largest multiplier is not located for networks (stability::network).
             fields.push("nan".into());
+            if let Some(s) = r.arclength {
+                fields.push(num(s));
+            }
             out.push_str(&fields.join(","));
             out.push('\n');
         }
@@ -576,6 +639,76 @@ impl DrivelineTable {
     pub fn write_csv(&self, dir: &Path) -> Result<()> {
         write_atomic(&dir.join("sweep.csv"), self.to_csv().as_bytes())
     }
+}
+
+/// sweep.json's note on the `stable` and `max_multiplier` columns.
+fn stability_note(net: &Network, table: &DrivelineTable, stability: bool) -> String {
+    if !stability {
+        return "--no-stability: stable and max_multiplier are nan".into();
+    }
+    let unknown = table
+        .rows
+        .iter()
+        .filter(|r| r.converged && r.stable.is_none())
+        .count();
+    let how = if crate::stability::network::growth_bound(net) == 0.0 {
+        "true at every point by the energy bound: no clutch law falls, so no \
+         perturbation's energy can grow (stability::network)"
+    } else {
+        "no Floquet exponent with Re λ > 0, counted by the argument principle on the \
+         condensed Hill determinant (stability::network)"
+    };
+    format!(
+        "stable: {how}; max_multiplier is not located for networks and is nan{}",
+        if unknown > 0 {
+            format!("; at {unknown} converged points the count did not settle (stable = nan)")
+        } else {
+            String::new()
+        }
+    )
+}
+
+/// The per-element numbers of one harmonic-balance solution `coeffs` at Ω.
+fn elements(
+    net: &Network,
+    params: &Params,
+    settings: &HbmSettings,
+    omega: f64,
+    coeffs: &[f64],
+) -> ElementSummary {
+    let period = NetworkPeriod::from_hbm(net, params, omega, settings, coeffs);
+    ElementSummary::from_period(net, &period, settings.harmonics)
+}
+
+/// Why a spring's twist columns are `nan`, from one converged solution (which springs drift or
+/// have an arbitrary mean twist is a property of the network's mean motion).
+fn twist_notes(
+    net: &Network,
+    params: &Params,
+    settings: &HbmSettings,
+    omega: f64,
+    coeffs: &[f64],
+) -> Vec<String> {
+    let period = NetworkPeriod::from_hbm(net, params, omega, settings, coeffs);
+    let mut notes = Vec::new();
+    for (s, kind) in net.springs.iter().zip(&period.kinds) {
+        match kind {
+            TwistKind::Determined => {}
+            TwistKind::Offset => notes.push(format!(
+                "{}: its ends turn at one mean speed in parts that no spring ties together, \
+                 so its mean twist is arbitrary: twist_max, twist_min, twist_mean, twist_rms \
+                 and twist_amp_0 are nan (the oscillation is given)",
+                s.name
+            )),
+            TwistKind::Drifting => notes.push(format!(
+                "{}: its two ends turn at different mean speeds (a slipping clutch or a \
+                 damper to a turning part), so its twist grows without bound: its twist \
+                 columns are nan",
+                s.name
+            )),
+        }
+    }
+    notes
 }
 
 /// sweep.json of a driveline.
@@ -619,6 +752,16 @@ pub struct DrivelineReport {
     pub timings: super::report::Timings,
     /// The csv columns, in order.
     pub columns: Vec<String>,
+    /// grid or arclength.
+    pub continuation: super::report::Continuation,
+    /// The curves of an arclength trace: how each ended, steps taken and refused.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub arclength: Option<super::stability::ArclengthReport>,
+    /// The folds and bifurcations of an arclength trace, in curve order (`index` the csv row
+    /// at or just after the point); the multipliers of a network are not located, so none
+    /// carries one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub labels: Option<Vec<Label>>,
 }
 
 /// What `stickslip sweep` writes for a driveline: the table and sweep.json.
@@ -654,32 +797,7 @@ impl DrivelineOutputs {
         );
         let net = cfg.params.network.as_ref().expect("a driveline");
         let mut notes = table.notes.clone();
-        if stability {
-            let unknown = table
-                .rows
-                .iter()
-                .filter(|r| r.converged && r.stable.is_none())
-                .count();
-            let how = if crate::stability::network::growth_bound(net) == 0.0 {
-                "true at every point by the energy bound: no clutch law falls, so no \
-                 perturbation's energy can grow (stability::network)"
-            } else {
-                "no Floquet exponent with Re λ > 0, counted by the argument principle on the \
-                 condensed Hill determinant (stability::network)"
-            };
-            notes.push(format!(
-                "stable: {how}; max_multiplier is not located for networks and is nan{}",
-                if unknown > 0 {
-                    format!(
-                        "; at {unknown} converged points the count did not settle (stable = nan)"
-                    )
-                } else {
-                    String::new()
-                }
-            ));
-        } else {
-            notes.push("--no-stability: stable and max_multiplier are nan".into());
-        }
+        notes.push(stability_note(net, &table, stability));
         let n = result.points.len();
         let report = DrivelineReport {
             program: "stickslip",
@@ -729,6 +847,80 @@ impl DrivelineOutputs {
                 us_per_point: solve_s * 1e6 / n.max(1) as f64,
             },
             columns: table.header.clone(),
+            continuation: super::report::Continuation::Grid,
+            arclength: None,
+            labels: None,
+        };
+        DrivelineOutputs { table, report }
+    }
+
+    /// The outputs of an arclength trace of a driveline (`sweep --continuation arclength`):
+    /// the curves' points as the rows with `s` last, their Floquet verdicts where
+    /// `settings.stability`, the curves' labels and the arclength block of sweep.json.
+    pub fn from_arclength(
+        cfg: &crate::sweep::SweepConfig,
+        result: &ArclengthResult,
+        settings: &crate::sweep::arclength::ArclengthSettings,
+        backend: crate::eval::BackendInfo,
+        provenance: &super::Provenance,
+        cylinders: Option<u32>,
+        solve_s: f64,
+    ) -> DrivelineOutputs {
+        let t0 = std::time::Instant::now();
+        let per_rpm = cylinders.map(|c| c as f64 / 2.0 * std::f64::consts::TAU / 60.0);
+        let to_rpm = move |w: f64| (w / per_rpm.unwrap_or(1.0) * 1e9).round() / 1e9;
+        let table = DrivelineTable::from_arclength(
+            &cfg.params,
+            &cfg.settings,
+            result,
+            per_rpm.is_some().then_some(&to_rpm as &dyn Fn(f64) -> f64),
+        );
+        let net = cfg.params.network.as_ref().expect("a driveline");
+        let mut notes = table.notes.clone();
+        notes.push(stability_note(net, &table, settings.stability));
+        notes.push(
+            "labels: folds from the turning points of Omega along the curve and branch points \
+             from the bordered determinant, as for the built-in systems; a change of the count \
+             of unstable exponents elsewhere is labelled neimark-sacker where it is even (a \
+             complex pair) and period-doubling where it is odd, midway between the two points \
+             (the multipliers are not located)"
+                .into(),
+        );
+        let n = result.points();
+        let (_, arclength) = super::stability::arclength_reports(result, settings);
+        let report = DrivelineReport {
+            program: "stickslip",
+            version: env!("CARGO_PKG_VERSION"),
+            system: "driveline",
+            title: provenance.title.clone(),
+            caption: net.describe(),
+            case: provenance.case.clone(),
+            network: net.spec.clone(),
+            settings: cfg.settings,
+            omega: cfg.range,
+            cylinders,
+            direction: cfg.direction,
+            backend,
+            starts: result.starts.clone(),
+            counts: super::report::Counts {
+                points: n,
+                converged: n,
+                failed: 0,
+                subdivided_steps: result.curves.iter().map(|c| c.refused_steps).sum(),
+                newton_iterations: result.curves.iter().map(|c| c.iterations).sum(),
+            },
+            failed: Vec::new(),
+            restarts: Vec::new(),
+            notes,
+            timings: super::report::Timings {
+                solve_s,
+                output_s: t0.elapsed().as_secs_f64(),
+                us_per_point: solve_s * 1e6 / n.max(1) as f64,
+            },
+            columns: table.header.clone(),
+            continuation: super::report::Continuation::Arclength,
+            arclength: Some(arclength),
+            labels: Some(table.labels.clone()),
         };
         DrivelineOutputs { table, report }
     }
