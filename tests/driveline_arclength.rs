@@ -77,10 +77,12 @@ fn the_paper_system_as_a_network_traces_the_built_in_curve_through_its_folds() {
         ..Params::default()
     };
     let params = driveline(paper_network(&builtin));
-    let mut settings = HbmSettings::default();
     // As in tests/driveline.rs: the residues differ by eq. (26)'s M, so each corrector stops
     // at a slightly different iterate; at 1e-12 both lie within ~1e-12 of the curve.
-    settings.tol = 1e-12;
+    let settings = HbmSettings {
+        tol: 1e-12,
+        ..Default::default()
+    };
     let range = OmegaRange::new(0.45, 0.65, 0.002).unwrap();
     // One metric and one step for both. The default α is max(‖Q‖, ‖a‖), and the network's Q
     // is eq. (26)'s divided by its M; the step control reads the corrector's iterations, which

@@ -5,7 +5,8 @@
 //! with `--no-stability` or where the point did not converge) and `max_multiplier` (max |μ|
 //! of the Floquet multipliers). An arclength sweep adds `s`, the scaled arclength, last; its
 //! rows are the curve's points in order (not on a uniform Ω grid; `direction` is the local
-//! direction of Ω along the curve, up or down).
+//! direction of Ω along the curve, up or down). A driveline's arclength sweep writes its own
+//! columns (`results::driveline`) with `stable`, `max_multiplier` (nan) and `s` last alike.
 
 use clap::Args;
 use stickslip::error::InvalidInput;

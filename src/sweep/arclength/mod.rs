@@ -224,7 +224,8 @@ pub struct ContinuationPoint {
     /// points marks a branch point.
     #[serde(skip)]
     pub det_sign: f64,
-    /// ∂f/∂v at the N samples of the point (the diagonal of eq. 32), for Hill's method.
+    /// ∂f/∂v at the N samples of the point (the diagonal of eq. 32; nf·N for a driveline),
+    /// for Hill's method.
     #[serde(skip)]
     pub slopes: Vec<f64>,
 }
@@ -707,6 +708,75 @@ mod tests {
         }
         // Orientation: Ω increases along the joined curve at its start, as along the whole.
         assert!(joined.points[0].d_omega_ds > 0.0);
+    }
+
+    /// A driveline's labels from its counts of unstable exponents: +2 is a complex pair
+    /// (Neimark–Sacker), an odd change a period doubling, but not next to a fold (a real
+    /// multiplier through +1 there) nor where the bordered determinant marks a branch point.
+    #[test]
+    fn a_drivelines_counts_label_its_bifurcations() {
+        let point = |i: usize, unstable: Option<usize>, det_sign: f64| ContinuationPoint {
+            omega: 0.1 * i as f64,
+            s: i as f64,
+            coeffs: Vec::new(),
+            iterations: 1,
+            residual: 0.0,
+            converged: true,
+            d_omega_ds: 1.0,
+            stability: None,
+            network_floquet: Some(NetworkFloquet {
+                unstable,
+                max_multiplier: f64::NAN,
+                evaluations: 0,
+                method: crate::stability::network::VerdictMethod::ArgumentPrinciple,
+            }),
+            refined: false,
+            tangent: Vec::new(),
+            det_sign,
+            slopes: Vec::new(),
+        };
+        // Counts 0 0 2 2 1 1 0 0 1 1 (none) 0 0 1, a fold at point 7 and the determinant's
+        // sign changing between points 12 and 13.
+        let counts = [
+            Some(0),
+            Some(0),
+            Some(2),
+            Some(2),
+            Some(1),
+            Some(1),
+            Some(0),
+            Some(0),
+            Some(1),
+            Some(1),
+            None,
+            Some(0),
+            Some(0),
+            Some(1),
+        ];
+        let points: Vec<ContinuationPoint> = counts
+            .iter()
+            .enumerate()
+            .map(|(i, &c)| point(i, c, if i < 13 { 1.0 } else { -1.0 }))
+            .collect();
+        let folds = [7];
+        let label_points: Vec<LabelPoint> =
+            points.iter().map(ContinuationPoint::label_point).collect();
+        let mut found = labels(&label_points, &folds);
+        add_count_labels(&points, &folds, &mut found);
+        let got: Vec<(LabelKind, usize)> = found.iter().map(|l| (l.kind, l.index)).collect();
+        assert_eq!(
+            got,
+            [
+                (LabelKind::NeimarkSacker, 2),
+                (LabelKind::PeriodDoubling, 4),
+                (LabelKind::PeriodDoubling, 6),
+                (LabelKind::Fold, 7),
+                (LabelKind::BranchPoint, 13),
+            ]
+        );
+        // Midway between the two points, no multiplier located.
+        assert_eq!(found[0].omega, 0.5 * (0.1 + 0.2));
+        assert!(found[0].multiplier.is_none());
     }
 
     #[test]
