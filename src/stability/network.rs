@@ -304,8 +304,10 @@ pub fn network_floquet(
             method: VerdictMethod::EnergyBound,
         });
     }
-    let max_multiplier =
-        super::network_monodromy::network_max_multiplier(params, omega, settings, coeffs)?;
+    let steps = super::network_monodromy::network_steps(net, omega, settings);
+    let multipliers =
+        super::network_monodromy::network_multipliers(params, omega, settings, coeffs, steps)?;
+    let max_multiplier = multipliers.iter().map(|z| z.norm()).fold(0.0, f64::max);
     Ok(if growth_bound(net) == 0.0 {
         NetworkFloquet {
             unstable: Some(0),
@@ -314,7 +316,7 @@ pub fn network_floquet(
         }
     } else {
         NetworkFloquet {
-            unstable: Some(usize::from(max_multiplier > 1.0 + 1e-6)),
+            unstable: Some(multipliers.iter().filter(|z| z.norm() > 1.0 + 1e-6).count()),
             max_multiplier,
             method: VerdictMethod::Monodromy,
         }
