@@ -218,7 +218,9 @@ impl Propagator {
                 fine.synthesize(&coeffs[j * dim..(j + 1) * dim], &mut slip, &mut scratch);
                 let law = Law::of_clutch(&net.clutches[j].law);
                 let cap = net.clutches[j].capacity;
-                let g: Vec<f64> = slip.iter().map(|&v| cap * law.eval(v).1).collect();
+                let (mut f, mut g) = (vec![0.0; slip.len()], vec![0.0; slip.len()]);
+                law.eval_slice(&slip, &mut f, &mut g);
+                g.iter_mut().for_each(|x| *x *= cap);
                 let at = |i: usize| g[i % g.len()];
                 (0..steps)
                     .map(|k| {
