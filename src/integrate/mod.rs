@@ -42,12 +42,14 @@
 //! **Torsional networks** (`system = "driveline"`) integrate their whole state [θ, θ'] with the
 //! smooth laws by DOPRI5 in [`network`] ([`network_steady_state`]), period after period from
 //! rest or from a harmonic-balance solution, into the [`crate::results::driveline::NetworkPeriod`] that
-//! the harmonic balance fills too.
+//! the harmonic balance fills too; with exact Coulomb clutches, event-driven, in
+//! [`network_coulomb`] ([`network_coulomb_steady_state`]).
 
 pub mod dopri5;
 pub mod drivers;
 pub mod models;
 pub mod network;
+pub mod network_coulomb;
 pub mod network_report;
 pub mod steady;
 pub mod time_report;
@@ -58,6 +60,7 @@ pub use network::{
     network_state_from_hbm, network_steady_state, NetworkIntegration, NetworkStart,
     NetworkSteadyState,
 };
+pub use network_coulomb::{network_coulomb_steady_state, CoulombSteadyState};
 pub use steady::{
     solve_mhbm, state_from_coeffs, steady_state, steady_state_observed, Initial, PeriodSamples,
     Periodicity, SteadyState,

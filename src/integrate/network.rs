@@ -208,7 +208,7 @@ impl NetworkSteadyState {
 }
 
 /// The network of a driveline's parameters, or the error that names what is missing.
-fn network_of(params: &Params) -> std::result::Result<&Network, InvalidInput> {
+pub(super) fn network_of(params: &Params) -> std::result::Result<&Network, InvalidInput> {
     params.driveline()
 }
 
@@ -258,16 +258,16 @@ pub fn network_state_from_hbm(
 }
 
 /// One period's samples of the full state, with what the comparison needs.
-struct PeriodRecord {
+pub(super) struct PeriodRecord {
     /// z at each sample (2N entries each).
-    states: Vec<Vec<f64>>,
+    pub(super) states: Vec<Vec<f64>>,
     /// (θ(t0 + P) − θ(t0))/P per inertia.
-    mean_speeds: Vec<f64>,
+    pub(super) mean_speeds: Vec<f64>,
 }
 
 /// The measured mean speeds averaged over each floating stiffness component, 0 where
 /// grounded; and the largest correction.
-fn consistent_mean_speeds(net: &Network, measured: &[f64]) -> (Vec<f64>, f64) {
+pub(super) fn consistent_mean_speeds(net: &Network, measured: &[f64]) -> (Vec<f64>, f64) {
     let n = net.n_inertias();
     let mut sums: Vec<(f64, usize)> = Vec::new();
     for (i, v) in measured.iter().enumerate() {
@@ -294,7 +294,7 @@ fn consistent_mean_speeds(net: &Network, measured: &[f64]) -> (Vec<f64>, f64) {
 
 /// The signals compared between periods (module doc): slips, speeds minus their mean, and the
 /// twists of springs that do not drift, each row one signal; plus the mean speeds.
-struct Compared {
+pub(super) struct Compared {
     slips: Vec<Vec<f64>>,
     /// Each slip's size: the larger of its own (peak |u| or peak-to-peak) and its two ends'
     /// speed sizes.
@@ -307,7 +307,7 @@ struct Compared {
     mean_speeds: Vec<f64>,
 }
 
-fn compared(net: &Network, rec: &PeriodRecord) -> Compared {
+pub(super) fn compared(net: &Network, rec: &PeriodRecord) -> Compared {
     let n = net.n_inertias();
     let (means, _) = consistent_mean_speeds(net, &rec.mean_speeds);
     let level = |x: &[f64]| peak(x).max(peak_to_peak(x));
@@ -386,7 +386,7 @@ fn group_difference(a: &[Vec<f64>], b: &[Vec<f64>], sizes: &[f64]) -> f64 {
 }
 
 /// The largest relative difference between two successive periods (module doc).
-fn period_difference(a: &Compared, b: &Compared) -> f64 {
+pub(super) fn period_difference(a: &Compared, b: &Compared) -> f64 {
     let slips = group_difference(&a.slips, &b.slips, &b.slip_sizes);
     let speeds = group_difference(&a.speeds_ac, &b.speeds_ac, &b.speed_sizes);
     // The twists compared are those that do not drift in the later period; a spring that
@@ -407,27 +407,14 @@ fn period_difference(a: &Compared, b: &Compared) -> f64 {
     slips.max(speeds).max(twists).max(means)
 }
 
-/// Integrates `params`' network at Ω from `start` until two successive periods agree (or
-/// `cfg.max_periods`), and returns the last period (see the module doc). `settings` gives N,
-/// the samples per period, and, for [`NetworkStart::Hbm`], the layout of the coefficients.
-///
-/// Errs before any work for an Ω that is not finite and > 0, parameters that are not a
-/// driveline with its network, invalid `settings` or `cfg`, and a start of the wrong length or
-/// not finite; during it, with [`Error::TimeIntegration`] where a step fails.
-pub fn network_steady_state(
-    params: &Params,
+/// The state z = [θ, θ'] at t = 0 of `start`, with what it is in words; errs on a state of
+/// the wrong length or not finite.
+pub(super) fn initial_state(
+    net: &Network,
     omega: f64,
     settings: &HbmSettings,
     start: NetworkStart,
-    cfg: &NetworkIntegration,
-) -> Result<NetworkSteadyState> {
-    if !(omega.is_finite() && omega > 0.0) {
-        return Err(InvalidInput::new("omega", omega, "a finite number > 0").into());
-    }
-    let net = network_of(params)?;
-    params.validate()?;
-    settings.validate()?;
-    cfg.validate()?;
+) -> Result<(Vec<f64>, String)> {
     let n = net.n_inertias();
     let (y0, start_text) = match start {
         NetworkStart::Rest => (vec![0.0; 2 * n], "rest".to_string()),
@@ -452,6 +439,32 @@ pub fn network_steady_state(
     if let Some(v) = y0.iter().find(|v| !v.is_finite()) {
         return Err(InvalidInput::new("initial-state", v, "finite numbers").into());
     }
+    Ok((y0, start_text))
+}
+
+/// Integrates `params`' network at Ω from `start` until two successive periods agree (or
+/// `cfg.max_periods`), and returns the last period (see the module doc). `settings` gives N,
+/// the samples per period, and, for [`NetworkStart::Hbm`], the layout of the coefficients.
+///
+/// Errs before any work for an Ω that is not finite and > 0, parameters that are not a
+/// driveline with its network, invalid `settings` or `cfg`, and a start of the wrong length or
+/// not finite; during it, with [`Error::TimeIntegration`] where a step fails.
+pub fn network_steady_state(
+    params: &Params,
+    omega: f64,
+    settings: &HbmSettings,
+    start: NetworkStart,
+    cfg: &NetworkIntegration,
+) -> Result<NetworkSteadyState> {
+    if !(omega.is_finite() && omega > 0.0) {
+        return Err(InvalidInput::new("omega", omega, "a finite number > 0").into());
+    }
+    let net = network_of(params)?;
+    params.validate()?;
+    settings.validate()?;
+    cfg.validate()?;
+    let n = net.n_inertias();
+    let (y0, start_text) = initial_state(net, omega, settings, start)?;
     let started = std::time::Instant::now();
     let rhs = (2 * n, |t: f64, z: &[f64], dz: &mut [f64]| {
         net.rates(omega, t, z, dz)
