@@ -274,8 +274,9 @@ impl Observer for Messages {
     }
 }
 
-/// `time` on a driveline: one period of every element by the MHBM and by a DOPRI5
-/// integration of the whole network from the MHBM state, in time.csv (`tau,method`, then
+/// `time` on a driveline: one period of every element by the MHBM, by a DOPRI5
+/// integration of the whole network from the MHBM state and by its event-driven
+/// exact-Coulomb integration from the same state (where that succeeds), in time.csv (`tau,method`, then
 /// `NAME.slip`, `NAME.torque` per clutch and `NAME.twist` per spring) and time.json.
 fn run_driveline(args: &TimeArgs, omega: f64, problem: &Problem) -> Result<()> {
     if !(omega.is_finite() && omega > 0.0) {
@@ -287,7 +288,9 @@ fn run_driveline(args: &TimeArgs, omega: f64, problem: &Problem) -> Result<()> {
     let quiet = args.integration.quiet;
     let caption = problem.caption();
     if !quiet {
-        eprintln!("time: {caption} | Omega {omega} | MHBM and DOPRI5 of the whole network");
+        eprintln!(
+            "time: {caption} | Omega {omega} | MHBM, DOPRI5 and exact Coulomb of the whole network"
+        );
     }
     let (cmp, hbm, run) = stickslip::integrate::network_report::compare_at(
         &problem.params,
@@ -296,11 +299,19 @@ fn run_driveline(args: &TimeArgs, omega: f64, problem: &Problem) -> Result<()> {
         &cfg,
         &Default::default(),
     )?;
-    let csv = stickslip::integrate::network_report::time_csv(
+    // The exact-Coulomb integration from the same start, beside the two smooth ones.
+    let (coulomb, coulomb_period) = stickslip::integrate::network_report::coulomb_reference(
         &problem.params,
         omega,
-        &[("mhbm", &hbm), ("dopri5", &run.period)],
-    );
+        &problem.settings,
+        stickslip::integrate::NetworkStart::State(run.initial_state.clone()),
+        &cfg,
+    )?;
+    let mut periods = vec![("mhbm", &hbm), ("dopri5", &run.period)];
+    if let Some(p) = &coulomb_period {
+        periods.push(("coulomb", p));
+    }
+    let csv = stickslip::integrate::network_report::time_csv(&problem.params, omega, &periods);
     write_atomic(&args.out.join("time.csv"), csv.as_bytes())?;
     stickslip::results::write::write_json(
         &args.out.join("time.json"),
@@ -319,6 +330,7 @@ fn run_driveline(args: &TimeArgs, omega: f64, problem: &Problem) -> Result<()> {
             "difference": run.difference,
             "mean_speeds": run.mean_speeds,
             "comparison": cmp,
+            "coulomb": coulomb,
         }),
     )?;
     if !quiet {
@@ -337,6 +349,19 @@ fn run_driveline(args: &TimeArgs, omega: f64, problem: &Problem) -> Result<()> {
             run.periods,
             args.out.display()
         );
+        match &coulomb.error {
+            None => eprintln!(
+                "time: exact Coulomb {} after {} periods, {} events per period",
+                if coulomb.periodic {
+                    "periodic"
+                } else {
+                    "not periodic"
+                },
+                coulomb.periods,
+                coulomb.events_per_period
+            ),
+            Some(e) => eprintln!("time: exact Coulomb failed (no coulomb rows): {e}"),
+        }
     }
     Ok(())
 }

@@ -143,7 +143,8 @@ pub fn run(args: &ValidateArgs) -> Result<()> {
 }
 
 /// `validate` on a driveline: the MHBM against a DOPRI5 integration of the whole network at
-/// every Ω, element by element (validate.md, validate.json); errs with
+/// every Ω, element by element, with the exact-Coulomb integration as an informational extra
+/// reference (validate.md, validate.json); errs with
 /// [`Error::ValidationDisagrees`] after writing them where a point disagrees.
 fn run_driveline(
     args: &ValidateArgs,

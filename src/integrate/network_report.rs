@@ -1,8 +1,11 @@
 //! `time` and `validate` for a driveline: the harmonic balance of the whole network against a
 //! direct DOPRI5 integration of it ([`super::network::network_steady_state`]), element by
 //! element: every spring's twist rms and every clutch's slip_max, the two quantities the
-//! README's acceptance limits name (1 % and 3 %).
+//! README's acceptance limits name (1 % and 3 %). The event-driven exact-Coulomb integration
+//! ([`super::network_coulomb`]) rides along as an extra, informational reference: the tanh
+//! MHBM differs from it by the σ regularisation, so it is reported and never judged.
 
+use super::network_coulomb::network_coulomb_steady_state;
 use super::network::{network_steady_state, NetworkIntegration, NetworkStart, NetworkSteadyState};
 use crate::error::Result;
 use crate::model::network::TwistKind;
@@ -52,8 +55,65 @@ pub struct NetworkPointComparison {
     pub twist_rms: Vec<f64>,
     /// Per clutch: the normalised difference of slip_max.
     pub slip_max: Vec<f64>,
-    /// Within the limits (and both converged).
+    /// Within the limits (and both converged); the exact-Coulomb reference takes no part.
     pub agrees: bool,
+    /// The exact-Coulomb integration at the same Ω (informational), where it was run.
+    pub coulomb: Option<CoulombReference>,
+}
+
+/// The exact-Coulomb integration of a network at one Ω, as an extra reference.
+#[derive(Debug, Clone, Serialize)]
+pub struct CoulombReference {
+    /// Whether it settled to a period-P orbit (`false` also where it failed).
+    pub periodic: bool,
+    /// Periods integrated.
+    pub periods: usize,
+    /// Stick/slip events in the last period.
+    pub events_per_period: usize,
+    /// Its numbers, element by element (`None` where the integration failed).
+    pub summary: Option<ElementSummary>,
+    /// Why it failed, where it did.
+    pub error: Option<String>,
+}
+
+/// The exact-Coulomb steady state at Ω from `start` (the same start as the smooth
+/// integration), its period and its reference numbers; a failure (Zeno events) is reported in
+/// the reference, not returned, since the reference is informational.
+pub fn coulomb_reference(
+    params: &Params,
+    omega: f64,
+    settings: &HbmSettings,
+    start: NetworkStart,
+    cfg: &NetworkIntegration,
+) -> Result<(CoulombReference, Option<NetworkPeriod>)> {
+    let net = params.driveline()?;
+    match network_coulomb_steady_state(params, omega, settings, start, cfg) {
+        Ok(r) => Ok((
+            CoulombReference {
+                periodic: r.steady.periodic,
+                periods: r.steady.periods,
+                events_per_period: r.events_per_period,
+                summary: Some(ElementSummary::from_period(
+                    net,
+                    &r.steady.period,
+                    settings.harmonics,
+                )),
+                error: None,
+            },
+            Some(r.steady.period),
+        )),
+        Err(e @ crate::error::Error::TimeIntegration { .. }) => Ok((
+            CoulombReference {
+                periodic: false,
+                periods: 0,
+                events_per_period: 0,
+                summary: None,
+                error: Some(e.to_string()),
+            },
+            None,
+        )),
+        Err(e) => Err(e),
+    }
 }
 
 /// A network validation: every Ω, and the limits.
@@ -138,6 +198,7 @@ pub fn compare_at(
             twist_rms,
             slip_max,
             agrees,
+            coulomb: None,
         },
         hbm,
         run,
@@ -156,7 +217,13 @@ pub fn validate_network(
     use rayon::prelude::*;
     let points = omegas
         .par_iter()
-        .map(|&w| compare_at(params, w, settings, cfg, limits).map(|(c, _, _)| c))
+        .map(|&w| {
+            let (mut c, _, run) = compare_at(params, w, settings, cfg, limits)?;
+            // From the smooth integration's start, so both follow the same orbit.
+            let start = NetworkStart::State(run.initial_state.clone());
+            c.coulomb = Some(coulomb_reference(params, w, settings, start, cfg)?.0);
+            Ok(c)
+        })
         .collect::<Result<Vec<_>>>()?;
     Ok(NetworkValidation {
         limits: *limits,
@@ -207,6 +274,51 @@ impl NetworkValidation {
             }
             s.push_str(if p.agrees { " ✓ |\n" } else { " ✗ |\n" });
         }
+        s.push_str(
+            "\n## Extra reference: exact Coulomb friction (event-driven, informational)\n\n\
+             The same network with every clutch's exact set-valued law (stick while |T| ≤ capacity), \
+             integrated event by event. The MHBM balances the tanh(σv) law, so it differs from \
+             this by the σ regularisation (a creep of order 1/σ in stick); these numbers are \
+             not judged.\n\n| Ω | periods | events/period |",
+        );
+        for n in &self.springs {
+            s.push_str(&format!(" {n}.twist_rms |"));
+        }
+        for n in &self.clutches {
+            s.push_str(&format!(" {n}.slip_max |"));
+        }
+        s.push_str("\n|---|---|---|");
+        for _ in 0..self.springs.len() + self.clutches.len() {
+            s.push_str("---|");
+        }
+        s.push('\n');
+        for p in &self.points {
+            let Some(c) = &p.coulomb else { continue };
+            s.push_str(&format!("| {} |", num(p.omega)));
+            match &c.summary {
+                Some(sum) => {
+                    s.push_str(&format!(
+                        " {}{} | {} |",
+                        c.periods,
+                        if c.periodic { "" } else { " (not periodic)" },
+                        c.events_per_period
+                    ));
+                    for x in &sum.springs {
+                        s.push_str(&format!(" {} |", num(x.twist_rms)));
+                    }
+                    for x in &sum.clutches {
+                        s.push_str(&format!(" {} |", num(x.slip_max)));
+                    }
+                }
+                None => {
+                    s.push_str(&format!(
+                        " failed: {} |",
+                        c.error.as_deref().unwrap_or("unknown")
+                    ));
+                }
+            }
+            s.push('\n');
+        }
         s.push_str(&format!(
             "\n{} of {} points agree.\n",
             self.points.len() - self.disagreeing(),
@@ -217,7 +329,7 @@ impl NetworkValidation {
 }
 
 /// time.csv of a driveline: `tau,method`, then per clutch `NAME.slip,NAME.torque`, per
-/// spring `NAME.twist`; one period of each method (`mhbm`, `dopri5`), N samples.
+/// spring `NAME.twist`; one period of each method (`mhbm`, `dopri5`, `coulomb`), N samples.
 pub fn time_csv(params: &Params, omega: f64, periods: &[(&str, &NetworkPeriod)]) -> String {
     let net = params
         .network
