@@ -10,8 +10,8 @@ mod problems;
 use problems::{driveline, network, paper_network, TWO_CLUTCHES};
 use stickslip::analytic::den_hartog;
 use stickslip::integrate::{
-    network_coulomb_steady_state, network_steady_state, steady_state, Initial,
-    IntegrationSettings, Method, NetworkIntegration, NetworkStart,
+    network_coulomb_steady_state, network_steady_state, steady_state, Initial, IntegrationSettings,
+    Method, NetworkIntegration, NetworkStart,
 };
 use stickslip::model::network::TwistKind;
 use stickslip::params::{HbmSettings, Params};
@@ -36,9 +36,6 @@ fn max(x: &[f64]) -> f64 {
 /// stick-slip and slip.
 #[test]
 fn paper_network_matches_the_built_in_exact_coulomb_integration() {
-    let p = Params::default();
-    let net = paper_network(&p);
-    let params = driveline(net);
     let s = settings(1, 256);
     let builtin_settings = HbmSettings::new(24, 256).unwrap();
     let cfg = NetworkIntegration::default();
@@ -47,9 +44,24 @@ fn paper_network_matches_the_built_in_exact_coulomb_integration() {
         ..IntegrationSettings::default()
     };
     let mut stick_fractions = Vec::new();
-    for omega in [0.15, 0.3, 0.6, 1.0] {
+    // The paper's case (T_p = 1.5) sticks throughout above Ω ≈ 0.55 and sticks and slips
+    // below; a stronger excitation (T_p = 5) slips for all but 9 % of the period at Ω = 0.12.
+    // (No orbit slips throughout: the mean torque 0.5 is below the capacity and i2 is held by
+    // its spring, so the slip reverses, and every reversal here rests for a while.)
+    let paper = Params::default();
+    let strong = Params {
+        tp: 5.0,
+        ..Params::default()
+    };
+    for (p, omega) in [
+        (&paper, 0.2),
+        (&paper, 0.45),
+        (&paper, 0.8),
+        (&strong, 0.12),
+    ] {
+        let params = driveline(paper_network(p));
         let b = steady_state(
-            &p,
+            p,
             omega,
             &builtin_settings,
             Method::Coulomb,
@@ -80,8 +92,8 @@ fn paper_network_matches_the_built_in_exact_coulomb_integration() {
             .max(1e-3 * omega * sb.d2_rms);
         let e_max = (d1p_max - sb.d1p_max).abs() / size;
         println!(
-            "Omega {omega}: d2 rms {d2_rms:.9} vs {:.9} ({e_rms:.2e}), d1' max {d1p_max:.9} vs {:.9} ({e_max:.2e}), stick {stick:.3}, {} events/period, {} periods",
-            sb.d2_rms, sb.d1p_max, r.events_per_period, r.steady.periods
+            "Tp {} Omega {omega}: d2 rms {d2_rms:.9} vs {:.9} ({e_rms:.2e}), d1' max {d1p_max:.9} vs {:.9} ({e_max:.2e}), stick {stick:.3}, {} events/period, {} periods",
+            p.tp, sb.d2_rms, sb.d1p_max, r.events_per_period, r.steady.periods
         );
         // Both integrate the same piecewise-smooth equations (rtol 1e-9 and 1e-10, events to
         // 1e-14) and stop when successive periods agree to 1e-7 with the remaining transient
@@ -90,13 +102,16 @@ fn paper_network_matches_the_built_in_exact_coulomb_integration() {
         assert!(e_rms < 1e-5, "d2 rms at {omega}: {e_rms:e}");
         assert!(e_max < 1e-5, "d1' max at {omega}: {e_max:e}");
     }
-    // The Ω chosen cover pure stick, stick-slip and continuous slip.
+    // The points chosen cover pure stick, stick-slip and mostly slip.
     assert!(stick_fractions.contains(&1.0), "{stick_fractions:?}");
     assert!(
-        stick_fractions.iter().any(|&f| f > 0.05 && f < 0.95),
+        stick_fractions.iter().any(|&f| f > 0.3 && f < 0.7),
         "{stick_fractions:?}"
     );
-    assert!(stick_fractions.contains(&0.0), "{stick_fractions:?}");
+    assert!(
+        stick_fractions.iter().any(|&f| f > 0.0 && f < 0.15),
+        "{stick_fractions:?}"
+    );
 }
 
 /// Den Hartog's friction damper (ζ = 0, T_p = 1.25, as cases/den-hartog-network.toml) as a
@@ -173,7 +188,8 @@ fn two_clutches_exact_coulomb_is_the_limit_of_tanh() {
         let start = NetworkStart::State(exact.steady.final_state.clone());
         let smooth = network_steady_state(&params, omega, &s, start, &cfg).unwrap();
         assert!(smooth.periodic, "tanh periodic at sigma {sigma}");
-        let b = ElementSummary::from_period(params.driveline().unwrap(), &smooth.period, s.harmonics);
+        let b =
+            ElementSummary::from_period(params.driveline().unwrap(), &smooth.period, s.harmonics);
         let gap = twist_gap(&a, &b, kinds);
         let stick: Vec<f64> = a.clutches.iter().map(|c| c.stick_fraction).collect();
         println!(
@@ -226,7 +242,10 @@ fn time_and_validate_carry_the_exact_coulomb_integration() {
         for &k in &rows {
             // Exact Coulomb: |T| ≤ capacity in stick, T = capacity·sign(slip) in slip (the
             // CSV's shortest round-trip numbers keep both to round-off).
-            assert!(torque[k].abs() <= capacity * (1.0 + 1e-9), "{clutch} row {k}");
+            assert!(
+                torque[k].abs() <= capacity * (1.0 + 1e-9),
+                "{clutch} row {k}"
+            );
             if slip[k].abs() > 1e-9 {
                 assert!(
                     (torque[k] - capacity * slip[k].signum()).abs() <= 1e-9,

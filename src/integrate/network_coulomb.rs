@@ -571,9 +571,7 @@ pub fn network_coulomb_steady_state(
         let theta0: Vec<f64> = z0[..n].to_vec();
         let steps_before = driver.stepper.stats.accepted;
         let events_before = driver.events;
-        driver
-            .advance(t1, &times, &mut record)
-            .map_err(&fail)?;
+        driver.advance(t1, &times, &mut record).map_err(&fail)?;
         for z in states.iter_mut() {
             for i in 0..n {
                 z[i] += offsets[i];

@@ -5,8 +5,8 @@
 //! ([`super::network_coulomb`]) rides along as an extra, informational reference: the tanh
 //! MHBM differs from it by the σ regularisation, so it is reported and never judged.
 
-use super::network_coulomb::network_coulomb_steady_state;
 use super::network::{network_steady_state, NetworkIntegration, NetworkStart, NetworkSteadyState};
+use super::network_coulomb::network_coulomb_steady_state;
 use crate::error::Result;
 use crate::model::network::TwistKind;
 use crate::params::{HbmSettings, Params};
