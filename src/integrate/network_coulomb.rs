@@ -275,6 +275,9 @@ impl Rhs for CoulombNetwork<'_> {
 /// within one step is not stepped over.
 const EVENT_SCAN: usize = 8;
 
+/// Receives a sample: its index, time, state and the equations in the mode that holds there.
+pub type NetworkSampleSink<'s, 'a> = dyn FnMut(usize, f64, &[f64], &CoulombNetwork<'a>) + 's;
+
 /// The event-driven integration: the modes, the stepper and the Zeno guard.
 pub struct CoulombNetworkDriver<'a> {
     /// The equations in the current modes.
@@ -392,7 +395,7 @@ impl<'a> CoulombNetworkDriver<'a> {
         &mut self,
         t_end: f64,
         times: &[f64],
-        sink: &mut dyn FnMut(usize, f64, &[f64], &CoulombNetwork<'_>),
+        sink: &mut NetworkSampleSink<'_, 'a>,
     ) -> std::result::Result<(), DriverError> {
         let mut next = times
             .iter()
@@ -519,8 +522,8 @@ pub fn network_coulomb_steady_state(
     let mut driver = CoulombNetworkDriver::new(net, omega, 0.0, &y0, tol, h_max);
     let fail = |source: DriverError| Error::TimeIntegration { omega, source };
     let nf = net.n_interfaces();
-    // One period's samples: states, clutch torques and accelerations.
-    type Samples = (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>);
+    // One period's clutch torques and accelerations at the samples.
+    type Samples = (Vec<Vec<f64>>, Vec<Vec<f64>>);
     let mut last: Option<(PeriodRecord, super::network::Compared, Samples)> = None;
     let mut diff = f64::NAN;
     let mut prev_diff = f64::NAN;
@@ -592,13 +595,13 @@ pub fn network_coulomb_steady_state(
             prev_diff = diff;
             diff = period_difference(&cmp, before);
         }
-        last = Some((rec, cmp, (Vec::new(), torques, accels)));
+        last = Some((rec, cmp, (torques, accels)));
         if periods >= cfg.min_periods && super::settled(diff, prev_diff, cfg.period_tol) {
             periodic = true;
             break;
         }
     }
-    let (rec, _, (_, torques, accels)) = last.expect("at least one period (max_periods >= 2)");
+    let (rec, _, (torques, accels)) = last.expect("at least one period (max_periods >= 2)");
     let (mean_speeds, mean_speed_spread) = consistent_mean_speeds(net, &rec.mean_speeds);
     let kinds: Vec<TwistKind> = net
         .springs
