@@ -114,20 +114,17 @@ fn paper_network_matches_the_built_in_exact_coulomb_integration() {
     );
 }
 
-/// Den Hartog's friction damper (ζ = 0, T_p = 1.25, as cases/den-hartog-network.toml) as a
-/// network: one mass on a spring to ground with a Coulomb contact to ground.
-const DEN_HARTOG: &str = r#"
-inertia = [{ name = "mass", inertia = 1.0 }]
-spring = [{ name = "spring", between = ["mass", "ground"], stiffness = 1.0, damping = 0.0 }]
-clutch = [{ name = "contact", between = ["mass", "ground"], capacity = 1.0, sigma = 50.0 }]
-torque = [{ name = "force", at = "mass", orders = [{ order = 1, amplitude = 1.25 }] }]
-"#;
-
-/// (2) Den Hartog's closed form (eq. 41-44) in its non-stop range Ω ∈ [0.77, 0.96].
+/// (2) Den Hartog's friction damper as a network (cases/den-hartog-network.toml: one mass on
+/// a spring to ground with a friction contact to ground, ζ = 0, T_p = 1.25) against his closed
+/// form (eq. 41-44) in its non-stop range Ω ∈ [0.77, 0.96].
 #[test]
 fn den_hartog_network_matches_the_closed_form() {
-    let params = driveline(network(DEN_HARTOG));
-    let s = settings(1, 512);
+    let problem =
+        stickslip::case::Problem::from_case(std::path::Path::new("cases/den-hartog-network.toml"))
+            .unwrap();
+    let params = problem.params;
+    let s = problem.settings;
+    assert_eq!(s.samples, 512);
     let cfg = NetworkIntegration::default();
     for omega in [0.8, 0.85, 0.9, 0.95] {
         let closed = den_hartog::non_stop(1.25, omega).expect("in the non-stop range");
