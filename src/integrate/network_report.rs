@@ -274,12 +274,18 @@ impl NetworkValidation {
             }
             s.push_str(if p.agrees { " ✓ |\n" } else { " ✗ |\n" });
         }
+        s.push_str(&format!(
+            "\n{} of {} points agree.\n",
+            self.points.len() - self.disagreeing(),
+            self.points.len()
+        ));
         s.push_str(
             "\n## Extra reference: exact Coulomb friction (event-driven, informational)\n\n\
              The same network with every clutch's exact set-valued law (stick while |T| ≤ capacity), \
              integrated event by event. The MHBM balances the tanh(σv) law, so it differs from \
-             this by the σ regularisation (a creep of order 1/σ in stick); these numbers are \
-             not judged.\n\n| Ω | periods | events/period |",
+             this by the σ regularisation (a creep of order 1/σ in stick); these numbers \
+             (and their difference from the MHBM's, in %) are not judged.\n\n\
+             | Ω | periods | events/period |",
         );
         for n in &self.springs {
             s.push_str(&format!(" {n}.twist_rms |"));
@@ -303,11 +309,19 @@ impl NetworkValidation {
                         if c.periodic { "" } else { " (not periodic)" },
                         c.events_per_period
                     ));
-                    for x in &sum.springs {
-                        s.push_str(&format!(" {} |", num(x.twist_rms)));
+                    for ((x, m), kind) in sum.springs.iter().zip(&p.mhbm.springs).zip(&p.twist_rms)
+                    {
+                        if kind.is_nan() {
+                            s.push_str(" drifts |");
+                        } else {
+                            let d = 100.0 * (x.twist_rms - m.twist_rms) / m.twist_rms.abs();
+                            s.push_str(&format!(" {:.6} ({d:+.2} %) |", x.twist_rms));
+                        }
                     }
-                    for x in &sum.clutches {
-                        s.push_str(&format!(" {} |", num(x.slip_max)));
+                    for (x, m) in sum.clutches.iter().zip(&p.mhbm.clutches) {
+                        let size = m.slip_max.abs().max(m.slip_max - m.slip_min).max(1e-300);
+                        let d = 100.0 * (x.slip_max - m.slip_max) / size;
+                        s.push_str(&format!(" {:.6} ({d:+.2} %) |", x.slip_max));
                     }
                 }
                 None => {
@@ -319,11 +333,6 @@ impl NetworkValidation {
             }
             s.push('\n');
         }
-        s.push_str(&format!(
-            "\n{} of {} points agree.\n",
-            self.points.len() - self.disagreeing(),
-            self.points.len()
-        ));
         s
     }
 }
