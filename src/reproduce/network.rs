@@ -163,7 +163,7 @@ fn passenger_car(c: &Gallery) -> Result<FigureEntry> {
         images: vec!["car_slip.png".into(), "car_twist_rms.png".into(), "car_orders.png".into()],
         data: vec!["car_sweep.csv".into()],
         claims,
-        pending: vec!["the largest Floquet multiplier of a network is not located (only its stability is counted)".into()],
+        pending: Vec::new(),
         seconds: 0.0,
     })
 }

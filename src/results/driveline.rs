@@ -764,8 +764,7 @@ pub struct DrivelineReport {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub arclength: Option<super::stability::ArclengthReport>,
     /// The folds and bifurcations of an arclength trace, in curve order (`index` the csv row
-    /// at or just after the point); the multipliers of a network are not located, so none
-    /// carries one.
+    /// at or just after the point); a crossing is not refined, so none carries a multiplier.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub labels: Option<Vec<Label>>,
 }
@@ -887,9 +886,9 @@ impl DrivelineOutputs {
         notes.push(
             "labels: folds from the turning points of Omega along the curve and branch points \
              from the bordered determinant, as for the built-in systems; a change of the count \
-             of unstable exponents elsewhere is labelled neimark-sacker where it is even (a \
+             of unstable multipliers elsewhere is labelled neimark-sacker where it is even (a \
              complex pair) and period-doubling where it is odd, midway between the two points \
-             (the multipliers are not located)"
+             (the crossing is not refined)"
                 .into(),
         );
         let n = result.points();

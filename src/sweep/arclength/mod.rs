@@ -40,8 +40,8 @@
 //! **Drivelines.** A network's unknowns are its nf clutch slips (nf·(2nh + 1) coefficients);
 //! ∂R/∂Ω = A'·a − Q' comes from the Ω-derivative of its condensation
 //! ([`crate::params::network::Network::fill_operators_d_omega`]). Its stability is the verdict
-//! of [`crate::stability::network`] (the count of Floquet exponents with Re λ > 0; the
-//! multipliers are not located). Folds and branch points are labelled as above; where the
+//! of [`crate::stability::network`] (the count of multipliers outside the unit circle, from
+//! the network's monodromy matrix). Folds and branch points are labelled as above; where the
 //! count changes elsewhere, the crossing is read from the change's parity: a complex pair
 //! (Neimark–Sacker) adds two exponents to the strip, a real multiplier through −1 (period
 //! doubling) one, and one through +1 is a fold or a branch point, labelled already.
@@ -211,8 +211,8 @@ pub struct ContinuationPoint {
     pub d_omega_ds: f64,
     /// Hill's multipliers (when requested; `None` for a driveline, see `network_floquet`).
     pub stability: Option<Stability>,
-    /// A driveline's Floquet verdict (when requested): the count of unstable exponents of
-    /// [`crate::stability::network`], whose multipliers are not located.
+    /// A driveline's Floquet verdict (when requested): the count of unstable multipliers and
+    /// the largest |μ| of [`crate::stability::network`].
     #[serde(skip)]
     pub network_floquet: Option<NetworkFloquet>,
     /// True for a point inserted by fold refinement.
