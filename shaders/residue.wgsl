@@ -74,6 +74,10 @@ fn residue(@builtin(global_invocation_id) gid: vec3<u32>) {
             v_coeffs[2u * n - 1u] = y.x;
             v_coeffs[2u * n] = y.y;
         }
+        // The argument's offset (zero but for the exact laws' predictor, hbm::dlft).
+        for (var m = 0u; m < N_COEFFS; m++) {
+            v_coeffs[m] += ops[row + OPS_V0 + ci + m];
+        }
 
         // Synthesis at each sample, f_i and ∂f_i/∂v_i there (eq. 31 / 40), and at once the sums
         // of c_i = Δ⁺ f_i, so that f is never stored. The sums go to an array of this interface

@@ -271,7 +271,10 @@ const BUILT_IN_KEYS: [&str; 10] = [
 
 /// Whether `$src` (a case or the flags) gives any of [`BUILT_IN_KEYS`]; the first one given.
 macro_rules! built_in_key {
-    ($src:expr) => {{
+    ($src:expr) => {
+        built_in_key!($src, false)
+    };
+    ($src:expr, $friction_allowed:expr) => {{
         let src = $src;
         let given = [
             src.i1.is_some(),
@@ -279,7 +282,7 @@ macro_rules! built_in_key {
             src.zeta1.is_some(),
             src.tm.is_some(),
             src.tp.is_some(),
-            src.friction.is_some(),
+            src.friction.is_some() && !$friction_allowed,
             src.mu_k.is_some(),
             src.alpha.is_some(),
             src.gamma.is_some(),
@@ -295,6 +298,7 @@ fn driveline_network(
     case: &CaseFile,
     sigma_default: Option<f64>,
     sigma_all: Option<f64>,
+    exact_all: bool,
 ) -> std::result::Result<Network, InvalidInput> {
     let mut spec = NetworkSpec {
         inertia: case.inertia.clone(),
@@ -307,6 +311,22 @@ fn driveline_network(
             c.sigma = Some(s);
         } else if c.sigma.is_none() {
             c.sigma = sigma_default;
+        }
+        if exact_all {
+            // `--friction coulomb`: every clutch's law becomes its exact (set-valued) form,
+            // with its own μk and α.
+            let decaying = matches!(
+                c.friction.as_deref(),
+                Some("decaying") | Some("coulomb-decaying")
+            );
+            c.friction = Some(
+                if decaying {
+                    "coulomb-decaying"
+                } else {
+                    "coulomb"
+                }
+                .to_string(),
+            );
         }
     }
     Network::new(spec)
@@ -425,7 +445,21 @@ impl Overrides {
             && case.clutch.is_empty()
             && case.torque.is_empty());
         if params.system == System::Driveline {
-            if let Some(key) = built_in_key!(&case).or(built_in_key!(self)) {
+            // The one built-in key a driveline takes from the flags: `--friction coulomb`,
+            // which makes every clutch's law exact (a clutch's own `friction` key sets one).
+            let exact_all = match self.friction.as_deref() {
+                None => false,
+                Some("coulomb") => true,
+                Some(other) => {
+                    return Err(InvalidInput::new(
+                        "friction",
+                        other,
+                        "for system = \"driveline\" only `coulomb` (every clutch's law made exact); each clutch's own `friction` key sets its law",
+                    )
+                    .into())
+                }
+            };
+            if let Some(key) = built_in_key!(&case).or(built_in_key!(self, exact_all)) {
                 return Err(InvalidInput::new(
                     key,
                     "given",
@@ -433,7 +467,7 @@ impl Overrides {
                 )
                 .into());
             }
-            let net = driveline_network(&case, case.sigma, self.sigma)?;
+            let net = driveline_network(&case, case.sigma, self.sigma, exact_all)?;
             settings.interfaces = net.n_interfaces();
             net.check_orders(settings.harmonics)?;
             params.network = Some(NetworkRef(std::sync::Arc::new(net)));

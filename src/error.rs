@@ -60,6 +60,17 @@ pub enum Error {
     /// An input that validation rejected (see [`InvalidInput`]).
     #[error(transparent)]
     Invalid(#[from] InvalidInput),
+    /// Floquet multipliers asked of an orbit with exact Coulomb friction: its flow is
+    /// non-smooth (saltation at every stick/slip transition), which neither Hill's matrix of
+    /// the projected Jacobian nor the smooth monodromy integration resolves; `stable` is left
+    /// empty (not located) rather than guessed.
+    #[error(
+        "{what}: Floquet multipliers are not located for exact Coulomb friction (a non-smooth orbit; use a smoothed law, --friction tanh, for stability)"
+    )]
+    ExactFrictionStability {
+        /// What was asked.
+        what: &'static str,
+    },
     /// A vector or batch given to a solver, evaluator or writer has the wrong length.
     #[error("wrong length of {what}: expected {expected}, found {found}")]
     WrongLength {

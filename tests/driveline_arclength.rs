@@ -24,6 +24,11 @@ fn paper_network(p: &Params) -> Network {
             ", friction = \"decaying\", mu_k = {}, alpha = {}",
             p.mu_k, p.alpha
         ),
+        FrictionKind::Coulomb => ", friction = \"coulomb\"".to_string(),
+        FrictionKind::CoulombDecaying => format!(
+            ", friction = \"coulomb-decaying\", mu_k = {}, alpha = {}",
+            p.mu_k, p.alpha
+        ),
     };
     network(&format!(
         r#"

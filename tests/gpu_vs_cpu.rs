@@ -52,11 +52,7 @@ fn variants() -> Vec<(&'static str, Params)> {
     let with = |system, friction| Params {
         system,
         friction,
-        mu_k: if friction == FrictionKind::Decaying {
-            0.7
-        } else {
-            1.0
-        },
+        mu_k: if friction.is_decaying() { 0.7 } else { 1.0 },
         ..base.clone()
     };
     vec![
@@ -96,6 +92,28 @@ fn variants() -> Vec<(&'static str, Params)> {
             },
         ),
         ("duffing", with(System::Duffing, FrictionKind::Tanh)),
+        // Exact Coulomb (`hbm::dlft`): the projection per sample, the same batch layout.
+        (
+            "torsional/coulomb",
+            with(System::Torsional, FrictionKind::Coulomb),
+        ),
+        (
+            "torsional/coulomb-decaying",
+            with(System::Torsional, FrictionKind::CoulombDecaying),
+        ),
+        (
+            "simplified/coulomb",
+            with(System::Simplified, FrictionKind::Coulomb),
+        ),
+        (
+            "den-hartog/coulomb",
+            Params {
+                tm: 0.0,
+                tp: 2.0,
+                zeta: 0.05,
+                ..with(System::DenHartog, FrictionKind::Coulomb)
+            },
+        ),
     ]
 }
 
@@ -186,7 +204,8 @@ fn term_scale(ops: &Operators, a: &[f64], settings: &HbmSettings) -> f64 {
         vec![0.0; dim],
         vec![0.0; dim],
     );
-    Operators::apply(&ops.p, a, &mut v_coeffs);
+    // The nonlinearity's argument: v = P·a, or the exact law's predictor X·a + q̂.
+    ops.argument_of(0, a, &mut v_coeffs);
     aft.synthesize(&v_coeffs, &mut v, &mut ws);
     let f: Vec<f64> = v.iter().map(|&x| ops.laws[0].force(x)).collect();
     aft.analyze(&f, &mut c, &mut ws);

@@ -12,6 +12,10 @@ fn tanh_f32(x: f32) -> f32 {
     return 1.0 - 2.0 / (exp(2.0 * x) + 1.0);
 }
 
+// Newton steps of the exact decaying law's slip root (model::friction::COULOMB_ROOT_STEPS);
+// from its start the iteration is at f32 round-off in far fewer.
+const COULOMB_ROOT_STEPS: u32 = 12u;
+
 // Returns (f, ∂f/∂v).
 fn law_eval(law: LawParams, v: f32) -> vec2<f32> {
     switch law.kind {
@@ -36,6 +40,31 @@ fn law_eval(law: LawParams, v: f32) -> vec2<f32> {
             // eq. (5)
             let zeta1 = law.p0;
             return vec2<f32>(2.0 * zeta1 * v, 2.0 * zeta1);
+        }
+        case LAW_COULOMB: {
+            // The exact law's projection of the dynamic Lagrangian's predictor λ = v
+            // (model::Law::Coulomb, hbm::dlft): stick inside the bound, the law outside.
+            let a = abs(v);
+            if (a <= 1.0) {
+                return vec2<f32>(v, 1.0);
+            }
+            let epsilon = law.p0;
+            let mu_k = law.p1;
+            let alpha = law.p2;
+            if (mu_k == 1.0 || alpha == 0.0) {
+                return vec2<f32>(sign(v), 0.0);
+            }
+            // μ(u) + εu = |λ| by Newton from u0 = (|λ| − μk)/ε (monotone from the right).
+            var u = max((a - mu_k) / epsilon, 0.0);
+            for (var it = 0u; it < COULOMB_ROOT_STEPS; it++) {
+                let e = exp(-alpha * u);
+                let g = mu_k + (1.0 - mu_k) * e + epsilon * u - a;
+                u = max(u - g / (epsilon - alpha * (1.0 - mu_k) * e), 0.0);
+            }
+            let e = exp(-alpha * u);
+            let mu = mu_k + (1.0 - mu_k) * e;
+            let dmu = -alpha * (1.0 - mu_k) * e;
+            return vec2<f32>(sign(v) * mu, dmu / (dmu + epsilon));
         }
         default: {
             // LAW_CUBIC: γx³

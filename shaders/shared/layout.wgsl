@@ -13,7 +13,7 @@ struct Dims {
     // nh and N, for inspection in a debugger: the kernel uses its compiled constants.
     harmonics: u32,
     samples: u32,
-    // f32 values per point in `ops`: 6(nh + 1)·nf² + nf·(2nh + 1) (OPS_STRIDE).
+    // f32 values per point in `ops`: 6(nh + 1)·nf² + 2nf·(2nh + 1) (OPS_STRIDE).
     ops_stride: u32,
     // Workgroups per row of the 2-D dispatch (the x extent), at most 65535.
     row: u32,
@@ -29,6 +29,7 @@ struct Dims {
 //   kind 1: decaying        p0 = σ, p1 = μk, p2 = α      eq. (40)
 //   kind 2: viscous         p0 = ζ1                      eq. (5)
 //   kind 3: cubic (Duffing) p0 = γ
+//   kind 4: exact Coulomb   p0 = ε, p1 = μk, p2 = α      hbm::dlft (its argument is λ)
 struct LawParams {
     kind: u32,
     p0: f32,
@@ -40,6 +41,7 @@ const LAW_TANH: u32 = 0u;
 const LAW_DECAYING: u32 = 1u;
 const LAW_VISCOUS: u32 = 2u;
 const LAW_CUBIC: u32 = 3u;
+const LAW_COULOMB: u32 = 4u;
 
 // The coefficients of one signal (one interface's slip, f or residue): 2nh + 1.
 const N_COEFFS: u32 = 2u * HARMONICS + 1u;
@@ -49,8 +51,12 @@ const N_UNKNOWNS: u32 = INTERFACES * N_COEFFS;
 // stored as (re, im) pairs, entry (n, i, j) at pair (n·nf + i)·nf + j (model::Operators).
 const OPS_BLOCKS: u32 = 2u * (HARMONICS + 1u) * INTERFACES * INTERFACES;
 // Offsets of the operators inside one point's row of `ops`; Q in the real layout, nf·(2nh + 1).
+// OPS_P holds the operator of the nonlinearity's argument (model::Operators::arg: P for the
+// smoothed laws, the dynamic Lagrangian's X for the exact ones) and OPS_V0 its offset (zero, or
+// M⁻¹Q), nf·(2nh + 1).
 const OPS_A: u32 = 0u;
 const OPS_M: u32 = OPS_BLOCKS;
 const OPS_P: u32 = 2u * OPS_BLOCKS;
 const OPS_Q: u32 = 3u * OPS_BLOCKS;
-const OPS_STRIDE: u32 = 3u * OPS_BLOCKS + N_UNKNOWNS;
+const OPS_V0: u32 = 3u * OPS_BLOCKS + N_UNKNOWNS;
+const OPS_STRIDE: u32 = 3u * OPS_BLOCKS + 2u * N_UNKNOWNS;

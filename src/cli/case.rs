@@ -30,7 +30,7 @@ pub struct ProblemArgs {
     /// T_p, pulsating torque / T_sf, eq. (2f)
     #[arg(long, allow_hyphen_values = true)]
     pub tp: Option<f64>,
-    /// tanh (eq. 31) | decaying (eq. 40)
+    /// tanh (eq. 31) | decaying (eq. 40) | coulomb (exact, no σ) | coulomb-decaying (exact eq. 38-40)
     #[arg(long)]
     pub friction: Option<String>,
     /// σ, the conditioning factor of eq. (31)

@@ -177,7 +177,12 @@ pub fn run(args: &TimeArgs) -> Result<()> {
     }
     let cfg = args.integration.settings(args.periods)?;
     let initial = args.integration.initial()?;
-    let (use_mhbm, use_smooth, use_coulomb) = parse_methods(&args.methods, p.system)?;
+    let (use_mhbm, mut use_smooth, mut use_coulomb) = parse_methods(&args.methods, p.system)?;
+    if p.has_exact_friction() {
+        // The case's law is exact: its integration is the event-driven one, written once.
+        use_coulomb |= use_smooth;
+        use_smooth = false;
+    }
     for m in [Method::Smooth, Method::Coulomb] {
         if (m == Method::Smooth && use_smooth) || (m == Method::Coulomb && use_coulomb) {
             integrate::steady::check_inputs(&p, omega, &s, m, &cfg)?;

@@ -1,6 +1,10 @@
 //! The friction Jacobian G = Δ⁺·diag(∂f/∂v)·Δ of eq. (27)-(28), (32), and the assembly of
 //! J = A + M·G·P.
 //!
+//! "P" here is the operator of the nonlinearity's argument, `Operators::arg`: P itself for the
+//! smoothed laws, the dynamic Lagrangian's X = ε·P − M⁻¹A for the exact Coulomb laws, whose
+//! "slopes" are then those of the projection, F'(λ) ([`super::dlft`]).
+//!
 //! The fast form: with g = ∂f/∂v sampled at N points and its real Fourier coefficients
 //! g0, gs_k, gc_k up to k = 2nh (one FFT), products of sines and cosines give
 //!
@@ -94,7 +98,7 @@ pub fn jacobian_fast_strided(
     let nh = ops.harmonics;
     let one = |z: &rustfft::num_complex::Complex64| z.re == 1.0 && z.im == 0.0;
     let m_one = ops.m[1..].iter().all(one);
-    let p_one = ops.p[1..].iter().all(one);
+    let p_one = ops.arg[1..].iter().all(one);
     match (m_one, p_one) {
         (true, true) => jacobian_blocks::<false, false>(ops, gh, nh, scratch, jac, ld),
         (true, false) => jacobian_blocks::<false, true>(ops, gh, nh, scratch, jac, ld),
@@ -132,14 +136,14 @@ fn jacobian_blocks<const USE_M: bool, const USE_P: bool>(
         gso[k - j] = -gh[2 * j - 1];
     }
     let m0 = ops.m[0].re;
-    let p0 = ops.p[0].re;
+    let p0 = ops.arg[0].re;
     // Row 0: m0·[g0, gs_n/2, gc_n/2]·P.
     jac[0] = m0 * gh[0] * p0 + ops.a[0].re;
     for n in 1..=nh {
         let x = 0.5 * m0 * gso[k + n];
         let y = 0.5 * m0 * gce[k + n];
         let (xs, xc) = if USE_P {
-            let p = ops.p[n];
+            let p = ops.arg[n];
             (x * p.re + y * p.im, -x * p.im + y * p.re)
         } else {
             (x, y)
@@ -177,7 +181,7 @@ fn jacobian_blocks<const USE_M: bool, const USE_P: bool>(
                 (ss, sc, cs, cc)
             };
             let (y00, y01, y10, y11) = if USE_P {
-                let p = ops.p[n];
+                let p = ops.arg[n];
                 (
                     x00 * p.re + x01 * p.im,
                     -x00 * p.im + x01 * p.re,
@@ -230,14 +234,14 @@ pub fn jacobian_interfaces(
     for k in 0..nf {
         let (g, x) = tmp.split_at_mut(d * d);
         friction_matrix_fast(&gh_all[k * gl..(k + 1) * gl], nh, g);
-        for j in (0..nf).filter(|&j| nonzero(&ops.p, k, j)) {
+        for j in (0..nf).filter(|&j| nonzero(&ops.arg, k, j)) {
             // X = G_k·P_kj: P mixes the (sin, cos) columns of each harmonic.
             x.copy_from_slice(g);
-            let p0 = ops.p[at(0, k, j)].re;
+            let p0 = ops.arg[at(0, k, j)].re;
             for r in 0..d {
                 x[r * d] *= p0;
                 for n in 1..=nh {
-                    let o = ops.p[at(n, k, j)];
+                    let o = ops.arg[at(n, k, j)];
                     let (xs, xc) = (x[r * d + si(n)], x[r * d + ci(n)]);
                     x[r * d + si(n)] = xs * o.re + xc * o.im;
                     x[r * d + ci(n)] = -xs * o.im + xc * o.re;
@@ -335,9 +339,9 @@ pub fn assemble(ops: &Operators, g_matrix: &[f64], jac: &mut [f64]) {
     }
     // Columns: (X·P)[:, pair n] = X[:, pair n]·P_n where P_n = [[p, −q], [q, p]].
     {
-        let p0 = ops.p[0].re;
+        let p0 = ops.arg[0].re;
         for n in 1..=nh {
-            let o = ops.p[n];
+            let o = ops.arg[n];
             let (cs, cc) = (si(n), ci(n));
             for i in 0..dim {
                 let xs = jac[i * dim + cs];
@@ -370,7 +374,7 @@ pub fn jacobian_direct(ops: &Operators, g: &[f64]) -> Vec<f64> {
     friction_matrix_direct(g, nh, &mut gm);
     let a = Operators::dense(&ops.a);
     let m = Operators::dense(&ops.m);
-    let p = Operators::dense(&ops.p);
+    let p = Operators::dense(&ops.arg);
     let mul = |x: &[f64], y: &[f64]| {
         let mut z = vec![0.0; dim * dim];
         for i in 0..dim {

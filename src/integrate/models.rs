@@ -81,8 +81,10 @@ impl Coulomb {
     pub fn kinetic(&self, speed: f64) -> f64 {
         let p = &self.model.params;
         match p.friction {
-            FrictionKind::Tanh => 1.0,
-            FrictionKind::Decaying => p.mu_k + (1.0 - p.mu_k) * (-p.alpha * speed).exp(),
+            FrictionKind::Tanh | FrictionKind::Coulomb => 1.0,
+            FrictionKind::Decaying | FrictionKind::CoulombDecaying => {
+                p.mu_k + (1.0 - p.mu_k) * (-p.alpha * speed).exp()
+            }
         }
     }
 

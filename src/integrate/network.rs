@@ -237,11 +237,32 @@ pub fn network_state_from_hbm(
     let mut ws = aft.scratch();
     let mut torque = vec![0.0; nf * dim];
     let mut v = vec![0.0; settings.samples];
-    for (j, c) in net.clutches.iter().enumerate() {
-        aft.synthesize(&coeffs[j * dim..(j + 1) * dim], &mut v, &mut ws);
-        let law = Law::of_clutch(&c.law);
-        let f: Vec<f64> = v.iter().map(|&x| c.capacity * law.force(x)).collect();
-        aft.analyze(&f, &mut torque[j * dim..(j + 1) * dim], &mut ws);
+    if net.clutches.iter().any(|c| c.law.kind.is_exact()) {
+        // An exact law's friction is the projection of the dynamic Lagrangian's predictor,
+        // which needs the condensed operators (`hbm::dlft::slip_and_friction`).
+        let params = Params {
+            system: crate::params::System::Driveline,
+            network: Some(crate::params::network::NetworkRef(std::sync::Arc::new(
+                net.clone(),
+            ))),
+            ..Params::default()
+        };
+        let ops = crate::model::Operators::new(&params, omega, settings);
+        let (mut tmp, mut f) = (vec![0.0; dim], vec![0.0; settings.samples]);
+        for (j, c) in net.clutches.iter().enumerate() {
+            crate::hbm::dlft::slip_and_friction(
+                &ops, j, coeffs, &aft, &mut ws, &mut tmp, &mut v, &mut f,
+            );
+            f.iter_mut().for_each(|x| *x *= c.capacity);
+            aft.analyze(&f, &mut torque[j * dim..(j + 1) * dim], &mut ws);
+        }
+    } else {
+        for (j, c) in net.clutches.iter().enumerate() {
+            aft.synthesize(&coeffs[j * dim..(j + 1) * dim], &mut v, &mut ws);
+            let law = Law::of_clutch(&c.law);
+            let f: Vec<f64> = v.iter().map(|&x| c.capacity * law.force(x)).collect();
+            aft.analyze(&f, &mut torque[j * dim..(j + 1) * dim], &mut ws);
+        }
     }
     let resp = net.response(omega, nh, coeffs, &torque);
     let n = net.n_inertias();
@@ -458,6 +479,14 @@ pub fn network_steady_state(
 ) -> Result<NetworkSteadyState> {
     if !(omega.is_finite() && omega > 0.0) {
         return Err(InvalidInput::new("omega", omega, "a finite number > 0").into());
+    }
+    if params.has_exact_friction() {
+        // Exact Coulomb clutches: the network's own integration is the event-driven one (the
+        // smooth right-hand side would take the projection for a velocity law).
+        return super::network_coulomb::network_coulomb_steady_state(
+            params, omega, settings, start, cfg,
+        )
+        .map(|r| r.steady);
     }
     let net = network_of(params)?;
     params.validate()?;

@@ -212,6 +212,13 @@ pub fn steady_state_observed(
     cfg: &IntegrationSettings,
     observer: &dyn Observer,
 ) -> Result<SteadyState> {
+    // The case's own law is exact Coulomb: its integration is the event-driven one (the
+    // smooth integrator would take the projection of the harmonic balance for a velocity law).
+    let method = if params.has_exact_friction() {
+        Method::Coulomb
+    } else {
+        method
+    };
     check_inputs(params, omega, settings, method, cfg)?;
     let model = StateSpace::new(params, omega);
     let dim = model.dim;

@@ -252,7 +252,10 @@ pub fn validate_observed(
     let started = std::time::Instant::now();
     let p = &cfg.params;
     let sys = p.system;
-    let with_coulomb = cfg.coulomb && super::steady::coulomb_supported(sys);
+    // With the exact law the case's own integration is already the event-driven one
+    // (`steady_state`): no second Coulomb column.
+    let with_coulomb =
+        cfg.coulomb && super::steady::coulomb_supported(sys) && !p.has_exact_friction();
     let report = cfg.integration.progress;
     if report {
         observer.start(&Task {
@@ -325,7 +328,12 @@ fn validate_point(
         Initial::Rest
     };
     let smooth_ss = steady_state(p, omega, &cfg.settings, Method::Smooth, &initial, inner)?;
-    let smooth = MethodOutcome::from_steady(&smooth_ss, Method::Smooth.label(sys));
+    let smooth_label = if p.has_exact_friction() {
+        Method::Coulomb.label(sys)
+    } else {
+        Method::Smooth.label(sys)
+    };
+    let smooth = MethodOutcome::from_steady(&smooth_ss, smooth_label);
     let coulomb = if with_coulomb {
         let c = steady_state(p, omega, &cfg.settings, Method::Coulomb, &initial, inner)?;
         Some(MethodOutcome::from_steady(&c, "coulomb"))
@@ -393,17 +401,28 @@ impl ValidationReport {
             c.integration.rtol, c.integration.atol, c.integration.period_tol,
             c.integration.transient_periods, c.integration.max_periods
         ));
+        // The reference: the event-driven integration where the case's law is exact Coulomb
+        // (`steady_state`), the smoothed law's DOPRI5 otherwise.
+        let (reference, extra) = if c.params.has_exact_friction() {
+            ("coulomb", "")
+        } else {
+            (
+                "tanh",
+                " Exact Coulomb against `tanh` is information (the effect of sigma), not a criterion.",
+            )
+        };
         s.push_str(&format!(
-            "Verdict: MHBM against the `tanh` integration of the same equations, limits d1p_max {} %, d1p_min {} %, \
-             d2_rms {} %, d2_max {} %. Extrema are compared relative to the peak |signal|, d2_rms relative to itself. \
-             Exact Coulomb against `tanh` is information (the effect of sigma), not a criterion.\n\n",
+            "Verdict: MHBM against the `{reference}` integration of the same equations, limits d1p_max {} %, d1p_min {} %, \
+             d2_rms {} %, d2_max {} %. Extrema are compared relative to the peak |signal|, d2_rms relative to itself.{extra}\n\n",
             100.0 * l.d1p_max, 100.0 * l.d1p_min, 100.0 * l.d2_rms, 100.0 * l.d2_max
         ));
         s.push_str(&format!(
             "**{} agree, {} disagree, {} undecided** ({:.2} s)\n\n",
             self.agree, self.disagree, self.undecided, self.elapsed_s
         ));
-        s.push_str("| Omega | verdict | MHBM | tanh | d1p_max | d1p_min | d2_rms | d2_max |\n");
+        s.push_str(&format!(
+            "| Omega | verdict | MHBM | {reference} | d1p_max | d1p_min | d2_rms | d2_max |\n"
+        ));
         s.push_str("|---|---|---|---|---|---|---|---|\n");
         for q in &self.points {
             s.push_str(&format!(

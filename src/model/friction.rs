@@ -33,6 +33,21 @@ pub enum Law {
         /// γ, the cubic stiffness of the Duffing oscillator.
         gamma: f64,
     },
+    /// Exact (set-valued) Coulomb friction, |f| ≤ 1 in stick and f = μ(|v|)·sign(v) in slip
+    /// with μ(u) = μk + (1 − μk)e^(−αu) (μk = 1: Coulomb's constant law), solved by the
+    /// dynamic Lagrangian of [`crate::hbm::dlft`]. Its argument is not the slip v but the
+    /// Lagrangian predictor λ = f + ε·v, and `eval` is the projection F(λ) onto the law and
+    /// its slope: F(λ) = λ, F' = 1 where |λ| ≤ 1 (stick); in slip F(λ) = sign(λ)·μ(u) with u ≥ 0
+    /// the root of μ(u) + ε·u = |λ|, F' = μ'(u)/(μ'(u) + ε).
+    Coulomb {
+        /// μk, the kinetic coefficient normalised by μs = 1 (1 for Coulomb's constant law).
+        mu_k: f64,
+        /// α, the decay rate of μ(u) (0 for Coulomb's constant law).
+        alpha: f64,
+        /// ε, the penalty of the dynamic Lagrangian (friction per unit slip velocity), chosen
+        /// per point by [`crate::hbm::dlft::penalty`]; it does not change a converged solution.
+        epsilon: f64,
+    },
 }
 
 impl Law {
@@ -49,7 +64,42 @@ impl Law {
                     mu_k: p.mu_k,
                     alpha: p.alpha,
                 },
+                FrictionKind::Coulomb => Law::coulomb(1.0, 0.0),
+                FrictionKind::CoulombDecaying => Law::coulomb(p.mu_k, p.alpha),
             },
+        }
+    }
+
+    /// The exact Coulomb law with μk and α, its penalty ε not yet chosen (NaN): the operators
+    /// of a point set it ([`crate::hbm::dlft`]), from that point's stuck dynamic stiffness.
+    pub fn coulomb(mu_k: f64, alpha: f64) -> Law {
+        Law::Coulomb {
+            mu_k,
+            alpha,
+            epsilon: f64::NAN,
+        }
+    }
+
+    /// True for the exact (set-valued) laws, whose argument is the dynamic Lagrangian's
+    /// predictor λ rather than the slip velocity.
+    pub fn is_exact(&self) -> bool {
+        matches!(self, Law::Coulomb { .. })
+    }
+
+    /// The kinetic friction μ(u) = μk + (1 − μk)e^(−αu) of a slip speed u ≥ 0 and its slope, for
+    /// the exact laws (1, 0 for the others' saturation).
+    #[inline]
+    pub fn kinetic(&self, u: f64) -> (f64, f64) {
+        match *self {
+            Law::Coulomb { mu_k, alpha, .. } | Law::Decaying { mu_k, alpha, .. } => {
+                if mu_k == 1.0 || alpha == 0.0 {
+                    (1.0, 0.0)
+                } else {
+                    let e = exp_fast(-alpha * u);
+                    (mu_k + (1.0 - mu_k) * e, -alpha * (1.0 - mu_k) * e)
+                }
+            }
+            _ => (1.0, 0.0),
         }
     }
 
@@ -62,6 +112,8 @@ impl Law {
                 mu_k: c.mu_k,
                 alpha: c.alpha,
             },
+            FrictionKind::Coulomb => Law::coulomb(1.0, 0.0),
+            FrictionKind::CoulombDecaying => Law::coulomb(c.mu_k, c.alpha),
         }
     }
 
@@ -97,7 +149,42 @@ impl Law {
             }
             Law::Viscous { zeta1 } => (2.0 * zeta1 * v, 2.0 * zeta1),
             Law::Cubic { gamma } => (gamma * v * v * v, 3.0 * gamma * v * v),
+            Law::Coulomb { epsilon, .. } => {
+                // v is λ here: stick inside the bound, the projection onto the law outside.
+                let a = v.abs();
+                if a <= 1.0 {
+                    return (v, 1.0);
+                }
+                let (mu, dmu) = self.slip_root(a, epsilon);
+                (mu.copysign(v), dmu / (dmu + epsilon))
+            }
         }
+    }
+
+    /// For the exact laws in slip (|λ| > 1): μ(u) and μ'(u) at the root u ≥ 0 of
+    /// μ(u) + ε·u = |λ|. g(u) = μ(u) + εu is convex and increasing where ε > max|μ'| =
+    /// α(1 − μk) (the penalty guarantees it), and g(u0) ≥ |λ| at u0 = (|λ| − μk)/ε, so Newton
+    /// from u0 decreases monotonically onto the root; a dozen steps reach round-off.
+    #[inline]
+    fn slip_root(&self, lambda_abs: f64, epsilon: f64) -> (f64, f64) {
+        let (mu_k, alpha) = match *self {
+            Law::Coulomb { mu_k, alpha, .. } => (mu_k, alpha),
+            _ => (1.0, 0.0),
+        };
+        if mu_k == 1.0 || alpha == 0.0 {
+            return (1.0, 0.0);
+        }
+        let mut u = ((lambda_abs - mu_k) / epsilon).max(0.0);
+        for _ in 0..COULOMB_ROOT_STEPS {
+            let (mu, dmu) = self.kinetic(u);
+            let g = mu + epsilon * u - lambda_abs;
+            let step = g / (dmu + epsilon);
+            u = (u - step).max(0.0);
+            if step.abs() <= 1e-15 * (1.0 + u) {
+                break;
+            }
+        }
+        self.kinetic(u)
     }
 
     /// The velocity below which a sample counts as stuck in `stick_fraction`.
@@ -108,10 +195,16 @@ impl Law {
     pub fn stick_threshold(&self) -> f64 {
         match *self {
             Law::Tanh { sigma } | Law::Decaying { sigma, .. } => 0.99f64.atanh() / sigma,
-            Law::Viscous { .. } | Law::Cubic { .. } => 1e-6,
+            // The exact laws classify stick by |λ| ≤ 1, not by a velocity threshold; a
+            // velocity count then counts only true rests.
+            Law::Viscous { .. } | Law::Cubic { .. } | Law::Coulomb { .. } => 1e-6,
         }
     }
 }
+
+/// The most Newton steps of the slip root of the exact decaying law (it converges
+/// monotonically and quadratically; 12 is far more than f64 needs from its start).
+pub const COULOMB_ROOT_STEPS: usize = 12;
 
 impl Law {
     /// f and ∂f/∂v at every sample: `f[k], g[k] = eval(v[k])`, the hot loop of the residue.
@@ -199,7 +292,7 @@ fn eval_slice_with<A: MulAdd>(law: &Law, v: &[f64], f: &mut [f64], g: &mut [f64]
                 *go = sigma * m * (1.0 - t * t) - alpha * (1.0 - mu_k) * e * sgn * t;
             }
         }
-        Law::Viscous { .. } | Law::Cubic { .. } => {
+        Law::Viscous { .. } | Law::Cubic { .. } | Law::Coulomb { .. } => {
             for ((&x, fo), go) in v.iter().zip(f.iter_mut()).zip(g.iter_mut()) {
                 (*fo, *go) = law.eval(x);
             }
@@ -376,8 +469,18 @@ mod tests {
     }
 
     /// One law of each kind, at the paper's σ.
-    fn test_laws() -> [Law; 4] {
+    fn test_laws() -> [Law; 6] {
         [
+            Law::Coulomb {
+                mu_k: 1.0,
+                alpha: 0.0,
+                epsilon: 3.0,
+            },
+            Law::Coulomb {
+                mu_k: 0.3,
+                alpha: 10.0,
+                epsilon: 15.0,
+            },
             Law::Tanh { sigma: 50.0 },
             Law::Decaying {
                 sigma: 50.0,
@@ -402,6 +505,40 @@ mod tests {
                     (fd - df).abs() <= 1e-6 * (1.0 + df.abs()),
                     "{law:?} at v = {v}: {fd} vs {df}"
                 );
+            }
+        }
+    }
+
+    /// The exact laws' projection: λ = F(λ) + ε·u·sign(λ) with F = sign(λ)·μ(u) in slip (the
+    /// relation the dynamic Lagrangian rests on), F = λ in stick, and the slope against
+    /// central differences away from the kink at |λ| = 1.
+    #[test]
+    fn coulomb_projection_is_consistent_and_its_slope_is_right() {
+        for law in &test_laws()[..2] {
+            let Law::Coulomb { epsilon, .. } = *law else {
+                unreachable!()
+            };
+            for i in 0..=600 {
+                let lambda = -3.0 + i as f64 * 0.01 + 0.000_7;
+                let (f, df) = law.eval(lambda);
+                if lambda.abs() <= 1.0 {
+                    assert_eq!((f, df), (lambda, 1.0));
+                    continue;
+                }
+                let u = (lambda.abs() - f.abs()) / epsilon;
+                let (mu, _) = law.kinetic(u);
+                // The root is solved to round-off: 1e-14 of |λ| ≤ 3.
+                assert!(
+                    u >= 0.0 && (f.abs() - mu).abs() <= 1e-14,
+                    "{law:?} {lambda}"
+                );
+                assert_eq!(f.signum(), lambda.signum());
+                if (lambda.abs() - 1.0).abs() > 1e-3 {
+                    let h = 1e-6;
+                    let fd = (law.force(lambda + h) - law.force(lambda - h)) / (2.0 * h);
+                    // As above: O(h²) central differences of a smooth branch.
+                    assert!((fd - df).abs() <= 1e-6, "{law:?} at {lambda}: {fd} vs {df}");
+                }
             }
         }
     }

@@ -64,6 +64,13 @@ pub struct Operators {
     pub q: Vec<f64>,
     /// The nonlinearity of each interface (one for the built-in systems).
     pub laws: Vec<Law>,
+    /// The operator of the nonlinearity's argument (same layout as P): the argument's
+    /// coefficients are arg·a + arg_offset. P itself for the smoothed laws (v = P·a); for the
+    /// exact Coulomb laws the dynamic Lagrangian's X = ε·P − M⁻¹A ([`crate::hbm::dlft`]).
+    pub arg: Vec<Complex64>,
+    /// The argument's offset in the real layout of Q: zero for the smoothed laws, M⁻¹Q for
+    /// the exact ones.
+    pub arg_offset: Vec<f64>,
 }
 
 /// H_n = (1 − n²Ω²) + i·2ζnΩ, eq. (21e): the downstream path (or the one-mass oscillator).
@@ -87,6 +94,8 @@ impl Operators {
             t: Vec::new(),
             q: Vec::new(),
             laws: Vec::new(),
+            arg: Vec::new(),
+            arg_offset: Vec::new(),
         };
         ops.set(params, omega, settings);
         ops
@@ -121,6 +130,7 @@ impl Operators {
             ops.laws
                 .extend(net.clutches.iter().map(|c| Law::of_clutch(&c.law)));
             net.fill_operators(omega, nh, &mut ops.a, &mut ops.m, &mut ops.p, &mut ops.q);
+            crate::hbm::dlft::fill_arguments(ops);
             return;
         }
         ops.interfaces = 1;
@@ -177,6 +187,21 @@ impl Operators {
                     ops.q[1] = params.tp;
                 }
             }
+        }
+        crate::hbm::dlft::fill_arguments(ops);
+    }
+
+    /// The coefficients of the nonlinearity's argument of interface `i`: arg·a + arg_offset
+    /// (v = P·a for the smoothed laws, the predictor λ̂ for the exact ones).
+    pub fn argument_of(&self, i: usize, coeffs: &[f64], out: &mut [f64]) {
+        let dim = out.len();
+        if self.interfaces == 1 {
+            Self::apply(&self.arg, coeffs, out);
+        } else {
+            Self::apply_block_row(&self.arg, self.interfaces, i, coeffs, out);
+        }
+        for (x, o) in out.iter_mut().zip(&self.arg_offset[i * dim..(i + 1) * dim]) {
+            *x += o;
         }
     }
 

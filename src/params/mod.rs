@@ -83,6 +83,13 @@ pub enum FrictionKind {
     Tanh,
     /// Negative-slope law f = [μk + (1 − μk)·e^(−α|v|)]·tanh(σ·v), eq. (40).
     Decaying,
+    /// Exact Coulomb friction, no σ: |T_f| ≤ T_sf in stick, T_f = T_sf·sign(v) in slip
+    /// (the set-valued law that eq. 31 regularises), solved by the dynamic Lagrangian
+    /// ([`crate::hbm::dlft`]).
+    Coulomb,
+    /// The exact set-valued form of the negative-slope law (38)-(40), no σ: μs = 1 in stick,
+    /// T_f = T_sf·[μk + (1 − μk)·e^(−α|v|)]·sign(v) in slip.
+    CoulombDecaying,
 }
 
 impl FrictionKind {
@@ -91,16 +98,34 @@ impl FrictionKind {
         match self {
             FrictionKind::Tanh => "tanh",
             FrictionKind::Decaying => "decaying",
+            FrictionKind::Coulomb => "coulomb",
+            FrictionKind::CoulombDecaying => "coulomb-decaying",
         }
     }
 
-    /// The law named `s` (`tanh` or `decaying`); errs with the allowed names otherwise.
+    /// The law named `s`; errs with the allowed names otherwise.
     pub fn parse(s: &str) -> Result<Self, InvalidInput> {
         match s {
             "tanh" => Ok(FrictionKind::Tanh),
             "decaying" => Ok(FrictionKind::Decaying),
-            _ => Err(InvalidInput::new("friction", s, "one of tanh, decaying")),
+            "coulomb" => Ok(FrictionKind::Coulomb),
+            "coulomb-decaying" => Ok(FrictionKind::CoulombDecaying),
+            _ => Err(InvalidInput::new(
+                "friction",
+                s,
+                "one of tanh, decaying, coulomb, coulomb-decaying",
+            )),
         }
+    }
+
+    /// True for the exact (set-valued) laws, which have no σ.
+    pub fn is_exact(self) -> bool {
+        matches!(self, FrictionKind::Coulomb | FrictionKind::CoulombDecaying)
+    }
+
+    /// True for the laws with a kinetic level μk(v) (eq. 38-40), smoothed or exact.
+    pub fn is_decaying(self) -> bool {
+        matches!(self, FrictionKind::Decaying | FrictionKind::CoulombDecaying)
     }
 }
 
@@ -330,6 +355,15 @@ impl Params {
         Ok(p)
     }
 
+    /// True where a friction law is exact Coulomb (set-valued, `--friction coulomb`): the
+    /// case's law, or any of a driveline's clutches.
+    pub fn has_exact_friction(&self) -> bool {
+        match &self.network {
+            Some(n) => n.clutches.iter().any(|c| c.law.kind.is_exact()),
+            None => self.friction.is_exact(),
+        }
+    }
+
     /// True where a friction law has a kinetic level below its static one (the decaying law,
     /// eq. 40, with μk < 1): the case's law, or any of a driveline's clutches.
     pub fn has_falling_friction(&self) -> bool {
@@ -337,8 +371,8 @@ impl Params {
             Some(n) => n
                 .clutches
                 .iter()
-                .any(|c| c.law.kind == FrictionKind::Decaying && c.law.mu_k < 1.0),
-            None => self.friction == FrictionKind::Decaying && self.mu_k < 1.0,
+                .any(|c| c.law.kind.is_decaying() && c.law.mu_k < 1.0),
+            None => self.friction.is_decaying() && self.mu_k < 1.0,
         }
     }
 
@@ -353,7 +387,7 @@ impl Params {
             Some(n) => {
                 let mut spec = n.spec.clone();
                 for (c, resolved) in spec.clutch.iter_mut().zip(&n.clutches) {
-                    if resolved.law.kind == FrictionKind::Decaying {
+                    if resolved.law.kind.is_decaying() {
                         c.mu_k = Some(blend(resolved.law.mu_k));
                     }
                 }

@@ -504,21 +504,28 @@ impl Network {
             }
             let kind = match e.friction.as_deref() {
                 None => FrictionKind::Tanh,
-                Some(s) => FrictionKind::parse(s)
-                    .map_err(|_| bad(field("friction"), s, "one of tanh, decaying"))?,
+                Some(s) => FrictionKind::parse(s).map_err(|_| {
+                    bad(
+                        field("friction"),
+                        s,
+                        "one of tanh, decaying, coulomb, coulomb-decaying",
+                    )
+                })?,
             };
             let sigma = *e.sigma.get_or_insert(DEFAULT_SIGMA);
             if !(sigma.is_finite() && sigma > 0.0) {
                 return Err(bad(field("sigma"), sigma, "a finite number > 0"));
             }
             let law = match kind {
-                FrictionKind::Tanh => {
+                // The exact law has no σ (a σ given stays unused, so that a case switches
+                // between the laws by its `friction` key alone).
+                FrictionKind::Tanh | FrictionKind::Coulomb => {
                     for (key, v) in [("mu_k", e.mu_k), ("alpha", e.alpha)] {
                         if let Some(v) = v {
                             return Err(bad(
                                 field(key),
                                 v,
-                                "no value: it belongs to friction = \"decaying\"",
+                                "no value: it belongs to friction = \"decaying\" or \"coulomb-decaying\"",
                             ));
                         }
                     }
@@ -529,7 +536,7 @@ impl Network {
                         alpha: 0.0,
                     }
                 }
-                FrictionKind::Decaying => {
+                FrictionKind::Decaying | FrictionKind::CoulombDecaying => {
                     let mu_k = e.mu_k.unwrap_or(1.0);
                     let alpha = e.alpha.unwrap_or(0.0);
                     if !(mu_k.is_finite() && mu_k > 0.0 && mu_k <= 1.0) {
@@ -656,6 +663,10 @@ impl Network {
                         "decaying, σ = {}, μk = {}, α = {}",
                         c.law.sigma, c.law.mu_k, c.law.alpha
                     ),
+                    FrictionKind::Coulomb => "exact Coulomb".to_string(),
+                    FrictionKind::CoulombDecaying => {
+                        format!("exact decaying, μk = {}, α = {}", c.law.mu_k, c.law.alpha)
+                    }
                 };
                 format!("{} ({law})", c.name)
             })

@@ -139,6 +139,10 @@ pub fn params_title(p: &Params, harmonics: usize) -> String {
             g(p.alpha),
             g(p.sigma)
         ),
+        FrictionKind::Coulomb => "exact Coulomb".to_string(),
+        FrictionKind::CoulombDecaying => {
+            format!("exact decaying μk = {}, α = {}", g(p.mu_k), g(p.alpha))
+        }
     };
     let nh = if harmonics > 0 {
         format!(", nh = {harmonics}")

@@ -59,11 +59,16 @@ impl NetworkPeriod {
         let mut slips = Vec::with_capacity(nf);
         let mut torques = Vec::with_capacity(nf);
         let mut torque_coeffs = vec![0.0; nf * dim];
+        let mut tmp = vec![0.0; dim];
         for j in 0..nf {
+            // The slip and the friction (for an exact law from its projection, `hbm::dlft`).
             let mut v = vec![0.0; n];
-            aft.synthesize(&coeffs[j * dim..(j + 1) * dim], &mut v, &mut ws);
+            let mut f = vec![0.0; n];
+            crate::hbm::dlft::slip_and_friction(
+                &ops, j, coeffs, &aft, &mut ws, &mut tmp, &mut v, &mut f,
+            );
             let cap = net.clutches[j].capacity;
-            let f: Vec<f64> = v.iter().map(|&x| cap * ops.laws[j].force(x)).collect();
+            f.iter_mut().for_each(|x| *x *= cap);
             aft.analyze(&f, &mut torque_coeffs[j * dim..(j + 1) * dim], &mut ws);
             slips.push(v);
             torques.push(f);

@@ -51,6 +51,10 @@ pub fn caption(p: &Params, s: &HbmSettings) -> String {
             "decaying, σ = {}, μk = {}, α = {}",
             p.sigma, p.mu_k, p.alpha
         ),
+        FrictionKind::Coulomb => "exact Coulomb".to_string(),
+        FrictionKind::CoulombDecaying => {
+            format!("exact decaying, μk = {}, α = {}", p.mu_k, p.alpha)
+        }
     };
     match p.system {
         System::Torsional | System::Simplified => format!(

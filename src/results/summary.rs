@@ -39,17 +39,23 @@ impl Waveforms {
         let n = settings.samples;
         let dim = settings.n_coeffs();
         let mut tmp = vec![0.0; dim];
-        // The nonlinearity's argument and force.
-        Operators::apply(&ops.p, coeffs, &mut tmp);
+        // The slip and the friction (for an exact law from its projection, `hbm::dlft`).
         let mut v = vec![0.0; n];
-        aft.synthesize(&tmp, &mut v, &mut ws);
-        let tf: Vec<f64> = v.iter().map(|&x| ops.laws[0].force(x)).collect();
+        let mut tf = vec![0.0; n];
+        crate::hbm::dlft::slip_and_friction(
+            &ops, 0, coeffs, &aft, &mut ws, &mut tmp, &mut v, &mut tf,
+        );
         let mut c = vec![0.0; dim];
         aft.analyze(&tf, &mut c, &mut ws);
-        // d1p = V·a.
-        Operators::apply(&ops.d1p, coeffs, &mut tmp);
-        let mut d1p = vec![0.0; n];
-        aft.synthesize(&tmp, &mut d1p, &mut ws);
+        // d1p = V·a (the slip itself where V = P, the friction systems).
+        let d1p = if ops.d1p == ops.p {
+            v
+        } else {
+            Operators::apply(&ops.d1p, coeffs, &mut tmp);
+            let mut d1p = vec![0.0; n];
+            aft.synthesize(&tmp, &mut d1p, &mut ws);
+            d1p
+        };
         // δ2 = S·a + T·c.
         let mut b = vec![0.0; dim];
         Operators::apply(&ops.s, coeffs, &mut b);
@@ -408,10 +414,24 @@ impl SummaryWorkspace {
             None => self.ops.insert(Operators::new(params, omega, &settings)),
         };
         let (aft, ws) = (&self.aft, &mut self.scratch);
-        // The nonlinearity's argument and force.
-        Operators::apply(&ops.p, coeffs, &mut self.tmp);
-        aft.synthesize(&self.tmp, &mut self.v, ws);
-        ops.laws[0].eval_slice(&self.v, &mut self.tf, &mut self.slope);
+        // The nonlinearity's argument and force (for an exact law the projection's slip and
+        // friction, `hbm::dlft::slip_and_friction`).
+        if ops.laws[0].is_exact() {
+            crate::hbm::dlft::slip_and_friction(
+                ops,
+                0,
+                coeffs,
+                aft,
+                ws,
+                &mut self.tmp,
+                &mut self.v,
+                &mut self.tf,
+            );
+        } else {
+            Operators::apply(&ops.p, coeffs, &mut self.tmp);
+            aft.synthesize(&self.tmp, &mut self.v, ws);
+            ops.laws[0].eval_slice(&self.v, &mut self.tf, &mut self.slope);
+        }
         aft.analyze(&self.tf, &mut self.c, ws);
         // d1p = V·a: for the friction systems V = P (the slip velocity is δ1' itself), and
         // the samples of v serve as they are.

@@ -421,6 +421,11 @@ pub fn floquet(
     slopes: &[f64],
     coeffs: &[f64],
 ) -> Result<Stability> {
+    if params.has_exact_friction() {
+        return Err(Error::ExactFrictionStability {
+            what: "stability of a harmonic-balance solution",
+        });
+    }
     let spectrum = SlopeSpectrum::new(aft, slopes);
     let nh = settings.harmonics;
     if spectrum.tail(nh) > HILL_TAIL_LIMIT {

@@ -15,6 +15,11 @@ use rustfft::num_complex::Complex64;
 /// well inside RK4's stability limit of 2.8; the multipliers then agree with 4× as many steps
 /// to ~1e-9 on the paper's case), a multiple of 256 between 2048 and 2^18.
 pub fn auto_steps(params: &Params, omega: f64, slopes: &[f64]) -> Result<usize> {
+    if params.has_exact_friction() {
+        return Err(crate::error::Error::ExactFrictionStability {
+            what: "the monodromy matrix",
+        });
+    }
     let (ns, a0, a1) = one_element_matrices(params, omega, "the monodromy matrix")?;
     let g_max = slopes.iter().fold(0.0f64, |m, g| m.max(g.abs()));
     let rate = (0..ns)

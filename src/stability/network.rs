@@ -108,8 +108,12 @@ pub fn growth_bound(net: &crate::params::network::Network) -> f64 {
         .iter()
         .map(|c| match c.law.kind {
             // f' = σ·m·(1 − tanh²) − α(1 − μk)·e^{−α|v|}·sgn(v)·tanh(σv) ≥ −α(1 − μk), eq. (40b).
-            FrictionKind::Decaying => c.capacity * c.law.alpha * (1.0 - c.law.mu_k),
-            FrictionKind::Tanh => 0.0,
+            FrictionKind::Decaying | FrictionKind::CoulombDecaying => {
+                c.capacity * c.law.alpha * (1.0 - c.law.mu_k)
+            }
+            // Coulomb's exact law is monotone like tanh: the same energy argument holds for
+            // the difference of two solutions (module doc).
+            FrictionKind::Tanh | FrictionKind::Coulomb => 0.0,
         })
         .collect();
     // (BᵀM⁻¹B)_ij = Σ over the inertias both clutches touch of ±1/I.
@@ -295,6 +299,11 @@ pub fn network_floquet(
     settings: &HbmSettings,
     coeffs: &[f64],
 ) -> Result<NetworkFloquet> {
+    if params.has_exact_friction() {
+        return Err(crate::error::Error::ExactFrictionStability {
+            what: "a network's Floquet verdict",
+        });
+    }
     let net = params.driveline()?;
     if net.n_interfaces() == 0 {
         // A linear network is as stable as its stuck network: damped everywhere it is damped.

@@ -12,7 +12,7 @@
 use crate::error::{InvalidInput, Result};
 use crate::eval::{BackendInfo, Point};
 use crate::newton::{NewtonStats, Solution};
-use crate::params::{FrictionKind, HbmSettings, OmegaRange, Params, System};
+use crate::params::{HbmSettings, OmegaRange, Params, System};
 use crate::solver::{SinglePoints, Solver};
 use crate::sweep::grid::{plan, robust_start, Direction, Leg, Tracker};
 use serde::{Deserialize, Serialize};
@@ -165,12 +165,12 @@ fn irrelevant(name: &str, base: &Params) -> Option<String> {
             "zeta1 acts on the linear system only",
         ),
         "sigma" => need(
-            sys.has_friction(),
-            "sigma acts on the friction systems only",
+            sys.has_friction() && !base.friction.is_exact(),
+            "sigma acts on the smoothed friction laws (tanh, decaying) only",
         ),
         "mu-k" | "alpha" => need(
-            sys.has_friction() && base.friction == FrictionKind::Decaying,
-            "mu-k and alpha act with --friction decaying only",
+            sys.has_friction() && base.friction.is_decaying(),
+            "mu-k and alpha act with --friction decaying or coulomb-decaying only",
         ),
         _ => None,
     }

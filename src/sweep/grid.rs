@@ -179,6 +179,28 @@ pub fn robust_start(
             return Ok((s, "one-term (eq. 17)".into()));
         }
     }
+    if params.has_exact_friction() {
+        // Exact Coulomb: the smoothed law of the case's σ first (robustly), then the exact
+        // law from its solution, which is close in everything but the reversals.
+        if params.network.is_none() {
+            let friction = if params.friction.is_decaying() {
+                crate::params::FrictionKind::Decaying
+            } else {
+                crate::params::FrictionKind::Tanh
+            };
+            let smooth = Params {
+                friction,
+                ..params.clone()
+            };
+            if let Ok((s, _)) = robust_start_tanh(solver, &smooth, omega) {
+                let e = solver.solve_one(params, omega, &s.coeffs)?;
+                if e.converged() {
+                    return Ok((e, "the smoothed law first".into()));
+                }
+            }
+        }
+        return Ok((first, "none".into()));
+    }
     let target = params.sigma_max();
     if params.system.has_friction() && target > 1.0 {
         // σ-homotopy: a smooth law first, then sharpen it by factors of 1.5 (every clutch of a

@@ -39,7 +39,8 @@ impl ResidueScratch {
     }
 }
 
-/// R = A·a + M·c − Q with c = Δ⁺ f(Δ·P·a); `slopes` receives ∂f/∂v at the N samples (nf·N
+/// R = A·a + M·c − Q with c = Δ⁺ f(Δ·(arg·a + arg_offset)) (arg = P, no offset, for the
+/// smoothed laws); `slopes` receives ∂f/∂v at the N samples (nf·N
 /// for nf interfaces, one sample loop per interface).
 pub fn residue(
     ops: &Operators,
@@ -52,8 +53,14 @@ pub fn residue(
     if ops.interfaces != 1 {
         return residue_interfaces(ops, aft, coeffs, ws, out_residue, slopes);
     }
-    // v = Δ·P·a: the argument of the nonlinearity at the samples, eq. (22a).
-    Operators::apply(&ops.p, coeffs, &mut ws.v_coeffs);
+    // v = Δ·P·a: the argument of the nonlinearity at the samples, eq. (22a) (for the exact
+    // laws the dynamic Lagrangian's predictor λ = Δ·(X·a + q̂), `hbm::dlft`).
+    Operators::apply(&ops.arg, coeffs, &mut ws.v_coeffs);
+    if ops.laws[0].is_exact() {
+        for (x, o) in ws.v_coeffs.iter_mut().zip(&ops.arg_offset) {
+            *x += o;
+        }
+    }
     aft.synthesize(&ws.v_coeffs, &mut ws.v, &mut ws.aft);
     // f and ∂f/∂v at each sample, eq. (31) / (40).
     ops.laws[0].eval_slice(&ws.v, &mut ws.f, slopes);
@@ -82,7 +89,12 @@ fn residue_interfaces(
     let n = aft.samples;
     ws.c_all.resize(nf * dim, 0.0);
     for i in 0..nf {
-        Operators::apply_block_row(&ops.p, nf, i, coeffs, &mut ws.v_coeffs);
+        Operators::apply_block_row(&ops.arg, nf, i, coeffs, &mut ws.v_coeffs);
+        if ops.laws[i].is_exact() {
+            for (x, o) in ws.v_coeffs.iter_mut().zip(&ops.arg_offset[i * dim..]) {
+                *x += o;
+            }
+        }
         aft.synthesize(&ws.v_coeffs, &mut ws.v, &mut ws.aft);
         ops.laws[i].eval_slice(&ws.v, &mut ws.f, &mut slopes[i * n..(i + 1) * n]);
         aft.analyze(&ws.f, &mut ws.c_all[i * dim..(i + 1) * dim], &mut ws.aft);

@@ -16,7 +16,7 @@ pub struct Dims {
     pub harmonics: u32,
     /// N, eq. (22), likewise.
     pub samples: u32,
-    /// f32 values per point in the ops buffer: 6(nh + 1)·nf² + nf·(2nh + 1) ([`ops_stride`]).
+    /// f32 values per point in the ops buffer: 6(nh + 1)·nf² + 2nf·(2nh + 1) ([`ops_stride`]).
     pub ops_stride: u32,
     /// Workgroups per row of the 2-D dispatch (x extent, at most 65535).
     pub row: u32,
@@ -30,17 +30,17 @@ pub struct Dims {
 
 /// The nonlinearity of one interface of a point (the laws buffer holds nf per point, interface
 /// after interface). Keep in sync with `struct LawParams` in `shaders/shared/layout.wgsl`
-/// (kinds: 0 tanh, 1 decaying, 2 viscous, 3 cubic).
+/// (kinds: 0 tanh, 1 decaying, 2 viscous, 3 cubic, 4 exact Coulomb).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
 pub struct LawParams {
     /// Which law: one of the `LAW_*` constants.
     pub kind: u32,
-    /// σ (tanh, decaying), ζ1 (viscous) or γ (cubic).
+    /// σ (tanh, decaying), ζ1 (viscous), γ (cubic) or ε (exact Coulomb).
     pub p0: f32,
-    /// μk (decaying); 0 otherwise.
+    /// μk (decaying, exact Coulomb); 0 otherwise.
     pub p1: f32,
-    /// α (decaying); 0 otherwise.
+    /// α (decaying, exact Coulomb); 0 otherwise.
     pub p2: f32,
 }
 
@@ -52,6 +52,8 @@ pub const LAW_DECAYING: u32 = 1;
 pub const LAW_VISCOUS: u32 = 2;
 /// `kind` of Duffing's γx³.
 pub const LAW_CUBIC: u32 = 3;
+/// `kind` of the exact Coulomb laws' projection (`hbm::dlft`).
+pub const LAW_COULOMB: u32 = 4;
 
 impl LawParams {
     /// The law's kind and numbers, rounded to f32 for the device.
@@ -61,6 +63,11 @@ impl LawParams {
             Law::Decaying { sigma, mu_k, alpha } => (LAW_DECAYING, sigma, mu_k, alpha),
             Law::Viscous { zeta1 } => (LAW_VISCOUS, zeta1, 0.0, 0.0),
             Law::Cubic { gamma } => (LAW_CUBIC, gamma, 0.0, 0.0),
+            Law::Coulomb {
+                mu_k,
+                alpha,
+                epsilon,
+            } => (LAW_COULOMB, epsilon, mu_k, alpha),
         };
         LawParams {
             kind,
@@ -71,22 +78,26 @@ impl LawParams {
     }
 }
 
-/// f32 values per point in the ops buffer (`OPS_STRIDE` in layout.wgsl): A, M, P as nf×nf
-/// blocks of (re, im) pairs per harmonic, 2(nh + 1)·nf² each, then Q, nf·(2nh + 1).
+/// f32 values per point in the ops buffer (`OPS_STRIDE` in layout.wgsl): A, M and the
+/// argument's operator as nf×nf blocks of (re, im) pairs per harmonic, 2(nh + 1)·nf² each,
+/// then Q and the argument's offset, nf·(2nh + 1) each.
 pub fn ops_stride(harmonics: usize, interfaces: usize) -> usize {
-    6 * (harmonics + 1) * interfaces * interfaces + interfaces * (2 * harmonics + 1)
+    6 * (harmonics + 1) * interfaces * interfaces + 2 * interfaces * (2 * harmonics + 1)
 }
 
-/// Appends one point's operators in the order of `OPS_A, OPS_M, OPS_P, OPS_Q` (layout.wgsl),
-/// each in the host order of [`Operators`] (block entry (n, i, j) at `(n·nf + i)·nf + j`).
+/// Appends one point's operators in the order of `OPS_A, OPS_M, OPS_P, OPS_Q, OPS_V0`
+/// (layout.wgsl), each in the host order of [`Operators`] (block entry (n, i, j) at
+/// `(n·nf + i)·nf + j`). OPS_P holds `Operators::arg` (P for the smoothed laws) and OPS_V0
+/// `Operators::arg_offset`.
 pub fn pack_ops(ops: &Operators, out: &mut Vec<f32>) {
-    for op in [&ops.a, &ops.m, &ops.p] {
+    for op in [&ops.a, &ops.m, &ops.arg] {
         for z in op.iter() {
             out.push(z.re as f32);
             out.push(z.im as f32);
         }
     }
     out.extend(ops.q.iter().map(|&x| x as f32));
+    out.extend(ops.arg_offset.iter().map(|&x| x as f32));
 }
 
 /// (cos θ_j, sin θ_j) at θ_j = 2πj/N, computed in f64 and rounded once to f32.
@@ -167,6 +178,10 @@ mod tests {
             assert_eq!(wgsl_u32(&src, "OPS_M") as usize, blocks);
             assert_eq!(wgsl_u32(&src, "OPS_P") as usize, 2 * blocks);
             assert_eq!(wgsl_u32(&src, "OPS_Q") as usize, 3 * blocks);
+            assert_eq!(
+                wgsl_u32(&src, "OPS_V0") as usize,
+                3 * blocks + nf * (2 * nh + 1)
+            );
             assert_eq!(wgsl_u32(&src, "N_UNKNOWNS") as usize, nf * (2 * nh + 1));
         }
     }
@@ -200,8 +215,9 @@ mod tests {
         ops.interfaces = nf;
         ops.a = (0..blocks).map(|k| z(k, 1000.0)).collect();
         ops.m = (0..blocks).map(|k| z(k, 2000.0)).collect();
-        ops.p = (0..blocks).map(|k| z(k, 3000.0)).collect();
+        ops.arg = (0..blocks).map(|k| z(k, 3000.0)).collect();
         ops.q = (0..nf * (2 * nh + 1)).map(|k| 4000.0 + k as f64).collect();
+        ops.arg_offset = (0..nf * (2 * nh + 1)).map(|k| 5000.0 + k as f64).collect();
         let mut row = Vec::new();
         pack_ops(&ops, &mut row);
         assert_eq!(row.len(), ops_stride(nh, nf));
@@ -213,8 +229,13 @@ mod tests {
         assert_eq!(row[at + 1], -row[at]);
         assert_eq!(row[3 * pairs], 4000.0);
         assert_eq!(
-            *row.last().unwrap(),
+            row[3 * pairs + nf * (2 * nh + 1) - 1],
             4000.0 + (nf * (2 * nh + 1) - 1) as f32
+        );
+        assert_eq!(row[3 * pairs + nf * (2 * nh + 1)], 5000.0);
+        assert_eq!(
+            *row.last().unwrap(),
+            5000.0 + (nf * (2 * nh + 1) - 1) as f32
         );
     }
 }

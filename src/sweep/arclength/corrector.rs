@@ -122,6 +122,20 @@ impl BorderedSystem {
         out: &mut [f64],
     ) {
         let dim = self.settings.n_coeffs();
+        if crate::hbm::dlft::has_exact_law(ops) {
+            crate::hbm::dlft::r_omega(
+                params,
+                &self.settings,
+                ops,
+                a,
+                omega,
+                slopes,
+                &self.aft,
+                &mut self.aft_ws,
+                out,
+            );
+            return;
+        }
         let d = Operators::d_omega(params, omega, &self.settings);
         if params.system == System::Driveline {
             // A network's M = diag(T_sf) and P = 1 do not depend on Ω, its condensed Q does:

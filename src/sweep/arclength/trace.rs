@@ -449,7 +449,10 @@ pub(super) fn finish_curve(
     }
     recompute_s(&mut curve.points, &w2);
     let driveline = curve.params.system == System::Driveline;
-    if cfg.stability && driveline {
+    // Exact Coulomb friction: the multipliers are not located (`Error::ExactFrictionStability`);
+    // the curve is traced without them and its points' `stable` stays empty.
+    let stability = cfg.stability && !curve.params.has_exact_friction();
+    if stability && driveline {
         // The condensed Hill determinant's count (Hill's and the monodromy matrix refuse
         // networks).
         let params = curve.params.clone();
@@ -461,7 +464,7 @@ pub(super) fn finish_curve(
         for (p, f) in curve.points.iter_mut().zip(results) {
             p.network_floquet = Some(f?);
         }
-    } else if cfg.stability {
+    } else if stability {
         let aft = Aft::new(settings.samples);
         let params = curve.params.clone();
         let results: Vec<Result<Stability>> = curve
