@@ -288,3 +288,68 @@ fn the_penalty_moves_the_converged_point_only_at_the_truncation_level() {
         }
     }
 }
+
+/// Floquet multipliers of exact-Coulomb orbits (`stability::coulomb`) against closed forms.
+/// In pure stick (Table 1, Ω = 0.9) the orbit is the stuck oscillator's: its two multipliers
+/// have |μ| = exp(−2πζ/((I1 + 1)Ω)) (eq. 33 in τ = Ωt: Ω²(I1 + 1)δ'' + 2ζΩδ' + δ = …), and
+/// the slip direction is held at zero by the stick (μ = 0). On Den Hartog's non-stop orbit
+/// (ζ = 0: no damping, det Φ is the saltations' alone) each reversal multiplies det Φ by
+/// the ratio of the accelerations after and before it, (x0Ω² − 1)/(x0Ω² + 1) from his closed
+/// form, twice a period. The differences of the period map are good to ~1e-5 (the
+/// integration's 1e-11 over the step 1e-6): the bounds below.
+#[test]
+fn exact_coulomb_multipliers_match_the_closed_forms() {
+    let settings = HbmSettings::new(24, 512).unwrap();
+    let p = paper_coulomb();
+    let omega = 0.9;
+    let mut solver = stickslip::solver::Solver::cpu_sequential(settings);
+    let s = solver
+        .solve_one(&p, omega, &vec![0.0; settings.n_coeffs()])
+        .unwrap();
+    let st =
+        stickslip::stability::coulomb::coulomb_floquet(&p, omega, &settings, &s.coeffs).unwrap();
+    let stuck = (-std::f64::consts::TAU * p.zeta / ((p.i1 + 1.0) * omega)).exp();
+    let mods: Vec<f64> = st.multipliers.iter().map(|m| m.re.hypot(m.im)).collect();
+    assert_eq!(mods.len(), 3);
+    assert!((mods[0] - stuck).abs() <= 1e-5, "{mods:?} against {stuck}");
+    assert!((mods[1] - stuck).abs() <= 1e-5, "{mods:?} against {stuck}");
+    assert!(mods[2] <= 1e-5, "the slip direction: {mods:?}");
+    assert!(st.stable);
+
+    let p = den_hartog_coulomb();
+    let range = OmegaRange::new(0.3, 0.85, 0.005).unwrap();
+    let result = run_sweep(&p, settings, range);
+    for omega in [0.8, 0.85] {
+        let point = result
+            .points
+            .iter()
+            .find(|q| (q.omega - omega).abs() < 1e-9)
+            .unwrap();
+        assert!(point.solution.converged());
+        let st = stickslip::stability::coulomb::coulomb_floquet(
+            &p,
+            omega,
+            &settings,
+            &point.solution.coeffs,
+        )
+        .unwrap();
+        let x0 = stickslip::analytic::den_hartog::non_stop(p.tp, omega)
+            .unwrap()
+            .amplitude;
+        let ratio = (x0 * omega * omega - 1.0) / (x0 * omega * omega + 1.0);
+        let det: f64 = st
+            .multipliers
+            .iter()
+            .fold(rustfft::num_complex::Complex64::new(1.0, 0.0), |d, m| {
+                d * rustfft::num_complex::Complex64::new(m.re, m.im)
+            })
+            .re;
+        // det Φ is small (~1e-2) but the differences' error enters it relative to the
+        // entries (~1e-5 absolute): 1e-5 absolute, measured 1e-9 here.
+        assert!(
+            (det - ratio * ratio).abs() <= 1e-5,
+            "Omega = {omega}: det Phi {det} against the saltations' {}",
+            ratio * ratio
+        );
+    }
+}

@@ -32,6 +32,7 @@
 //! The multipliers μ = e^{λT}, T = 2π/Ω, do not depend on which copy is picked, once the
 //! copies are resolved (nh large enough).
 
+pub mod coulomb;
 pub mod labels;
 pub mod monodromy;
 pub mod network;
@@ -422,9 +423,8 @@ pub fn floquet(
     coeffs: &[f64],
 ) -> Result<Stability> {
     if params.has_exact_friction() {
-        return Err(Error::ExactFrictionStability {
-            what: "stability of a harmonic-balance solution",
-        });
+        // A non-smooth orbit: the event-driven period map's monodromy matrix (`coulomb`).
+        return coulomb::coulomb_floquet(params, omega, settings, coeffs);
     }
     let spectrum = SlopeSpectrum::new(aft, slopes);
     let nh = settings.harmonics;

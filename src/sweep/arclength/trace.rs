@@ -449,9 +449,10 @@ pub(super) fn finish_curve(
     }
     recompute_s(&mut curve.points, &w2);
     let driveline = curve.params.system == System::Driveline;
-    // Exact Coulomb friction: the multipliers are not located (`Error::ExactFrictionStability`);
-    // the curve is traced without them and its points' `stable` stays empty.
-    let stability = cfg.stability && !curve.params.has_exact_friction();
+    // A driveline with exact Coulomb clutches: the multipliers are not located
+    // (`Error::ExactFrictionStability`); the curve is traced without them and its points'
+    // `stable` stays empty. A built-in system's come from the event-driven period map.
+    let stability = cfg.stability && !(driveline && curve.params.has_exact_friction());
     if stability && driveline {
         // The condensed Hill determinant's count (Hill's and the monodromy matrix refuse
         // networks).
@@ -472,8 +473,11 @@ pub(super) fn finish_curve(
             .par_iter()
             .map(|p| stability::floquet(&params, p.omega, settings, &aft, &p.slopes, &p.coeffs))
             .collect();
+        let exact = params.has_exact_friction();
         for (p, s) in curve.points.iter_mut().zip(results) {
-            p.stability = Some(s?);
+            // The exact law's period map may not settle (a subharmonic or chaotic response
+            // there): that point's multipliers are not located, the curve goes on.
+            p.stability = if exact { s.ok() } else { Some(s?) };
         }
     }
     let points: Vec<LabelPoint> = curve
