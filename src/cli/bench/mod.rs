@@ -25,7 +25,8 @@ pub struct BenchArgs {
     /// Run only these workloads, e.g. --only a,e (a: sweep 1 thread, b: all cores,
     /// c: atlas, d: evaluator throughput, e: Jacobian forms, f: arclength against grid,
     /// g: the sweep with its Floquet columns, h: the paper's system built in and as a
-    /// network, solve only, i: a chain of 20 inertias with 2 clutches, solve only)
+    /// network, solve only, i: a chain of 20 inertias with 2 clutches, solve only, j: exact
+    /// Coulomb against tanh on the paper's and Den Hartog's sweeps, solve only)
     #[arg(long, value_delimiter = ',')]
     pub only: Vec<String>,
     /// Timed repeats per workload (default: 9, the atlas 3; with --quick 3 and 1). More
@@ -41,12 +42,12 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     for w in &args.only {
         if !matches!(
             w.as_str(),
-            "a" | "b" | "c" | "d" | "e" | "f" | "g" | "h" | "i"
+            "a" | "b" | "c" | "d" | "e" | "f" | "g" | "h" | "i" | "j"
         ) {
             return Err(InvalidInput::new(
                 "only",
                 w,
-                "a comma-separated list of a, b, c, d, e, f, g, h, i",
+                "a comma-separated list of a, b, c, d, e, f, g, h, i, j",
             )
             .into());
         }

@@ -322,6 +322,49 @@ pub fn run(options: &BenchOptions) -> Result<BenchReport> {
             )
         })?);
     }
+    if options.wants("j") {
+        // (j): exact Coulomb (`hbm::dlft`) against tanh on the same sweeps, solve only, timed
+        // in alternation on one thread: the paper's sweep of (a), and Den Hartog's (Fig. 18:
+        // ζ = 0, T_p = 1.25, Ω 0.3..2 by 0.005, nh = 24, N = 256).
+        let with = |c: &SweepConfig, friction| SweepConfig {
+            params: Params {
+                friction,
+                ..c.params.clone()
+            },
+            ..c.clone()
+        };
+        let den_hartog = SweepConfig {
+            params: Params {
+                system: stickslip::params::System::DenHartog,
+                zeta: 0.0,
+                tm: 0.0,
+                tp: 1.25,
+                ..Params::default()
+            },
+            settings: HbmSettings::new(24, 256)?,
+            range: OmegaRange::new(0.3, 2.0, 0.005)?,
+            direction: Direction::Auto,
+        };
+        for (label, c) in [("paper sweep", &cfg), ("Den Hartog sweep", &den_hartog)] {
+            let (tanh, exact) = (
+                with(c, stickslip::FrictionKind::Tanh),
+                with(c, stickslip::FrictionKind::Coulomb),
+            );
+            workloads.extend(one.install(|| {
+                alternate(
+                    &["j", "j"],
+                    &[
+                        (&format!("{label}, solve only, tanh, 1 thread"), &tanh),
+                        (
+                            &format!("{label}, solve only, exact Coulomb, 1 thread"),
+                            &exact,
+                        ),
+                    ],
+                    repeats,
+                )
+            })?);
+        }
+    }
     let jacobian = options
         .wants("e")
         .then(|| one.install(|| jacobian_comparison(&cfg, if options.quick { 50 } else { 400 })));
@@ -962,6 +1005,17 @@ impl BenchReport {
                     i.us_per_point / h[0].us_per_point
                 );
             }
+        }
+        let j: Vec<&Workload> = self.workloads.iter().filter(|w| w.id == "j").collect();
+        for pair in j.chunks(2).filter(|p| p.len() == 2) {
+            let _ = writeln!(
+                s,
+                "(j) exact Coulomb / tanh, {}: {:.2}x per converged point, {:.2} / {:.2} iterations per point (aim <= 1x)",
+                pair[0].name.split(',').next().unwrap_or(""),
+                pair[1].us_per_point / pair[0].us_per_point,
+                pair[1].iterations_per_point,
+                pair[0].iterations_per_point
+            );
         }
         let f: Vec<&Workload> = self.workloads.iter().filter(|w| w.id == "f").collect();
         if f.len() == 2 {
