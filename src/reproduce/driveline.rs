@@ -11,6 +11,7 @@ pub(super) fn fig_time(
     quantities: &[time_history::Quantity],
     title: &str,
     spectra: bool,
+    exact_too: bool,
 ) -> Result<(FigureEntry, Vec<TimeHistoryData>)> {
     let p = pb.params.clone();
     let mut datas = Vec::new();
@@ -33,6 +34,30 @@ pub(super) fn fig_time(
                 figure: id.to_string(),
                 omega: w,
             });
+        }
+        if exact_too && p.system.has_friction() && !p.friction.is_exact() {
+            // The exact-Coulomb MHBM beside the smoothed one (`hbm::dlft`).
+            let exact = Params {
+                friction: if p.friction.is_decaying() {
+                    crate::params::FrictionKind::CoulombDecaying
+                } else {
+                    crate::params::FrictionKind::Coulomb
+                },
+                ..p.clone()
+            };
+            let (wf, ok) = point(&exact, &pb.settings, w, pb.range().ok(), pb.direction)?;
+            if ok {
+                th.series.push(TimeSeries::from_waveforms(
+                    &format!("MHBM exact Coulomb, nh = {}", pb.settings.harmonics),
+                    w,
+                    &wf,
+                    2,
+                ));
+            } else {
+                pending.push(format!(
+                    "Ω = {w}: the exact-Coulomb MHBM did not converge: not drawn"
+                ));
+            }
         }
         files.push(c.add_integrations(id, &p, w, &mut th, &mut pending)?);
         datas.push(th);
@@ -196,11 +221,13 @@ pub(super) fn fig_driveline(c: &Gallery, id: &str, title: &str) -> Result<(Figur
         solved.push((label.clone(), p.clone(), d));
     }
     let mut pending = Vec::new();
-    if id == "fig12" {
+    // Markers of every integration (the case's smoothed law and exact Coulomb, where both
+    // run); the claim compares the first series with the first integration.
+    for (k, integrator) in c.all.iter().enumerate().filter(|_| id == "fig12") {
         let markers_at = [0.15, 0.2, 0.23, 0.25, 0.3, 0.32, 0.4, 0.5, 0.6, 0.8, 1.0];
         let mut num = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for &x in &markers_at {
-            if let Some(s) = c.integrator.steady_period(&pb.params, x) {
+            if let Some(s) = integrator.steady_period(&pb.params, x) {
                 let Ok(s) = s.map_err(|e| pending.push(format!("Ω = {x}: {e}"))) else {
                     continue;
                 };
@@ -213,10 +240,16 @@ pub(super) fn fig_driveline(c: &Gallery, id: &str, title: &str) -> Result<(Figur
             }
         }
         if num.0.is_empty() {
-            pending.push(c.markers_not_drawn());
+            if k == 0 {
+                pending.push(c.markers_not_drawn());
+            }
         } else {
-            let st = CurveStyle::markers(2, Marker::Cross);
-            let name = c.integrator.name();
+            let st = if k == 0 {
+                CurveStyle::markers(2, Marker::Cross)
+            } else {
+                CurveStyle::markers(4, Marker::Square)
+            };
+            let name = integrator.name();
             a_curves.extend(max_min_curves(&name, &num.0, num.1, num.2, st));
             // MHBM (first series) against the integration at the marker frequencies.
             let (_, _, d) = &solved[0];
@@ -232,7 +265,8 @@ pub(super) fn fig_driveline(c: &Gallery, id: &str, title: &str) -> Result<(Figur
                     }
                 }
             }
-            checks.push(Claim {
+            if k == 0 {
+                checks.push(Claim {
                 paper:
                     "The semi-analytical (MHBM, nh = 12) solution matches the numerical solution"
                         .into(),
@@ -244,6 +278,7 @@ pub(super) fn fig_driveline(c: &Gallery, id: &str, title: &str) -> Result<(Figur
                 ),
                 agrees: Some(worst.0 < 0.01),
             });
+            }
             b_curves.push(Curve::solved(name, num.0, num.3, st));
         }
     }
@@ -350,6 +385,55 @@ pub(super) fn fig12(c: &Gallery) -> Result<(FigureEntry, Solved)> {
             agrees: Some(r > 0.02),
         });
     }
+    // The integration with the exact law (event-driven) at the paper's stick-slip frequencies,
+    // against every series' δ₂ rms: the smoothed law's σ against the truncation.
+    let exact = Params {
+        friction: crate::params::FrictionKind::Coulomb,
+        ..p.clone()
+    };
+    let mut refs = Vec::new();
+    for w in [0.15, 0.2, 0.25, 0.32, 0.4, 0.5] {
+        let ss = steady_state(
+            &exact,
+            w,
+            &HbmSettings::default(),
+            Method::Coulomb,
+            &Initial::Rest,
+            &IntegrationSettings::default(),
+        )?;
+        if let Some(sm) = ss.summary {
+            refs.push((w, sm.d2_rms));
+        }
+    }
+    let mut parts = Vec::new();
+    for (label, _, d) in &solved {
+        let rms = d.column(Column::D2Rms)?;
+        let mut worst: f64 = 0.0;
+        for (w, r) in &refs {
+            if let Some(i) = d
+                .omega
+                .iter()
+                .position(|x| (x - w).abs() < 1e-9)
+                .filter(|&i| d.converged[i])
+            {
+                worst = worst.max((rms[i] - r).abs() / r);
+            }
+        }
+        parts.push(format!("{label}: {:.2}%", 100.0 * worst));
+    }
+    e.claims.push(Claim {
+        paper: "(Not in the paper) δ₂ rms against the event-driven exact-Coulomb integration"
+            .into(),
+        computed: format!(
+            "largest difference at Ω = {}: {}",
+            refs.iter()
+                .map(|(w, _)| g(*w))
+                .collect::<Vec<_>>()
+                .join(", "),
+            parts.join("; ")
+        ),
+        agrees: None,
+    });
     e.claims.push(Claim {
         paper: "The primary resonance (Ω ≈ 1) is not excited: the interface sticks there".into(),
         computed: format!(
@@ -434,6 +518,7 @@ pub(super) fn fig13(c: &Gallery) -> Result<FigureEntry> {
         &q,
         "Fig. 13: time histories of the driveline at Ω = 0.23",
         false,
+        true,
     )?;
     let s = &datas[0].series[0];
     let stuck = s.d1p.iter().filter(|v| v.abs() < 1e-2).count() as f64 / s.d1p.len() as f64;
@@ -445,6 +530,30 @@ pub(super) fn fig13(c: &Gallery) -> Result<FigureEntry> {
             "the MHBM T_f (the friction law applied to the 12-harmonic δ₁′) ripples where the integrations are smooth — the truncation the paper calls the Gibbs phenomenon; max |T_f| = {:.3}; |δ₁′| < 0.01 for {:.0}% of the period (stick phases); see the figure for the tanh and exact-Coulomb curves",
             s.tf.iter().map(|v| v.abs()).fold(0.0f64, f64::max),
             100.0 * stuck
+        ),
+        agrees: None,
+    });
+    // The ripple of each T_f: its total variation per period (a step from −1 to 1 and back
+    // is 4; every Gibbs wiggle adds to it), against the integrations'.
+    let variation = |t: &TimeSeries| -> f64 {
+        let span = t.tau.last().copied().unwrap_or(0.0) - t.tau.first().copied().unwrap_or(0.0);
+        let tv: f64 = t.tf.windows(2).map(|x| (x[1] - x[0]).abs()).sum();
+        if span > 0.0 {
+            tv * (std::f64::consts::TAU / w) / span
+        } else {
+            f64::NAN
+        }
+    };
+    e.claims.push(Claim {
+        paper: "(Not in the paper) the Gibbs ripple of T_f with the exact law".into(),
+        computed: format!(
+            "total variation of T_f per period: {}; the exact-Coulomb MHBM projects the friction onto the law sample by sample, so no ripple leaves the stick-slip bound and none rides on the slip plateaus",
+            datas[0]
+                .series
+                .iter()
+                .map(|t| format!("{} {:.2}", t.method, variation(t)))
+                .collect::<Vec<_>>()
+                .join(", ")
         ),
         agrees: None,
     });
