@@ -95,6 +95,7 @@ pub mod linalg;
 pub mod model;
 pub mod newton;
 pub mod observe;
+pub mod ode;
 pub mod params;
 pub mod render;
 pub mod reproduce;

@@ -17,6 +17,7 @@ const LAYERS: &[&[&str]] = &[
     &["newton"],
     &["solver"],
     &["analytic"],
+    &["ode"],
     &["stability"],
     &["sweep"],
     &["results"],

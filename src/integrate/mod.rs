@@ -45,9 +45,9 @@
 //! the harmonic balance fills too; with exact Coulomb clutches, event-driven, in
 //! [`network_coulomb`] ([`network_coulomb_steady_state`]).
 
-pub mod dopri5;
-pub mod drivers;
-pub mod models;
+// The integrator and the built-in systems' right-hand sides live a layer down (`ode`), where
+// the exact law's Floquet multipliers (`stability::coulomb`) can reach them too.
+pub use crate::ode::{dopri5, drivers, models};
 pub mod network;
 pub mod network_coulomb;
 pub mod network_report;

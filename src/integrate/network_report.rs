@@ -119,6 +119,9 @@ pub fn coulomb_reference(
 /// A network validation: every Ω, and the limits.
 #[derive(Debug, Clone, Serialize)]
 pub struct NetworkValidation {
+    /// Whether the clutches' laws are exact Coulomb: then the judged integration is the
+    /// event-driven one and there is no extra reference.
+    pub exact: bool,
     /// The limits applied.
     pub limits: NetworkLimits,
     /// The springs' and clutches' names, in file order.
@@ -214,18 +217,23 @@ pub fn validate_network(
     limits: &NetworkLimits,
 ) -> Result<NetworkValidation> {
     let net = params.driveline()?;
+    let exact = params.has_exact_friction();
     use rayon::prelude::*;
     let points = omegas
         .par_iter()
         .map(|&w| {
             let (mut c, _, run) = compare_at(params, w, settings, cfg, limits)?;
-            // From the smooth integration's start, so both follow the same orbit.
-            let start = NetworkStart::State(run.initial_state.clone());
-            c.coulomb = Some(coulomb_reference(params, w, settings, start, cfg)?.0);
+            // From the smooth integration's start, so both follow the same orbit. With exact
+            // clutches the judged integration is already the event-driven one.
+            if !exact {
+                let start = NetworkStart::State(run.initial_state.clone());
+                c.coulomb = Some(coulomb_reference(params, w, settings, start, cfg)?.0);
+            }
             Ok(c)
         })
         .collect::<Result<Vec<_>>>()?;
     Ok(NetworkValidation {
+        exact,
         limits: *limits,
         springs: net.springs.iter().map(|s| s.name.clone()).collect(),
         clutches: net.clutches.iter().map(|c| c.name.clone()).collect(),
@@ -241,8 +249,13 @@ impl NetworkValidation {
 
     /// validate.md: one row per Ω, the worst differences and the verdict.
     pub fn markdown(&self, caption: &str) -> String {
+        let reference = if self.exact {
+            "the event-driven exact-Coulomb integration"
+        } else {
+            "a DOPRI5 integration"
+        };
         let mut s = format!(
-            "# Validation: MHBM against a DOPRI5 integration of the whole network\n\n{caption}\n\n\
+            "# Validation: MHBM against {reference} of the whole network\n\n{caption}\n\n\
              Limits: every spring's twist rms within {:.1} %, every clutch's slip_max within {:.1} % \
              (of the larger of |slip_max| and the slip's peak-to-peak).\n\n",
             100.0 * self.limits.twist_rms,
@@ -279,6 +292,9 @@ impl NetworkValidation {
             self.points.len() - self.disagreeing(),
             self.points.len()
         ));
+        if self.exact {
+            return s;
+        }
         s.push_str(
             "\n## Extra reference: exact Coulomb friction (event-driven, informational)\n\n\
              The same network with every clutch's exact set-valued law (stick while |T| ≤ capacity), \

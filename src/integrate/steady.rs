@@ -164,18 +164,7 @@ pub fn state_from_coeffs(
     settings: &HbmSettings,
     coeffs: &[f64],
 ) -> Vec<f64> {
-    let w = Waveforms::from_coeffs(params, omega, settings, coeffs);
-    let model = StateSpace::new(params, omega);
-    // δ2'(0) = Σ n·Ω·b_sin,n (the one-mass systems' δ' is their d1p itself).
-    let d2p = if model.dim == 3 {
-        let b = &w.d2_coeffs;
-        (1..=settings.harmonics)
-            .map(|n| n as f64 * omega * b[2 * n - 1])
-            .sum()
-    } else {
-        w.d1p[0]
-    };
-    model.state_from(w.d1p[0], w.d2[0], d2p)
+    crate::ode::state_from_coeffs(params, omega, settings, coeffs)
 }
 
 fn relative_difference(a: &PeriodSamples, b: &PeriodSamples) -> f64 {

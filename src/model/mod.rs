@@ -24,6 +24,7 @@
 //! | den-hartog  | δ        | H (44)       | 1                      | Ω·D   | δ itself    |
 //! | duffing     | x        | H            | 1                      | 1     | x itself    |
 
+pub mod dlft;
 pub mod friction;
 pub mod network;
 pub mod state_space;
@@ -130,7 +131,7 @@ impl Operators {
             ops.laws
                 .extend(net.clutches.iter().map(|c| Law::of_clutch(&c.law)));
             net.fill_operators(omega, nh, &mut ops.a, &mut ops.m, &mut ops.p, &mut ops.q);
-            crate::hbm::dlft::fill_arguments(ops);
+            dlft::fill_arguments(ops);
             return;
         }
         ops.interfaces = 1;
@@ -188,7 +189,7 @@ impl Operators {
                 }
             }
         }
-        crate::hbm::dlft::fill_arguments(ops);
+        dlft::fill_arguments(ops);
     }
 
     /// The coefficients of the nonlinearity's argument of interface `i`: arg·a + arg_offset

@@ -355,6 +355,36 @@ impl Params {
         Ok(p)
     }
 
+    /// These parameters with every exact Coulomb law replaced by its smoothed counterpart
+    /// (coulomb → tanh, coulomb-decaying → decaying) at the σ already given (a clutch without
+    /// one takes 50, the default): the first stage of an exact law's robust start.
+    pub fn smoothed(&self) -> Result<Params, InvalidInput> {
+        let smooth = |k: FrictionKind| match k {
+            FrictionKind::Coulomb => FrictionKind::Tanh,
+            FrictionKind::CoulombDecaying => FrictionKind::Decaying,
+            k => k,
+        };
+        let mut p = self.clone();
+        match &self.network {
+            Some(n) => {
+                let mut spec = n.spec.clone();
+                for (c, resolved) in spec.clutch.iter_mut().zip(&n.clutches) {
+                    if resolved.law.kind.is_exact() {
+                        c.friction = Some(smooth(resolved.law.kind).as_str().to_string());
+                        if c.sigma.is_none() {
+                            c.sigma = Some(50.0);
+                        }
+                    }
+                }
+                p.network = Some(NetworkRef(std::sync::Arc::new(network::Network::new(
+                    spec,
+                )?)));
+            }
+            None => p.friction = smooth(self.friction),
+        }
+        Ok(p)
+    }
+
     /// True where a friction law is exact Coulomb (set-valued, `--friction coulomb`): the
     /// case's law, or any of a driveline's clutches.
     pub fn has_exact_friction(&self) -> bool {

@@ -18,9 +18,9 @@
 
 use super::{eigenvalues, Stability};
 use crate::error::{Error, Result};
-use crate::integrate::drivers::{CoulombDriver, Driver};
-use crate::integrate::models::{Coulomb, Mode};
-use crate::integrate::Tolerances;
+use crate::ode::dopri5::Tolerances;
+use crate::ode::drivers::{CoulombDriver, Driver};
+use crate::ode::models::{Coulomb, Mode};
 use crate::params::{HbmSettings, Params};
 use nalgebra::DMatrix;
 use rustfft::num_complex::Complex64;
@@ -93,7 +93,7 @@ pub fn coulomb_floquet(
     settings: &HbmSettings,
     coeffs: &[f64],
 ) -> Result<Stability> {
-    let mut y = crate::integrate::steady::state_from_coeffs(params, omega, settings, coeffs);
+    let mut y = crate::ode::state_from_coeffs(params, omega, settings, coeffs);
     let ns = y.len();
     for _ in 0..NEWTON_STEPS {
         let py = period_map(params, omega, &y)?;

@@ -299,12 +299,23 @@ pub fn network_floquet(
     settings: &HbmSettings,
     coeffs: &[f64],
 ) -> Result<NetworkFloquet> {
+    let net = params.driveline()?;
     if params.has_exact_friction() {
+        // Exact clutches: the energy bound holds for a set-valued law that does not fall (a
+        // maximal monotone one: two orbits' difference loses energy in every clutch), so the
+        // verdict is stable; its multipliers (a saltation monodromy of the network) are not
+        // located. A falling exact law has no verdict.
+        if growth_bound(net) == 0.0 {
+            return Ok(NetworkFloquet {
+                unstable: Some(0),
+                max_multiplier: f64::NAN,
+                method: VerdictMethod::EnergyBound,
+            });
+        }
         return Err(crate::error::Error::ExactFrictionStability {
             what: "a network's Floquet verdict",
         });
     }
-    let net = params.driveline()?;
     if net.n_interfaces() == 0 {
         // A linear network is as stable as its stuck network: damped everywhere it is damped.
         return Ok(NetworkFloquet {

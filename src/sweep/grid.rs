@@ -169,6 +169,19 @@ pub fn robust_start(
 ) -> Result<(Solution, String)> {
     let dim = solver.settings().n_coeffs();
     let zeros = vec![0.0; dim];
+    if params.has_exact_friction() {
+        // Exact Coulomb: the smoothed law of the case's σ first (robustly), then the exact law
+        // from its solution, which is close in everything but the reversals. From zeros the
+        // exact law's Newton can land on a spurious balance (a slipping orbit where the
+        // clutch sticks), so zeros come only after.
+        let smooth = params.smoothed()?;
+        if let Ok((s, _)) = robust_start_tanh(solver, &smooth, omega) {
+            let e = solver.solve_one(params, omega, &s.coeffs)?;
+            if e.converged() {
+                return Ok((e, "the smoothed law first".into()));
+            }
+        }
+    }
     let first = solver.solve_one(params, omega, &zeros)?;
     if first.converged() {
         return Ok((first, "zeros".into()));
@@ -180,25 +193,6 @@ pub fn robust_start(
         }
     }
     if params.has_exact_friction() {
-        // Exact Coulomb: the smoothed law of the case's σ first (robustly), then the exact
-        // law from its solution, which is close in everything but the reversals.
-        if params.network.is_none() {
-            let friction = if params.friction.is_decaying() {
-                crate::params::FrictionKind::Decaying
-            } else {
-                crate::params::FrictionKind::Tanh
-            };
-            let smooth = Params {
-                friction,
-                ..params.clone()
-            };
-            if let Ok((s, _)) = robust_start_tanh(solver, &smooth, omega) {
-                let e = solver.solve_one(params, omega, &s.coeffs)?;
-                if e.converged() {
-                    return Ok((e, "the smoothed law first".into()));
-                }
-            }
-        }
         return Ok((first, "none".into()));
     }
     let target = params.sigma_max();

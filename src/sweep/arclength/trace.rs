@@ -449,10 +449,12 @@ pub(super) fn finish_curve(
     }
     recompute_s(&mut curve.points, &w2);
     let driveline = curve.params.system == System::Driveline;
-    // A driveline with exact Coulomb clutches: the multipliers are not located
-    // (`Error::ExactFrictionStability`); the curve is traced without them and its points'
-    // `stable` stays empty. A built-in system's come from the event-driven period map.
-    let stability = cfg.stability && !(driveline && curve.params.has_exact_friction());
+    // A driveline with falling exact Coulomb clutches: no verdict
+    // (`Error::ExactFrictionStability`); the curve is traced without one and its points'
+    // `stable` stays empty. Non-falling exact clutches are stable by the energy bound; a
+    // built-in system's multipliers come from the event-driven period map.
+    let stability = cfg.stability
+        && !(driveline && curve.params.has_exact_friction() && curve.params.has_falling_friction());
     if stability && driveline {
         // The condensed Hill determinant's count (Hill's and the monodromy matrix refuse
         // networks).
