@@ -190,6 +190,32 @@ pub enum Error {
         /// The report that lists them.
         report: String,
     },
+    /// An `--out` folder that is not a folder, or cannot be made or written (exit code 2).
+    #[error("output folder {path}: {reason}")]
+    OutputPath {
+        /// The folder, as given (normalised).
+        path: String,
+        /// Why it cannot be used, and what to give instead.
+        reason: String,
+    },
+    /// Another run holds the `--out` folder's lock (exit code 2).
+    #[error("output folder {path} is in use by another stickslip run (pid {pid}); wait for it to end or give another --out")]
+    OutputBusy {
+        /// The folder.
+        path: String,
+        /// The holder's pid, as its lock file records it.
+        pid: String,
+    },
+    /// The run completed and its results are written, but no point converged (exit code 3).
+    #[error("{command}: none of the {points} points converged (results written to {path})")]
+    NothingConverged {
+        /// The command (`sweep`, `atlas`, `harmonics`).
+        command: &'static str,
+        /// The points solved.
+        points: usize,
+        /// The output folder.
+        path: String,
+    },
     /// A thread pool could not be built.
     #[error("thread pool: {0}")]
     ThreadPool(#[from] rayon::ThreadPoolBuildError),

@@ -12,13 +12,24 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("stickslip: error: {e:#}");
-            // 2: the input was refused before any work; 1: a failure while working.
-            match e.downcast_ref::<stickslip::Error>() {
-                Some(stickslip::Error::Invalid(_)) | Some(stickslip::Error::CaseFile { .. }) => {
-                    ExitCode::from(2)
-                }
-                _ => ExitCode::from(1),
-            }
+            ExitCode::from(exit_code(&e))
         }
+    }
+}
+
+/// The exit codes of the README: 2 the input or the output folder was refused before any work,
+/// 3 the run completed (its results are written) but no point converged, 1 a failure while
+/// working.
+fn exit_code(e: &anyhow::Error) -> u8 {
+    use stickslip::Error;
+    match e.downcast_ref::<Error>() {
+        Some(
+            Error::Invalid(_)
+            | Error::CaseFile { .. }
+            | Error::OutputPath { .. }
+            | Error::OutputBusy { .. },
+        ) => 2,
+        Some(Error::NothingConverged { .. }) => 3,
+        _ => 1,
     }
 }

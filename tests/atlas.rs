@@ -154,10 +154,12 @@ fn small_atlas_matches_sequential_sweeps_cell_by_cell() {
     assert_eq!(json["backend"]["kind"], "cpu");
     assert_eq!(json["params"]["i1"], 10.0);
     assert_eq!(json["counts"]["converged"], 205);
-    // No partial or progress file is left behind.
+    // No partial, progress or staging file is left behind: only the folder's lock and the
+    // list of its committed set.
     for e in std::fs::read_dir(&out).unwrap() {
         let name = e.unwrap().file_name().to_string_lossy().into_owned();
-        assert!(!name.starts_with('.'), "left behind: {name}");
+        let bookkeeping = name == ".stickslip.lock" || name == ".stickslip-set";
+        assert!(!name.starts_with('.') || bookkeeping, "left behind: {name}");
     }
     std::fs::remove_dir_all(&out).unwrap();
 }

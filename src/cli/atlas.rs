@@ -8,7 +8,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::ops::ControlFlow;
 use std::path::PathBuf;
-use stickslip::error::{InvalidInput, Result};
+use stickslip::error::{Error, InvalidInput, Result};
 use stickslip::results::atlas_files::write_atlas;
 use stickslip::sweep::atlas::{AtlasConfig, AtlasOutcome, Vary};
 
@@ -112,27 +112,56 @@ pub fn run(args: &AtlasArgs) -> Result<()> {
     })?;
     super::warn_if_fell_back(&solver.info());
     bar.finish_and_clear();
-    if let AtlasOutcome::Finished { counts, timings } = outcome {
-        if !args.quiet {
+    match outcome {
+        AtlasOutcome::Finished { counts, timings } => {
+            if !args.quiet {
+                eprintln!(
+                    "atlas: {} cells, {} converged, {} failed ({} lanes resumed) in {:.3} s (solve {:.3} s, columns {:.3} s, write {:.3} s) -> {}",
+                    counts.cells,
+                    counts.converged,
+                    counts.failed,
+                    counts.lanes_resumed,
+                    timings.total_s,
+                    timings.solve_s,
+                    timings.columns_s,
+                    timings.write_s,
+                    cfg.out_dir.display()
+                );
+                if counts.restarts > 0 {
+                    eprintln!(
+                        "atlas: {} steps restarted after a failed continuation (folds: the response may be multi-valued there)",
+                        counts.restarts
+                    );
+                }
+            }
+            converged_check(counts.cells, counts.converged, &cfg.out_dir)
+        }
+        AtlasOutcome::Complete { cells, converged } => {
             eprintln!(
-                "atlas: {} cells, {} converged, {} failed ({} lanes resumed) in {:.3} s (solve {:.3} s, columns {:.3} s, write {:.3} s) -> {}",
-                counts.cells,
-                counts.converged,
-                counts.failed,
-                counts.lanes_resumed,
-                timings.total_s,
-                timings.solve_s,
-                timings.columns_s,
-                timings.write_s,
+                "atlas: {} already holds this atlas complete ({cells} cells, {converged} converged): nothing to resume",
                 cfg.out_dir.display()
             );
-            if counts.restarts > 0 {
-                eprintln!(
-                    "atlas: {} steps restarted after a failed continuation (folds: the response may be multi-valued there)",
-                    counts.restarts
-                );
-            }
+            Ok(())
         }
+        AtlasOutcome::Interrupted { .. } => Ok(()),
+    }
+}
+
+/// A warning line where some cells failed; [`Error::NothingConverged`] (exit code 3) where none
+/// converged (the files are written either way).
+fn converged_check(cells: usize, converged: usize, out: &std::path::Path) -> Result<()> {
+    if cells > 0 && converged == 0 {
+        return Err(Error::NothingConverged {
+            command: "atlas",
+            points: cells,
+            path: out.display().to_string(),
+        });
+    }
+    if converged < cells {
+        eprintln!(
+            "atlas: warning: {} of {cells} cells did not converge (converged = false in atlas.csv)",
+            cells - converged
+        );
     }
     Ok(())
 }

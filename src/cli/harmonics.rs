@@ -58,7 +58,7 @@ pub fn run(args: &HarmonicsArgs) -> Result<()> {
         stickslip::results::harmonic_map::MapSignal::of(&problem.params, args.element.as_deref())?;
     let evaluator = super::make_evaluator(problem.backend, &problem.settings)?;
     let backend = evaluator.info();
-    std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
+    let out = stickslip::results::outdir::OutDir::open(&args.out)?;
     let settings = problem.settings;
     let params = problem.params.clone();
     let grid = range.points();
@@ -98,7 +98,8 @@ pub fn run(args: &HarmonicsArgs) -> Result<()> {
         signal,
         problem.engine.map(|e| e.omega_per_rpm()),
     );
-    map.write(&args.out)?;
+    map.write(out.staging())?;
+    out.commit(&[])?;
     let converged = map.report.converged;
     if !args.quiet {
         eprintln!(
@@ -110,6 +111,20 @@ pub fn run(args: &HarmonicsArgs) -> Result<()> {
             args.out.display()
         );
         super::warn_multiplicities("harmonics", "see harmonics.json", &result.multiplicities);
+    }
+    if converged == 0 && !grid.is_empty() {
+        return Err(Error::NothingConverged {
+            command: "harmonics",
+            points: grid.len(),
+            path: args.out.display().to_string(),
+        });
+    }
+    if converged < grid.len() {
+        eprintln!(
+            "harmonics: warning: {} of {} points did not converge (converged = false in harmonics.csv)",
+            grid.len() - converged,
+            grid.len()
+        );
     }
     Ok(())
 }

@@ -1,11 +1,13 @@
 //! `stickslip paper`: regenerates the paper's gallery ([`stickslip::reproduce`]) into a folder.
 
 use clap::Args;
+use std::path::Path;
 use std::path::PathBuf;
 use std::time::Instant;
-use stickslip::error::{InvalidInput, Result};
+use stickslip::error::{Error, InvalidInput, Result};
 use stickslip::integrate::Method;
 use stickslip::reproduce::{regenerate, write_index, TimeDomain};
+use stickslip::results::outdir::OutDir;
 
 #[derive(Debug, Clone, Args)]
 pub struct PaperArgs {
@@ -30,6 +32,13 @@ pub fn run(args: &PaperArgs) -> Result<()> {
         )
         .into());
     }
+    // Every case file is read and validated before any figure is computed: a bad one is
+    // refused with exit code 2 and nothing written.
+    let cases = case_files(&args.cases)?;
+    for case in &cases {
+        stickslip::case::Problem::from_case(case)?;
+    }
+    let out = OutDir::open(&args.out)?;
     let t = Instant::now();
     let tanh = TimeDomain {
         method: Method::Smooth,
@@ -39,7 +48,7 @@ pub fn run(args: &PaperArgs) -> Result<()> {
     };
     let quiet = args.quiet;
     let entries = regenerate(
-        &args.out,
+        out.staging(),
         &args.cases,
         &tanh,
         &[&tanh, &coulomb],
@@ -50,7 +59,8 @@ pub fn run(args: &PaperArgs) -> Result<()> {
         },
     )?;
     let total = t.elapsed().as_secs_f64();
-    write_index(&args.out, &entries, total)?;
+    write_index(out.staging(), &entries, total)?;
+    out.commit(&[])?;
     if !args.quiet {
         eprintln!(
             "paper: {} figures in {total:.1} s -> {}",
@@ -59,4 +69,23 @@ pub fn run(args: &PaperArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The case files (`*.toml`) of the folder `cases`, sorted; errs where there are none.
+fn case_files(cases: &Path) -> Result<Vec<PathBuf>> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(cases)
+        .map_err(|e| Error::io(cases, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_file() && p.extension().and_then(|e| e.to_str()) == Some("toml"))
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Err(InvalidInput::new(
+            "cases",
+            cases.display(),
+            "a folder holding the case files figNN.toml (this one has no .toml file)",
+        )
+        .into());
+    }
+    Ok(files)
 }

@@ -5,10 +5,11 @@
 use super::case::{Problem, ProblemArgs};
 use super::continuation::{Continuation, ContinuationArgs};
 use clap::Args;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
-use stickslip::error::{InvalidInput, Result};
+use stickslip::error::{Error, InvalidInput, Result};
 use stickslip::eval::backend::BackendKind;
+use stickslip::results::outdir::OutDir;
 use stickslip::results::SweepOutputs;
 use stickslip::sweep::arclength::ArclengthResult;
 use stickslip::sweep::SweepConfig;
@@ -65,8 +66,10 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     let evaluator = super::make_evaluator(backend_choice, &problem.settings)?;
     let backend = evaluator.info();
     let mut solver = stickslip::solver::Solver::new(evaluator, problem.settings);
-    // All input is valid: only now create the output folder.
-    std::fs::create_dir_all(&args.out).map_err(|e| stickslip::error::Error::io(&args.out, e))?;
+    // All input is valid: only now take the output folder (locked, with a staging folder
+    // that the end of the run commits whole).
+    let out = OutDir::open(&args.out)?;
+    let dir = out.staging().to_path_buf();
     let cfg = SweepConfig {
         params: problem.params.clone(),
         settings: problem.settings,
@@ -99,8 +102,9 @@ pub fn run(args: &SweepArgs) -> Result<()> {
                 problem.engine.map(|e| e.cylinders),
                 solve_s,
             );
-            outputs.write(&args.out)?;
-            write_driveline_maps(args, &outputs)?;
+            outputs.write(&dir)?;
+            write_driveline_maps(args, &dir, &outputs)?;
+            out.commit(&[])?;
             if !args.quiet {
                 for note in &outputs.report.notes {
                     eprintln!("sweep: note: {note}");
@@ -117,8 +121,9 @@ pub fn run(args: &SweepArgs) -> Result<()> {
             &provenance,
             solve_s,
         );
-        outputs.write(&args.out)?;
-        write_maps(args, &problem, &outputs)?;
+        outputs.write(&dir)?;
+        write_maps(args, &dir, &problem, &outputs)?;
+        out.commit(&[])?;
         if !args.quiet {
             report_arclength(args, &result, solve_s);
         }
@@ -127,7 +132,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     let t0 = Instant::now();
     let outcome = stickslip::sweep::run_strategy(args.strategy.into(), &mut solver, &cfg)?;
     super::warn_if_fell_back(&solver.info());
-    super::strategy::write_report(&outcome, &args.out, args.quiet)?;
+    super::strategy::write_report(&outcome, &dir, args.quiet)?;
     let result = outcome.sweep;
     if driveline {
         let outputs = stickslip::results::driveline::DrivelineOutputs::from_grid(
@@ -139,10 +144,11 @@ pub fn run(args: &SweepArgs) -> Result<()> {
             t0.elapsed().as_secs_f64(),
             arclength_settings.stability,
         );
-        outputs.write(&args.out)?;
-        write_driveline_maps(args, &outputs)?;
+        outputs.write(&dir)?;
+        write_driveline_maps(args, &dir, &outputs)?;
+        out.commit(&[])?;
+        let c = &outputs.report.counts;
         if !args.quiet {
-            let c = &outputs.report.counts;
             for note in &outputs.report.notes {
                 eprintln!("sweep: note: {note}");
             }
@@ -155,7 +161,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
                 args.out.display()
             );
         }
-        return Ok(());
+        return converged_check(c.points, c.converged, &args.out);
     }
     let outputs = stickslip::results::grid_outputs(
         &cfg,
@@ -166,12 +172,13 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         t0.elapsed().as_secs_f64(),
     );
     let report = &outputs.report;
-    outputs.write_csv(&args.out)?;
+    outputs.write_csv(&dir)?;
     if let (Some(a), false) = (&report.regularisation.advice, args.quiet) {
         eprintln!("sweep: warning: {a}");
     }
-    outputs.write_json(&args.out)?;
-    write_maps(args, &problem, &outputs)?;
+    outputs.write_json(&dir)?;
+    write_maps(args, &dir, &problem, &outputs)?;
+    out.commit(&[])?;
     if !args.quiet {
         eprintln!(
             "sweep: {} points, {} converged, {} failed in {:.3} s -> {}",
@@ -194,14 +201,38 @@ pub fn run(args: &SweepArgs) -> Result<()> {
             );
         }
     }
+    converged_check(report.counts.points, report.counts.converged, &args.out)
+}
+
+/// After the results are committed: a warning line on stderr where some points failed, and
+/// [`Error::NothingConverged`] (exit code 3) where none converged.
+pub fn converged_check(points: usize, converged: usize, out: &Path) -> Result<()> {
+    if points > 0 && converged == 0 {
+        return Err(Error::NothingConverged {
+            command: "sweep",
+            points,
+            path: out.display().to_string(),
+        });
+    }
+    if converged < points {
+        eprintln!(
+            "sweep: warning: {} of {points} points did not converge (converged = false in sweep.csv)",
+            points - converged
+        );
+    }
     Ok(())
 }
 
 /// The standard maps next to the csv, unless `--no-plots`.
-fn write_maps(args: &SweepArgs, problem: &Problem, outputs: &SweepOutputs) -> Result<()> {
+fn write_maps(
+    args: &SweepArgs,
+    dir: &Path,
+    problem: &Problem,
+    outputs: &SweepOutputs,
+) -> Result<()> {
     if !args.no_plots {
         stickslip::render::standard_maps(
-            &args.out,
+            dir,
             &outputs.table,
             &outputs.annotations,
             &problem.params,
@@ -213,11 +244,12 @@ fn write_maps(args: &SweepArgs, problem: &Problem, outputs: &SweepOutputs) -> Re
 /// A driveline's maps next to the csv (slip bands, twist rms), unless `--no-plots`.
 fn write_driveline_maps(
     args: &SweepArgs,
+    dir: &Path,
     outputs: &stickslip::results::driveline::DrivelineOutputs,
 ) -> Result<()> {
     if !args.no_plots {
         stickslip::render::driveline::standard_maps(
-            &args.out,
+            dir,
             "",
             &outputs.table,
             &outputs.report.caption,

@@ -183,7 +183,7 @@ pub fn run(args: &TimeArgs) -> Result<()> {
             integrate::steady::check_inputs(&p, omega, &s, m, &cfg)?;
         }
     }
-    std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
+    let out = stickslip::results::outdir::OutDir::open(&args.out)?;
     let quiet = args.integration.quiet;
     if !quiet {
         eprintln!(
@@ -207,8 +207,8 @@ pub fn run(args: &TimeArgs) -> Result<()> {
     };
     let histories = time_histories(&request, &Messages::new(quiet))?;
     let csv = &histories.csv;
-    write_atomic(&args.out.join("time.csv"), csv.as_bytes())?;
-    write_json(&args.out.join("time.json"), &histories.report)?;
+    write_atomic(&out.staging().join("time.csv"), csv.as_bytes())?;
+    write_json(&out.staging().join("time.json"), &histories.report)?;
     if !args.no_plots && !histories.has_rows() {
         if !quiet {
             eprintln!("time: no method produced a time history: time.png not drawn");
@@ -230,8 +230,9 @@ pub fn run(args: &TimeArgs) -> Result<()> {
             stickslip::render::style::params_title(&p, s.harmonics),
             stickslip::render::style::g(omega)
         );
-        stickslip::render::time_history::render(&args.out.join("time.png"), &data, &title)?;
+        stickslip::render::time_history::render(&out.staging().join("time.png"), &data, &title)?;
     }
+    out.commit(&[])?;
     if !quiet {
         eprintln!("time: wrote {}", args.out.join("time.csv").display());
     }
@@ -284,7 +285,7 @@ fn run_driveline(args: &TimeArgs, omega: f64, problem: &Problem) -> Result<()> {
     }
     let cfg = stickslip::integrate::network::NetworkIntegration::default();
     cfg.validate()?;
-    std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
+    let out = stickslip::results::outdir::OutDir::open(&args.out)?;
     let quiet = args.integration.quiet;
     let caption = problem.caption();
     if !quiet {
@@ -312,9 +313,9 @@ fn run_driveline(args: &TimeArgs, omega: f64, problem: &Problem) -> Result<()> {
         periods.push(("coulomb", p));
     }
     let csv = stickslip::integrate::network_report::time_csv(&problem.params, omega, &periods);
-    write_atomic(&args.out.join("time.csv"), csv.as_bytes())?;
+    write_atomic(&out.staging().join("time.csv"), csv.as_bytes())?;
     stickslip::results::write::write_json(
-        &args.out.join("time.json"),
+        &out.staging().join("time.json"),
         &serde_json::json!({
             "program": "stickslip",
             "version": env!("CARGO_PKG_VERSION"),
@@ -333,6 +334,7 @@ fn run_driveline(args: &TimeArgs, omega: f64, problem: &Problem) -> Result<()> {
             "coulomb": coulomb,
         }),
     )?;
+    out.commit(&[])?;
     if !quiet {
         eprintln!(
             "time: MHBM {} | DOPRI5 {} after {} periods -> {}",

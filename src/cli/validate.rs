@@ -111,7 +111,7 @@ pub fn run(args: &ValidateArgs) -> Result<()> {
             &cfg.integration,
         )?;
     }
-    std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
+    let out = stickslip::results::outdir::OutDir::open(&args.out)?;
     if !args.integration.quiet {
         eprintln!(
             "validate: {} | {} Omega value(s)",
@@ -121,8 +121,9 @@ pub fn run(args: &ValidateArgs) -> Result<()> {
     }
     let report = stickslip::integrate::validate_observed(&cfg, &super::progress::Bars::new())?;
     let md = report.to_markdown();
-    write_atomic(&args.out.join("validate.md"), md.as_bytes())?;
-    write_json(&args.out.join("validate.json"), &report)?;
+    write_atomic(&out.staging().join("validate.md"), md.as_bytes())?;
+    write_json(&out.staging().join("validate.json"), &report)?;
+    out.commit(&[])?;
     if !args.integration.quiet {
         eprintln!(
             "validate: {} agree, {} disagree, {} undecided; wrote {}",
@@ -159,7 +160,7 @@ fn run_driveline(
     }
     let cfg = stickslip::integrate::network::NetworkIntegration::default();
     cfg.validate()?;
-    std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
+    let out = stickslip::results::outdir::OutDir::open(&args.out)?;
     let v = stickslip::integrate::network_report::validate_network(
         &problem.params,
         &list,
@@ -168,8 +169,9 @@ fn run_driveline(
         &Default::default(),
     )?;
     let md = v.markdown(&problem.caption());
-    stickslip::results::write::write_atomic(&args.out.join("validate.md"), md.as_bytes())?;
-    stickslip::results::write::write_json(&args.out.join("validate.json"), &v)?;
+    stickslip::results::write::write_atomic(&out.staging().join("validate.md"), md.as_bytes())?;
+    stickslip::results::write::write_json(&out.staging().join("validate.json"), &v)?;
+    out.commit(&[])?;
     let bad = v.disagreeing();
     eprintln!(
         "validate: {} of {} points agree -> {}",

@@ -2,17 +2,23 @@
 //! [`AtlasSink`]).
 //!
 //! Output streams to disk group by group, so memory stays bounded whatever the atlas size:
-//! `atlas.csv` (long format) and one `.npy` grid per column grow as hidden partial files beside
-//! their targets, a progress file records how many lanes are durable and the byte length of
-//! every partial file, and at the end each partial file is renamed over its target (atomic),
-//! then the axes and `atlas.json` are written. `resume` truncates the partial files to the
-//! recorded lengths and goes on with the next group.
+//! `atlas.csv` (long format) and one `.npy` grid per column grow as hidden partial files in the
+//! (locked) output folder, and a progress file records how many lanes are durable and the byte
+//! length and checksum of every partial file. At the end the axes and `atlas.json` go into the
+//! run's staging folder and one commit ([`OutDir::commit_with`]) renames the partial files over
+//! their targets and removes the progress file: after a kill the folder holds the old set or
+//! the new one, and the partial files stay valid for `resume` until the commit.
+//!
+//! `resume` verifies every partial file against its recorded length and checksum (a file that
+//! is shorter or differs is refused, never padded), cuts off what was written after the last
+//! durable group and goes on with the next group.
 
-use crate::error::{Error, Result};
+use crate::error::{Error, InvalidInput, Result};
 use crate::eval::BackendInfo;
 use crate::params::{HbmSettings, Params};
 use crate::results::driveline::{ElementSummary, NetworkPeriod};
 use crate::results::npy::{self, Dtype};
+use crate::results::outdir::OutDir;
 use crate::results::summary::SummaryWorkspace;
 use crate::results::write::{num, result_columns, result_numbers, temp_path, write_json};
 use crate::solver::Solver;
@@ -26,7 +32,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::fs::{File, OpenOptions};
-use std::io::{BufWriter, Seek, SeekFrom, Write};
+use std::io::{BufWriter, Read, Seek, SeekFrom, Write};
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
@@ -37,7 +43,14 @@ pub fn write_atlas(
     observer: &mut dyn FnMut(AtlasProgress) -> ControlFlow<()>,
 ) -> Result<AtlasOutcome> {
     cfg.validate()?;
-    run_atlas(solver, cfg, &mut AtlasFiles::new(cfg), observer)
+    let out = OutDir::open(&cfg.out_dir)?;
+    let mut files = AtlasFiles::new(cfg, out);
+    if cfg.resume {
+        if let Some(outcome) = files.complete()? {
+            return Ok(outcome);
+        }
+    }
+    run_atlas(solver, cfg, &mut files, observer)
 }
 
 /// atlas.json.
@@ -52,6 +65,8 @@ struct AtlasJson<'a> {
     files: Vec<String>,
     counts: &'a AtlasCounts,
     timings: &'a AtlasTimings,
+    /// What `resume` compares to know the atlas in the folder is this one, complete.
+    fingerprint: serde_json::Value,
 }
 
 /// The progress file beside the partial outputs.
@@ -60,6 +75,8 @@ struct ProgressFile {
     fingerprint: serde_json::Value,
     /// Byte length of each partial file after `tally.lanes_written` lanes.
     lengths: BTreeMap<String, u64>,
+    /// The FNV-1a checksum of each partial file's first `lengths` bytes.
+    checksums: BTreeMap<String, u64>,
     /// Counts so far (summed into the final ones).
     #[serde(flatten)]
     tally: AtlasTally,
@@ -70,47 +87,108 @@ const PROGRESS: &str = ".atlas.progress.json";
 /// One output file that grows while the atlas runs.
 struct Partial {
     name: String,
-    target: PathBuf,
     partial: PathBuf,
     out: BufWriter<File>,
+    /// The checksum of everything written so far.
+    hash: Fnv,
+}
+
+/// FNV-1a (64 bit), streamed: catches a partial file changed or cut behind the atlas's back
+/// (it is no defence against tampering, only against accidents).
+#[derive(Debug, Clone, Copy)]
+struct Fnv(u64);
+
+impl Fnv {
+    fn new() -> Fnv {
+        Fnv(0xcbf2_9ce4_8422_2325)
+    }
+
+    fn add(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 ^= b as u64;
+            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
 }
 
 impl Partial {
-    fn path(dir: &Path, name: &str) -> (PathBuf, PathBuf) {
-        let target = dir.join(name);
-        let partial = dir.join(format!(".{name}.partial"));
-        (target, partial)
+    /// The partial file's name: `.NAME.partial`.
+    fn file_name(name: &str) -> String {
+        format!(".{name}.partial")
     }
 
     fn create(dir: &Path, name: &str, head: &[u8]) -> Result<Partial> {
-        let (target, partial) = Partial::path(dir, name);
+        let partial = dir.join(Partial::file_name(name));
         let f = File::create(&partial).map_err(|e| Error::io(&partial, e))?;
-        let mut out = BufWriter::with_capacity(1 << 16, f);
-        out.write_all(head).map_err(|e| Error::io(&partial, e))?;
-        Ok(Partial {
+        let mut p = Partial {
             name: name.to_string(),
-            target,
             partial,
-            out,
-        })
+            out: BufWriter::with_capacity(1 << 16, f),
+            hash: Fnv::new(),
+        };
+        p.write(head)?;
+        Ok(p)
     }
 
-    /// Opens a partial file and cuts it to `len` (what was durable at the last group).
-    fn reopen(dir: &Path, name: &str, len: u64) -> Result<Partial> {
-        let (target, partial) = Partial::path(dir, name);
+    fn write(&mut self, bytes: &[u8]) -> Result<()> {
+        self.hash.add(bytes);
+        self.out
+            .write_all(bytes)
+            .map_err(|e| Error::io(&self.partial, e))
+    }
+
+    /// Opens a partial file, checks that its first `len` bytes are there with the checksum
+    /// `sum`, and cuts off what follows (written after the last durable group). Errs with
+    /// [`Error::Invalid`] (field `resume`) where they are not: the file is never padded.
+    fn reopen(dir: &Path, name: &str, len: u64, sum: u64) -> Result<Partial> {
+        let partial = dir.join(Partial::file_name(name));
         let mut f = OpenOptions::new()
             .read(true)
             .write(true)
             .open(&partial)
             .map_err(|e| Error::io(&partial, e))?;
+        let have = f.metadata().map_err(|e| Error::io(&partial, e))?.len();
+        let refuse = |why: String| -> Error {
+            InvalidInput::new(
+                "resume",
+                dir.display(),
+                format!(
+                    "a partial atlas whose files match the lengths and checksums its progress                      file records; {why} (run without --resume to start afresh)"
+                ),
+            )
+            .into()
+        };
+        if have < len {
+            return Err(refuse(format!(
+                "{} is {have} bytes, {len} recorded",
+                partial.display()
+            )));
+        }
+        let mut hash = Fnv::new();
+        let mut buf = vec![0u8; 1 << 20];
+        let mut left = len;
+        while left > 0 {
+            let k = left.min(buf.len() as u64) as usize;
+            f.read_exact(&mut buf[..k])
+                .map_err(|e| Error::io(&partial, e))?;
+            hash.add(&buf[..k]);
+            left -= k as u64;
+        }
+        if hash.0 != sum {
+            return Err(refuse(format!(
+                "the first {len} bytes of {} do not have the recorded checksum",
+                partial.display()
+            )));
+        }
+        // Only ever shorter: what follows `len` was never recorded as durable.
         f.set_len(len).map_err(|e| Error::io(&partial, e))?;
         f.seek(SeekFrom::End(0))
             .map_err(|e| Error::io(&partial, e))?;
         Ok(Partial {
             name: name.to_string(),
-            target,
             partial,
             out: BufWriter::with_capacity(1 << 16, f),
+            hash,
         })
     }
 
@@ -123,10 +201,10 @@ impl Partial {
         Ok(len)
     }
 
-    /// Renames the partial file over its target (its data were synced with the last group).
-    fn finish(mut self) -> Result<()> {
-        self.out.flush().map_err(|e| Error::io(&self.partial, e))?;
-        std::fs::rename(&self.partial, &self.target).map_err(|e| Error::io(&self.target, e))
+    /// Flushes and syncs for the commit; returns the (from, to) rename of the commit.
+    fn finish(mut self) -> Result<(String, String)> {
+        self.sync()?;
+        Ok((Partial::file_name(&self.name), self.name))
     }
 
     /// Flushes what is buffered; returns the length written so far.
@@ -182,28 +260,40 @@ fn fingerprint(cfg: &AtlasConfig) -> serde_json::Value {
     })
 }
 
-/// The atlas files in `cfg.out_dir`: an [`AtlasSink`] that streams and can resume.
+/// The atlas files in an output folder: an [`AtlasSink`] that streams and can resume.
 pub struct AtlasFiles {
     cfg: AtlasConfig,
+    /// The locked output folder; taken by the commit at the end.
+    out: Option<OutDir>,
+    dir: PathBuf,
+    staging: PathBuf,
     fields: Vec<(String, Dtype)>,
     files: Vec<Partial>,
     lengths: BTreeMap<String, u64>,
+    checksums: BTreeMap<String, u64>,
     fingerprint: serde_json::Value,
     progress_path: PathBuf,
     written: Vec<String>,
+    moves: Vec<(String, String)>,
 }
 
 impl AtlasFiles {
-    /// The files of `cfg` (nothing is touched before [`AtlasSink::open`]).
-    pub fn new(cfg: &AtlasConfig) -> AtlasFiles {
+    /// The files of `cfg` in the folder `out` (nothing is touched before [`AtlasSink::open`]).
+    pub fn new(cfg: &AtlasConfig, out: OutDir) -> AtlasFiles {
+        let dir = out.dir().to_path_buf();
         AtlasFiles {
             cfg: cfg.clone(),
+            staging: out.staging().to_path_buf(),
+            progress_path: dir.join(PROGRESS),
+            dir,
+            out: Some(out),
             fields: npy_fields(cfg),
             files: Vec::new(),
             lengths: BTreeMap::new(),
+            checksums: BTreeMap::new(),
             fingerprint: fingerprint(cfg),
-            progress_path: cfg.out_dir.join(PROGRESS),
             written: Vec::new(),
+            moves: Vec::new(),
         }
     }
 
@@ -211,30 +301,108 @@ impl AtlasFiles {
         ProgressFile {
             fingerprint: self.fingerprint.clone(),
             lengths: self.lengths.clone(),
+            checksums: self.checksums.clone(),
             tally: tally.clone(),
         }
+    }
+
+    /// Where the folder holds this atlas complete (no partial run, an atlas.json with the
+    /// same fingerprint and every file of its set): the outcome that says so.
+    fn complete(&self) -> Result<Option<AtlasOutcome>> {
+        if self.progress_path.exists() {
+            return Ok(None);
+        }
+        let Ok(text) = std::fs::read_to_string(self.dir.join("atlas.json")) else {
+            return Ok(None);
+        };
+        let Ok(json) = serde_json::from_str::<serde_json::Value>(&text) else {
+            return Ok(None);
+        };
+        if json.get("fingerprint") != Some(&self.fingerprint) {
+            return Ok(None);
+        }
+        let set = crate::results::outdir::read_set(&self.dir);
+        if set.is_empty() || !set.iter().all(|f| self.dir.join(f).is_file()) {
+            return Ok(None);
+        }
+        let count = |k: &str| json["counts"][k].as_u64().unwrap_or(0) as usize;
+        Ok(Some(AtlasOutcome::Complete {
+            cells: count("cells"),
+            converged: count("converged"),
+        }))
+    }
+}
+
+/// The paths (`params.tp`, `omega`, ...) where two fingerprints differ.
+fn differences(a: &serde_json::Value, b: &serde_json::Value, at: &str, out: &mut Vec<String>) {
+    match (a, b) {
+        (serde_json::Value::Object(x), serde_json::Value::Object(y)) => {
+            let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
+            keys.sort();
+            keys.dedup();
+            for k in keys {
+                let path = if at.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{at}.{k}")
+                };
+                match (x.get(k), y.get(k)) {
+                    (Some(u), Some(v)) => differences(u, v, &path, out),
+                    _ => out.push(path),
+                }
+            }
+        }
+        (u, v) if u != v => out.push(at.to_string()),
+        _ => {}
     }
 }
 
 impl AtlasSink for AtlasFiles {
     fn open(&mut self, cfg: &AtlasConfig) -> Result<AtlasTally> {
-        let dir = &cfg.out_dir;
-        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        let dir = self.dir.clone();
+        let dir = &dir;
         let shape = [cfg.vary.values().len(), cfg.omega.points().len()];
-        // Resume where the fingerprint matches and every partial file is there; else start
-        // afresh.
+        // Resume where the fingerprint matches and every partial file is there (each is then
+        // verified); else start afresh, saying why on stderr.
         let mut names: Vec<String> = vec!["atlas.csv".to_string()];
         names.extend(self.fields.iter().map(|(f, _)| format!("{f}.npy")));
         let previous: Option<ProgressFile> = if cfg.resume {
-            std::fs::read_to_string(&self.progress_path)
+            let read = std::fs::read_to_string(&self.progress_path)
                 .ok()
-                .and_then(|s| serde_json::from_str::<ProgressFile>(&s).ok())
-                .filter(|p| p.fingerprint == self.fingerprint)
-                .filter(|p| {
-                    names
-                        .iter()
-                        .all(|n| p.lengths.contains_key(n) && Partial::path(dir, n).1.is_file())
-                })
+                .and_then(|s| serde_json::from_str::<ProgressFile>(&s).ok());
+            let why_not = match &read {
+                None => Some(format!("no partial atlas in {} to resume", dir.display())),
+                Some(p) if p.fingerprint != self.fingerprint => {
+                    let mut d = Vec::new();
+                    differences(&p.fingerprint, &self.fingerprint, "", &mut d);
+                    Some(format!(
+                        "the partial atlas in {} was made with other settings (differing: {})",
+                        dir.display(),
+                        d.join(", ")
+                    ))
+                }
+                Some(p) => names
+                    .iter()
+                    .find(|n| {
+                        !(p.lengths.contains_key(*n)
+                            && p.checksums.contains_key(*n)
+                            && dir.join(Partial::file_name(n)).is_file())
+                    })
+                    .map(|n| {
+                        format!(
+                            "the partial atlas in {} lacks {}",
+                            dir.display(),
+                            Partial::file_name(n)
+                        )
+                    }),
+            };
+            match why_not {
+                Some(why) => {
+                    eprintln!("atlas: note: {why}: starting afresh");
+                    None
+                }
+                None => read,
+            }
         } else {
             None
         };
@@ -242,9 +410,10 @@ impl AtlasSink for AtlasFiles {
             Some(p) => {
                 self.files = names
                     .iter()
-                    .map(|n| Partial::reopen(dir, n, p.lengths[n]))
+                    .map(|n| Partial::reopen(dir, n, p.lengths[n], p.checksums[n]))
                     .collect::<Result<Vec<_>>>()?;
                 self.lengths = p.lengths;
+                self.checksums = p.checksums;
                 Ok(p.tally)
             }
             None => {
@@ -261,11 +430,14 @@ impl AtlasSink for AtlasFiles {
                 }
                 // The headers need no sync: the first group's sync covers them.
                 let mut lengths = BTreeMap::new();
+                let mut checksums = BTreeMap::new();
                 for f in &mut files {
                     lengths.insert(f.name.clone(), f.flush()?);
+                    checksums.insert(f.name.clone(), f.hash.0);
                 }
                 self.files = files;
                 self.lengths = lengths;
+                self.checksums = checksums;
                 let tally = AtlasTally::default();
                 write_json(&self.progress_path, &self.progress(&tally))?;
                 Ok(tally)
@@ -361,14 +533,9 @@ impl AtlasSink for AtlasFiles {
             .collect();
         let files = &mut self.files;
         for (csv, bytes) in &formatted {
-            files[0]
-                .out
-                .write_all(csv.as_bytes())
-                .map_err(|e| Error::io(&files[0].partial, e))?;
+            files[0].write(csv.as_bytes())?;
             for (file, b) in files[1..].iter_mut().zip(bytes) {
-                file.out
-                    .write_all(b)
-                    .map_err(|e| Error::io(&file.partial, e))?;
+                file.write(b)?;
             }
         }
         drop(formatted);
@@ -377,6 +544,7 @@ impl AtlasSink for AtlasFiles {
         let lengths: Vec<Result<u64>> = files.par_iter_mut().map(|f| f.sync()).collect();
         for (f, len) in files.iter().zip(lengths) {
             self.lengths.insert(f.name.clone(), len?);
+            self.checksums.insert(f.name.clone(), f.hash.0);
         }
         write_json(&self.progress_path, &self.progress(tally))?;
         Ok(StoreTimes {
@@ -386,11 +554,12 @@ impl AtlasSink for AtlasFiles {
     }
 
     fn finish(&mut self) -> Result<()> {
-        // Complete every file: rename the partials, then the axes.
-        let dir = &self.cfg.out_dir;
+        // Every partial file synced for the commit's renames; the axes into the staging folder.
+        let dir = self.staging.clone();
+        let dir = &dir;
         for f in self.files.drain(..) {
             self.written.push(f.name.clone());
-            f.finish()?;
+            self.moves.push(f.finish()?);
         }
         let grid = self.cfg.omega.points();
         let values = self.cfg.vary.values();
@@ -418,7 +587,7 @@ impl AtlasSink for AtlasFiles {
             "vary": { "name": cfg.vary.name, "start": cfg.vary.start, "stop": cfg.vary.stop, "step": cfg.vary.step, "points": values.len(), "values": values },
         });
         write_json(
-            &cfg.out_dir.join("atlas.json"),
+            &self.staging.join("atlas.json"),
             &AtlasJson {
                 version: env!("CARGO_PKG_VERSION"),
                 axes,
@@ -429,11 +598,17 @@ impl AtlasSink for AtlasFiles {
                 files: std::mem::take(&mut self.written),
                 counts,
                 timings,
+                fingerprint: self.fingerprint.clone(),
             },
         )?;
-        let _ = std::fs::remove_file(&self.progress_path);
-        // No temporary of write_json may stay behind if it was interrupted before.
-        let _ = std::fs::remove_file(temp_path(&self.progress_path));
+        // One commit: the partial files renamed over their targets, the staged axes and
+        // atlas.json moved in, the progress file (and any temporary of it) removed.
+        let remove = vec![
+            PROGRESS.to_string(),
+            temp_path(Path::new(PROGRESS)).display().to_string(),
+        ];
+        let out = self.out.take().expect("the atlas is committed once");
+        out.commit_with(&self.moves, &remove)?;
         Ok(())
     }
 }

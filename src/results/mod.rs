@@ -7,6 +7,7 @@ pub mod atlas_files;
 pub mod driveline;
 pub mod harmonic_map;
 pub mod npy;
+pub mod outdir;
 pub mod peaks;
 pub mod report;
 pub mod stability;

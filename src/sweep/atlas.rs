@@ -26,9 +26,10 @@ pub const VARY_NAMES: [&str; 8] = ["tm", "tp", "i1", "zeta", "zeta1", "mu-k", "a
 /// At most this many lanes.
 const MAX_LANES: usize = 1_000_000;
 
-/// Default cells per lane group: bounds the memory of one group (about 0.5 kB per cell for
-/// the solutions and their columns, so ~35 MB) while keeping batches large.
-pub const DEFAULT_GROUP_CELLS: usize = 65_536;
+/// Default cells per lane group: a kill loses at most one group, so a group is kept to about
+/// 1.5 s of work on two CPU cores (about 10,000 cells/s), which gives the 441 × 81 atlas three
+/// groups, and its memory small (about 0.5 kB per cell, so ~8 MB).
+pub const DEFAULT_GROUP_CELLS: usize = 16_384;
 
 /// The varied parameter and its values START:STOP:STEP (STOP included when on the grid).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -309,6 +310,13 @@ pub enum AtlasOutcome {
     Interrupted {
         /// Lanes whose groups the sink has durably written.
         lanes_written: usize,
+    },
+    /// `resume` found this atlas complete in its folder: nothing was computed.
+    Complete {
+        /// Cells of the atlas, as its atlas.json records them.
+        cells: usize,
+        /// Of which converged.
+        converged: usize,
     },
 }
 

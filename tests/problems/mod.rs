@@ -219,7 +219,7 @@ pub fn atlas_run(
     let _ = std::fs::remove_dir_all(&out_dir);
     match outcome.expect("the atlas runs") {
         AtlasOutcome::Finished { counts, .. } => counts,
-        AtlasOutcome::Interrupted { .. } => panic!("the atlas was interrupted"),
+        other => panic!("the atlas did not run to its end: {other:?}"),
     }
 }
 

@@ -745,7 +745,9 @@ pub fn atlas_run(cfg: &SweepConfig, vary: Vary) -> Result<RunCount> {
             stats: counts.newton,
         }),
         // The observer above never stops the run.
-        AtlasOutcome::Interrupted { .. } => unreachable!("the bench atlas is never stopped"),
+        AtlasOutcome::Interrupted { .. } | AtlasOutcome::Complete { .. } => {
+            unreachable!("the bench atlas is never stopped nor resumed")
+        }
     }
 }
 
