@@ -88,6 +88,15 @@ pub enum Error {
         /// The reader's or the TOML parser's message.
         message: String,
     },
+    /// A result file given to read (`plot`'s CSV, an .npy) that is not one stickslip wrote,
+    /// or lacks what is asked of it (exit code 2).
+    #[error("{path}: {message}")]
+    ResultFile {
+        /// The file's path.
+        path: String,
+        /// What is wrong with it.
+        message: String,
+    },
     /// The evaluation backend failed (no device, a device lost, a shader or buffer error).
     #[error("backend: {0}")]
     Backend(String),
@@ -205,6 +214,18 @@ pub enum Error {
         path: String,
         /// The holder's pid, as its lock file records it.
         pid: String,
+    },
+    /// A run that needs more memory or disk than is free, refused before any work (exit 2).
+    #[error("{what} needs about {needed} of {resource}, and {free} is free: make the grid smaller (fewer points, lanes or harmonics) or free some")]
+    TooLarge {
+        /// The run (`sweep of 10000001 points`).
+        what: String,
+        /// `memory` or `disk space`.
+        resource: &'static str,
+        /// The estimate.
+        needed: String,
+        /// What is free.
+        free: String,
     },
     /// The run completed and its results are written, but no point converged (exit code 3).
     #[error("{command}: none of the {points} points converged (results written to {path})")]

@@ -59,6 +59,14 @@ pub fn run(args: &HarmonicsArgs) -> Result<()> {
     let evaluator = super::make_evaluator(problem.backend, &problem.settings)?;
     let backend = evaluator.info();
     let out = stickslip::results::outdir::OutDir::open(&args.out)?;
+    let points = range.points().len() as u64;
+    use stickslip::results::budget;
+    budget::check(
+        &format!("a harmonic map of {points} points"),
+        points * budget::point_memory(&problem.settings),
+        points * budget::row_disk(2 * (problem.settings.harmonics + 3)),
+        &args.out,
+    )?;
     let settings = problem.settings;
     let params = problem.params.clone();
     let grid = range.points();

@@ -94,12 +94,19 @@ pub fn make_evaluator(
             k => k,
         }
     };
-    stickslip::eval::backend::select_observed(
+    let evaluator = stickslip::eval::backend::select_observed(
         kind,
         settings.samples,
         settings.harmonics,
         &progress::Bars::new(),
-    )
+    )?;
+    // Which adapter and API run the batches: a software rasteriser (llvmpipe, lavapipe) is
+    // far slower than a GPU, and WGPU_BACKEND chooses among them (see the README).
+    let info = evaluator.info();
+    if info.kind == "gpu" {
+        eprintln!("gpu: {} ({})", info.name, info.api);
+    }
+    Ok(evaluator)
 }
 
 /// Says on stderr that a device failed mid-run and the CPU backend took over, if it did (the

@@ -70,6 +70,20 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     // that the end of the run commits whole).
     let out = OutDir::open(&args.out)?;
     let dir = out.staging().to_path_buf();
+    // The rows are held until the end: refuse a grid whose rows do not fit.
+    let legs = if problem.direction == stickslip::sweep::Direction::Both {
+        2
+    } else {
+        1
+    };
+    let points = (range.points().len() * legs) as u64;
+    use stickslip::results::budget;
+    budget::check(
+        &format!("a sweep of {points} points"),
+        points * budget::point_memory(&problem.settings),
+        points * budget::row_disk(20 + problem.settings.n_coeffs()),
+        &args.out,
+    )?;
     let cfg = SweepConfig {
         params: problem.params.clone(),
         settings: problem.settings,

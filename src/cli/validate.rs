@@ -31,6 +31,15 @@ pub struct ValidateArgs {
 
 /// `--omega` as a list or a range; else the case's omega_list; else its grid.
 fn omegas(flag: Option<&str>, list: &[f64], range: Option<OmegaRange>) -> Result<Vec<f64>> {
+    let list = omega_list(flag, list, range)?;
+    for &w in &list {
+        stickslip::integrate::steady::check_integration_omega(w)?;
+    }
+    Ok(list)
+}
+
+/// The Ω of [`omegas`], before the bounds of a time integration are checked.
+fn omega_list(flag: Option<&str>, list: &[f64], range: Option<OmegaRange>) -> Result<Vec<f64>> {
     if let Some(s) = flag {
         if s.contains(':') {
             return Ok(OmegaRange::parse("omega", s)?.points());

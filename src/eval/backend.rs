@@ -88,12 +88,15 @@ pub fn select_observed(
                 }
                 match super::gpu::GpuEvaluator::best(true)? {
                     Some(g) => Ok(Box::new(Fallback::new(Box::new(g), cpu()))),
-                    None => Err(Error::Backend(
-                        "--backend gpu: no GPU adapter found (wgpu saw no Vulkan, GL or other \
-                         adapter). Install a driver, or Mesa's lavapipe \
-                         (apt-get install libvulkan1 mesa-vulkan-drivers), or use --backend cpu"
-                            .into(),
-                    )),
+                    // Refused before any work (exit code 2): the request cannot be met here.
+                    None => Err(InvalidInput::new(
+                        "backend",
+                        "gpu",
+                        "a machine with a GPU adapter: wgpu saw no Vulkan, GL or other adapter \
+                         (install a driver, or Mesa's lavapipe: apt-get install libvulkan1 \
+                         mesa-vulkan-drivers), or --backend cpu",
+                    )
+                    .into()),
                 }
             }
             #[cfg(not(feature = "gpu"))]

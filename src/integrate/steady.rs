@@ -114,6 +114,30 @@ impl SteadyState {
     }
 }
 
+/// The Ω that a time integration accepts: a period of 2π/Ω time units takes DOPRI5 steps in
+/// proportion to its length at low Ω (below 1e-3 a period is over 6,000 time units: millions of
+/// steps per period), and at high Ω the steady state needs ever more periods (above 1e3, more
+/// than the default 20,000 periods to decay the transient) and the step underflows.
+pub const INTEGRATION_OMEGA: (f64, f64) = (1e-3, 1e3);
+
+/// The most samples a time history writes (periods × N): time.csv stays below about 100 MB.
+pub const MAX_HISTORY_SAMPLES: usize = 1 << 20;
+
+/// Checks that a time integration at `omega` is bounded work ([`INTEGRATION_OMEGA`]).
+pub fn check_integration_omega(omega: f64) -> std::result::Result<(), InvalidInput> {
+    let (lo, hi) = INTEGRATION_OMEGA;
+    if !(omega.is_finite() && omega >= lo && omega <= hi) {
+        return Err(InvalidInput::new(
+            "omega",
+            format!("{omega:?}"),
+            format!(
+                "a number from {lo:e} to {hi:e} for a time integration (a period of 2*pi/Omega time units: outside this the integration is unbounded work)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Checks everything before any work starts.
 pub fn check_inputs(
     params: &Params,
@@ -124,6 +148,18 @@ pub fn check_inputs(
 ) -> std::result::Result<(), InvalidInput> {
     if !(omega.is_finite() && omega > 0.0) {
         return Err(InvalidInput::new("omega", omega, "a finite number > 0"));
+    }
+    check_integration_omega(omega)?;
+    if cfg.record_periods.saturating_mul(settings.samples) > MAX_HISTORY_SAMPLES {
+        return Err(InvalidInput::new(
+            "periods",
+            cfg.record_periods,
+            format!(
+                "at most {} periods at N = {} (periods x N <= {MAX_HISTORY_SAMPLES} samples written)",
+                (MAX_HISTORY_SAMPLES / settings.samples).max(1),
+                settings.samples
+            ),
+        ));
     }
     if params.system == System::Driveline {
         return Err(InvalidInput::new(

@@ -440,8 +440,9 @@ impl HbmSettings {
         Ok(s)
     }
 
-    /// Checks that 1 ≤ nh ≤ 512, N is a power of two larger than 4·nh, ε is finite and > 0 and
-    /// at least one iteration is allowed; errs with the first field that is not.
+    /// Checks that 1 ≤ nh ≤ 512, N is a power of two larger than 4·nh and at most
+    /// [`MAX_SAMPLES`], ε within [`TOL_RANGE`] and at least one iteration is allowed; errs with
+    /// the first field that is not.
     pub fn validate(&self) -> Result<(), InvalidInput> {
         if self.harmonics == 0 {
             return Err(InvalidInput::new("harmonics", 0, "an integer >= 1"));
@@ -464,8 +465,23 @@ impl HbmSettings {
                 ),
             ));
         }
-        if !(self.tol.is_finite() && self.tol > 0.0) {
-            return Err(InvalidInput::new("tol", self.tol, "a finite number > 0"));
+        if self.samples > MAX_SAMPLES {
+            return Err(InvalidInput::new(
+                "samples",
+                self.samples,
+                format!(
+                    "a power of two from {} to {MAX_SAMPLES} (512 harmonics need only 4096)",
+                    (4 * self.harmonics + 1).next_power_of_two()
+                ),
+            ));
+        }
+        let (tol_min, tol_max) = TOL_RANGE;
+        if !(self.tol.is_finite() && self.tol >= tol_min && self.tol <= tol_max) {
+            return Err(InvalidInput::new(
+                "tol",
+                self.tol,
+                format!("a number from {tol_min:e} to {tol_max:e}"),
+            ));
         }
         if self.max_iterations == 0 {
             return Err(InvalidInput::new("max-iterations", 0, "an integer >= 1"));
@@ -494,6 +510,39 @@ impl HbmSettings {
     pub fn slopes_len(&self) -> usize {
         self.interfaces * self.samples
     }
+}
+
+/// The largest N. Aliasing needs only N > 4·nh, so the 512 harmonics allowed need 4096; N is
+/// capped at 16 times that because a point's AFT work and buffers grow with N (at 65,536 a
+/// point holds about 1.5 MB of samples per interface and a Newton step costs ~0.1 s), so a
+/// larger N buys no accuracy and only makes a run that seems to hang or runs out of memory.
+pub const MAX_SAMPLES: usize = 65_536;
+
+/// The Newton tolerance ε allowed: below 1e-14 the residue of eq. (30) is round-off (it cannot
+/// be met reliably in f64), above 1e-2 a "converged" solution is no solution.
+pub const TOL_RANGE: (f64, f64) = (1e-14, 1e-2);
+
+/// The smallest Ω accepted, in the case's dimensionless time unit: below it a period is over
+/// 6·10⁶ time units long (a time integration of it, or a grid reaching down there, is no
+/// longer the driven steady state this program is about).
+pub const OMEGA_MIN: f64 = 1e-6;
+
+/// The largest Ω accepted: far above every resonance of the systems here (Ω of order 1).
+pub const OMEGA_MAX: f64 = 1e6;
+
+/// `x`, a point of a grid of spacing `step`, rounded to 10⁻⁹ of the step's leading digit, so
+/// that a grid prints cleanly (0.3, not 0.30000000000000004) at any magnitude while staying
+/// exact to the step (no fixed number of decimal places: 1e-13 stays 1e-13).
+pub fn round_to_step(x: f64, step: f64) -> f64 {
+    if !(x.is_finite() && step.is_finite() && step > 0.0) {
+        return x;
+    }
+    let quantum = 10f64.powi(step.log10().floor() as i32 - 9);
+    let k = x / quantum;
+    if !k.is_finite() || k.abs() > 2f64.powi(52) {
+        return x;
+    }
+    k.round() * quantum
 }
 
 /// An Ω grid START:STOP:STEP with START < STOP and STEP > 0 (direction is a separate choice).
@@ -542,7 +591,9 @@ impl OmegaRange {
         Ok(r)
     }
 
-    /// Checks 0 < START < STOP, STEP > 0, all finite, and at most 10⁷ points; errs naming `field`.
+    /// Checks [`OMEGA_MIN`] ≤ START < STOP ≤ [`OMEGA_MAX`], STEP > 0 and at least 10⁻⁹ of STOP
+    /// (so that neighbouring points differ in their leading digits), all finite, and at most 10⁷
+    /// points; errs naming `field`.
     pub fn validate(&self, field: &str) -> Result<(), InvalidInput> {
         let text = format!("{}:{}:{}", self.start, self.stop, self.step);
         if !(self.start.is_finite() && self.stop.is_finite() && self.step.is_finite()) {
@@ -559,6 +610,13 @@ impl OmegaRange {
                 "Omega > 0 (START must be > 0)",
             ));
         }
+        if self.start < OMEGA_MIN || self.stop > OMEGA_MAX {
+            return Err(InvalidInput::new(
+                field,
+                text,
+                format!("Omega from {OMEGA_MIN:e} to {OMEGA_MAX:e}"),
+            ));
+        }
         if self.stop <= self.start {
             return Err(InvalidInput::new(
                 field,
@@ -568,6 +626,13 @@ impl OmegaRange {
         }
         if self.step <= 0.0 {
             return Err(InvalidInput::new(field, text, "STEP > 0"));
+        }
+        if self.step < 1e-9 * self.stop {
+            return Err(InvalidInput::new(
+                field,
+                text,
+                "STEP >= 1e-9 * STOP (finer steps are lost in the grid's round-off)",
+            ));
         }
         if (self.stop - self.start) / self.step > 10_000_000.0 {
             return Err(InvalidInput::new(field, text, "at most 10^7 grid points"));
@@ -580,11 +645,7 @@ impl OmegaRange {
     pub fn points(&self) -> Vec<f64> {
         let n = ((self.stop - self.start) / self.step + 1e-9).floor() as usize;
         (0..=n)
-            .map(|i| {
-                let w = self.start + i as f64 * self.step;
-                // Round to 12 significant digits so the grid prints cleanly (0.3 not 0.30000000000000004).
-                (w * 1e12).round() / 1e12
-            })
+            .map(|i| round_to_step(self.start + i as f64 * self.step, self.step))
             .collect()
     }
 }
@@ -606,6 +667,34 @@ mod tests {
         assert_eq!(p.len(), 441);
         assert_eq!(p[0], 0.12);
         assert_eq!(*p.last().unwrap(), 1.0);
+    }
+
+    #[test]
+    fn tiny_grids_keep_their_values() {
+        // 12 decimal places made these 0.0; rounding relative to the step keeps them exact.
+        let p = OmegaRange::new(1e-6, 5e-6, 1e-6).unwrap().points();
+        assert_eq!(p, vec![1e-6, 2e-6, 3e-6, 4e-6, 5e-6]);
+        assert!(OmegaRange::new(1e-13, 5e-13, 1e-13).is_err());
+        assert!(OmegaRange::new(1.0, 2.0, 1e-12).is_err());
+        assert_eq!(round_to_step(0.1 + 0.2, 0.1), 0.3);
+        assert_eq!(round_to_step(1234.5 + 1e-10, 0.5), 1234.5);
+        assert_eq!(round_to_step(-0.3 + 3.0 * 0.1, 0.1), 0.0);
+        assert_eq!(round_to_step(3e-13 + 1e-29, 1e-13), 3e-13);
+    }
+
+    #[test]
+    fn samples_and_tolerance_are_bounded() {
+        assert!(HbmSettings::new(12, MAX_SAMPLES).is_ok());
+        assert!(HbmSettings::new(12, 2 * MAX_SAMPLES).is_err());
+        let mut s = HbmSettings {
+            tol: 1e10,
+            ..HbmSettings::default()
+        };
+        assert_eq!(s.validate().unwrap_err().field, "tol");
+        s.tol = 1e-15;
+        assert!(s.validate().is_err());
+        s.tol = 1e-14;
+        assert!(s.validate().is_ok());
     }
 
     #[test]

@@ -12,7 +12,7 @@ use crate::results::{LabelKind, SpecialPoint};
 use std::path::Path;
 
 fn missing(path: &Path, column: &str, what: &str) -> Error {
-    Error::CaseFile {
+    Error::ResultFile {
         path: path.display().to_string(),
         message: format!("no column `{column}`: a {what} needs it"),
     }
@@ -81,7 +81,7 @@ impl AtlasData {
     /// Reads atlas.csv: `omega, <param>, converged, ...`; `field` picks the coloured column.
     pub fn from_table(t: &Table, path: &Path, field: &str) -> Result<AtlasData> {
         if t.header.len() < 3 || t.header[0] != "omega" {
-            return Err(Error::CaseFile {
+            return Err(Error::ResultFile {
                 path: path.display().to_string(),
                 message: "an atlas.csv starts with the columns omega, <parameter>, converged"
                     .into(),

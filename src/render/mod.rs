@@ -287,6 +287,25 @@ pub fn plot_file(input: &Path, kind: Kind, out: &Path, opts: &PlotOptions) -> Re
             .into()),
         };
     }
+    // The columns each kind draws: a file without them is refused, not drawn empty.
+    let needs: &[&str] = match kind {
+        Kind::VelocityBand => &["d1p_max", "d1p_min"],
+        Kind::DisplacementBand => &["d2_max", "d2_min"],
+        Kind::Rms => &["d2_rms"],
+        Kind::DenHartog => &["magnification"],
+        Kind::HarmonicMap | Kind::HarmonicWaterfall => &["d2_amp_0"],
+        Kind::Atlas => &["d2_rms"],
+        Kind::Time | Kind::Spectrum => &[],
+    };
+    if let Some(c) = needs.iter().find(|c| table.column(c).is_none()) {
+        return Err(crate::error::Error::ResultFile {
+            path: input.display().to_string(),
+            message: format!(
+                "no column `{c}`: --kind {} draws it (is this the file that kind is for?)",
+                kind.as_str()
+            ),
+        });
+    }
     match kind {
         Kind::VelocityBand | Kind::DisplacementBand | Kind::Rms | Kind::DenHartog => {
             let d = SweepTable::from_table(&table, input)?;

@@ -50,6 +50,23 @@ pub fn write_atlas(
             return Ok(outcome);
         }
     }
+    // The files grow to their whole size; one group at a time is in memory.
+    let lanes = cfg.vary.values().len() as u64;
+    let n_omega = cfg.omega.points().len() as u64;
+    let cells = lanes * n_omega;
+    let row = 24 * csv_header(cfg).len() as u64
+        + npy_fields(cfg)
+            .iter()
+            .map(|(_, d)| d.size() as u64)
+            .sum::<u64>();
+    crate::results::budget::check(
+        &format!("an atlas of {cells} cells"),
+        cfg.lanes_per_group() as u64
+            * n_omega
+            * crate::results::budget::point_memory(&cfg.settings),
+        (cells * row).saturating_sub(files.partial_bytes()),
+        &cfg.out_dir,
+    )?;
     run_atlas(solver, cfg, &mut files, observer)
 }
 
@@ -153,7 +170,7 @@ impl Partial {
                 "resume",
                 dir.display(),
                 format!(
-                    "a partial atlas whose files match the lengths and checksums its progress                      file records; {why} (run without --resume to start afresh)"
+                    "a partial atlas whose files match the lengths and checksums its progress file records; {why} (run without --resume to start afresh)"
                 ),
             )
             .into()
@@ -304,6 +321,19 @@ impl AtlasFiles {
             checksums: self.checksums.clone(),
             tally: tally.clone(),
         }
+    }
+
+    /// The bytes of the partial files already in the folder (what a resume need not write).
+    fn partial_bytes(&self) -> u64 {
+        let Ok(entries) = std::fs::read_dir(&self.dir) else {
+            return 0;
+        };
+        entries
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name().to_string_lossy().ends_with(".partial"))
+            .filter_map(|e| e.metadata().ok())
+            .map(|m| m.len())
+            .sum()
     }
 
     /// Where the folder holds this atlas complete (no partial run, an atlas.json with the

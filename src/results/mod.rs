@@ -4,6 +4,7 @@
 
 pub mod annotations;
 pub mod atlas_files;
+pub mod budget;
 pub mod driveline;
 pub mod harmonic_map;
 pub mod npy;

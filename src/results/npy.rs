@@ -210,7 +210,7 @@ pub fn parse(bytes: &[u8]) -> std::result::Result<NpyArray, String> {
 /// Reads an NPY file written by this crate.
 pub fn read(path: &Path) -> Result<NpyArray> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    parse(&bytes).map_err(|m| Error::CaseFile {
+    parse(&bytes).map_err(|m| Error::ResultFile {
         path: path.display().to_string(),
         message: m,
     })

@@ -71,6 +71,9 @@ pub struct OutDir {
     /// Kept open: the flock lives as long as this descriptor.
     _lock: File,
     committed: bool,
+    /// The outermost folder this open created (None where `dir` existed): removed again,
+    /// with the lock file, when the run ends without committing anything.
+    created: Option<PathBuf>,
 }
 
 /// `path` with `.` dropped and each `..` cancelling the component before it (lexically), so
@@ -123,6 +126,14 @@ impl OutDir {
                 &dir,
                 "it exists and is not a folder (give a folder for --out)",
             ));
+        }
+        let mut created = None;
+        let mut up = dir.clone();
+        while !up.as_os_str().is_empty() && !up.exists() {
+            created = Some(up.clone());
+            if !up.pop() {
+                break;
+            }
         }
         std::fs::create_dir_all(&dir).map_err(|e| {
             output_path(
@@ -182,6 +193,7 @@ impl OutDir {
             staging,
             _lock: lock,
             committed: false,
+            created,
         })
     }
 
@@ -259,6 +271,18 @@ impl Drop for OutDir {
     fn drop(&mut self) {
         if !self.committed {
             let _ = std::fs::remove_dir_all(&self.staging);
+            // A folder this run made and left without a result set goes again (the lock is
+            // still held: a second run that opened the lock file meanwhile was refused).
+            if let Some(top) = &self.created {
+                let only_lock = std::fs::read_dir(&self.dir)
+                    .map(|d| d.filter_map(|e| e.ok()).all(|e| e.file_name() == LOCK_FILE))
+                    .unwrap_or(false);
+                if only_lock {
+                    let _ = std::fs::remove_file(self.dir.join(LOCK_FILE));
+                    let mut d = self.dir.clone();
+                    while std::fs::remove_dir(&d).is_ok() && &d != top && d.pop() {}
+                }
+            }
         }
     }
 }
@@ -471,6 +495,17 @@ mod tests {
             .filter(|n| n.starts_with(STAGING_PREFIX))
             .collect();
         assert!(left.is_empty(), "{left:?}");
+    }
+
+    #[test]
+    fn a_folder_made_by_a_run_that_fails_goes_again() {
+        let t = tempfile::tempdir().unwrap();
+        let d = t.path().join("a/b/out");
+        drop(OutDir::open(&d).unwrap());
+        assert!(!t.path().join("a").exists());
+        // One that existed stays.
+        drop(OutDir::open(t.path()).unwrap());
+        assert!(t.path().exists());
     }
 
     #[test]

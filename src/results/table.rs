@@ -253,7 +253,7 @@ pub struct SweepTable {
 }
 
 fn missing(path: &Path, column: &str, what: &str) -> Error {
-    Error::CaseFile {
+    Error::ResultFile {
         path: path.display().to_string(),
         message: format!("no column `{column}`: a {what} needs it"),
     }
@@ -491,7 +491,7 @@ impl SweepTable {
 
     /// Reads a sweep.csv or harmonics.csv text.
     pub fn from_csv(text: &str, path: &Path) -> Result<SweepTable> {
-        let t = Table::parse(text).map_err(|m| Error::CaseFile {
+        let t = Table::parse(text).map_err(|m| Error::ResultFile {
             path: path.display().to_string(),
             message: m,
         })?;

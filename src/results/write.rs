@@ -99,12 +99,18 @@ pub struct Table {
 
 impl Table {
     /// Reads and parses a CSV file; errs with [`Error::Io`] if it cannot be read and
-    /// [`Error::CaseFile`] if it does not parse.
+    /// [`Error::ResultFile`] if it does not parse.
     pub fn read(path: &Path) -> Result<Table> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        Table::parse(&text).map_err(|m| Error::CaseFile {
+        let text = std::fs::read_to_string(path).map_err(|e| match e.kind() {
+            std::io::ErrorKind::InvalidData => Error::ResultFile {
+                path: path.display().to_string(),
+                message: "not a stickslip CSV (the file is binary, not text)".into(),
+            },
+            _ => Error::io(path, e),
+        })?;
+        Table::parse(&text).map_err(|m| Error::ResultFile {
             path: path.display().to_string(),
-            message: m,
+            message: format!("not a stickslip CSV ({m})"),
         })
     }
 

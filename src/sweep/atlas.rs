@@ -133,14 +133,11 @@ impl Vary {
         Ok(())
     }
 
-    /// The lane values, ascending, rounded to 12 significant digits like the Ω grid.
+    /// The lane values, ascending, rounded relative to the step like the Ω grid.
     pub fn values(&self) -> Vec<f64> {
         let n = ((self.stop - self.start) / self.step + 1e-9).floor() as usize;
         (0..=n)
-            .map(|i| {
-                let x = self.start + i as f64 * self.step;
-                (x * 1e12).round() / 1e12
-            })
+            .map(|i| crate::params::round_to_step(self.start + i as f64 * self.step, self.step))
             .collect()
     }
 }

@@ -1,0 +1,102 @@
+//! Limits before work: what a run will hold in memory and write to disk, estimated from its
+//! size and checked against what the machine has free, so that a run too large is refused at
+//! once (exit code 2) with its estimate instead of failing hours in, or filling the disk.
+
+use crate::error::{Error, Result};
+use crate::params::HbmSettings;
+use std::path::Path;
+
+/// Bytes a sweep or harmonic map holds per Ω point until it writes: the solution, its
+/// summary and the table row as text. Measured at nh = 12 and one interface: about 3.9 kB
+/// (sweep) and 7 kB (harmonics); this grows with the unknowns and stays above both.
+pub fn point_memory(settings: &HbmSettings) -> u64 {
+    4096 + 256 * settings.n_coeffs() as u64
+}
+
+/// Bytes written per row of `columns` numbers as CSV text (about 24 characters a number) and
+/// once more as binary or JSON beside it.
+pub fn row_disk(columns: usize) -> u64 {
+    32 * columns as u64
+}
+
+/// Refuses a run that needs more than is free: `memory` bytes of memory and `disk` bytes in
+/// the file system of `out` (or the nearest folder above it that exists). Where the free
+/// amount cannot be read, that check is skipped. `what` names the run in the message.
+pub fn check(what: &str, memory: u64, disk: u64, out: &Path) -> Result<()> {
+    if let Some(free) = available_memory() {
+        if memory > free {
+            return Err(too_large(what, "memory", memory, free));
+        }
+    }
+    if let Some(free) = available_disk(out) {
+        if disk > free {
+            return Err(too_large(what, "disk space", disk, free));
+        }
+    }
+    Ok(())
+}
+
+fn too_large(what: &str, resource: &'static str, needed: u64, free: u64) -> Error {
+    Error::TooLarge {
+        what: what.to_string(),
+        resource,
+        needed: human(needed),
+        free: human(free),
+    }
+}
+
+/// `bytes` as "3.2 GB".
+pub fn human(bytes: u64) -> String {
+    let b = bytes as f64;
+    if b >= 1e9 {
+        format!("{:.1} GB", b / 1e9)
+    } else if b >= 1e6 {
+        format!("{:.1} MB", b / 1e6)
+    } else {
+        format!("{:.0} kB", (b / 1e3).ceil())
+    }
+}
+
+/// MemAvailable of /proc/meminfo, in bytes.
+fn available_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// The bytes an unprivileged process may still write in the file system of `path` (statvfs).
+fn available_disk(path: &Path) -> Option<u64> {
+    use std::os::unix::ffi::OsStrExt;
+    let mut p = crate::results::outdir::normalise(path);
+    while !p.exists() {
+        if !p.pop() || p.as_os_str().is_empty() {
+            p = std::path::PathBuf::from(".");
+            break;
+        }
+    }
+    let c = std::ffi::CString::new(p.as_os_str().as_bytes()).ok()?;
+    // SAFETY: statvfs writes into the zeroed struct it is given; `c` is a valid C string.
+    let mut st: libc::statvfs = unsafe { std::mem::zeroed() };
+    let rc = unsafe { libc::statvfs(c.as_ptr(), &mut st) };
+    if rc != 0 {
+        return None;
+    }
+    Some((st.f_bavail as u64).saturating_mul(st.f_frsize as u64))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_run_larger_than_the_machine_is_refused_with_its_estimate() {
+        let t = tempfile::tempdir().unwrap();
+        let e = check("test", u64::MAX / 2, 0, t.path()).unwrap_err();
+        let text = e.to_string();
+        assert!(text.contains("memory") && text.contains("GB"), "{text}");
+        let e = check("test", 0, u64::MAX / 2, &t.path().join("not/yet")).unwrap_err();
+        assert!(e.to_string().contains("disk space"), "{e}");
+        check("test", 1, 1, t.path()).unwrap();
+    }
+}
