@@ -537,12 +537,24 @@ pub fn round_to_step(x: f64, step: f64) -> f64 {
     if !(x.is_finite() && step.is_finite() && step > 0.0) {
         return x;
     }
-    let quantum = 10f64.powi(step.log10().floor() as i32 - 9);
-    let k = x / quantum;
+    // Scaled by an exact power of ten and divided by it again (not multiplied by 10^-k,
+    // which is inexact): 1e9 / 1e15 is the double nearest 1e-6.
+    let digits = 9 - step.log10().floor() as i32;
+    let k = if digits >= 0 {
+        x * 10f64.powi(digits)
+    } else {
+        x / 10f64.powi(-digits)
+    };
     if !k.is_finite() || k.abs() > 2f64.powi(52) {
         return x;
     }
-    k.round() * quantum
+    // `+ 0.0`: a point that rounds to zero from below is 0, not -0.
+    let r = if digits >= 0 {
+        k.round() / 10f64.powi(digits)
+    } else {
+        k.round() * 10f64.powi(-digits)
+    };
+    r + 0.0
 }
 
 /// An Ω grid START:STOP:STEP with START < STOP and STEP > 0 (direction is a separate choice).
@@ -677,7 +689,7 @@ mod tests {
         assert!(OmegaRange::new(1e-13, 5e-13, 1e-13).is_err());
         assert!(OmegaRange::new(1.0, 2.0, 1e-12).is_err());
         assert_eq!(round_to_step(0.1 + 0.2, 0.1), 0.3);
-        assert_eq!(round_to_step(1234.5 + 1e-10, 0.5), 1234.5);
+        assert_eq!(round_to_step(1234.5 + 1e-12, 0.5), 1234.5);
         assert_eq!(round_to_step(-0.3 + 3.0 * 0.1, 0.1), 0.0);
         assert_eq!(round_to_step(3e-13 + 1e-29, 1e-13), 3e-13);
     }

@@ -1,0 +1,871 @@
+//! Reliability (issue 16): one writer per output folder, result sets committed whole after a
+//! kill -9 at any moment, resume that checks what it reads, limits before work, and every bad
+//! input refused with exit code 2 and nothing written. Each `found_*` test is an item of the
+//! issue's list; they spawn the release binary and stay small (the whole file runs in well
+//! under a minute on two cores).
+
+use proptest::prelude::*;
+use std::collections::BTreeMap;
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+use std::process::{Output, Stdio};
+use std::time::{Duration, Instant};
+use stickslip::results::atlas_files::write_atlas;
+use stickslip::results::outdir::{self, OutDir};
+use stickslip::solver::Solver;
+use stickslip::sweep::atlas::{AtlasConfig, AtlasOutcome, Vary};
+use stickslip::*;
+
+mod problems;
+use problems::stickslip;
+
+fn tmp(name: &str) -> PathBuf {
+    problems::scratch_dir("reliability", name)
+}
+
+fn run(args: &[&str]) -> Output {
+    stickslip()
+        .args(args)
+        .env("XDG_RUNTIME_DIR", xdg())
+        .output()
+        .expect("the binary runs")
+}
+
+/// A private runtime folder for the spawned runs (Mesa's drivers want one).
+fn xdg() -> PathBuf {
+    let d = std::env::temp_dir().join(format!("stickslip-reliability-xdg-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Asserts a clean refusal: exit code 2, one error line naming `needle`, no panic, and `out`
+/// not created.
+fn refused(args: &[&str], needle: &str, out: &Path) {
+    let o = run(args);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert!(err.contains(needle), "{args:?}: `{needle}` not in: {err}");
+    let messages = err
+        .lines()
+        .filter(|l| l.starts_with("stickslip: error"))
+        .count();
+    assert_eq!(messages, 1, "{args:?}: one message: {err}");
+    assert!(!err.contains("panicked"), "{args:?}: {err}");
+    assert!(!out.exists(), "{args:?}: {} was created", out.display());
+}
+
+/// A tiny seeded generator (xorshift64*) for the kill moments; the seed is printed so that a
+/// failure can be replayed with RELIABILITY_SEED.
+struct Rng(u64);
+
+impl Rng {
+    fn seeded() -> Rng {
+        let seed = std::env::var("RELIABILITY_SEED")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or_else(|| {
+                std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .unwrap()
+                    .as_nanos() as u64
+                    | 1
+            });
+        eprintln!("RELIABILITY_SEED={seed}");
+        Rng(seed)
+    }
+
+    fn below(&mut self, n: u64) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) % n.max(1)
+    }
+}
+
+/// The files of a folder's committed set (after recovery) with their bytes; the folder must
+/// hold nothing else but its lock and set list.
+fn committed(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    outdir::recover(dir).unwrap();
+    let set = outdir::read_set(dir);
+    let mut files = BTreeMap::new();
+    for f in &set {
+        let bytes = std::fs::read(dir.join(f)).unwrap_or_else(|e| panic!("{f} of the set: {e}"));
+        files.insert(f.clone(), bytes);
+    }
+    for e in std::fs::read_dir(dir).unwrap() {
+        let name = e.unwrap().file_name().to_string_lossy().into_owned();
+        let known = set.contains(&name)
+            || name == outdir::LOCK_FILE
+            || name == outdir::SET_FILE
+            || name.ends_with(".partial")
+            || name == ".atlas.progress.json";
+        assert!(known, "{name} left in {}", dir.display());
+    }
+    files
+}
+
+/// The files of a set that are the same bytes in every run of the same input (the JSON
+/// reports hold timings).
+fn deterministic(files: &BTreeMap<String, Vec<u8>>) -> BTreeMap<String, Vec<u8>> {
+    files
+        .iter()
+        .filter(|(k, _)| !k.ends_with(".json"))
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect()
+}
+
+/// Spawns `args`, kills it (SIGKILL) after `delay`; true where it was still running.
+fn kill_after(args: &[&str], delay: Duration) -> bool {
+    let mut child = stickslip()
+        .args(args)
+        .env("XDG_RUNTIME_DIR", xdg())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(delay);
+    let running = child.try_wait().unwrap().is_none();
+    let _ = child.kill();
+    child.wait().unwrap();
+    running
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
+    }
+}
+
+#[test]
+fn found_1_a_second_writer_is_refused_naming_the_holder() {
+    let out = tmp("busy");
+    let held = OutDir::open(&out).unwrap();
+    let pid = std::process::id().to_string();
+    for args in [
+        vec!["sweep", "cases/table1.toml", "--omega", "0.5:0.6:0.05"],
+        vec![
+            "atlas",
+            "cases/table1.toml",
+            "--omega",
+            "0.5:0.6:0.05",
+            "--vary",
+            "tm=0:0.2:0.1",
+        ],
+    ] {
+        let mut a = args.clone();
+        a.extend(["--out", out.to_str().unwrap()]);
+        let o = run(&a);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains("in use by another stickslip run"), "{err}");
+        assert!(err.contains(&format!("pid {pid}")), "{err}");
+    }
+    drop(held);
+    // Free again: the same run goes through.
+    let o = run(&[
+        "sweep",
+        "cases/table1.toml",
+        "--omega",
+        "0.5:0.6:0.05",
+        "--no-plots",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn found_2_a_killed_sweep_leaves_the_old_set_or_the_new_one() {
+    let omega = "0.12:1.0:0.002";
+    let sweep = |out: &Path, tp: &str| {
+        vec![
+            "sweep".to_string(),
+            "cases/table1.toml".into(),
+            "--omega".into(),
+            omega.into(),
+            "--tp".into(),
+            tp.into(),
+            "--out".into(),
+            out.display().to_string(),
+        ]
+    };
+    let run_v = |v: &[String]| {
+        let a: Vec<&str> = v.iter().map(String::as_str).collect();
+        run(&a)
+    };
+    // The complete old and new sets, uninterrupted.
+    let old_ref = tmp("sweep-old");
+    let new_ref = tmp("sweep-new");
+    assert!(run_v(&sweep(&old_ref, "1.0")).status.success());
+    let t = Instant::now();
+    assert!(run_v(&sweep(&new_ref, "1.5")).status.success());
+    let took = t.elapsed();
+    let old = deterministic(&committed(&old_ref));
+    let new = deterministic(&committed(&new_ref));
+    assert_ne!(old["sweep.csv"], new["sweep.csv"]);
+    let mut rng = Rng::seeded();
+    let mut killed_running = 0;
+    for k in 0..6 {
+        let out = tmp(&format!("sweep-kill-{k}"));
+        copy_dir(&old_ref, &out);
+        let delay = Duration::from_micros(rng.below(took.as_micros() as u64 + 1));
+        let a = sweep(&out, "1.5");
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        killed_running += kill_after(&a, delay) as usize;
+        let got = deterministic(&committed(&out));
+        assert!(
+            got == old || got == new,
+            "kill {k} after {delay:?}: a mix of sets: {:?}",
+            got.keys().collect::<Vec<_>>()
+        );
+        // The next run settles the folder and writes the new set whole.
+        assert!(run_v(&sweep(&out, "1.5")).status.success());
+        assert!(deterministic(&committed(&out)) == new, "kill {k}: rerun");
+        std::fs::remove_dir_all(&out).unwrap();
+    }
+    eprintln!("{killed_running} of 6 kills landed while the sweep ran");
+    for d in [old_ref, new_ref] {
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+}
+
+#[test]
+fn found_2_and_7_a_killed_atlas_resumes_to_the_uninterrupted_files() {
+    let atlas = |out: &Path, tp: &str, resume: bool| {
+        let mut v: Vec<String> = [
+            "atlas",
+            "cases/table1.toml",
+            "--omega",
+            "0.12:1.0:0.004",
+            "--vary",
+            "tm=0:0.8:0.02",
+            "--group-lanes",
+            "4",
+            "--quiet",
+            "--tp",
+            tp,
+            "--out",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        v.push(out.display().to_string());
+        if resume {
+            v.push("--resume".into());
+        }
+        v
+    };
+    let go = |v: &[String]| {
+        let a: Vec<&str> = v.iter().map(String::as_str).collect();
+        run(&a)
+    };
+    let old_ref = tmp("atlas-old");
+    let new_ref = tmp("atlas-new");
+    assert!(go(&atlas(&old_ref, "1.0", false)).status.success());
+    let t = Instant::now();
+    assert!(go(&atlas(&new_ref, "1.5", false)).status.success());
+    let took = t.elapsed();
+    let old = deterministic(&committed(&old_ref));
+    let new = deterministic(&committed(&new_ref));
+    assert_eq!(old.len(), new.len());
+    let mut rng = Rng::seeded();
+    let out = tmp("atlas-kill");
+    copy_dir(&old_ref, &out);
+    let mut kills = 0;
+    // Kill --resume runs at random moments until one finishes; after each kill the folder
+    // holds the old atlas or the new one, whole.
+    loop {
+        let delay = Duration::from_micros(rng.below(took.as_micros() as u64 + 1));
+        let a = atlas(&out, "1.5", true);
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        let running = kill_after(&a, delay);
+        let got = deterministic(&committed(&out));
+        assert!(
+            got == old || got == new,
+            "kill {kills} after {delay:?}: a mix of sets"
+        );
+        if !running || got == new {
+            break;
+        }
+        kills += 1;
+        assert!(kills < 40, "the resumed atlas never finished");
+    }
+    let o = go(&atlas(&out, "1.5", true));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        deterministic(&committed(&out)) == new,
+        "resumed files differ"
+    );
+    eprintln!("{kills} kills before the atlas finished");
+    // --resume of the finished atlas: says so and computes nothing (atlas.json, with its
+    // timings, is untouched).
+    let before = std::fs::read(out.join("atlas.json")).unwrap();
+    let o = go(&atlas(&out, "1.5", true));
+    assert!(o.status.success());
+    assert!(
+        stderr(&o).contains("already holds this atlas complete"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(std::fs::read(out.join("atlas.json")).unwrap(), before);
+    for d in [old_ref, new_ref, out] {
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+}
+
+/// The paper's case on a small plane, stopped after its first group of 2 lanes.
+fn interrupted_atlas(out: &Path) -> AtlasConfig {
+    let params = Params::default();
+    let cfg = AtlasConfig {
+        params: params.clone(),
+        settings: HbmSettings::default(),
+        omega: OmegaRange::new(0.12, 1.0, 0.044).unwrap(),
+        direction: stickslip::sweep::Direction::Auto,
+        vary: Vary::parse("tm=0.1:0.9:0.2", &params).unwrap(),
+        out_dir: out.to_path_buf(),
+        resume: false,
+        group_lanes: Some(2),
+    };
+    let outcome = write_atlas(&mut Solver::cpu(cfg.settings), &cfg, &mut |p| {
+        if p.group_written {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    })
+    .unwrap();
+    assert_eq!(outcome, AtlasOutcome::Interrupted { lanes_written: 2 });
+    AtlasConfig {
+        resume: true,
+        ..cfg
+    }
+}
+
+#[test]
+fn found_7_a_truncated_or_changed_partial_is_refused_never_padded() {
+    for damage in ["truncate", "flip"] {
+        let out = tmp(&format!("partial-{damage}"));
+        let cfg = interrupted_atlas(&out);
+        let partial = out.join(".d2_rms.npy.partial");
+        let mut bytes = std::fs::read(&partial).unwrap();
+        match damage {
+            "truncate" => bytes.truncate(bytes.len() - 100),
+            _ => {
+                let i = bytes.len() - 3;
+                bytes[i] ^= 0x40;
+            }
+        }
+        std::fs::write(&partial, &bytes).unwrap();
+        let e = write_atlas(&mut Solver::cpu(cfg.settings), &cfg, &mut |_| {
+            ControlFlow::Continue(())
+        })
+        .unwrap_err();
+        let text = e.to_string();
+        assert!(
+            matches!(&e, Error::Invalid(x) if x.field == "resume"),
+            "{damage}: {text}"
+        );
+        assert!(text.contains(".d2_rms.npy.partial"), "{text}");
+        // Untouched: neither padded nor cut, and no atlas was committed.
+        assert_eq!(std::fs::read(&partial).unwrap(), bytes, "{damage}");
+        assert!(!out.join("atlas.csv").exists());
+        std::fs::remove_dir_all(&out).unwrap();
+    }
+}
+
+#[test]
+fn found_7_resume_with_other_parameters_says_so() {
+    let out = tmp("resume-other");
+    interrupted_atlas(&out);
+    let o = run(&[
+        "atlas",
+        "cases/table1.toml",
+        "--omega",
+        "0.12:1.0:0.044",
+        "--vary",
+        "tm=0.1:0.9:0.2",
+        "--tp",
+        "1.0",
+        "--quiet",
+        "--resume",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("made with other settings (differing:"),
+        "{err}"
+    );
+    assert!(err.contains("params.tp"), "{err}");
+    assert!(err.contains("starting afresh"), "{err}");
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn found_7_the_default_grouping_gives_a_441_by_81_atlas_several_groups() {
+    let params = Params::default();
+    let cfg = AtlasConfig {
+        params: params.clone(),
+        settings: HbmSettings::default(),
+        omega: OmegaRange::new(0.12, 1.0, 0.002).unwrap(),
+        direction: stickslip::sweep::Direction::Auto,
+        vary: Vary::parse("tm=0:0.8:0.01", &params).unwrap(),
+        out_dir: tmp("unused"),
+        resume: false,
+        group_lanes: None,
+    };
+    let groups = 81usize.div_ceil(cfg.lanes_per_group());
+    assert!(groups >= 3, "{groups} groups");
+}
+
+#[test]
+fn found_3_paper_validates_every_case_before_any_figure() {
+    let cases = tmp("paper-cases");
+    std::fs::create_dir_all(&cases).unwrap();
+    for e in std::fs::read_dir("cases").unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "toml") {
+            std::fs::copy(&p, cases.join(p.file_name().unwrap())).unwrap();
+        }
+    }
+    let junk: Vec<u8> = (0..4096u32)
+        .map(|i| (i.wrapping_mul(2654435761) >> 13) as u8)
+        .collect();
+    std::fs::write(cases.join("fig12.toml"), junk).unwrap();
+    let out = tmp("paper-out");
+    let t = Instant::now();
+    refused(
+        &[
+            "paper",
+            "--cases",
+            cases.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "fig12.toml",
+        &out,
+    );
+    assert!(t.elapsed() < Duration::from_secs(5), "{:?}", t.elapsed());
+    let empty = tmp("paper-empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    refused(
+        &[
+            "paper",
+            "--cases",
+            empty.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "invalid cases",
+        &out,
+    );
+    for d in [cases, empty] {
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+}
+
+#[test]
+fn found_4_unbounded_work_is_refused_with_its_estimate() {
+    let out = tmp("unbounded");
+    let o = out.to_str().unwrap();
+    for samples in ["1073741824", "16777216", "131072"] {
+        refused(
+            &[
+                "sweep",
+                "cases/table1.toml",
+                "--omega",
+                "0.5:0.6:0.05",
+                "--samples",
+                samples,
+                "--out",
+                o,
+            ],
+            "invalid samples",
+            &out,
+        );
+    }
+    // 10⁶ lanes × 8801 Ω: terabytes of files.
+    refused(
+        &[
+            "atlas",
+            "cases/table1.toml",
+            "--omega",
+            "0.12:1.0:0.0001",
+            "--vary",
+            "tm=0:0.8:0.000001",
+            "--out",
+            o,
+        ],
+        "of disk space",
+        &out,
+    );
+    // 8.8·10⁶ points of 257 unknowns held in memory: hundreds of GB.
+    refused(
+        &[
+            "harmonics",
+            "cases/table1.toml",
+            "--omega",
+            "0.12:1.0:0.0000001",
+            "--harmonics",
+            "128",
+            "--samples",
+            "1024",
+            "--out",
+            o,
+        ],
+        "of memory",
+        &out,
+    );
+}
+
+#[test]
+fn found_5_tiny_and_huge_omega_are_refused() {
+    let out = tmp("omega");
+    let o = out.to_str().unwrap();
+    refused(
+        &[
+            "sweep",
+            "cases/table1.toml",
+            "--omega",
+            "1e-13:5e-13:1e-13",
+            "--out",
+            o,
+        ],
+        "Omega from 1e-6",
+        &out,
+    );
+    for w in ["1e-300", "1e300", "1e-4"] {
+        let t = Instant::now();
+        refused(
+            &["time", "cases/table1.toml", "--omega", w, "--out", o],
+            "for a time integration",
+            &out,
+        );
+        assert!(t.elapsed() < Duration::from_secs(5));
+    }
+    refused(
+        &[
+            "validate",
+            "cases/table1.toml",
+            "--omega",
+            "0.5,1e-300",
+            "--out",
+            o,
+        ],
+        "for a time integration",
+        &out,
+    );
+    refused(
+        &[
+            "time",
+            "cases/table1.toml",
+            "--omega",
+            "0.5",
+            "--periods",
+            "5000",
+            "--out",
+            o,
+        ],
+        "invalid periods",
+        &out,
+    );
+    // On the smallest grid accepted the values are exact to the step.
+    let p = OmegaRange::new(1e-6, 5e-6, 1e-6).unwrap().points();
+    assert_eq!(p, vec![1e-6, 2e-6, 3e-6, 4e-6, 5e-6]);
+}
+
+#[test]
+fn found_6_a_tolerance_outside_its_range_is_refused() {
+    let out = tmp("tol");
+    for tol in ["1e10", "0.5", "1e-300", "0"] {
+        refused(
+            &[
+                "sweep",
+                "cases/table1.toml",
+                "--omega",
+                "0.5:0.6:0.05",
+                "--tol",
+                tol,
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            "invalid tol",
+            &out,
+        );
+    }
+}
+
+#[test]
+fn found_8_clear_errors() {
+    let dir = tmp("errors");
+    std::fs::create_dir_all(&dir).unwrap();
+    // --out at a file, at an unwritable place.
+    let file = dir.join("file");
+    std::fs::write(&file, "x").unwrap();
+    let o = run(&[
+        "sweep",
+        "cases/table1.toml",
+        "--omega",
+        "0.5:0.6:0.05",
+        "--out",
+        file.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = stderr(&o);
+    assert!(
+        err.contains("is not a folder") && err.lines().count() == 1,
+        "{err}"
+    );
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "x");
+    let o = run(&[
+        "sweep",
+        "cases/table1.toml",
+        "--omega",
+        "0.5:0.6:0.05",
+        "--out",
+        "/proc/stickslip/out",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("cannot be created"), "{}", stderr(&o));
+    // plot: a binary file, a CSV without the column the kind draws.
+    let bin = dir.join("junk.csv");
+    let bytes: Vec<u8> = (0..4096u32)
+        .map(|i| (i.wrapping_mul(2654435761) >> 11) as u8)
+        .collect();
+    std::fs::write(&bin, bytes).unwrap();
+    let o = run(&["plot", bin.to_str().unwrap(), "--kind", "3"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = stderr(&o);
+    assert!(
+        err.contains("junk.csv") && err.contains("not a stickslip CSV"),
+        "{err}"
+    );
+    let csv = dir.join("few.csv");
+    std::fs::write(&csv, "omega,converged,d1p_max\n0.5,true,1.0\n").unwrap();
+    let o = run(&["plot", csv.to_str().unwrap(), "--kind", "3"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("no column `d2_rms`"), "{}", stderr(&o));
+    assert!(!dir.join("rms.png").exists());
+    // --out a/../out: no stray a/.
+    let case = std::fs::canonicalize("cases/table1.toml").unwrap();
+    let o = stickslip()
+        .current_dir(&dir)
+        .env("XDG_RUNTIME_DIR", xdg())
+        .args([
+            "sweep",
+            case.to_str().unwrap(),
+            "--omega",
+            "0.5:0.6:0.05",
+            "--no-plots",
+            "--out",
+            "a/../out",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(dir.join("out/sweep.csv").exists());
+    assert!(!dir.join("a").exists());
+    // --backend gpu with no adapter at all (no Metal on Linux): exit 2.
+    if cfg!(target_os = "linux") {
+        let out = dir.join("gpu");
+        let o = stickslip()
+            .env("XDG_RUNTIME_DIR", xdg())
+            .env("WGPU_BACKEND", "metal")
+            .args([
+                "sweep",
+                "cases/table1.toml",
+                "--omega",
+                "0.5:0.6:0.05",
+                "--backend",
+                "gpu",
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(
+            stderr(&o).contains("invalid backend = gpu"),
+            "{}",
+            stderr(&o)
+        );
+        assert!(!out.exists());
+    }
+    // No XDG_RUNTIME_DIR in the environment: nothing about it on stderr.
+    let out = dir.join("xdg");
+    let o = stickslip()
+        .env_remove("XDG_RUNTIME_DIR")
+        .args([
+            "sweep",
+            "cases/table1.toml",
+            "--omega",
+            "0.5:0.6:0.05",
+            "--no-plots",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    assert!(!stderr(&o).contains("XDG_RUNTIME_DIR"), "{}", stderr(&o));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn found_9_a_sweep_where_every_point_fails_exits_3() {
+    let out = tmp("all-fail");
+    let o = run(&[
+        "sweep",
+        "cases/table1.toml",
+        "--omega",
+        "0.5:0.6:0.05",
+        "--max-iterations",
+        "1",
+        "--tol",
+        "1e-14",
+        "--no-plots",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert!(err.contains("none of the 3 points converged"), "{err}");
+    // The results are written and say so.
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    assert_eq!(csv.matches(",false,").count(), 3, "{csv}");
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+/// A case file of random keys and values: known keys with good and bad values, unknown keys,
+/// and text that is not TOML.
+fn case_text() -> impl Strategy<Value = String> {
+    let value = prop_oneof![
+        Just("10.0".to_string()),
+        Just("0.5".to_string()),
+        Just("-1.0".to_string()),
+        Just("0".to_string()),
+        Just("nan".to_string()),
+        Just("inf".to_string()),
+        Just("1e300".to_string()),
+        Just("\"torsional\"".to_string()),
+        Just("\"tanh\"".to_string()),
+        Just("\"junk\"".to_string()),
+        Just("[1, 2]".to_string()),
+        (-5.0f64..5.0).prop_map(|x| format!("{x}")),
+    ];
+    let key = prop_oneof![
+        Just("system"),
+        Just("friction"),
+        Just("i1"),
+        Just("zeta"),
+        Just("tm"),
+        Just("tp"),
+        Just("sigma"),
+        Just("harmonics"),
+        Just("samples"),
+        Just("mu_k"),
+        Just("alpha"),
+        Just("direction"),
+        Just("no_such_key"),
+    ];
+    prop_oneof![
+        4 => prop::collection::vec((key, value), 0..6).prop_map(|kv| {
+            kv.into_iter().map(|(k, v)| format!("{k} = {v}\n")).collect::<String>()
+        }),
+        1 => "[ -~\n]{0,80}",
+    ]
+}
+
+/// Flags with good and bad values; a valid grid has at most 11 points.
+fn flags() -> impl Strategy<Value = Vec<String>> {
+    let omega = prop_oneof![
+        (0.0f64..2.0, 0.0f64..0.2, 0usize..10)
+            .prop_map(|(a, s, k)| format!("{a}:{}:{s}", a + k as f64 * s)),
+        Just("0.5:0.1:0.1".to_string()),
+        Just("1e-13:5e-13:1e-13".to_string()),
+        Just("nan:1:0.1".to_string()),
+        Just("abc".to_string()),
+        Just("0.5:0.6".to_string()),
+    ];
+    let harmonics = prop_oneof![
+        Just("0"),
+        Just("1"),
+        Just("4"),
+        Just("12"),
+        Just("600"),
+        Just("x")
+    ];
+    let samples = prop_oneof![
+        Just("0"),
+        Just("3"),
+        Just("64"),
+        Just("256"),
+        Just("1024"),
+        Just("1073741824")
+    ];
+    let tol = prop_oneof![
+        Just("1e-10"),
+        Just("1e10"),
+        Just("-1"),
+        Just("1e-20"),
+        Just("1e-6")
+    ];
+    (
+        omega,
+        prop::option::of(harmonics),
+        prop::option::of(samples),
+        prop::option::of(tol),
+    )
+        .prop_map(|(w, h, n, t)| {
+            let mut v = vec!["--omega".to_string(), w];
+            for (flag, x) in [("--harmonics", h), ("--samples", n), ("--tol", t)] {
+                if let Some(x) = x {
+                    v.push(flag.into());
+                    v.push(x.into());
+                }
+            }
+            v
+        })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// Random case files and flags: a clean refusal (exit 2, no panic, nothing written) or a
+    /// run that completes (exit 0, or 3 where no point converged) with its whole set.
+    #[test]
+    fn any_input_is_refused_cleanly_or_runs_to_completion(case in case_text(), flags in flags(), with_case in any::<bool>()) {
+        let dir = tmp("prop");
+        std::fs::create_dir_all(&dir).unwrap();
+        let case_path = dir.join("case.toml");
+        std::fs::write(&case_path, &case).unwrap();
+        let out = dir.join("out");
+        let mut args: Vec<String> = vec!["sweep".into()];
+        if with_case {
+            args.push(case_path.display().to_string());
+        }
+        args.extend(flags.iter().cloned());
+        args.extend(["--no-plots".into(), "--quiet".into(), "--out".into(), out.display().to_string()]);
+        let a: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = run(&a);
+        let err = stderr(&o);
+        prop_assert!(!err.contains("panicked"), "{args:?}: {err}");
+        match o.status.code() {
+            Some(2) => prop_assert!(!out.exists(), "{args:?}: refused but {} exists", out.display()),
+            Some(0) | Some(3) => {
+                let files = committed(&out);
+                prop_assert!(files.contains_key("sweep.csv") && files.contains_key("sweep.json"), "{args:?}");
+            }
+            c => prop_assert!(false, "{args:?}: exit {c:?}: {err}"),
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
