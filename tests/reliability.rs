@@ -282,7 +282,8 @@ fn found_2_and_7_a_killed_atlas_resumes_to_the_uninterrupted_files() {
     // Kill --resume runs at random moments until one finishes; after each kill the folder
     // holds the old atlas or the new one, whole.
     loop {
-        let delay = Duration::from_micros(rng.below(took.as_micros() as u64 + 1));
+        // Within the first two thirds of a whole run: most kills land mid-run.
+        let delay = Duration::from_micros(rng.below(took.as_micros() as u64 * 2 / 3 + 1));
         let a = atlas(&out, "1.5", true);
         let a: Vec<&str> = a.iter().map(String::as_str).collect();
         let running = kill_after(&a, delay);
