@@ -28,7 +28,7 @@ pub struct AtlasArgs {
     #[arg(long)]
     pub resume: bool,
     /// Lanes per group: each group is solved as one batch per Omega step and written before
-    /// the next (default: as many as make about 65,536 cells)
+    /// the next (default: as many as make about 16,384 cells, so that a kill loses little)
     #[arg(long = "group-lanes")]
     pub group_lanes: Option<usize>,
     /// No progress bar
