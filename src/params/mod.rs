@@ -530,16 +530,18 @@ pub const OMEGA_MIN: f64 = 1e-6;
 /// The largest Ω accepted: far above every resonance of the systems here (Ω of order 1).
 pub const OMEGA_MAX: f64 = 1e6;
 
-/// `x`, a point of a grid of spacing `step`, rounded to 10⁻⁹ of the step's leading digit, so
-/// that a grid prints cleanly (0.3, not 0.30000000000000004) at any magnitude while staying
-/// exact to the step (no fixed number of decimal places: 1e-13 stays 1e-13).
+/// `x`, a point of a grid of spacing `step`, rounded to 13 significant digits of the larger of
+/// |x| and the step, so that a grid prints cleanly (0.3, not 0.30000000000000004) at any
+/// magnitude: far above the round-off of `start + i·step` (~1e-16 relative), far below the step
+/// (at least 1e-9 of STOP, see [`OmegaRange::validate`]), and no fixed number of decimal places
+/// (1e-13 stays 1e-13; a point that is zero to round-off is 0).
 pub fn round_to_step(x: f64, step: f64) -> f64 {
     if !(x.is_finite() && step.is_finite() && step > 0.0) {
         return x;
     }
+    let digits = 12 - x.abs().max(step).log10().floor() as i32;
     // Scaled by an exact power of ten and divided by it again (not multiplied by 10^-k,
-    // which is inexact): 1e9 / 1e15 is the double nearest 1e-6.
-    let digits = 9 - step.log10().floor() as i32;
+    // which is inexact): 1e12 / 1e18 is the double nearest 1e-6.
     let k = if digits >= 0 {
         x * 10f64.powi(digits)
     } else {
@@ -683,13 +685,14 @@ mod tests {
 
     #[test]
     fn tiny_grids_keep_their_values() {
-        // 12 decimal places made these 0.0; rounding relative to the step keeps them exact.
+        // 12 decimal places made these 0.0; 13 significant digits keep them exact.
         let p = OmegaRange::new(1e-6, 5e-6, 1e-6).unwrap().points();
         assert_eq!(p, vec![1e-6, 2e-6, 3e-6, 4e-6, 5e-6]);
         assert!(OmegaRange::new(1e-13, 5e-13, 1e-13).is_err());
         assert!(OmegaRange::new(1.0, 2.0, 1e-12).is_err());
         assert_eq!(round_to_step(0.1 + 0.2, 0.1), 0.3);
-        assert_eq!(round_to_step(1234.5 + 1e-12, 0.5), 1234.5);
+        assert_eq!(round_to_step(12.0 + 3.0 * 0.1, 0.1), 12.3);
+        assert_eq!(round_to_step(0.12 + 1521.0 * 0.0005, 0.0005), 0.8805);
         assert_eq!(round_to_step(-0.3 + 3.0 * 0.1, 0.1), 0.0);
         assert_eq!(round_to_step(3e-13 + 1e-29, 1e-13), 3e-13);
     }

@@ -133,7 +133,7 @@ impl Vary {
         Ok(())
     }
 
-    /// The lane values, ascending, rounded relative to the step like the Ω grid.
+    /// The lane values, ascending, rounded to 13 significant digits like the Ω grid.
     pub fn values(&self) -> Vec<f64> {
         let n = ((self.stop - self.start) / self.step + 1e-9).floor() as usize;
         (0..=n)
