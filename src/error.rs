@@ -99,6 +99,15 @@ pub enum Error {
         /// The reader's or the TOML parser's message.
         message: String,
     },
+    /// A result file given to read (`plot`'s CSV, an .npy) that is not one stickslip wrote,
+    /// or lacks what is asked of it (exit code 2).
+    #[error("{path}: {message}")]
+    ResultFile {
+        /// The file's path.
+        path: String,
+        /// What is wrong with it.
+        message: String,
+    },
     /// The evaluation backend failed (no device, a device lost, a shader or buffer error).
     #[error("backend: {0}")]
     Backend(String),
@@ -200,6 +209,44 @@ pub enum Error {
         points: usize,
         /// The report that lists them.
         report: String,
+    },
+    /// An `--out` folder that is not a folder, or cannot be made or written (exit code 2).
+    #[error("output folder {path}: {reason}")]
+    OutputPath {
+        /// The folder, as given (normalised).
+        path: String,
+        /// Why it cannot be used, and what to give instead.
+        reason: String,
+    },
+    /// Another run holds the `--out` folder's lock (exit code 2).
+    #[error("output folder {path} is in use by another stickslip run (pid {pid}); wait for it to end or give another --out")]
+    OutputBusy {
+        /// The folder.
+        path: String,
+        /// The holder's pid, as its lock file records it.
+        pid: String,
+    },
+    /// A run that needs more memory or disk than is free, refused before any work (exit 2).
+    #[error("{what} needs about {needed} of {resource}, and {free} is free: make the grid smaller (fewer points, lanes or harmonics) or free some")]
+    TooLarge {
+        /// The run (`sweep of 10000001 points`).
+        what: String,
+        /// `memory` or `disk space`.
+        resource: &'static str,
+        /// The estimate.
+        needed: String,
+        /// What is free.
+        free: String,
+    },
+    /// The run completed and its results are written, but no point converged (exit code 3).
+    #[error("{command}: none of the {points} points converged (results written to {path})")]
+    NothingConverged {
+        /// The command (`sweep`, `atlas`, `harmonics`).
+        command: &'static str,
+        /// The points solved.
+        points: usize,
+        /// The output folder.
+        path: String,
     },
     /// A thread pool could not be built.
     #[error("thread pool: {0}")]

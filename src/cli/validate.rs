@@ -31,6 +31,15 @@ pub struct ValidateArgs {
 
 /// `--omega` as a list or a range; else the case's omega_list; else its grid.
 fn omegas(flag: Option<&str>, list: &[f64], range: Option<OmegaRange>) -> Result<Vec<f64>> {
+    let list = omega_list(flag, list, range)?;
+    for &w in &list {
+        stickslip::integrate::steady::check_integration_omega(w)?;
+    }
+    Ok(list)
+}
+
+/// The Ω of [`omegas`], before the bounds of a time integration are checked.
+fn omega_list(flag: Option<&str>, list: &[f64], range: Option<OmegaRange>) -> Result<Vec<f64>> {
     if let Some(s) = flag {
         if s.contains(':') {
             return Ok(OmegaRange::parse("omega", s)?.points());
@@ -111,7 +120,7 @@ pub fn run(args: &ValidateArgs) -> Result<()> {
             &cfg.integration,
         )?;
     }
-    std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
+    let out = stickslip::results::outdir::OutDir::open(&args.out)?;
     if !args.integration.quiet {
         eprintln!(
             "validate: {} | {} Omega value(s)",
@@ -121,8 +130,9 @@ pub fn run(args: &ValidateArgs) -> Result<()> {
     }
     let report = stickslip::integrate::validate_observed(&cfg, &super::progress::Bars::new())?;
     let md = report.to_markdown();
-    write_atomic(&args.out.join("validate.md"), md.as_bytes())?;
-    write_json(&args.out.join("validate.json"), &report)?;
+    write_atomic(&out.staging().join("validate.md"), md.as_bytes())?;
+    write_json(&out.staging().join("validate.json"), &report)?;
+    out.commit(&[])?;
     if !args.integration.quiet {
         eprintln!(
             "validate: {} agree, {} disagree, {} undecided; wrote {}",
@@ -159,7 +169,7 @@ fn run_driveline(
     }
     let cfg = stickslip::integrate::network::NetworkIntegration::default();
     cfg.validate()?;
-    std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
+    let out = stickslip::results::outdir::OutDir::open(&args.out)?;
     let v = stickslip::integrate::network_report::validate_network(
         &problem.params,
         &list,
@@ -168,8 +178,9 @@ fn run_driveline(
         &Default::default(),
     )?;
     let md = v.markdown(&problem.caption());
-    stickslip::results::write::write_atomic(&args.out.join("validate.md"), md.as_bytes())?;
-    stickslip::results::write::write_json(&args.out.join("validate.json"), &v)?;
+    stickslip::results::write::write_atomic(&out.staging().join("validate.md"), md.as_bytes())?;
+    stickslip::results::write::write_json(&out.staging().join("validate.json"), &v)?;
+    out.commit(&[])?;
     let bad = v.disagreeing();
     eprintln!(
         "validate: {} of {} points agree -> {}",

@@ -4,9 +4,11 @@
 
 pub mod annotations;
 pub mod atlas_files;
+pub mod budget;
 pub mod driveline;
 pub mod harmonic_map;
 pub mod npy;
+pub mod outdir;
 pub mod peaks;
 pub mod report;
 pub mod stability;
