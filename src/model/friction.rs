@@ -292,6 +292,13 @@ fn eval_slice_with<A: MulAdd>(law: &Law, v: &[f64], f: &mut [f64], g: &mut [f64]
                 *go = sigma * m * (1.0 - t * t) - alpha * (1.0 - mu_k) * e * sgn * t;
             }
         }
+        // Coulomb's constant law: the projection onto [−1, 1] and its 0/1 slope, branch-free.
+        Law::Coulomb { mu_k, alpha, .. } if mu_k == 1.0 || alpha == 0.0 => {
+            for ((&x, fo), go) in v.iter().zip(f.iter_mut()).zip(g.iter_mut()) {
+                *fo = x.clamp(-1.0, 1.0);
+                *go = f64::from(u8::from(x.abs() <= 1.0));
+            }
+        }
         Law::Viscous { .. } | Law::Cubic { .. } | Law::Coulomb { .. } => {
             for ((&x, fo), go) in v.iter().zip(f.iter_mut()).zip(g.iter_mut()) {
                 (*fo, *go) = law.eval(x);
