@@ -486,7 +486,7 @@ fn reverse(c: &mut Curve) {
 mod tests {
     use super::*;
     use crate::eval::cpu::CpuEvaluator;
-    use crate::params::System;
+    use crate::params::{FrictionKind, System};
 
     /// ∂R/∂Ω from the operators' analytic derivatives (and c recovered from R) against central
     /// differences of R evaluated by the CPU evaluator, for every system.
@@ -540,6 +540,75 @@ mod tests {
                     "{system:?} row {i}: fd {fd} vs analytic {}",
                     ro[i]
                 );
+            }
+        }
+    }
+
+    /// The exact law's ∂R/∂Ω (`hbm::dlft::r_omega`, at the fixed ε of the point) against
+    /// central differences of the residue with ε pinned to that value. The projection is
+    /// piecewise linear in λ; at these coefficients no sample lies within the differences'
+    /// reach (~1e-6) of |λ| = 1, so the residue is smooth in Ω there.
+    #[test]
+    fn r_omega_of_the_exact_law_matches_finite_differences() {
+        let settings = HbmSettings::new(5, 64).unwrap();
+        let dim = settings.n_coeffs();
+        let mut bordered = BorderedSystem::new(settings);
+        let mut ev = CpuEvaluator::new(64, 5);
+        let mut eval = Evaluation::default();
+        for system in [System::Torsional, System::Simplified, System::DenHartog] {
+            for friction in [FrictionKind::Coulomb, FrictionKind::CoulombDecaying] {
+                let params = Params {
+                    system,
+                    friction,
+                    mu_k: 0.8,
+                    ..Params::default()
+                };
+                let a: Vec<f64> = (0..dim)
+                    .map(|i| 0.3 * ((i as f64) * 1.3).sin() + 0.1)
+                    .collect();
+                let w = 0.81;
+                let eps = crate::hbm::dlft::penalties(&Operators::new(&params, w, &settings));
+                let mut residue_at = |omega: f64| {
+                    let pts = [Point {
+                        omega,
+                        params: params.clone(),
+                    }];
+                    let mut ops = Operators::new(&params, omega, &settings);
+                    crate::hbm::dlft::fill_arguments_pinned(&mut ops, &eps);
+                    ev.evaluate(
+                        &Batch {
+                            settings: &settings,
+                            points: &pts,
+                            ops: std::slice::from_ref(&ops),
+                            coeffs: &a,
+                        },
+                        &mut eval,
+                    )
+                    .unwrap();
+                    (eval.residues[..dim].to_vec(), eval.slopes[..64].to_vec())
+                };
+                let (r, g) = residue_at(w);
+                let stuck = g.iter().filter(|&&x| x == 1.0).count();
+                assert!(
+                    stuck > 0 && stuck < 64,
+                    "{system:?}: stick and slip samples"
+                );
+                let h = 1e-6;
+                let (rp, _) = residue_at(w + h);
+                let (rm, _) = residue_at(w - h);
+                let ops = Operators::new(&params, w, &settings);
+                let mut ro = vec![0.0; dim];
+                bordered.r_omega(&params, &ops, &a, w, &r, &g, &mut ro);
+                for i in 0..dim {
+                    let fd = (rp[i] - rm[i]) / (2.0 * h);
+                    // r_omega takes X' and q' by differences itself (h = 1e-6·Ω): both
+                    // carry O(h²) truncation and O(1e-16/h) round-off, ~1e-9 here.
+                    assert!(
+                        (fd - ro[i]).abs() <= 1e-6 * (1.0 + fd.abs()),
+                        "{system:?} {friction:?} row {i}: fd {fd} vs r_omega {}",
+                        ro[i]
+                    );
+                }
             }
         }
     }
