@@ -488,6 +488,38 @@ mod tests {
     use crate::eval::cpu::CpuEvaluator;
     use crate::params::{FrictionKind, System};
 
+    /// R and the slopes at the N samples of the point (`params`, Ω) with the operators `ops`,
+    /// by the CPU evaluator.
+    fn residue_with(
+        ev: &mut CpuEvaluator,
+        settings: &HbmSettings,
+        params: &Params,
+        omega: f64,
+        ops: &Operators,
+        a: &[f64],
+    ) -> (Vec<f64>, Vec<f64>) {
+        let pts = [Point {
+            omega,
+            params: params.clone(),
+        }];
+        let mut eval = Evaluation::default();
+        ev.evaluate(
+            &Batch {
+                settings,
+                points: &pts,
+                ops: std::slice::from_ref(ops),
+                coeffs: a,
+            },
+            &mut eval,
+        )
+        .unwrap();
+        let dim = settings.n_coeffs();
+        (
+            eval.residues[..dim].to_vec(),
+            eval.slopes[..settings.samples].to_vec(),
+        )
+    }
+
     /// ∂R/∂Ω from the operators' analytic derivatives (and c recovered from R) against central
     /// differences of R evaluated by the CPU evaluator, for every system.
     #[test]
@@ -496,7 +528,6 @@ mod tests {
         let dim = settings.n_coeffs();
         let mut bordered = BorderedSystem::new(settings);
         let mut ev = CpuEvaluator::new(64, 5);
-        let mut eval = Evaluation::default();
         for system in System::ALL {
             let params = Params {
                 system,
@@ -508,22 +539,8 @@ mod tests {
                 .collect();
             let w = 0.81;
             let mut residue_at = |omega: f64| {
-                let pts = [Point {
-                    omega,
-                    params: params.clone(),
-                }];
-                let ops = [Operators::new(&params, omega, &settings)];
-                ev.evaluate(
-                    &Batch {
-                        settings: &settings,
-                        points: &pts,
-                        ops: &ops,
-                        coeffs: &a,
-                    },
-                    &mut eval,
-                )
-                .unwrap();
-                (eval.residues[..dim].to_vec(), eval.slopes[..64].to_vec())
+                let ops = Operators::new(&params, omega, &settings);
+                residue_with(&mut ev, &settings, &params, omega, &ops, &a)
             };
             let (r, g) = residue_at(w);
             let h = 1e-6;
@@ -554,7 +571,6 @@ mod tests {
         let dim = settings.n_coeffs();
         let mut bordered = BorderedSystem::new(settings);
         let mut ev = CpuEvaluator::new(64, 5);
-        let mut eval = Evaluation::default();
         for system in [System::Torsional, System::Simplified, System::DenHartog] {
             for friction in [FrictionKind::Coulomb, FrictionKind::CoulombDecaying] {
                 let params = Params {
@@ -569,23 +585,9 @@ mod tests {
                 let w = 0.81;
                 let eps = crate::hbm::dlft::penalties(&Operators::new(&params, w, &settings));
                 let mut residue_at = |omega: f64| {
-                    let pts = [Point {
-                        omega,
-                        params: params.clone(),
-                    }];
                     let mut ops = Operators::new(&params, omega, &settings);
                     crate::hbm::dlft::fill_arguments_pinned(&mut ops, &eps);
-                    ev.evaluate(
-                        &Batch {
-                            settings: &settings,
-                            points: &pts,
-                            ops: std::slice::from_ref(&ops),
-                            coeffs: &a,
-                        },
-                        &mut eval,
-                    )
-                    .unwrap();
-                    (eval.residues[..dim].to_vec(), eval.slopes[..64].to_vec())
+                    residue_with(&mut ev, &settings, &params, omega, &ops, &a)
                 };
                 let (r, g) = residue_at(w);
                 let stuck = g.iter().filter(|&&x| x == 1.0).count();
