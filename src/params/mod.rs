@@ -127,6 +127,26 @@ impl FrictionKind {
     pub fn is_decaying(self) -> bool {
         matches!(self, FrictionKind::Decaying | FrictionKind::CoulombDecaying)
     }
+
+    /// The smoothed counterpart of an exact law (coulomb → tanh, coulomb-decaying →
+    /// decaying); the other laws as they are.
+    pub fn smoothed(self) -> FrictionKind {
+        match self {
+            FrictionKind::Coulomb => FrictionKind::Tanh,
+            FrictionKind::CoulombDecaying => FrictionKind::Decaying,
+            k => k,
+        }
+    }
+
+    /// The exact counterpart of a friction law (decaying → coulomb-decaying, every other
+    /// → coulomb).
+    pub fn exact(self) -> FrictionKind {
+        if self.is_decaying() {
+            FrictionKind::CoulombDecaying
+        } else {
+            FrictionKind::Coulomb
+        }
+    }
 }
 
 /// The dimensionless parameters of one problem. Fields are public for reading; use the
@@ -359,18 +379,13 @@ impl Params {
     /// (coulomb → tanh, coulomb-decaying → decaying) at the σ already given (a clutch without
     /// one takes 50, the default): the first stage of an exact law's robust start.
     pub fn smoothed(&self) -> Result<Params, InvalidInput> {
-        let smooth = |k: FrictionKind| match k {
-            FrictionKind::Coulomb => FrictionKind::Tanh,
-            FrictionKind::CoulombDecaying => FrictionKind::Decaying,
-            k => k,
-        };
         let mut p = self.clone();
         match &self.network {
             Some(n) => {
                 let mut spec = n.spec.clone();
                 for (c, resolved) in spec.clutch.iter_mut().zip(&n.clutches) {
                     if resolved.law.kind.is_exact() {
-                        c.friction = Some(smooth(resolved.law.kind).as_str().to_string());
+                        c.friction = Some(resolved.law.kind.smoothed().as_str().to_string());
                         if c.sigma.is_none() {
                             c.sigma = Some(50.0);
                         }
@@ -380,7 +395,7 @@ impl Params {
                     spec,
                 )?)));
             }
-            None => p.friction = smooth(self.friction),
+            None => p.friction = self.friction.smoothed(),
         }
         Ok(p)
     }

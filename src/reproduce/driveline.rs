@@ -38,11 +38,7 @@ pub(super) fn fig_time(
         if exact_too && p.system.has_friction() && !p.friction.is_exact() {
             // The exact-Coulomb MHBM beside the smoothed one (`hbm::dlft`).
             let exact = Params {
-                friction: if p.friction.is_decaying() {
-                    crate::params::FrictionKind::CoulombDecaying
-                } else {
-                    crate::params::FrictionKind::Coulomb
-                },
+                friction: p.friction.exact(),
                 ..p.clone()
             };
             let (wf, ok) = point(&exact, &pb.settings, w, pb.range().ok(), pb.direction)?;
@@ -387,21 +383,9 @@ pub(super) fn fig12(c: &Gallery) -> Result<(FigureEntry, Solved)> {
     }
     // The integration with the exact law (event-driven) at the paper's stick-slip frequencies,
     // against every series' δ₂ rms: the smoothed law's σ against the truncation.
-    let exact = Params {
-        friction: crate::params::FrictionKind::Coulomb,
-        ..p.clone()
-    };
     let mut refs = Vec::new();
     for w in [0.15, 0.2, 0.25, 0.32, 0.4, 0.5] {
-        let ss = steady_state(
-            &exact,
-            w,
-            &HbmSettings::default(),
-            Method::Coulomb,
-            &Initial::Rest,
-            &IntegrationSettings::default(),
-        )?;
-        if let Some(sm) = ss.summary {
+        if let Some(sm) = exact_reference(p, &HbmSettings::default(), w)? {
             refs.push((w, sm.d2_rms));
         }
     }

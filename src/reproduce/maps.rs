@@ -255,24 +255,12 @@ pub(super) fn fig18(c: &Gallery) -> Result<FigureEntry> {
     // Where the motion has stops the closed form does not apply: the reference there is the
     // event-driven exact-Coulomb integration (at three Ω of the grid, below and above the
     // non-stop range), against every series' x0 = (max − min)/2 of δ.
-    let exact = Params {
-        friction: crate::params::FrictionKind::Coulomb,
-        ..pb.params.clone()
-    };
     let mut refs = Vec::new();
     for w in [0.5, 1.2, 1.5] {
         if !grid.iter().any(|x| (x - w).abs() < 1e-12) {
             continue;
         }
-        let ss = steady_state(
-            &exact,
-            w,
-            &pb.settings,
-            Method::Coulomb,
-            &Initial::Rest,
-            &IntegrationSettings::default(),
-        )?;
-        if let Some(sm) = ss.summary {
+        if let Some(sm) = exact_reference(&pb.params, &pb.settings, w)? {
             refs.push((w, 0.5 * (sm.d2_max - sm.d2_min)));
         }
     }

@@ -204,6 +204,29 @@ impl Gallery<'_> {
     }
 }
 
+/// The event-driven exact-Coulomb steady state at Ω of `params`' system with its law made
+/// exact, from rest: the gallery's reference where the friction sticks. `None` where the
+/// integration does not settle to a period.
+fn exact_reference(
+    params: &Params,
+    settings: &HbmSettings,
+    omega: f64,
+) -> Result<Option<crate::results::summary::Summary>> {
+    let exact = Params {
+        friction: params.friction.exact(),
+        ..params.clone()
+    };
+    let ss = steady_state(
+        &exact,
+        omega,
+        settings,
+        Method::Coulomb,
+        &Initial::Rest,
+        &IntegrationSettings::default(),
+    )?;
+    Ok(ss.summary)
+}
+
 /// Solves a sweep (CPU backend), raising N where points fail
 /// ([`crate::sweep::resolve::sweep_resolved`]), and returns its columns, the settings used and
 /// a note for the index when N was raised.
