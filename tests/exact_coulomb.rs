@@ -353,3 +353,64 @@ fn exact_coulomb_multipliers_match_the_closed_forms() {
         );
     }
 }
+
+/// With the case's law exact, the "smooth" integration is the event-driven one (a smooth
+/// integrator would take the projection of λ for a velocity law): for a built-in system and
+/// for a network, asking for it gives the event-driven steady state itself, and on the paper
+/// network that steady state's shaft twist rms is the built-in system's δ2 rms (the same
+/// equations, eq. 3-4), to the integrations' tolerance (1e-6 relative, their period test).
+#[test]
+fn the_exact_laws_own_integration_is_the_event_driven_one() {
+    let p = paper_coulomb();
+    let settings = HbmSettings::new(24, 512).unwrap();
+    let integration = IntegrationSettings::default();
+    let omega = 0.32;
+    let smooth = steady_state(
+        &p,
+        omega,
+        &settings,
+        Method::Smooth,
+        &Initial::Rest,
+        &integration,
+    )
+    .unwrap();
+    assert_eq!(smooth.method, Method::Coulomb);
+    assert!(smooth.events_per_period > 0, "stick-slip events");
+    let built_in = smooth.summary.expect("periodic").d2_rms;
+
+    let net = problems::network(&format!(
+        r#"
+        inertia = [{{ name = "i1", inertia = {} }}, {{ name = "i2", inertia = 1.0 }}]
+        spring = [{{ name = "shaft", between = ["i2", "ground"], stiffness = 1.0, damping = {} }}]
+        clutch = [{{ name = "clutch", between = ["i1", "i2"], capacity = 1.0, friction = "coulomb" }}]
+        torque = [{{ name = "engine", at = "i1", mean = {}, orders = [{{ order = 1, amplitude = {} }}] }}]
+        "#,
+        p.i1,
+        2.0 * p.zeta,
+        p.tm,
+        p.tp
+    ));
+    let q = problems::driveline(net);
+    let mut s = settings;
+    s.interfaces = 1;
+    let cfg = stickslip::integrate::network::NetworkIntegration::default();
+    let start = stickslip::integrate::network::NetworkStart::Rest;
+    let own =
+        stickslip::integrate::network::network_steady_state(&q, omega, &s, start.clone(), &cfg)
+            .unwrap();
+    let event_driven = stickslip::integrate::network_coulomb::network_coulomb_steady_state(
+        &q, omega, &s, start, &cfg,
+    )
+    .unwrap();
+    assert_eq!(own.period, event_driven.steady.period);
+    let net = q.driveline().unwrap();
+    let twist = stickslip::results::driveline::ElementSummary::from_period(net, &own.period, 24)
+        .springs[0]
+        .twist_rms;
+    // Measured 5e-8 apart.
+    assert!(
+        (twist - built_in).abs() <= 1e-6 * built_in,
+        "network {twist} against built-in {built_in}: {:.2e}",
+        (twist - built_in).abs() / built_in
+    );
+}
