@@ -16,21 +16,19 @@ use stickslip::{HbmSettings, OmegaRange, Params};
 fn main() -> stickslip::Result<()> {
     let out_dir =
         std::env::temp_dir().join(format!("stickslip-example-atlas-{}", std::process::id()));
-    let cfg = AtlasConfig {
-        params: Params::default(),
-        settings: HbmSettings::default(),
-        omega: OmegaRange::new(0.15, 1.0, 0.005)?,
-        direction: Direction::Auto,
-        vary: Vary {
+    let cfg = AtlasConfig::new(
+        Params::default(),
+        HbmSettings::default(),
+        OmegaRange::new(0.15, 1.0, 0.005)?,
+        Direction::Auto,
+        vec![Vary {
             name: "tm".into(),
             start: 0.0,
             stop: 0.8,
             step: 0.2,
-        },
-        out_dir: out_dir.clone(),
-        resume: false,
-        group_lanes: None,
-    };
+        }],
+        out_dir.clone(),
+    );
     // The CPU backend; `Solver::new` takes any evaluator (a GPU one from eval::backend::select).
     let mut solver = Solver::cpu(cfg.settings);
     // The observer sees the progress after every step; Continue runs the atlas to the end.
@@ -45,7 +43,7 @@ fn main() -> stickslip::Result<()> {
     let table = Table::read(&out_dir.join("atlas.csv"))?;
     let column = |name: &str| table.f64_column(name).expect("an atlas.csv column");
     let (omega, tm, d2_rms) = (column("omega"), column("tm"), column("d2_rms"));
-    for value in cfg.vary.values() {
+    for value in cfg.vary[0].values() {
         let peak = (0..omega.len())
             .filter(|&i| (tm[i] - value).abs() < 1e-9)
             .max_by(|&i, &j| d2_rms[i].total_cmp(&d2_rms[j]));

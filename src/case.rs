@@ -13,6 +13,26 @@ use crate::sweep::Direction;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
+/// `vary` in a case file: one `"NAME=START:STOP:STEP"` or a list of them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum VarySpec {
+    /// One axis.
+    One(String),
+    /// Several axes, in order (the first varies slowest).
+    Many(Vec<String>),
+}
+
+impl VarySpec {
+    /// The axes' texts, in order.
+    pub fn specs(&self) -> Vec<String> {
+        match self {
+            VarySpec::One(s) => vec![s.clone()],
+            VarySpec::Many(v) => v.clone(),
+        }
+    }
+}
+
 /// `omega` in a case file: `"START:STOP:STEP"` or `{ start, stop, step }`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
@@ -130,8 +150,9 @@ pub struct CaseFile {
     pub direction: Option<String>,
     /// auto | cpu | gpu.
     pub backend: Option<String>,
-    /// The atlas's second axis, "NAME=START:STOP:STEP" (`stickslip atlas`; others ignore it).
-    pub vary: Option<String>,
+    /// The atlas's axes besides Ω: "NAME=START:STOP:STEP", or a list of up to four of them
+    /// (`stickslip atlas`; others ignore it).
+    pub vary: Option<VarySpec>,
     /// The driveline in SI units, converted to the dimensionless parameters (eq. 2).
     pub physical: Option<CasePhysical>,
     /// Overlaid series (figures that compare nh, T_m, μk, ...): each overrides the case's keys.

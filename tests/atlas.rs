@@ -32,10 +32,12 @@ fn small_atlas(out: &Path, group_lanes: Option<usize>, resume: bool) -> AtlasCon
         settings: HbmSettings::default(),
         omega: OmegaRange::new(0.12, 1.0, 0.022).unwrap(),
         direction: Direction::Auto,
-        vary: Vary::parse("tm=0.1:0.9:0.2", &params).unwrap(),
+        vary: vec![Vary::parse("tm=0.1:0.9:0.2", &params).unwrap()],
         out_dir: out.to_path_buf(),
         resume,
         group_lanes,
+        shard: None,
+        stability: false,
     }
 }
 
@@ -95,7 +97,7 @@ fn small_atlas_matches_sequential_sweeps_cell_by_cell() {
     assert_eq!(table.header, expected_header);
     assert_eq!(table.rows.len(), 41 * 5);
     let grid = cfg.omega.points();
-    let tms = cfg.vary.values();
+    let tms = cfg.vary[0].values();
     assert_eq!(tms, vec![0.1, 0.3, 0.5, 0.7, 0.9]);
     let col = |name: &str| table.f64_column(name).unwrap();
     let (omega, tm, rms, d1p_max, stick, amp3) = (
@@ -149,7 +151,8 @@ fn small_atlas_matches_sequential_sweeps_cell_by_cell() {
     // The sidecar holds the axes, the parameters and the adapter.
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("atlas.json")).unwrap()).unwrap();
-    assert_eq!(json["axes"]["vary"]["name"], "tm");
+    assert_eq!(json["axes"]["vary"][0]["name"], "tm");
+    assert_eq!(json["axes"]["dims"], serde_json::json!(["tm", "omega"]));
     assert_eq!(json["axes"]["omega"]["points"], 41);
     assert_eq!(json["backend"]["kind"], "cpu");
     assert_eq!(json["params"]["i1"], 10.0);
@@ -195,7 +198,7 @@ fn npy_grids_parse_and_round_trip() {
     }
     let axis = npy::read(&out.join("axis_tm.npy")).unwrap();
     assert_eq!(axis.shape, vec![5]);
-    assert_eq!(axis.data, cfg.vary.values());
+    assert_eq!(axis.data, cfg.vary[0].values());
     // numpy itself, where it is installed (not required).
     let script = format!(
         "import numpy as np, sys\n\
@@ -497,7 +500,7 @@ fn bad_vary_is_refused_before_any_output() {
     // The library refuses it too, before creating the folder.
     let out = tmp("bad-lib");
     let mut cfg = small_atlas(&out, None, false);
-    cfg.vary.step = -0.1;
+    cfg.vary[0].step = -0.1;
     let mut ev = CpuEvaluator::new(256, 12);
     let e = write_atlas(
         &mut Solver::borrowing(&mut ev, cfg.settings),

@@ -329,10 +329,12 @@ fn interrupted_atlas(out: &Path) -> AtlasConfig {
         settings: HbmSettings::default(),
         omega: OmegaRange::new(0.12, 1.0, 0.044).unwrap(),
         direction: stickslip::sweep::Direction::Auto,
-        vary: Vary::parse("tm=0.1:0.9:0.2", &params).unwrap(),
+        vary: vec![Vary::parse("tm=0.1:0.9:0.2", &params).unwrap()],
         out_dir: out.to_path_buf(),
         resume: false,
         group_lanes: Some(2),
+        shard: None,
+        stability: false,
     };
     let outcome = write_atlas(&mut Solver::cpu(cfg.settings), &cfg, &mut |p| {
         if p.group_written {
@@ -418,10 +420,12 @@ fn found_7_the_default_grouping_gives_a_441_by_81_atlas_several_groups() {
         settings: HbmSettings::default(),
         omega: OmegaRange::new(0.12, 1.0, 0.002).unwrap(),
         direction: stickslip::sweep::Direction::Auto,
-        vary: Vary::parse("tm=0:0.8:0.01", &params).unwrap(),
+        vary: vec![Vary::parse("tm=0:0.8:0.01", &params).unwrap()],
         out_dir: tmp("unused"),
         resume: false,
         group_lanes: None,
+        shard: None,
+        stability: false,
     };
     let groups = 81usize.div_ceil(cfg.lanes_per_group());
     assert!(groups >= 3, "{groups} groups");

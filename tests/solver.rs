@@ -247,10 +247,10 @@ impl AtlasSink for Memory {
     }
     fn store(&mut self, group: &LaneGroup, tally: &AtlasTally) -> stickslip::Result<StoreTimes> {
         self.groups += 1;
-        for (value, cells) in group.values.iter().zip(&group.solutions) {
+        for (values, cells) in group.values.iter().zip(&group.solutions) {
             for (w, cell) in group.omega.iter().zip(cells.iter()) {
                 self.rows
-                    .push((*w, *value, cell.clone().expect("every cell is solved")));
+                    .push((*w, values[0], cell.clone().expect("every cell is solved")));
             }
         }
         assert_eq!(tally.lanes_written, group.first_lane + group.values.len());
@@ -279,15 +279,17 @@ fn an_atlas_into_a_callers_sink_holds_the_cells_the_files_hold() {
         settings: HbmSettings::default(),
         omega: OmegaRange::new(0.3, 1.0, 0.05).unwrap(),
         direction: Direction::Auto,
-        vary: Vary {
+        vary: vec![Vary {
             name: "tm".into(),
             start: 0.2,
             stop: 0.6,
             step: 0.2,
-        },
+        }],
         out_dir: dir.clone(),
         resume: false,
         group_lanes: Some(2),
+        shard: None,
+        stability: false,
     };
     let go = &mut |_| ControlFlow::Continue(());
     let mut memory = Memory::default();

@@ -1,30 +1,49 @@
-//! `stickslip atlas`: Ω × one parameter, every cell a converged MHBM solution.
+//! `stickslip atlas`: Ω × up to four parameters, every cell a converged MHBM solution; and
+//! `stickslip atlas merge`, the shards of one atlas into the unsharded result.
 //!
-//! Writes `DIR/atlas.csv` (long format), one `DIR/<column>.npy` grid per column (`[lanes, Ω]`),
-//! `DIR/axis_omega.npy`, `DIR/axis_<name>.npy` and `DIR/atlas.json`. See [`stickslip::sweep::atlas`].
+//! Writes `DIR/atlas.csv` (long format), one `DIR/<column>.npy` grid per column (`[axes...,
+//! Ω]`), `DIR/axis_omega.npy`, `DIR/axis_<name>.npy` per axis and `DIR/atlas.json`. See
+//! [`stickslip::sweep::atlas`] and [`stickslip::results::atlas_merge`].
 
 use super::case::{CaseFile, Problem, ProblemArgs};
-use clap::Args;
+use clap::{ArgAction, Args, Subcommand};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::ops::ControlFlow;
 use std::path::PathBuf;
 use stickslip::error::{Error, InvalidInput, Result};
-use stickslip::results::atlas_files::write_atlas;
-use stickslip::sweep::atlas::{AtlasConfig, AtlasOutcome, Vary};
+use stickslip::results::atlas_files::{calibrate, disk_estimate, write_atlas};
+use stickslip::results::budget::human;
+use stickslip::sweep::atlas::{AtlasConfig, AtlasOutcome, Shard, Vary, MAX_AXES};
 
 #[derive(Debug, Clone, Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub struct AtlasArgs {
+    #[command(subcommand)]
+    pub action: Option<AtlasAction>,
     #[command(flatten)]
     pub problem: ProblemArgs,
-    /// The second axis, NAME=START:STOP:STEP with NAME one of tm, tp, i1, zeta, zeta1, mu-k,
-    /// alpha, sigma (or `vary` in the case file)
-    #[arg(long, allow_hyphen_values = true)]
-    pub vary: Option<String>,
+    /// An axis besides Omega, NAME=START:STOP:STEP, with NAME one of tm, tp, i1, zeta, zeta1,
+    /// mu-k, alpha, sigma (any ELEMENT.KEY of a driveline case); up to 4 times, the grid is
+    /// their product, the first varying slowest (or `vary` in the case file: one or a list)
+    #[arg(long, allow_hyphen_values = true, action = ArgAction::Append)]
+    pub vary: Vec<String>,
     /// Output folder: DIR/atlas.csv, DIR/COLUMN.npy, DIR/atlas.json
+    #[arg(long, required_unless_present = "dry_run")]
+    pub out: Option<PathBuf>,
+    /// Computes shard K of N (1-based) only: the lanes l with l % N = K - 1, into its own
+    /// folder; `stickslip atlas merge` joins the N folders into the unsharded result
     #[arg(long)]
-    pub out: PathBuf,
-    /// Continue an interrupted atlas in DIR (made with the same settings): the lanes already
-    /// written are kept
+    pub shard: Option<String>,
+    /// Prints the grid size, the lanes per shard, the estimated time per shard (from a short
+    /// calibration run on this machine) and the disk the run will write; writes nothing
+    #[arg(long = "dry-run")]
+    pub dry_run: bool,
+    /// The Floquet stability of every converged cell: the columns stable (true/false/nan) and
+    /// max_multiplier
+    #[arg(long)]
+    pub stability: bool,
+    /// Continue an interrupted atlas (or shard) in DIR made with the same settings: the lanes
+    /// already written are kept
     #[arg(long)]
     pub resume: bool,
     /// Lanes per group: each group is solved as one batch per Omega step and written before
@@ -36,29 +55,76 @@ pub struct AtlasArgs {
     pub quiet: bool,
 }
 
+#[derive(Debug, Clone, Subcommand)]
+pub enum AtlasAction {
+    /// Joins the shard folders of one atlas (`atlas --shard K/N`) into OUT, byte for byte the
+    /// unsharded run's files (atlas.json apart from its timings)
+    Merge(MergeArgs),
+}
+
+#[derive(Debug, Clone, Args)]
+pub struct MergeArgs {
+    /// The merged atlas's folder
+    #[arg(value_name = "OUT")]
+    pub out: PathBuf,
+    /// The shard folders, in any order: every shard of the split once
+    #[arg(value_name = "SHARD_DIR", required = true, num_args = 1..)]
+    pub shards: Vec<PathBuf>,
+    /// No summary line
+    #[arg(long)]
+    pub quiet: bool,
+}
+
 /// Resolves and validates the flags into an atlas configuration (no output yet).
 pub fn config(args: &AtlasArgs) -> Result<(AtlasConfig, Problem)> {
     let problem = args.problem.resolve()?;
     let omega = problem.range()?;
     let from_case = match &problem.case {
-        Some(p) => CaseFile::read(p)?.vary,
+        Some(p) => CaseFile::read(p)?.vary.map(|v| v.specs()),
         None => None,
     };
-    let spec = args.vary.clone().or(from_case).ok_or_else(|| {
-        InvalidInput::new(
+    let specs = if args.vary.is_empty() {
+        from_case.unwrap_or_default()
+    } else {
+        args.vary.clone()
+    };
+    if specs.is_empty() {
+        return Err(InvalidInput::new(
             "vary",
             "missing",
-            "--vary NAME=START:STOP:STEP or `vary` in the case file",
+            "--vary NAME=START:STOP:STEP (up to 4 times) or `vary` in the case file",
         )
-    })?;
-    let vary = Vary::parse(&spec, &problem.params)?;
+        .into());
+    }
+    if specs.len() > MAX_AXES {
+        return Err(InvalidInput::new(
+            "vary",
+            format!("{} axes ({})", specs.len(), specs.join(" ")),
+            format!("at most {MAX_AXES} --vary"),
+        )
+        .into());
+    }
+    let vary = specs
+        .iter()
+        .map(|s| Vary::parse(s, &problem.params))
+        .collect::<Result<Vec<_>, _>>()?;
+    let shard = args.shard.as_deref().map(Shard::parse).transpose()?;
+    let out_dir = match (&args.out, args.dry_run) {
+        (Some(o), _) => o.clone(),
+        (None, true) => PathBuf::from("."),
+        (None, false) => {
+            return Err(InvalidInput::new("out", "missing", "--out DIR").into());
+        }
+    };
     let cfg = AtlasConfig {
         params: problem.params.clone(),
         settings: problem.settings,
         omega,
         direction: problem.direction,
         vary,
-        out_dir: args.out.clone(),
+        shard,
+        stability: args.stability,
+        out_dir,
         resume: args.resume,
         group_lanes: args.group_lanes,
     };
@@ -66,23 +132,55 @@ pub fn config(args: &AtlasArgs) -> Result<(AtlasConfig, Problem)> {
     Ok((cfg, problem))
 }
 
+/// The axes as `tm 0:0.8:0.01 (81) x tp 1:2:0.1 (11)`.
+fn axes_text(cfg: &AtlasConfig) -> String {
+    cfg.vary
+        .iter()
+        .map(|v| {
+            format!(
+                "{} {}:{}:{} ({})",
+                v.name,
+                v.start,
+                v.stop,
+                v.step,
+                v.values().len()
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(" x ")
+}
+
 pub fn run(args: &AtlasArgs) -> Result<()> {
+    if let Some(AtlasAction::Merge(m)) = &args.action {
+        return merge(m);
+    }
     let (cfg, problem) = config(args)?;
     // Before any output: a backend that cannot start is refused here.
     let evaluator = super::make_evaluator(problem.backend, &problem.settings)?;
+    if args.dry_run {
+        return dry_run(&cfg, evaluator);
+    }
     let n_omega = cfg.omega.points().len();
-    let lanes = cfg.vary.values().len();
+    let lanes = cfg.run_lanes();
     let bar = if args.quiet {
         ProgressBar::hidden()
     } else {
+        let shard = cfg
+            .shard
+            .map(|s| {
+                format!(
+                    " | shard {} ({} of {} lanes)",
+                    s.label(),
+                    lanes,
+                    cfg.lane_count()
+                )
+            })
+            .unwrap_or_default();
         eprintln!(
-            "atlas: {} | Omega {} ({n_omega}) x {} {}:{}:{} ({lanes}) | {} lanes per group | backend {}",
+            "atlas: {} | Omega {} ({n_omega}) x {}{shard} | {} lanes per group | backend {}",
             problem.caption(),
             cfg.omega,
-            cfg.vary.name,
-            cfg.vary.start,
-            cfg.vary.stop,
-            cfg.vary.step,
+            axes_text(&cfg),
             cfg.lanes_per_group(),
             evaluator.info().name
         );
@@ -145,6 +243,101 @@ pub fn run(args: &AtlasArgs) -> Result<()> {
         }
         AtlasOutcome::Interrupted { .. } => Ok(()),
     }
+}
+
+/// `atlas --dry-run`: the grid, the split, and the time and disk of each shard, from a
+/// calibration run of a few lanes on this machine. Writes nothing.
+fn dry_run(cfg: &AtlasConfig, evaluator: Box<dyn stickslip::eval::Evaluator>) -> Result<()> {
+    let n_omega = cfg.omega.points().len();
+    let lanes = cfg.lane_count();
+    let split = cfg.shard.map_or(1, |s| s.count);
+    println!(
+        "grid: {} x omega {} ({n_omega}) = {lanes} lanes x {n_omega} = {} cells",
+        axes_text(cfg),
+        cfg.omega,
+        lanes * n_omega
+    );
+    let per_shard = |k: usize| {
+        Shard {
+            index: k,
+            count: split,
+        }
+        .lanes(lanes)
+    };
+    let (most, fewest) = (per_shard(1), per_shard(split));
+    println!(
+        "shards: {split} (lanes dealt round-robin: shard K holds lanes K-1, K-1+{split}, ...): {} lanes each",
+        if most == fewest { most.to_string() } else { format!("{fewest} to {most}") }
+    );
+    let whole = AtlasConfig {
+        shard: None,
+        ..cfg.clone()
+    };
+    let largest = AtlasConfig {
+        shard: Some(Shard {
+            index: 1,
+            count: split,
+        }),
+        ..cfg.clone()
+    };
+    let threads = rayon::current_num_threads();
+    let samples = (2 * threads).clamp(4, 16);
+    let mut solver = stickslip::solver::Solver::new(evaluator, cfg.settings);
+    let cal = calibrate(&mut solver, &whole, samples)?;
+    let shard_s = cal.estimate(most);
+    println!(
+        "calibration: {} lanes ({} cells, {} converged) in {:.3} s on this machine's {threads} threads (backend {})",
+        cal.lanes,
+        cal.cells,
+        cal.converged,
+        cal.seconds,
+        solver.info().name
+    );
+    println!(
+        "estimated time: {} per shard of {most} lanes, {} in all (on {threads} threads like these; scale by the cores a task gets)",
+        duration(shard_s),
+        duration(cal.estimate(lanes))
+    );
+    let disk_shard = disk_estimate(if split > 1 { &largest } else { &whole });
+    let disk_all = disk_estimate(&whole);
+    println!(
+        "disk: {} per shard, {} for all shards, and as much again for the merged atlas",
+        human(disk_shard),
+        human(disk_all)
+    );
+    println!("nothing was written (--dry-run)");
+    Ok(())
+}
+
+/// Seconds as `12.3 s`, `4.5 min` or `2.1 h`.
+fn duration(s: f64) -> String {
+    if s < 1.0 {
+        format!("{s:.3} s")
+    } else if s < 120.0 {
+        format!("{s:.1} s")
+    } else if s < 7200.0 {
+        format!("{:.1} min", s / 60.0)
+    } else {
+        format!("{:.1} h", s / 3600.0)
+    }
+}
+
+/// `atlas merge OUT SHARD_DIR...`.
+fn merge(args: &MergeArgs) -> Result<()> {
+    let m = stickslip::results::atlas_merge::merge_atlas(&args.out, &args.shards)?;
+    if !args.quiet {
+        eprintln!(
+            "atlas merge: {} shards, {} lanes, {} cells ({} converged), {} in {:.3} s -> {}",
+            m.shards,
+            m.lanes,
+            m.cells,
+            m.converged,
+            human(m.bytes),
+            m.seconds,
+            args.out.display()
+        );
+    }
+    converged_check(m.cells, m.converged, &args.out)
 }
 
 /// A warning line where some cells failed; [`Error::NothingConverged`] (exit code 3) where none

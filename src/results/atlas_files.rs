@@ -51,20 +51,14 @@ pub fn write_atlas(
         }
     }
     // The files grow to their whole size; one group at a time is in memory.
-    let lanes = cfg.vary.values().len() as u64;
     let n_omega = cfg.omega.points().len() as u64;
-    let cells = lanes * n_omega;
-    let row = 24 * csv_header(cfg).len() as u64
-        + npy_fields(cfg)
-            .iter()
-            .map(|(_, d)| d.size() as u64)
-            .sum::<u64>();
+    let cells = cfg.run_lanes() as u64 * n_omega;
     crate::results::budget::check(
         &format!("an atlas of {cells} cells"),
         cfg.lanes_per_group() as u64
             * n_omega
             * crate::results::budget::point_memory(&cfg.settings),
-        (cells * row).saturating_sub(files.partial_bytes()),
+        disk_estimate(cfg).saturating_sub(files.partial_bytes()),
         &cfg.out_dir,
     )?;
     run_atlas(solver, cfg, &mut files, observer)
@@ -72,34 +66,93 @@ pub fn write_atlas(
 
 /// atlas.json.
 #[derive(Debug, Serialize)]
-struct AtlasJson<'a> {
-    version: &'static str,
-    axes: serde_json::Value,
-    params: &'a Params,
-    settings: &'a HbmSettings,
-    direction: Direction,
-    backend: BackendInfo,
-    files: Vec<String>,
-    counts: &'a AtlasCounts,
-    timings: &'a AtlasTimings,
-    /// What `resume` compares to know the atlas in the folder is this one, complete.
-    fingerprint: serde_json::Value,
+pub(crate) struct AtlasJson<'a> {
+    pub(crate) version: &'static str,
+    pub(crate) axes: serde_json::Value,
+    pub(crate) params: &'a Params,
+    pub(crate) settings: &'a HbmSettings,
+    pub(crate) direction: Direction,
+    pub(crate) backend: BackendInfo,
+    pub(crate) files: Vec<String>,
+    /// The atlas's own counts (the same however it was grouped, sharded or resumed).
+    pub(crate) counts: CellCounts,
+    /// What this run took: seconds, and the batched work (which depends on the grouping, the
+    /// shards and a resume).
+    pub(crate) timings: RunRecord<'a>,
+    /// What `resume` and `atlas merge` compare to know an atlas (or shard) is this one.
+    pub(crate) fingerprint: serde_json::Value,
+    /// The shard this folder holds (`null`: the whole atlas).
+    pub(crate) shard: Option<serde_json::Value>,
+}
+
+/// atlas.json's `counts`: sums over lanes, so a merged atlas has those of the unsharded one.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct CellCounts {
+    /// Cells: lanes × Ω points.
+    pub cells: usize,
+    /// Cells whose Newton solve converged.
+    pub converged: usize,
+    /// Cells kept with converged = false.
+    pub failed: usize,
+    /// Lanes.
+    pub lanes: usize,
+    /// Steps that needed a subdivided Ω step.
+    pub subdivided: usize,
+    /// Cells where a lane had to start afresh.
+    pub robust_starts: usize,
+    /// Steps solved afresh after continuation failed (folds, jumps).
+    pub restarts: usize,
+}
+
+impl CellCounts {
+    fn of(c: &AtlasCounts) -> CellCounts {
+        CellCounts {
+            cells: c.cells,
+            converged: c.converged,
+            failed: c.failed,
+            lanes: c.lanes,
+            subdivided: c.subdivided,
+            robust_starts: c.robust_starts,
+            restarts: c.restarts,
+        }
+    }
+
+    /// Adds another shard's counts.
+    pub fn add(&mut self, o: &CellCounts) {
+        self.cells += o.cells;
+        self.converged += o.converged;
+        self.failed += o.failed;
+        self.lanes += o.lanes;
+        self.subdivided += o.subdivided;
+        self.robust_starts += o.robust_starts;
+        self.restarts += o.restarts;
+    }
+}
+
+/// atlas.json's `timings`.
+#[derive(Debug, Serialize)]
+pub(crate) struct RunRecord<'a> {
+    #[serde(flatten)]
+    pub(crate) seconds: &'a AtlasTimings,
+    /// Groups, batches and Newton work of this run.
+    pub(crate) work: serde_json::Value,
 }
 
 /// The progress file beside the partial outputs.
 #[derive(Debug, Serialize, Deserialize)]
-struct ProgressFile {
-    fingerprint: serde_json::Value,
+pub(crate) struct ProgressFile {
+    pub(crate) fingerprint: serde_json::Value,
     /// Byte length of each partial file after `tally.lanes_written` lanes.
     lengths: BTreeMap<String, u64>,
     /// The FNV-1a checksum of each partial file's first `lengths` bytes.
     checksums: BTreeMap<String, u64>,
     /// Counts so far (summed into the final ones).
     #[serde(flatten)]
-    tally: AtlasTally,
+    pub(crate) tally: AtlasTally,
 }
 
-const PROGRESS: &str = ".atlas.progress.json";
+/// The progress file of a partial atlas (or shard).
+pub const PROGRESS: &str = ".atlas.progress.json";
 
 /// One output file that grows while the atlas runs.
 struct Partial {
@@ -232,14 +285,25 @@ impl Partial {
     }
 }
 
-/// The .npy grid of each column: `converged.npy`, `iterations.npy`, then the result columns.
-fn npy_fields(cfg: &AtlasConfig) -> Vec<(String, Dtype)> {
+/// The .npy grid of each column: `converged.npy`, `iterations.npy`, the result columns, then
+/// the stability columns.
+pub fn npy_fields(cfg: &AtlasConfig) -> Vec<(String, Dtype)> {
     let mut f = vec![
         ("converged".to_string(), Dtype::Bool),
         ("iterations".to_string(), Dtype::U32),
     ];
     f.extend(cell_columns(cfg).into_iter().map(|c| (c, Dtype::F64)));
+    f.extend(stability_columns(cfg));
     f
+}
+
+/// The shape of the grid files of a run of `cfg`: the axes then Ω, or for a shard [its lanes,
+/// Ω].
+pub fn file_shape(cfg: &AtlasConfig) -> Vec<usize> {
+    match cfg.shard {
+        Some(_) => vec![cfg.run_lanes(), cfg.omega.points().len()],
+        None => cfg.grid_shape(),
+    }
 }
 
 /// The result columns of a cell: sweep.csv's (per element for a driveline).
@@ -250,30 +314,70 @@ fn cell_columns(cfg: &AtlasConfig) -> Vec<String> {
     }
 }
 
-/// The atlas.csv header: Ω, the varied parameter, converged, iterations, then the sweep.csv
-/// result columns.
+/// The atlas.csv header: Ω, the varied parameters (in the order given), converged, iterations,
+/// then the sweep.csv result columns (and `stable`, `max_multiplier` with stability).
 pub fn csv_header(cfg: &AtlasConfig) -> Vec<String> {
-    let mut h = vec![
-        "omega".to_string(),
-        cfg.vary.name.clone(),
-        "converged".into(),
-        "iterations".into(),
-    ];
+    let mut h = vec!["omega".to_string()];
+    h.extend(cfg.vary.iter().map(|v| v.name.clone()));
+    h.push("converged".into());
+    h.push("iterations".into());
     h.extend(cell_columns(cfg));
+    h.extend(stability_columns(cfg).into_iter().map(|(c, _)| c));
     h
 }
 
-/// What must match for `resume` to continue a partial atlas.
-fn fingerprint(cfg: &AtlasConfig) -> serde_json::Value {
+/// The Floquet columns of a cell where `cfg.stability`: `stable` (1 stable, 0 unstable, -1
+/// undecided or not converged; `true`/`false`/`nan` in atlas.csv) and `max_multiplier`.
+fn stability_columns(cfg: &AtlasConfig) -> Vec<(String, Dtype)> {
+    if cfg.stability {
+        vec![
+            ("stable".to_string(), Dtype::I8),
+            ("max_multiplier".to_string(), Dtype::F64),
+        ]
+    } else {
+        Vec::new()
+    }
+}
+
+/// What makes an atlas this atlas: the same in every shard of it and in the unsharded run
+/// (what `atlas merge` checks the shards against, and writes).
+pub fn atlas_fingerprint(cfg: &AtlasConfig) -> serde_json::Value {
     serde_json::json!({
         "version": env!("CARGO_PKG_VERSION"),
+        "binary": crate::results::build_id(),
         "params": cfg.params,
         "settings": cfg.settings,
         "omega": cfg.omega,
         "direction": cfg.direction,
         "vary": cfg.vary,
-        "group_lanes": cfg.lanes_per_group(),
+        "stability": cfg.stability,
+        "group_lanes": cfg.group_setting(),
         "columns": csv_header(cfg),
+    })
+}
+
+/// What must match for `resume` to continue a partial atlas: the atlas and the shard.
+fn fingerprint(cfg: &AtlasConfig) -> serde_json::Value {
+    let mut f = atlas_fingerprint(cfg);
+    if let Some(sh) = cfg.shard {
+        f["shard"] = serde_json::json!(sh);
+    }
+    f
+}
+
+/// atlas.json's `shard` block: which lanes the folder holds, of which atlas.
+fn shard_block(cfg: &AtlasConfig) -> Option<serde_json::Value> {
+    cfg.shard.map(|sh| {
+        let total = cfg.lane_count();
+        serde_json::json!({
+            "index": sh.index,
+            "count": sh.count,
+            "lanes": sh.lanes(total),
+            "atlas_lanes": total,
+            "layout": format!(
+                "this folder's lane j is the atlas's lane {} + j*{} (lanes dealt round-robin); its grids are [lane, omega]", sh.index - 1, sh.count
+            ),
+        })
     })
 }
 
@@ -289,6 +393,7 @@ pub struct AtlasFiles {
     lengths: BTreeMap<String, u64>,
     checksums: BTreeMap<String, u64>,
     fingerprint: serde_json::Value,
+    atlas_fingerprint: serde_json::Value,
     progress_path: PathBuf,
     written: Vec<String>,
     moves: Vec<(String, String)>,
@@ -309,6 +414,7 @@ impl AtlasFiles {
             lengths: BTreeMap::new(),
             checksums: BTreeMap::new(),
             fingerprint: fingerprint(cfg),
+            atlas_fingerprint: atlas_fingerprint(cfg),
             written: Vec::new(),
             moves: Vec::new(),
         }
@@ -348,7 +454,10 @@ impl AtlasFiles {
         let Ok(json) = serde_json::from_str::<serde_json::Value>(&text) else {
             return Ok(None);
         };
-        if json.get("fingerprint") != Some(&self.fingerprint) {
+        let shard = shard_block(&self.cfg).unwrap_or(serde_json::Value::Null);
+        if json.get("fingerprint") != Some(&self.atlas_fingerprint)
+            || json.get("shard").unwrap_or(&serde_json::Value::Null) != &shard
+        {
             return Ok(None);
         }
         let set = crate::results::outdir::read_set(&self.dir);
@@ -364,7 +473,12 @@ impl AtlasFiles {
 }
 
 /// The paths (`params.tp`, `omega`, ...) where two fingerprints differ.
-fn differences(a: &serde_json::Value, b: &serde_json::Value, at: &str, out: &mut Vec<String>) {
+pub(crate) fn differences(
+    a: &serde_json::Value,
+    b: &serde_json::Value,
+    at: &str,
+    out: &mut Vec<String>,
+) {
     match (a, b) {
         (serde_json::Value::Object(x), serde_json::Value::Object(y)) => {
             let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
@@ -391,7 +505,7 @@ impl AtlasSink for AtlasFiles {
     fn open(&mut self, cfg: &AtlasConfig) -> Result<AtlasTally> {
         let dir = self.dir.clone();
         let dir = &dir;
-        let shape = [cfg.vary.values().len(), cfg.omega.points().len()];
+        let shape = file_shape(cfg);
         // Resume where the fingerprint matches and every partial file is there (each is then
         // verified); else start afresh, saying why on stderr.
         let mut names: Vec<String> = vec!["atlas.csv".to_string()];
@@ -477,47 +591,10 @@ impl AtlasSink for AtlasFiles {
 
     fn store(&mut self, group: &LaneGroup, tally: &AtlasTally) -> Result<StoreTimes> {
         let n_omega = group.omega.len();
-        let settings = self.cfg.settings;
         // The result columns of every cell, in parallel (None where not converged).
         let t = std::time::Instant::now();
-        let magnification = self.cfg.magnification();
-        let summaries: Vec<Option<Vec<f64>>> = group
-            .solutions
-            .par_iter()
-            .zip(&group.params)
-            .map_init(
-                || SummaryWorkspace::new(&settings),
-                |ws, (cells, params)| {
-                    group
-                        .omega
-                        .iter()
-                        .zip(cells.iter())
-                        .map(|(&w, c)| {
-                            c.as_ref()
-                                .filter(|s| s.converged())
-                                .map(|s| match &params.network {
-                                    Some(net) => {
-                                        let period = NetworkPeriod::from_hbm(
-                                            net, params, w, &settings, &s.coeffs,
-                                        );
-                                        ElementSummary::from_period(
-                                            net,
-                                            &period,
-                                            settings.harmonics,
-                                        )
-                                        .values()
-                                    }
-                                    None => result_numbers(
-                                        &ws.summary(params, w, &s.coeffs),
-                                        magnification,
-                                    ),
-                                })
-                        })
-                        .collect::<Vec<_>>()
-                },
-            )
-            .flatten_iter()
-            .collect();
+        let stability = self.cfg.stability;
+        let summaries = cell_numbers(&self.cfg, group);
         let columns_s = t.elapsed().as_secs_f64();
         let t = std::time::Instant::now();
         let fields = &self.fields;
@@ -528,7 +605,11 @@ impl AtlasSink for AtlasFiles {
             .par_iter()
             .enumerate()
             .map(|(lane_no, cells)| {
-                let value = num(group.values[lane_no]);
+                let mut values = String::new();
+                for &v in &group.values[lane_no] {
+                    values.push(',');
+                    values.push_str(&num(v));
+                }
                 let mut csv = String::with_capacity(n_omega * 24 * (fields.len() + 2));
                 let mut bytes: Vec<Vec<u8>> = fields
                     .iter()
@@ -540,22 +621,43 @@ impl AtlasSink for AtlasFiles {
                     let conv = summary.is_some();
                     let numbers = match summary {
                         Some(s) => s.clone(),
-                        None => vec![f64::NAN; fields.len() - 2],
+                        None => {
+                            let mut v = vec![f64::NAN; fields.len() - 2];
+                            if stability {
+                                // Not converged: no verdict.
+                                let k = v.len() - 2;
+                                v[k] = -1.0;
+                            }
+                            v
+                        }
                     };
                     push_num(&mut csv, w);
-                    csv.push(',');
-                    csv.push_str(&value);
+                    csv.push_str(&values);
                     csv.push_str(if conv { ",true," } else { ",false," });
                     let _ = write!(csv, "{}", sol.iterations);
-                    for &x in &numbers {
+                    let n_numbers = numbers.len();
+                    for (k, &x) in numbers.iter().enumerate() {
                         csv.push(',');
-                        push_num(&mut csv, x);
+                        if stability && k == n_numbers - 2 {
+                            csv.push_str(match x as i8 {
+                                1 => "true",
+                                0 => "false",
+                                _ => "nan",
+                            });
+                        } else {
+                            push_num(&mut csv, x);
+                        }
                     }
                     csv.push('\n');
                     bytes[0].push(conv as u8);
                     bytes[1].extend_from_slice(&(sol.iterations as u32).to_le_bytes());
-                    for (b, x) in bytes[2..].iter_mut().zip(&numbers) {
-                        b.extend_from_slice(&x.to_le_bytes());
+                    for ((b, x), (_, dtype)) in
+                        bytes[2..].iter_mut().zip(&numbers).zip(&fields[2..])
+                    {
+                        match dtype {
+                            Dtype::I8 => b.push(*x as i8 as u8),
+                            _ => b.extend_from_slice(&x.to_le_bytes()),
+                        }
                     }
                 }
                 (csv, bytes)
@@ -591,14 +693,8 @@ impl AtlasSink for AtlasFiles {
             self.written.push(f.name.clone());
             self.moves.push(f.finish()?);
         }
-        let grid = self.cfg.omega.points();
-        let values = self.cfg.vary.values();
-        let axis_omega = "axis_omega.npy".to_string();
-        let axis_vary = format!("axis_{}.npy", self.cfg.vary.name);
-        npy::write_f64(&dir.join(&axis_omega), &[grid.len()], &grid)?;
-        npy::write_f64(&dir.join(&axis_vary), &[values.len()], &values)?;
-        self.written.push(axis_omega);
-        self.written.push(axis_vary);
+        let axes = write_axes(dir, &self.cfg)?;
+        self.written.extend(axes);
         Ok(())
     }
 
@@ -609,26 +705,23 @@ impl AtlasSink for AtlasFiles {
         backend: BackendInfo,
     ) -> Result<()> {
         let cfg = &self.cfg;
-        let n_omega = cfg.omega.points().len();
-        let values = cfg.vary.values();
-        let axes = serde_json::json!({
-            "layout": format!("grids are [{}, omega]: row j is {} = values[j], column i is omega[i]; atlas.csv rows follow the same order", cfg.vary.name, cfg.vary.name),
-            "omega": { "range": cfg.omega, "points": n_omega, "values_file": "axis_omega.npy" },
-            "vary": { "name": cfg.vary.name, "start": cfg.vary.start, "stop": cfg.vary.stop, "step": cfg.vary.step, "points": values.len(), "values": values },
-        });
         write_json(
             &self.staging.join("atlas.json"),
             &AtlasJson {
                 version: env!("CARGO_PKG_VERSION"),
-                axes,
+                axes: axes_json(cfg),
                 params: &cfg.params,
                 settings: &cfg.settings,
                 direction: cfg.direction,
                 backend,
                 files: std::mem::take(&mut self.written),
-                counts,
-                timings,
-                fingerprint: self.fingerprint.clone(),
+                counts: CellCounts::of(counts),
+                timings: RunRecord {
+                    seconds: timings,
+                    work: work_json(counts),
+                },
+                fingerprint: self.atlas_fingerprint.clone(),
+                shard: shard_block(cfg),
             },
         )?;
         // One commit: the partial files renamed over their targets, the staged axes and
@@ -641,6 +734,172 @@ impl AtlasSink for AtlasFiles {
         out.commit_with(&self.moves, &remove)?;
         Ok(())
     }
+}
+
+/// Writes `axis_NAME.npy` of every varied parameter and `axis_omega.npy` into `dir`; returns
+/// their names, in that order.
+pub fn write_axes(dir: &Path, cfg: &AtlasConfig) -> Result<Vec<String>> {
+    let mut written = Vec::new();
+    for (axis, values) in cfg.vary.iter().zip(cfg.axis_values()) {
+        let name = axis_file(&axis.name);
+        npy::write_f64(&dir.join(&name), &[values.len()], &values)?;
+        written.push(name);
+    }
+    let grid = cfg.omega.points();
+    npy::write_f64(&dir.join("axis_omega.npy"), &[grid.len()], &grid)?;
+    written.push("axis_omega.npy".to_string());
+    Ok(written)
+}
+
+/// The axis file of a varied parameter: `axis_NAME.npy`.
+pub fn axis_file(name: &str) -> String {
+    format!("axis_{name}.npy")
+}
+
+/// atlas.json's `axes`: the grid's dimensions in file order (xarray-style names), each axis's
+/// range and values, and the layout of the files.
+pub fn axes_json(cfg: &AtlasConfig) -> serde_json::Value {
+    let n_omega = cfg.omega.points().len();
+    let mut dims: Vec<String> = cfg.vary.iter().map(|v| v.name.clone()).collect();
+    dims.push("omega".into());
+    let vary: Vec<serde_json::Value> = cfg
+        .vary
+        .iter()
+        .map(|v| {
+            let values = v.values();
+            serde_json::json!({
+                "name": v.name, "start": v.start, "stop": v.stop, "step": v.step,
+                "points": values.len(), "values": values, "values_file": axis_file(&v.name),
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "layout": format!(
+            "grids are [{}] in C order (the last index fastest): element [i1, ..., omega_i] is the cell with each parameter at its axis's values[i] and omega = omega.values[omega_i]; atlas.csv rows follow the same order",
+            dims.join(", ")
+        ),
+        "dims": dims,
+        "shape": cfg.grid_shape(),
+        "omega": { "range": cfg.omega, "points": n_omega, "values_file": "axis_omega.npy" },
+        "vary": vary,
+    })
+}
+
+/// atlas.json's `timings.work`: how this run batched its work.
+fn work_json(c: &AtlasCounts) -> serde_json::Value {
+    serde_json::json!({
+        "lane_groups": c.lane_groups,
+        "lanes_resumed": c.lanes_resumed,
+        "batches": c.batches,
+        "mean_batch": c.mean_batch,
+        "newton": c.newton,
+    })
+}
+
+/// The Floquet verdict of one converged cell, as the `stable` (1, 0, -1: undecided) and
+/// `max_multiplier` columns: Hill's method or the monodromy matrix for a built-in system
+/// ([`crate::stability::floquet`]), the network's verdict for a driveline.
+fn cell_stability(
+    params: &Params,
+    omega: f64,
+    settings: &HbmSettings,
+    aft: &crate::hbm::aft::Aft,
+    coeffs: &[f64],
+) -> (f64, f64) {
+    if params.network.is_some() {
+        return match crate::stability::network::network_floquet(params, omega, settings, coeffs) {
+            Ok(f) => match f.unstable {
+                Some(0) => (1.0, f.max_multiplier),
+                Some(_) => (0.0, f.max_multiplier),
+                None => (-1.0, f.max_multiplier),
+            },
+            Err(_) => (-1.0, f64::NAN),
+        };
+    }
+    let slopes = crate::stability::slopes_of(params, omega, settings, aft, coeffs);
+    match crate::stability::floquet(params, omega, settings, aft, &slopes, coeffs) {
+        Ok(st) => (if st.stable { 1.0 } else { 0.0 }, st.max_multiplier),
+        Err(_) => (-1.0, f64::NAN),
+    }
+}
+
+/// The numbers of every cell of `group`, lane by lane (None where not converged): the result
+/// columns, then (with stability) the verdict and max |μ|; computed in parallel.
+pub fn cell_numbers(cfg: &AtlasConfig, group: &LaneGroup) -> Vec<Option<Vec<f64>>> {
+    let magnification = cfg.magnification();
+    let stability = cfg.stability;
+    let settings = cfg.settings;
+    // Per cell: the result columns, then (with stability) the verdict and max |μ|; None
+    // where not converged.
+    group
+        .solutions
+        .par_iter()
+        .zip(&group.params)
+        .map_init(
+            || {
+                (
+                    SummaryWorkspace::new(&settings),
+                    crate::hbm::aft::Aft::new(settings.samples),
+                )
+            },
+            |(ws, aft), (cells, params)| {
+                group
+                    .omega
+                    .iter()
+                    .zip(cells.iter())
+                    .map(|(&w, c)| {
+                        c.as_ref().filter(|s| s.converged()).map(|s| {
+                            let mut v = match &params.network {
+                                Some(net) => {
+                                    let period = NetworkPeriod::from_hbm(
+                                        net, params, w, &settings, &s.coeffs,
+                                    );
+                                    ElementSummary::from_period(net, &period, settings.harmonics)
+                                        .values()
+                                }
+                                None => {
+                                    result_numbers(&ws.summary(params, w, &s.coeffs), magnification)
+                                }
+                            };
+                            if stability {
+                                let (stable, max) =
+                                    cell_stability(params, w, &settings, aft, &s.coeffs);
+                                v.push(stable);
+                                v.push(max);
+                            }
+                            v
+                        })
+                    })
+                    .collect::<Vec<_>>()
+            },
+        )
+        .flatten_iter()
+        .collect()
+}
+
+/// Bytes the files of a run of `cfg` take: every cell's atlas.csv row (about 24 characters a
+/// number) and its `.npy` values.
+pub fn disk_estimate(cfg: &AtlasConfig) -> u64 {
+    let cells = cfg.run_lanes() as u64 * cfg.omega.points().len() as u64;
+    let row = 24 * csv_header(cfg).len() as u64
+        + npy_fields(cfg)
+            .iter()
+            .map(|(_, d)| d.size() as u64)
+            .sum::<u64>();
+    cells * row
+}
+
+/// The dry run's calibration: `samples` lanes of `cfg` solved and their columns computed (as
+/// the files would need them), timed; nothing is written.
+pub fn calibrate(
+    solver: &mut Solver,
+    cfg: &AtlasConfig,
+    samples: usize,
+) -> Result<crate::sweep::atlas::Calibration> {
+    crate::sweep::atlas::calibrate(solver, cfg, samples, &mut |group| {
+        let _ = cell_numbers(cfg, group);
+        Ok(())
+    })
 }
 
 /// Appends [`num`]`(x)` without allocating: the same text as sweep.csv's numbers.

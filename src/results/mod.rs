@@ -4,6 +4,7 @@
 
 pub mod annotations;
 pub mod atlas_files;
+pub mod atlas_merge;
 pub mod budget;
 pub mod driveline;
 pub mod harmonic_map;
@@ -21,3 +22,30 @@ pub use annotations::{Annotations, SpecialPoint};
 pub use report::{arclength_outputs, grid_outputs, Provenance, SweepOutputs, SweepReport};
 pub use summary::{Summary, Waveforms};
 pub use table::{Column, Signal, SweepTable};
+
+/// The identity of the running program: a 64-bit hash of its executable's bytes, in hex (or
+/// `unknown` where the executable cannot be read). Shards of one atlas must come from one
+/// build (two builds of one version may differ in the last bit of a cell), so the atlas's
+/// fingerprint records it. A word-wise multiply–xor hash: it only tells builds apart, it is no
+/// defence against tampering. Computed once per process.
+pub fn build_id() -> &'static str {
+    static ID: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    ID.get_or_init(|| {
+        let Some(bytes) = std::env::current_exe()
+            .ok()
+            .and_then(|p| std::fs::read(p).ok())
+        else {
+            return "unknown".to_string();
+        };
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325 ^ bytes.len() as u64;
+        let mut words = bytes.chunks_exact(8);
+        for w in &mut words {
+            let x = u64::from_le_bytes(w.try_into().expect("8 bytes"));
+            h = (h ^ x).wrapping_mul(0x9e37_79b9_7f4a_7c15).rotate_left(29);
+        }
+        for &b in words.remainder() {
+            h = (h ^ b as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        }
+        format!("{h:016x}")
+    })
+}

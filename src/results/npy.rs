@@ -27,6 +27,8 @@ pub enum Dtype {
     U32,
     /// One byte per value, 0 or 1 (`|b1`, numpy's bool).
     Bool,
+    /// One signed byte per value (`|i1`), for the atlas's `stable`: 1, 0 or -1 (undecided).
+    I8,
 }
 
 impl Dtype {
@@ -36,6 +38,7 @@ impl Dtype {
             Dtype::F64 => "<f8",
             Dtype::U32 => "<u4",
             Dtype::Bool => "|b1",
+            Dtype::I8 => "|i1",
         }
     }
 
@@ -44,7 +47,7 @@ impl Dtype {
         match self {
             Dtype::F64 => 8,
             Dtype::U32 => 4,
-            Dtype::Bool => 1,
+            Dtype::Bool | Dtype::I8 => 1,
         }
     }
 
@@ -53,6 +56,7 @@ impl Dtype {
             "<f8" => Some(Dtype::F64),
             "<u4" => Some(Dtype::U32),
             "|b1" => Some(Dtype::Bool),
+            "|i1" => Some(Dtype::I8),
             _ => None,
         }
     }
@@ -198,6 +202,7 @@ pub fn parse(bytes: &[u8]) -> std::result::Result<NpyArray, String> {
             .map(|c| u32::from_le_bytes(c.try_into().expect("4 bytes")) as f64)
             .collect(),
         Dtype::Bool => body.iter().map(|&b| b as f64).collect(),
+        Dtype::I8 => body.iter().map(|&b| b as i8 as f64).collect(),
     };
     Ok(NpyArray {
         dtype,
@@ -241,6 +246,7 @@ impl<W: Write> NpyStream<W> {
             Dtype::F64 => self.out.write_all(&v.to_le_bytes()),
             Dtype::U32 => self.out.write_all(&(v as u32).to_le_bytes()),
             Dtype::Bool => self.out.write_all(&[(v != 0.0) as u8]),
+            Dtype::I8 => self.out.write_all(&[v as i8 as u8]),
         }
     }
 

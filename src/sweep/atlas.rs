@@ -1,6 +1,8 @@
-//! Parameter atlases: Ω × one parameter, every cell a converged MHBM solution (or marked not).
+//! Parameter atlases: Ω × up to four parameters, every cell a converged MHBM solution (or
+//! marked not).
 //!
-//! Lanes are the values of the varied parameter. Each lane runs the sequential sweep's
+//! A lane is one combination of the varied parameters' values (the axes, in the order given,
+//! the first varying slowest: lane `l` is the row-major index of its values). Each lane runs the sequential sweep's
 //! continuation in Ω (the same legs, predictor and retries as [`crate::sweep::sweep`], through
 //! [`Tracker`]); all active lanes of a lane group advance together, one Newton batch per Ω step.
 //! A lane whose step fails repairs it alone (previous solution, a subdivided step, a restart).
@@ -23,15 +25,20 @@ use std::time::Instant;
 /// The parameters an atlas can vary: the numeric flags of `sweep`, without dashes.
 pub const VARY_NAMES: [&str; 8] = ["tm", "tp", "i1", "zeta", "zeta1", "mu-k", "alpha", "sigma"];
 
-/// At most this many lanes.
-const MAX_LANES: usize = 1_000_000;
+/// At most this many lanes (values of one axis, and combinations of all): 10⁸ lanes of a
+/// 441-point Ω grid are 4.4·10¹⁰ cells, beyond any disk an atlas is written to.
+pub const MAX_LANES: usize = 100_000_000;
+
+/// At most this many varied parameters besides Ω.
+pub const MAX_AXES: usize = 4;
 
 /// Default cells per lane group: a kill loses at most one group, so a group is kept to about
 /// 1.5 s of work on two CPU cores (about 10,000 cells/s), which gives the 441 × 81 atlas three
 /// groups, and its memory small (about 0.5 kB per cell, so ~8 MB).
 pub const DEFAULT_GROUP_CELLS: usize = 16_384;
 
-/// The varied parameter and its values START:STOP:STEP (STOP included when on the grid).
+/// One varied parameter (an axis of the atlas besides Ω) and its values START:STOP:STEP (STOP
+/// included when on the grid).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Vary {
     /// The flag name (`tm`, `tp`, `i1`, `zeta`, `zeta1`, `mu-k`, `alpha`, `sigma`).
@@ -174,10 +181,61 @@ fn irrelevant(name: &str, base: &Params) -> Option<String> {
     }
 }
 
+/// Which lanes of an atlas one run computes: shard `index` of `count` (1-based, as
+/// `cargo nextest --partition`) holds the lanes `l` with `l % count == index - 1`, dealt like
+/// cards. Neighbouring lanes cost alike (they differ by one step of the last axis), so dealing
+/// them round-robin gives every shard the same mix of easy and hard lanes, and every shard has
+/// ⌈lanes/count⌉ or ⌊lanes/count⌋ lanes of equal length. A lane is never cut: every shard runs
+/// whole continuations in Ω.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    /// K, from 1.
+    pub index: usize,
+    /// N, the number of shards.
+    pub count: usize,
+}
+
+impl Shard {
+    /// Parses `K/N` (1 ≤ K ≤ N); errs with the field `shard`.
+    pub fn parse(spec: &str) -> Result<Shard, InvalidInput> {
+        let allowed = "K/N with integers 1 <= K <= N (shard K of N, from 1)";
+        let (k, n) = spec
+            .split_once('/')
+            .ok_or_else(|| InvalidInput::new("shard", spec, allowed))?;
+        let parse = |t: &str| t.trim().parse::<usize>().ok();
+        match (parse(k), parse(n)) {
+            (Some(index), Some(count)) if count >= 1 && (1..=count).contains(&index) => {
+                Ok(Shard { index, count })
+            }
+            _ => Err(InvalidInput::new("shard", spec, allowed)),
+        }
+    }
+
+    /// The lanes this shard holds of an atlas of `total` lanes.
+    pub fn lanes(&self, total: usize) -> usize {
+        let first = self.index - 1;
+        if total <= first {
+            0
+        } else {
+            (total - first).div_ceil(self.count)
+        }
+    }
+
+    /// The atlas lane of this shard's `j`-th lane.
+    pub fn lane(&self, j: usize) -> usize {
+        self.index - 1 + j * self.count
+    }
+
+    /// `K/N`.
+    pub fn label(&self) -> String {
+        format!("{}/{}", self.index, self.count)
+    }
+}
+
 /// What an atlas needs.
 #[derive(Debug, Clone)]
 pub struct AtlasConfig {
-    /// The base problem; `vary.name` is overwritten per lane.
+    /// The base problem; every axis's parameter is overwritten per lane.
     pub params: Params,
     /// nh, N and Newton's tolerance and iteration limit, the same for every cell.
     pub settings: HbmSettings,
@@ -185,8 +243,14 @@ pub struct AtlasConfig {
     pub omega: OmegaRange,
     /// auto, up or down (one solution per cell).
     pub direction: Direction,
-    /// The varied parameter and its values, one lane each.
-    pub vary: Vary,
+    /// The varied parameters (1 to [`MAX_AXES`]), in the order given: the lanes are every
+    /// combination of their values, the first axis varying slowest.
+    pub vary: Vec<Vary>,
+    /// Where set, only this shard's lanes are computed (and written): see [`Shard`].
+    pub shard: Option<Shard>,
+    /// The Floquet stability of every converged cell (the columns `stable` and
+    /// `max_multiplier`).
+    pub stability: bool,
     /// The folder that [`crate::results::atlas_files`] writes (and resumes) the atlas in.
     pub out_dir: PathBuf,
     /// Continue a partial atlas in `out_dir` made with the same settings.
@@ -196,13 +260,82 @@ pub struct AtlasConfig {
 }
 
 impl AtlasConfig {
+    /// An unsharded atlas of `vary` without stability, into `out_dir`, not resumed, with the
+    /// default grouping.
+    pub fn new(
+        params: Params,
+        settings: HbmSettings,
+        omega: OmegaRange,
+        direction: Direction,
+        vary: Vec<Vary>,
+        out_dir: PathBuf,
+    ) -> AtlasConfig {
+        AtlasConfig {
+            params,
+            settings,
+            omega,
+            direction,
+            vary,
+            shard: None,
+            stability: false,
+            out_dir,
+            resume: false,
+            group_lanes: None,
+        }
+    }
+
     /// Checks everything before any work or output: the parameters, settings, Ω grid and
-    /// `vary`, a direction other than `both`, and at least one lane per group.
+    /// every axis (1 to [`MAX_AXES`], no name twice, at most [`MAX_LANES`] combinations), a
+    /// direction other than `both`, at least one lane per group, and a shard that holds lanes.
     pub fn validate(&self) -> Result<(), InvalidInput> {
         self.params.validate()?;
         self.settings.validate()?;
         self.omega.validate("omega")?;
-        self.vary.validate(&self.params)?;
+        if self.vary.is_empty() || self.vary.len() > MAX_AXES {
+            return Err(InvalidInput::new(
+                "vary",
+                format!("{} axes", self.vary.len()),
+                format!("1 to {MAX_AXES} --vary NAME=START:STOP:STEP"),
+            ));
+        }
+        for (i, v) in self.vary.iter().enumerate() {
+            v.validate(&self.params)?;
+            if self.vary[..i].iter().any(|u| u.name == v.name) {
+                return Err(InvalidInput::new(
+                    "vary",
+                    &v.name,
+                    "each parameter varied once (a name given twice)",
+                ));
+            }
+        }
+        let mut lanes: usize = 1;
+        for v in &self.vary {
+            lanes = lanes.saturating_mul(v.values().len());
+        }
+        if lanes > MAX_LANES {
+            return Err(InvalidInput::new(
+                "vary",
+                format!("{lanes} combinations"),
+                format!("at most {MAX_LANES} lanes (the product of the axes' values)"),
+            ));
+        }
+        // Every value was checked alone; the 2^axes corners check their combinations (the
+        // parameters' limits are bounds, so the corners are the extreme cases).
+        let axes = self.axis_values();
+        for corner in 0..(1usize << axes.len()) {
+            let values: Vec<f64> = axes
+                .iter()
+                .enumerate()
+                .map(|(i, a)| {
+                    if corner >> i & 1 == 1 {
+                        a[a.len() - 1]
+                    } else {
+                        a[0]
+                    }
+                })
+                .collect();
+            self.lane_params(&values)?;
+        }
         if self.direction == Direction::Both {
             return Err(InvalidInput::new(
                 "direction",
@@ -213,17 +346,104 @@ impl AtlasConfig {
         if self.group_lanes == Some(0) {
             return Err(InvalidInput::new("group-lanes", 0, "an integer >= 1"));
         }
+        if let Some(sh) = self.shard {
+            if sh.index == 0 || sh.index > sh.count {
+                return Err(InvalidInput::new(
+                    "shard",
+                    sh.label(),
+                    "K/N with integers 1 <= K <= N",
+                ));
+            }
+            if sh.count > lanes {
+                return Err(InvalidInput::new(
+                    "shard",
+                    sh.label(),
+                    format!("at most {lanes} shards: the atlas has {lanes} lanes and a shard holds whole lanes"),
+                ));
+            }
+        }
         Ok(())
     }
 
-    /// Lanes per group: `group_lanes`, or as many as keep a group within
-    /// [`DEFAULT_GROUP_CELLS`] cells (at least one), at most all lanes.
-    pub fn lanes_per_group(&self) -> usize {
-        let lanes = self.vary.values().len();
+    /// The values of every axis, in the order of `vary`.
+    pub fn axis_values(&self) -> Vec<Vec<f64>> {
+        self.vary.iter().map(|v| v.values()).collect()
+    }
+
+    /// The number of values of every axis: the grid's shape without Ω.
+    pub fn lane_shape(&self) -> Vec<usize> {
+        self.vary.iter().map(|v| v.values().len()).collect()
+    }
+
+    /// Lanes of the whole atlas: the product of [`AtlasConfig::lane_shape`].
+    pub fn lane_count(&self) -> usize {
+        self.lane_shape().iter().product()
+    }
+
+    /// The shape of every grid file: the axes, then Ω.
+    pub fn grid_shape(&self) -> Vec<usize> {
+        let mut s = self.lane_shape();
+        s.push(self.omega.points().len());
+        s
+    }
+
+    /// Lanes this run computes: the shard's, or all.
+    pub fn run_lanes(&self) -> usize {
+        let total = self.lane_count();
+        self.shard.map_or(total, |s| s.lanes(total))
+    }
+
+    /// The atlas lane of this run's `j`-th lane.
+    pub fn run_lane(&self, j: usize) -> usize {
+        self.shard.map_or(j, |s| s.lane(j))
+    }
+
+    /// The axes' values of atlas lane `lane` (row-major: the last axis varies fastest).
+    pub fn lane_values(axes: &[Vec<f64>], lane: usize) -> Vec<f64> {
+        let mut v = vec![0.0; axes.len()];
+        let mut rest = lane;
+        for (slot, axis) in v.iter_mut().zip(axes).rev() {
+            *slot = axis[rest % axis.len()];
+            rest /= axis.len();
+        }
+        v
+    }
+
+    /// The base problem with lane `values` (one per axis) set; errs (field `vary`) where the
+    /// combination is not a valid problem.
+    pub fn lane_params(&self, values: &[f64]) -> Result<Params, InvalidInput> {
+        let mut p = self.params.clone();
+        for (axis, &v) in self.vary.iter().zip(values) {
+            p.set_by_name(&axis.name, v)?;
+        }
+        p.validate().map_err(|e| {
+            let at: Vec<String> = self
+                .vary
+                .iter()
+                .zip(values)
+                .map(|(a, v)| format!("{}={v}", a.name))
+                .collect();
+            InvalidInput::new(
+                "vary",
+                format!("the combination {}", at.join(", ")),
+                format!("{} {} ({})", e.field, e.value, e.allowed),
+            )
+        })?;
+        Ok(p)
+    }
+
+    /// The grouping asked for: `group_lanes`, or as many lanes as keep a group within
+    /// [`DEFAULT_GROUP_CELLS`] cells (at least one). Lanes are independent, so this changes
+    /// how the work is batched, never a cell.
+    pub fn group_setting(&self) -> usize {
         let n_omega = self.omega.points().len();
         self.group_lanes
             .unwrap_or((DEFAULT_GROUP_CELLS / n_omega).max(1))
-            .min(lanes)
+    }
+
+    /// Lanes per group: [`AtlasConfig::group_setting`], at most this run's lanes (at least 1).
+    pub fn lanes_per_group(&self) -> usize {
+        self.group_setting().min(self.run_lanes()).max(1)
     }
 
     /// True where the columns include Den Hartog's magnification.
@@ -256,7 +476,7 @@ pub struct AtlasCounts {
     pub converged: usize,
     /// Cells kept with converged = false.
     pub failed: usize,
-    /// Values of the varied parameter.
+    /// Lanes this run holds (every combination of the axes' values; a shard's own).
     pub lanes: usize,
     /// Groups the lanes were solved in.
     pub lane_groups: usize,
@@ -589,6 +809,115 @@ fn solve_group_in_shares(
     })
 }
 
+/// The solved lanes of [`solve_lanes`]: each lane's axis values, the lanes, the group's
+/// counters.
+type SolvedLanes = (Vec<Vec<f64>>, Vec<Lane>, GroupStats);
+
+/// Solves the atlas lanes `atlas_lanes` of `cfg` as one group (in shares on a multi-threaded
+/// CPU backend): what [`run_atlas`] does per group, and the dry run's calibration.
+fn solve_lanes(
+    solver: &mut Solver,
+    cfg: &AtlasConfig,
+    axes: &[Vec<f64>],
+    grid: &[f64],
+    atlas_lanes: &[usize],
+    on_step: impl FnMut(usize) -> ControlFlow<()>,
+) -> Result<ControlFlow<(), SolvedLanes>> {
+    let n_omega = grid.len();
+    let lane_values: Vec<Vec<f64>> = atlas_lanes
+        .iter()
+        .map(|&l| AtlasConfig::lane_values(axes, l))
+        .collect();
+    let mut lanes: Vec<Lane> = lane_values
+        .iter()
+        .map(|v| {
+            let p = cfg.lane_params(v)?;
+            Ok(Lane {
+                legs: plan(cfg.direction, grid, &p),
+                params: p,
+                leg: 0,
+                pos: 0,
+                tracker: Tracker::default(),
+                cells: vec![None; n_omega],
+                restarts: 0,
+            })
+        })
+        .collect::<Result<_>>()?;
+    let threads = rayon::current_num_threads();
+    let flow = if solver.info().kind == "cpu" && threads > 1 && lanes.len() > 1 {
+        solve_group_in_shares(&cfg.settings, &mut lanes, grid, threads, on_step)?
+    } else {
+        solve_group(solver, &mut lanes, grid, on_step)?
+    };
+    Ok(match flow {
+        ControlFlow::Continue(stats) => ControlFlow::Continue((lane_values, lanes, stats)),
+        ControlFlow::Break(()) => ControlFlow::Break(()),
+    })
+}
+
+/// A short run that times the atlas's own work on this machine, for `atlas --dry-run`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Calibration {
+    /// Lanes solved (spread evenly over this run's lanes).
+    pub lanes: usize,
+    /// Their wall time, solved together as [`run_atlas`] solves a group, in seconds.
+    pub seconds: f64,
+    /// Cells among them that converged.
+    pub converged: usize,
+    /// Cells solved.
+    pub cells: usize,
+}
+
+impl Calibration {
+    /// Estimated wall time of `lanes` lanes on this machine, in seconds.
+    pub fn estimate(&self, lanes: usize) -> f64 {
+        self.seconds / self.lanes.max(1) as f64 * lanes as f64
+    }
+}
+
+/// Solves `samples` lanes spread evenly over this run's lanes (a shard's, or all) and times
+/// them; `columns` times the result columns of their cells (what the files need beyond the
+/// solve), so that the estimate covers both.
+pub fn calibrate(
+    solver: &mut Solver,
+    cfg: &AtlasConfig,
+    samples: usize,
+    columns: &mut dyn FnMut(&LaneGroup) -> Result<()>,
+) -> Result<Calibration> {
+    cfg.validate()?;
+    let grid = cfg.omega.points();
+    let axes = cfg.axis_values();
+    let run = cfg.run_lanes();
+    let k = samples.clamp(1, run);
+    let atlas_lanes: Vec<usize> = (0..k).map(|i| cfg.run_lane(i * run / k)).collect();
+    let t = Instant::now();
+    let (values, lanes, _) = match solve_lanes(solver, cfg, &axes, &grid, &atlas_lanes, |_| {
+        ControlFlow::Continue(())
+    })? {
+        ControlFlow::Continue(s) => s,
+        ControlFlow::Break(()) => unreachable!("the calibration is never stopped"),
+    };
+    columns(&LaneGroup {
+        first_lane: 0,
+        lanes: atlas_lanes,
+        values,
+        omega: &grid,
+        params: lanes.iter().map(|l| l.params.clone()).collect(),
+        solutions: lanes.iter().map(|l| l.cells.as_slice()).collect(),
+    })?;
+    let converged = lanes
+        .iter()
+        .flat_map(|l| &l.cells)
+        .filter(|c| c.as_ref().is_some_and(|s| s.converged()))
+        .count();
+    Ok(Calibration {
+        lanes: k,
+        seconds: t.elapsed().as_secs_f64(),
+        converged,
+        cells: k * grid.len(),
+    })
+}
+
 /// The running totals of an atlas, after its stored lanes: what a resumed run starts from.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct AtlasTally {
@@ -610,15 +939,17 @@ pub struct AtlasTally {
 
 /// One solved lane group, as handed to an [`AtlasSink`].
 pub struct LaneGroup<'a> {
-    /// The index of its first lane.
+    /// The index of its first lane among this run's lanes (a shard's own count).
     pub first_lane: usize,
-    /// The varied parameter's value of each of its lanes.
-    pub values: &'a [f64],
+    /// The atlas lane of each of its lanes (row-major over the axes; see [`Shard`]).
+    pub lanes: Vec<usize>,
+    /// The axes' values of each of its lanes, one per axis.
+    pub values: Vec<Vec<f64>>,
     /// The Ω grid (ascending): the cells of a lane, in order.
     pub omega: &'a [f64],
-    /// The problem of each lane (the base problem with the varied parameter set).
+    /// The problem of each lane (the base problem with the axes' values set).
     pub params: Vec<Params>,
-    /// Every cell's solution, lane by lane (`values.len()` rows of `omega.len()`).
+    /// Every cell's solution, lane by lane (`lanes.len()` rows of `omega.len()`).
     pub solutions: Vec<&'a [Option<Solution>]>,
 }
 
@@ -661,9 +992,9 @@ pub fn run_atlas(
     cfg.validate()?;
     let t_all = Instant::now();
     let grid = cfg.omega.points();
-    let values = cfg.vary.values();
+    let axes = cfg.axis_values();
     let n_omega = grid.len();
-    let n_lanes = values.len();
+    let n_lanes = cfg.run_lanes();
     let per_group = cfg.lanes_per_group();
     let mut state = sink.open(cfg)?;
     let lanes_resumed = state.lanes_written;
@@ -672,28 +1003,11 @@ pub fn run_atlas(
     let mut run_newton = NewtonStats::default();
     let cells_total = n_lanes * n_omega;
     let mut cells_done = state.lanes_written * n_omega;
-    let settings = cfg.settings;
     while state.lanes_written < n_lanes {
         let l0 = state.lanes_written;
         let l1 = (l0 + per_group).min(n_lanes);
         let t = Instant::now();
-        let mut lanes: Vec<Lane> = values[l0..l1]
-            .iter()
-            .map(|&v| {
-                let mut p = cfg.params.clone();
-                p.set_by_name(&cfg.vary.name, v)
-                    .expect("every value was validated");
-                Lane {
-                    params: p.clone(),
-                    legs: plan(cfg.direction, &grid, &p),
-                    leg: 0,
-                    pos: 0,
-                    tracker: Tracker::default(),
-                    cells: vec![None; n_omega],
-                    restarts: 0,
-                }
-            })
-            .collect();
+        let atlas_lanes: Vec<usize> = (l0..l1).map(|j| cfg.run_lane(j)).collect();
         let lanes_written = state.lanes_written;
         let on_step = |k: usize| {
             cells_done += k;
@@ -705,20 +1019,15 @@ pub fn run_atlas(
                 group_written: false,
             })
         };
-        let threads = rayon::current_num_threads();
-        let flow = if solver.info().kind == "cpu" && threads > 1 && lanes.len() > 1 {
-            solve_group_in_shares(&settings, &mut lanes, &grid, threads, on_step)?
-        } else {
-            solve_group(solver, &mut lanes, &grid, on_step)?
-        };
-        let stats = match flow {
-            ControlFlow::Continue(s) => s,
-            ControlFlow::Break(()) => {
-                return Ok(AtlasOutcome::Interrupted {
-                    lanes_written: state.lanes_written,
-                })
-            }
-        };
+        let (lane_values, lanes, stats) =
+            match solve_lanes(solver, cfg, &axes, &grid, &atlas_lanes, on_step)? {
+                ControlFlow::Continue(solved) => solved,
+                ControlFlow::Break(()) => {
+                    return Ok(AtlasOutcome::Interrupted {
+                        lanes_written: state.lanes_written,
+                    })
+                }
+            };
         timings.solve_s += t.elapsed().as_secs_f64();
 
         state.lanes_written = l1;
@@ -736,7 +1045,8 @@ pub fn run_atlas(
         let stored = sink.store(
             &LaneGroup {
                 first_lane: l0,
-                values: &values[l0..l1],
+                lanes: atlas_lanes,
+                values: lane_values,
                 omega: &grid,
                 params: lanes.iter().map(|l| l.params.clone()).collect(),
                 solutions: lanes.iter().map(|l| l.cells.as_slice()).collect(),

@@ -18,7 +18,7 @@ use crate::solver::Solver;
 use serde::Serialize;
 
 /// The order in which the grid is swept.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Direction {
     /// From inside a pure-stick interval (eq. 37) outwards, as section 5.2 prescribes (see

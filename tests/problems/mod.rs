@@ -207,10 +207,12 @@ pub fn atlas_run(
         settings: cfg.settings,
         omega: cfg.range,
         direction: cfg.direction,
-        vary,
+        vary: vec![vary],
         out_dir: out_dir.clone(),
         resume: false,
         group_lanes: None,
+        shard: None,
+        stability: false,
     };
     let mut solver = stickslip::solver::Solver::cpu(cfg.settings);
     let outcome = write_atlas(&mut solver, &atlas, &mut |_| {
