@@ -154,7 +154,7 @@ fn small_atlas_matches_sequential_sweeps_cell_by_cell() {
     assert_eq!(json["axes"]["vary"][0]["name"], "tm");
     assert_eq!(json["axes"]["dims"], serde_json::json!(["tm", "omega"]));
     assert_eq!(json["axes"]["omega"]["points"], 41);
-    assert_eq!(json["backend"]["kind"], "cpu");
+    assert_eq!(json["timings"]["backend"]["kind"], "cpu");
     assert_eq!(json["params"]["i1"], 10.0);
     assert_eq!(json["counts"]["converged"], 205);
     // No partial, progress or staging file is left behind: only the folder's lock and the
@@ -669,7 +669,7 @@ fn atlas_and_coarse_fine_through_the_gpu_evaluator() {
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir_gpu.join("atlas.json")).unwrap())
             .unwrap();
-    assert_eq!(json["backend"]["kind"], "gpu");
+    assert_eq!(json["timings"]["backend"]["kind"], "gpu");
 
     let cfg = SweepConfig {
         params: Params::default(),

@@ -149,7 +149,10 @@ fn merged_shards_equal_the_unsharded_atlas_byte_for_byte() {
     // The grid's layout: [tm, tp, omega], C order, as atlas.json names it.
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(whole.join("atlas.json")).unwrap()).unwrap();
-    assert_eq!(json["axes"]["dims"], serde_json::json!(["tm", "tp", "omega"]));
+    assert_eq!(
+        json["axes"]["dims"],
+        serde_json::json!(["tm", "tp", "omega"])
+    );
     assert_eq!(json["axes"]["shape"], serde_json::json!([4, 3, 36]));
     assert_eq!(json["counts"]["lanes"], 12);
     assert_eq!(json["counts"]["cells"], 12 * 36);
@@ -161,7 +164,10 @@ fn merged_shards_equal_the_unsharded_atlas_byte_for_byte() {
     assert_eq!(tp, vec![1.2, 1.4, 1.6]);
     // atlas.csv rows in the same order: cell (i, j, k) is row (i·3 + j)·36 + k.
     let t = Table::read(&whole.join("atlas.csv")).unwrap();
-    assert_eq!(&t.header[..5], ["omega", "tm", "tp", "converged", "iterations"]);
+    assert_eq!(
+        &t.header[..5],
+        ["omega", "tm", "tp", "converged", "iterations"]
+    );
     let (ctm, ctp, crms) = (
         t.f64_column("tm").unwrap(),
         t.f64_column("tp").unwrap(),
@@ -173,7 +179,10 @@ fn merged_shards_equal_the_unsharded_atlas_byte_for_byte() {
                 let row = (i * 3 + j) * 36 + k;
                 assert_eq!((ctm[row], ctp[row]), (tm[i], tp[j]));
                 let (a, b) = (crms[row], rms.data[row]);
-                assert!(a == b || (a.is_nan() && b.is_nan()), "row {row}: {a} vs {b}");
+                assert!(
+                    a == b || (a.is_nan() && b.is_nan()),
+                    "row {row}: {a} vs {b}"
+                );
             }
         }
     }
@@ -252,7 +261,11 @@ fn a_killed_shard_resumes_and_bad_input_is_refused() {
     ok(&run(&args, &[], Some(&whole)));
     let dirs: Vec<PathBuf> = (1..=3).map(|k| base.join(format!("k{k}"))).collect();
     for k in [1, 3] {
-        ok(&run(&args, &["--shard", &format!("{k}/3")], Some(&dirs[k - 1])));
+        ok(&run(
+            &args,
+            &["--shard", &format!("{k}/3")],
+            Some(&dirs[k - 1]),
+        ));
     }
     // Shard 2/3 (4 lanes) killed once a lane is durable and before all are.
     let mut child = stickslip()
@@ -292,12 +305,18 @@ fn a_killed_shard_resumes_and_bad_input_is_refused() {
         &merged,
     );
     refused(
-        &merge(&merged, &[dirs[0].clone(), dirs[1].clone(), dirs[1].clone()]),
+        &merge(
+            &merged,
+            &[dirs[0].clone(), dirs[1].clone(), dirs[1].clone()],
+        ),
         "shard 2/3 is in both",
         &merged,
     );
     refused(
-        &merge(&merged, &[dirs[0].clone(), base.join("nowhere"), dirs[2].clone()]),
+        &merge(
+            &merged,
+            &[dirs[0].clone(), base.join("nowhere"), dirs[2].clone()],
+        ),
         "does not exist",
         &merged,
     );
@@ -309,7 +328,10 @@ fn a_killed_shard_resumes_and_bad_input_is_refused() {
     // Shard 2/3 of an atlas at another T_p range.
     let other = base.join("other");
     let mut other_args = args.clone();
-    let at = other_args.iter().position(|a| *a == "tp=1.2:1.6:0.2").unwrap();
+    let at = other_args
+        .iter()
+        .position(|a| *a == "tp=1.2:1.6:0.2")
+        .unwrap();
     other_args[at] = "tp=1.3:1.7:0.2";
     ok(&run(&other_args, &["--shard", "2/3"], Some(&other)));
     refused(

@@ -72,12 +72,11 @@ pub(crate) struct AtlasJson<'a> {
     pub(crate) params: &'a Params,
     pub(crate) settings: &'a HbmSettings,
     pub(crate) direction: Direction,
-    pub(crate) backend: BackendInfo,
     pub(crate) files: Vec<String>,
     /// The atlas's own counts (the same however it was grouped, sharded or resumed).
     pub(crate) counts: CellCounts,
-    /// What this run took: seconds, and the batched work (which depends on the grouping, the
-    /// shards and a resume).
+    /// What this run took: seconds, the backend that ran it, and the batched work (which
+    /// depend on the machine, the grouping, the shards and a resume).
     pub(crate) timings: RunRecord<'a>,
     /// What `resume` and `atlas merge` compare to know an atlas (or shard) is this one.
     pub(crate) fingerprint: serde_json::Value,
@@ -134,6 +133,8 @@ impl CellCounts {
 pub(crate) struct RunRecord<'a> {
     #[serde(flatten)]
     pub(crate) seconds: &'a AtlasTimings,
+    /// What ran it (a merged atlas: the first shard's; `backends` lists every one).
+    pub(crate) backend: BackendInfo,
     /// Groups, batches and Newton work of this run.
     pub(crate) work: serde_json::Value,
 }
@@ -713,11 +714,11 @@ impl AtlasSink for AtlasFiles {
                 params: &cfg.params,
                 settings: &cfg.settings,
                 direction: cfg.direction,
-                backend,
                 files: std::mem::take(&mut self.written),
                 counts: CellCounts::of(counts),
                 timings: RunRecord {
                     seconds: timings,
+                    backend,
                     work: work_json(counts),
                 },
                 fingerprint: self.atlas_fingerprint.clone(),

@@ -53,7 +53,6 @@ pub struct MergeSummary {
 /// The parts of a shard's atlas.json the merge reads.
 #[derive(Debug, Deserialize)]
 struct ShardJson {
-    backend: BackendInfo,
     files: Vec<String>,
     counts: CellCounts,
     timings: serde_json::Value,
@@ -470,6 +469,21 @@ pub fn merge_atlas(out: &Path, dirs: &[PathBuf]) -> Result<MergeSummary> {
             work["newton"][key] = (n(&work["newton"][key]) + n(&wk["newton"][key])).into();
         }
     }
+    // Every distinct backend that ran a shard (CPU models, thread counts, GPUs).
+    let mut backends: Vec<BackendInfo> = Vec::new();
+    for s in &shards {
+        let b: BackendInfo =
+            serde_json::from_value(s.json.timings["backend"].clone()).map_err(|e| {
+                Error::ResultFile {
+                    path: s.dir.join("atlas.json").display().to_string(),
+                    message: format!("timings.backend does not read ({e})"),
+                }
+            })?;
+        if !backends.contains(&b) {
+            backends.push(b);
+        }
+    }
+    work["backends"] = serde_json::to_value(&backends).expect("plain data");
     let batches = work["batches"].as_u64().unwrap_or(0);
     work["mean_batch"] = if batches > 0 {
         batch_points / batches as f64
@@ -487,11 +501,11 @@ pub fn merge_atlas(out: &Path, dirs: &[PathBuf]) -> Result<MergeSummary> {
             params: &cfg.params,
             settings: &cfg.settings,
             direction: cfg.direction,
-            backend: first.json.backend.clone(),
             files: first.json.files.clone(),
             counts: counts.clone(),
             timings: RunRecord {
                 seconds: &seconds,
+                backend: backends[0].clone(),
                 work,
             },
             fingerprint: first.json.fingerprint.clone(),
