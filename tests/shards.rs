@@ -362,6 +362,13 @@ fn a_killed_shard_resumes_and_bad_input_is_refused() {
         "lacks d2_rms.npy",
         &merged,
     );
+    // OUT inside a shard it reads: refused, the shard untouched.
+    let before = std::fs::read(dirs[0].join("atlas.csv")).unwrap();
+    let o = merge(&dirs[0].join("merged"), &dirs);
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("outside the shard folders"));
+    assert_eq!(std::fs::read(dirs[0].join("atlas.csv")).unwrap(), before);
+    assert!(!dirs[0].join("merged").exists());
     // The flags.
     let out = base.join("flags");
     for (shard, needle) in [

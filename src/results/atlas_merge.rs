@@ -324,6 +324,28 @@ fn npy_data_start(path: &Path, dtype: npy::Dtype, shape: &[usize]) -> Result<u64
 pub fn merge_atlas(out: &Path, dirs: &[PathBuf]) -> Result<MergeSummary> {
     let t0 = Instant::now();
     let (shards, cfg) = check_shards(dirs, out)?;
+    // OUT must not be (or lie inside) a shard it reads: the commit would replace the shard.
+    let out_abs = crate::results::outdir::normalise(
+        &std::env::current_dir().map_or(out.to_path_buf(), |c| c.join(out)),
+    );
+    for s in &shards {
+        let shard_abs = s.dir.canonicalize().map_err(|e| Error::io(&s.dir, e))?;
+        let out_real = out_abs
+            .canonicalize()
+            .unwrap_or_else(|_| out_abs.clone());
+        if out_real.starts_with(&shard_abs) {
+            return Err(InvalidInput::new(
+                "out",
+                out.display(),
+                format!(
+                    "a folder outside the shard folders ({} is shard {})",
+                    s.dir.display(),
+                    s.shard.label()
+                ),
+            )
+            .into());
+        }
+    }
     let n_omega = cfg.omega.points().len();
     let total = cfg.lane_count();
     let count = shards.len();
