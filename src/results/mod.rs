@@ -31,21 +31,37 @@ pub use table::{Column, Signal, SweepTable};
 pub fn build_id() -> &'static str {
     static ID: std::sync::OnceLock<String> = std::sync::OnceLock::new();
     ID.get_or_init(|| {
-        let Some(bytes) = std::env::current_exe()
+        use std::io::Read;
+        let Some(mut file) = std::env::current_exe()
             .ok()
-            .and_then(|p| std::fs::read(p).ok())
+            .and_then(|p| std::fs::File::open(p).ok())
         else {
             return "unknown".to_string();
         };
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325 ^ bytes.len() as u64;
-        let mut words = bytes.chunks_exact(8);
-        for w in &mut words {
-            let x = u64::from_le_bytes(w.try_into().expect("8 bytes"));
-            h = (h ^ x).wrapping_mul(0x9e37_79b9_7f4a_7c15).rotate_left(29);
+        // Streamed in 1 MiB chunks: the executable is tens of MB, and a merge or a shard
+        // should not hold it in memory.
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut buf = vec![0u8; 1 << 20];
+        let mut len: u64 = 0;
+        loop {
+            let n = match file.read(&mut buf) {
+                Ok(0) => break,
+                Ok(n) => n,
+                Err(_) => return "unknown".to_string(),
+            };
+            // Chunks are whole 8-byte words except the last read's tail (reads of a regular
+            // file fill the buffer until its end).
+            let mut words = buf[..n].chunks_exact(8);
+            for w in &mut words {
+                let x = u64::from_le_bytes(w.try_into().expect("8 bytes"));
+                h = (h ^ x).wrapping_mul(0x9e37_79b9_7f4a_7c15).rotate_left(29);
+            }
+            for &b in words.remainder() {
+                h = (h ^ b as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+            }
+            len += n as u64;
         }
-        for &b in words.remainder() {
-            h = (h ^ b as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
-        }
+        h ^= len;
         format!("{h:016x}")
     })
 }
