@@ -10,7 +10,9 @@ use std::time::Instant;
 use stickslip::error::{Error, InvalidInput, Result};
 use stickslip::eval::backend::BackendKind;
 use stickslip::results::outdir::OutDir;
+use stickslip::results::grid_stream::GridStream;
 use stickslip::results::SweepOutputs;
+use stickslip::sweep::PointSink;
 use stickslip::sweep::arclength::ArclengthResult;
 use stickslip::sweep::SweepConfig;
 
@@ -144,11 +146,11 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         return Ok(());
     }
     let t0 = Instant::now();
-    let outcome = stickslip::sweep::run_strategy(args.strategy.into(), &mut solver, &cfg)?;
-    super::warn_if_fell_back(&solver.info());
-    super::strategy::write_report(&outcome, &dir, args.quiet)?;
-    let result = outcome.sweep;
     if driveline {
+        let outcome = stickslip::sweep::run_strategy(args.strategy.into(), &mut solver, &cfg)?;
+        super::warn_if_fell_back(&solver.info());
+        super::strategy::write_report(&outcome, &dir, args.quiet)?;
+        let result = outcome.sweep;
         let outputs = stickslip::results::driveline::DrivelineOutputs::from_grid(
             &cfg,
             &result,
@@ -177,21 +179,41 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         }
         return converged_check(c.points, c.converged, &args.out);
     }
-    let outputs = stickslip::results::grid_outputs(
-        &cfg,
-        &result,
-        arclength_settings.stability,
-        backend,
-        &provenance,
-        t0.elapsed().as_secs_f64(),
-    );
+    // The rows go to the staged sweep.csv as the points are solved (the sequential strategy:
+    // one at a time; the others hand over their finished points); only the figure columns
+    // stay in memory.
+    let mut stream = GridStream::create(&cfg, &dir, arclength_settings.stability, !args.no_plots)?;
+    let (result, solve_s) = if args.strategy == super::strategy::StrategyArg::Sequential {
+        let r = stickslip::sweep::sequential::run_into(&mut solver, &cfg, &mut stream)?;
+        super::warn_if_fell_back(&solver.info());
+        (r, t0.elapsed().as_secs_f64())
+    } else {
+        let outcome = stickslip::sweep::run_strategy(args.strategy.into(), &mut solver, &cfg)?;
+        super::warn_if_fell_back(&solver.info());
+        super::strategy::write_report(&outcome, &dir, args.quiet)?;
+        let solve_s = t0.elapsed().as_secs_f64();
+        let mut r = outcome.sweep;
+        for p in std::mem::take(&mut r.points) {
+            stream.accept(p)?;
+        }
+        (r, solve_s)
+    };
+    // The stream's own work (summaries, multipliers, writing) ran inside the solve's wall
+    // time: the continuation alone is the rest.
+    let solve_s = solve_s - stream.work_s();
+    let outputs = stream.finish(&result, backend, &provenance, solve_s)?;
     let report = &outputs.report;
-    outputs.write_csv(&dir)?;
     if let (Some(a), false) = (&report.regularisation.advice, args.quiet) {
         eprintln!("sweep: warning: {a}");
     }
-    outputs.write_json(&dir)?;
-    write_maps(args, &dir, &problem, &outputs)?;
+    if !args.no_plots {
+        stickslip::render::standard_maps(
+            &dir,
+            &outputs.table,
+            &outputs.annotations,
+            &problem.params,
+        )?;
+    }
     out.commit(&[])?;
     if !args.quiet {
         eprintln!(

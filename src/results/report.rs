@@ -6,6 +6,7 @@ use super::annotations::{Annotations, SpecialPoint};
 use super::peaks::PeakReport;
 use super::stability::{arclength_reports, grid_stability, ArclengthReport, StabilityReport};
 use super::table::{Regularisation, SweepTable};
+use super::spill::{Decoder, Encoder, Listed, Record};
 use super::write::{write_atomic, write_json};
 use crate::analytic::{self, stick};
 use crate::error::{InvalidInput, Result};
@@ -114,6 +115,42 @@ pub struct FailedPoint {
     pub residual: f64,
 }
 
+impl Record for FailedPoint {
+    fn encode(&self, out: &mut Encoder) {
+        out.f64(self.omega);
+        out.str(&self.direction);
+        out.str(&self.reason);
+        out.usize(self.iterations);
+        out.f64(self.residual);
+    }
+    fn decode(input: &mut Decoder) -> Option<Self> {
+        Some(FailedPoint {
+            omega: input.f64()?,
+            direction: input.string()?,
+            reason: input.string()?,
+            iterations: input.usize()?,
+            residual: input.f64()?,
+        })
+    }
+}
+
+impl Record for DeviceResidual {
+    fn encode(&self, out: &mut Encoder) {
+        out.f64(self.omega);
+        out.str(&self.direction);
+        out.f64(self.device_residual);
+        out.f64(self.residual);
+    }
+    fn decode(input: &mut Decoder) -> Option<Self> {
+        Some(DeviceResidual {
+            omega: input.f64()?,
+            direction: input.string()?,
+            device_residual: input.f64()?,
+            residual: input.f64()?,
+        })
+    }
+}
+
 /// A point solved on a single-precision device and polished in f64.
 #[derive(Debug, Clone, Serialize)]
 pub struct DeviceResidual {
@@ -199,14 +236,14 @@ pub struct SweepReport {
     /// Points, converged and failed, and the work they took.
     pub counts: Counts,
     /// Every point where Newton did not converge, with why.
-    pub failed: Vec<FailedPoint>,
+    pub failed: Listed<FailedPoint>,
     /// Where continuation broke off and the point was solved afresh: a fold or a jump between
     /// branches lies just before it (possible hysteresis; compare `--direction both`).
     pub restarts: Vec<Restart>,
     /// With a single-precision (device) backend: per point, the f32 ‖R‖ the device reached
     /// and the f64 ‖R‖ after the polish (`residual`, also in the csv).
-    #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub device_residuals: Vec<DeviceResidual>,
+    #[serde(skip_serializing_if = "Listed::is_empty")]
+    pub device_residuals: Listed<DeviceResidual>,
     /// Whether N resolves the smoothed friction reversal (see `results::summary::samples_per_reversal`).
     pub regularisation: Regularisation,
     /// Wall times of the solve and the output.
@@ -313,7 +350,7 @@ fn report(
             subdivided_steps: result.subdivided,
             newton_iterations: result.points.iter().map(|x| x.solution.iterations).sum(),
         },
-        failed,
+        failed: failed.into(),
         device_residuals: result
             .points
             .iter()
@@ -325,7 +362,8 @@ fn report(
                     residual: x.solution.residual,
                 })
             })
-            .collect(),
+            .collect::<Vec<_>>()
+            .into(),
         restarts: result
             .restarts()
             .into_iter()

@@ -3,6 +3,7 @@
 //! for a grid sweep and for an arclength continuation; and the arclength block (how each curve
 //! ended, steps taken and refused).
 
+use super::spill::{Decoder, Encoder, Listed, Record};
 use crate::hbm::aft::Aft;
 use crate::params::{HbmSettings, Params};
 use crate::stability::labels::{labels, Label, LabelPoint};
@@ -30,11 +31,65 @@ pub struct PointStability {
     /// All n multipliers, leading first.
     pub multipliers: Vec<Complex>,
     /// hill, hill+liouville or monodromy.
-    pub method: &'static str,
+    pub method: String,
+}
+
+impl Record for PointStability {
+    fn encode(&self, out: &mut Encoder) {
+        out.f64(self.omega);
+        out.bool(self.s.is_some());
+        out.f64(self.s.unwrap_or(0.0));
+        out.str(&self.direction);
+        out.bool(self.stable);
+        out.f64(self.max_multiplier);
+        out.f64(self.leading_multiplier.re);
+        out.f64(self.leading_multiplier.im);
+        out.usize(self.multipliers.len());
+        for m in &self.multipliers {
+            out.f64(m.re);
+            out.f64(m.im);
+        }
+        out.str(&self.method);
+    }
+    fn decode(input: &mut Decoder) -> Option<Self> {
+        let omega = input.f64()?;
+        let has_s = input.bool()?;
+        let s = input.f64()?;
+        let direction = input.string()?;
+        let stable = input.bool()?;
+        let max_multiplier = input.f64()?;
+        let leading_multiplier = Complex {
+            re: input.f64()?,
+            im: input.f64()?,
+        };
+        let n = input.usize()?;
+        let mut multipliers = Vec::with_capacity(n.min(1 << 16));
+        for _ in 0..n {
+            multipliers.push(Complex {
+                re: input.f64()?,
+                im: input.f64()?,
+            });
+        }
+        Some(PointStability {
+            omega,
+            s: has_s.then_some(s),
+            direction,
+            stable,
+            max_multiplier,
+            leading_multiplier,
+            multipliers,
+            method: input.string()?,
+        })
+    }
 }
 
 impl PointStability {
-    fn new(omega: f64, s: Option<f64>, direction: &str, st: &Stability) -> PointStability {
+    pub(crate) fn new(
+        omega: f64,
+        s: Option<f64>,
+        direction: &str,
+        st: &Stability,
+    ) -> PointStability {
         PointStability {
             omega,
             s,
@@ -47,7 +102,7 @@ impl PointStability {
                 .copied()
                 .unwrap_or(Complex { re: 0.0, im: 0.0 }),
             multipliers: st.multipliers.clone(),
-            method: st.method,
+            method: st.method.to_string(),
         }
     }
 }
@@ -58,7 +113,7 @@ pub struct StabilityReport {
     /// Folds, period doublings, Neimark–Sacker and branch points, in curve order.
     pub labels: Vec<Label>,
     /// One entry per converged point, in the order of the csv rows.
-    pub points: Vec<PointStability>,
+    pub points: Listed<PointStability>,
     /// Points whose multipliers could not be computed.
     pub failed: usize,
     /// Points in `points` that are not stable.
@@ -163,7 +218,7 @@ pub fn grid_stability(
     let unstable_points = points.iter().filter(|p| !p.stable).count();
     let report = StabilityReport {
         labels: found,
-        points,
+        points: points.into(),
         failed,
         unstable_points,
     };
@@ -195,7 +250,7 @@ pub fn arclength_reports(
     let unstable_points = points.iter().filter(|p| !p.stable).count();
     let stability = settings.stability.then_some(StabilityReport {
         labels: found,
-        points,
+        points: points.into(),
         failed,
         unstable_points,
     });

@@ -204,14 +204,34 @@ impl Regularisation {
         params: &Params,
         samples: usize,
     ) -> Self {
-        let mut min_spr: Option<f64> = None;
-        let mut under = 0;
+        let mut acc = ReversalCount::default();
         for spr in per_point {
-            min_spr = Some(min_spr.map_or(spr, |m: f64| m.min(spr)));
-            if spr < 1.0 {
-                under += 1;
-            }
+            acc.add(spr);
         }
+        acc.finish(params, samples)
+    }
+}
+
+/// The fewest samples per friction reversal and the under-resolved points, counted one point
+/// at a time (a streamed sweep's [`Regularisation`]).
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct ReversalCount {
+    min_spr: Option<f64>,
+    under: usize,
+}
+
+impl ReversalCount {
+    /// Counts one point's samples per reversal.
+    pub(crate) fn add(&mut self, spr: f64) {
+        self.min_spr = Some(self.min_spr.map_or(spr, |m: f64| m.min(spr)));
+        if spr < 1.0 {
+            self.under += 1;
+        }
+    }
+
+    /// The regularisation block of the points counted.
+    pub(crate) fn finish(self, params: &Params, samples: usize) -> Regularisation {
+        let (min_spr, under) = (self.min_spr, self.under);
         let advice = (under > 0).then(|| {
             format!(
                 "at {under} points the smoothed friction reversal is narrower than one of the N = {} \
@@ -273,20 +293,20 @@ fn as_written(x: f64) -> f64 {
 }
 
 /// One row of a table under construction.
-struct Row<'a> {
-    omega: f64,
-    branch: &'a str,
-    converged: bool,
-    iterations: usize,
-    residual: f64,
-    summary: Summary,
-    stability: Option<&'a Stability>,
-    arclength: Option<f64>,
+pub(crate) struct Row<'a> {
+    pub(crate) omega: f64,
+    pub(crate) branch: &'a str,
+    pub(crate) converged: bool,
+    pub(crate) iterations: usize,
+    pub(crate) residual: f64,
+    pub(crate) summary: Summary,
+    pub(crate) stability: Option<&'a Stability>,
+    pub(crate) arclength: Option<f64>,
 }
 
 impl SweepTable {
     /// An empty table with these columns.
-    fn with_header(header: Vec<Column>) -> SweepTable {
+    pub(crate) fn with_header(header: Vec<Column>) -> SweepTable {
         let numbers = header
             .iter()
             .filter(|c| c.is_numeric() && **c != Column::Omega)
@@ -307,7 +327,11 @@ impl SweepTable {
 
     /// The header of sweep.csv: the contract's columns, `stable`, `max_multiplier`, and `s`
     /// after them for an arclength sweep.
-    fn sweep_header(harmonics: usize, magnification: bool, arclength: bool) -> Vec<Column> {
+    pub(crate) fn sweep_header(
+        harmonics: usize,
+        magnification: bool,
+        arclength: bool,
+    ) -> Vec<Column> {
         let mut h = vec![
             Column::Omega,
             Column::Direction,
@@ -323,7 +347,7 @@ impl SweepTable {
         h
     }
 
-    fn push(&mut self, r: Row) {
+    pub(crate) fn push(&mut self, r: Row) {
         self.omega.push(r.omega);
         self.branch.push(r.branch.to_string());
         self.converged.push(r.converged);
@@ -500,36 +524,47 @@ impl SweepTable {
 
     /// The csv text: the header, then one line per row.
     pub fn to_csv(&self) -> String {
+        let mut out = self.csv_header();
+        for i in 0..self.omega.len() {
+            self.csv_row(i, &mut out);
+        }
+        out
+    }
+
+    /// The csv header line, with its newline.
+    pub fn csv_header(&self) -> String {
         let names: Vec<String> = self.header.iter().map(|c| c.name()).collect();
         let mut out = names.join(",");
         out.push('\n');
-        for i in 0..self.omega.len() {
-            let cells: Vec<String> = self
-                .header
-                .iter()
-                .map(|&c| match c {
-                    Column::Omega => num(self.omega[i]),
-                    Column::Direction => self.branch[i].clone(),
-                    Column::Converged => self.converged[i].to_string(),
-                    Column::Stable => match self.stable[i] {
-                        Some(s) => s.to_string(),
-                        None => "nan".into(),
-                    },
-                    Column::Iterations => {
-                        let x = self.numbers[&c][i];
-                        if x.is_finite() {
-                            (x as usize).to_string()
-                        } else {
-                            "nan".into()
-                        }
-                    }
-                    c => num(self.numbers[&c][i]),
-                })
-                .collect();
-            out.push_str(&cells.join(","));
-            out.push('\n');
-        }
         out
+    }
+
+    /// Appends row `i` as a csv line, with its newline, to `out`.
+    pub fn csv_row(&self, i: usize, out: &mut String) {
+        let cells: Vec<String> = self
+            .header
+            .iter()
+            .map(|&c| match c {
+                Column::Omega => num(self.omega[i]),
+                Column::Direction => self.branch[i].clone(),
+                Column::Converged => self.converged[i].to_string(),
+                Column::Stable => match self.stable[i] {
+                    Some(s) => s.to_string(),
+                    None => "nan".into(),
+                },
+                Column::Iterations => {
+                    let x = self.numbers[&c][i];
+                    if x.is_finite() {
+                        (x as usize).to_string()
+                    } else {
+                        "nan".into()
+                    }
+                }
+                c => num(self.numbers[&c][i]),
+            })
+            .collect();
+        out.push_str(&cells.join(","));
+        out.push('\n');
     }
 
     /// The csv headers, in order.

@@ -31,11 +31,35 @@ pub fn temp_path(path: &Path) -> PathBuf {
     path.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
 }
 
-/// Serialises `value` as pretty JSON, atomically.
+/// Serialises `value` as pretty JSON, atomically. The text goes to the file as it is
+/// formed, never whole in memory: a report may hold lists as long as the run (see
+/// [`super::spill::Spill`]).
 pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
-    let mut s = serde_json::to_string_pretty(value)?;
-    s.push('\n');
-    write_atomic(path, s.as_bytes())
+    write_streamed(path, |w| {
+        serde_json::to_writer_pretty(&mut *w, value).map_err(std::io::Error::other)?;
+        w.write_all(b"\n")
+    })
+}
+
+/// Writes `path` atomically from `fill`, which writes the bytes into a buffered temporary
+/// file beside it (fsync, then rename; the temporary is removed on failure).
+pub fn write_streamed(
+    path: &Path,
+    fill: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
+) -> Result<()> {
+    let tmp = temp_path(path);
+    let res = (|| -> std::io::Result<()> {
+        let mut w = std::io::BufWriter::new(std::fs::File::create(&tmp)?);
+        fill(&mut w)?;
+        let f = w.into_inner().map_err(|e| e.into_error())?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = res {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(Error::io(path, e));
+    }
+    Ok(())
 }
 
 /// The result columns after `omega,direction,converged,iterations,residual` (the contract of

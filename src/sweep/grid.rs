@@ -267,13 +267,41 @@ pub fn continue_branch(
     subdivided: &mut usize,
 ) -> Result<Vec<SweepPoint>> {
     let mut out = Vec::with_capacity(grid.len());
+    continue_branch_into(solver, params, grid, start, branch, subdivided, &mut out)?;
+    Ok(out)
+}
+
+/// Where a sweep's points go as they are solved: held ([`Vec`]) or, for a streamed sweep,
+/// written out at once (the continuation itself keeps only its last three solutions).
+pub trait PointSink {
+    /// Takes the next point, in sweep order.
+    fn accept(&mut self, point: SweepPoint) -> Result<()>;
+}
+
+impl PointSink for Vec<SweepPoint> {
+    fn accept(&mut self, point: SweepPoint) -> Result<()> {
+        self.push(point);
+        Ok(())
+    }
+}
+
+/// [`continue_branch`], handing each point to `sink` as soon as it is solved.
+pub fn continue_branch_into<S: PointSink + ?Sized>(
+    solver: &mut Solver,
+    params: &Params,
+    grid: &[f64],
+    start: Solution,
+    branch: Branch,
+    subdivided: &mut usize,
+    sink: &mut S,
+) -> Result<()> {
     let mut tracker = Tracker::start(grid[0], &start);
-    out.push(SweepPoint {
+    sink.accept(SweepPoint {
         omega: grid[0],
         branch,
         solution: start,
         restarted: false,
-    });
+    })?;
     continue_tracker(
         solver,
         params,
@@ -281,31 +309,30 @@ pub fn continue_branch(
         &mut tracker,
         branch,
         subdivided,
-        &mut out,
-    )?;
-    Ok(out)
+        sink,
+    )
 }
 
 /// The steps of [`continue_branch`] over every point of `grid`, from the state `tracker`
 /// (which they update), appended to `out`.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn continue_tracker(
+pub(crate) fn continue_tracker<S: PointSink + ?Sized>(
     solver: &mut Solver,
     params: &Params,
     grid: &[f64],
     tracker: &mut Tracker,
     branch: Branch,
     subdivided: &mut usize,
-    out: &mut Vec<SweepPoint>,
+    out: &mut S,
 ) -> Result<()> {
     for &w in grid {
         let step = tracker.step(solver, params, w, subdivided)?;
-        out.push(SweepPoint {
+        out.accept(SweepPoint {
             omega: w,
             branch,
             solution: step.solution,
             restarted: step.restarted,
-        });
+        })?;
     }
     Ok(())
 }

@@ -24,7 +24,7 @@ pub mod sequential;
 pub mod strategy;
 
 pub use grid::{
-    continue_branch, plan, plan_branches, robust_start, Branch, Direction, Leg, StartInfo, Step,
+    continue_branch, continue_branch_into, plan, plan_branches, robust_start, Branch, Direction, Leg, PointSink, StartInfo, Step,
     SweepConfig, SweepPoint, SweepResult, Tracker,
 };
 pub use parallel::{

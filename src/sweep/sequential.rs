@@ -2,7 +2,8 @@
 //! the previous solution (section 5.2), branch after branch as [`super::grid::plan`] orders them.
 
 use super::grid::{
-    continue_branch, plan_branches, robust_start, StartInfo, SweepConfig, SweepResult,
+    continue_branch_into, plan_branches, robust_start, PointSink, StartInfo, SweepConfig,
+    SweepResult,
 };
 use crate::analytic::stick;
 use crate::error::Result;
@@ -12,8 +13,20 @@ use crate::solver::Solver;
 
 /// Runs the sequential sweep of `cfg` on `solver` (whose settings must be `cfg.settings`).
 pub fn run(solver: &mut Solver, cfg: &SweepConfig) -> Result<SweepResult> {
-    let params = &cfg.params;
     let mut points = Vec::new();
+    let mut r = run_into(solver, cfg, &mut points)?;
+    r.points = points;
+    Ok(r)
+}
+
+/// [`run`], handing each point to `sink` as it is solved instead of holding it: the result's
+/// `points` are empty, its starts and counts are the sweep's.
+pub fn run_into<S: PointSink + ?Sized>(
+    solver: &mut Solver,
+    cfg: &SweepConfig,
+    sink: &mut S,
+) -> Result<SweepResult> {
+    let params = &cfg.params;
     let mut starts = Vec::new();
     let mut subdivided = 0;
     for (grid, branch) in plan_branches(cfg) {
@@ -25,17 +38,10 @@ pub fn run(solver: &mut Solver, cfg: &SweepConfig) -> Result<SweepResult> {
             in_pure_stick: stick::is_pure_stick(params, w0),
             method,
         });
-        points.extend(continue_branch(
-            solver,
-            params,
-            &grid,
-            s,
-            branch,
-            &mut subdivided,
-        )?);
+        continue_branch_into(solver, params, &grid, s, branch, &mut subdivided, sink)?;
     }
     Ok(SweepResult {
-        points,
+        points: Vec::new(),
         starts,
         subdivided,
     })
