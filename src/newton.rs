@@ -50,7 +50,7 @@ const LAMBDA_MIN: f64 = 1.0 / 1024.0;
 const PARALLEL_THRESHOLD: usize = 8;
 /// Batches up to this size keep one LU factorisation per point, so that it can be reused
 /// (5 KB per point at nh = 12; larger batches, as on a GPU, refactor every step).
-const REUSE_MAX_BATCH: usize = 4096;
+pub const REUSE_MAX_BATCH: usize = 4096;
 /// A factorisation is reused for the next step when the last full Newton step cut ‖R‖ by at
 /// least this factor: the iterate is then in the quadratic regime and J has moved by
 /// O(‖Δa‖), so the chord step J_old⁻¹·R contracts about as well as a fresh one.

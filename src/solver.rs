@@ -85,6 +85,17 @@ pub fn polish(
     points: &[Point],
     device: &[Solution],
 ) -> Result<Vec<Polished>> {
+    polish_with(cpu, settings, points, device, true)
+}
+
+/// [`polish`]; `reuse` false: no factorisation kept for reuse (see [`solve_polished_with`]).
+fn polish_with(
+    cpu: &mut dyn Evaluator,
+    settings: &HbmSettings,
+    points: &[Point],
+    device: &[Solution],
+    reuse: bool,
+) -> Result<Vec<Polished>> {
     if device.len() != points.len() {
         return Err(Error::WrongLength {
             what: "device solutions",
@@ -107,6 +118,7 @@ pub fn polish(
         max_iterations: POLISH_MAX_STEPS,
         ..*settings
     });
+    newton.reuse_factorization &= reuse;
     let mut polished = newton.solve(cpu, &pts, &guesses)?.into_iter();
     let mut out: Vec<Polished> = device
         .iter()
@@ -147,11 +159,28 @@ pub fn solve_polished(
     points: &[Point],
     guesses: &[f64],
 ) -> Result<Vec<Polished>> {
+    solve_polished_with(evaluator, cpu, settings, points, guesses, true)
+}
+
+/// [`solve_polished`]; `reuse` false: no factorisation is kept for reuse, as in a batch
+/// larger than [`crate::newton::REUSE_MAX_BATCH`].
+fn solve_polished_with(
+    evaluator: &mut dyn Evaluator,
+    cpu: &mut dyn Evaluator,
+    settings: &HbmSettings,
+    points: &[Point],
+    guesses: &[f64],
+    reuse: bool,
+) -> Result<Vec<Polished>> {
     if evaluator.needs_polish() {
-        let device = Newton::new(device_settings(settings)).solve(evaluator, points, guesses)?;
-        polish(cpu, settings, points, &device)
+        let mut device_newton = Newton::new(device_settings(settings));
+        device_newton.reuse_factorization &= reuse;
+        let device = device_newton.solve(evaluator, points, guesses)?;
+        polish_with(cpu, settings, points, &device, reuse)
     } else {
-        let sols = Newton::new(*settings).solve(evaluator, points, guesses)?;
+        let mut newton = Newton::new(*settings);
+        newton.reuse_factorization &= reuse;
+        let sols = newton.solve(evaluator, points, guesses)?;
         Ok(sols.into_iter().map(Polished::unpolished).collect())
     }
 }
@@ -275,6 +304,46 @@ impl<'a> Solver<'a> {
             .into_iter()
             .map(|p| p.solution)
             .collect())
+    }
+
+    /// [`Solver::solve_batch`] for a part of a larger batch of `whole` points (None: this is
+    /// the whole batch): the points are solved as they would be in the whole batch. Each
+    /// point's Newton is its own but for one rule that reads the batch's size: factorisations
+    /// are kept for reuse only in batches of at most [`crate::newton::REUSE_MAX_BATCH`].
+    pub fn solve_batch_part(
+        &mut self,
+        points: &[Point],
+        guesses: &[f64],
+        whole: Option<usize>,
+    ) -> Result<Vec<Solution>> {
+        let keep = whole.is_none_or(|w| w <= crate::newton::REUSE_MAX_BATCH);
+        if keep {
+            return self.solve_batch(points, guesses);
+        }
+        let sols = match (&mut self.twin, self.evaluator.needs_polish()) {
+            (Some(twin), true) => {
+                let settings = self.newton.settings;
+                solve_polished_with(
+                    self.evaluator.as_mut(),
+                    twin,
+                    &settings,
+                    points,
+                    guesses,
+                    false,
+                )?
+                .into_iter()
+                .map(|p| p.solution)
+                .collect()
+            }
+            _ => {
+                let reuse = self.newton.reuse_factorization;
+                self.newton.reuse_factorization = false;
+                let r = self.newton.solve(self.evaluator.as_mut(), points, guesses);
+                self.newton.reuse_factorization = reuse;
+                r?
+            }
+        };
+        Ok(sols)
     }
 
     /// [`Solver::solve_batch`], keeping what the device reported before the polish.

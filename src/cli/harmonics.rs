@@ -9,8 +9,8 @@ use clap::Args;
 use std::path::PathBuf;
 use stickslip::error::{Error, InvalidInput, Result};
 use stickslip::params::OmegaRange;
-use stickslip::results::harmonic_map::HarmonicMap;
-use stickslip::sweep::coarse_fine::{coarse_fine, CoarseFineConfig};
+use stickslip::results::harmonic_map::{HarmonicStream, Provenance};
+use stickslip::sweep::coarse_fine::{coarse_fine_chunked, CoarseFineConfig};
 use stickslip::sweep::{Direction, SweepConfig};
 
 /// The grid of Fig. 16 at ten times its resolution, when neither --omega nor the case gives one.
@@ -19,6 +19,12 @@ pub const DEFAULT_RANGE: OmegaRange = OmegaRange {
     stop: 1.0,
     step: 0.0002,
 };
+
+/// Fine points solved per chunk: the memory of a run is about this many points' solutions
+/// whatever the grid. At least Newton's largest batch with factorisation reuse (4096), so that
+/// a grid of one chunk runs the whole batches and a larger one batches that reuse nothing,
+/// as the whole batch would.
+pub const CHUNK: usize = stickslip::newton::REUSE_MAX_BATCH;
 
 #[derive(Debug, Clone, Args)]
 pub struct HarmonicsArgs {
@@ -91,24 +97,26 @@ pub fn run(args: &HarmonicsArgs) -> Result<()> {
         probes: true,
     };
     let mut solver = stickslip::solver::Solver::new(evaluator, settings);
-    let result = coarse_fine(&mut solver, &cfg)?;
-    super::warn_if_fell_back(&solver.info());
-
-    let mut map = HarmonicMap::new(
-        &result,
-        params,
-        settings,
-        range,
-        problem.direction,
-        args.coarse_factor,
-        problem.title.clone(),
-        backend,
-        signal,
+    // The fine grid in chunks, each chunk's rows written before the next is solved.
+    let mut map = HarmonicStream::create(
+        out.staging(),
+        Provenance {
+            title: problem.title.clone(),
+            params,
+            settings,
+            range,
+            direction: problem.direction,
+            backend,
+            coarse_factor: args.coarse_factor,
+            signal,
+        },
         problem.engine.map(|e| e.omega_per_rpm()),
-    );
-    map.write(out.staging())?;
+    )?;
+    let result = coarse_fine_chunked(&mut solver, &cfg, CHUNK, &mut |c| map.chunk(c))?;
+    super::warn_if_fell_back(&solver.info());
+    let report = map.finish(&result)?;
     out.commit(&[])?;
-    let converged = map.report.converged;
+    let converged = report.converged;
     if !args.quiet {
         eprintln!(
             "harmonics: {} points, {} converged, {} failed in {:.3} s -> {}",

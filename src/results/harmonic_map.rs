@@ -168,6 +168,107 @@ fn amplitudes(
     }
 }
 
+/// What a harmonic map is of and how it was run, for its report.
+#[derive(Debug, Clone)]
+pub struct Provenance {
+    /// The case's title, where it has one.
+    pub title: Option<String>,
+    /// The problem.
+    pub params: Params,
+    /// nh, N and Newton's settings.
+    pub settings: HbmSettings,
+    /// The Ω grid.
+    pub range: OmegaRange,
+    /// The direction of the sequential sweep.
+    pub direction: Direction,
+    /// What evaluated the batches.
+    pub backend: BackendInfo,
+    /// Every k-th fine point is a coarse point.
+    pub coarse_factor: usize,
+    /// What the map is of.
+    pub signal: MapSignal,
+}
+
+impl HarmonicsReport {
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        p: Provenance,
+        columns: Vec<String>,
+        converged: usize,
+        counts: CoarseFineCounts,
+        timings: CoarseFineTimings,
+        multiplicities: Vec<Multiplicity>,
+        alternates: Vec<Alternate>,
+    ) -> HarmonicsReport {
+        let nh = p.settings.harmonics;
+        let points = p.range.points().len();
+        HarmonicsReport {
+            version: env!("CARGO_PKG_VERSION"),
+            title: p.title,
+            params: p.params,
+            settings: p.settings,
+            omega: p.range,
+            direction: p.direction,
+            backend: p.backend,
+            layout: format!(
+                "harmonics.npy is float64 [{}, {}]: row i is omega[i] (harmonics.csv order, ascending), column n is |b_n| of {} (n = 0..{nh}); NaN where not converged",
+                points,
+                nh + 1,
+                match &p.signal {
+                    MapSignal::D2 => "d2".to_string(),
+                    MapSignal::Twist { name, .. } => format!("the twist of spring {name}"),
+                }
+            ),
+            columns,
+            points,
+            converged,
+            coarse_factor: p.coarse_factor,
+            counts,
+            timings,
+            output_s: 0.0,
+            multiplicities,
+            alternates,
+            signal: p.signal,
+        }
+    }
+}
+
+/// harmonics.csv's header: omega, rpm for an engine case, converged, the amplitudes.
+fn map_columns(nh: usize, signal: &MapSignal, rpm: bool) -> Vec<String> {
+    let mut columns = vec!["omega".to_string()];
+    if rpm {
+        columns.push("rpm".into());
+    }
+    columns.push("converged".into());
+    columns.extend((0..=nh).map(|n| signal.column(n)));
+    columns
+}
+
+/// Appends the harmonics.csv line of Ω = `w` (`row`: the amplitudes where the point
+/// converged). An engine case: Ω = omega_per_rpm·rpm, and an `rpm` column after `omega`.
+fn csv_line(csv: &mut String, w: f64, omega_per_rpm: Option<f64>, nh: usize, row: Option<&[f64]>) {
+    csv.push_str(&num(w));
+    if let Some(f) = omega_per_rpm {
+        csv.push(',');
+        csv.push_str(&num((w / f * 1e9).round() / 1e9));
+    }
+    csv.push_str(if row.is_some() { ",true" } else { ",false" });
+    match row {
+        Some(a) => {
+            for &x in a {
+                csv.push(',');
+                csv.push_str(&num(x));
+            }
+        }
+        None => {
+            for _ in 0..=nh {
+                csv.push_str(",nan");
+            }
+        }
+    }
+    csv.push('\n');
+}
+
 impl HarmonicMap {
     /// The map of a coarse-fine sweep `result` over `range` (one primary solution per Ω: the
     /// start of `auto` lies on two legs, the first is kept), with the provenance for the report.
@@ -203,40 +304,16 @@ impl HarmonicMap {
                     .map(|s| amplitudes(&params, w, &settings, &s.coeffs, &signal))
             })
             .collect();
-        // An engine case: Ω = omega_per_rpm·rpm, and an `rpm` column after `omega`.
-        let rpm = |w: f64| omega_per_rpm.map(|f| (w / f * 1e9).round() / 1e9);
-        let mut columns = vec!["omega".to_string()];
-        if omega_per_rpm.is_some() {
-            columns.push("rpm".into());
-        }
-        columns.push("converged".into());
-        columns.extend((0..=nh).map(|n| signal.column(n)));
+        let columns = map_columns(nh, &signal, omega_per_rpm.is_some());
         let mut csv = columns.join(",");
         csv.push('\n');
         let mut grid_values = Vec::with_capacity(grid.len() * (nh + 1));
         for (&w, row) in grid.iter().zip(&rows) {
-            csv.push_str(&num(w));
-            if let Some(r) = rpm(w) {
-                csv.push(',');
-                csv.push_str(&num(r));
-            }
-            csv.push_str(if row.is_some() { ",true" } else { ",false" });
+            csv_line(&mut csv, w, omega_per_rpm, nh, row.as_deref());
             match row {
-                Some(a) => {
-                    for &x in a {
-                        csv.push(',');
-                        csv.push_str(&num(x));
-                    }
-                    grid_values.extend_from_slice(a);
-                }
-                None => {
-                    for _ in 0..=nh {
-                        csv.push_str(",nan");
-                    }
-                    grid_values.extend(std::iter::repeat_n(f64::NAN, nh + 1));
-                }
+                Some(a) => grid_values.extend_from_slice(a),
+                None => grid_values.extend(std::iter::repeat_n(f64::NAN, nh + 1)),
             }
-            csv.push('\n');
         }
         let converged = rows.iter().filter(|r| r.is_some()).count();
         let alternates: Vec<Alternate> = result
@@ -248,34 +325,24 @@ impl HarmonicMap {
                 d2_amp: amplitudes(&params, p.omega, &settings, &p.solution.coeffs, &signal),
             })
             .collect();
-        let report = HarmonicsReport {
-            version: env!("CARGO_PKG_VERSION"),
-            title,
-            params,
-            settings,
-            omega: range,
-            direction,
-            backend,
-            layout: format!(
-                "harmonics.npy is float64 [{}, {}]: row i is omega[i] (harmonics.csv order, ascending), column n is |b_n| of {} (n = 0..{nh}); NaN where not converged",
-                grid.len(),
-                nh + 1,
-                match &signal {
-                    MapSignal::D2 => "d2".to_string(),
-                    MapSignal::Twist { name, .. } => format!("the twist of spring {name}"),
-                }
-            ),
+        let report = HarmonicsReport::new(
+            Provenance {
+                title,
+                params,
+                settings,
+                range,
+                direction,
+                backend,
+                coarse_factor,
+                signal,
+            },
             columns,
-            points: grid.len(),
             converged,
-            coarse_factor,
-            counts: result.counts.clone(),
-            timings: result.timings.clone(),
-            output_s: 0.0,
-            multiplicities: result.multiplicities.clone(),
+            result.counts.clone(),
+            result.timings.clone(),
+            result.multiplicities.clone(),
             alternates,
-            signal,
-        };
+        );
         HarmonicMap {
             csv,
             grid: grid_values,
@@ -296,5 +363,186 @@ impl HarmonicMap {
         )?;
         self.report.output_s = self.started.elapsed().as_secs_f64();
         write_json(&dir.join("harmonics.json"), &self.report)
+    }
+}
+
+/// A harmonic map written chunk by chunk as a [`coarse_fine_chunked`] sweep solves it:
+/// harmonics.npy is created whole-size with its header first and each row written at its
+/// place; harmonics.csv's lines (Ω ascending, while a leg may run down) go to one scratch
+/// fragment per run of consecutive rows and are joined in Ω order at the end. The files are
+/// byte for byte [`HarmonicMap`]'s; memory is a chunk's rows and a byte per grid point.
+///
+/// [`coarse_fine_chunked`]: crate::sweep::coarse_fine::coarse_fine_chunked
+pub struct HarmonicStream {
+    dir: std::path::PathBuf,
+    provenance: Provenance,
+    omega_per_rpm: Option<f64>,
+    grid: Vec<f64>,
+    columns: Vec<String>,
+    npy_path: std::path::PathBuf,
+    npy: std::fs::File,
+    header_len: u64,
+    /// The grid indices already written (the first primary solution at an Ω is the map's).
+    seen: Vec<bool>,
+    /// (first grid index, scratch file) of each run of csv lines.
+    fragments: Vec<(usize, std::path::PathBuf)>,
+    converged: usize,
+    /// Seconds spent on the amplitudes and the files.
+    output_s: f64,
+}
+
+impl HarmonicStream {
+    /// Starts the map's files in the staging folder `dir`.
+    pub fn create(
+        dir: &Path,
+        provenance: Provenance,
+        omega_per_rpm: Option<f64>,
+    ) -> Result<HarmonicStream> {
+        let nh = provenance.settings.harmonics;
+        let grid = provenance.range.points();
+        let npy_path = dir.join("harmonics.npy");
+        let tmp = crate::results::write::temp_path(&npy_path);
+        let header = npy::header(npy::Dtype::F64, &[grid.len(), nh + 1]);
+        let io = |e| crate::error::Error::io(&tmp, e);
+        let mut npy = std::fs::File::create(&tmp).map_err(io)?;
+        std::io::Write::write_all(&mut npy, &header).map_err(io)?;
+        // Every row is written once; sized now so that rows can land in any order.
+        npy.set_len(header.len() as u64 + (grid.len() * (nh + 1) * 8) as u64)
+            .map_err(io)?;
+        let columns = map_columns(nh, &provenance.signal, omega_per_rpm.is_some());
+        Ok(HarmonicStream {
+            dir: dir.to_path_buf(),
+            omega_per_rpm,
+            seen: vec![false; grid.len()],
+            grid,
+            columns,
+            npy_path,
+            npy,
+            header_len: header.len() as u64,
+            fragments: Vec::new(),
+            converged: 0,
+            output_s: 0.0,
+            provenance,
+        })
+    }
+
+    /// Writes the rows of one chunk of primary points (fine index, branch, solution).
+    pub fn chunk(&mut self, points: crate::sweep::coarse_fine::FineChunk) -> Result<()> {
+        use std::os::unix::fs::FileExt;
+        let started = Instant::now();
+        let p = &self.provenance;
+        let nh = p.settings.harmonics;
+        let mut fresh = Vec::with_capacity(points.len());
+        for (i, _, sol) in points {
+            if !self.seen[i] {
+                self.seen[i] = true;
+                fresh.push((i, sol));
+            }
+        }
+        let rows: Vec<Option<Vec<f64>>> = fresh
+            .par_iter()
+            .map(|(i, s)| {
+                s.converged().then(|| {
+                    amplitudes(&p.params, self.grid[*i], &p.settings, &s.coeffs, &p.signal)
+                })
+            })
+            .collect();
+        let tmp = crate::results::write::temp_path(&self.npy_path);
+        let mut bytes = Vec::with_capacity((nh + 1) * 8);
+        // Runs of consecutive indices (a leg runs up or down): one csv fragment each.
+        let mut start = 0;
+        while start < fresh.len() {
+            let mut end = start + 1;
+            let step = |a: usize, b: usize| b as isize - a as isize;
+            if end < fresh.len() {
+                let d = step(fresh[start].0, fresh[end].0);
+                while end < fresh.len()
+                    && d.abs() == 1
+                    && step(fresh[end - 1].0, fresh[end].0) == d
+                {
+                    end += 1;
+                }
+            }
+            let mut run: Vec<usize> = (start..end).collect();
+            run.sort_by_key(|&k| fresh[k].0);
+            let mut text = String::new();
+            for &k in &run {
+                let (i, row) = (fresh[k].0, rows[k].as_deref());
+                csv_line(&mut text, self.grid[i], self.omega_per_rpm, nh, row);
+                bytes.clear();
+                match row {
+                    Some(a) => {
+                        self.converged += 1;
+                        npy::push_f64(&mut bytes, a.iter().copied());
+                    }
+                    None => npy::push_f64(&mut bytes, std::iter::repeat_n(f64::NAN, nh + 1)),
+                }
+                let at = self.header_len + (i * (nh + 1) * 8) as u64;
+                self.npy
+                    .write_all_at(&bytes, at)
+                    .map_err(|e| crate::error::Error::io(&tmp, e))?;
+            }
+            let lo = fresh[run[0]].0;
+            let path = self.dir.join(format!(".harmonics-rows-{lo}"));
+            std::fs::write(&path, text).map_err(|e| crate::error::Error::io(&path, e))?;
+            self.fragments.push((lo, path));
+            start = end;
+        }
+        self.output_s += started.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// Ends the map: harmonics.csv joined from its fragments (which are removed),
+    /// harmonics.npy synced, both renamed into place, then harmonics.json. Returns the report.
+    pub fn finish(
+        mut self,
+        result: &crate::sweep::coarse_fine::ChunkedResult,
+    ) -> Result<HarmonicsReport> {
+        let started = Instant::now();
+        let p = self.provenance.clone();
+        if let Some(i) = self.seen.iter().position(|s| !s) {
+            return Err(crate::error::Error::ResultFile {
+                path: self.npy_path.display().to_string(),
+                message: format!("no row was solved at Omega = {}", self.grid[i]),
+            });
+        }
+        let tmp = crate::results::write::temp_path(&self.npy_path);
+        self.npy
+            .sync_all()
+            .and_then(|_| std::fs::rename(&tmp, &self.npy_path))
+            .map_err(|e| crate::error::Error::io(&self.npy_path, e))?;
+        self.fragments.sort_by_key(|f| f.0);
+        let header = format!("{}\n", self.columns.join(","));
+        crate::results::write::write_streamed(&self.dir.join("harmonics.csv"), |w| {
+            std::io::Write::write_all(w, header.as_bytes())?;
+            for (_, path) in &self.fragments {
+                std::io::copy(&mut std::fs::File::open(path)?, w)?;
+            }
+            Ok(())
+        })?;
+        for (_, path) in &self.fragments {
+            std::fs::remove_file(path).map_err(|e| crate::error::Error::io(path, e))?;
+        }
+        let alternates: Vec<Alternate> = result
+            .alternates
+            .iter()
+            .map(|a| Alternate {
+                omega: a.omega,
+                direction: a.branch.as_str(),
+                d2_amp: amplitudes(&p.params, a.omega, &p.settings, &a.solution.coeffs, &p.signal),
+            })
+            .collect();
+        let mut report = HarmonicsReport::new(
+            p,
+            self.columns,
+            self.converged,
+            result.counts.clone(),
+            result.timings.clone(),
+            result.multiplicities.clone(),
+            alternates,
+        );
+        report.output_s = self.output_s + started.elapsed().as_secs_f64();
+        write_json(&self.dir.join("harmonics.json"), &report)?;
+        Ok(report)
     }
 }

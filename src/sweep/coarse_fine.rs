@@ -30,6 +30,7 @@ use crate::newton::Solution;
 use crate::params::Params;
 use crate::solver::{SinglePoints, Solver};
 use serde::Serialize;
+use std::collections::BTreeMap;
 use std::time::Instant;
 
 /// Two solutions at one Ω are the same where ‖a − b‖ ≤ SAME_SOLUTION·(1 + ‖a‖). Newton stops
@@ -256,8 +257,9 @@ struct Replay {
     points: Vec<SweepPoint>,
     starts: Vec<StartInfo>,
     subdivided: usize,
-    /// The converged primary solutions at each fine index, with their branch.
-    primary: Vec<Vec<(Branch, Vec<f64>)>>,
+    /// The converged primary solutions at each fine index (every index here; for a chunked
+    /// sweep only where a probe needs them).
+    primary: BTreeMap<usize, Vec<Vec<f64>>>,
     alternates: Vec<SweepPoint>,
     /// Fine indices with an alternate.
     alt_at: Vec<bool>,
@@ -328,6 +330,314 @@ fn coarse_fine_on(solver: &mut Solver, cfg: &CoarseFineConfig) -> Result<CoarseF
             starts,
             subdivided,
         },
+        alternates,
+        multiplicities,
+        counts,
+        timings,
+    })
+}
+
+/// The primary points of one chunk of a [`coarse_fine_chunked`] sweep, in the sequential
+/// sweep's order: (fine index, branch, solution).
+pub type FineChunk = Vec<(usize, Branch, Solution)>;
+
+/// A finished [`coarse_fine_chunked`] sweep: what [`CoarseFineResult`] holds but the primary
+/// points, which went to the caller chunk by chunk.
+#[derive(Debug, Clone)]
+pub struct ChunkedResult {
+    /// How each leg started.
+    pub starts: Vec<StartInfo>,
+    /// Fine points that needed a subdivided step.
+    pub subdivided: usize,
+    /// As [`CoarseFineResult::alternates`].
+    pub alternates: Vec<SweepPoint>,
+    /// As [`CoarseFineResult::multiplicities`].
+    pub multiplicities: Vec<Multiplicity>,
+    /// As [`CoarseFineResult::counts`].
+    pub counts: CoarseFineCounts,
+    /// As [`CoarseFineResult::timings`].
+    pub timings: CoarseFineTimings,
+}
+
+/// [`coarse_fine`] with the fine grid solved `chunk` points at a time (the legs' points in
+/// sweep order, cut every `chunk`): each chunk's batch, predictor batch and replay run, and its
+/// primary points go to `on_chunk`, before the next chunk starts. Memory: a chunk's solutions,
+/// the coarse solutions, and a byte or two per fine point (where alternates are, where the
+/// probes need a primary solution). The results are [`coarse_fine`]'s: the batches solve each
+/// point on its own, the replay carries its three last solutions from chunk to chunk, the
+/// probes' coarse sweeps run first (they read only the coarse continuation) so that the replay
+/// keeps the primary solutions the probes compare against, and their batch runs at the end as
+/// one. Newton keeps factorisations for reuse only in batches of at most 4096 points: a
+/// chunked batch follows the rule of the whole batch it is part of (the fine batch's size is
+/// known before it; the predictor batch is taken as large as the fine one, which it is unless
+/// more than all but 4096 of the fine batch failed).
+pub fn coarse_fine_chunked(
+    solver: &mut Solver,
+    cfg: &CoarseFineConfig,
+    chunk: usize,
+    on_chunk: &mut dyn FnMut(FineChunk) -> Result<()>,
+) -> Result<ChunkedResult> {
+    solver.set_single_points(SinglePoints::OnHost);
+    let result = coarse_fine_chunked_on(solver, cfg, chunk.max(1), on_chunk);
+    solver.set_single_points(SinglePoints::OnEvaluator);
+    result
+}
+
+fn coarse_fine_chunked_on(
+    solver: &mut Solver,
+    cfg: &CoarseFineConfig,
+    chunk: usize,
+    on_chunk: &mut dyn FnMut(FineChunk) -> Result<()>,
+) -> Result<ChunkedResult> {
+    let t_all = Instant::now();
+    let params = cfg.sweep.params.clone();
+    let grid = cfg.sweep.range.points();
+    let n = grid.len();
+    let mut timings = CoarseFineTimings::default();
+    let mut counts = CoarseFineCounts {
+        fine_points: n,
+        ..Default::default()
+    };
+    let t = Instant::now();
+    let coarse_idx = coarse_indices(n, cfg.coarse_factor);
+    let coarse_grid: Vec<f64> = coarse_idx.iter().map(|&i| grid[i]).collect();
+    counts.coarse_points = coarse_grid.len();
+    let coarse_legs = plan(cfg.sweep.direction, &coarse_grid, &params);
+    let coarse = sequential_legs(solver, &params, &coarse_grid, &coarse_legs)?;
+    timings.coarse_s = t.elapsed().as_secs_f64();
+    let legs = plan(cfg.sweep.direction, &grid, &params);
+    let phases = Phases {
+        params,
+        grid,
+        coarse_idx,
+        coarse_grid,
+        coarse_legs,
+        coarse,
+        legs,
+    };
+    let params = phases.params.clone();
+    let grid = &phases.grid;
+
+    // The probes' coarse sweeps first: where they ask for fine points, the replay keeps the
+    // primary solutions.
+    let t = Instant::now();
+    let probe_jobs = if cfg.probes {
+        phases.probe_jobs(solver)?
+    } else {
+        ProbeJobs::default()
+    };
+    timings.probes_s = t.elapsed().as_secs_f64();
+    let mut wanted = vec![false; n];
+    for &(i, _) in &probe_jobs.at {
+        wanted[i] = true;
+    }
+
+    // Every (leg, position) in sweep order, cut into chunks. With a single chunk the batches
+    // are the whole ones; otherwise the whole fine batch (every position: each has a guess
+    // once any coarse point converged) is larger than a chunk.
+    let order: Vec<(usize, usize)> = phases
+        .legs
+        .iter()
+        .enumerate()
+        .flat_map(|(s, leg)| (0..leg.indices.len()).map(move |j| (s, j)))
+        .collect();
+    let whole = if order.len() > chunk {
+        Some(order.len())
+    } else {
+        None
+    };
+    // Per leg, carried from chunk to chunk: the replay's tracker, and the fine batch's last
+    // three solutions (position, solution) for the predictors at the next chunk's start.
+    let mut trackers: Vec<Tracker> = phases.legs.iter().map(|_| Tracker::default()).collect();
+    let mut tails: Vec<Vec<(usize, Option<Solution>)>> =
+        phases.legs.iter().map(|_| Vec::new()).collect();
+    let mut starts = Vec::new();
+    let mut subdivided = 0;
+    let mut alternates: Vec<SweepPoint> = Vec::new();
+    let mut alt_at = vec![false; n];
+    let mut primary: BTreeMap<usize, Vec<Vec<f64>>> = BTreeMap::new();
+    for part in order.chunks(chunk) {
+        // 2. The chunk's fine batch.
+        let t = Instant::now();
+        let mut jobs = Vec::new();
+        let mut points = Vec::new();
+        let mut guesses = Vec::new();
+        for &(s, j) in part {
+            let leg = &phases.legs[s];
+            let i = leg.indices[j];
+            if let Some(g) = interpolate(
+                grid,
+                &phases.coarse_idx,
+                &phases.coarse,
+                Some(leg.branch),
+                i,
+            ) {
+                jobs.push((s, j));
+                points.push(Point {
+                    omega: grid[i],
+                    params: params.clone(),
+                });
+                guesses.extend(g);
+            }
+        }
+        let sols = solver.solve_batch_part(&points, &guesses, whole)?;
+        let mut batch: BTreeMap<(usize, usize), Solution> = BTreeMap::new();
+        for ((s, j), sol) in jobs.into_iter().zip(sols) {
+            if sol.converged() {
+                counts.batch_converged += 1;
+            }
+            counts.batch_iterations += sol.iterations;
+            batch.insert((s, j), sol);
+        }
+        // 3a. The chunk's predictors from the batch (the leg's last three batch solutions of
+        // the chunk before included).
+        let mut pred_jobs: Vec<(usize, usize)> = Vec::new();
+        let mut pred_guesses: Vec<Vec<f64>> = Vec::new();
+        let mut points = Vec::new();
+        let mut guesses = Vec::new();
+        for &(s, j) in part {
+            if j == 0 {
+                continue;
+            }
+            let leg = &phases.legs[s];
+            let tail = tails[s].as_slice();
+            let conv = |k: usize| -> Option<&Solution> {
+                batch
+                    .get(&(s, k))
+                    .or_else(|| {
+                        tail.iter()
+                            .find(|(kk, _)| *kk == k)
+                            .and_then(|(_, x)| x.as_ref())
+                    })
+                    .filter(|x| x.converged())
+            };
+            let mut tr = Tracker::default();
+            let from = j.saturating_sub(3);
+            let mut ok = true;
+            for k in from..j {
+                match conv(k) {
+                    Some(sol) => tr.record(grid[leg.indices[k]], sol, false),
+                    None => ok = false,
+                }
+            }
+            if !ok {
+                continue;
+            }
+            let i = leg.indices[j];
+            let g = tr.predict(grid[i]).expect("a converged point was recorded");
+            pred_jobs.push((s, j));
+            points.push(Point {
+                omega: grid[i],
+                params: params.clone(),
+            });
+            guesses.extend_from_slice(&g);
+            pred_guesses.push(g);
+        }
+        let pred_sols = solver.solve_batch_part(&points, &guesses, whole)?;
+        counts.replay_iterations += pred_sols.iter().map(|s| s.iterations).sum::<usize>();
+        let mut predicted: BTreeMap<(usize, usize), Predicted> = pred_jobs
+            .into_iter()
+            .zip(pred_guesses.into_iter().zip(pred_sols))
+            .collect();
+        // The batch's last three solutions of each leg, for the next chunk's predictors.
+        for (s, tail) in tails.iter_mut().enumerate() {
+            let Some(&(_, last)) = part.iter().rfind(|(ss, _)| *ss == s) else {
+                continue;
+            };
+            *tail = (last.saturating_sub(2)..=last)
+                .map(|k| {
+                    let b = batch.get(&(s, k)).cloned().or_else(|| {
+                        tail.iter()
+                            .find(|(kk, _)| *kk == k)
+                            .and_then(|(_, x)| x.clone())
+                    });
+                    (k, b)
+                })
+                .collect();
+        }
+        timings.batch_s += t.elapsed().as_secs_f64();
+
+        // 3b. The replay over the chunk.
+        let t = Instant::now();
+        let mut out: FineChunk = Vec::with_capacity(part.len());
+        for &(s, j) in part {
+            let leg = &phases.legs[s];
+            let i = leg.indices[j];
+            let w = grid[i];
+            let step = if j == 0 {
+                let (s0, method) = robust_start(solver, &params, w)?;
+                starts.push(StartInfo {
+                    branch: leg.branch,
+                    omega: w,
+                    in_pure_stick: stick::is_pure_stick(&params, w),
+                    method,
+                });
+                trackers[s] = Tracker::start(w, &s0);
+                Step {
+                    solution: s0,
+                    restarted: false,
+                }
+            } else {
+                let tr = &mut trackers[s];
+                let step = match tr.predict(w) {
+                    Some(g) => {
+                        let batched = predicted.remove(&(s, j)).filter(|(gb, _)| {
+                            distance(gb, &g) <= SAME_PREDICTOR * (1.0 + norm(&g))
+                        });
+                        let first = match batched {
+                            Some((_, sol)) => {
+                                counts.replay_batched += 1;
+                                sol
+                            }
+                            None => {
+                                counts.replay_sequential += 1;
+                                solver.solve_one(&params, w, &g)?
+                            }
+                        };
+                        tr.repair(solver, &params, w, first, &mut subdivided)?
+                    }
+                    None => {
+                        counts.replay_sequential += 1;
+                        Step {
+                            solution: robust_start(solver, &params, w)?.0,
+                            restarted: true,
+                        }
+                    }
+                };
+                tr.record(w, &step.solution, step.restarted);
+                step
+            };
+            let sol = step.solution;
+            if sol.converged() && wanted[i] {
+                primary.entry(i).or_default().push(sol.coeffs.clone());
+            }
+            if let Some(b) = batch.remove(&(s, j)) {
+                if b.converged() && sol.converged() && !same_solution(&sol.coeffs, &b.coeffs) {
+                    alternates.push(SweepPoint {
+                        omega: w,
+                        branch: leg.branch,
+                        solution: b,
+                        restarted: false,
+                    });
+                    alt_at[i] = true;
+                }
+            }
+            out.push((i, leg.branch, sol));
+        }
+        timings.replay_s += t.elapsed().as_secs_f64();
+        on_chunk(out)?;
+    }
+    // 4. The probes' batch.
+    let t = Instant::now();
+    phases.probe_batch(solver, probe_jobs, &primary, &mut alternates, &mut alt_at)?;
+    timings.probes_s += t.elapsed().as_secs_f64();
+    alternates.sort_by(|a, b| a.omega.total_cmp(&b.omega));
+    counts.alternates = alt_at.iter().filter(|&&x| x).count();
+    let multiplicities = multiplicities(grid, &alt_at);
+    timings.total_s = t_all.elapsed().as_secs_f64();
+    Ok(ChunkedResult {
+        starts,
+        subdivided,
         alternates,
         multiplicities,
         counts,
@@ -465,7 +775,7 @@ impl Phases {
         let mut result_points: Vec<SweepPoint> = Vec::with_capacity(n + 1);
         let mut starts = Vec::new();
         let mut subdivided = 0;
-        let mut primary: Vec<Vec<(Branch, Vec<f64>)>> = vec![Vec::new(); n];
+        let mut primary: BTreeMap<usize, Vec<Vec<f64>>> = BTreeMap::new();
         let mut alternates: Vec<SweepPoint> = Vec::new();
         let mut alt_at: Vec<bool> = vec![false; n];
         for (s, leg) in self.legs.iter().enumerate() {
@@ -520,7 +830,7 @@ impl Phases {
                     restarted,
                 } = step;
                 if sol.converged() {
-                    primary[i].push((leg.branch, sol.coeffs.clone()));
+                    primary.entry(i).or_default().push(sol.coeffs.clone());
                 }
                 // The batch's own solution, where it is another one.
                 if let Some(b) = batch[s][i].take() {
@@ -556,10 +866,21 @@ impl Phases {
     /// primary one, the fine points around it are solved from that branch, and the new
     /// solutions become alternates.
     fn probe(&self, solver: &mut Solver, replay: &mut Replay) -> Result<()> {
+        let jobs = self.probe_jobs(solver)?;
+        self.probe_batch(
+            solver,
+            jobs,
+            &replay.primary,
+            &mut replay.alternates,
+            &mut replay.alt_at,
+        )
+    }
+
+    /// The probes' coarse sweeps and the fine points they ask for: which fine index, from
+    /// which branch, from which guess.
+    fn probe_jobs(&self, solver: &mut Solver) -> Result<ProbeJobs> {
         let (params, grid, coarse_idx) = (self.params.clone(), &self.grid, &self.coarse_idx);
-        let mut jobs = Vec::new();
-        let mut points = Vec::new();
-        let mut guesses = Vec::new();
+        let mut jobs = ProbeJobs::default();
         for dir in [Direction::Up, Direction::Down] {
             let probe_legs = plan(dir, &self.coarse_grid, &params);
             if probe_legs == self.coarse_legs {
@@ -587,41 +908,63 @@ impl Phases {
                 let hi = coarse_idx[(c + 1).min(coarse_idx.len() - 1)];
                 for i in lo..=hi {
                     if let Some(g) = interpolate(grid, coarse_idx, &probe, Some(branch), i) {
-                        jobs.push((i, branch));
-                        points.push(Point {
+                        jobs.at.push((i, branch));
+                        jobs.points.push(Point {
                             omega: grid[i],
                             params: params.clone(),
                         });
-                        guesses.extend(g);
+                        jobs.guesses.extend(g);
                     }
                 }
             }
         }
-        if !points.is_empty() {
-            let sols = solver.solve_batch(&points, &guesses)?;
-            for ((i, branch), sol) in jobs.into_iter().zip(sols) {
-                if !sol.converged() {
-                    continue;
-                }
-                let known = replay.primary[i]
+        Ok(jobs)
+    }
+
+    /// Solves the probes' fine points in one batch; each converged solution that is neither a
+    /// primary one (`primary`, by fine index) nor a known alternate becomes an alternate.
+    fn probe_batch(
+        &self,
+        solver: &mut Solver,
+        jobs: ProbeJobs,
+        primary: &BTreeMap<usize, Vec<Vec<f64>>>,
+        alternates: &mut Vec<SweepPoint>,
+        alt_at: &mut [bool],
+    ) -> Result<()> {
+        let grid = &self.grid;
+        if jobs.points.is_empty() {
+            return Ok(());
+        }
+        let sols = solver.solve_batch(&jobs.points, &jobs.guesses)?;
+        for ((i, branch), sol) in jobs.at.into_iter().zip(sols) {
+            if !sol.converged() {
+                continue;
+            }
+            let here = primary.get(&i).map_or(&[][..], |v| v.as_slice());
+            let known = here.iter().any(|a| same_solution(a, &sol.coeffs))
+                || alternates
                     .iter()
-                    .any(|(_, a)| same_solution(a, &sol.coeffs))
-                    || replay.alternates.iter().any(|p| {
-                        p.omega == grid[i] && same_solution(&p.solution.coeffs, &sol.coeffs)
-                    });
-                if !known && !replay.primary[i].is_empty() {
-                    replay.alternates.push(SweepPoint {
-                        omega: grid[i],
-                        branch,
-                        solution: sol,
-                        restarted: false,
-                    });
-                    replay.alt_at[i] = true;
-                }
+                    .any(|p| p.omega == grid[i] && same_solution(&p.solution.coeffs, &sol.coeffs));
+            if !known && !here.is_empty() {
+                alternates.push(SweepPoint {
+                    omega: grid[i],
+                    branch,
+                    solution: sol,
+                    restarted: false,
+                });
+                alt_at[i] = true;
             }
         }
         Ok(())
     }
+}
+
+/// The fine points the probes solve: (fine index, branch) with their points and guesses.
+#[derive(Debug, Default)]
+struct ProbeJobs {
+    at: Vec<(usize, Branch)>,
+    points: Vec<Point>,
+    guesses: Vec<f64>,
 }
 
 #[cfg(test)]
