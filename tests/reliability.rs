@@ -870,3 +870,228 @@ proptest! {
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
+
+/// The JSON text of a report without the lines that differ from run to run (wall times) or by
+/// how the evaluator was made (the backend block).
+fn json_without_timings(bytes: &[u8]) -> String {
+    let text = String::from_utf8(bytes.to_vec()).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let obj = v.as_object_mut().unwrap();
+    obj.remove("timings");
+    obj.remove("backend");
+    obj.remove("output_s");
+    serde_json::to_string_pretty(&v).unwrap()
+}
+
+/// The streamed sweep (rows written as the points are solved, several windows of points,
+/// both branches) writes the bytes the whole-sweep path writes: sweep::sequential::run then
+/// results::grid_outputs, which hold every solution until the end (the path the sweep command
+/// took before it streamed). Both run on the CPU twin, so the numbers are the same to the bit.
+#[test]
+fn a_streamed_sweep_writes_the_files_of_the_whole_sweep_path() {
+    let case = Path::new("cases/table1.toml");
+    let mut problem = case::Problem::from_case(case).unwrap();
+    problem.direction = sweep::Direction::Both;
+    let cfg = sweep::SweepConfig {
+        params: problem.params.clone(),
+        settings: problem.settings,
+        range: problem.range().unwrap(),
+        direction: problem.direction,
+    };
+    assert!(2 * cfg.range.points().len() > 3 * results::grid_stream::WINDOW);
+    let reference = tmp("stream-reference");
+    std::fs::create_dir_all(&reference).unwrap();
+    let ev = eval::cpu::CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics);
+    let mut solver = Solver::new(Box::new(ev), cfg.settings);
+    let result = sweep::sequential::run(&mut solver, &cfg).unwrap();
+    let outputs = results::grid_outputs(
+        &cfg,
+        &result,
+        true,
+        solver.info(),
+        &problem.provenance(),
+        0.0,
+    );
+    outputs.write(&reference).unwrap();
+    let out = tmp("stream-cli");
+    let o = run(&[
+        "sweep",
+        "cases/table1.toml",
+        "--direction",
+        "both",
+        "--backend",
+        "cpu",
+        "--no-plots",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let got = committed(&out);
+    let want_csv = std::fs::read(reference.join("sweep.csv")).unwrap();
+    assert!(got["sweep.csv"] == want_csv, "sweep.csv differs");
+    let want_json = std::fs::read(reference.join("sweep.json")).unwrap();
+    assert_eq!(
+        json_without_timings(&got["sweep.json"]),
+        json_without_timings(&want_json)
+    );
+    // The stability block is there, with one entry per converged point.
+    let v: serde_json::Value = serde_json::from_slice(&got["sweep.json"]).unwrap();
+    assert_eq!(
+        v["stability"]["points"].as_array().unwrap().len(),
+        outputs.report.counts.converged
+    );
+    for d in [reference, out] {
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+}
+
+/// The chunked harmonic map (a grid of four chunks, with a hysteresis region whose alternates
+/// span chunks) writes the bytes of the whole-grid path: coarse_fine over the whole grid, then
+/// HarmonicMap, as the harmonics command ran before it chunked.
+#[test]
+fn a_chunked_harmonic_map_writes_the_files_of_the_whole_grid_path() {
+    let dir = tmp("chunk-case");
+    std::fs::create_dir_all(&dir).unwrap();
+    let case = dir.join("duffing.toml");
+    std::fs::write(
+        &case,
+        "system = \"duffing\"\nzeta = 0.05\ngamma = 0.1\nforce = 0.5\nharmonics = 5\nsamples = 64\nomega = \"0.5:2.0:0.0001\"\ndirection = \"auto\"\n",
+    )
+    .unwrap();
+    let problem = case::Problem::from_case(&case).unwrap();
+    let range = problem.range().unwrap();
+    assert!(range.points().len() > 3 * stickslip::newton::REUSE_MAX_BATCH);
+    let cfg = sweep::coarse_fine::CoarseFineConfig {
+        sweep: sweep::SweepConfig {
+            params: problem.params.clone(),
+            settings: problem.settings,
+            range,
+            direction: problem.direction,
+        },
+        coarse_factor: 10,
+        probes: true,
+    };
+    let ev = eval::cpu::CpuEvaluator::new(cfg.sweep.settings.samples, cfg.sweep.settings.harmonics);
+    let mut solver = Solver::new(Box::new(ev), cfg.sweep.settings);
+    let result = sweep::coarse_fine::coarse_fine(&mut solver, &cfg).unwrap();
+    assert!(
+        !result.alternates.is_empty(),
+        "the case has a hysteresis region"
+    );
+    let mut map = results::harmonic_map::HarmonicMap::new(
+        &result,
+        problem.params.clone(),
+        problem.settings,
+        range,
+        problem.direction,
+        10,
+        problem.title.clone(),
+        solver.info(),
+        results::harmonic_map::MapSignal::D2,
+        None,
+    );
+    let reference = dir.join("reference");
+    std::fs::create_dir_all(&reference).unwrap();
+    map.write(&reference).unwrap();
+    let out = dir.join("cli");
+    let o = run(&[
+        "harmonics",
+        case.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let got = committed(&out);
+    for f in ["harmonics.csv", "harmonics.npy"] {
+        assert!(
+            got[f] == std::fs::read(reference.join(f)).unwrap(),
+            "{f} differs"
+        );
+    }
+    let want = std::fs::read(reference.join("harmonics.json")).unwrap();
+    assert_eq!(
+        json_without_timings(&got["harmonics.json"]),
+        json_without_timings(&want)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Runs `args` and returns the child's peak resident set (ru_maxrss of wait4, in kB).
+fn peak_rss_kb(args: &[&str]) -> i64 {
+    let child = stickslip()
+        .args(args)
+        .env("XDG_RUNTIME_DIR", xdg())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut status = 0;
+    // SAFETY: rusage is plain data that wait4 fills; the pid is our own child's.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    let pid = unsafe { libc::wait4(child.id() as i32, &mut status, 0, &mut usage) };
+    assert_eq!(pid, child.id() as i32);
+    assert!(
+        libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0,
+        "{args:?}"
+    );
+    usage.ru_maxrss
+}
+
+/// Memory stays bounded: a grid ten times longer raises the peak RSS by far less than the
+/// points would take held whole. The whole-grid paths kept about 7 kB (harmonics, table 1)
+/// and 1.2 kB (sweep without plots or stability) per added point; the streamed ones keep a
+/// chunk or a window plus tens of bytes per point (harmonics: the coarse solutions and a few
+/// flags and indices, about 150 B; sweep: omega, d2_rms and the branch, about 100 B). The
+/// bounds, 1 kB and 600 B per added point, lie between the two with margin either way for the
+/// allocator's and the thread pools' noise. (A case with hysteresis also keeps its alternate
+/// solutions, which grow with the multi-valued part of the grid: table 1 has none.)
+#[test]
+fn streamed_runs_do_not_grow_with_the_grid() {
+    let out = tmp("rss");
+    let o = out.to_str().unwrap();
+    let harmonics = |omega: &str| {
+        peak_rss_kb(&[
+            "harmonics",
+            "cases/table1.toml",
+            "--omega",
+            omega,
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--out",
+            o,
+        ])
+    };
+    let (small, large) = (harmonics("0.12:1.0:0.0002"), harmonics("0.12:1.0:0.00002"));
+    let added = 44_001 - 4_401;
+    let per_point = (large - small) as f64 * 1024.0 / added as f64;
+    eprintln!(
+        "harmonics: {small} kB at 4,401 points, {large} kB at 44,001: {per_point:.0} B per point"
+    );
+    assert!(per_point < 1024.0, "{per_point:.0} B per added point");
+    let sweep = |omega: &str| {
+        peak_rss_kb(&[
+            "sweep",
+            "cases/table1.toml",
+            "--omega",
+            omega,
+            "--no-plots",
+            "--no-stability",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--out",
+            o,
+        ])
+    };
+    let (small, large) = (sweep("0.12:1.0:0.0004"), sweep("0.12:1.0:0.00004"));
+    let added = 22_001 - 2_201;
+    let per_point = (large - small) as f64 * 1024.0 / added as f64;
+    eprintln!(
+        "sweep: {small} kB at 2,201 points, {large} kB at 22,001: {per_point:.0} B per point"
+    );
+    assert!(per_point < 600.0, "{per_point:.0} B per added point");
+    std::fs::remove_dir_all(&out).unwrap();
+}

@@ -69,7 +69,8 @@ pub fn run(args: &HarmonicsArgs) -> Result<()> {
     use stickslip::results::budget;
     budget::check(
         &format!("a harmonic map of {points} points"),
-        points * budget::point_memory(&problem.settings),
+        budget::window_memory(&problem.settings, CHUNK.min(points as usize))
+            + points * budget::harmonics_point_memory(&problem.settings, args.coarse_factor),
         points * budget::row_disk(2 * (problem.settings.harmonics + 3)),
         &args.out,
     )?;

@@ -9,11 +9,11 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use stickslip::error::{Error, InvalidInput, Result};
 use stickslip::eval::backend::BackendKind;
-use stickslip::results::outdir::OutDir;
 use stickslip::results::grid_stream::GridStream;
+use stickslip::results::outdir::OutDir;
 use stickslip::results::SweepOutputs;
-use stickslip::sweep::PointSink;
 use stickslip::sweep::arclength::ArclengthResult;
+use stickslip::sweep::PointSink;
 use stickslip::sweep::SweepConfig;
 
 #[derive(Debug, Clone, Args)]
@@ -72,7 +72,9 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     // that the end of the run commits whole).
     let out = OutDir::open(&args.out)?;
     let dir = out.staging().to_path_buf();
-    // The rows are held until the end: refuse a grid whose rows do not fit.
+    // Refuse a grid whose rows do not fit: the sequential grid sweep of a built-in system
+    // streams its rows (a window of points, then a few numbers per point); the other paths
+    // hold every point until the end.
     let legs = if problem.direction == stickslip::sweep::Direction::Both {
         2
     } else {
@@ -80,9 +82,18 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     };
     let points = (range.points().len() * legs) as u64;
     use stickslip::results::budget;
+    let streamed = !driveline
+        && continuation == Continuation::Grid
+        && args.strategy == super::strategy::StrategyArg::Sequential;
+    let memory = if streamed {
+        budget::window_memory(&problem.settings, stickslip::results::grid_stream::WINDOW)
+            + points * budget::streamed_point_memory(&problem.settings, !args.no_plots)
+    } else {
+        points * budget::point_memory(&problem.settings)
+    };
     budget::check(
         &format!("a sweep of {points} points"),
-        points * budget::point_memory(&problem.settings),
+        memory,
         points * budget::row_disk(20 + problem.settings.n_coeffs()),
         &args.out,
     )?;

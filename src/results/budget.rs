@@ -6,11 +6,40 @@ use crate::error::{Error, Result};
 use crate::params::HbmSettings;
 use std::path::Path;
 
-/// Bytes a sweep or harmonic map holds per Ω point until it writes: the solution, its
-/// summary and the table row as text. Measured at nh = 12 and one interface: about 3.9 kB
-/// (sweep) and 7 kB (harmonics); this grows with the unknowns and stays above both.
+/// Bytes a sweep that holds its points until it writes keeps per Ω point (the arclength
+/// continuation, a driveline, the coarse-fine and segments strategies): the solution, its
+/// summary and the table row as text. Measured at nh = 12 and one interface: about 3.9 kB; this
+/// grows with the unknowns and stays above it. Also what a point of a streamed run's window or
+/// chunk takes.
 pub fn point_memory(settings: &HbmSettings) -> u64 {
     4096 + 256 * settings.n_coeffs() as u64
+}
+
+/// Bytes a streamed grid sweep (`sweep`, the sequential strategy) keeps per point beyond its
+/// window ([`crate::results::grid_stream`]): with `plots`, the figure columns (omega, the d1p
+/// and d2 extremes and means, d2_rms, the stick fraction, |b_0|..|b_nh|: nh + 11 numbers) as
+/// f64 and the row's branch, counted twice for the copies the plots make of their curves;
+/// without, omega, d2_rms and the branch (for the peaks).
+pub fn streamed_point_memory(settings: &HbmSettings, plots: bool) -> u64 {
+    if plots {
+        2 * (8 * (settings.harmonics as u64 + 11) + 48)
+    } else {
+        96
+    }
+}
+
+/// The fixed memory of a streamed run: `window` points held whole at [`point_memory`] each (a
+/// grid sweep's window, a harmonic map's chunk).
+pub fn window_memory(settings: &HbmSettings, window: usize) -> u64 {
+    window as u64 * point_memory(settings)
+}
+
+/// Bytes a chunked harmonic map keeps per fine point beyond its chunk: its share of the
+/// coarse continuation's solutions (one in `coarse_factor`, with the probes' up to three per
+/// coarse point) and two flags.
+pub fn harmonics_point_memory(settings: &HbmSettings, coarse_factor: usize) -> u64 {
+    let solution = 8 * settings.n_coeffs() as u64 + 128;
+    3 * solution / coarse_factor.max(1) as u64 + 2
 }
 
 /// Bytes written per row of `columns` numbers as CSV text (about 24 characters a number) and

@@ -456,9 +456,7 @@ impl HarmonicStream {
             let step = |a: usize, b: usize| b as isize - a as isize;
             if end < fresh.len() {
                 let d = step(fresh[start].0, fresh[end].0);
-                while end < fresh.len()
-                    && d.abs() == 1
-                    && step(fresh[end - 1].0, fresh[end].0) == d
+                while end < fresh.len() && d.abs() == 1 && step(fresh[end - 1].0, fresh[end].0) == d
                 {
                     end += 1;
                 }
@@ -529,7 +527,13 @@ impl HarmonicStream {
             .map(|a| Alternate {
                 omega: a.omega,
                 direction: a.branch.as_str(),
-                d2_amp: amplitudes(&p.params, a.omega, &p.settings, &a.solution.coeffs, &p.signal),
+                d2_amp: amplitudes(
+                    &p.params,
+                    a.omega,
+                    &p.settings,
+                    &a.solution.coeffs,
+                    &p.signal,
+                ),
             })
             .collect();
         let mut report = HarmonicsReport::new(

@@ -4,9 +4,9 @@
 
 use super::annotations::{Annotations, SpecialPoint};
 use super::peaks::PeakReport;
+use super::spill::{Decoder, Encoder, Listed, Record};
 use super::stability::{arclength_reports, grid_stability, ArclengthReport, StabilityReport};
 use super::table::{Regularisation, SweepTable};
-use super::spill::{Decoder, Encoder, Listed, Record};
 use super::write::{write_atomic, write_json};
 use crate::analytic::{self, stick};
 use crate::error::{InvalidInput, Result};

@@ -24,8 +24,8 @@ pub mod sequential;
 pub mod strategy;
 
 pub use grid::{
-    continue_branch, continue_branch_into, plan, plan_branches, robust_start, Branch, Direction, Leg, PointSink, StartInfo, Step,
-    SweepConfig, SweepPoint, SweepResult, Tracker,
+    continue_branch, continue_branch_into, plan, plan_branches, robust_start, Branch, Direction,
+    Leg, PointSink, StartInfo, Step, SweepConfig, SweepPoint, SweepResult, Tracker,
 };
 pub use parallel::{
     parallel_segments, parallel_segments_with_stats, parallel_segments_with_work, NoWork,
