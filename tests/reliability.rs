@@ -1018,7 +1018,9 @@ fn a_chunked_harmonic_map_writes_the_files_of_the_whole_grid_path() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// Runs `args` and returns the child's peak resident set (ru_maxrss of wait4, in kB).
+/// Runs `args` and returns the child's peak resident set (ru_maxrss of wait4, in kB: this
+/// child's own, where RUSAGE_CHILDREN would mix in the other tests' children).
+#[allow(clippy::zombie_processes)] // reaped by wait4 below, which std does not know of
 fn peak_rss_kb(args: &[&str]) -> i64 {
     let child = stickslip()
         .args(args)
