@@ -508,21 +508,23 @@ fn found_4_unbounded_work_is_refused_with_its_estimate() {
         "of disk space",
         &out,
     );
-    // 8.8·10⁶ points of 257 unknowns held in memory: hundreds of GB.
+    // 9·10⁶ points of 1025 unknowns: the chunked map holds a chunk and ~2.5 kB a point of
+    // coarse solutions (about 24 GB) and writes about 300 GB. Which of the two a machine lacks
+    // first depends on it; either is refused before work with its estimate.
     refused(
         &[
             "harmonics",
             "cases/table1.toml",
             "--omega",
-            "0.12:1.0:0.0000001",
+            "0.1:1.0:0.0000001",
             "--harmonics",
-            "128",
+            "512",
             "--samples",
-            "1024",
+            "4096",
             "--out",
             o,
         ],
-        "of memory",
+        "needs about",
         &out,
     );
 }
