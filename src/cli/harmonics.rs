@@ -24,7 +24,8 @@ pub const DEFAULT_RANGE: OmegaRange = OmegaRange {
 pub struct HarmonicsArgs {
     #[command(flatten)]
     pub problem: ProblemArgs,
-    /// Output folder: DIR/harmonics.csv, DIR/harmonics.npy, DIR/harmonics.json
+    /// Output folder: DIR/harmonics.csv, DIR/harmonics.npy, DIR/harmonics.json (data only: draw
+    /// them with `stickslip plot DIR/harmonics.csv --kind harmonic-map --format svg`)
     #[arg(long)]
     pub out: PathBuf,
     /// The coarse continuation takes every K-th point of the grid

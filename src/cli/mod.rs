@@ -5,6 +5,7 @@ pub mod bench;
 pub mod boundary;
 pub mod case;
 pub mod continuation;
+pub mod figure;
 pub mod harmonics;
 pub mod paper;
 pub mod plot;

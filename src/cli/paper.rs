@@ -11,7 +11,7 @@ use stickslip::results::outdir::OutDir;
 
 #[derive(Debug, Clone, Args)]
 pub struct PaperArgs {
-    /// Output folder for figNN.png, the CSV data and index.md
+    /// Output folder for figNN.png (or .svg, .pdf), the CSV data and index.md
     #[arg(long, default_value = "outputs/paper")]
     pub out: PathBuf,
     /// Folder of the case files figNN.toml
@@ -20,6 +20,8 @@ pub struct PaperArgs {
     /// No progress output
     #[arg(long)]
     pub quiet: bool,
+    #[command(flatten)]
+    pub figure: super::figure::FigureArgs,
 }
 
 /// Runs `stickslip paper`.
@@ -34,6 +36,7 @@ pub fn run(args: &PaperArgs) -> Result<()> {
     }
     // Every case file is read and validated before any figure is computed: a bad one is
     // refused with exit code 2 and nothing written.
+    let figure = args.figure.options()?;
     let cases = case_files(&args.cases)?;
     for case in &cases {
         stickslip::case::Problem::from_case(case)?;
@@ -52,6 +55,7 @@ pub fn run(args: &PaperArgs) -> Result<()> {
         &args.cases,
         &tanh,
         &[&tanh, &coulomb],
+        &figure,
         &mut |name, s| {
             if !quiet {
                 eprintln!("paper: {name} in {s:.1} s");

@@ -1,4 +1,4 @@
-//! `stickslip plot FILE.csv --kind KIND [--out PNG] [--log]`: renders a written result again.
+//! `stickslip plot FILE.csv --kind KIND [--out FILE] [--log] [--format png|svg|pdf]`: renders a written result again.
 
 use clap::Args;
 use std::path::PathBuf;
@@ -14,7 +14,7 @@ pub struct PlotArgs {
     /// harmonic-waterfall | 7 atlas | 8 den-hartog
     #[arg(long)]
     pub kind: String,
-    /// Output PNG (default: FILE's folder, named after the kind)
+    /// Output file, ending in the --format's extension (default: FILE's folder, named after the kind)
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Log scale: the colour of heat maps, the amplitude axis of the others
@@ -23,11 +23,15 @@ pub struct PlotArgs {
     /// A title instead of the one made from the parameters in the sibling JSON
     #[arg(long)]
     pub title: Option<String>,
+    #[command(flatten)]
+    pub figure: super::figure::FigureArgs,
 }
 
 pub fn run(args: &PlotArgs) -> Result<()> {
     // Validate everything before reading or drawing anything.
     let kind = Kind::parse(&args.kind)?;
+    let figure = args.figure.options()?;
+    let ext = figure.format.ext();
     if !args.input.is_file() {
         return Err(stickslip::error::InvalidInput::new(
             "FILE.csv",
@@ -38,11 +42,11 @@ pub fn run(args: &PlotArgs) -> Result<()> {
     }
     let out = match &args.out {
         Some(o) => {
-            if o.extension().and_then(|e| e.to_str()) != Some("png") {
+            if o.extension().and_then(|e| e.to_str()) != Some(ext) {
                 return Err(stickslip::error::InvalidInput::new(
                     "out",
                     o.display(),
-                    "a path ending in .png",
+                    format!("a path ending in .{ext} (the --format)"),
                 )
                 .into());
             }
@@ -50,7 +54,7 @@ pub fn run(args: &PlotArgs) -> Result<()> {
         }
         None => args
             .input
-            .with_file_name(format!("{}.png", kind.as_str().replace('-', "_"))),
+            .with_file_name(format!("{}.{ext}", kind.as_str().replace('-', "_"))),
     };
     let info = plot_file(
         &args.input,
@@ -59,6 +63,7 @@ pub fn run(args: &PlotArgs) -> Result<()> {
         &PlotOptions {
             log: args.log,
             title: args.title.clone(),
+            figure,
         },
     )?;
     eprintln!(

@@ -26,6 +26,8 @@ pub struct SweepArgs {
     /// Skip the standard maps next to the CSV
     #[arg(long = "no-plots")]
     pub no_plots: bool,
+    #[command(flatten)]
+    pub figure: super::figure::FigureArgs,
     /// No progress output
     #[arg(long)]
     pub quiet: bool,
@@ -39,6 +41,8 @@ pub struct SweepArgs {
 
 /// Runs the sweep command.
 pub fn run(args: &SweepArgs) -> Result<()> {
+    // The figure flags are checked before any work, like the others.
+    args.figure.options()?;
     let problem = args.problem.resolve()?;
     let range = problem.range()?;
     let (continuation, arclength_settings) = args.continuation.resolve()?;
@@ -250,6 +254,7 @@ fn write_maps(
             &outputs.table,
             &outputs.annotations,
             &problem.params,
+            &args.figure.options()?,
         )?;
     }
     Ok(())
@@ -267,6 +272,7 @@ fn write_driveline_maps(
             "",
             &outputs.table,
             &outputs.report.caption,
+            &args.figure.options()?,
         )?;
     }
     Ok(())

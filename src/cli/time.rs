@@ -82,12 +82,14 @@ pub struct TimeArgs {
     /// auto = all that apply to the system
     #[arg(long, default_value = "auto")]
     pub methods: String,
-    /// Output folder: DIR/time.csv, DIR/time.json, DIR/time.png (the methods overlaid)
+    /// Output folder: DIR/time.csv, DIR/time.json, DIR/time.png (or .svg, .pdf: the methods overlaid)
     #[arg(long)]
     pub out: PathBuf,
     /// Skip time.png
     #[arg(long = "no-plots")]
     pub no_plots: bool,
+    #[command(flatten)]
+    pub figure: super::figure::FigureArgs,
 }
 
 /// A single Ω from `--omega` (or a one-entry `omega_list` in the case), and the problem without it.
@@ -165,6 +167,8 @@ fn parse_methods(s: &str, system: System) -> std::result::Result<(bool, bool, bo
 
 /// Runs the time command.
 pub fn run(args: &TimeArgs) -> Result<()> {
+    // The figure flags are checked before any work, like the others.
+    let figure = args.figure.options()?;
     let (omega, problem) = single_omega(&args.problem)?;
     if problem.params.system == stickslip::params::System::Driveline {
         return run_driveline(args, omega, &problem);
@@ -235,7 +239,11 @@ pub fn run(args: &TimeArgs) -> Result<()> {
             stickslip::render::style::params_title(&p, s.harmonics),
             stickslip::render::style::g(omega)
         );
-        stickslip::render::time_history::render(&out.staging().join("time.png"), &data, &title)?;
+        stickslip::render::time_history::render(
+            &figure.file(out.staging(), "time"),
+            &data,
+            &title,
+        )?;
     }
     out.commit(&[])?;
     if !quiet {

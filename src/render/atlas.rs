@@ -5,12 +5,12 @@
 use super::colormap::{ColorScale, MISSING};
 use super::data::AtlasData;
 use super::harmonic_map::{cell_edges, draw_map_guides};
-use super::{perr, render_png, style, Area, PanelMap, RenderInfo};
+use super::{perr, plot_box, render_figure, style, Area, PanelMap, RenderInfo};
 use crate::error::{InvalidInput, Result};
 use crate::params::Params;
 use crate::results::annotations::atlas_boundary;
 use plotters::prelude::*;
-use std::path::Path;
+use super::FigureFile;
 
 /// The boundary colour: white with a dark edge reads on every viridis colour.
 const BOUNDARY: RGBColor = RGBColor(255, 255, 255);
@@ -72,13 +72,14 @@ pub fn draw(
             .map(|(z, _)| *z),
         log,
     );
-    let w = area.dim_in_pixel().0;
-    let (main, bar) = area.split_horizontally(w - 190);
     let (x0, x1) = (we[0], we[we.len() - 1]);
     let (y0, y1) = (ve[0], ve[ve.len() - 1]);
-    let mut chart = ChartBuilder::on(&main)
-        .caption(title, (style::FONT, style::TITLE_SIZE))
+    // The title fits the figure's width: a long one gets a smaller font, never cut.
+    let title_font = super::style::title_font_fitting(area, title)?;
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, title_font)
         .margin(18)
+        .margin_right(super::colormap::BAR_ROOM + 8)
         .x_label_area_size(70)
         .y_label_area_size(100)
         .build_cartesian_2d(x0..x1, y0..y1)
@@ -137,20 +138,20 @@ pub fn draw(
         style::column_label(&a.field),
         if log { ", log scale" } else { "" }
     );
-    scale.draw_bar(&bar, &label)?;
+    scale.draw_bar(area, plot_box(chart.as_coord_spec(), (x0, x1), (y0, y1)), &label)?;
     Ok(PanelMap::linear(chart.as_coord_spec(), (x0, x1), (y0, y1)))
 }
 
-/// Renders [`draw`] to a 1200 × 750 PNG at `path`; errs when the atlas has no cells or
+/// Renders [`draw`] to a 1200 × 750 figure at `out` (PNG, SVG or PDF); errs when the atlas has no cells or
 /// drawing or writing fails.
 pub fn render(
-    path: &Path,
+    out: &FigureFile,
     a: &AtlasData,
     boundary: &[(f64, f64)],
     title: &str,
     log: bool,
 ) -> Result<RenderInfo> {
-    render_png(path, style::PANEL, |ar| {
+    render_figure(out, style::PANEL, |ar| {
         Ok(vec![draw(ar, a, boundary, title, log)?])
     })
 }

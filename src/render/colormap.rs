@@ -89,18 +89,26 @@ impl ColorScale {
         viridis(self.t(v))
     }
 
-    /// Draws a vertical colour bar with ticks and a label into `area`.
-    pub fn draw_bar(&self, area: &Area, label: &str) -> Result<()> {
+    /// Draws a vertical colour bar beside the map whose plotting area is `map` (image pixels,
+    /// (left, top, right, bottom)) on `area`: a small gap, the bar as tall as the map, then
+    /// its ticks and its label on the bar's outer side.
+    pub fn draw_bar(&self, area: &Area, map: (i32, i32, i32, i32), label: &str) -> Result<()> {
+        let (bx, by) = area.get_base_pixel();
+        let (w, _) = area.dim_in_pixel();
+        let left = map.2 + BAR_GAP - bx;
+        let strip = area.clone().shrink(
+            (left, map.1 - by),
+            ((w as i32 - left).max(1) as u32, (map.3 - map.1 + 1).max(1) as u32),
+        );
         let (lo, hi) = if self.log {
             (self.lo.log10(), self.hi.log10())
         } else {
             (self.lo, self.hi)
         };
-        let mut chart = ChartBuilder::on(area)
-            .margin_top(20)
-            .margin_bottom(60)
-            .margin_right(10)
-            .y_label_area_size(90)
+        let (sw, _) = strip.dim_in_pixel();
+        let mut chart = ChartBuilder::on(&strip)
+            .margin_right((sw as i32 - BAR_WIDTH - BAR_LABELS).max(0) as u32)
+            .set_label_area_size(LabelAreaPosition::Right, BAR_LABELS as u32)
             .build_cartesian_2d(0.0..1.0, lo..hi)
             .map_err(perr)?;
         let log = self.log;
@@ -135,6 +143,15 @@ impl ColorScale {
         Ok(())
     }
 }
+
+/// The gap between a map and its colour bar, in pixels.
+pub const BAR_GAP: i32 = 14;
+/// The colour bar's width, in pixels.
+pub const BAR_WIDTH: i32 = 28;
+/// Room for the bar's ticks and label on its outer side, in pixels.
+pub const BAR_LABELS: i32 = 110;
+/// What a map leaves on its right for the bar: gap, bar, ticks and label.
+pub const BAR_ROOM: u32 = (BAR_GAP + BAR_WIDTH + BAR_LABELS) as u32;
 
 #[cfg(test)]
 mod tests {

@@ -3,12 +3,12 @@
 //! that closed form holds (no stops).
 
 use super::omega_plot::{self, Curve, CurveStyle, Marker, OmegaPlot};
-use super::{render_png, style, Area, PanelMap, RenderInfo};
+use super::{render_figure, style, Area, PanelMap, RenderInfo};
 use crate::error::Result;
 use crate::results::annotations::NonStopCurve;
 use crate::results::table::span;
 use crate::results::{Annotations, Column, SweepTable};
-use std::path::Path;
+use super::FigureFile;
 
 /// One MHBM series (one per branch).
 #[derive(Debug, Clone)]
@@ -98,13 +98,13 @@ pub fn draw(
     omega_plot::draw(area, &plot(series, closed, title))
 }
 
-/// Renders [`plot`] to a 1200 × 750 PNG at `path`; errs when drawing or writing fails.
+/// Renders [`plot`] to a 1200 × 750 figure at `out` (PNG, SVG or PDF); errs when drawing or writing fails.
 pub fn render(
-    path: &Path,
+    out: &FigureFile,
     series: &[MagnificationSeries],
     closed: &NonStopCurve,
     title: &str,
 ) -> Result<RenderInfo> {
     let p = plot(series, closed, title);
-    render_png(path, style::PANEL, |a| Ok(vec![omega_plot::draw(a, &p)?]))
+    render_figure(out, style::PANEL, |a| Ok(vec![omega_plot::draw(a, &p)?]))
 }

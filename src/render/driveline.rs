@@ -7,11 +7,11 @@
 //! dashed and its labels (folds, bifurcations) marked as on the built-in systems' maps.
 
 use super::omega_plot::{self, Band, Curve, CurveStyle, OmegaPlot, SpecialMark};
-use super::{render_png, style, RenderInfo};
+use super::{render_figure, style, RenderInfo};
 use crate::error::Result;
 use crate::results::driveline::DrivelineTable;
 use crate::results::Annotations;
-use std::path::Path;
+use super::FigureFile;
 
 /// The x axis of the maps: rpm where the table has it, else Ω; and its label.
 fn x_axis(table: &DrivelineTable) -> (Vec<f64>, String) {
@@ -238,18 +238,19 @@ pub fn twist_plot(table: &DrivelineTable, title: &str, ac_only: bool) -> OmegaPl
 /// with its mean above, without it below: the mean twist under the mean torque dwarfs the
 /// vibration of a loaded driveline).
 pub fn standard_maps(
-    dir: &Path,
+    dir: &std::path::Path,
     prefix: &str,
     table: &DrivelineTable,
     title: &str,
+    figure: &super::FigureOptions,
 ) -> Result<Vec<RenderInfo>> {
     let mut out = Vec::new();
     if !table.clutches.is_empty() {
-        out.push(render_slip(&dir.join(format!("{prefix}slip.png")), table)?);
+        out.push(render_slip(&figure.file(dir, &format!("{prefix}slip")), table)?);
     }
     if !table.springs.is_empty() {
         out.push(render_twist(
-            &dir.join(format!("{prefix}twist_rms.png")),
+            &figure.file(dir, &format!("{prefix}twist_rms")),
             table,
             title,
         )?);
@@ -257,8 +258,8 @@ pub fn standard_maps(
     Ok(out)
 }
 
-/// Every clutch's slip panel, one above the other, to a PNG at `path`.
-pub fn render_slip(path: &Path, table: &DrivelineTable) -> Result<RenderInfo> {
+/// Every clutch's slip panel, one above the other, to a figure at `out` (PNG, SVG or PDF).
+pub fn render_slip(out: &FigureFile, table: &DrivelineTable) -> Result<RenderInfo> {
     let nf = table.clutches.len();
     {
         let plots: Vec<OmegaPlot> = (0..nf).map(|j| slip_plot(table, j)).collect();
@@ -266,7 +267,7 @@ pub fn render_slip(path: &Path, table: &DrivelineTable) -> Result<RenderInfo> {
             style::PANEL.0,
             style::PANEL.1 * 2 / 3 * nf as u32 + style::PANEL.1 / 3,
         );
-        render_png(path, size, |a| {
+        render_figure(out, size, |a| {
             a.split_evenly((nf, 1))
                 .iter()
                 .zip(&plots)
@@ -276,12 +277,12 @@ pub fn render_slip(path: &Path, table: &DrivelineTable) -> Result<RenderInfo> {
     }
 }
 
-/// Every spring's twist rms, with its mean (a) and without it (b), to a PNG at `path`.
-pub fn render_twist(path: &Path, table: &DrivelineTable, title: &str) -> Result<RenderInfo> {
+/// Every spring's twist rms, with its mean (a) and without it (b), to a figure at `out` (PNG, SVG or PDF).
+pub fn render_twist(out: &FigureFile, table: &DrivelineTable, title: &str) -> Result<RenderInfo> {
     let with_mean = twist_plot(table, &format!("(a) {title}"), false);
     let ac = twist_plot(table, "(b) the vibration: twist rms without its mean", true);
     let size = (style::PANEL.0, style::PANEL.1 * 3 / 2);
-    render_png(path, size, |a| {
+    render_figure(out, size, |a| {
         let parts = a.split_evenly((2, 1));
         Ok(vec![
             omega_plot::draw(&parts[0], &with_mean)?,

@@ -3,11 +3,11 @@
 //! or log colour scale. Both take thousands of Ω.
 
 use super::colormap::{ColorScale, MISSING};
-use super::{perr, render_png, style, Area, PanelMap, RenderInfo};
+use super::{perr, plot_box, render_figure, style, Area, PanelMap, RenderInfo};
 use crate::error::{InvalidInput, Result};
 use crate::results::{Column, SweepTable};
 use plotters::prelude::*;
-use std::path::Path;
+use super::FigureFile;
 
 /// |b_n| of δ2 for n = 0..=nh over an ascending Ω grid.
 #[derive(Debug, Clone, PartialEq)]
@@ -114,14 +114,15 @@ pub fn draw_heat(area: &Area, m: &HarmonicMap, title: &str, log: bool) -> Result
             .flat_map(|(a, _)| a.iter().copied()),
         log,
     );
-    let w = area.dim_in_pixel().0;
-    let (main, bar) = area.split_horizontally(w - 190);
     let edges = m.omega_edges();
     let (x0, x1) = (edges[0], edges[edges.len() - 1]);
     let (y0, y1) = (-0.5, nh as f64 + 0.5);
-    let mut chart = ChartBuilder::on(&main)
-        .caption(title, (style::FONT, style::TITLE_SIZE))
+    // The title fits the figure's width: a long one gets a smaller font, never cut.
+    let title_font = super::style::title_font_fitting(area, title)?;
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, title_font)
         .margin(18)
+        .margin_right(super::colormap::BAR_ROOM + 8)
         .x_label_area_size(70)
         .y_label_area_size(100)
         .build_cartesian_2d(x0..x1, y0..y1)
@@ -166,13 +167,13 @@ pub fn draw_heat(area: &Area, m: &HarmonicMap, title: &str, log: bool) -> Result
     // Ω = 1/n guides, thin and light so the cells stay readable.
     draw_map_guides(&mut chart, (x0, x1), (y0, y1), 0.7, false)?;
     let label = if log { "|b_n| (log scale)" } else { "|b_n|" };
-    scale.draw_bar(&bar, label)?;
+    scale.draw_bar(area, plot_box(chart.as_coord_spec(), (x0, x1), (y0, y1)), label)?;
     Ok(PanelMap::linear(chart.as_coord_spec(), (x0, x1), (y0, y1)))
 }
 
-/// Renders [`draw_heat`] to a 1200 × 750 PNG at `path`; `log` makes the colour scale log10.
-pub fn render_heat(path: &Path, m: &HarmonicMap, title: &str, log: bool) -> Result<RenderInfo> {
-    render_png(path, style::PANEL, |a| {
+/// Renders [`draw_heat`] to a 1200 × 750 figure at `out` (PNG, SVG or PDF); `log` makes the colour scale log10.
+pub fn render_heat(out: &FigureFile, m: &HarmonicMap, title: &str, log: bool) -> Result<RenderInfo> {
+    render_figure(out, style::PANEL, |a| {
         Ok(vec![draw_heat(a, m, title, log)?])
     })
 }
@@ -277,10 +278,10 @@ pub fn draw_waterfall(area: &Area, m: &HarmonicMap, title: &str) -> Result<()> {
     Ok(())
 }
 
-/// Renders [`draw_waterfall`] to a 1200 × 900 PNG at `path`; its
+/// Renders [`draw_waterfall`] to a 1200 × 900 figure at `out` (PNG, SVG or PDF); its
 /// [`RenderInfo::panels`] is empty (a 3-D chart has no linear pixel map).
-pub fn render_waterfall(path: &Path, m: &HarmonicMap, title: &str) -> Result<RenderInfo> {
-    render_png(path, (1200, 900), |a| {
+pub fn render_waterfall(out: &FigureFile, m: &HarmonicMap, title: &str) -> Result<RenderInfo> {
+    render_figure(out, (1200, 900), |a| {
         draw_waterfall(a, m, title)?;
         Ok(vec![])
     })
@@ -329,7 +330,14 @@ pub(super) fn draw_map_guides<DB: DrawingBackend>(
     alpha: f64,
     labelled: bool,
 ) -> Result<()> {
-    for n in crate::results::Annotations::guides_in(x0, x1) {
+    let coord = chart.as_coord_spec().clone();
+    let font = (style::FONT, style::LEGEND_SIZE - 3).into_font().color(&WHITE);
+    // Kept labels' pixel spans: a label that would come within 6 pixels of one is left out
+    // (the guide line stays); larger Ω (small n) first, as those matter most.
+    let mut kept: Vec<(i32, i32)> = Vec::new();
+    let mut guides = crate::results::Annotations::guides_in(x0, x1);
+    guides.sort();
+    for n in guides {
         let w = 1.0 / n as f64;
         chart
             .draw_series(DashedLineSeries::new(
@@ -339,14 +347,25 @@ pub(super) fn draw_map_guides<DB: DrawingBackend>(
                 WHITE.mix(alpha).stroke_width(1),
             ))
             .map_err(perr)?;
-        if labelled {
+        let text = format!("1/{n}");
+        let (tw, _) = chart
+            .plotting_area()
+            .estimate_text_size(&text, &font)
+            .map_err(perr)?;
+        let px = coord.translate(&(w, y1)).0;
+        let span = (px, px + tw as i32);
+        let right = coord.translate(&(x1, y1)).0;
+        let fits = span.1 < right - 2
+            && kept
+                .iter()
+                .all(|k| span.1 + 6 < k.0 || k.1 + 6 < span.0);
+        if labelled && fits {
+            kept.push(span);
             chart
                 .draw_series(std::iter::once(Text::new(
-                    format!("1/{n}"),
+                    text,
                     (w, y1),
-                    (style::FONT, style::LEGEND_SIZE - 3)
-                        .into_font()
-                        .color(&WHITE),
+                    font.clone(),
                 )))
                 .map_err(perr)?;
         }

@@ -18,11 +18,13 @@
 //! can map a data point to its pixel and check what was drawn there.
 
 pub mod atlas;
+pub mod backend;
 pub mod colormap;
 pub mod data;
 pub mod den_hartog;
 pub mod displacement_band;
 pub mod driveline;
+pub mod figure;
 pub mod harmonic_map;
 pub mod omega_plot;
 pub mod rms;
@@ -32,6 +34,7 @@ pub mod time_history;
 pub mod velocity_band;
 
 pub use data::{AtlasData, TimeHistoryData};
+pub use figure::{FigureFile, FigureOptions, Format, Length};
 pub use omega_plot::{Curve, CurveStyle};
 
 use crate::error::{Error, Result};
@@ -42,11 +45,11 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
-/// The drawing surface every kind draws on.
-pub type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+/// The drawing surface every kind draws on: a bitmap or an SVG document ([`backend`]).
+pub type Area<'a> = DrawingArea<backend::FigureBackend<'a>, Shift>;
 
 /// Where a panel's data land in pixels: for tests and for overlays.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct PanelMap {
     /// Data range of the x axis (as drawn; log10 of the data when `log_x`).
     pub x_range: (f64, f64),
@@ -58,6 +61,89 @@ pub struct PanelMap {
     pub log_y: bool,
     /// Pixel box of the plotting area: (left, top, right, bottom), inclusive, in image pixels.
     pub pixels: (i32, i32, i32, i32),
+    /// What was drawn where (legend, curves, labels), recorded while drawing; empty for
+    /// panels that do not record it.
+    pub layout: PanelLayout,
+}
+
+/// A box in image pixels: (left, top, right, bottom), inclusive.
+pub type PixelBox = (i32, i32, i32, i32);
+
+/// The geometry of a panel as drawn, in image pixels: what a layout check needs.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct PanelLayout {
+    /// The legend's box, if a legend was drawn.
+    pub legend: Option<PixelBox>,
+    /// Each drawn curve as polylines (one per drawn run), clipped to the plotting area.
+    pub curves: Vec<Vec<(i32, i32)>>,
+    /// Boxes of the text labels drawn in the plotting area (Ω = 1/n guides, peak classes).
+    pub labels: Vec<PixelBox>,
+    /// Boxes of the point markers drawn in the plotting area (peaks, bifurcations).
+    pub markers: Vec<PixelBox>,
+}
+
+impl PanelLayout {
+    /// Whether box `a` and box `b` share a pixel.
+    pub fn boxes_meet(a: PixelBox, b: PixelBox) -> bool {
+        a.0 <= b.2 && b.0 <= a.2 && a.1 <= b.3 && b.1 <= a.3
+    }
+
+    /// Whether the segment p–q passes through box `b` (Liang–Barsky clipping).
+    pub fn segment_meets(p: (i32, i32), q: (i32, i32), b: PixelBox) -> bool {
+        let (x0, y0) = (p.0 as f64, p.1 as f64);
+        let (dx, dy) = ((q.0 - p.0) as f64, (q.1 - p.1) as f64);
+        let (mut t0, mut t1) = (0.0f64, 1.0f64);
+        for (den, num) in [
+            (-dx, x0 - b.0 as f64),
+            (dx, b.2 as f64 - x0),
+            (-dy, y0 - b.1 as f64),
+            (dy, b.3 as f64 - y0),
+        ] {
+            if den == 0.0 {
+                if num < 0.0 {
+                    return false;
+                }
+            } else {
+                let t = num / den;
+                if den < 0.0 {
+                    t0 = t0.max(t);
+                } else {
+                    t1 = t1.min(t);
+                }
+                if t0 > t1 {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+
+    /// What the legend box covers: descriptions of each curve, label or marker it meets
+    /// (empty: the legend is clear, or there is none).
+    pub fn legend_conflicts(&self) -> Vec<String> {
+        let Some(l) = self.legend else {
+            return Vec::new();
+        };
+        let mut out = Vec::new();
+        for (k, c) in self.curves.iter().enumerate() {
+            if c.windows(2).any(|w| Self::segment_meets(w[0], w[1], l))
+                || (c.len() == 1 && Self::boxes_meet((c[0].0, c[0].1, c[0].0, c[0].1), l))
+            {
+                out.push(format!("curve run {k}"));
+            }
+        }
+        for b in &self.labels {
+            if Self::boxes_meet(*b, l) {
+                out.push(format!("label at {b:?}"));
+            }
+        }
+        for b in &self.markers {
+            if Self::boxes_meet(*b, l) {
+                out.push(format!("marker at {b:?}"));
+            }
+        }
+        out
+    }
 }
 
 impl PanelMap {
@@ -78,6 +164,7 @@ impl PanelMap {
             log_x,
             log_y,
             pixels: (l, t, r, b),
+            layout: PanelLayout::default(),
         }
     }
 
@@ -110,15 +197,28 @@ impl PanelMap {
 /// What a render call produced.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct RenderInfo {
-    /// The PNG file written.
+    /// The file written (PNG, SVG or PDF).
     pub path: PathBuf,
-    /// Image width in pixels.
+    /// Its format.
+    pub format: Format,
+    /// Drawing width in pixels (a vector figure's user units).
     pub width: u32,
-    /// Image height in pixels.
+    /// Drawing height in pixels.
     pub height: u32,
     /// The pixel map of each panel, top to bottom (empty for the 3-D waterfall, which has no
     /// linear map).
     pub panels: Vec<PanelMap>,
+}
+
+/// The pixel box (left, top, right, bottom) of a chart whose axes span `x` × `y`.
+pub(crate) fn plot_box(
+    coord: &Cartesian2d<RangedCoordf64, RangedCoordf64>,
+    x: (f64, f64),
+    y: (f64, f64),
+) -> PixelBox {
+    let (l, b) = coord.translate(&(x.0, y.0));
+    let (r, t) = coord.translate(&(x.1, y.1));
+    (l, t, r, b)
 }
 
 /// Turns any plotters error into a render error naming the output.
@@ -137,44 +237,66 @@ pub(crate) fn perr<E: std::fmt::Debug>(e: E) -> Error {
     }
 }
 
-/// Renders into an RGB buffer of `size`, then writes the PNG whole (atomically).
-pub fn render_png(
-    path: &Path,
+/// Draws a figure whose own size is `size` pixels (resized as `out` asks), and writes it
+/// whole (atomically) in `out`'s format: a PNG from the bitmap, an SVG document, or a PDF
+/// converted from that same SVG.
+pub fn render_figure(
+    out: &FigureFile,
     size: (u32, u32),
     draw: impl FnOnce(&Area) -> Result<Vec<PanelMap>>,
 ) -> Result<RenderInfo> {
     style::ensure_fonts();
-    let (w, h) = size;
-    let mut buf = vec![255u8; (w * h * 3) as usize];
-    let panels = {
-        let backend = BitMapBackend::with_buffer(&mut buf, (w, h));
-        let area = backend.into_drawing_area();
-        area.fill(&WHITE).map_err(draw_err(path))?;
-        let panels = draw(&area).map_err(|e| match e {
-            Error::Render { message, .. } => Error::Render {
-                path: path.display().to_string(),
-                message,
-            },
-            e => e,
-        })?;
-        area.present().map_err(draw_err(path))?;
-        panels
+    let path = out.path();
+    let (w, h) = out.options.pixel_size(size);
+    let in_path = |e: Error| match e {
+        Error::Render { message, .. } => Error::Render {
+            path: path.display().to_string(),
+            message,
+        },
+        e => e,
     };
-    let img = image::RgbImage::from_raw(w, h, buf).ok_or_else(|| Error::Render {
-        path: path.display().to_string(),
-        message: "buffer size".into(),
-    })?;
-    // Best compression: the figures are mostly flat colour and get committed to the gallery.
-    let mut png = Vec::new();
-    let enc = image::codecs::png::PngEncoder::new_with_quality(
-        &mut png,
-        image::codecs::png::CompressionType::Best,
-        image::codecs::png::FilterType::Adaptive,
-    );
-    img.write_with_encoder(enc).map_err(draw_err(path))?;
-    write_atomic(path, &png)?;
+    let panels = match out.options.format {
+        Format::Png => {
+            let mut buf = vec![255u8; (w * h * 3) as usize];
+            let panels = {
+                let backend = backend::FigureBackend::Bitmap(BitMapBackend::with_buffer(
+                    &mut buf,
+                    (w, h),
+                ));
+                let area = backend.into_drawing_area();
+                area.fill(&WHITE).map_err(draw_err(&path))?;
+                let panels = draw(&area).map_err(in_path)?;
+                area.present().map_err(draw_err(&path))?;
+                panels
+            };
+            let png = figure::encode_png(&path, w, h, buf, out.options.dpi)?;
+            write_atomic(&path, &png)?;
+            panels
+        }
+        Format::Svg | Format::Pdf => {
+            let mut svg = String::new();
+            let panels = {
+                let backend =
+                    backend::FigureBackend::Svg(SVGBackend::with_string(&mut svg, (w, h)));
+                let area = backend.into_drawing_area();
+                area.fill(&WHITE).map_err(draw_err(&path))?;
+                let panels = draw(&area).map_err(in_path)?;
+                area.present().map_err(draw_err(&path))?;
+                panels
+            };
+            let svg = figure::finish_svg(&svg, (w, h), out.options.dpi);
+            let bytes = if out.options.format == Format::Svg {
+                svg.into_bytes()
+            } else {
+                figure::svg_to_pdf(&path, &svg)?
+            };
+            write_atomic(&path, &bytes)?;
+            panels
+        }
+    };
     Ok(RenderInfo {
-        path: path.to_path_buf(),
+        path,
+        format: out.options.format,
         width: w,
         height: h,
         panels,
@@ -268,10 +390,13 @@ pub struct PlotOptions {
     pub log: bool,
     /// A title; by default one is made from the parameters in the sibling JSON, or the file name.
     pub title: Option<String>,
+    /// Format, size and resolution of the figure.
+    pub figure: FigureOptions,
 }
 
 /// Renders any written result file again (`stickslip plot FILE.csv --kind K`).
 pub fn plot_file(input: &Path, kind: Kind, out: &Path, opts: &PlotOptions) -> Result<RenderInfo> {
+    let out = &FigureFile::new(out, opts.figure);
     let table = crate::results::write::Table::read(input)?;
     let title = opts.title.clone().unwrap_or_else(|| data::title_for(input));
     if crate::results::driveline::DrivelineTable::is_driveline_header(&table.header) {
@@ -365,20 +490,21 @@ pub fn plot_file(input: &Path, kind: Kind, out: &Path, opts: &PlotOptions) -> Re
     }
 }
 
-/// Renders kinds 1, 3 and 6 next to a sweep.csv: `velocity_band.png`, `rms.png`,
-/// `harmonic_map.png` in `dir`, marked with `ann`. The `sweep` command calls this unless
+/// Renders kinds 1, 3 and 6 next to a sweep.csv: `velocity_band`, `rms`, `harmonic_map`
+/// (`.png`, `.svg` or `.pdf` as `figure` says) in `dir`, marked with `ann`. The `sweep` command calls this unless
 /// `--no-plots`.
 pub fn standard_maps(
     dir: &Path,
     data: &SweepTable,
     ann: &Annotations,
     params: &crate::params::Params,
+    figure: &FigureOptions,
 ) -> Result<Vec<RenderInfo>> {
     let title = style::params_title(params, data.harmonics);
     let mut out = vec![
-        velocity_band::render(&dir.join("velocity_band.png"), data, ann, &title)?,
+        velocity_band::render(&figure.file(dir, "velocity_band"), data, ann, &title)?,
         rms::render(
-            &dir.join("rms.png"),
+            &figure.file(dir, "rms"),
             &[rms::RmsSeries::from_sweep(
                 data,
                 &ann.labels,
@@ -392,7 +518,7 @@ pub fn standard_maps(
     ];
     let map = harmonic_map::HarmonicMap::from_sweep(data)?;
     out.push(harmonic_map::render_heat(
-        &dir.join("harmonic_map.png"),
+        &figure.file(dir, "harmonic_map"),
         &map,
         &title,
         true,

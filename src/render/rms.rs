@@ -3,10 +3,10 @@
 //! integration (the last as markers). Peaks of the first series are marked and classified.
 
 use super::omega_plot::{self, Curve, CurveStyle, OmegaPlot};
-use super::{render_png, style, Area, PanelMap, RenderInfo};
+use super::{render_figure, style, Area, PanelMap, RenderInfo};
 use crate::error::Result;
 use crate::results::{Annotations, Column, SpecialPoint, SweepTable};
-use std::path::Path;
+use super::FigureFile;
 
 /// One overlaid series: curves of d2_rms (one per branch).
 #[derive(Debug, Clone)]
@@ -65,14 +65,14 @@ pub fn draw(
     omega_plot::draw(area, &plot(series, ann, title, log))
 }
 
-/// Renders [`plot`] to a 1200 × 750 PNG at `path`; errs when drawing or writing fails.
+/// Renders [`plot`] to a 1200 × 750 figure at `out` (PNG, SVG or PDF); errs when drawing or writing fails.
 pub fn render(
-    path: &Path,
+    out: &FigureFile,
     series: &[RmsSeries],
     ann: &Annotations,
     title: &str,
     log: bool,
 ) -> Result<RenderInfo> {
     let p = plot(series, ann, title, log);
-    render_png(path, style::PANEL, |a| Ok(vec![omega_plot::draw(a, &p)?]))
+    render_figure(out, style::PANEL, |a| Ok(vec![omega_plot::draw(a, &p)?]))
 }

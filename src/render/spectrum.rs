@@ -3,12 +3,12 @@
 
 use super::data::{TimeHistoryData, TimeSeries};
 use super::time_history::{self, Quantity};
-use super::{perr, render_png, style, Area, PanelMap, RenderInfo};
+use super::{perr, render_figure, style, Area, PanelMap, RenderInfo};
 use crate::error::{InvalidInput, Result};
 use plotters::prelude::*;
 use rustfft::num_complex::Complex64;
 use rustfft::FftPlanner;
-use std::path::Path;
+use super::FigureFile;
 
 /// Samples per period of the resampled signal (a power of two, far above the harmonics drawn).
 const SAMPLES: usize = 1024;
@@ -186,13 +186,13 @@ pub fn last_period(d: &TimeHistoryData) -> TimeHistoryData {
     out
 }
 
-/// Renders [`draw`] to a 1200 × 1100 PNG at `path`; errs when `d` has no series, Ω is
+/// Renders [`draw`] to a 1200 × 1100 figure at `out` (PNG, SVG or PDF); errs when `d` has no series, Ω is
 /// unknown or not > 0, or drawing or writing fails.
-pub fn render(path: &Path, d: &TimeHistoryData, title: &str, n_max: usize) -> Result<RenderInfo> {
+pub fn render(out: &FigureFile, d: &TimeHistoryData, title: &str, n_max: usize) -> Result<RenderInfo> {
     if d.series.is_empty() {
         return Err(
             InvalidInput::new("time history", "no rows", "at least one method's series").into(),
         );
     }
-    render_png(path, (1200, 1100), |a| draw(a, d, title, n_max))
+    render_figure(out, (1200, 1100), |a| draw(a, d, title, n_max))
 }

@@ -30,6 +30,26 @@ pub const TICK_SIZE: u32 = 20;
 /// Legend entries, in pixels.
 pub const LEGEND_SIZE: u32 = 19;
 
+/// The title font for `title` on `area`: [`TITLE_SIZE`], or smaller (down to 14 pixels) where
+/// the title would not fit the width, so that it is never cut off.
+pub fn title_font_fitting(
+    area: &super::Area,
+    title: &str,
+) -> crate::error::Result<plotters::style::TextStyle<'static>> {
+    let room = area.dim_in_pixel().0 as f64 - 40.0;
+    let mut size = TITLE_SIZE;
+    while size > 14 {
+        let (w, _) = area
+            .estimate_text_size(title, &(FONT, size).into())
+            .map_err(super::perr)?;
+        if (w as f64) <= room {
+            break;
+        }
+        size -= 1;
+    }
+    Ok((FONT, size).into())
+}
+
 /// A single panel's default size.
 pub const PANEL: (u32, u32) = (1200, 750);
 

@@ -3,9 +3,9 @@
 
 use super::data::{TimeHistoryData, TimeSeries};
 use super::omega_plot::{self, Curve, CurveStyle, OmegaPlot};
-use super::{render_png, style, Area, PanelMap, RenderInfo};
+use super::{render_figure, style, Area, PanelMap, RenderInfo};
 use crate::error::{InvalidInput, Result};
-use std::path::Path;
+use super::FigureFile;
 
 /// A quantity of a time history.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -126,7 +126,7 @@ pub fn draw(
 
 /// Renders the chosen quantities (all four by default) stacked.
 pub fn render_quantities(
-    path: &Path,
+    out: &FigureFile,
     d: &TimeHistoryData,
     quantities: &[Quantity],
     title: &str,
@@ -137,11 +137,11 @@ pub fn render_quantities(
         );
     }
     let h = 120 + 430 * quantities.len() as u32;
-    render_png(path, (1200, h), |a| draw(a, d, quantities, title))
+    render_figure(out, (1200, h), |a| draw(a, d, quantities, title))
 }
 
 /// Renders all four quantities stacked ([`render_quantities`]); errs when `d` has no series
 /// or drawing or writing fails.
-pub fn render(path: &Path, d: &TimeHistoryData, title: &str) -> Result<RenderInfo> {
-    render_quantities(path, d, &Quantity::ALL, title)
+pub fn render(out: &FigureFile, d: &TimeHistoryData, title: &str) -> Result<RenderInfo> {
+    render_quantities(out, d, &Quantity::ALL, title)
 }

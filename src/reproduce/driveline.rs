@@ -58,10 +58,10 @@ pub(super) fn fig_time(
         files.push(c.add_integrations(id, &p, w, &mut th, &mut pending)?);
         datas.push(th);
     }
-    let path = c.path(&format!("{id}.png"));
+    let path = c.figure(id);
     if spectra {
         let n = datas.len() as u32;
-        render_png(&path, (1100 * n, 1050), |area| {
+        c.keep(render_figure(&path, (1100 * n, 1050), |area| {
             let cols = area.split_evenly((1, datas.len()));
             let mut maps = Vec::new();
             for (k, (a, th)) in cols.iter().zip(&datas).enumerate() {
@@ -77,11 +77,11 @@ pub(super) fn fig_time(
                 )?);
             }
             Ok(maps)
-        })?;
+        })?);
     } else {
         let th = &datas[0];
         let h = 120 + 380 * quantities.len() as u32;
-        render_png(&path, (1200, h), |a| {
+        c.keep(render_figure(&path, (1200, h), |a| {
             time_history::draw(
                 a,
                 th,
@@ -92,7 +92,7 @@ pub(super) fn fig_time(
                     g(omegas[0])
                 ),
             )
-        })?;
+        })?);
     }
     Ok((
         FigureEntry {
@@ -100,11 +100,12 @@ pub(super) fn fig_time(
             title: title.into(),
             parameters: style::params_title(&p, pb.settings.harmonics),
             shows: String::new(),
-            images: vec![format!("{id}.png")],
+            images: vec![c.image(id)],
             data: files,
             claims: vec![],
             pending,
             seconds: 0.0,
+            renders: Vec::new(),
         },
         datas,
     ))
@@ -298,14 +299,14 @@ pub(super) fn fig_driveline(c: &Gallery, id: &str, title: &str) -> Result<(Figur
         peaks_on_curve: true,
         ..Default::default()
     };
-    two_panels(&c.path(&format!("{id}.png")), &a, &b)?;
+    c.keep(two_panels(&c.figure(id), &a, &b)?);
     Ok((
         FigureEntry {
             id: id.into(),
             title: title.into(),
             parameters,
             shows: "(a) max–min of δ₁′ and (b) rms of δ₂ against Ω, with pure stick shaded (eq. 37), Ω = 1/n guides and the classified peaks of d2_rms.".into(),
-            images: vec![format!("{id}.png")],
+            images: vec![c.image(id)],
             data: files,
             claims: checks
                 .into_iter()
@@ -317,6 +318,7 @@ pub(super) fn fig_driveline(c: &Gallery, id: &str, title: &str) -> Result<(Figur
                 .collect(),
             pending,
             seconds: 0.0,
+            renders: Vec::new(),
         },
         solved,
     ))
@@ -455,9 +457,9 @@ pub(super) fn fig11(c: &Gallery, solved: &[(String, Params, SweepTable)]) -> Res
         peaks_on_curve: true,
         ..Default::default()
     };
-    render_png(&c.path("fig11.png"), style::PANEL, |a| {
+    c.keep(render_figure(&c.figure("fig11"), style::PANEL, |a| {
         Ok(vec![omega_plot::draw(a, &plot)?])
-    })?;
+    })?);
     write_json(&c.path("fig11_peaks.json"), &ann.peaks)?;
     let nt = ann
         .peaks
@@ -474,7 +476,7 @@ pub(super) fn fig11(c: &Gallery, solved: &[(String, Params, SweepTable)]) -> Res
         title: "Fig. 11: the generic map of δ₂ under stick-slip, drawn from a real case".into(),
         parameters: style::params_title(p, 12),
         shows: "δ₂ rms with the two kinds of peak the paper names: transitional (T, at a stick-slip boundary of eq. 37) and resonant (at Ω ≈ 1/n); pure stick shaded.".into(),
-        images: vec!["fig11.png".into()],
+        images: vec![c.image("fig11")],
         data: vec!["fig11_peaks.json".into(), "fig12_nh12.csv".into()],
         claims: vec![Claim {
             paper: "Two types of peak: transitional at the stick-slip transition, resonant at Ω ≈ 1/n".into(),
@@ -483,6 +485,7 @@ pub(super) fn fig11(c: &Gallery, solved: &[(String, Params, SweepTable)]) -> Res
         }],
         pending: vec![],
         seconds: 0.0,
+        renders: Vec::new(),
     })
 }
 

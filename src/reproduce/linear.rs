@@ -30,7 +30,7 @@ pub(super) fn fig03(c: &Gallery) -> Result<FigureEntry> {
         vec![m2, m2],
         CurveStyle::dashed(1).with_width(2),
     ));
-    two_panels(&c.path("fig03.png"), &a, &b)?;
+    c.keep(two_panels(&c.figure("fig03"), &a, &b)?);
     write_columns(
         &c.path("fig03.csv"),
         &d,
@@ -59,7 +59,7 @@ pub(super) fn fig03(c: &Gallery) -> Result<FigureEntry> {
         title: "Fig. 3: the linear variant (friction replaced by a viscous coupling 2ζ₁δ₁′)".into(),
         parameters: style::params_title(&p, pb.settings.harmonics),
         shows: "(a) max–mean–min of δ₁′ and (b) max–min of δ₂ against Ω, MHBM (exact for a linear system), with the closed-form means of eq. (6).".into(),
-        images: vec!["fig03.png".into()],
+        images: vec![c.image("fig03")],
         data: vec!["fig03.csv".into()],
         claims: vec![
             Claim {
@@ -75,5 +75,6 @@ pub(super) fn fig03(c: &Gallery) -> Result<FigureEntry> {
         ],
         pending: vec![],
         seconds: 0.0,
+        renders: Vec::new(),
     })
 }

@@ -69,17 +69,17 @@ pub(super) fn fig_map(c: &Gallery, id: &str, title: &str) -> Result<FigureEntry>
     let (d, _, note) = solve_resolved(&p, &pb.settings, pb.range()?, pb.direction)?;
     let m = HarmonicMap::from_sweep(&d)?;
     let t = style::params_title(&p, pb.settings.harmonics);
-    render::harmonic_map::render_waterfall(
-        &c.path(&format!("{id}.png")),
+    c.keep(render::harmonic_map::render_waterfall(
+        &c.figure(id),
         &m,
         &format!("3-D harmonic map of δ₂: {t}"),
-    )?;
-    render::harmonic_map::render_heat(
-        &c.path(&format!("{id}_heatmap.png")),
+    )?);
+    c.keep(render::harmonic_map::render_heat(
+        &c.figure(format!("{id}_heatmap")),
         &m,
         &format!("|b_n| of δ₂, log colour: {t}"),
         true,
-    )?;
+    )?);
     let f = format!("{id}_harmonics.csv");
     let mut s = String::from("omega,converged");
     for n in 0..=m.harmonics() {
@@ -144,7 +144,7 @@ pub(super) fn fig_map(c: &Gallery, id: &str, title: &str) -> Result<FigureEntry>
         title: title.into(),
         parameters: format!("{t}, Ω = {}", pb.range()?),
         shows: format!("|b_n| of δ₂ over n = 0..{nh} and {} values of Ω: a 3-D waterfall ({id}.png) and a heat map with a log colour scale ({id}_heatmap.png).", m.omega.len()),
-        images: vec![format!("{id}.png"), format!("{id}_heatmap.png")],
+        images: vec![c.image(id), c.image(format!("{id}_heatmap"))],
         data: vec![f],
         claims: std::iter::once(claim)
             .chain(note.map(|n| Claim {
@@ -155,6 +155,7 @@ pub(super) fn fig_map(c: &Gallery, id: &str, title: &str) -> Result<FigureEntry>
             .collect(),
         pending: vec![],
         seconds: 0.0,
+        renders: Vec::new(),
     })
 }
 
@@ -329,22 +330,23 @@ pub(super) fn fig18(c: &Gallery) -> Result<FigureEntry> {
     });
     let t = style::params_title(&pb.params, 0);
     let closed = render::den_hartog::closed_form(&series, pb.params.tp);
-    render::den_hartog::render(
-        &c.path("fig18.png"),
+    c.keep(render::den_hartog::render(
+        &c.figure("fig18"),
         &series,
         &closed,
         &format!("Fig. 18 — {t}"),
-    )?;
+    )?);
     Ok(FigureEntry {
         id: "fig18".into(),
         title: "Fig. 18: Den Hartog's friction damper, MHBM against the closed form".into(),
         parameters: t,
         shows: "The magnification factor x₀/(T_p/K) against Ω: MHBM with nh = 12, 24, 48, with the tanh law (σ = 50) and with exact Coulomb friction (markers), and Den Hartog's non-stop closed form (black, drawn only where it holds).".into(),
-        images: vec!["fig18.png".into()],
+        images: vec![c.image("fig18")],
         data: files,
         claims,
         pending: vec![],
         seconds: 0.0,
+        renders: Vec::new(),
     })
 }
 
@@ -399,14 +401,20 @@ pub(super) fn atlas_tm(c: &Gallery) -> Result<FigureEntry> {
         settings.harmonics
     );
     let boundary = render::atlas::boundary_points(&base, &a);
-    render::atlas::render(&c.path("atlas_tm.png"), &a, &boundary, &t, false)?;
+    c.keep(render::atlas::render(
+        &c.figure("atlas_tm"),
+        &a,
+        &boundary,
+        &t,
+        false,
+    )?);
     let failed = conv.iter().filter(|c| !**c).count();
     Ok(FigureEntry {
         id: "atlas_tm".into(),
         title: "Beyond the paper: an Ω × T_m atlas (kind 7)".into(),
         parameters: format!("{t}; Ω = {range}, T_m = 0:0.8:0.02"),
         shows: "δ₂ rms over the plane, the Ω = 1/n lines and the stick-slip boundary of eq. (37) as a curve: how the peaks of Figs. 12 and 14 move with the mean torque.".into(),
-        images: vec!["atlas_tm.png".into()],
+        images: vec![c.image("atlas_tm")],
         data: vec!["atlas_tm.csv".into()],
         claims: vec![Claim {
             paper: "—".into(),
@@ -415,5 +423,6 @@ pub(super) fn atlas_tm(c: &Gallery) -> Result<FigureEntry> {
         }],
         pending: vec![],
         seconds: 0.0,
+        renders: Vec::new(),
     })
 }

@@ -32,7 +32,9 @@ use crate::render::data::{TimeHistoryData, TimeSeries};
 use crate::render::harmonic_map::HarmonicMap;
 use crate::render::omega_plot::{self, Curve, CurveStyle, LegendAt, Marker, OmegaPlot};
 use crate::render::style::{self, g};
-use crate::render::{self, render_png, spectrum, time_history};
+use crate::render::{
+    self, render_figure, spectrum, time_history, FigureFile, FigureOptions, RenderInfo,
+};
 use crate::results::peaks::{branch_peaks, data_boundaries, Peak, PeakKind, PeakSettings};
 use crate::results::write::{write_atomic, write_json};
 use crate::results::{Annotations, Column, Signal, SweepTable, Waveforms};
@@ -106,6 +108,32 @@ impl Integrator for TimeDomain {
     }
 }
 
+/// A closed steady period (its last sample repeats the first) repeated `k` times: the
+/// integrators return a periodic steady state (checked), which repeats exactly.
+fn repeat_period(s: TimeSeries, period: f64, k: usize) -> TimeSeries {
+    if k <= 1 || s.tau.len() < 2 {
+        return s;
+    }
+    let n = s.tau.len() - 1;
+    let rep = |x: &[f64]| -> Vec<f64> {
+        let mut out: Vec<f64> = (0..k).flat_map(|_| x[..n].iter().copied()).collect();
+        out.push(x[n]);
+        out
+    };
+    let mut tau: Vec<f64> = (0..k)
+        .flat_map(|j| s.tau[..n].iter().map(move |t| t + period * j as f64))
+        .collect();
+    tau.push(s.tau[n] + period * (k - 1) as f64);
+    TimeSeries {
+        method: s.method.clone(),
+        tau,
+        excitation: rep(&s.excitation),
+        d1p: rep(&s.d1p),
+        tf: rep(&s.tf),
+        d2: rep(&s.d2),
+    }
+}
+
 /// rms over one closed period (the closing sample repeats the first and is left out).
 fn rms_of_period(x: &[f64]) -> f64 {
     let n = x.len().saturating_sub(1).max(1);
@@ -144,6 +172,10 @@ pub struct FigureEntry {
     pub pending: Vec<String>,
     /// Wall time, seconds: its group's time shared evenly among the group's figures.
     pub seconds: f64,
+    /// What was drawn for each of `images` (pixel maps and layout), in drawing order; not in
+    /// paper.json.
+    #[serde(skip)]
+    pub renders: Vec<RenderInfo>,
 }
 
 /// Where the figures are written, the cases they read and the integrators they draw.
@@ -154,6 +186,10 @@ struct Gallery<'a> {
     integrator: &'a dyn Integrator,
     /// Every integrator drawn in the time histories (tanh, exact Coulomb).
     all: &'a [&'a dyn Integrator],
+    /// Format, size and resolution of the figures.
+    figure: FigureOptions,
+    /// What each figure drawn so far looked like (its panels' layout), for the index entries.
+    rendered: std::cell::RefCell<Vec<RenderInfo>>,
 }
 
 impl Gallery<'_> {
@@ -162,6 +198,18 @@ impl Gallery<'_> {
     }
     fn path(&self, name: &str) -> PathBuf {
         self.out.join(name)
+    }
+    /// The figure file `stem` in the gallery's format.
+    fn figure(&self, stem: impl AsRef<str>) -> FigureFile {
+        self.figure.file(&self.out, stem.as_ref())
+    }
+    /// The figure's file name `stem.EXT`, as the index lists it.
+    fn image(&self, stem: impl AsRef<str>) -> String {
+        self.figure.file_name(stem.as_ref())
+    }
+    /// Keeps what a render drew, for the entry of its figure.
+    fn keep(&self, info: RenderInfo) {
+        self.rendered.borrow_mut().push(info);
     }
     /// Adds every integrator's steady period at Ω = `w` to `th` (or says in `pending` why
     /// one is missing) and writes `th` as `{id}_omega{w}.csv`; returns that file's name.
@@ -173,9 +221,17 @@ impl Gallery<'_> {
         th: &mut TimeHistoryData,
         pending: &mut Vec<String>,
     ) -> Result<String> {
+        // The integrations span as many periods as the series already drawn (the MHBM's),
+        // so that every method covers the same time axis.
+        let period = std::f64::consts::TAU / w;
+        let periods = th
+            .series
+            .first()
+            .and_then(|s| Some(s.tau.last()? - s.tau.first()?))
+            .map_or(1, |span| ((span / period).round() as usize).max(1));
         for ig in self.all {
             match ig.steady_period(p, w) {
-                Some(Ok(s)) => th.series.push(s),
+                Some(Ok(s)) => th.series.push(repeat_period(s, period, periods)),
                 Some(Err(e)) => pending.push(format!("Ω = {w}: {}: {e}", ig.name())),
                 None => pending.push(self.not_applicable(&format!("Ω = {w}"), *ig)),
             }
@@ -393,15 +449,14 @@ fn failed_note(d: &SweepTable) -> String {
 }
 
 /// Two panels stacked: (a) and (b).
-fn two_panels(path: &Path, a: &OmegaPlot, b: &OmegaPlot) -> Result<()> {
-    render_png(path, (1200, 1400), |area| {
+fn two_panels(out: &FigureFile, a: &OmegaPlot, b: &OmegaPlot) -> Result<RenderInfo> {
+    render_figure(out, (1200, 1400), |area| {
         let (top, bottom) = area.split_vertically(700);
         Ok(vec![
             omega_plot::draw(&top, a)?,
             omega_plot::draw(&bottom, b)?,
         ])
-    })?;
-    Ok(())
+    })
 }
 
 fn ann_for(d: &SweepTable, params: &Params) -> Annotations {
@@ -572,6 +627,7 @@ pub fn regenerate(
     cases: &Path,
     markers: &dyn Integrator,
     integrators: &[&dyn Integrator],
+    figure: &FigureOptions,
     progress: &mut dyn FnMut(&str, f64),
 ) -> Result<Vec<FigureEntry>> {
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
@@ -580,6 +636,8 @@ pub fn regenerate(
         cases: cases.to_path_buf(),
         integrator: markers,
         all: integrators,
+        figure: *figure,
+        rendered: std::cell::RefCell::new(Vec::new()),
     };
     let mut entries = Vec::new();
     for (name, figures) in FIGURES {
@@ -588,8 +646,18 @@ pub fn regenerate(
         let s = t.elapsed().as_secs_f64();
         progress(name, s);
         let n = es.len() as f64;
+        let rendered = std::mem::take(&mut *c.rendered.borrow_mut());
         for e in &mut es {
             e.seconds = s / n;
+            e.renders = rendered
+                .iter()
+                .filter(|r| {
+                    r.path
+                        .file_name()
+                        .is_some_and(|f| e.images.iter().any(|i| f == i.as_str()))
+                })
+                .cloned()
+                .collect();
         }
         entries.extend(es);
     }

@@ -27,7 +27,15 @@ fn passenger_car(c: &Gallery) -> Result<FigureEntry> {
     let rpm = |w: f64| engine.rpm(w);
     let table = DrivelineTable::from_grid(&params, &settings, &result, Some(&rpm), true);
     write_atomic(&c.path("car_sweep.csv"), table.to_csv().as_bytes())?;
-    crate::render::driveline::standard_maps(&c.out, "car_", &table, &net.describe())?;
+    for info in crate::render::driveline::standard_maps(
+        &c.out,
+        "car_",
+        &table,
+        &net.describe(),
+        &c.figure,
+    )? {
+        c.keep(info);
+    }
 
     // The engine-order map of the clutch damper's twist, rpm ascending (the first branch the
     // sweep took at each speed).
@@ -64,15 +72,15 @@ fn passenger_car(c: &Gallery) -> Result<FigureEntry> {
             crate::render::style::g(half)
         ),
     };
-    render_heat(
-        &c.path("car_orders.png"),
+    c.keep(render_heat(
+        &c.figure("car_orders"),
         &map,
         &format!(
             "Engine-order map: |twist_amp_n| of the clutch damper, n ≥ 1 ({} cylinders, log colour)",
             engine.cylinders
         ),
         true,
-    )?;
+    )?);
 
     // What the sweep shows, in numbers: where each clutch slips.
     let mut claims = Vec::new();
@@ -160,11 +168,12 @@ fn passenger_car(c: &Gallery) -> Result<FigureEntry> {
         title: "Beyond the paper: a real driveline (a passenger car, swept in engine speed)".into(),
         parameters: format!("{} | {}, nh = {}, N = {}", pb.title.clone().unwrap_or_default(), net.describe(), settings.harmonics, settings.samples),
         shows: "(top) every clutch's slip band against engine speed with its pure stick shaded; (middle) every spring's twist rms, with and without its mean (the vehicle's road-load damper drifts and is not drawn); (bottom) the engine-order map of the clutch damper's twist, the map NVH engineers read.".into(),
-        images: vec!["car_slip.png".into(), "car_twist_rms.png".into(), "car_orders.png".into()],
+        images: vec![c.image("car_slip"), c.image("car_twist_rms"), c.image("car_orders")],
         data: vec!["car_sweep.csv".into()],
         claims,
         pending: Vec::new(),
         seconds: 0.0,
+        renders: Vec::new(),
     })
 }
 
@@ -208,5 +217,6 @@ fn paper_as_network(c: &Gallery) -> Result<FigureEntry> {
         }],
         pending: vec![],
         seconds: 0.0,
+        renders: Vec::new(),
     })
 }

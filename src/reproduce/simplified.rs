@@ -91,9 +91,9 @@ pub(super) fn fig_simplified_time(c: &Gallery, id: &str, title: &str) -> Result<
         files.push(c.add_integrations(id, &p, w, &mut th, &mut pending)?);
         datas.push(th);
     }
-    let path = c.path(&format!("{id}.png"));
+    let path = c.figure(id);
     let q = [time_history::Quantity::D1p, time_history::Quantity::Tf];
-    render_png(&path, (1200 * datas.len() as u32 / 2 + 600, 1000), |area| {
+    c.keep(render_figure(&path, (1200 * datas.len() as u32 / 2 + 600, 1000), |area| {
         let cols = area.split_evenly((1, datas.len()));
         let mut maps = Vec::new();
         for (k, (a, th)) in cols.iter().zip(&datas).enumerate() {
@@ -102,17 +102,18 @@ pub(super) fn fig_simplified_time(c: &Gallery, id: &str, title: &str) -> Result<
             maps.extend(time_history::draw(a, th, &q, &t)?);
         }
         Ok(maps)
-    })?;
+    })?);
     Ok(FigureEntry {
         id: id.into(),
         title: title.into(),
         parameters: style::params_title(&p, pb.settings.harmonics),
         shows: format!("δ₁′ and T_f over one period at Ω = {}: MHBM against the one-term closed form (eq. 17) where it holds.", omegas.iter().map(|w| g(*w)).collect::<Vec<_>>().join(" and ")),
-        images: vec![format!("{id}.png")],
+        images: vec![c.image(id)],
         data: files,
         claims,
         pending,
         seconds: 0.0,
+        renders: Vec::new(),
     })
 }
 
@@ -187,7 +188,11 @@ pub(super) fn fig_simplified_freq(c: &Gallery, id: &str, title: &str) -> Result<
         title: panel_title("a", &style::params_title(&p, pb.settings.harmonics)),
         y_label: style::column_label("d1p"),
         curves: a_curves,
-        annotations: ann.clone(),
+        // The peaks are δ₂'s: they are marked in panel (b), whose curve they are on.
+        annotations: Annotations {
+            peaks: Vec::new(),
+            ..ann.clone()
+        },
         legend_pos: Some(LegendAt::UpperRight),
         ..Default::default()
     };
@@ -198,7 +203,7 @@ pub(super) fn fig_simplified_freq(c: &Gallery, id: &str, title: &str) -> Result<
         annotations: ann.clone(),
         ..Default::default()
     };
-    two_panels(&c.path(&format!("{id}.png")), &a, &b)?;
+    c.keep(two_panels(&c.figure(id), &a, &b)?);
     write_columns(
         &c.path(&format!("{id}.csv")),
         &d,
@@ -291,11 +296,12 @@ pub(super) fn fig_simplified_freq(c: &Gallery, id: &str, title: &str) -> Result<
         title: title.into(),
         parameters: format!("{}, N = {}", style::params_title(&p, used.harmonics), used.samples),
         shows: "(a) max–mean–min of δ₁′ and (b) max–min of δ₂ against Ω: MHBM (lines) against the one-term closed form (circles) where it holds.".into(),
-        images: vec![format!("{id}.png")],
+        images: vec![c.image(id)],
         data: vec![format!("{id}.csv"), format!("{id}_one_term.csv")],
         claims,
         pending,
         seconds: 0.0,
+        renders: Vec::new(),
     })
 }
 
@@ -409,16 +415,17 @@ pub(super) fn fig08(c: &Gallery) -> Result<FigureEntry> {
         annotations: ann,
         ..Default::default()
     };
-    two_panels(&c.path("fig08.png"), &a, &b)?;
+    c.keep(two_panels(&c.figure("fig08"), &a, &b)?);
     Ok(FigureEntry {
         id: "fig08".into(),
         title: "Fig. 8: the effect of the mean torque on the simplified system".into(),
         parameters: format!("simplified: I₁ = {}, ζ = {}, T_p = {}; T_m = 0 and 0.2", g(p0.i1), g(p0.zeta), g(p0.tp)),
         shows: "(a) max–min of δ₁′ and (b) max–min of δ₂ against Ω for T_m = 0 and 0.2: closed form (markers) and MHBM (lines).".into(),
-        images: vec!["fig08.png".into()],
+        images: vec![c.image("fig08")],
         data: files,
         claims,
         pending: vec![],
         seconds: 0.0,
+        renders: Vec::new(),
     })
 }

@@ -3,7 +3,7 @@
 //! peak markers classified by [`crate::results::peaks`], and points that did not converge
 //! marked apart (as × on the Ω axis), never joined to their neighbours.
 
-use super::{perr, style, Area, PanelMap};
+use super::{perr, style, Area, PanelLayout, PanelMap, PixelBox};
 use crate::error::Result;
 use crate::results::peaks::PeakKind;
 use crate::results::{Annotations, Column, LabelKind, SpecialPoint, SweepTable};
@@ -388,16 +388,6 @@ pub enum LegendAt {
     LowerLeft,
 }
 
-impl LegendAt {
-    fn position(self) -> SeriesLabelPosition {
-        match self {
-            LegendAt::UpperRight => SeriesLabelPosition::UpperRight,
-            LegendAt::UpperLeft => SeriesLabelPosition::UpperLeft,
-            LegendAt::LowerRight => SeriesLabelPosition::LowerRight,
-            LegendAt::LowerLeft => SeriesLabelPosition::LowerLeft,
-        }
-    }
-}
 
 /// An Ω panel.
 #[derive(Debug, Clone, Default)]
@@ -561,43 +551,6 @@ fn peak_style(k: &PeakKind) -> (RGBColor, Marker) {
     }
 }
 
-fn legend_only<'a, DB: DrawingBackend + 'a>(
-    chart: &mut ChartContext<
-        'a,
-        DB,
-        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
-    >,
-    label: &str,
-    color: RGBColor,
-) -> Result<()> {
-    let m = if color == style::PEAK_TRANSITIONAL {
-        Marker::Square
-    } else if color == style::PEAK_OTHER {
-        Marker::Circle
-    } else {
-        Marker::Triangle
-    };
-    let anno = chart
-        .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
-        .map_err(perr)?;
-    anno.label(label).legend(move |(x, y)| {
-        legend_glyph(
-            x,
-            y,
-            CurveStyle {
-                color,
-                width: 2,
-                line: false,
-                dashed: false,
-                marker: Some(m),
-                marker_size: 6,
-                marker_every: 1,
-            },
-            Some(m),
-        )
-    });
-    Ok(())
-}
 
 /// The legend's sample of a series: a short line (solid or dashed) and its marker.
 fn legend_glyph<'a, DB: DrawingBackend + 'a>(
