@@ -35,7 +35,7 @@ fn main() -> stickslip::Result<()> {
     std::fs::create_dir_all(&dir).map_err(|e| stickslip::Error::io(&dir, e))?;
     let path = dir.join("rms_nh12_vs_nh3.png");
     let info = rms::render(
-        &path,
+        &stickslip::render::FigureFile::png(&path),
         &series,
         &annotations,
         "Table 1 driveline: nh = 12 vs 3",

@@ -311,6 +311,7 @@ fn time_writes_the_overlay_png_of_its_csv_unless_no_plots() {
         &stickslip::render::PlotOptions {
             log: false,
             title: Some(title),
+            figure: Default::default(),
         },
     )
     .unwrap();

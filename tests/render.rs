@@ -73,6 +73,7 @@ fn plot(input: &Path, kind: &str, out: &Path, log: bool) -> RenderInfo {
         &PlotOptions {
             log,
             title: Some(format!("test {kind}")),
+            figure: Default::default(),
         },
     )
     .unwrap()
@@ -436,7 +437,8 @@ fn standard_maps_write_kinds_1_3_and_6_next_to_the_csv() {
     .unwrap();
     let params = stickslip::Params::default();
     let ann = stickslip::results::Annotations::for_sweep(&data, Some(&params), Vec::new());
-    let infos = render::standard_maps(dir.path(), &data, &ann, &params).unwrap();
+    let infos =
+        render::standard_maps(dir.path(), &data, &ann, &params, &Default::default()).unwrap();
     let names: Vec<String> = infos
         .iter()
         .map(|i| i.path.file_name().unwrap().to_string_lossy().into_owned())

@@ -35,12 +35,9 @@ impl FigureArgs {
                 "single" => Length::SINGLE_COLUMN,
                 "double" => Length::DOUBLE_COLUMN,
                 _ => {
-                    return Err(InvalidInput::new(
-                        "size",
-                        s,
-                        "single (85 mm) or double (175 mm)",
+                    return Err(
+                        InvalidInput::new("size", s, "single (85 mm) or double (175 mm)").into(),
                     )
-                    .into())
                 }
             }),
             (None, Some(w)) => Some(Length::parse("width", w)?),

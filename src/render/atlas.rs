@@ -5,12 +5,12 @@
 use super::colormap::{ColorScale, MISSING};
 use super::data::AtlasData;
 use super::harmonic_map::{cell_edges, draw_map_guides};
+use super::FigureFile;
 use super::{perr, plot_box, render_figure, style, Area, PanelMap, RenderInfo};
 use crate::error::{InvalidInput, Result};
 use crate::params::Params;
 use crate::results::annotations::atlas_boundary;
 use plotters::prelude::*;
-use super::FigureFile;
 
 /// The boundary colour: white with a dark edge reads on every viridis colour.
 const BOUNDARY: RGBColor = RGBColor(255, 255, 255);
@@ -138,7 +138,11 @@ pub fn draw(
         style::column_label(&a.field),
         if log { ", log scale" } else { "" }
     );
-    scale.draw_bar(area, plot_box(chart.as_coord_spec(), (x0, x1), (y0, y1)), &label)?;
+    scale.draw_bar(
+        area,
+        plot_box(chart.as_coord_spec(), (x0, x1), (y0, y1)),
+        &label,
+    )?;
     Ok(PanelMap::linear(chart.as_coord_spec(), (x0, x1), (y0, y1)))
 }
 

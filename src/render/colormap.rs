@@ -98,7 +98,10 @@ impl ColorScale {
         let left = map.2 + BAR_GAP - bx;
         let strip = area.clone().shrink(
             (left, map.1 - by),
-            ((w as i32 - left).max(1) as u32, (map.3 - map.1 + 1).max(1) as u32),
+            (
+                (w as i32 - left).max(1) as u32,
+                (map.3 - map.1 + 1).max(1) as u32,
+            ),
         );
         let (lo, hi) = if self.log {
             (self.lo.log10(), self.hi.log10())

@@ -3,12 +3,12 @@
 //! that closed form holds (no stops).
 
 use super::omega_plot::{self, Curve, CurveStyle, Marker, OmegaPlot};
+use super::FigureFile;
 use super::{render_figure, style, Area, PanelMap, RenderInfo};
 use crate::error::Result;
 use crate::results::annotations::NonStopCurve;
 use crate::results::table::span;
 use crate::results::{Annotations, Column, SweepTable};
-use super::FigureFile;
 
 /// One MHBM series (one per branch).
 #[derive(Debug, Clone)]

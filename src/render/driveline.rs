@@ -7,11 +7,11 @@
 //! dashed and its labels (folds, bifurcations) marked as on the built-in systems' maps.
 
 use super::omega_plot::{self, Band, Curve, CurveStyle, OmegaPlot, SpecialMark};
+use super::FigureFile;
 use super::{render_figure, style, RenderInfo};
 use crate::error::Result;
 use crate::results::driveline::DrivelineTable;
 use crate::results::Annotations;
-use super::FigureFile;
 
 /// The x axis of the maps: rpm where the table has it, else Ω; and its label.
 fn x_axis(table: &DrivelineTable) -> (Vec<f64>, String) {
@@ -246,7 +246,10 @@ pub fn standard_maps(
 ) -> Result<Vec<RenderInfo>> {
     let mut out = Vec::new();
     if !table.clutches.is_empty() {
-        out.push(render_slip(&figure.file(dir, &format!("{prefix}slip")), table)?);
+        out.push(render_slip(
+            &figure.file(dir, &format!("{prefix}slip")),
+            table,
+        )?);
     }
     if !table.springs.is_empty() {
         out.push(render_twist(

@@ -235,7 +235,11 @@ fn crc32(bytes: &[u8]) -> u32 {
     for &b in bytes {
         c ^= b as u32;
         for _ in 0..8 {
-            c = if c & 1 != 0 { (c >> 1) ^ 0xEDB8_8320 } else { c >> 1 };
+            c = if c & 1 != 0 {
+                (c >> 1) ^ 0xEDB8_8320
+            } else {
+                c >> 1
+            };
         }
     }
     !c
@@ -248,7 +252,8 @@ pub(crate) fn encode_png(path: &Path, w: u32, h: u32, rgb: Vec<u8>, dpi: f64) ->
         path: path.display().to_string(),
         message,
     };
-    let img = image::RgbImage::from_raw(w, h, rgb).ok_or_else(|| render_err("buffer size".into()))?;
+    let img =
+        image::RgbImage::from_raw(w, h, rgb).ok_or_else(|| render_err("buffer size".into()))?;
     let mut png = Vec::new();
     let enc = image::codecs::png::PngEncoder::new_with_quality(
         &mut png,

@@ -3,11 +3,11 @@
 //! or log colour scale. Both take thousands of Ω.
 
 use super::colormap::{ColorScale, MISSING};
+use super::FigureFile;
 use super::{perr, plot_box, render_figure, style, Area, PanelMap, RenderInfo};
 use crate::error::{InvalidInput, Result};
 use crate::results::{Column, SweepTable};
 use plotters::prelude::*;
-use super::FigureFile;
 
 /// |b_n| of δ2 for n = 0..=nh over an ascending Ω grid.
 #[derive(Debug, Clone, PartialEq)]
@@ -167,12 +167,21 @@ pub fn draw_heat(area: &Area, m: &HarmonicMap, title: &str, log: bool) -> Result
     // Ω = 1/n guides, thin and light so the cells stay readable.
     draw_map_guides(&mut chart, (x0, x1), (y0, y1), 0.7, false)?;
     let label = if log { "|b_n| (log scale)" } else { "|b_n|" };
-    scale.draw_bar(area, plot_box(chart.as_coord_spec(), (x0, x1), (y0, y1)), label)?;
+    scale.draw_bar(
+        area,
+        plot_box(chart.as_coord_spec(), (x0, x1), (y0, y1)),
+        label,
+    )?;
     Ok(PanelMap::linear(chart.as_coord_spec(), (x0, x1), (y0, y1)))
 }
 
 /// Renders [`draw_heat`] to a 1200 × 750 figure at `out` (PNG, SVG or PDF); `log` makes the colour scale log10.
-pub fn render_heat(out: &FigureFile, m: &HarmonicMap, title: &str, log: bool) -> Result<RenderInfo> {
+pub fn render_heat(
+    out: &FigureFile,
+    m: &HarmonicMap,
+    title: &str,
+    log: bool,
+) -> Result<RenderInfo> {
     render_figure(out, style::PANEL, |a| {
         Ok(vec![draw_heat(a, m, title, log)?])
     })
@@ -331,7 +340,9 @@ pub(super) fn draw_map_guides<DB: DrawingBackend>(
     labelled: bool,
 ) -> Result<()> {
     let coord = chart.as_coord_spec().clone();
-    let font = (style::FONT, style::LEGEND_SIZE - 3).into_font().color(&WHITE);
+    let font = (style::FONT, style::LEGEND_SIZE - 3)
+        .into_font()
+        .color(&WHITE);
     // Kept labels' pixel spans: a label that would come within 6 pixels of one is left out
     // (the guide line stays); larger Ω (small n) first, as those matter most.
     let mut kept: Vec<(i32, i32)> = Vec::new();
@@ -355,18 +366,11 @@ pub(super) fn draw_map_guides<DB: DrawingBackend>(
         let px = coord.translate(&(w, y1)).0;
         let span = (px, px + tw as i32);
         let right = coord.translate(&(x1, y1)).0;
-        let fits = span.1 < right - 2
-            && kept
-                .iter()
-                .all(|k| span.1 + 6 < k.0 || k.1 + 6 < span.0);
+        let fits = span.1 < right - 2 && kept.iter().all(|k| span.1 + 6 < k.0 || k.1 + 6 < span.0);
         if labelled && fits {
             kept.push(span);
             chart
-                .draw_series(std::iter::once(Text::new(
-                    text,
-                    (w, y1),
-                    font.clone(),
-                )))
+                .draw_series(std::iter::once(Text::new(text, (w, y1), font.clone())))
                 .map_err(perr)?;
         }
     }

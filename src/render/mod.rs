@@ -259,10 +259,8 @@ pub fn render_figure(
         Format::Png => {
             let mut buf = vec![255u8; (w * h * 3) as usize];
             let panels = {
-                let backend = backend::FigureBackend::Bitmap(BitMapBackend::with_buffer(
-                    &mut buf,
-                    (w, h),
-                ));
+                let backend =
+                    backend::FigureBackend::Bitmap(BitMapBackend::with_buffer(&mut buf, (w, h)));
                 let area = backend.into_drawing_area();
                 area.fill(&WHITE).map_err(draw_err(&path))?;
                 let panels = draw(&area).map_err(in_path)?;

@@ -3,10 +3,10 @@
 //! integration (the last as markers). Peaks of the first series are marked and classified.
 
 use super::omega_plot::{self, Curve, CurveStyle, OmegaPlot};
+use super::FigureFile;
 use super::{render_figure, style, Area, PanelMap, RenderInfo};
 use crate::error::Result;
 use crate::results::{Annotations, Column, SpecialPoint, SweepTable};
-use super::FigureFile;
 
 /// One overlaid series: curves of d2_rms (one per branch).
 #[derive(Debug, Clone)]

@@ -3,12 +3,12 @@
 
 use super::data::{TimeHistoryData, TimeSeries};
 use super::time_history::{self, Quantity};
+use super::FigureFile;
 use super::{perr, render_figure, style, Area, PanelMap, RenderInfo};
 use crate::error::{InvalidInput, Result};
 use plotters::prelude::*;
 use rustfft::num_complex::Complex64;
 use rustfft::FftPlanner;
-use super::FigureFile;
 
 /// Samples per period of the resampled signal (a power of two, far above the harmonics drawn).
 const SAMPLES: usize = 1024;
@@ -188,7 +188,12 @@ pub fn last_period(d: &TimeHistoryData) -> TimeHistoryData {
 
 /// Renders [`draw`] to a 1200 × 1100 figure at `out` (PNG, SVG or PDF); errs when `d` has no series, Ω is
 /// unknown or not > 0, or drawing or writing fails.
-pub fn render(out: &FigureFile, d: &TimeHistoryData, title: &str, n_max: usize) -> Result<RenderInfo> {
+pub fn render(
+    out: &FigureFile,
+    d: &TimeHistoryData,
+    title: &str,
+    n_max: usize,
+) -> Result<RenderInfo> {
     if d.series.is_empty() {
         return Err(
             InvalidInput::new("time history", "no rows", "at least one method's series").into(),

@@ -3,9 +3,9 @@
 
 use super::data::{TimeHistoryData, TimeSeries};
 use super::omega_plot::{self, Curve, CurveStyle, OmegaPlot};
+use super::FigureFile;
 use super::{render_figure, style, Area, PanelMap, RenderInfo};
 use crate::error::{InvalidInput, Result};
-use super::FigureFile;
 
 /// A quantity of a time history.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -1,10 +1,10 @@
 //! Kind 1: the max–mean–min band of δ1' against Ω (Figs. 3a, 7a, 12a).
 
 use super::omega_plot::{self, Band, Curve, CurveStyle, OmegaPlot};
+use super::FigureFile;
 use super::{render_figure, style, Area, PanelMap, RenderInfo};
 use crate::error::Result;
 use crate::results::{Annotations, Signal, SweepTable};
-use super::FigureFile;
 
 /// The max and min of `signal` (δ1' or δ2) as curves of one style, and the mean dashed when
 /// `mean`. Labels: `"<label> max/min"`, `"<label> mean"`.
@@ -102,7 +102,12 @@ pub fn draw(area: &Area, d: &SweepTable, ann: &Annotations, title: &str) -> Resu
 
 /// Renders [`plot`] to a 1200 × 750 figure at `out` (PNG, SVG or PDF); errs when a δ1' column is missing or
 /// drawing or writing fails.
-pub fn render(out: &FigureFile, d: &SweepTable, ann: &Annotations, title: &str) -> Result<RenderInfo> {
+pub fn render(
+    out: &FigureFile,
+    d: &SweepTable,
+    ann: &Annotations,
+    title: &str,
+) -> Result<RenderInfo> {
     let p = plot(d, ann, title)?;
     render_figure(out, style::PANEL, |a| Ok(vec![omega_plot::draw(a, &p)?]))
 }

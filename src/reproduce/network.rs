@@ -27,13 +27,9 @@ fn passenger_car(c: &Gallery) -> Result<FigureEntry> {
     let rpm = |w: f64| engine.rpm(w);
     let table = DrivelineTable::from_grid(&params, &settings, &result, Some(&rpm), true);
     write_atomic(&c.path("car_sweep.csv"), table.to_csv().as_bytes())?;
-    for info in crate::render::driveline::standard_maps(
-        &c.out,
-        "car_",
-        &table,
-        &net.describe(),
-        &c.figure,
-    )? {
+    for info in
+        crate::render::driveline::standard_maps(&c.out, "car_", &table, &net.describe(), &c.figure)?
+    {
         c.keep(info);
     }
 

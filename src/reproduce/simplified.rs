@@ -93,16 +93,20 @@ pub(super) fn fig_simplified_time(c: &Gallery, id: &str, title: &str) -> Result<
     }
     let path = c.figure(id);
     let q = [time_history::Quantity::D1p, time_history::Quantity::Tf];
-    c.keep(render_figure(&path, (1200 * datas.len() as u32 / 2 + 600, 1000), |area| {
-        let cols = area.split_evenly((1, datas.len()));
-        let mut maps = Vec::new();
-        for (k, (a, th)) in cols.iter().zip(&datas).enumerate() {
-            let label = (b'a' + k as u8) as char;
-            let t = format!("({label}) Ω = {}", g(th.omega.unwrap_or(0.0)));
-            maps.extend(time_history::draw(a, th, &q, &t)?);
-        }
-        Ok(maps)
-    })?);
+    c.keep(render_figure(
+        &path,
+        (1200 * datas.len() as u32 / 2 + 600, 1000),
+        |area| {
+            let cols = area.split_evenly((1, datas.len()));
+            let mut maps = Vec::new();
+            for (k, (a, th)) in cols.iter().zip(&datas).enumerate() {
+                let label = (b'a' + k as u8) as char;
+                let t = format!("({label}) Ω = {}", g(th.omega.unwrap_or(0.0)));
+                maps.extend(time_history::draw(a, th, &q, &t)?);
+            }
+            Ok(maps)
+        },
+    )?);
     Ok(FigureEntry {
         id: id.into(),
         title: title.into(),

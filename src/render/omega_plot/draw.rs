@@ -150,7 +150,10 @@ struct PeakGlyph {
 
 /// The peaks in the window, with where their marker and label go.
 fn peak_glyphs(
-    coord: &Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    coord: &Cartesian2d<
+        plotters::coord::types::RangedCoordf64,
+        plotters::coord::types::RangedCoordf64,
+    >,
     area: &Area,
     plot: &OmegaPlot,
     w: Window,
@@ -176,7 +179,9 @@ fn peak_glyphs(
             (px, py + 30)
         };
         let text = p.kind.label();
-        let (tw, th) = area.estimate_text_size(&text, &TextStyle::from(small_font())).map_err(perr)?;
+        let (tw, th) = area
+            .estimate_text_size(&text, &TextStyle::from(small_font()))
+            .map_err(perr)?;
         let text_at = (at.0 + 9, at.1 - 22);
         out.push(PeakGlyph {
             at,
@@ -198,7 +203,10 @@ fn peak_glyphs(
 /// The guide labels that fit: each 1/n once, none where a peak label already says it, none
 /// that would touch a label already placed (the guides are thinned, not the lines).
 fn guide_labels(
-    coord: &Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    coord: &Cartesian2d<
+        plotters::coord::types::RangedCoordf64,
+        plotters::coord::types::RangedCoordf64,
+    >,
     area: &Area,
     plot: &OmegaPlot,
     w: Window,
@@ -221,7 +229,9 @@ fn guide_labels(
         if peaks.iter().any(|p| p.text == text) {
             continue;
         }
-        let (tw, th) = area.estimate_text_size(&text, &TextStyle::from(small_font())).map_err(perr)?;
+        let (tw, th) = area
+            .estimate_text_size(&text, &TextStyle::from(small_font()))
+            .map_err(perr)?;
         let px = coord.translate(&(omega, y1)).0;
         let (tw, th) = (tw as i32, th as i32);
         let bbox = (px - tw / 2, top + 2, px + tw / 2, top + 2 + th);
@@ -231,7 +241,9 @@ fn guide_labels(
         // A gap of 6 pixels keeps neighbours legible apart.
         let padded = (bbox.0 - 6, bbox.1, bbox.2 + 6, bbox.3);
         if out.iter().any(|g| PanelLayout::boxes_meet(g.bbox, padded))
-            || peaks.iter().any(|p| PanelLayout::boxes_meet(p.bbox, padded))
+            || peaks
+                .iter()
+                .any(|p| PanelLayout::boxes_meet(p.bbox, padded))
         {
             continue;
         }
@@ -242,7 +254,10 @@ fn guide_labels(
 
 /// The curves (and band edges) as pixel polylines, and the point markers, in window `w`.
 fn obstacles(
-    coord: &Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    coord: &Cartesian2d<
+        plotters::coord::types::RangedCoordf64,
+        plotters::coord::types::RangedCoordf64,
+    >,
     area: &Area,
     plot: &OmegaPlot,
     w: Window,
@@ -288,9 +303,18 @@ fn obstacles(
     }
     for band in &plot.bands {
         for edge in [&band.lo, &band.hi] {
-            let cv = Curve::new("", band.x.clone(), edge.clone(), band.ok.clone(), CurveStyle::line(0));
+            let cv = Curve::new(
+                "",
+                band.x.clone(),
+                edge.clone(),
+                band.ok.clone(),
+                CurveStyle::line(0),
+            );
             for seg in cv.segments() {
-                polyline(seg.into_iter().map(|(x, y)| (x, ty(log, y))).collect(), &mut layout);
+                polyline(
+                    seg.into_iter().map(|(x, y)| (x, ty(log, y))).collect(),
+                    &mut layout,
+                );
             }
         }
     }
@@ -310,7 +334,9 @@ fn obstacles(
     }
     for p in &peaks {
         layout.labels.push(p.bbox);
-        layout.markers.push((p.at.0 - 7, p.at.1 - 7, p.at.0 + 7, p.at.1 + 7));
+        layout
+            .markers
+            .push((p.at.0 - 7, p.at.1 - 7, p.at.0 + 7, p.at.1 + 7));
         if !plot.peaks_on_curve {
             top_band = top_band.max(p.at.1 + 7);
         }
@@ -358,7 +384,12 @@ fn place_legend(
     ] {
         candidates.push(corner(at));
     }
-    candidates.extend([(centre, top), (centre, bottom), (right, middle), (left, middle)]);
+    candidates.extend([
+        (centre, top),
+        (centre, bottom),
+        (right, middle),
+        (left, middle),
+    ]);
     let mut best: Option<(PixelBox, usize)> = None;
     for (x, y) in candidates {
         let bbox = (x, y, x + w, y + h);
@@ -492,7 +523,10 @@ fn legend_entries(plot: &OmegaPlot, w: Window) -> Vec<Entry> {
             glyph: Glyph::Mark(Marker::Triangle, 6, style::PEAK_RESONANT),
         });
     }
-    if shown.iter().any(|p| matches!(p.kind, PeakKind::Unclassified)) {
+    if shown
+        .iter()
+        .any(|p| matches!(p.kind, PeakKind::Unclassified))
+    {
         out.push(Entry {
             label: "peak, neither (?)".into(),
             glyph: Glyph::Mark(Marker::Circle, 6, style::PEAK_OTHER),
@@ -571,9 +605,9 @@ pub fn draw(area: &Area, plot: &OmegaPlot) -> Result<PanelMap> {
     let inner = if plot.title.is_empty() {
         inner
     } else {
-        inner
-            .titled(&plot.title, (style::FONT, style::TITLE_SIZE))
-            .map_err(perr)?
+        // A long title gets a smaller font rather than being cut at the edges.
+        let font = style::title_font_fitting(&inner, &plot.title)?;
+        inner.titled(&plot.title, font).map_err(perr)?
     };
     let entries = legend_entries(plot, w);
     let size = legend_size(area, &entries)?;
@@ -588,7 +622,12 @@ pub fn draw(area: &Area, plot: &OmegaPlot) -> Result<PanelMap> {
         let obs = obstacles(&coord, area, plot, w)?;
         let (l, b) = coord.translate(&(w.x0, w.y0));
         let (r, t) = coord.translate(&(w.x1, w.y1));
-        let (bbox, conflicts) = place_legend((l, t, r, b), size, &obs, plot.legend_pos.unwrap_or(LegendAt::UpperRight));
+        let (bbox, conflicts) = place_legend(
+            (l, t, r, b),
+            size,
+            &obs,
+            plot.legend_pos.unwrap_or(LegendAt::UpperRight),
+        );
         if entries.is_empty() || conflicts == 0 || plot.y_range.is_some() || attempt == 3 {
             break (chart, obs, bbox);
         }

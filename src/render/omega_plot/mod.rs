@@ -388,7 +388,6 @@ pub enum LegendAt {
     LowerLeft,
 }
 
-
 /// An Ω panel.
 #[derive(Debug, Clone, Default)]
 pub struct OmegaPlot {
@@ -550,7 +549,6 @@ fn peak_style(k: &PeakKind) -> (RGBColor, Marker) {
         PeakKind::Unclassified => (style::PEAK_OTHER, Marker::Circle),
     }
 }
-
 
 /// The legend's sample of a series: a short line (solid or dashed) and its marker.
 fn legend_glyph<'a, DB: DrawingBackend + 'a>(
