@@ -227,6 +227,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
             &outputs.table,
             &outputs.annotations,
             &problem.params,
+            &args.figure.options()?,
         )?;
     }
     out.commit(&[])?;
