@@ -312,6 +312,7 @@ fn time_writes_the_overlay_png_of_its_csv_unless_no_plots() {
             log: false,
             title: Some(title),
             figure: Default::default(),
+            at: Vec::new(),
         },
     )
     .unwrap();

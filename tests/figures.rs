@@ -37,6 +37,7 @@ fn options(format: Format, width: Option<Length>, dpi: f64) -> PlotOptions {
             height: None,
             dpi,
         },
+        at: Vec::new(),
     }
 }
 

@@ -74,6 +74,7 @@ fn plot(input: &Path, kind: &str, out: &Path, log: bool) -> RenderInfo {
             log,
             title: Some(format!("test {kind}")),
             figure: Default::default(),
+            at: Vec::new(),
         },
     )
     .unwrap()

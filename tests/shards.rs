@@ -207,6 +207,43 @@ fn merged_shards_equal_the_unsharded_atlas_byte_for_byte() {
         expected += 1;
     }
     assert_eq!(expected, t1.rows.len());
+
+    // `plot --at tp=1.4` draws that plane: the very figure of the 1-parameter atlas (same
+    // title given, same cells, the same stick-slip boundary from the parameters at the slice).
+    let plot = |csv: PathBuf, out: PathBuf, at: &[&str]| {
+        stickslip()
+            .args(["plot", "--kind", "atlas", "--title", "plane"])
+            .arg(csv)
+            .arg("--out")
+            .arg(out)
+            .args(at)
+            .output()
+            .unwrap()
+    };
+    let (a, b) = (whole.join("plane.png"), one.join("plane.png"));
+    ok(&plot(
+        whole.join("atlas.csv"),
+        a.clone(),
+        &["--at", "tp=1.4"],
+    ));
+    ok(&plot(one.join("atlas.csv"), b.clone(), &[]));
+    assert!(std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap());
+    let c = whole.join("bad.png");
+    refused(
+        &plot(whole.join("atlas.csv"), c.clone(), &[]),
+        "--at NAME=VALUE for all but one",
+        &c,
+    );
+    refused(
+        &plot(whole.join("atlas.csv"), c.clone(), &["--at", "tp=1.45"]),
+        "a value on the atlas's grid: 1.2, 1.4, 1.6",
+        &c,
+    );
+    refused(
+        &plot(whole.join("atlas.csv"), c.clone(), &["--at", "zeta=0.02"]),
+        "one of this atlas's parameters: tm, tp",
+        &c,
+    );
 }
 
 #[test]
@@ -365,7 +402,12 @@ fn a_killed_shard_resumes_and_bad_input_is_refused() {
     // OUT inside a shard it reads: refused, the shard untouched.
     let before = std::fs::read(dirs[0].join("atlas.csv")).unwrap();
     let o = merge(&dirs[0].join("merged"), &dirs);
-    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     assert!(String::from_utf8_lossy(&o.stderr).contains("outside the shard folders"));
     assert_eq!(std::fs::read(dirs[0].join("atlas.csv")).unwrap(), before);
     assert!(!dirs[0].join("merged").exists());

@@ -47,7 +47,9 @@ pub enum Commands {
     Time(time::TimeArgs),
     /// MHBM against time integration at a list of Omega (DIR/validate.md, DIR/validate.json)
     Validate(validate::ValidateArgs),
-    /// Omega x one parameter (--vary NAME=START:STOP:STEP): DIR/atlas.csv, DIR/*.npy, DIR/atlas.json
+    /// Omega x up to four parameters (--vary NAME=START:STOP:STEP, repeated), sharded with
+    /// --shard K/N and joined with `atlas merge`: DIR/atlas.csv, DIR/*.npy, DIR/atlas.json (data
+    /// only: draw it with `stickslip plot DIR/atlas.csv --kind atlas [--at NAME=VALUE] --format ...`)
     Atlas(atlas::AtlasArgs),
     /// The harmonic map of Fig. 16 on a fine grid: DIR/harmonics.csv, .npy, .json
     Harmonics(harmonics::HarmonicsArgs),

@@ -23,14 +23,46 @@ pub struct PlotArgs {
     /// A title instead of the one made from the parameters in the sibling JSON
     #[arg(long)]
     pub title: Option<String>,
+    /// For an atlas of several parameters: NAME=VALUE fixes a parameter (every one but the
+    /// drawn one), so that the plot is the Omega x one-parameter plane there
+    #[arg(long, allow_hyphen_values = true, action = clap::ArgAction::Append)]
+    pub at: Vec<String>,
     #[command(flatten)]
     pub figure: super::figure::FigureArgs,
+}
+
+/// `NAME=VALUE` of `--at`; errs with the field `at`.
+fn parse_at(spec: &str) -> Result<(String, f64)> {
+    spec.split_once('=')
+        .and_then(|(n, v)| Some((n.trim().to_string(), v.trim().parse::<f64>().ok()?)))
+        .filter(|(n, v)| !n.is_empty() && v.is_finite())
+        .ok_or_else(|| {
+            stickslip::error::InvalidInput::new(
+                "at",
+                spec,
+                "NAME=VALUE with NAME an atlas parameter and VALUE a finite number",
+            )
+            .into()
+        })
 }
 
 pub fn run(args: &PlotArgs) -> Result<()> {
     // Validate everything before reading or drawing anything.
     let kind = Kind::parse(&args.kind)?;
     let figure = args.figure.options()?;
+    let at = args
+        .at
+        .iter()
+        .map(|a| parse_at(a))
+        .collect::<Result<Vec<_>>>()?;
+    if !at.is_empty() && kind != Kind::Atlas {
+        return Err(stickslip::error::InvalidInput::new(
+            "at",
+            args.at.join(" "),
+            "--at with --kind atlas only (it picks a plane of an atlas of several parameters)",
+        )
+        .into());
+    }
     let ext = figure.format.ext();
     if !args.input.is_file() {
         return Err(stickslip::error::InvalidInput::new(
@@ -64,6 +96,7 @@ pub fn run(args: &PlotArgs) -> Result<()> {
             log: args.log,
             title: args.title.clone(),
             figure,
+            at,
         },
     )?;
     eprintln!(

@@ -390,6 +390,103 @@ pub struct PlotOptions {
     pub title: Option<String>,
     /// Format, size and resolution of the figure.
     pub figure: FigureOptions,
+    /// The slice of an atlas of several parameters to draw: `(name, value)` for every
+    /// parameter but one (`plot --at tp=1.4`).
+    pub at: Vec<(String, f64)>,
+}
+
+/// The Ω × one-parameter plane of an atlas.csv of several parameters: the rows where every
+/// `at` parameter has its value, without those columns. A 1-parameter atlas is returned as it
+/// is (with `at` empty). Errs naming the parameters to fix, or the values that exist.
+pub fn atlas_slice(
+    table: &crate::results::write::Table,
+    input: &Path,
+    at: &[(String, f64)],
+) -> Result<crate::results::write::Table> {
+    use crate::results::write::Table;
+    let bad = |value: String, allowed: String| -> crate::error::Error {
+        crate::error::InvalidInput::new("at", value, allowed).into()
+    };
+    let end = table
+        .column("converged")
+        .filter(|&c| c >= 2 && table.header[0] == "omega")
+        .ok_or_else(|| crate::error::Error::ResultFile {
+            path: input.display().to_string(),
+            message: "an atlas.csv starts with the columns omega, <parameters...>, converged"
+                .into(),
+        })?;
+    let params: Vec<&str> = table.header[1..end].iter().map(|s| s.as_str()).collect();
+    for (name, _) in at {
+        if !params.contains(&name.as_str()) {
+            return Err(bad(
+                name.clone(),
+                format!(
+                    "NAME=VALUE with NAME one of this atlas's parameters: {}",
+                    params.join(", ")
+                ),
+            ));
+        }
+    }
+    let free: Vec<&str> = params
+        .iter()
+        .copied()
+        .filter(|p| !at.iter().any(|(n, _)| n == p))
+        .collect();
+    if free.len() != 1 {
+        return Err(bad(
+            at.iter().map(|(n, v)| format!("{n}={v}")).collect::<Vec<_>>().join(" "),
+            format!(
+                "--at NAME=VALUE for all but one of the atlas's parameters ({}): the plot is Omega x one parameter",
+                params.join(", ")
+            ),
+        ));
+    }
+    if at.is_empty() {
+        return Ok(table.clone());
+    }
+    let cols: Vec<(usize, f64)> = at
+        .iter()
+        .map(|(n, v)| (table.column(n).expect("checked"), *v))
+        .collect();
+    let close = |text: &str, v: f64| {
+        text.parse::<f64>()
+            .is_ok_and(|x| (x - v).abs() <= 1e-9 * (1.0 + v.abs()))
+    };
+    let keep: Vec<usize> = (0..table.header.len())
+        .filter(|c| !cols.iter().any(|(k, _)| k == c))
+        .collect();
+    let rows: Vec<Vec<String>> = table
+        .rows
+        .iter()
+        .filter(|r| cols.iter().all(|(c, v)| close(&r[*c], *v)))
+        .map(|r| keep.iter().map(|&c| r[c].clone()).collect())
+        .collect();
+    if rows.is_empty() {
+        let (c, v) = cols
+            .iter()
+            .find(|(c, v)| !table.rows.iter().any(|r| close(&r[*c], *v)))
+            .unwrap_or(&cols[0]);
+        let mut values: Vec<f64> = table
+            .rows
+            .iter()
+            .filter_map(|r| r[*c].parse().ok())
+            .collect();
+        values.sort_by(f64::total_cmp);
+        values.dedup();
+        let shown: Vec<String> = values.iter().take(12).map(|x| x.to_string()).collect();
+        return Err(bad(
+            format!("{}={v}", table.header[*c]),
+            format!(
+                "a value on the atlas's grid: {}{}",
+                shown.join(", "),
+                if values.len() > 12 { ", ..." } else { "" }
+            ),
+        ));
+    }
+    Ok(Table {
+        header: keep.iter().map(|&c| table.header[c].clone()).collect(),
+        rows,
+    })
 }
 
 /// Renders any written result file again (`stickslip plot FILE.csv --kind K`).
@@ -471,10 +568,24 @@ pub fn plot_file(input: &Path, kind: Kind, out: &Path, opts: &PlotOptions) -> Re
             }
         }
         Kind::Atlas => {
-            let a = AtlasData::from_table(&table, input, "d2_rms")?;
+            let plane = atlas_slice(&table, input, &opts.at)?;
+            let a = AtlasData::from_table(&plane, input, "d2_rms")?;
+            // The boundary of the slice: the sibling parameters with the slice's values.
             let boundary = data::sibling_params(input)
+                .and_then(|mut p| {
+                    for (n, v) in &opts.at {
+                        p.set_by_name(n, *v).ok()?;
+                    }
+                    Some(p)
+                })
                 .map(|p| atlas::boundary_points(&p, &a))
                 .unwrap_or_default();
+            let title = if opts.at.is_empty() || opts.title.is_some() {
+                title
+            } else {
+                let at: Vec<String> = opts.at.iter().map(|(n, v)| format!("{n} = {v}")).collect();
+                format!("{title}, at {}", at.join(", "))
+            };
             atlas::render(out, &a, &boundary, &title, opts.log)
         }
         Kind::Time => {

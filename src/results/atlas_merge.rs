@@ -330,9 +330,7 @@ pub fn merge_atlas(out: &Path, dirs: &[PathBuf]) -> Result<MergeSummary> {
     );
     for s in &shards {
         let shard_abs = s.dir.canonicalize().map_err(|e| Error::io(&s.dir, e))?;
-        let out_real = out_abs
-            .canonicalize()
-            .unwrap_or_else(|_| out_abs.clone());
+        let out_real = out_abs.canonicalize().unwrap_or_else(|_| out_abs.clone());
         if out_real.starts_with(&shard_abs) {
             return Err(InvalidInput::new(
                 "out",
