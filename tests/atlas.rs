@@ -537,6 +537,20 @@ fn the_commands_end_to_end() {
     let t = Table::read(&out.join("atlas.csv")).unwrap();
     assert_eq!(t.rows.len(), 21 * 3);
     assert_eq!(&t.header[..4], ["omega", "tm", "converged", "iterations"]);
+    // The command's own figure is the one `plot` draws of its atlas.csv.
+    let replot = |csv: &Path, kind: &str, png: &Path| {
+        let o = stickslip()
+            .arg("plot")
+            .arg(csv)
+            .args(["--kind", kind, "--out"])
+            .arg(png)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    let again = tmp("cli-atlas-replot.png");
+    replot(&out.join("atlas.csv"), "atlas", &again);
+    assert!(std::fs::read(out.join("atlas.png")).unwrap() == std::fs::read(&again).unwrap());
 
     // harmonics: the rows are the sequential sweep's d2 amplitudes.
     let hout = tmp("cli-harmonics");
@@ -551,6 +565,11 @@ fn the_commands_end_to_end() {
     assert_eq!(h.header.len(), 2 + 13);
     let grid = npy::read(&hout.join("harmonics.npy")).unwrap();
     assert_eq!(grid.shape, vec![101, 13]);
+    let again = tmp("cli-harmonics-replot.png");
+    replot(&hout.join("harmonics.csv"), "harmonic-map", &again);
+    assert!(
+        std::fs::read(hout.join("harmonic_map.png")).unwrap() == std::fs::read(&again).unwrap()
+    );
     let cfg = SweepConfig {
         params: Params::default(),
         settings: HbmSettings::default(),

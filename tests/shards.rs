@@ -207,6 +207,22 @@ fn merged_shards_equal_the_unsharded_atlas_byte_for_byte() {
         expected += 1;
     }
     assert_eq!(expected, t1.rows.len());
+    // A 1-parameter atlas draws its figure; its shards merge to the same set, figure included.
+    assert!(one.join("atlas.png").is_file());
+    let halves: Vec<PathBuf> = (1..=2)
+        .map(|k| {
+            let d = tmp(&format!("paper-one-k{k}"));
+            ok(&run(
+                &args,
+                &["--tp", "1.4", "--shard", &format!("{k}/2")],
+                Some(&d),
+            ));
+            d
+        })
+        .collect();
+    let one_merged = tmp("paper-one-merged");
+    ok(&merge(&one_merged, &halves));
+    same_atlas(&one, &one_merged);
 
     // `plot --at tp=1.4` draws that plane: the very figure of the 1-parameter atlas (same
     // title given, same cells, the same stick-slip boundary from the parameters at the slice).

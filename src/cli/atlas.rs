@@ -11,7 +11,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::ops::ControlFlow;
 use std::path::PathBuf;
 use stickslip::error::{Error, InvalidInput, Result};
-use stickslip::results::atlas_files::{calibrate, disk_estimate, write_atlas};
+use stickslip::results::atlas_files::{calibrate, disk_estimate, write_atlas_with};
 use stickslip::results::budget::human;
 use stickslip::sweep::atlas::{AtlasConfig, AtlasOutcome, Shard, Vary, MAX_AXES};
 
@@ -53,6 +53,13 @@ pub struct AtlasArgs {
     /// No progress bar
     #[arg(long)]
     pub quiet: bool,
+    /// Skip the figure (a 1-parameter atlas draws DIR/atlas.png, the d2_rms map with the
+    /// stick-slip boundary; an atlas of several parameters is drawn plane by plane with
+    /// `stickslip plot DIR/atlas.csv --kind atlas --at NAME=VALUE`)
+    #[arg(long = "no-plots")]
+    pub no_plots: bool,
+    #[command(flatten)]
+    pub figure: super::figure::FigureArgs,
 }
 
 #[derive(Debug, Clone, Subcommand)]
@@ -73,6 +80,12 @@ pub struct MergeArgs {
     /// No summary line
     #[arg(long)]
     pub quiet: bool,
+    /// Skip the figure of a 1-parameter atlas (as `atlas --no-plots`; the merged set equals
+    /// the unsharded one when both draw it with the same figure flags, or neither does)
+    #[arg(long = "no-plots")]
+    pub no_plots: bool,
+    #[command(flatten)]
+    pub figure: super::figure::FigureArgs,
 }
 
 /// Resolves and validates the flags into an atlas configuration (no output yet).
@@ -155,6 +168,7 @@ pub fn run(args: &AtlasArgs) -> Result<()> {
         return merge(m);
     }
     let (cfg, problem) = config(args)?;
+    let figure = args.figure.options()?;
     // Before any output: a backend that cannot start is refused here.
     let evaluator = super::make_evaluator(problem.backend, &problem.settings)?;
     if args.dry_run {
@@ -198,7 +212,8 @@ pub fn run(args: &AtlasArgs) -> Result<()> {
         b
     };
     let mut solver = stickslip::solver::Solver::new(evaluator, cfg.settings);
-    let outcome = write_atlas(&mut solver, &cfg, &mut |p| {
+    let mut before_commit = atlas_figure(args.no_plots, figure);
+    let outcome = write_atlas_with(&mut solver, &cfg, &mut before_commit, &mut |p| {
         bar.set_position(p.cells_done as u64);
         if p.group_written {
             bar.set_message(format!(
@@ -322,9 +337,49 @@ fn duration(s: f64) -> String {
     }
 }
 
+/// The figure of a 1-parameter atlas of a built-in system (the d2_rms map with its stick-slip
+/// boundary, as `plot atlas.csv --kind atlas` draws it), added to the atlas's set before its
+/// commit; nothing for an atlas of several parameters, a shard or a driveline (no d2_rms).
+fn atlas_figure(
+    no_plots: bool,
+    figure: stickslip::render::FigureOptions,
+) -> impl FnMut(&std::path::Path, &std::path::Path, &AtlasConfig) -> Result<()> {
+    move |staging, csv, cfg| {
+        if no_plots || cfg.vary.len() != 1 || cfg.shard.is_some() || cfg.params.network.is_some() {
+            return Ok(());
+        }
+        let cells = cfg.run_lanes() * cfg.omega.points().len();
+        if cells > super::figure::MAX_FIGURE_ROWS {
+            eprintln!(
+                "atlas: note: {cells} cells are more than a figure draws ({}); no atlas figure written (draw it with `stickslip plot`)",
+                super::figure::MAX_FIGURE_ROWS
+            );
+            return Ok(());
+        }
+        use stickslip::render;
+        let table = stickslip::results::write::Table::read(csv)?;
+        let a = render::AtlasData::from_table(&table, csv, "d2_rms")?;
+        let boundary = render::atlas::boundary_points(&cfg.params, &a);
+        let title = render::style::params_title(&cfg.params, 0);
+        render::atlas::render(
+            &render::FigureFile::new(staging.join("atlas"), figure),
+            &a,
+            &boundary,
+            &title,
+            false,
+        )?;
+        Ok(())
+    }
+}
+
 /// `atlas merge OUT SHARD_DIR...`.
 fn merge(args: &MergeArgs) -> Result<()> {
-    let m = stickslip::results::atlas_merge::merge_atlas(&args.out, &args.shards)?;
+    let figure = args.figure.options()?;
+    let m = stickslip::results::atlas_merge::merge_atlas_with(
+        &args.out,
+        &args.shards,
+        &mut atlas_figure(args.no_plots, figure),
+    )?;
     if !args.quiet {
         eprintln!(
             "atlas merge: {} shards, {} lanes, {} cells ({} converged), {} in {:.3} s -> {}",

@@ -58,3 +58,41 @@ impl FigureArgs {
         Ok(options)
     }
 }
+
+/// At most this many rows are read back to draw a command's own figure: the figure is drawn
+/// from the written CSV, held whole as text while it is drawn (about 0.5 kB a row), and a map
+/// of more columns than the figure has pixels shows nothing more. Beyond it the command says
+/// how to draw a part with `stickslip plot`.
+pub const MAX_FIGURE_ROWS: usize = 200_000;
+
+/// Draws `kind` from the staged result `csv` (the command's own file, before the commit) into
+/// `out` (its extension made the format's); where `rows` exceeds [`MAX_FIGURE_ROWS`], says so
+/// on stderr instead.
+pub fn draw_from_staged(
+    command: &str,
+    csv: &std::path::Path,
+    kind: stickslip::render::Kind,
+    out: &std::path::Path,
+    figure: FigureOptions,
+    rows: usize,
+) -> Result<()> {
+    if rows > MAX_FIGURE_ROWS {
+        eprintln!(
+            "{command}: note: {rows} rows are more than a figure draws ({MAX_FIGURE_ROWS}); no figure written (draw a part with `stickslip plot`)"
+        );
+        return Ok(());
+    }
+    let path = out.with_extension(figure.format.ext());
+    stickslip::render::plot_file(
+        csv,
+        kind,
+        &path,
+        &stickslip::render::PlotOptions {
+            log: false,
+            title: None,
+            figure,
+            at: Vec::new(),
+        },
+    )?;
+    Ok(())
+}

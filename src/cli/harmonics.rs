@@ -30,10 +30,15 @@ pub const CHUNK: usize = stickslip::newton::REUSE_MAX_BATCH;
 pub struct HarmonicsArgs {
     #[command(flatten)]
     pub problem: ProblemArgs,
-    /// Output folder: DIR/harmonics.csv, DIR/harmonics.npy, DIR/harmonics.json (data only: draw
-    /// them with `stickslip plot DIR/harmonics.csv --kind harmonic-map --format svg`)
+    /// Output folder: DIR/harmonics.csv, DIR/harmonics.npy, DIR/harmonics.json and the heat map
+    /// DIR/harmonic_map.png (or .svg, .pdf with --format; not for a driveline's map)
     #[arg(long)]
     pub out: PathBuf,
+    /// Skip the heat map
+    #[arg(long = "no-plots")]
+    pub no_plots: bool,
+    #[command(flatten)]
+    pub figure: super::figure::FigureArgs,
     /// The coarse continuation takes every K-th point of the grid
     #[arg(long = "coarse-factor", default_value_t = 10)]
     pub coarse_factor: usize,
@@ -61,6 +66,7 @@ pub fn run(args: &HarmonicsArgs) -> Result<()> {
     if args.coarse_factor == 0 {
         return Err(InvalidInput::new("coarse-factor", 0, "an integer >= 1").into());
     }
+    let figure = args.figure.options()?;
     let signal =
         stickslip::results::harmonic_map::MapSignal::of(&problem.params, args.element.as_deref())?;
     let evaluator = super::make_evaluator(problem.backend, &problem.settings)?;
@@ -117,6 +123,17 @@ pub fn run(args: &HarmonicsArgs) -> Result<()> {
     let result = coarse_fine_chunked(&mut solver, &cfg, CHUNK, &mut |c| map.chunk(c))?;
     super::warn_if_fell_back(&solver.info());
     let report = map.finish(&result)?;
+    // A driveline's engine-order map (NAME.twist_amp_n) has no heat-map kind of its own yet.
+    if !args.no_plots && problem.params.network.is_none() {
+        super::figure::draw_from_staged(
+            "harmonics",
+            &out.staging().join("harmonics.csv"),
+            stickslip::render::Kind::HarmonicMap,
+            &out.staging().join("harmonic_map"),
+            figure,
+            grid.len(),
+        )?;
+    }
     out.commit(&[])?;
     let converged = report.converged;
     if !args.quiet {

@@ -42,6 +42,17 @@ pub fn write_atlas(
     cfg: &AtlasConfig,
     observer: &mut dyn FnMut(AtlasProgress) -> ControlFlow<()>,
 ) -> Result<AtlasOutcome> {
+    write_atlas_with(solver, cfg, &mut |_, _, _| Ok(()), observer)
+}
+
+/// [`write_atlas`], with `before_commit` adding files (a figure) to the set before it is
+/// committed.
+pub fn write_atlas_with(
+    solver: &mut Solver,
+    cfg: &AtlasConfig,
+    before_commit: &mut BeforeCommit,
+    observer: &mut dyn FnMut(AtlasProgress) -> ControlFlow<()>,
+) -> Result<AtlasOutcome> {
     cfg.validate()?;
     let out = OutDir::open(&cfg.out_dir)?;
     let mut files = AtlasFiles::new(cfg, out);
@@ -61,7 +72,11 @@ pub fn write_atlas(
         disk_estimate(cfg).saturating_sub(files.partial_bytes()),
         &cfg.out_dir,
     )?;
-    run_atlas(solver, cfg, &mut files, observer)
+    let outcome = run_atlas(solver, cfg, &mut files, observer)?;
+    if matches!(outcome, AtlasOutcome::Finished { .. }) {
+        files.commit(before_commit)?;
+    }
+    Ok(outcome)
 }
 
 /// atlas.json.
@@ -725,8 +740,21 @@ impl AtlasSink for AtlasFiles {
                 shard: shard_block(cfg),
             },
         )?;
-        // One commit: the partial files renamed over their targets, the staged axes and
-        // atlas.json moved in, the progress file (and any temporary of it) removed.
+        Ok(())
+    }
+}
+
+impl AtlasFiles {
+    /// The one commit of a finished atlas: the partial files renamed over their targets, the
+    /// staged axes, atlas.json (and whatever `before` adds to the staging folder, given the
+    /// staging folder and the synced atlas.csv) moved in, the progress file (and any
+    /// temporary of it) removed.
+    pub fn commit(&mut self, before: &mut BeforeCommit) -> Result<()> {
+        before(
+            &self.staging,
+            &self.dir.join(Partial::file_name("atlas.csv")),
+            &self.cfg,
+        )?;
         let remove = vec![
             PROGRESS.to_string(),
             temp_path(Path::new(PROGRESS)).display().to_string(),
@@ -736,6 +764,10 @@ impl AtlasSink for AtlasFiles {
         Ok(())
     }
 }
+
+/// What a caller adds to a finished atlas's set before its commit (a figure): called with the
+/// staging folder, the complete atlas.csv and the atlas.
+pub type BeforeCommit<'a> = dyn FnMut(&Path, &Path, &AtlasConfig) -> Result<()> + 'a;
 
 /// Writes `axis_NAME.npy` of every varied parameter and `axis_omega.npy` into `dir`; returns
 /// their names, in that order.

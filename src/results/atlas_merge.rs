@@ -322,6 +322,16 @@ fn npy_data_start(path: &Path, dtype: npy::Dtype, shape: &[usize]) -> Result<u64
 
 /// Merges the shard folders `dirs` into `out` (see the module documentation).
 pub fn merge_atlas(out: &Path, dirs: &[PathBuf]) -> Result<MergeSummary> {
+    merge_atlas_with(out, dirs, &mut |_, _, _| Ok(()))
+}
+
+/// [`merge_atlas`], with `before_commit` adding files (a figure) to the merged set, as
+/// [`crate::results::atlas_files::write_atlas_with`] does to the unsharded one.
+pub fn merge_atlas_with(
+    out: &Path,
+    dirs: &[PathBuf],
+    before_commit: &mut crate::results::atlas_files::BeforeCommit,
+) -> Result<MergeSummary> {
     let t0 = Instant::now();
     let (shards, cfg) = check_shards(dirs, out)?;
     // OUT must not be (or lie inside) a shard it reads: the commit would replace the shard.
@@ -532,6 +542,7 @@ pub fn merge_atlas(out: &Path, dirs: &[PathBuf]) -> Result<MergeSummary> {
             shard: None,
         },
     )?;
+    before_commit(&staging, &staging.join("atlas.csv"), &cfg)?;
     dir.commit(&[])?;
     Ok(MergeSummary {
         shards: count,
