@@ -51,10 +51,16 @@ const PARALLEL_THRESHOLD: usize = 8;
 /// Batches up to this size keep one LU factorisation per point, so that it can be reused
 /// (5 KB per point at nh = 12; larger batches, as on a GPU, refactor every step).
 const REUSE_MAX_BATCH: usize = 4096;
-/// A factorisation is reused for the next step when the last full Newton step cut ‖R‖ by at
-/// least this factor: the iterate is then in the quadratic regime and J has moved by
-/// O(‖Δa‖), so the chord step J_old⁻¹·R contracts about as well as a fresh one.
-const REUSE_CONTRACTION: f64 = 1e-2;
+/// A factorisation is reused for the next step when the last full step (fresh or reused)
+/// cut ‖R‖ by at least this factor: J has then moved by O(‖Δa‖) and the chord step
+/// J_old⁻¹·R keeps contracting, by about the same factor. A chord step costs an evaluation
+/// and a triangular solve, a fresh one also the assembly and the O(dim³) LU: about 5× more
+/// for a two-clutch network (dim = 50), 2-3× for one interface. On workload (i) of `bench`
+/// (two clutches, dim = 50) 0.2 takes 6.85 steps with 1.96 LU per point against 5.07 with 2.81
+/// at 1e-2, 10 % fewer instructions; on the paper's case (dim = 25) the count is unchanged
+/// (3.20 → 4.00 steps, 1.43 → 1.14 LU). Past 0.3 the extra chord steps cost more than the LU
+/// they save. Eq. (30) decides convergence as before, so the solutions agree to its tolerance.
+pub const REUSE_CONTRACTION: f64 = 0.2;
 
 /// How the Jacobian of a Newton step is formed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
@@ -315,6 +321,7 @@ struct Rules {
     max_it: usize,
     form: JacobianForm,
     reuse: bool,
+    reuse_contraction: f64,
 }
 
 /// What the host does with one point after an evaluation: accept or backtrack, test eq. (30),
@@ -378,8 +385,10 @@ fn process(
         slot.finished = Some(StopReason::MaxIterations);
         return;
     }
-    let reuse =
-        rules.reuse && slot.has_factor && full_step && rn <= REUSE_CONTRACTION * slot.r_step_start;
+    let reuse = rules.reuse
+        && slot.has_factor
+        && full_step
+        && rn <= rules.reuse_contraction * slot.r_step_start;
     slot.r_step_start = rn;
     let ok = if reuse {
         slot.reused += 1;
@@ -423,6 +432,11 @@ pub struct Newton {
     /// (see `REUSE_CONTRACTION`); true unless set. The convergence test (eq. 30) is the same
     /// either way.
     pub reuse_factorization: bool,
+    /// The contraction of ‖R‖ over a step below which the next step reuses the factorisation
+    /// ([`REUSE_CONTRACTION`] unless set; the f64 polish of device solutions, with only
+    /// [`crate::solver::POLISH_MAX_STEPS`] steps, sets 1e-2 so that it reuses only in the
+    /// quadratic regime).
+    pub reuse_contraction: f64,
     /// Process the points of a round (assembly, LU, solve) on the rayon pool where the batch
     /// is large enough; true unless set. Set it false where the caller already runs one
     /// `Newton` per thread, so that no round pays a pool hand-off.
@@ -448,6 +462,7 @@ impl Newton {
             settings,
             jacobian: JacobianForm::Fast,
             reuse_factorization: true,
+            reuse_contraction: REUSE_CONTRACTION,
             parallel: true,
             aft,
             scratch,
@@ -563,6 +578,7 @@ impl Newton {
             max_it: settings.max_iterations,
             form: self.jacobian,
             reuse: self.reuse_factorization,
+            reuse_contraction: self.reuse_contraction,
         };
         let keep_factors = self.reuse_factorization && points.len() <= REUSE_MAX_BATCH;
         self.pts.clear();

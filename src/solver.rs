@@ -31,6 +31,10 @@ pub const DEVICE_TOL: f64 = 1e-4;
 /// eq. (30), which needs one more step to see that the step itself became small.
 pub const POLISH_MAX_STEPS: usize = 3;
 
+/// The polish's [`Newton::reuse_contraction`]: a factorisation is reused only after a step
+/// that cut ‖R‖ a hundredfold (the quadratic regime, where the chord step contracts as well).
+pub const POLISH_REUSE_CONTRACTION: f64 = 1e-2;
+
 /// The settings of the device's Newton solve: as `settings`, with ε raised to [`DEVICE_TOL`].
 pub fn device_settings(settings: &HbmSettings) -> HbmSettings {
     HbmSettings {
@@ -107,6 +111,8 @@ pub fn polish(
         max_iterations: POLISH_MAX_STEPS,
         ..*settings
     });
+    // Three steps leave no room for slower chord steps: reuse only in the quadratic regime.
+    newton.reuse_contraction = POLISH_REUSE_CONTRACTION;
     let mut polished = newton.solve(cpu, &pts, &guesses)?.into_iter();
     let mut out: Vec<Polished> = device
         .iter()

@@ -51,21 +51,27 @@ pub fn friction_matrix_fast(gh: &[f64], nh: usize, out: &mut [f64]) {
         out[si(n) * dim] = gs(n);
         out[ci(n) * dim] = gc(n);
     }
+    // Entry (m, n) needs gc/gs at |m − n| and m + n. Only m = n reaches index 0 (where gc and
+    // gs are special), so the row is split at n = m and read straight from `gh` elsewhere:
+    // no branch per entry. gc(k) = gh[2k], gs(k) = gh[2k − 1] for k ≥ 1.
     for m in 1..=nh {
         let rs = si(m) * dim;
         let rc = ci(m) * dim;
-        for n in 1..=nh {
-            let d = m.abs_diff(n);
-            let sum = m + n;
-            let sgn_mn = match m.cmp(&n) {
-                std::cmp::Ordering::Greater => 1.0,
-                std::cmp::Ordering::Less => -1.0,
-                std::cmp::Ordering::Equal => 0.0,
-            };
-            out[rs + si(n)] = 0.5 * (gc(d) - gc(sum));
-            out[rs + ci(n)] = 0.5 * (gs(sum) + sgn_mn * gs(d));
-            out[rc + si(n)] = 0.5 * (gs(sum) - sgn_mn * gs(d));
-            out[rc + ci(n)] = 0.5 * (gc(d) + gc(sum));
+        let mut entry = |n: usize, gcd: f64, gsd: f64, sgn_mn: f64| {
+            let (gcs, gss) = (gh[2 * (m + n)], gh[2 * (m + n) - 1]);
+            out[rs + si(n)] = 0.5 * (gcd - gcs);
+            out[rs + ci(n)] = 0.5 * (gss + sgn_mn * gsd);
+            out[rc + si(n)] = 0.5 * (gss - sgn_mn * gsd);
+            out[rc + ci(n)] = 0.5 * (gcd + gcs);
+        };
+        for n in 1..m {
+            let d = m - n;
+            entry(n, gh[2 * d], gh[2 * d - 1], 1.0);
+        }
+        entry(m, 2.0 * g0, 0.0, 0.0);
+        for n in m + 1..=nh {
+            let d = n - m;
+            entry(n, gh[2 * d], gh[2 * d - 1], -1.0);
         }
     }
 }
@@ -231,22 +237,31 @@ pub fn jacobian_interfaces(
     let nonzero = |op: &[rustfft::num_complex::Complex64], i: usize, j: usize| {
         (0..=nh).any(|n| op[at(n, i, j)].norm_sqr() != 0.0)
     };
+    let one = rustfft::num_complex::Complex64::new(1.0, 0.0);
+    let identity = |op: &[rustfft::num_complex::Complex64], i: usize, j: usize| {
+        (0..=nh).all(|n| op[at(n, i, j)] == one)
+    };
     for k in 0..nf {
         let (g, x) = tmp.split_at_mut(d * d);
         friction_matrix_fast(&gh_all[k * gl..(k + 1) * gl], nh, g);
         for j in (0..nf).filter(|&j| nonzero(&ops.arg, k, j)) {
-            // X = G_k·P_kj: P mixes the (sin, cos) columns of each harmonic.
-            x.copy_from_slice(g);
-            let p0 = ops.arg[at(0, k, j)].re;
-            for r in 0..d {
-                x[r * d] *= p0;
-                for n in 1..=nh {
-                    let o = ops.arg[at(n, k, j)];
-                    let (xs, xc) = (x[r * d + si(n)], x[r * d + ci(n)]);
-                    x[r * d + si(n)] = xs * o.re + xc * o.im;
-                    x[r * d + ci(n)] = -xs * o.im + xc * o.re;
+            // X = G_k·P_kj: P mixes the (sin, cos) columns of each harmonic. A network has
+            // P = 1 (X = G, exactly), so the product is skipped there.
+            let plain = identity(&ops.arg, k, j);
+            if !plain {
+                x.copy_from_slice(g);
+                let p0 = ops.arg[at(0, k, j)].re;
+                for r in 0..d {
+                    x[r * d] *= p0;
+                    for n in 1..=nh {
+                        let o = ops.arg[at(n, k, j)];
+                        let (xs, xc) = (x[r * d + si(n)], x[r * d + ci(n)]);
+                        x[r * d + si(n)] = xs * o.re + xc * o.im;
+                        x[r * d + ci(n)] = -xs * o.im + xc * o.re;
+                    }
                 }
             }
+            let x: &[f64] = if plain { g } else { x };
             for i in (0..nf).filter(|&i| nonzero(&ops.m, i, k)) {
                 // Block (i, j) += M_ik·X: M mixes the (sin, cos) rows of each harmonic.
                 let m0 = ops.m[at(0, i, k)].re;
