@@ -52,15 +52,31 @@ const PARALLEL_THRESHOLD: usize = 8;
 /// (5 KB per point at nh = 12; larger batches, as on a GPU, refactor every step).
 const REUSE_MAX_BATCH: usize = 4096;
 /// A factorisation is reused for the next step when the last full step (fresh or reused)
-/// cut ‖R‖ by at least this factor: J has then moved by O(‖Δa‖) and the chord step
+/// cut ‖R‖ by at least a factor θ: J has then moved by O(‖Δa‖) and the chord step
 /// J_old⁻¹·R keeps contracting, by about the same factor. A chord step costs an evaluation
-/// and a triangular solve, a fresh one also the assembly and the O(dim³) LU: about 5× more
-/// for a two-clutch network (dim = 50), 2-3× for one interface. On workload (i) of `bench`
-/// (two clutches, dim = 50) 0.2 takes 6.85 steps with 1.96 LU per point against 5.07 with 2.81
-/// at 1e-2, 10 % fewer instructions; on the paper's case (dim = 25) the count is unchanged
-/// (3.20 → 4.00 steps, 1.43 → 1.14 LU). Past 0.3 the extra chord steps cost more than the LU
-/// they save. Eq. (30) decides convergence as before, so the solutions agree to its tolerance.
-pub const REUSE_CONTRACTION: f64 = 0.2;
+/// and a triangular solve, a fresh one also the assembly and the O(dim³) LU, so the θ that
+/// pays grows with dim; see [`reuse_contraction`].
+pub const REUSE_CONTRACTION_SMALL: f64 = 1e-2;
+/// θ for systems of at least [`REUSE_LARGE_DIM`] unknowns (see [`reuse_contraction`]).
+pub const REUSE_CONTRACTION_LARGE: f64 = 0.2;
+/// From this many unknowns on, [`REUSE_CONTRACTION_LARGE`] applies.
+pub const REUSE_LARGE_DIM: usize = 40;
+
+/// The default θ of [`Newton::reuse_contraction`] for a system of `dim` unknowns: 1e-2 (the
+/// quadratic regime only) below 40, 0.2 from 40 on. Measured with `bench` on one thread,
+/// 2026-12-23: on workload (i) (two clutches, dim = 50) 0.2 takes 6.85 steps with 1.96 LU per
+/// point against 5.07 with 2.81 at 1e-2, 10 % fewer instructions and ~7 % less time; 0.1 and
+/// 0.3 gave 9 % and 10.5 % fewer instructions, 0.5 fewer LU but more cost (9.5 steps). On the
+/// paper's case (dim = 25) 0.2 kept the instruction count (3.20 → 4.00 steps, 1.43 → 1.14 LU)
+/// but took 4-5 % more time: its LU is cheap next to an evaluation. Eq. (30) decides
+/// convergence either way, so the solutions agree to its tolerance.
+pub fn reuse_contraction(dim: usize) -> f64 {
+    if dim >= REUSE_LARGE_DIM {
+        REUSE_CONTRACTION_LARGE
+    } else {
+        REUSE_CONTRACTION_SMALL
+    }
+}
 
 /// How the Jacobian of a Newton step is formed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
@@ -428,15 +444,15 @@ pub struct Newton {
     pub settings: HbmSettings,
     /// How Jacobians are formed ([`JacobianForm::Fast`] unless set).
     pub jacobian: JacobianForm,
-    /// Reuse a point's factorisation for the next step once Newton converges quadratically
-    /// (see `REUSE_CONTRACTION`); true unless set. The convergence test (eq. 30) is the same
-    /// either way.
+    /// Reuse a point's factorisation for the next step while the steps contract ‖R‖ fast
+    /// enough (see [`Newton::reuse_contraction`]); true unless set. The convergence test
+    /// (eq. 30) is the same either way.
     pub reuse_factorization: bool,
-    /// The contraction of ‖R‖ over a step below which the next step reuses the factorisation
-    /// ([`REUSE_CONTRACTION`] unless set; the f64 polish of device solutions, with only
-    /// [`crate::solver::POLISH_MAX_STEPS`] steps, sets 1e-2 so that it reuses only in the
-    /// quadratic regime).
-    pub reuse_contraction: f64,
+    /// The contraction θ of ‖R‖ over a step below which the next step reuses the
+    /// factorisation: by the system's size ([`reuse_contraction`]) unless set; the f64 polish
+    /// of device solutions, with only [`crate::solver::POLISH_MAX_STEPS`] steps, sets 1e-2 so
+    /// that it reuses only in the quadratic regime.
+    pub reuse_contraction: Option<f64>,
     /// Process the points of a round (assembly, LU, solve) on the rayon pool where the batch
     /// is large enough; true unless set. Set it false where the caller already runs one
     /// `Newton` per thread, so that no round pays a pool hand-off.
@@ -462,7 +478,7 @@ impl Newton {
             settings,
             jacobian: JacobianForm::Fast,
             reuse_factorization: true,
-            reuse_contraction: REUSE_CONTRACTION,
+            reuse_contraction: None,
             parallel: true,
             aft,
             scratch,
@@ -578,7 +594,9 @@ impl Newton {
             max_it: settings.max_iterations,
             form: self.jacobian,
             reuse: self.reuse_factorization,
-            reuse_contraction: self.reuse_contraction,
+            reuse_contraction: self
+                .reuse_contraction
+                .unwrap_or_else(|| reuse_contraction(dim)),
         };
         let keep_factors = self.reuse_factorization && points.len() <= REUSE_MAX_BATCH;
         self.pts.clear();

@@ -112,7 +112,7 @@ pub fn polish(
         ..*settings
     });
     // Three steps leave no room for slower chord steps: reuse only in the quadratic regime.
-    newton.reuse_contraction = POLISH_REUSE_CONTRACTION;
+    newton.reuse_contraction = Some(POLISH_REUSE_CONTRACTION);
     let mut polished = newton.solve(cpu, &pts, &guesses)?.into_iter();
     let mut out: Vec<Polished> = device
         .iter()

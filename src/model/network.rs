@@ -274,66 +274,93 @@ impl Network {
         let (lo, hi) = red.band;
         let upper = lo + hi;
         let width = pk.width;
+        // K + s·C + s²·M of every entry of a packed block, in order (the closure `z` above,
+        // over whole slices so that no entry pays an index check).
+        fn zs(
+            blk: &[Vec<f64>; 3],
+            len: usize,
+            (re, im, s2re, s2im): (f64, f64, f64, f64),
+        ) -> impl Iterator<Item = Complex64> + '_ {
+            blk[0][..len]
+                .iter()
+                .zip(&blk[1][..len])
+                .zip(&blk[2][..len])
+                .map(move |((&k, &c), &mm)| {
+                    Complex64::new(k + re * c + s2re * mm, im * c + s2im * mm)
+                })
+        }
+        let sv = (re, im, s2re, s2im);
         ws.a.clear();
-        ws.a.extend((0..m * width).map(|e| z(&pk.ff, e)));
+        ws.a.extend(zs(&pk.ff, m * width, sv));
         ws.x.clear();
+        let mut fp = zs(&pk.fp, m * nf, sv);
         for i in 0..m {
-            for j in 0..nf {
-                ws.x.push(z(&pk.fp, i * nf + j));
-            }
+            ws.x.extend(fp.by_ref().take(nf));
             ws.x.push(excite(&red.t_phi, i));
         }
-        // Entry (i, j) of the band at i·width + j + lo − i.
-        let at = |i: usize, j: usize| i * width + j + lo - i;
+        let (a, x) = (&mut ws.a[..m * width], &mut ws.x[..m * cols]);
+        // Row i of the band holds columns i − lo ..= i + lo + hi at offsets 0 ..= width − 1:
+        // column j at offset j + lo − i. Row operations are then slice operations.
         // Gaussian elimination with partial pivoting inside the band.
         for k in 0..m {
             let last = (k + lo).min(m - 1);
             let mut p = k;
+            let mut best = a[k * width + lo].norm_sqr();
             for r in k + 1..=last {
-                if ws.a[at(r, k)].norm_sqr() > ws.a[at(p, k)].norm_sqr() {
+                let v = a[r * width + k + lo - r].norm_sqr();
+                if v > best {
+                    best = v;
                     p = r;
                 }
             }
-            let right = (k + upper).min(m - 1);
+            // Columns k ..= right of row k (offsets lo ..= lo + len − 1).
+            let len = (k + upper).min(m - 1) - k + 1;
             if p != k {
-                for j in k..=right {
-                    ws.a.swap(at(k, j), at(p, j));
-                }
-                for j in 0..cols {
-                    ws.x.swap(k * cols + j, p * cols + j);
-                }
+                let (top, bottom) = a.split_at_mut(p * width);
+                let off_p = k + lo - p;
+                top[k * width + lo..k * width + lo + len]
+                    .swap_with_slice(&mut bottom[off_p..off_p + len]);
+                let (top, bottom) = x.split_at_mut(p * cols);
+                top[k * cols..(k + 1) * cols].swap_with_slice(&mut bottom[..cols]);
             }
-            let pivot = ws.a[at(k, k)];
-            if pivot.norm_sqr() == 0.0 {
-                ws.x.iter_mut()
+            if best == 0.0 {
+                x.iter_mut()
                     .for_each(|v| *v = Complex64::new(f64::NAN, f64::NAN));
                 break;
             }
-            let inv = Complex64::new(1.0, 0.0) / pivot;
+            let (a_top, a_rest) = a.split_at_mut((k + 1) * width);
+            let row_k = &a_top[k * width + lo..k * width + lo + len];
+            let inv = Complex64::new(1.0, 0.0) / row_k[0];
+            let (x_top, x_rest) = x.split_at_mut((k + 1) * cols);
+            let x_k = &x_top[k * cols..];
             for r in k + 1..=last {
-                let f = ws.a[at(r, k)] * inv;
+                let off = k + lo - r;
+                let row_r = &mut a_rest[(r - k - 1) * width + off..][..len];
+                let f = row_r[0] * inv;
                 if f.norm_sqr() == 0.0 {
                     continue;
                 }
-                for j in k..=right {
-                    let v = ws.a[at(k, j)];
-                    ws.a[at(r, j)] -= f * v;
+                for (t, &v) in row_r.iter_mut().zip(row_k) {
+                    *t -= f * v;
                 }
-                for j in 0..cols {
-                    let v = ws.x[k * cols + j];
-                    ws.x[r * cols + j] -= f * v;
+                let x_r = &mut x_rest[(r - k - 1) * cols..][..cols];
+                for (t, &v) in x_r.iter_mut().zip(x_k) {
+                    *t -= f * v;
                 }
             }
         }
         for k in (0..m).rev() {
-            let inv = Complex64::new(1.0, 0.0) / ws.a[at(k, k)];
-            let right = (k + upper).min(m - 1);
-            for j in 0..cols {
-                let mut v = ws.x[k * cols + j];
-                for c in k + 1..=right {
-                    v -= ws.a[at(k, c)] * ws.x[c * cols + j];
+            let len = (k + upper).min(m - 1) - k + 1;
+            let row_k = &a[k * width + lo..k * width + lo + len];
+            let inv = Complex64::new(1.0, 0.0) / row_k[0];
+            let (x_top, x_rest) = x.split_at_mut((k + 1) * cols);
+            let x_k = &mut x_top[k * cols..];
+            for (j, xj) in x_k.iter_mut().enumerate() {
+                let mut v = *xj;
+                for (c, &u) in row_k[1..].iter().enumerate() {
+                    v -= u * x_rest[c * cols + j];
                 }
-                ws.x[k * cols + j] = v * inv;
+                *xj = v * inv;
             }
         }
         // Ẑ −= ΨᵀZΦ·X[:, :nf], Q −= ΨᵀZΦ·X[:, nf]: ΨᵀZΦ is nonzero only next to the clutches.
