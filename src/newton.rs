@@ -65,8 +65,8 @@ pub const REUSE_LARGE_DIM: usize = 40;
 /// The default θ of [`Newton::reuse_contraction`] for a system of `dim` unknowns: 1e-2 (the
 /// quadratic regime only) below 40, 0.2 from 40 on. Measured with `bench` on one thread,
 /// 2026-12-23: on workload (i) (two clutches, dim = 50) 0.2 takes 6.85 steps with 1.96 LU per
-/// point against 5.07 with 2.81 at 1e-2, 10 % fewer instructions and ~7 % less time; 0.1 and
-/// 0.3 gave 9 % and 10.5 % fewer instructions, 0.5 fewer LU but more cost (9.5 steps). On the
+/// point against 5.07 with 2.81 at 1e-2, 10 % fewer instructions (callgrind); 0.1 and 0.3
+/// gave 9 % and 10.5 % fewer, 0.5 fewer LU but more instructions than 0.2 (9.5 steps). On the
 /// paper's case (dim = 25) 0.2 kept the instruction count (3.20 → 4.00 steps, 1.43 → 1.14 LU)
 /// but took 4-5 % more time: its LU is cheap next to an evaluation. Eq. (30) decides
 /// convergence either way, so the solutions agree to its tolerance.
