@@ -51,10 +51,32 @@ const PARALLEL_THRESHOLD: usize = 8;
 /// Batches up to this size keep one LU factorisation per point, so that it can be reused
 /// (5 KB per point at nh = 12; larger batches, as on a GPU, refactor every step).
 pub const REUSE_MAX_BATCH: usize = 4096;
-/// A factorisation is reused for the next step when the last full Newton step cut ‖R‖ by at
-/// least this factor: the iterate is then in the quadratic regime and J has moved by
-/// O(‖Δa‖), so the chord step J_old⁻¹·R contracts about as well as a fresh one.
-const REUSE_CONTRACTION: f64 = 1e-2;
+/// A factorisation is reused for the next step when the last full step (fresh or reused)
+/// cut ‖R‖ by at least a factor θ: J has then moved by O(‖Δa‖) and the chord step
+/// J_old⁻¹·R keeps contracting, by about the same factor. A chord step costs an evaluation
+/// and a triangular solve, a fresh one also the assembly and the O(dim³) LU, so the θ that
+/// pays grows with dim; see [`reuse_contraction`].
+pub const REUSE_CONTRACTION_SMALL: f64 = 1e-2;
+/// θ for systems of at least [`REUSE_LARGE_DIM`] unknowns (see [`reuse_contraction`]).
+pub const REUSE_CONTRACTION_LARGE: f64 = 0.2;
+/// From this many unknowns on, [`REUSE_CONTRACTION_LARGE`] applies.
+pub const REUSE_LARGE_DIM: usize = 40;
+
+/// The default θ of [`Newton::reuse_contraction`] for a system of `dim` unknowns: 1e-2 (the
+/// quadratic regime only) below 40, 0.2 from 40 on. Measured with `bench` on one thread,
+/// 2026-12-23: on workload (i) (two clutches, dim = 50) 0.2 takes 6.85 steps with 1.96 LU per
+/// point against 5.07 with 2.81 at 1e-2, 10 % fewer instructions (callgrind); 0.1 and 0.3
+/// gave 9 % and 10.5 % fewer, 0.5 fewer LU but more instructions than 0.2 (9.5 steps). On the
+/// paper's case (dim = 25) 0.2 kept the instruction count (3.20 → 4.00 steps, 1.43 → 1.14 LU)
+/// but took 4-5 % more time: its LU is cheap next to an evaluation. Eq. (30) decides
+/// convergence either way, so the solutions agree to its tolerance.
+pub fn reuse_contraction(dim: usize) -> f64 {
+    if dim >= REUSE_LARGE_DIM {
+        REUSE_CONTRACTION_LARGE
+    } else {
+        REUSE_CONTRACTION_SMALL
+    }
+}
 
 /// How the Jacobian of a Newton step is formed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
@@ -315,6 +337,7 @@ struct Rules {
     max_it: usize,
     form: JacobianForm,
     reuse: bool,
+    reuse_contraction: f64,
 }
 
 /// What the host does with one point after an evaluation: accept or backtrack, test eq. (30),
@@ -378,8 +401,10 @@ fn process(
         slot.finished = Some(StopReason::MaxIterations);
         return;
     }
-    let reuse =
-        rules.reuse && slot.has_factor && full_step && rn <= REUSE_CONTRACTION * slot.r_step_start;
+    let reuse = rules.reuse
+        && slot.has_factor
+        && full_step
+        && rn <= rules.reuse_contraction * slot.r_step_start;
     slot.r_step_start = rn;
     let ok = if reuse {
         slot.reused += 1;
@@ -419,10 +444,15 @@ pub struct Newton {
     pub settings: HbmSettings,
     /// How Jacobians are formed ([`JacobianForm::Fast`] unless set).
     pub jacobian: JacobianForm,
-    /// Reuse a point's factorisation for the next step once Newton converges quadratically
-    /// (see `REUSE_CONTRACTION`); true unless set. The convergence test (eq. 30) is the same
-    /// either way.
+    /// Reuse a point's factorisation for the next step while the steps contract ‖R‖ fast
+    /// enough (see [`Newton::reuse_contraction`]); true unless set. The convergence test
+    /// (eq. 30) is the same either way.
     pub reuse_factorization: bool,
+    /// The contraction θ of ‖R‖ over a step below which the next step reuses the
+    /// factorisation: by the system's size ([`reuse_contraction`]) unless set; the f64 polish
+    /// of device solutions, with only [`crate::solver::POLISH_MAX_STEPS`] steps, sets 1e-2 so
+    /// that it reuses only in the quadratic regime.
+    pub reuse_contraction: Option<f64>,
     /// Process the points of a round (assembly, LU, solve) on the rayon pool where the batch
     /// is large enough; true unless set. Set it false where the caller already runs one
     /// `Newton` per thread, so that no round pays a pool hand-off.
@@ -448,6 +478,7 @@ impl Newton {
             settings,
             jacobian: JacobianForm::Fast,
             reuse_factorization: true,
+            reuse_contraction: None,
             parallel: true,
             aft,
             scratch,
@@ -563,6 +594,9 @@ impl Newton {
             max_it: settings.max_iterations,
             form: self.jacobian,
             reuse: self.reuse_factorization,
+            reuse_contraction: self
+                .reuse_contraction
+                .unwrap_or_else(|| reuse_contraction(dim)),
         };
         let keep_factors = self.reuse_factorization && points.len() <= REUSE_MAX_BATCH;
         self.pts.clear();
