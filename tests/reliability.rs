@@ -236,6 +236,63 @@ fn found_2_a_killed_sweep_leaves_the_old_set_or_the_new_one() {
     }
 }
 
+/// `harmonics` over three chunks of the fine grid (8,801 points, 4,096 a chunk), killed at
+/// random moments: the folder holds the complete old map or the complete new one (its
+/// streamed files and its figure), and the next run writes the new one whole.
+#[test]
+fn found_2_a_killed_multi_chunk_harmonic_map_leaves_the_old_set_or_the_new_one() {
+    let harmonics = |out: &Path, tp: &str| {
+        vec![
+            "harmonics".to_string(),
+            "cases/table1.toml".into(),
+            "--omega".into(),
+            "0.12:1.0:0.0001".into(),
+            "--tp".into(),
+            tp.into(),
+            "--quiet".into(),
+            "--out".into(),
+            out.display().to_string(),
+        ]
+    };
+    let run_v = |v: &[String]| {
+        let a: Vec<&str> = v.iter().map(String::as_str).collect();
+        run(&a)
+    };
+    let old_ref = tmp("harmonics-old");
+    let new_ref = tmp("harmonics-new");
+    assert!(run_v(&harmonics(&old_ref, "1.0")).status.success());
+    let t = Instant::now();
+    assert!(run_v(&harmonics(&new_ref, "1.5")).status.success());
+    let took = t.elapsed();
+    let old = deterministic(&committed(&old_ref));
+    let new = deterministic(&committed(&new_ref));
+    assert_ne!(old["harmonics.npy"], new["harmonics.npy"]);
+    assert!(new.contains_key("harmonic_map.png"));
+    let mut rng = Rng::seeded();
+    let mut killed_running = 0;
+    for k in 0..4 {
+        let out = tmp(&format!("harmonics-kill-{k}"));
+        copy_dir(&old_ref, &out);
+        let delay = Duration::from_micros(rng.below(took.as_micros() as u64 + 1));
+        let a = harmonics(&out, "1.5");
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        killed_running += kill_after(&a, delay) as usize;
+        let got = deterministic(&committed(&out));
+        assert!(
+            got == old || got == new,
+            "kill {k} after {delay:?}: a mix of sets: {:?}",
+            got.keys().collect::<Vec<_>>()
+        );
+        assert!(run_v(&harmonics(&out, "1.5")).status.success());
+        assert!(deterministic(&committed(&out)) == new, "kill {k}: rerun");
+        std::fs::remove_dir_all(&out).unwrap();
+    }
+    eprintln!("{killed_running} of 4 kills landed while the map ran");
+    for d in [old_ref, new_ref] {
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+}
+
 #[test]
 fn found_2_and_7_a_killed_atlas_resumes_to_the_uninterrupted_files() {
     let atlas = |out: &Path, tp: &str, resume: bool| {
