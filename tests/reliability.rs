@@ -181,42 +181,37 @@ fn found_1_a_second_writer_is_refused_naming_the_holder() {
     std::fs::remove_dir_all(&out).unwrap();
 }
 
-#[test]
-fn found_2_a_killed_sweep_leaves_the_old_set_or_the_new_one() {
-    let omega = "0.12:1.0:0.002";
-    let sweep = |out: &Path, tp: &str| {
-        vec![
-            "sweep".to_string(),
-            "cases/table1.toml".into(),
-            "--omega".into(),
-            omega.into(),
-            "--tp".into(),
-            tp.into(),
-            "--out".into(),
-            out.display().to_string(),
-        ]
-    };
+/// Runs `command(out, "1.0")` (the old set) and `command(out, "1.5")` (the new one) whole,
+/// then `kills` times: the old set copied to a fresh folder, the new run into it killed at a
+/// random moment of its uninterrupted duration; the folder must then hold the complete old
+/// set or the complete new one (the files that are the same bytes in every run), and the
+/// next run must write the new one whole. `differs` is a file the two sets do not share.
+fn killed_runs_leave_the_old_set_or_the_new_one(
+    name: &str,
+    command: impl Fn(&Path, &str) -> Vec<String>,
+    differs: &str,
+    kills: usize,
+) -> BTreeMap<String, Vec<u8>> {
     let run_v = |v: &[String]| {
         let a: Vec<&str> = v.iter().map(String::as_str).collect();
         run(&a)
     };
-    // The complete old and new sets, uninterrupted.
-    let old_ref = tmp("sweep-old");
-    let new_ref = tmp("sweep-new");
-    assert!(run_v(&sweep(&old_ref, "1.0")).status.success());
+    let old_ref = tmp(&format!("{name}-old"));
+    let new_ref = tmp(&format!("{name}-new"));
+    assert!(run_v(&command(&old_ref, "1.0")).status.success());
     let t = Instant::now();
-    assert!(run_v(&sweep(&new_ref, "1.5")).status.success());
+    assert!(run_v(&command(&new_ref, "1.5")).status.success());
     let took = t.elapsed();
     let old = deterministic(&committed(&old_ref));
     let new = deterministic(&committed(&new_ref));
-    assert_ne!(old["sweep.csv"], new["sweep.csv"]);
+    assert_ne!(old[differs], new[differs]);
     let mut rng = Rng::seeded();
     let mut killed_running = 0;
-    for k in 0..6 {
-        let out = tmp(&format!("sweep-kill-{k}"));
+    for k in 0..kills {
+        let out = tmp(&format!("{name}-kill-{k}"));
         copy_dir(&old_ref, &out);
         let delay = Duration::from_micros(rng.below(took.as_micros() as u64 + 1));
-        let a = sweep(&out, "1.5");
+        let a = command(&out, "1.5");
         let a: Vec<&str> = a.iter().map(String::as_str).collect();
         killed_running += kill_after(&a, delay) as usize;
         let got = deterministic(&committed(&out));
@@ -226,14 +221,32 @@ fn found_2_a_killed_sweep_leaves_the_old_set_or_the_new_one() {
             got.keys().collect::<Vec<_>>()
         );
         // The next run settles the folder and writes the new set whole.
-        assert!(run_v(&sweep(&out, "1.5")).status.success());
+        assert!(run_v(&command(&out, "1.5")).status.success());
         assert!(deterministic(&committed(&out)) == new, "kill {k}: rerun");
         std::fs::remove_dir_all(&out).unwrap();
     }
-    eprintln!("{killed_running} of 6 kills landed while the sweep ran");
+    eprintln!("{name}: {killed_running} of {kills} kills landed while the run ran");
     for d in [old_ref, new_ref] {
         std::fs::remove_dir_all(&d).unwrap();
     }
+    new
+}
+
+#[test]
+fn found_2_a_killed_sweep_leaves_the_old_set_or_the_new_one() {
+    let sweep = |out: &Path, tp: &str| {
+        vec![
+            "sweep".to_string(),
+            "cases/table1.toml".into(),
+            "--omega".into(),
+            "0.12:1.0:0.002".into(),
+            "--tp".into(),
+            tp.into(),
+            "--out".into(),
+            out.display().to_string(),
+        ]
+    };
+    killed_runs_leave_the_old_set_or_the_new_one("sweep", sweep, "sweep.csv", 6);
 }
 
 /// `harmonics` over three chunks of the fine grid (8,801 points, 4,096 a chunk), killed at
@@ -254,43 +267,9 @@ fn found_2_a_killed_multi_chunk_harmonic_map_leaves_the_old_set_or_the_new_one()
             out.display().to_string(),
         ]
     };
-    let run_v = |v: &[String]| {
-        let a: Vec<&str> = v.iter().map(String::as_str).collect();
-        run(&a)
-    };
-    let old_ref = tmp("harmonics-old");
-    let new_ref = tmp("harmonics-new");
-    assert!(run_v(&harmonics(&old_ref, "1.0")).status.success());
-    let t = Instant::now();
-    assert!(run_v(&harmonics(&new_ref, "1.5")).status.success());
-    let took = t.elapsed();
-    let old = deterministic(&committed(&old_ref));
-    let new = deterministic(&committed(&new_ref));
-    assert_ne!(old["harmonics.npy"], new["harmonics.npy"]);
+    let new =
+        killed_runs_leave_the_old_set_or_the_new_one("harmonics", harmonics, "harmonics.npy", 4);
     assert!(new.contains_key("harmonic_map.png"));
-    let mut rng = Rng::seeded();
-    let mut killed_running = 0;
-    for k in 0..4 {
-        let out = tmp(&format!("harmonics-kill-{k}"));
-        copy_dir(&old_ref, &out);
-        let delay = Duration::from_micros(rng.below(took.as_micros() as u64 + 1));
-        let a = harmonics(&out, "1.5");
-        let a: Vec<&str> = a.iter().map(String::as_str).collect();
-        killed_running += kill_after(&a, delay) as usize;
-        let got = deterministic(&committed(&out));
-        assert!(
-            got == old || got == new,
-            "kill {k} after {delay:?}: a mix of sets: {:?}",
-            got.keys().collect::<Vec<_>>()
-        );
-        assert!(run_v(&harmonics(&out, "1.5")).status.success());
-        assert!(deterministic(&committed(&out)) == new, "kill {k}: rerun");
-        std::fs::remove_dir_all(&out).unwrap();
-    }
-    eprintln!("{killed_running} of 4 kills landed while the map ran");
-    for d in [old_ref, new_ref] {
-        std::fs::remove_dir_all(&d).unwrap();
-    }
 }
 
 #[test]
