@@ -246,4 +246,12 @@ fn gallery_regenerated_keeps_its_claims_and_its_legends_clear() {
     }
     // Most of the gallery's panels have a legend: the check is not vacuous.
     assert!(panels >= 20, "{panels} panels with a legend");
+    // The atlas's heat map records its legend and boundary too, so it is among them.
+    let atlas = entries
+        .iter()
+        .flat_map(|e| &e.renders)
+        .find(|r| r.path.file_name().is_some_and(|n| n == "atlas_tm.png"))
+        .expect("the gallery draws atlas_tm.png");
+    let layout = &atlas.panels[0].layout;
+    assert!(layout.legend.is_some() && !layout.curves.is_empty() && !layout.labels.is_empty());
 }

@@ -111,27 +111,84 @@ pub fn draw(
             Rectangle::new([(we[i], ve[j]), (we[i + 1], ve[j + 1])], c.filled())
         }))
         .map_err(perr)?;
-    draw_map_guides(&mut chart, (x0, x1), (y0, y1), 0.75, true)?;
-    {
-        let pts = boundary;
-        if !pts.is_empty() {
-            chart
-                .draw_series(pts.iter().map(|&q| Circle::new(q, 3, BLACK.filled())))
-                .map_err(perr)?;
-            chart
-                .draw_series(pts.iter().map(|&q| Circle::new(q, 2, BOUNDARY.filled())))
-                .map_err(perr)?
-                .label("stick-slip boundary (eq. 37)")
-                .legend(|(x, y)| Circle::new((x + 11, y), 4, BLACK.stroke_width(2)));
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::LowerRight)
-                .label_font((style::FONT, style::LEGEND_SIZE))
-                .background_style(WHITE.mix(0.9))
-                .border_style(RGBColor(120, 120, 120))
-                .draw()
-                .map_err(perr)?;
+    let guide_labels = draw_map_guides(&mut chart, (x0, x1), (y0, y1), 0.75, true)?;
+    let coord = chart.as_coord_spec().clone();
+    let mut layout = super::PanelLayout {
+        labels: guide_labels,
+        ..Default::default()
+    };
+    if !boundary.is_empty() {
+        chart
+            .draw_series(boundary.iter().map(|&q| Circle::new(q, 3, BLACK.filled())))
+            .map_err(perr)?;
+        chart
+            .draw_series(
+                boundary
+                    .iter()
+                    .map(|&q| Circle::new(q, 2, BOUNDARY.filled())),
+            )
+            .map_err(perr)?;
+        // The boundary as drawn, in image pixels (the chart's coordinates are the image's; its
+        // dots are 3 px in radius: each point's box is a marker for the layout check).
+        let (bx, by) = area.get_base_pixel();
+        let pixels: Vec<(i32, i32)> = boundary.iter().map(|q| coord.translate(q)).collect();
+        layout.markers = pixels
+            .iter()
+            .map(|&(x, y)| (x - 3, y - 3, x + 3, y + 3))
+            .collect();
+        layout.curves.push(pixels);
+        // The legend: lower right, else another corner, where it meets neither the boundary
+        // nor a guide label.
+        let text = "stick-slip boundary (eq. 37)";
+        let font = (style::FONT, style::LEGEND_SIZE).into_font().color(&BLACK);
+        let (tw, th) = area.estimate_text_size(text, &font).map_err(perr)?;
+        let (w, h) = (tw as i32 + 52, th.max(16) as i32 + 16);
+        let (l, t) = coord.translate(&(x0, y1));
+        let (r, b) = coord.translate(&(x1, y0));
+        let m = 12;
+        let top = layout.labels.iter().map(|b| b.3).max().unwrap_or(t).max(t) + m;
+        let spots = [
+            (r - m - w, b - m - h),
+            (l + m, b - m - h),
+            (r - m - w, top),
+            (l + m, top),
+        ];
+        let mut chosen = spots[0];
+        for &(x, y) in &spots {
+            let trial = super::PanelLayout {
+                legend: Some((x, y, x + w, y + h)),
+                ..layout.clone()
+            };
+            if trial.legend_conflicts().is_empty() {
+                chosen = (x, y);
+                break;
+            }
         }
+        let (x, y) = chosen;
+        layout.legend = Some((x, y, x + w, y + h));
+        let (lx, ly) = (x - bx, y - by);
+        area.draw(&Rectangle::new(
+            [(lx, ly), (lx + w, ly + h)],
+            WHITE.mix(0.9).filled(),
+        ))
+        .map_err(perr)?;
+        area.draw(&Rectangle::new(
+            [(lx, ly), (lx + w, ly + h)],
+            RGBColor(120, 120, 120),
+        ))
+        .map_err(perr)?;
+        let cy = ly + h / 2;
+        area.draw(&Circle::new((lx + 20, cy), 4, BLACK.stroke_width(2)))
+            .map_err(perr)?;
+        area.draw(&Text::new(
+            text,
+            (lx + 40, cy),
+            font.pos(plotters::style::text_anchor::Pos::new(
+                plotters::style::text_anchor::HPos::Left,
+                plotters::style::text_anchor::VPos::Center,
+            )),
+        ))
+        .map_err(perr)?;
     }
     let label = format!(
         "{}{}",
@@ -143,7 +200,9 @@ pub fn draw(
         plot_box(chart.as_coord_spec(), (x0, x1), (y0, y1)),
         &label,
     )?;
-    Ok(PanelMap::linear(chart.as_coord_spec(), (x0, x1), (y0, y1)))
+    let mut map = PanelMap::linear(chart.as_coord_spec(), (x0, x1), (y0, y1));
+    map.layout = layout;
+    Ok(map)
 }
 
 /// Renders [`draw`] to a 1200 × 750 figure at `out` (PNG, SVG or PDF); errs when the atlas has no cells or

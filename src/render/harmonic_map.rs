@@ -165,7 +165,7 @@ pub fn draw_heat(area: &Area, m: &HarmonicMap, title: &str, log: bool) -> Result
         }))
         .map_err(perr)?;
     // Ω = 1/n guides, thin and light so the cells stay readable.
-    draw_map_guides(&mut chart, (x0, x1), (y0, y1), 0.7, false)?;
+    let _ = draw_map_guides(&mut chart, (x0, x1), (y0, y1), 0.7, false)?;
     let label = if log { "|b_n| (log scale)" } else { "|b_n|" };
     scale.draw_bar(
         area,
@@ -338,8 +338,9 @@ pub(super) fn draw_map_guides<DB: DrawingBackend>(
     (y0, y1): (f64, f64),
     alpha: f64,
     labelled: bool,
-) -> Result<()> {
+) -> Result<Vec<super::PixelBox>> {
     let coord = chart.as_coord_spec().clone();
+    let mut boxes = Vec::new();
     let font = (style::FONT, style::LEGEND_SIZE - 3)
         .into_font()
         .color(&WHITE);
@@ -369,10 +370,16 @@ pub(super) fn draw_map_guides<DB: DrawingBackend>(
         let fits = span.1 < right - 2 && kept.iter().all(|k| span.1 + 6 < k.0 || k.1 + 6 < span.0);
         if labelled && fits {
             kept.push(span);
+            let (_, th) = chart
+                .plotting_area()
+                .estimate_text_size(&text, &font)
+                .map_err(perr)?;
+            let top = coord.translate(&(w, y1)).1;
+            boxes.push((span.0, top, span.1, top + th as i32));
             chart
                 .draw_series(std::iter::once(Text::new(text, (w, y1), font.clone())))
                 .map_err(perr)?;
         }
     }
-    Ok(())
+    Ok(boxes)
 }
