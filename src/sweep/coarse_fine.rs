@@ -265,6 +265,35 @@ struct Replay {
     alt_at: Vec<bool>,
 }
 
+/// Phase 1, shared by the whole-grid and the chunked map: the sequential continuation on the
+/// coarse grid (every `coarse_factor`-th point), and the fine grid's legs.
+fn coarse_phase(
+    solver: &mut Solver,
+    cfg: &CoarseFineConfig,
+    params: Params,
+    grid: Vec<f64>,
+    counts: &mut CoarseFineCounts,
+    timings: &mut CoarseFineTimings,
+) -> Result<Phases> {
+    let t = Instant::now();
+    let coarse_idx = coarse_indices(grid.len(), cfg.coarse_factor);
+    let coarse_grid: Vec<f64> = coarse_idx.iter().map(|&i| grid[i]).collect();
+    counts.coarse_points = coarse_grid.len();
+    let coarse_legs = plan(cfg.sweep.direction, &coarse_grid, &params);
+    let coarse = sequential_legs(solver, &params, &coarse_grid, &coarse_legs)?;
+    timings.coarse_s = t.elapsed().as_secs_f64();
+    let legs = plan(cfg.sweep.direction, &grid, &params);
+    Ok(Phases {
+        params,
+        grid,
+        coarse_idx,
+        coarse_grid,
+        coarse_legs,
+        coarse,
+        legs,
+    })
+}
+
 fn coarse_fine_on(solver: &mut Solver, cfg: &CoarseFineConfig) -> Result<CoarseFineResult> {
     let t_all = Instant::now();
     let params = cfg.sweep.params.clone();
@@ -277,23 +306,7 @@ fn coarse_fine_on(solver: &mut Solver, cfg: &CoarseFineConfig) -> Result<CoarseF
     };
 
     // 1. The coarse continuation (the sequential algorithm on the coarse grid).
-    let t = Instant::now();
-    let coarse_idx = coarse_indices(n, cfg.coarse_factor);
-    let coarse_grid: Vec<f64> = coarse_idx.iter().map(|&i| grid[i]).collect();
-    counts.coarse_points = coarse_grid.len();
-    let coarse_legs = plan(cfg.sweep.direction, &coarse_grid, &params);
-    let coarse = sequential_legs(solver, &params, &coarse_grid, &coarse_legs)?;
-    timings.coarse_s = t.elapsed().as_secs_f64();
-    let legs = plan(cfg.sweep.direction, &grid, &params);
-    let phases = Phases {
-        params,
-        grid,
-        coarse_idx,
-        coarse_grid,
-        coarse_legs,
-        coarse,
-        legs,
-    };
+    let phases = coarse_phase(solver, cfg, params, grid, &mut counts, &mut timings)?;
 
     // 2-3a. Every fine point in one batch, then the replay's predictors in another.
     let t = Instant::now();
@@ -398,23 +411,7 @@ fn coarse_fine_chunked_on(
         fine_points: n,
         ..Default::default()
     };
-    let t = Instant::now();
-    let coarse_idx = coarse_indices(n, cfg.coarse_factor);
-    let coarse_grid: Vec<f64> = coarse_idx.iter().map(|&i| grid[i]).collect();
-    counts.coarse_points = coarse_grid.len();
-    let coarse_legs = plan(cfg.sweep.direction, &coarse_grid, &params);
-    let coarse = sequential_legs(solver, &params, &coarse_grid, &coarse_legs)?;
-    timings.coarse_s = t.elapsed().as_secs_f64();
-    let legs = plan(cfg.sweep.direction, &grid, &params);
-    let phases = Phases {
-        params,
-        grid,
-        coarse_idx,
-        coarse_grid,
-        coarse_legs,
-        coarse,
-        legs,
-    };
+    let phases = coarse_phase(solver, cfg, params, grid, &mut counts, &mut timings)?;
     let params = phases.params.clone();
     let grid = &phases.grid;
 
