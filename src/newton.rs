@@ -172,21 +172,28 @@ impl AssemblyScratch {
         ld: usize,
     ) {
         let nh = ops.harmonics;
+        let (n, gl) = (aft.samples, 4 * nh + 1);
         if ops.interfaces == 1 {
             aft.analyze(slopes, &mut self.gh, &mut self.aft);
             jacobian_fast_strided(ops, &self.gh, &mut self.gtab, lu, ld);
-            return;
+        } else {
+            self.gh_all.resize(ops.interfaces * gl, 0.0);
+            for k in 0..ops.interfaces {
+                aft.analyze(
+                    &slopes[k * n..(k + 1) * n],
+                    &mut self.gh_all[k * gl..(k + 1) * gl],
+                    &mut self.aft,
+                );
+            }
+            jacobian_interfaces(ops, &self.gh_all, &mut self.gtab, lu, ld);
         }
-        let (n, gl) = (aft.samples, 4 * nh + 1);
-        self.gh_all.resize(ops.interfaces * gl, 0.0);
-        for k in 0..ops.interfaces {
-            aft.analyze(
-                &slopes[k * n..(k + 1) * n],
-                &mut self.gh_all[k * gl..(k + 1) * gl],
-                &mut self.aft,
-            );
+        // A bridged exact clutch's mean row (`model::dlft::bridge_means`): the Jacobian's
+        // entry there is the slipping fraction, 0 in pure stick; this keeps it invertible.
+        let per = 2 * nh + 1;
+        for &j in &ops.bridged {
+            let k = j * per;
+            lu[k * ld + k] += crate::model::dlft::BRIDGED_PIVOT / n as f64;
         }
-        jacobian_interfaces(ops, &self.gh_all, &mut self.gtab, lu, ld);
     }
 
     /// Solves J·x = r for the Jacobian built from `slopes`. False when J is singular.
@@ -401,7 +408,11 @@ fn process(
         slot.finished = Some(StopReason::MaxIterations);
         return;
     }
+    // Not across a bridged clutch's mean row (`model::dlft::bridge_means`): its entry jumps
+    // between 0.01/N and (k + 0.01)/N as a grazing sample enters or leaves stick, so an old
+    // factorisation can step 100x too far there.
     let reuse = rules.reuse
+        && op.bridged.is_empty()
         && slot.has_factor
         && full_step
         && rn <= rules.reuse_contraction * slot.r_step_start;

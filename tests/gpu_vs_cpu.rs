@@ -593,13 +593,16 @@ fn stick_fractions(ops: &Operators, a: &[f64], settings: &HbmSettings) -> Vec<f6
     );
     let aft = Aft::new(n);
     let mut ws = aft.scratch();
-    let (mut v_coeffs, mut v) = (vec![0.0; dim], vec![0.0; n]);
+    let (mut tmp, mut v, mut f) = (vec![0.0; dim], vec![0.0; n], vec![0.0; n]);
     (0..nf)
         .map(|i| {
-            Operators::apply_block_row(&ops.p, nf, i, a, &mut v_coeffs);
-            aft.synthesize(&v_coeffs, &mut v, &mut ws);
+            // The slip as the law reads it: P·a for a smoothed law, the projection's for an
+            // exact one (exactly zero in stick; a bridged clutch's mean unknown is no slip).
+            stickslip::hbm::dlft::slip_and_friction(
+                ops, i, a, &aft, &mut ws, &mut tmp, &mut v, &mut f,
+            );
             let t = ops.laws[i].stick_threshold();
-            v.iter().filter(|x| x.abs() < t).count() as f64 / n as f64
+            v.iter().filter(|x| x.abs() < t || **x == 0.0).count() as f64 / n as f64
         })
         .collect()
 }
@@ -717,6 +720,15 @@ fn newton_on_the_device_for_networks_matches_cpu_solves() {
             driveline(network(TWO_CLUTCHES)),
             OmegaRange::new(0.1, 1.6, 0.01).unwrap(),
         ),
+        (
+            // The exact law's projection on the device, and the washer's mean row carrying
+            // its mean friction (its spring holds its mean slip: `model::dlft::bridge_means`).
+            "two clutches, exact Coulomb",
+            driveline(network(
+                &TWO_CLUTCHES.replace("sigma = 30.0", "friction = \"coulomb\""),
+            )),
+            OmegaRange::new(0.1, 1.6, 0.01).unwrap(),
+        ),
     ] {
         let settings = network_settings(&params);
         // Every fifth grid point, each from the solution 5 steps (ΔΩ = 0.05) before it: a
@@ -753,11 +765,31 @@ fn newton_on_the_device_for_networks_matches_cpu_solves() {
             assert!(p.polished_residual() <= settings.tol);
             assert!(p.device_residual.is_finite());
             assert!(p.polish_iterations <= stickslip::solver::POLISH_MAX_STEPS);
+            let ops = Operators::new(&params, omega, &settings);
+            let stick = stick_fractions(&ops, &r.coeffs, &settings);
+            // A bridged exact clutch (`model::dlft::bridge_means`) in pure stick: its mean
+            // unknown, the mean friction it shares with its spring, is not determined (every
+            // value that keeps it stuck solves the balance: the spring's pre-twist), so each
+            // solve keeps the one its path left and that entry is not compared; both must keep
+            // the clutch stuck.
+            let free: Vec<usize> = ops
+                .bridged
+                .iter()
+                .filter(|&&j| stick[j] == 1.0)
+                .map(|&j| j * (2 * settings.harmonics + 1))
+                .collect();
+            if !free.is_empty() {
+                let s2 = stick_fractions(&ops, &p.solution.coeffs, &settings);
+                assert!(free
+                    .iter()
+                    .all(|&k| s2[k / (2 * settings.harmonics + 1)] == 1.0));
+            }
             let d: Vec<f64> = r
                 .coeffs
                 .iter()
                 .zip(&p.solution.coeffs)
-                .map(|(x, y)| x - y)
+                .enumerate()
+                .map(|(k, (x, y))| if free.contains(&k) { 0.0 } else { x - y })
                 .collect();
             // As for the built-in systems: both meet ε = 1e-10 of eq. (30) in f64 at the same
             // isolated root; 1e-8 relative leaves a margin of 100 for the conditioning of J.
@@ -767,8 +799,6 @@ fn newton_on_the_device_for_networks_matches_cpu_solves() {
                 "{name} Ω = {omega}: polished differs by {rel:.2e}"
             );
             worst = worst.max(rel);
-            let ops = Operators::new(&params, omega, &settings);
-            let stick = stick_fractions(&ops, &r.coeffs, &settings);
             if stick.iter().any(|&s| s > 0.0 && s < 1.0) {
                 stick_slip += 1;
             }

@@ -296,7 +296,10 @@ fn run_driveline(args: &TimeArgs, omega: f64, problem: &Problem) -> Result<()> {
     if !(omega.is_finite() && omega > 0.0) {
         return Err(InvalidInput::new("omega", omega, "a finite number > 0").into());
     }
-    integrate::steady::check_integration_omega(omega)?;
+    integrate::steady::check_integration_omega_scaled(
+        omega,
+        integrate::steady::frequency_scale(&problem.params),
+    )?;
     let cfg = stickslip::integrate::network::NetworkIntegration::default();
     cfg.validate()?;
     let out = stickslip::results::outdir::OutDir::open(&args.out)?;

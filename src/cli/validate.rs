@@ -30,10 +30,16 @@ pub struct ValidateArgs {
 }
 
 /// `--omega` as a list or a range; else the case's omega_list; else its grid.
-fn omegas(flag: Option<&str>, list: &[f64], range: Option<OmegaRange>) -> Result<Vec<f64>> {
+fn omegas(
+    flag: Option<&str>,
+    list: &[f64],
+    range: Option<OmegaRange>,
+    params: &stickslip::params::Params,
+) -> Result<Vec<f64>> {
     let list = omega_list(flag, list, range)?;
+    let scale = stickslip::integrate::steady::frequency_scale(params);
     for &w in &list {
-        stickslip::integrate::steady::check_integration_omega(w)?;
+        stickslip::integrate::steady::check_integration_omega_scaled(w, scale)?;
     }
     Ok(list)
 }
@@ -85,7 +91,12 @@ pub fn run(args: &ValidateArgs) -> Result<()> {
     if problem.params.system == stickslip::params::System::Driveline {
         return run_driveline(args, flag.as_deref(), &problem);
     }
-    let list = omegas(flag.as_deref(), &problem.omega_list, problem.range)?;
+    let list = omegas(
+        flag.as_deref(),
+        &problem.omega_list,
+        problem.range,
+        &problem.params,
+    )?;
     if list.len() > 1000 {
         return Err(
             InvalidInput::new("omega", list.len(), "at most 1000 points to validate").into(),
@@ -161,7 +172,7 @@ fn run_driveline(
     flag: Option<&str>,
     problem: &stickslip::case::Problem,
 ) -> Result<()> {
-    let list = omegas(flag, &problem.omega_list, problem.range)?;
+    let list = omegas(flag, &problem.omega_list, problem.range, &problem.params)?;
     if list.len() > 1000 {
         return Err(
             InvalidInput::new("omega", list.len(), "at most 1000 points to validate").into(),

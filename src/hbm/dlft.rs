@@ -37,6 +37,15 @@
 //! (`HB_residual_friction1D`, Krack and Gross 2019); the displacement-level form, which marches
 //! the stick state in time, does not apply here, since the slip δ1 drifts under T_m.
 //!
+//! **A clutch with a spring in parallel** (a network's friction washer,
+//! [`crate::model::dlft::bridge_means`]): the spring holds its mean slip at zero, so its mean
+//! friction enters no mean row, M0 has a zero column there and c_lin has no mean. Its mean
+//! unknown then carries the mean friction γ (the predictor's mean is γ) and its mean row is
+//! the consistency γ − c0 = 0, so the slip read back has no mean, as the spring requires. In
+//! pure stick every γ that keeps the clutch stuck solves the balance (the spring's pre-twist is
+//! history); Newton's Jacobian gets a small pivot on that row
+//! ([`crate::model::dlft::BRIDGED_PIVOT`]) so that it keeps the γ it starts from.
+//!
 //! **The penalty** ([`penalty`]): ε has the units of the friction per unit slip, and the stuck
 //! interface's dynamic stiffness per harmonic, K_n = (M_n⁻¹A_n)/P_n, is the friction one unit of
 //! slip velocity at harmonic n would take from the linear part. ε is the geometric mean of

@@ -20,9 +20,11 @@ pub struct NetworkLimits {
     /// Largest relative difference of a spring's twist rms (its rms without the mean where
     /// the mean twist is not determined).
     pub twist_rms: f64,
-    /// Largest difference of a clutch's slip_max, relative to the larger of |slip_max| and the
+    /// Largest difference of a clutch's slip_max, relative to the larger of |slip_max|, the
     /// slip's peak-to-peak (a slip that swings about zero has slip_max near 0, so a bare
-    /// relative difference would measure nothing).
+    /// relative difference would measure nothing) and 1e-3 of its ends' speed swing (a clutch
+    /// in pure stick has no slip at all: its slip is compared with the motion it holds,
+    /// [`slip_size`]).
     pub slip_max: f64,
 }
 
@@ -116,6 +118,31 @@ pub fn coulomb_reference(
     }
 }
 
+/// The size that clutch j's slip_max difference is measured against: the larger of |slip_max|
+/// and the slip's peak-to-peak of `summary`, and 1e-3 of the speed swing of its two ends
+/// (√2·accel_rms_ac/Ω, the amplitude of a harmonic speed with that acceleration), so that a
+/// clutch in pure stick, whose slip is exactly zero in the exact law and round-off in an
+/// integration, is judged against the motion it holds and not against zero.
+pub fn slip_size(
+    net: &crate::params::network::Network,
+    summary: &ElementSummary,
+    j: usize,
+    omega: f64,
+) -> f64 {
+    let c = &summary.clutches[j];
+    let swing = net.clutches[j]
+        .ends
+        .iter()
+        .filter_map(|e| e.index())
+        .map(|i| std::f64::consts::SQRT_2 * summary.accel_rms_ac[i] / omega)
+        .fold(0.0f64, f64::max);
+    c.slip_max
+        .abs()
+        .max(c.slip_max - c.slip_min)
+        .max(1e-3 * swing)
+        .max(1e-300)
+}
+
 /// A network validation: every Ω, and the limits.
 #[derive(Debug, Clone, Serialize)]
 pub struct NetworkValidation {
@@ -179,10 +206,8 @@ pub fn compare_at(
         .clutches
         .iter()
         .zip(&b.clutches)
-        .map(|(x, y)| {
-            let size = x.slip_max.abs().max(x.slip_max - x.slip_min);
-            (y.slip_max - x.slip_max).abs() / size.max(1e-300)
-        })
+        .enumerate()
+        .map(|(j, (x, y))| (y.slip_max - x.slip_max).abs() / slip_size(net, &a, j, omega))
         .collect();
     let agrees = converged
         && run.periodic
@@ -257,7 +282,7 @@ impl NetworkValidation {
         let mut s = format!(
             "# Validation: MHBM against {reference} of the whole network\n\n{caption}\n\n\
              Limits: every spring's twist rms within {:.1} %, every clutch's slip_max within {:.1} % \
-             (of the larger of |slip_max| and the slip's peak-to-peak).\n\n",
+             (of the larger of |slip_max|, the slip's peak-to-peak and 1e-3 of its ends' speed swing).\n\n",
             100.0 * self.limits.twist_rms,
             100.0 * self.limits.slip_max
         );

@@ -123,15 +123,66 @@ pub const INTEGRATION_OMEGA: (f64, f64) = (1e-3, 1e3);
 /// The most samples a time history writes (periods × N): time.csv stays below about 100 MB.
 pub const MAX_HISTORY_SAMPLES: usize = 1 << 20;
 
-/// Checks that a time integration at `omega` is bounded work ([`INTEGRATION_OMEGA`]).
+/// Checks that a time integration at `omega` is bounded work ([`INTEGRATION_OMEGA`]) for a
+/// system whose time unit is that of its natural frequency (the built-in systems).
 pub fn check_integration_omega(omega: f64) -> std::result::Result<(), InvalidInput> {
-    let (lo, hi) = INTEGRATION_OMEGA;
+    check_integration_omega_scaled(omega, 1.0)
+}
+
+/// The frequency scale of `params`' time unit: 1 for the built-in systems (dimensionless, their
+/// natural frequency is of order 1), and for a driveline the largest of √(k/I) and c/I over its
+/// inertias (k and c the sums of the springs and dampers at the inertia): the rate of its
+/// fastest local motion, which sets the steps a period takes and how fast a transient decays
+/// ([`INTEGRATION_OMEGA`] is in units of it; an SI driveline at 6000 rpm runs at Ω ≈ 1257 rad/s
+/// with modes of hundreds of rad/s).
+pub fn frequency_scale(params: &Params) -> f64 {
+    let Some(net) = params
+        .network
+        .as_ref()
+        .filter(|_| params.system == System::Driveline)
+    else {
+        return 1.0;
+    };
+    let n = net.n_inertias();
+    let (mut k, mut c) = (vec![0.0; n], vec![0.0; n]);
+    for s in &net.springs {
+        for e in s.ends {
+            if let Some(i) = e.index() {
+                k[i] += s.stiffness;
+                c[i] += s.damping;
+            }
+        }
+    }
+    let scale = (0..n)
+        .map(|i| (k[i] / net.inertias[i]).sqrt().max(c[i] / net.inertias[i]))
+        .fold(0.0f64, f64::max);
+    if scale.is_finite() && scale > 0.0 {
+        scale
+    } else {
+        1.0
+    }
+}
+
+/// [`check_integration_omega`] for a system of frequency scale `scale` ([`frequency_scale`]):
+/// Ω/scale within [`INTEGRATION_OMEGA`].
+pub fn check_integration_omega_scaled(
+    omega: f64,
+    scale: f64,
+) -> std::result::Result<(), InvalidInput> {
+    let (lo, hi) = (INTEGRATION_OMEGA.0 * scale, INTEGRATION_OMEGA.1 * scale);
     if !(omega.is_finite() && omega >= lo && omega <= hi) {
+        let unit = if scale == 1.0 {
+            String::new()
+        } else {
+            format!(
+                " (1e-3 to 1e3 times this network's frequency scale {scale:.6e}, the largest of sqrt(k/I) and c/I at its inertias)"
+            )
+        };
         return Err(InvalidInput::new(
             "omega",
             format!("{omega:?}"),
             format!(
-                "a number from {lo:e} to {hi:e} for a time integration (a period of 2*pi/Omega time units: outside this the integration is unbounded work)"
+                "a number from {lo:e} to {hi:e}{unit} for a time integration (a period of 2*pi/Omega time units: outside this the integration is unbounded work)"
             ),
         ));
     }

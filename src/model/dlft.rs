@@ -67,6 +67,112 @@ pub fn penalties(ops: &Operators) -> Vec<f64> {
         .collect()
 }
 
+/// What Newton's Jacobian adds on a bridged clutch's mean row ([`bridge_means`]), times 1/N.
+///
+/// That row is R0_j = γ_j − c0_j, and ∂c0_j/∂γ_j is the fraction of samples in stick: the
+/// exact entry is the fraction k/N that slips, zero in pure stick, where every γ_j that keeps
+/// the clutch stuck is a solution (the split of the mean torque between the clutch and its
+/// spring is statically indeterminate: it is the pre-twist the spring was left with). With
+/// 0.01/N added, the step leaves γ_j where it is in pure stick (the residue there does not
+/// depend on it; the row and column are decoupled), the history a slowly swept clutch keeps;
+/// where k ≥ 1 samples slip the entry is within 1 % of the exact one, so Newton converges on
+/// that unknown as on the others (a grazing point, one sample on the bound, contracts by 0.01
+/// a step). Not smaller: in pure stick the row's round-off (~1e-16) becomes a step of
+/// 1e-16·N/0.01 ≈ 5e-12 at N = 512, 20 times below the step test of eq. (30) at ε = 1e-10.
+/// Only the Jacobian changes, never the residue: a converged point solves R = 0 exactly.
+pub const BRIDGED_PIVOT: f64 = 0.01;
+
+/// The exact clutches whose mean slip the network itself holds at zero (a spring in parallel,
+/// directly or through other springs: both ends in one stiffness component) and whose mean
+/// friction therefore enters no mean row: the mean block M0 has a zero column there and
+/// M0⁻¹ does not exist. Their mean friction is then set by the slips, not by the mean
+/// balance (it is statically indeterminate between the clutch and the spring in pure stick).
+///
+/// For each such clutch j the mean rows are first turned (an orthogonal change of rows, which
+/// keeps ‖R‖) so that row j is the network's constraint u0_j = 0; its unknown a0_j, which that
+/// row would hold at zero, then carries the clutch's mean friction γ_j (unit saturation), and
+/// row j becomes the consistency R0_j = γ_j − c0_j: the mean of the projected friction equals
+/// the predictor's, so the slip read back, (λ − f)/ε, has no mean, as the network requires.
+/// The predictor's mean is γ_j (so X0's row j is the unit row and q̂0_j = 0). In pure stick
+/// every feasible γ_j solves the balance; Newton keeps the one it starts from
+/// ([`BRIDGED_PIVOT`]): 0 from a cold start (the spring carries the mean torque, as in the tanh
+/// law's limit), and along a sweep the value the last slip left. Returns the clutches.
+pub fn bridge_means(ops: &mut Operators) -> Vec<usize> {
+    let nf = ops.interfaces;
+    let dim = 2 * ops.harmonics + 1;
+    let at = |i: usize, j: usize| i * nf + j;
+    let bridged: Vec<usize> = (0..nf)
+        .filter(|&j| {
+            ops.laws[j].is_exact()
+                && (0..nf).all(|i| ops.m[at(i, j)].norm() == 0.0)
+                && (0..nf).any(|i| ops.a[at(i, j)].norm() > 0.0)
+        })
+        .collect();
+    if bridged.is_empty() {
+        return bridged;
+    }
+    // H: rows j ∈ bridged are A0's column j (the combination of mean rows that reads u0_j
+    // alone: the rows are an orthonormal basis of the mean balance's left null space, which
+    // holds the unit row of a clutch whose incidence is zero), the other rows an orthonormal
+    // completion in index order.
+    let mut h = vec![vec![0.0f64; nf]; nf];
+    let mut taken = vec![false; nf];
+    for &j in &bridged {
+        let col: Vec<f64> = (0..nf).map(|i| ops.a[at(i, j)].re).collect();
+        let norm = col.iter().map(|x| x * x).sum::<f64>().sqrt();
+        h[j] = col.iter().map(|x| x / norm).collect();
+        taken[j] = true;
+    }
+    let mut basis: Vec<Vec<f64>> = bridged.iter().map(|&j| h[j].clone()).collect();
+    let mut free_rows = (0..nf).filter(|&i| !taken[i]);
+    for k in 0..nf {
+        if basis.len() == nf {
+            break;
+        }
+        let mut v = vec![0.0; nf];
+        v[k] = 1.0;
+        for b in &basis {
+            let d: f64 = b.iter().zip(&v).map(|(x, y)| x * y).sum();
+            v.iter_mut().zip(b).for_each(|(x, y)| *x -= d * y);
+        }
+        let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if norm > 1e-8 {
+            v.iter_mut().for_each(|x| *x /= norm);
+            if let Some(row) = free_rows.next() {
+                h[row] = v.clone();
+            }
+            basis.push(v);
+        }
+    }
+    let turn = |x: &[Complex64]| -> Vec<Complex64> {
+        (0..nf * nf)
+            .map(|k| {
+                let (i, j) = (k / nf, k % nf);
+                (0..nf).map(|l| x[at(l, j)] * h[i][l]).sum()
+            })
+            .collect()
+    };
+    let a0 = turn(&ops.a[..nf * nf]);
+    let m0 = turn(&ops.m[..nf * nf]);
+    let q0: Vec<f64> = (0..nf)
+        .map(|i| (0..nf).map(|l| h[i][l] * ops.q[l * dim]).sum())
+        .collect();
+    ops.a[..nf * nf].copy_from_slice(&a0);
+    ops.m[..nf * nf].copy_from_slice(&m0);
+    for i in 0..nf {
+        ops.q[i * dim] = q0[i];
+    }
+    for &j in &bridged {
+        // Row j is u0_j = 0 up to round-off: write it exactly, then make it the consistency.
+        for k in 0..nf {
+            ops.a[at(j, k)] = Complex64::new(if k == j { 1.0 } else { 0.0 }, 0.0);
+            ops.m[at(j, k)] = Complex64::new(if k == j { -1.0 } else { 0.0 }, 0.0);
+        }
+        ops.q[j * dim] = 0.0;
+    }
+    bridged
+}
+
 fn fill(ops: &mut Operators, pinned: Option<&[f64]>) {
     let nf = ops.interfaces;
     let nh = ops.harmonics;
@@ -75,9 +181,11 @@ fn fill(ops: &mut Operators, pinned: Option<&[f64]>) {
     ops.arg.extend_from_slice(&ops.p);
     ops.arg_offset.clear();
     ops.arg_offset.resize(nf * dim, 0.0);
+    ops.bridged.clear();
     if !has_exact_law(ops) {
         return;
     }
+    let bridged = bridge_means(ops);
     // M_n⁻¹A_n and M_n⁻¹Q_n per harmonic (nf×nf complex blocks, entry (n, i, j) at
     // (n·nf + i)·nf + j as in `Operators`).
     let blocks = (nh + 1) * nf * nf;
@@ -152,6 +260,14 @@ fn fill(ops: &mut Operators, pinned: Option<&[f64]>) {
             ops.arg[k].im = 0.0;
         }
     }
+    // A bridged clutch's predictor mean is γ (`bridge_means`), not c_lin + ε·u0.
+    for &j in &bridged {
+        for k in 0..nf {
+            ops.arg[j * nf + k] = Complex64::new(if k == j { 1.0 } else { 0.0 }, 0.0);
+        }
+        ops.arg_offset[j * dim] = 0.0;
+    }
+    ops.bridged = bridged;
 }
 
 /// The inverse of an nf×nf complex matrix (row-major) by Gauss–Jordan with partial pivoting;

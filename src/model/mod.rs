@@ -72,6 +72,9 @@ pub struct Operators {
     /// The argument's offset in the real layout of Q: zero for the smoothed laws, M⁻¹Q for
     /// the exact ones.
     pub arg_offset: Vec<f64>,
+    /// The exact interfaces whose mean unknown carries their mean friction, not their mean
+    /// slip (a clutch with a spring in parallel: `dlft::bridge_means`); empty elsewhere.
+    pub bridged: Vec<usize>,
 }
 
 /// H_n = (1 − n²Ω²) + i·2ζnΩ, eq. (21e): the downstream path (or the one-mass oscillator).
@@ -97,6 +100,7 @@ impl Operators {
             laws: Vec::new(),
             arg: Vec::new(),
             arg_offset: Vec::new(),
+            bridged: Vec::new(),
         };
         ops.set(params, omega, settings);
         ops

@@ -36,6 +36,7 @@ pub mod coulomb;
 pub mod labels;
 pub mod monodromy;
 pub mod network;
+pub mod network_coulomb;
 pub mod network_monodromy;
 
 use crate::error::{Error, Result};

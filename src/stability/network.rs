@@ -85,6 +85,9 @@ pub enum VerdictMethod {
     EnergyBound,
     /// The multipliers of the monodromy matrix, |μ| ≤ 1 + 1e-6 as the built-in model's.
     Monodromy,
+    /// Exact clutches with a falling law: the multipliers of the event-driven period map's
+    /// monodromy matrix (`stability::network_coulomb`).
+    EventDrivenMonodromy,
 }
 
 impl VerdictMethod {
@@ -93,6 +96,7 @@ impl VerdictMethod {
         match self {
             VerdictMethod::EnergyBound => "energy bound",
             VerdictMethod::Monodromy => "monodromy",
+            VerdictMethod::EventDrivenMonodromy => "monodromy (event-driven period map)",
         }
     }
 }
@@ -303,8 +307,8 @@ pub fn network_floquet(
     if params.has_exact_friction() {
         // Exact clutches: the energy bound holds for a set-valued law that does not fall (a
         // maximal monotone one: two orbits' difference loses energy in every clutch), so the
-        // verdict is stable; its multipliers (a saltation monodromy of the network) are not
-        // located. A falling exact law has no verdict.
+        // verdict is stable at no cost; its multipliers are not located by default. A falling
+        // exact law: the event-driven period map's monodromy (`network_coulomb`).
         if growth_bound(net) == 0.0 {
             return Ok(NetworkFloquet {
                 unstable: Some(0),
@@ -312,8 +316,11 @@ pub fn network_floquet(
                 method: VerdictMethod::EnergyBound,
             });
         }
-        return Err(crate::error::Error::ExactFrictionStability {
-            what: "a network's Floquet verdict",
+        let m = super::network_coulomb::network_coulomb_floquet(params, omega, settings, coeffs)?;
+        return Ok(NetworkFloquet {
+            unstable: Some(m.unstable()),
+            max_multiplier: m.max_multiplier(),
+            method: VerdictMethod::EventDrivenMonodromy,
         });
     }
     if net.n_interfaces() == 0 {

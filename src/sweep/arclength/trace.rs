@@ -449,15 +449,15 @@ pub(super) fn finish_curve(
     }
     recompute_s(&mut curve.points, &w2);
     let driveline = curve.params.system == System::Driveline;
-    // A driveline with falling exact Coulomb clutches: no verdict
-    // (`Error::ExactFrictionStability`); the curve is traced without one and its points'
-    // `stable` stays empty. Non-falling exact clutches are stable by the energy bound; a
-    // built-in system's multipliers come from the event-driven period map.
-    let stability = cfg.stability
-        && !(driveline && curve.params.has_exact_friction() && curve.params.has_falling_friction());
+    // Exact clutches of a driveline that do not fall are stable by the energy bound; falling
+    // ones and a built-in system's exact law get the multipliers of the event-driven period
+    // map, which may not settle (a subharmonic or chaotic response there): that point's
+    // verdict is not located and the curve goes on.
+    let stability = cfg.stability;
+    let exact = curve.params.has_exact_friction();
     if stability && driveline {
-        // The condensed Hill determinant's count (Hill's and the monodromy matrix refuse
-        // networks).
+        // `network_floquet`: the energy bound, the network's monodromy matrix or, for falling
+        // exact clutches, the event-driven period map's.
         let params = curve.params.clone();
         let results: Vec<Result<NetworkFloquet>> = curve
             .points
@@ -465,7 +465,7 @@ pub(super) fn finish_curve(
             .map(|p| network_floquet(&params, p.omega, settings, &p.coeffs))
             .collect();
         for (p, f) in curve.points.iter_mut().zip(results) {
-            p.network_floquet = Some(f?);
+            p.network_floquet = if exact { f.ok() } else { Some(f?) };
         }
     } else if stability {
         let aft = Aft::new(settings.samples);
@@ -475,7 +475,6 @@ pub(super) fn finish_curve(
             .par_iter()
             .map(|p| stability::floquet(&params, p.omega, settings, &aft, &p.slopes, &p.coeffs))
             .collect();
-        let exact = params.has_exact_friction();
         for (p, s) in curve.points.iter_mut().zip(results) {
             // The exact law's period map may not settle (a subharmonic or chaotic response
             // there): that point's multipliers are not located, the curve goes on.
