@@ -41,8 +41,9 @@ use nalgebra::{DMatrix, DVector};
 use rustfft::num_complex::Complex64;
 use std::f64::consts::TAU;
 
-/// Newton steps on the fixed point P(x) = x allowed from the harmonic-balance state.
-pub const NEWTON_STEPS: usize = 8;
+/// Steps on the fixed point P(x) = x allowed from the harmonic-balance state (chord steps,
+/// one period integration each, with Φ taken afresh where one does not halve the gap).
+pub const NEWTON_STEPS: usize = 16;
 
 /// P(x*) and x* closer than this, per kind of coordinate (relative to the largest angle or
 /// speed of the state): x* is the orbit's state.
@@ -69,7 +70,7 @@ const STEP: f64 = 1e-6;
 pub struct CoulombMultipliers {
     /// The eigenvalues of Φ, largest modulus first.
     pub multipliers: Vec<Complex64>,
-    /// Newton steps on P(x) = x from the harmonic-balance state.
+    /// Steps on P(x) = x from the harmonic-balance state to the state Φ was taken at.
     pub newton_steps: usize,
     /// Period integrations it took (the map and its differences).
     pub periods: usize,
@@ -223,40 +224,52 @@ pub fn network_coulomb_floquet(
     let mut x = red.reduce(&z);
     let ns = x.len();
     let mut periods = 0;
-    let finish = |phi: &DMatrix<f64>, step: usize, periods: usize| -> Result<CoulombMultipliers> {
-        let mut multipliers = eigenvalues(phi)?;
+    let finish = |red: &Reduced<'_>, x: &[f64], step: usize, periods: &mut usize| {
+        let phi = jacobian(red, omega, x)?;
+        *periods += 2 * x.len();
+        let mut multipliers = eigenvalues(&phi)?;
         multipliers.sort_by(|a, b| b.norm().total_cmp(&a.norm()));
         Ok(CoulombMultipliers {
             multipliers,
             newton_steps: step,
-            periods,
+            periods: *periods,
         })
     };
-    // The state closest to the orbit so far: (gap, Φ there, its step).
-    let mut best: Option<(f64, DMatrix<f64>, usize)> = None;
+    // A chord iteration: Φ from the start is kept while each step cuts the gap tenfold (Φ
+    // changes little near the orbit), taken afresh where it does not; Φ of the result at
+    // the end. The state closest to the orbit so far: (gap, state, its step).
+    let mut best: Option<(f64, Vec<f64>, usize)> = None;
+    let mut chord: Option<nalgebra::SVD<f64, nalgebra::Dyn, nalgebra::Dyn>> = None;
+    let mut previous = f64::INFINITY;
     for step in 0..NEWTON_STEPS {
         let px = period_map(&red, omega, &x)?;
-        let phi = jacobian(&red, omega, &x)?;
-        periods += 1 + 2 * ns;
+        periods += 1;
         let gap = relative_gap(&red, &px, &x);
         if gap <= SETTLE_TOLERANCE {
-            return finish(&phi, step, periods);
+            return finish(&red, &x, step, &mut periods);
         }
-        let improved = best.as_ref().is_none_or(|b| gap < 0.5 * b.0);
-        if !improved && best.as_ref().is_some_and(|b| b.0 <= STALL_TOLERANCE) {
+        // A chord step that cuts the gap less than tenfold: Φ afresh (Newton's own rate).
+        let slow = gap > 0.1 * previous;
+        let stalled = gap > 0.5 * previous;
+        if stalled && best.as_ref().is_some_and(|b| b.0 <= STALL_TOLERANCE) {
             // The integration's noise floor: the best state's Φ (STALL_TOLERANCE).
-            let (_, phi, at) = best.take().expect("checked");
-            return finish(&phi, at, periods);
+            let (_, at_x, at) = best.take().expect("checked");
+            return finish(&red, &at_x, at, &mut periods);
         }
         if best.as_ref().is_none_or(|b| gap < b.0) {
-            best = Some((gap, phi.clone(), step));
+            best = Some((gap, x.clone(), step));
         }
+        if chord.is_none() || slow {
+            let phi = jacobian(&red, omega, &x)?;
+            periods += 2 * ns;
+            // Least squares: a clutch with a spring in parallel that stays stuck holds any
+            // pre-twist, a multiplier at +1 whose direction the step leaves alone (a
+            // continuum of orbits, the one the harmonic balance chose among them is kept).
+            chord = Some((phi - DMatrix::<f64>::identity(ns, ns)).svd(true, true));
+        }
+        let svd = chord.as_ref().expect("set above");
         let residual = DVector::from_iterator(ns, px.iter().zip(&x).map(|(p, y)| p - y));
-        // Least squares: a clutch with a spring in parallel that stays stuck holds any
-        // pre-twist, a multiplier at +1 whose direction the step leaves alone (a continuum
-        // of orbits, the one the harmonic balance chose among them is kept).
         // Singular values below 1e-5 of the largest are the differences' noise (STEP's doc).
-        let svd = (phi - DMatrix::<f64>::identity(ns, ns)).svd(true, true);
         let floor = 1e-5 * svd.singular_values.max();
         let delta = svd
             .solve(&residual, floor)
@@ -266,9 +279,10 @@ pub fn network_coulomb_floquet(
         for (v, d) in x.iter_mut().zip(delta.iter()) {
             *v -= d;
         }
+        previous = gap;
     }
     match best {
-        Some((gap, phi, at)) if gap <= STALL_TOLERANCE => finish(&phi, at, periods),
+        Some((gap, at_x, at)) if gap <= STALL_TOLERANCE => finish(&red, &at_x, at, &mut periods),
         _ => Err(Error::ExactFrictionStability {
             what: "a network's event-driven period map (no fixed point found from the harmonic-balance state)",
         }),
