@@ -4,7 +4,7 @@
 use std::path::Path;
 use stickslip::error::Result;
 use stickslip::results::write::write_json;
-use stickslip::sweep::strategy::{Strategy, StrategyOutcome, StrategyReport};
+use stickslip::sweep::strategy::{Strategy, StrategyReport};
 
 /// How `stickslip sweep` solves its grid.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
@@ -35,8 +35,8 @@ impl From<StrategyArg> for Strategy {
 
 /// Writes DIR/segments.json or DIR/coarse_fine.json, and names the Ω intervals with more than
 /// one solution on stderr (unless `quiet`).
-pub fn write_report(outcome: &StrategyOutcome, out_dir: &Path, quiet: bool) -> Result<()> {
-    match &outcome.report {
+pub fn write_report(report: &StrategyReport, out_dir: &Path, quiet: bool) -> Result<()> {
+    match report {
         StrategyReport::Sequential => Ok(()),
         StrategyReport::Segments(report) => write_json(&out_dir.join("segments.json"), report),
         StrategyReport::CoarseFine(report) => {

@@ -76,24 +76,40 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     // that the end of the run commits whole).
     let out = OutDir::open(&args.out)?;
     let dir = out.staging().to_path_buf();
-    // Refuse a grid whose rows do not fit: the sequential grid sweep of a built-in system
-    // streams its rows (a window of points, then a few numbers per point); the other paths
-    // hold every point until the end.
+    // Refuse a grid whose rows do not fit. A grid sweep streams its rows (a window of points,
+    // then a few numbers per point); coarse-fine holds a chunk of the fine grid's solutions
+    // and the coarse continuation's besides; segments and the arclength curves hold every
+    // point until the end.
     let legs = if problem.direction == stickslip::sweep::Direction::Both {
         2
     } else {
         1
     };
     let points = (range.points().len() * legs) as u64;
+    use super::strategy::StrategyArg;
     use stickslip::results::budget;
-    let streamed = !driveline
-        && continuation == Continuation::Grid
-        && args.strategy == super::strategy::StrategyArg::Sequential;
-    let memory = if streamed {
-        budget::window_memory(&problem.settings, stickslip::results::grid_stream::WINDOW)
-            + points * budget::streamed_point_memory(&problem.settings, !args.no_plots)
-    } else {
-        points * budget::point_memory(&problem.settings)
+    let streamed = continuation == Continuation::Grid && args.strategy != StrategyArg::Segments;
+    let row_memory = match &problem.params.network {
+        Some(net) => budget::streamed_driveline_point_memory(
+            net.clutches.len(),
+            net.springs.len(),
+            !args.no_plots,
+        ),
+        None => budget::streamed_point_memory(&problem.settings, !args.no_plots),
+    };
+    let memory = match (streamed, args.strategy) {
+        (false, _) => points * budget::point_memory(&problem.settings),
+        (true, StrategyArg::CoarseFine) => {
+            let coarse_factor = stickslip::sweep::coarse_fine::DEFAULT_COARSE_FACTOR;
+            budget::window_memory(&problem.settings, super::harmonics::CHUNK)
+                + points
+                    * (row_memory
+                        + budget::harmonics_point_memory(&problem.settings, coarse_factor))
+        }
+        (true, _) => {
+            budget::window_memory(&problem.settings, stickslip::results::grid_stream::WINDOW)
+                + points * row_memory
+        }
     };
     budget::check(
         &format!("a sweep of {points} points"),
@@ -162,20 +178,18 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     }
     let t0 = Instant::now();
     if driveline {
-        let outcome = stickslip::sweep::run_strategy(args.strategy.into(), &mut solver, &cfg)?;
-        super::warn_if_fell_back(&solver.info());
-        super::strategy::write_report(&outcome, &dir, args.quiet)?;
-        let result = outcome.sweep;
-        let outputs = stickslip::results::driveline::DrivelineOutputs::from_grid(
+        // The rows go to the staged sweep.csv as the points are solved; only what the maps
+        // draw stays in memory.
+        let mut stream = stickslip::results::driveline_stream::DrivelineStream::create(
             &cfg,
-            &result,
-            backend,
-            &provenance,
+            &dir,
             problem.engine.map(|e| e.cylinders),
-            t0.elapsed().as_secs_f64(),
             arclength_settings.stability,
-        );
-        outputs.write(&dir)?;
+            !args.no_plots,
+        )?;
+        let (result, solve_s) = solve_into(args, &mut solver, &cfg, &dir, &mut stream, t0)?;
+        let solve_s = solve_s - stream.work_s();
+        let outputs = stream.finish(&result, backend, &provenance, solve_s)?;
         write_driveline_maps(args, &dir, &outputs)?;
         out.commit(&[])?;
         let c = &outputs.report.counts;
@@ -198,21 +212,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     // one at a time; the others hand over their finished points); only the figure columns
     // stay in memory.
     let mut stream = GridStream::create(&cfg, &dir, arclength_settings.stability, !args.no_plots)?;
-    let (result, solve_s) = if args.strategy == super::strategy::StrategyArg::Sequential {
-        let r = stickslip::sweep::sequential::run_into(&mut solver, &cfg, &mut stream)?;
-        super::warn_if_fell_back(&solver.info());
-        (r, t0.elapsed().as_secs_f64())
-    } else {
-        let outcome = stickslip::sweep::run_strategy(args.strategy.into(), &mut solver, &cfg)?;
-        super::warn_if_fell_back(&solver.info());
-        super::strategy::write_report(&outcome, &dir, args.quiet)?;
-        let solve_s = t0.elapsed().as_secs_f64();
-        let mut r = outcome.sweep;
-        for p in std::mem::take(&mut r.points) {
-            stream.accept(p)?;
-        }
-        (r, solve_s)
-    };
+    let (result, solve_s) = solve_into(args, &mut solver, &cfg, &dir, &mut stream, t0)?;
     // The stream's own work (summaries, multipliers, writing) ran inside the solve's wall
     // time: the continuation alone is the rest.
     let solve_s = solve_s - stream.work_s();
@@ -254,6 +254,75 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         }
     }
     converged_check(report.counts.points, report.counts.converged, &args.out)
+}
+
+/// Solves the grid of `cfg` with the chosen strategy, handing its points to `sink` (the
+/// strategy's report, if any, goes to `dir`). Returns the sweep's starts and counts (its
+/// points went to the sink) and the seconds since `t0`.
+fn solve_into<S: PointSink>(
+    args: &SweepArgs,
+    solver: &mut stickslip::solver::Solver,
+    cfg: &SweepConfig,
+    dir: &Path,
+    sink: &mut S,
+    t0: Instant,
+) -> Result<(stickslip::sweep::SweepResult, f64)> {
+    use super::strategy::StrategyArg;
+    match args.strategy {
+        StrategyArg::Sequential => {
+            let r = stickslip::sweep::sequential::run_into(solver, cfg, sink)?;
+            super::warn_if_fell_back(&solver.info());
+            Ok((r, t0.elapsed().as_secs_f64()))
+        }
+        StrategyArg::CoarseFine => {
+            // The fine grid in chunks (as `harmonics` solves it), each chunk's primary points
+            // handed over before the next is solved; the alternates follow them, as the
+            // whole-grid strategy appends them.
+            use stickslip::sweep::coarse_fine::{coarse_fine_chunked, CoarseFineConfig};
+            let cf = CoarseFineConfig::new(cfg.clone());
+            let grid = cfg.range.points();
+            let r = coarse_fine_chunked(solver, &cf, super::harmonics::CHUNK, &mut |chunk| {
+                for (i, branch, solution, restarted) in chunk {
+                    sink.accept(stickslip::sweep::SweepPoint {
+                        omega: grid[i],
+                        branch,
+                        solution,
+                        restarted,
+                    })?;
+                }
+                Ok(())
+            })?;
+            super::warn_if_fell_back(&solver.info());
+            let report =
+                stickslip::sweep::strategy::CoarseFineReport::of_chunked(cf.coarse_factor, &r);
+            super::strategy::write_report(
+                &stickslip::sweep::strategy::StrategyReport::CoarseFine(report),
+                dir,
+                args.quiet,
+            )?;
+            for p in r.alternates {
+                sink.accept(p)?;
+            }
+            let result = stickslip::sweep::SweepResult {
+                points: Vec::new(),
+                starts: r.starts,
+                subdivided: r.subdivided,
+            };
+            Ok((result, t0.elapsed().as_secs_f64()))
+        }
+        StrategyArg::Segments => {
+            let outcome = stickslip::sweep::run_strategy(args.strategy.into(), solver, cfg)?;
+            super::warn_if_fell_back(&solver.info());
+            super::strategy::write_report(&outcome.report, dir, args.quiet)?;
+            let mut r = outcome.sweep;
+            for p in std::mem::take(&mut r.points) {
+                sink.accept(p)?;
+            }
+            // The sink's work is in this wall time as in the sequential one's: the caller
+            // takes it off.
+            Ok((r, t0.elapsed().as_secs_f64()))
+        }
+    }
 }
 
 /// After the results are committed: a warning line on stderr where some points failed, and

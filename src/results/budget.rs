@@ -28,6 +28,19 @@ pub fn streamed_point_memory(settings: &HbmSettings, plots: bool) -> u64 {
     }
 }
 
+/// Bytes a streamed driveline sweep ([`crate::results::driveline_stream`]) keeps per point
+/// beyond its window: with `plots`, the slim row the maps draw (Ω, rpm, the flags, per clutch
+/// its six numbers, per spring its two twist rms, and the row's three list headers and
+/// allocations), counted twice for the copies the plots make of their curves; without,
+/// nothing (the counts are scalars; failed points go to a scratch file).
+pub fn streamed_driveline_point_memory(clutches: usize, springs: usize, plots: bool) -> u64 {
+    if plots {
+        2 * (192 + 48 * clutches as u64 + 64 * springs as u64)
+    } else {
+        0
+    }
+}
+
 /// The fixed memory of a streamed run: `window` points held whole at [`point_memory`] each (a
 /// grid sweep's window, a harmonic map's chunk).
 pub fn window_memory(settings: &HbmSettings, window: usize) -> u64 {

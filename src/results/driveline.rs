@@ -10,6 +10,7 @@
 //! `NAME.accel_rms_ac`, then `stable,max_multiplier`; an arclength trace adds `s`, the scaled
 //! arclength, last (its rows are the curves' points in order, as for the built-in systems).
 
+use super::spill::Listed;
 use super::write::{num, write_atomic};
 use crate::error::Result;
 use crate::hbm::aft::Aft;
@@ -387,46 +388,18 @@ impl DrivelineTable {
             .as_ref()
             .expect("a driveline carries its network");
         let header = Self::header(net, settings, rpm.is_some());
-        // The Floquet verdict of every converged point (the condensed Hill determinant,
-        // `stability::network`), in parallel.
-        let verdicts: Vec<(Option<bool>, f64)> = {
+        // The rows (with every converged point's Floquet verdict), in parallel.
+        let mut rows: Vec<DrivelineRow> = {
             use rayon::prelude::*;
             result
                 .points
                 .par_iter()
-                .map(|p| {
-                    (stability && p.solution.converged())
-                        .then(|| {
-                            crate::stability::network::network_floquet(
-                                params,
-                                p.omega,
-                                settings,
-                                &p.solution.coeffs,
-                            )
-                            .ok()
-                        })
-                        .flatten()
-                        .map_or((None, f64::NAN), |f| (f.stable(), f.max_multiplier))
-                })
+                .map(|p| grid_row(net, params, settings, p, None, stability))
                 .collect()
         };
-        let rows: Vec<DrivelineRow> = result
-            .points
-            .iter()
-            .zip(&verdicts)
-            .map(|(p, &(stable, max_multiplier))| DrivelineRow {
-                omega: p.omega,
-                direction: p.branch.as_str(),
-                converged: p.solution.converged(),
-                iterations: p.solution.iterations,
-                residual: p.solution.residual,
-                rpm: rpm.map(|f| f(p.omega)),
-                elements: elements(net, params, settings, p.omega, &p.solution.coeffs),
-                stable,
-                max_multiplier,
-                arclength: None,
-            })
-            .collect();
+        if let Some(f) = rpm {
+            rows.iter_mut().for_each(|r| r.rpm = Some(f(r.omega)));
+        }
         let notes = result
             .points
             .iter()
@@ -505,7 +478,7 @@ impl DrivelineTable {
 
     /// The columns of a driveline's sweep.csv up to `max_multiplier` (`rpm` where the case
     /// gives engine speed).
-    fn header(net: &Network, settings: &HbmSettings, rpm: bool) -> Vec<String> {
+    pub(super) fn header(net: &Network, settings: &HbmSettings, rpm: bool) -> Vec<String> {
         let mut header: Vec<String> = ["omega", "direction", "converged", "iterations", "residual"]
             .iter()
             .map(|s| s.to_string())
@@ -622,24 +595,7 @@ impl DrivelineTable {
         let mut out = self.header.join(",");
         out.push('\n');
         for r in &self.rows {
-            let mut fields = vec![
-                num(r.omega),
-                r.direction.to_string(),
-                r.converged.to_string(),
-                r.iterations.to_string(),
-                num(r.residual),
-            ];
-            if let Some(rpm) = r.rpm {
-                fields.push(num(rpm));
-            }
-            fields.extend(r.elements.values().into_iter().map(num));
-            fields.push(r.stable.map_or("nan".into(), |s| s.to_string()));
-            fields.push(num(r.max_multiplier));
-            if let Some(s) = r.arclength {
-                fields.push(num(s));
-            }
-            out.push_str(&fields.join(","));
-            out.push('\n');
+            csv_row(r, &mut out);
         }
         out
     }
@@ -650,16 +606,91 @@ impl DrivelineTable {
     }
 }
 
-/// sweep.json's note on the `stable` and `max_multiplier` columns.
-fn stability_note(net: &Network, table: &DrivelineTable, stability: bool) -> String {
-    if !stability {
-        return "--no-stability: stable and max_multiplier are nan".into();
+/// Appends one row of a driveline's sweep.csv (its line ending included) to `out`.
+pub fn csv_row(r: &DrivelineRow, out: &mut String) {
+    let mut fields = vec![
+        num(r.omega),
+        r.direction.to_string(),
+        r.converged.to_string(),
+        r.iterations.to_string(),
+        num(r.residual),
+    ];
+    if let Some(rpm) = r.rpm {
+        fields.push(num(rpm));
     }
-    let unknown = table
+    fields.extend(r.elements.values().into_iter().map(num));
+    fields.push(r.stable.map_or("nan".into(), |s| s.to_string()));
+    fields.push(num(r.max_multiplier));
+    if let Some(s) = r.arclength {
+        fields.push(num(s));
+    }
+    out.push_str(&fields.join(","));
+    out.push('\n');
+}
+
+/// The row of one grid point: its per-element numbers and, where `stability` and the point
+/// converged, its Floquet verdict (the condensed Hill determinant, `stability::network`);
+/// `rpm` the engine speed column's value, where the case gives one.
+pub(super) fn grid_row(
+    net: &Network,
+    params: &Params,
+    settings: &HbmSettings,
+    p: &crate::sweep::SweepPoint,
+    rpm: Option<f64>,
+    stability: bool,
+) -> DrivelineRow {
+    let (stable, max_multiplier) = (stability && p.solution.converged())
+        .then(|| {
+            crate::stability::network::network_floquet(
+                params,
+                p.omega,
+                settings,
+                &p.solution.coeffs,
+            )
+            .ok()
+        })
+        .flatten()
+        .map_or((None, f64::NAN), |f| (f.stable(), f.max_multiplier));
+    DrivelineRow {
+        omega: p.omega,
+        direction: p.branch.as_str(),
+        converged: p.solution.converged(),
+        iterations: p.solution.iterations,
+        residual: p.solution.residual,
+        rpm,
+        elements: elements(net, params, settings, p.omega, &p.solution.coeffs),
+        stable,
+        max_multiplier,
+        arclength: None,
+    }
+}
+
+/// Ω per engine rpm where the case's grid is in engine speed (Ω = (cylinders/2)·rpm·2π/60).
+pub(super) fn per_rpm(cylinders: Option<u32>) -> Option<f64> {
+    cylinders.map(|c| c as f64 / 2.0 * std::f64::consts::TAU / 60.0)
+}
+
+/// The `rpm` column's value at Ω (to 9 decimals, so that a grid given in rpm reads back as
+/// given).
+pub(super) fn to_rpm(omega: f64, per_rpm: f64) -> f64 {
+    (omega / per_rpm * 1e9).round() / 1e9
+}
+
+/// The converged rows whose Floquet analysis failed (`stable` empty): counted in the note.
+fn undecided(table: &DrivelineTable) -> usize {
+    table
         .rows
         .iter()
         .filter(|r| r.converged && r.stable.is_none())
-        .count();
+        .count()
+}
+
+/// sweep.json's note on the `stable` and `max_multiplier` columns; `unknown`: the converged
+/// points where the Floquet analysis failed.
+pub(super) fn stability_note(net: &Network, unknown: usize, stability: bool) -> String {
+    if !stability {
+        return "--no-stability: stable and max_multiplier are nan".into();
+    }
     let how = if crate::stability::network::growth_bound(net) == 0.0 {
         "true at every point by the energy bound: no clutch law falls, so no \
          perturbation's energy can grow (stability::network)"
@@ -680,7 +711,7 @@ fn stability_note(net: &Network, table: &DrivelineTable, stability: bool) -> Str
 }
 
 /// The per-element numbers of one harmonic-balance solution `coeffs` at Ω.
-fn elements(
+pub(super) fn elements(
     net: &Network,
     params: &Params,
     settings: &HbmSettings,
@@ -693,7 +724,7 @@ fn elements(
 
 /// Why a spring's twist columns are `nan`, from one converged solution (which springs drift or
 /// have an arbitrary mean twist is a property of the network's mean motion).
-fn twist_notes(
+pub(super) fn twist_notes(
     net: &Network,
     params: &Params,
     settings: &HbmSettings,
@@ -753,8 +784,9 @@ pub struct DrivelineReport {
     pub starts: Vec<crate::sweep::StartInfo>,
     /// Points, converged and failed.
     pub counts: super::report::Counts,
-    /// Every point where Newton did not converge, with why.
-    pub failed: Vec<super::report::FailedPoint>,
+    /// Every point where Newton did not converge, with why (spilled to a scratch file by a
+    /// streamed sweep, [`super::driveline_stream`]).
+    pub failed: Listed<super::report::FailedPoint>,
     /// Where continuation broke off and the point was solved afresh.
     pub restarts: Vec<super::report::Restart>,
     /// Why some columns are `nan`, and what is not computed for networks.
@@ -796,18 +828,18 @@ impl DrivelineOutputs {
         stability: bool,
     ) -> DrivelineOutputs {
         let t0 = std::time::Instant::now();
-        let per_rpm = cylinders.map(|c| c as f64 / 2.0 * std::f64::consts::TAU / 60.0);
-        let to_rpm = move |w: f64| (w / per_rpm.unwrap_or(1.0) * 1e9).round() / 1e9;
+        let per_rpm = per_rpm(cylinders);
+        let rpm_of = move |w: f64| to_rpm(w, per_rpm.unwrap_or(1.0));
         let table = DrivelineTable::from_grid(
             &cfg.params,
             &cfg.settings,
             result,
-            per_rpm.is_some().then_some(&to_rpm as &dyn Fn(f64) -> f64),
+            per_rpm.is_some().then_some(&rpm_of as &dyn Fn(f64) -> f64),
             stability,
         );
         let net = cfg.params.network.as_ref().expect("a driveline");
         let mut notes = table.notes.clone();
-        notes.push(stability_note(net, &table, stability));
+        notes.push(stability_note(net, undecided(&table), stability));
         let n = result.points.len();
         let report = DrivelineReport {
             program: "stickslip",
@@ -841,7 +873,8 @@ impl DrivelineOutputs {
                     iterations: x.solution.iterations,
                     residual: x.solution.residual,
                 })
-                .collect(),
+                .collect::<Vec<_>>()
+                .into(),
             restarts: result
                 .restarts()
                 .into_iter()
@@ -877,17 +910,17 @@ impl DrivelineOutputs {
         solve_s: f64,
     ) -> DrivelineOutputs {
         let t0 = std::time::Instant::now();
-        let per_rpm = cylinders.map(|c| c as f64 / 2.0 * std::f64::consts::TAU / 60.0);
-        let to_rpm = move |w: f64| (w / per_rpm.unwrap_or(1.0) * 1e9).round() / 1e9;
+        let per_rpm = per_rpm(cylinders);
+        let rpm_of = move |w: f64| to_rpm(w, per_rpm.unwrap_or(1.0));
         let table = DrivelineTable::from_arclength(
             &cfg.params,
             &cfg.settings,
             result,
-            per_rpm.is_some().then_some(&to_rpm as &dyn Fn(f64) -> f64),
+            per_rpm.is_some().then_some(&rpm_of as &dyn Fn(f64) -> f64),
         );
         let net = cfg.params.network.as_ref().expect("a driveline");
         let mut notes = table.notes.clone();
-        notes.push(stability_note(net, &table, settings.stability));
+        notes.push(stability_note(net, undecided(&table), settings.stability));
         notes.push(
             "labels: folds from the turning points of Omega along the curve and branch points \
              from the bordered determinant, as for the built-in systems; a change of the count \
@@ -919,7 +952,7 @@ impl DrivelineOutputs {
                 subdivided_steps: result.curves.iter().map(|c| c.refused_steps).sum(),
                 newton_iterations: result.curves.iter().map(|c| c.iterations).sum(),
             },
-            failed: Vec::new(),
+            failed: Vec::new().into(),
             restarts: Vec::new(),
             notes,
             timings: super::report::Timings {

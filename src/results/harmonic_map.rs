@@ -433,7 +433,7 @@ impl HarmonicStream {
         let p = &self.provenance;
         let nh = p.settings.harmonics;
         let mut fresh = Vec::with_capacity(points.len());
-        for (i, _, sol) in points {
+        for (i, _, sol, _) in points {
             if !self.seen[i] {
                 self.seen[i] = true;
                 fresh.push((i, sol));

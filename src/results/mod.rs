@@ -7,6 +7,7 @@ pub mod atlas_files;
 pub mod atlas_merge;
 pub mod budget;
 pub mod driveline;
+pub mod driveline_stream;
 pub mod grid_stream;
 pub mod harmonic_map;
 pub mod npy;

@@ -54,12 +54,15 @@ pub struct CoarseFineConfig {
     pub probes: bool,
 }
 
+/// The coarse step of [`CoarseFineConfig::new`] (`sweep --strategy coarse-fine`).
+pub const DEFAULT_COARSE_FACTOR: usize = 10;
+
 impl CoarseFineConfig {
-    /// The default coarse step: every 10th fine point.
+    /// The default coarse step: every 10th fine point ([`DEFAULT_COARSE_FACTOR`]).
     pub fn new(sweep: SweepConfig) -> Self {
         CoarseFineConfig {
             sweep,
-            coarse_factor: 10,
+            coarse_factor: DEFAULT_COARSE_FACTOR,
             probes: true,
         }
     }
@@ -351,8 +354,8 @@ fn coarse_fine_on(solver: &mut Solver, cfg: &CoarseFineConfig) -> Result<CoarseF
 }
 
 /// The primary points of one chunk of a [`coarse_fine_chunked`] sweep, in the sequential
-/// sweep's order: (fine index, branch, solution).
-pub type FineChunk = Vec<(usize, Branch, Solution)>;
+/// sweep's order: (fine index, branch, solution, restarted as [`SweepPoint::restarted`]).
+pub type FineChunk = Vec<(usize, Branch, Solution, bool)>;
 
 /// A finished [`coarse_fine_chunked`] sweep: what [`CoarseFineResult`] holds but the primary
 /// points, which went to the caller chunk by chunk.
@@ -604,7 +607,7 @@ fn coarse_fine_chunked_on(
                 tr.record(w, &step.solution, step.restarted);
                 step
             };
-            let sol = step.solution;
+            let (sol, restarted) = (step.solution, step.restarted);
             if sol.converged() && wanted[i] {
                 primary.entry(i).or_default().push(sol.coeffs.clone());
             }
@@ -619,7 +622,7 @@ fn coarse_fine_chunked_on(
                     alt_at[i] = true;
                 }
             }
-            out.push((i, leg.branch, sol));
+            out.push((i, leg.branch, sol, restarted));
         }
         timings.replay_s += t.elapsed().as_secs_f64();
         on_chunk(out)?;

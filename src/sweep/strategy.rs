@@ -42,6 +42,24 @@ pub struct CoarseFineReport {
     pub note: &'static str,
 }
 
+impl CoarseFineReport {
+    /// How to read the rows of a coarse-fine sweep.csv.
+    pub const NOTE: &'static str = "primary rows are the sequential sweep's, point by point; alternate rows are other converged solutions at the same Omega, labelled with the direction of the leg or probe that found them";
+
+    /// The report of a sweep whose fine grid was solved in chunks
+    /// ([`super::coarse_fine::coarse_fine_chunked`]): the whole sweep's report.
+    pub fn of_chunked(coarse_factor: usize, r: &super::coarse_fine::ChunkedResult) -> Self {
+        CoarseFineReport {
+            coarse_factor,
+            counts: r.counts.clone(),
+            timings: r.timings.clone(),
+            multiplicities: r.multiplicities.clone(),
+            alternate_rows: r.alternates.len(),
+            note: Self::NOTE,
+        }
+    }
+}
+
 /// DIR/segments.json: how the parallel segments went.
 #[derive(Debug, Clone, Serialize)]
 pub struct SegmentsReport {
@@ -119,7 +137,7 @@ pub fn run_strategy(
                 timings: r.timings.clone(),
                 multiplicities: r.multiplicities.clone(),
                 alternate_rows: r.alternates.len(),
-                note: "primary rows are the sequential sweep's, point by point; alternate rows are other converged solutions at the same Omega, labelled with the direction of the leg or probe that found them",
+                note: CoarseFineReport::NOTE,
             };
             let mut sweep = r.sweep;
             sweep.points.extend(r.alternates);
