@@ -249,6 +249,27 @@ fn found_2_a_killed_sweep_leaves_the_old_set_or_the_new_one() {
     killed_runs_leave_the_old_set_or_the_new_one("sweep", sweep, "sweep.csv", 6);
 }
 
+/// A streamed driveline sweep (the paper's network as a driveline case, 1,321 points: six
+/// windows of rows), killed at random moments: the folder holds the complete old set or the
+/// complete new one, and the next run writes the new one whole. The two sets differ in the
+/// grid's end.
+#[test]
+fn found_2_a_killed_driveline_sweep_leaves_the_old_set_or_the_new_one() {
+    let sweep = |out: &Path, stop: &str| {
+        vec![
+            "sweep".to_string(),
+            "cases/driveline-paper.toml".into(),
+            "--omega".into(),
+            format!("0.12:{stop}:0.001"),
+            "--quiet".into(),
+            "--out".into(),
+            out.display().to_string(),
+        ]
+    };
+    let new = killed_runs_leave_the_old_set_or_the_new_one("driveline", sweep, "sweep.csv", 4);
+    assert!(new.contains_key("slip.png"));
+}
+
 /// `harmonics` over three chunks of the fine grid (8,801 points, 4,096 a chunk), killed at
 /// random moments: the folder holds the complete old map or the complete new one (its
 /// streamed files and its figure), and the next run writes the new one whole.
@@ -987,6 +1008,136 @@ fn a_streamed_sweep_writes_the_files_of_the_whole_sweep_path() {
     }
 }
 
+/// The streamed driveline sweep (the passenger car both ways, 1,062 points: five windows, the
+/// rpm column, three clutches, the Floquet verdicts) writes the bytes of the whole-sweep path:
+/// sweep::sequential::run then DrivelineOutputs::from_grid, which hold every solution until
+/// the end (the path the sweep command took before it streamed). Both on the CPU twin.
+#[test]
+fn a_streamed_driveline_sweep_writes_the_files_of_the_whole_sweep_path() {
+    let mut problem = case::Problem::from_case(Path::new("cases/passenger-car.toml")).unwrap();
+    problem.direction = sweep::Direction::Both;
+    let cfg = sweep::SweepConfig {
+        params: problem.params.clone(),
+        settings: problem.settings,
+        range: problem.range().unwrap(),
+        direction: problem.direction,
+    };
+    assert!(2 * cfg.range.points().len() > 3 * results::grid_stream::WINDOW);
+    let reference = tmp("driveline-stream-reference");
+    std::fs::create_dir_all(&reference).unwrap();
+    let ev = eval::cpu::CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics);
+    let mut solver = Solver::new(Box::new(ev), cfg.settings);
+    let result = sweep::sequential::run(&mut solver, &cfg).unwrap();
+    let outputs = results::driveline::DrivelineOutputs::from_grid(
+        &cfg,
+        &result,
+        solver.info(),
+        &problem.provenance(),
+        problem.engine.map(|e| e.cylinders),
+        0.0,
+        true,
+    );
+    outputs.write(&reference).unwrap();
+    let out = tmp("driveline-stream-cli");
+    let o = run(&[
+        "sweep",
+        "cases/passenger-car.toml",
+        "--direction",
+        "both",
+        "--backend",
+        "cpu",
+        "--no-plots",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let got = committed(&out);
+    let want_csv = std::fs::read(reference.join("sweep.csv")).unwrap();
+    assert!(got["sweep.csv"] == want_csv, "sweep.csv differs");
+    let want_json = std::fs::read(reference.join("sweep.json")).unwrap();
+    assert_eq!(
+        json_without_timings(&got["sweep.json"]),
+        json_without_timings(&want_json)
+    );
+    assert_eq!(outputs.report.counts.points, result.points.len());
+    for d in [reference, out] {
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+}
+
+/// `sweep --strategy coarse-fine` solves its fine grid in chunks (a Duffing grid of two
+/// chunks with a hysteresis region, so alternate rows too) and writes the bytes of the
+/// whole-grid path: the coarse-fine strategy over the whole grid, then results::grid_outputs
+/// and the strategy's report, as the command ran before it chunked.
+#[test]
+fn a_chunked_coarse_fine_sweep_writes_the_files_of_the_whole_grid_path() {
+    let dir = tmp("cf-case");
+    std::fs::create_dir_all(&dir).unwrap();
+    let case = dir.join("duffing.toml");
+    std::fs::write(
+        &case,
+        "system = \"duffing\"\nzeta = 0.05\ngamma = 0.1\nforce = 0.5\nharmonics = 5\nsamples = 64\nomega = \"0.5:2.0:0.0003\"\ndirection = \"auto\"\n",
+    )
+    .unwrap();
+    let problem = case::Problem::from_case(&case).unwrap();
+    let cfg = sweep::SweepConfig {
+        params: problem.params.clone(),
+        settings: problem.settings,
+        range: problem.range().unwrap(),
+        direction: problem.direction,
+    };
+    assert!(cfg.range.points().len() > stickslip::newton::REUSE_MAX_BATCH);
+    let ev = eval::cpu::CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics);
+    let mut solver = Solver::new(Box::new(ev), cfg.settings);
+    let outcome = sweep::run_strategy(sweep::Strategy::CoarseFine, &mut solver, &cfg).unwrap();
+    let sweep::strategy::StrategyReport::CoarseFine(report) = &outcome.report else {
+        panic!("a coarse-fine report");
+    };
+    assert!(
+        report.alternate_rows > 0,
+        "the case has a hysteresis region"
+    );
+    let outputs = results::grid_outputs(
+        &cfg,
+        &outcome.sweep,
+        true,
+        solver.info(),
+        &problem.provenance(),
+        0.0,
+    );
+    let reference = dir.join("reference");
+    std::fs::create_dir_all(&reference).unwrap();
+    outputs.write(&reference).unwrap();
+    let out = dir.join("cli");
+    let o = run(&[
+        "sweep",
+        case.to_str().unwrap(),
+        "--strategy",
+        "coarse-fine",
+        "--backend",
+        "cpu",
+        "--no-plots",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let got = committed(&out);
+    let want_csv = std::fs::read(reference.join("sweep.csv")).unwrap();
+    assert!(got["sweep.csv"] == want_csv, "sweep.csv differs");
+    let want_json = std::fs::read(reference.join("sweep.json")).unwrap();
+    assert_eq!(
+        json_without_timings(&got["sweep.json"]),
+        json_without_timings(&want_json)
+    );
+    let want_report = serde_json::to_vec(report).unwrap();
+    assert_eq!(
+        json_without_timings(&got["coarse_fine.json"]),
+        json_without_timings(&want_report)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// The chunked harmonic map (a grid of four chunks, with a hysteresis region whose alternates
 /// span chunks) writes the bytes of the whole-grid path: coarse_fine over the whole grid, then
 /// HarmonicMap, as the harmonics command ran before it chunked.
@@ -1135,6 +1286,34 @@ fn streamed_runs_do_not_grow_with_the_grid() {
     let per_point = (large - small) as f64 * 1024.0 / added as f64;
     eprintln!(
         "sweep: {small} kB at 2,201 points, {large} kB at 22,001: {per_point:.0} B per point"
+    );
+    assert!(per_point < 600.0, "{per_point:.0} B per added point");
+    // A driveline (the paper's network as a driveline case): the whole-sweep path kept about
+    // 1.3 kB per added point (every solution, row and element summary); the streamed one
+    // keeps its counts only without plots (measured: about 10 B). The same 600 B bound lies
+    // between the two.
+    let driveline = |omega: &str| {
+        peak_rss_kb(&[
+            "sweep",
+            "cases/driveline-paper.toml",
+            "--omega",
+            omega,
+            "--no-plots",
+            "--no-stability",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--out",
+            o,
+        ])
+    };
+    let (small, large) = (
+        driveline("0.12:1.0:0.0004"),
+        driveline("0.12:1.0:0.00004"),
+    );
+    let per_point = (large - small) as f64 * 1024.0 / added as f64;
+    eprintln!(
+        "driveline: {small} kB at 2,201 points, {large} kB at 22,001: {per_point:.0} B per point"
     );
     assert!(per_point < 600.0, "{per_point:.0} B per added point");
     std::fs::remove_dir_all(&out).unwrap();
