@@ -66,9 +66,12 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 mod corrector;
+mod store;
 mod trace;
 
 use corrector::*;
+use std::path::Path;
+use store::PointStore;
 use trace::*;
 pub use trace::{trace, trace_batch};
 
@@ -334,6 +337,107 @@ pub fn arclength_sweep(
     cfg: &SweepConfig,
     al: &ArclengthSettings,
 ) -> Result<ArclengthResult> {
+    let mut points: Vec<Vec<ContinuationPoint>> = Vec::new();
+    let r = sweep_into(solver, cfg, al, None, &mut points)?;
+    let curves = r
+        .curves
+        .into_iter()
+        .zip(points.into_iter().chain(std::iter::repeat_with(Vec::new)))
+        .map(|(c, points)| Curve {
+            params: c.params,
+            points,
+            labels: c.labels,
+            end: c.end,
+            steps: c.steps,
+            refused_steps: c.refused_steps,
+            iterations: c.iterations,
+        })
+        .collect();
+    Ok(ArclengthResult {
+        curves,
+        starts: r.starts,
+    })
+}
+
+/// Where the points of a streamed arclength sweep go, curve after curve, each in the order of
+/// its rows (the curve's order, fold points inserted, s and multipliers final).
+pub trait CurveSink {
+    /// Takes the next point of curve `curve` (0, 1, ...).
+    fn accept(&mut self, curve: usize, point: ContinuationPoint) -> Result<()>;
+}
+
+impl CurveSink for Vec<Vec<ContinuationPoint>> {
+    fn accept(&mut self, curve: usize, point: ContinuationPoint) -> Result<()> {
+        if self.len() <= curve {
+            self.resize_with(curve + 1, Vec::new);
+        }
+        self[curve].push(point);
+        Ok(())
+    }
+}
+
+/// A curve of a streamed sweep once its points went to the sink: all of [`Curve`] but them.
+#[derive(Debug, Clone, Serialize)]
+pub struct CurveSummary {
+    /// The problem the curve solves.
+    pub params: Params,
+    /// Folds, period doublings, Neimark–Sacker and branch points along it (`index` the
+    /// point's place in the curve).
+    pub labels: Vec<Label>,
+    /// Why it ended.
+    pub end: EndReason,
+    /// Accepted steps.
+    pub steps: usize,
+    /// Steps refused and retried.
+    pub refused_steps: usize,
+    /// Corrector iterations in all.
+    pub iterations: usize,
+    /// Its points.
+    pub points: usize,
+    /// The smallest Ω of its points (+∞ where it has none).
+    pub omega_min: f64,
+    /// The largest Ω of its points (−∞ where it has none).
+    pub omega_max: f64,
+}
+
+/// A streamed arclength sweep's curves without their points, and how each was started.
+#[derive(Debug, Clone)]
+pub struct StreamedArclength {
+    /// The curves traced, as [`ArclengthResult::curves`].
+    pub curves: Vec<CurveSummary>,
+    /// How each curve was started.
+    pub starts: Vec<StartInfo>,
+}
+
+impl StreamedArclength {
+    /// The points of all curves.
+    pub fn points(&self) -> usize {
+        self.curves.iter().map(|c| c.points).sum()
+    }
+}
+
+/// [`arclength_sweep`], handing each finished point to `sink` instead of holding the curves:
+/// while the curves are traced and finished their points go to scratch files in `scratch`
+/// (a run's staging folder; the files are removed as they are read), but for the last few of
+/// each curve and a window of points whose multipliers are computed together. The points and
+/// labels are [`arclength_sweep`]'s, to the bit.
+pub fn arclength_sweep_into(
+    solver: &mut Solver,
+    cfg: &SweepConfig,
+    al: &ArclengthSettings,
+    scratch: &Path,
+    sink: &mut dyn CurveSink,
+) -> Result<StreamedArclength> {
+    sweep_into(solver, cfg, al, Some(scratch), sink)
+}
+
+fn sweep_into(
+    solver: &mut Solver,
+    cfg: &SweepConfig,
+    al: &ArclengthSettings,
+    scratch: Option<&Path>,
+    sink: &mut dyn CurveSink,
+) -> Result<StreamedArclength> {
     al.validate()?;
     cfg.params.validate()?;
     cfg.settings.validate()?;
@@ -346,7 +450,7 @@ pub fn arclength_sweep(
         direction,
         start: None,
     };
-    let info = |omega: f64, branch: Branch, curve: &Curve| StartInfo {
+    let info = |omega: f64, branch: Branch, curve: &Finished| StartInfo {
         branch,
         omega,
         in_pure_stick: stick::is_pure_stick(&p, omega),
@@ -356,22 +460,25 @@ pub fn arclength_sweep(
             "robust start, then arclength".into()
         },
     };
-    let run = |solver: &mut Solver, specs: &[CurveSpec]| trace_batch(solver, &cfg.range, al, specs);
-    let (curves, starts) = match cfg.direction {
+    let run = |solver: &mut Solver, specs: &[CurveSpec]| {
+        trace_lanes(solver, &cfg.range, al, specs, scratch)
+    };
+    // The curves one by one, or the two halves of `auto` from inside the range, joined.
+    let (curves, joined, starts) = match cfg.direction {
         Direction::Up => {
             let c = run(solver, &[spec(lo, Branch::Up)])?;
             let s = vec![info(lo, Branch::Up, &c[0])];
-            (c, s)
+            (c, false, s)
         }
         Direction::Down => {
             let c = run(solver, &[spec(hi, Branch::Down)])?;
             let s = vec![info(hi, Branch::Down, &c[0])];
-            (c, s)
+            (c, false, s)
         }
         Direction::Both => {
             let c = run(solver, &[spec(lo, Branch::Up), spec(hi, Branch::Down)])?;
             let s = vec![info(lo, Branch::Up, &c[0]), info(hi, Branch::Down, &c[1])];
-            (c, s)
+            (c, false, s)
         }
         Direction::Auto => {
             let grid = cfg.range.points();
@@ -388,90 +495,141 @@ pub fn arclength_sweep(
                 None => {
                     let c = run(solver, &[spec(hi, Branch::Down)])?;
                     let s = vec![info(hi, Branch::Down, &c[0])];
-                    (c, s)
+                    (c, false, s)
                 }
                 Some(w) if w == lo => {
                     let c = run(solver, &[spec(lo, Branch::Up)])?;
                     let s = vec![info(lo, Branch::Up, &c[0])];
-                    (c, s)
+                    (c, false, s)
                 }
                 Some(w) => {
-                    let mut c = run(solver, &[spec(w, Branch::Down), spec(w, Branch::Up)])?;
-                    let up = c.pop().expect("two lanes");
-                    let down = c.pop().expect("two lanes");
-                    let s = vec![info(w, Branch::Down, &down), info(w, Branch::Up, &up)];
-                    (vec![join(down, up, &cfg.settings, al, &cfg.range)], s)
+                    let c = run(solver, &[spec(w, Branch::Down), spec(w, Branch::Up)])?;
+                    let s = vec![info(w, Branch::Down, &c[0]), info(w, Branch::Up, &c[1])];
+                    (c, true, s)
                 }
             }
         }
     };
-    Ok(ArclengthResult { curves, starts })
+    let mut summaries = Vec::new();
+    if joined {
+        let mut c = curves;
+        let up = c.pop().expect("two lanes");
+        let down = c.pop().expect("two lanes");
+        summaries.push(join_into(down, up, &cfg.settings, al, &cfg.range, 0, sink)?);
+    } else {
+        for (k, c) in curves.into_iter().enumerate() {
+            summaries.push(emit(c, k, sink)?);
+        }
+    }
+    Ok(StreamedArclength {
+        curves: summaries,
+        starts,
+    })
 }
 
-/// Joins a curve traced down from a start and one traced up from the same start into one
-/// curve ordered by Ω's first direction, from the low end.
-fn join(
-    down: Curve,
-    up: Curve,
-    settings: &HbmSettings,
-    al: &ArclengthSettings,
-    range: &OmegaRange,
-) -> Curve {
-    if down.points.is_empty() {
-        return up;
+/// A curve traced and finished, its points in a store, not yet handed over.
+struct Finished {
+    params: Params,
+    store: PointStore,
+    labels: Vec<Label>,
+    end: EndReason,
+    steps: usize,
+    refused_steps: usize,
+    iterations: usize,
+    /// ‖a‖ of the first point, and the largest over the others (−∞ where there are none):
+    /// the scaling of two joined halves.
+    first_norm: f64,
+    rest_norm: f64,
+    /// s of the last point (0 where there is none).
+    last_s: f64,
+}
+
+impl Finished {
+    /// The curve with its points held.
+    fn into_curve(self) -> Result<Curve> {
+        let points = self.store.into_points(false)?.collect::<Result<Vec<_>>>()?;
+        Ok(Curve {
+            params: self.params,
+            points,
+            labels: self.labels,
+            end: self.end,
+            steps: self.steps,
+            refused_steps: self.refused_steps,
+            iterations: self.iterations,
+        })
     }
-    if up.points.is_empty() {
-        let mut d = down;
-        reverse(&mut d);
-        return d;
+
+    /// A held curve as a finished one.
+    #[cfg(test)]
+    fn of_curve(c: Curve) -> Result<Finished> {
+        let norms: Vec<f64> = c.points.iter().map(|p| norm(&p.coeffs)).collect();
+        let last_s = c.points.last().map_or(0.0, |p| p.s);
+        let mut store = PointStore::held();
+        for p in c.points {
+            store.push(p)?;
+        }
+        Ok(Finished {
+            params: c.params,
+            store,
+            labels: c.labels,
+            end: c.end,
+            steps: c.steps,
+            refused_steps: c.refused_steps,
+            iterations: c.iterations,
+            first_norm: norms.first().copied().unwrap_or(f64::NAN),
+            rest_norm: norms.iter().skip(1).fold(f64::NEG_INFINITY, |m, &x| m.max(x)),
+            last_s,
+        })
     }
-    let mut d = down;
-    reverse(&mut d);
-    let offset = d.points.len() - 1;
-    let mut points = d.points;
-    points.pop(); // the shared start point appears in both halves
-    points.extend(up.points);
-    let dim = settings.n_coeffs();
-    let beta = al.omega_scale.unwrap_or(range.stop - range.start);
-    let alpha = al.amplitude_scale.unwrap_or_else(|| {
-        points.iter().map(|p| norm(&p.coeffs)).fold(
-            norm(&Operators::new(&up.params, range.start, settings).q),
-            f64::max,
-        )
-    });
-    recompute_s(&mut points, &weights(dim, alpha, beta));
-    let mut labels: Vec<Label> = d.labels;
-    labels.extend(up.labels.into_iter().map(|mut l| {
-        l.index += offset;
-        l
-    }));
+
+    /// What is left of the curve once its points went to the sink.
+    fn summary(self, labels: Vec<Label>, points: usize, span: (f64, f64)) -> CurveSummary {
+        CurveSummary {
+            params: self.params,
+            labels,
+            end: self.end,
+            steps: self.steps,
+            refused_steps: self.refused_steps,
+            iterations: self.iterations,
+            points,
+            omega_min: span.0,
+            omega_max: span.1,
+        }
+    }
+}
+
+/// The smallest and largest Ω seen, as the curve's points pass.
+fn widen(span: &mut (f64, f64), omega: f64) {
+    span.0 = span.0.min(omega);
+    span.1 = span.1.max(omega);
+}
+
+/// Hands a curve's points to `sink` as curve `k`, in order.
+fn emit(mut c: Finished, k: usize, sink: &mut dyn CurveSink) -> Result<CurveSummary> {
+    let store = std::mem::replace(&mut c.store, PointStore::held());
+    let points = store.into_points(false)?;
+    let n = points.len();
+    let mut span = (f64::INFINITY, f64::NEG_INFINITY);
+    for p in points {
+        let p = p?;
+        widen(&mut span, p.omega);
+        sink.accept(k, p)?;
+    }
+    let labels = std::mem::take(&mut c.labels);
+    Ok(c.summary(labels, n, span))
+}
+
+/// A point of a curve read backwards: Ω's direction along it, the tangent and the orientation
+/// flip (s is set by the caller).
+fn flip(p: &mut ContinuationPoint) {
+    p.d_omega_ds = -p.d_omega_ds;
+    p.det_sign = -p.det_sign;
+    p.tangent.iter_mut().for_each(|x| *x = -*x);
+}
+
+/// A curve's labels once its `n` points (of total arclength `total`) are reversed.
+fn reverse_labels(labels: &mut Vec<Label>, n: usize, total: f64) {
     for l in labels.iter_mut() {
-        l.s = points[l.index.min(points.len() - 1)].s;
-    }
-    labels.sort_by(|x, y| x.s.total_cmp(&y.s));
-    Curve {
-        params: up.params,
-        points,
-        labels,
-        end: up.end,
-        steps: d.steps + up.steps,
-        refused_steps: d.refused_steps + up.refused_steps,
-        iterations: d.iterations + up.iterations,
-    }
-}
-
-/// Reverses a curve's order (tangents flip, labels re-index).
-fn reverse(c: &mut Curve) {
-    let n = c.points.len();
-    c.points.reverse();
-    let total = c.points.first().map(|p| p.s).unwrap_or(0.0);
-    for p in c.points.iter_mut() {
-        p.s = total - p.s;
-        p.d_omega_ds = -p.d_omega_ds;
-        p.det_sign = -p.det_sign;
-        p.tangent.iter_mut().for_each(|x| *x = -*x);
-    }
-    for l in c.labels.iter_mut() {
         // A fold sits at its index; the others just after theirs: keep them between the same pair.
         l.index = match l.kind {
             LabelKind::Fold => n - 1 - l.index,
@@ -479,7 +637,142 @@ fn reverse(c: &mut Curve) {
         };
         l.s = total - l.s;
     }
-    c.labels.reverse();
+    labels.reverse();
+}
+
+/// Joins a curve traced down from a start and one traced up from the same start into one
+/// curve ordered by Ω's first direction, from the low end, handed to `sink` as curve `k`:
+/// the down half reversed (its start, shared with the up half, left out), then the up half,
+/// with s from the scaling of the two together.
+fn join_into(
+    mut down: Finished,
+    mut up: Finished,
+    settings: &HbmSettings,
+    al: &ArclengthSettings,
+    range: &OmegaRange,
+    k: usize,
+    sink: &mut dyn CurveSink,
+) -> Result<CurveSummary> {
+    if down.store.is_empty() {
+        return emit(up, k, sink);
+    }
+    let n_down = down.store.len();
+    let total = down.last_s;
+    let mut span = (f64::INFINITY, f64::NEG_INFINITY);
+    if up.store.is_empty() {
+        let store = std::mem::replace(&mut down.store, PointStore::held());
+        for p in store.into_points(true)? {
+            let mut p = p?;
+            p.s = total - p.s;
+            flip(&mut p);
+            widen(&mut span, p.omega);
+            sink.accept(k, p)?;
+        }
+        let mut labels = std::mem::take(&mut down.labels);
+        reverse_labels(&mut labels, n_down, total);
+        return Ok(down.summary(labels, n_down, span));
+    }
+    let offset = n_down - 1;
+    let n = offset + up.store.len();
+    let dim = settings.n_coeffs();
+    let beta = al.omega_scale.unwrap_or(range.stop - range.start);
+    let alpha = al.amplitude_scale.unwrap_or_else(|| {
+        [down.rest_norm, up.first_norm, up.rest_norm].into_iter().fold(
+            norm(&Operators::new(&up.params, range.start, settings).q),
+            f64::max,
+        )
+    });
+    let w2 = weights(dim, alpha, beta);
+    let mut labels = std::mem::take(&mut down.labels);
+    reverse_labels(&mut labels, n_down, total);
+    labels.extend(std::mem::take(&mut up.labels).into_iter().map(|mut l| {
+        l.index += offset;
+        l
+    }));
+    // Each label takes the s of its point on the joined curve.
+    let mut s_at: std::collections::BTreeMap<usize, f64> = labels
+        .iter()
+        .map(|l| (l.index.min(n - 1), f64::NAN))
+        .collect();
+    let down_points = std::mem::replace(&mut down.store, PointStore::held())
+        .into_points(true)?
+        .take(offset)
+        .map(|p| {
+            p.map(|mut p| {
+                flip(&mut p);
+                p
+            })
+        });
+    let up_points = std::mem::replace(&mut up.store, PointStore::held()).into_points(false)?;
+    let mut s = 0.0;
+    let mut last_y: Option<Vec<f64>> = None;
+    for (i, p) in down_points.chain(up_points).enumerate() {
+        let mut p = p?;
+        let y = y_of(&p);
+        if let Some(a) = &last_y {
+            s += a
+                .iter()
+                .zip(&y)
+                .zip(&w2)
+                .map(|((x, y), w)| (x - y) * (x - y) * w)
+                .sum::<f64>()
+                .sqrt();
+        }
+        p.s = s;
+        last_y = Some(y);
+        if let Some(x) = s_at.get_mut(&i) {
+            *x = s;
+        }
+        widen(&mut span, p.omega);
+        sink.accept(k, p)?;
+    }
+    for l in labels.iter_mut() {
+        l.s = s_at[&l.index.min(n - 1)];
+    }
+    labels.sort_by(|x, y| x.s.total_cmp(&y.s));
+    let summary = CurveSummary {
+        params: up.params,
+        labels,
+        end: up.end,
+        steps: down.steps + up.steps,
+        refused_steps: down.refused_steps + up.refused_steps,
+        iterations: down.iterations + up.iterations,
+        points: n,
+        omega_min: span.0,
+        omega_max: span.1,
+    };
+    Ok(summary)
+}
+
+/// Joins two held halves ([`join_into`]) into one held curve.
+#[cfg(test)]
+fn join(
+    down: Curve,
+    up: Curve,
+    settings: &HbmSettings,
+    al: &ArclengthSettings,
+    range: &OmegaRange,
+) -> Curve {
+    let mut points: Vec<Vec<ContinuationPoint>> = Vec::new();
+    let c = join_into(
+        Finished::of_curve(down).unwrap(),
+        Finished::of_curve(up).unwrap(),
+        settings,
+        al,
+        range,
+        0,
+        &mut points,
+    )
+    .unwrap();
+    Curve {
+        params: c.params,
+        points: points.pop().unwrap_or_default(),
+        labels: c.labels,
+        end: c.end,
+        steps: c.steps,
+        refused_steps: c.refused_steps,
+        iterations: c.iterations,
+    }
 }
 
 #[cfg(test)]

@@ -6,7 +6,7 @@ use super::*;
 /// The state of one lane.
 pub(super) struct Lane {
     pub(super) params: Params,
-    pub(super) points: Vec<ContinuationPoint>,
+    pub(super) points: PointStore,
     pub(super) ds: f64,
     pub(super) alpha: f64,
     pub(super) end: Option<EndReason>,
@@ -35,6 +35,22 @@ pub fn trace_batch(
     cfg: &ArclengthSettings,
     specs: &[CurveSpec],
 ) -> Result<Vec<Curve>> {
+    trace_lanes(solver, range, cfg, specs, None)?
+        .into_iter()
+        .map(Finished::into_curve)
+        .collect()
+}
+
+/// [`trace_batch`], each curve's points kept in a [`PointStore`]: held, or spilled to
+/// `scratch` beyond the last few (then the walk and the finishing hold a few points and a
+/// window of them, whatever the curve's length).
+pub(super) fn trace_lanes(
+    solver: &mut Solver,
+    range: &OmegaRange,
+    cfg: &ArclengthSettings,
+    specs: &[CurveSpec],
+    scratch: Option<&Path>,
+) -> Result<Vec<Finished>> {
     let settings = &solver.settings().clone();
     cfg.validate()?;
     settings.validate()?;
@@ -47,7 +63,7 @@ pub fn trace_batch(
     let cos_max = cfg.max_turn_deg.to_radians().cos();
 
     // Starts: a converged solution at each lane's first Ω.
-    let mut lanes = start_lanes(solver, &mut bordered, &mut eval, cfg, specs, beta)?;
+    let mut lanes = start_lanes(solver, &mut bordered, &mut eval, cfg, specs, beta, scratch)?;
 
     // Steps: all lanes that are still going, one predictor-corrector round at a time.
     loop {
@@ -64,9 +80,9 @@ pub fn trace_batch(
             let y0 = y_of(last);
             let w2 = weights(dim, lane.alpha, beta);
             // The predictor direction: the tangent, or the secant through the last two points.
-            let dir: Vec<f64> = match (cfg.predictor, lane.points.len()) {
-                (Predictor::Secant, k) if k >= 2 => {
-                    let prev = y_of(&lane.points[k - 2]);
+            let dir: Vec<f64> = match (cfg.predictor, lane.points.before_last()) {
+                (Predictor::Secant, Some(before)) => {
+                    let prev = y_of(before);
                     let d: Vec<f64> = y0.iter().zip(&prev).map(|(a, b)| a - b).collect();
                     let nrm = d
                         .iter()
@@ -165,9 +181,9 @@ pub fn trace_batch(
                         ));
                         lane.end = Some(EndReason::LeftRange);
                         // Keep p until the boundary point replaces it.
-                        lane.points.push(p);
+                        lane.points.push(p)?;
                     } else {
-                        lane.points.push(p);
+                        lane.points.push(p)?;
                         if lane.points.len() > cfg.max_steps {
                             lane.end = Some(EndReason::MaxSteps);
                         }
@@ -208,33 +224,22 @@ pub fn trace_batch(
                     .unwrap_or((outside.tangent.clone(), outside.det_sign));
                 let s = last.s + weighted_distance(&job.y, &y_of(&last), &w2);
                 lane.points
-                    .push(converged_point(&job, s, tangent, g, false));
+                    .push(converged_point(&job, s, tangent, g, false))?;
             }
         }
     }
 
     let mut curves = Vec::with_capacity(lanes.len());
     for lane in lanes {
-        let mut curve = Curve {
-            params: lane.params,
-            points: lane.points,
-            labels: Vec::new(),
-            end: lane.end.unwrap_or(EndReason::MaxSteps),
-            steps: lane.steps,
-            refused_steps: lane.refused,
-            iterations: lane.iterations,
-        };
-        finish_curve(
+        curves.push(finish_lane(
             solver,
             &mut bordered,
             &mut eval,
             settings,
             cfg,
             beta,
-            lane.alpha,
-            &mut curve,
-        )?;
-        curves.push(curve);
+            lane,
+        )?);
     }
     Ok(curves)
 }
@@ -249,6 +254,7 @@ fn start_lanes(
     cfg: &ArclengthSettings,
     specs: &[CurveSpec],
     beta: f64,
+    scratch: Option<&Path>,
 ) -> Result<Vec<Lane>> {
     let settings = &solver.settings().clone();
     let dim = settings.n_coeffs();
@@ -277,7 +283,7 @@ fn start_lanes(
         let q_norm = norm(&Operators::new(&spec.params, spec.omega, settings).q);
         let mut lane = Lane {
             params: spec.params.clone(),
-            points: Vec::new(),
+            points: PointStore::new(scratch)?,
             ds: cfg.ds,
             alpha: cfg.amplitude_scale.unwrap_or(q_norm.max(1e-12)),
             end: None,
@@ -334,7 +340,7 @@ fn start_lanes(
             match bordered.tangent(&lane.params, &job.y, r, g, &job.reference, &w2) {
                 Some(tangent) => lane
                     .points
-                    .push(converged_point(&job, 0.0, tangent, g, false)),
+                    .push(converged_point(&job, 0.0, tangent, g, false))?,
                 None => lane.end = Some(EndReason::StartFailed),
             }
         }
@@ -389,109 +395,231 @@ pub fn trace(
     Ok(trace_batch(solver, range, cfg, std::slice::from_ref(spec))?.remove(0))
 }
 
-/// Fold refinement, stability and labels of a finished curve.
+/// Points whose multipliers are computed together (in parallel) while a curve is finished:
+/// enough to keep every core busy, few enough that a spilled curve holds a few hundred kB.
+const WINDOW: usize = 256;
+
+/// Fold refinement, arclength, stability and labels of a traced lane, in two passes over its
+/// points (each reading one store and writing the next): the folds first (a fold point is
+/// solved between the two points whose dΩ/ds differ in sign, and inserted), then s with the
+/// final scaling, the multipliers (a window at a time) and the labels, pair by pair.
 #[allow(clippy::too_many_arguments)]
-pub(super) fn finish_curve(
+pub(super) fn finish_lane(
     solver: &mut Solver,
     bordered: &mut BorderedSystem,
     eval: &mut Evaluation,
     settings: &HbmSettings,
     cfg: &ArclengthSettings,
     beta: f64,
-    alpha: f64,
-    curve: &mut Curve,
-) -> Result<()> {
+    lane: Lane,
+) -> Result<Finished> {
     let dim = settings.n_coeffs();
-    let w2 = weights(dim, alpha, beta);
-    // The arclength with the final scaling, so that s is one metric along the whole curve.
-    recompute_s(&mut curve.points, &w2);
-    // Folds: dΩ/ds changes sign between two points.
+    let w2 = weights(dim, lane.alpha, beta);
+    let params = lane.params;
+    // 1. Folds: dΩ/ds changes sign between two points. (The arclength is not read here:
+    // it is computed once, in the second pass, over the points with the folds inserted.)
+    let mut refined = lane.points.like()?;
     let mut folds = Vec::new();
-    let mut i = 0;
-    while i + 1 < curve.points.len() {
-        let (a, b) = (&curve.points[i], &curve.points[i + 1]);
-        if a.d_omega_ds * b.d_omega_ds < 0.0 {
-            let p = if cfg.refine_folds {
-                locate_fold(
-                    solver,
-                    bordered,
-                    eval,
-                    settings,
-                    cfg,
-                    &curve.params,
-                    a,
-                    b,
-                    &w2,
-                )?
+    let mut previous: Option<ContinuationPoint> = None;
+    for b in lane.points.into_points(false)? {
+        let b = b?;
+        if let Some(a) = previous.take() {
+            let i = refined.len();
+            if a.d_omega_ds * b.d_omega_ds < 0.0 {
+                let p = if cfg.refine_folds {
+                    locate_fold(solver, bordered, eval, settings, cfg, &params, &a, &b, &w2)?
+                } else {
+                    None
+                };
+                match p {
+                    Some(p) => {
+                        refined.push(a)?;
+                        folds.push(i + 1);
+                        refined.push(p)?;
+                    }
+                    None => {
+                        // Not refined: label the point with the smaller |dΩ/ds|.
+                        folds.push(if a.d_omega_ds.abs() <= b.d_omega_ds.abs() {
+                            i
+                        } else {
+                            i + 1
+                        });
+                        refined.push(a)?;
+                    }
+                }
             } else {
-                None
-            };
-            match p {
-                Some(p) => {
-                    curve.points.insert(i + 1, p);
-                    folds.push(i + 1);
-                    i += 2;
-                }
-                None => {
-                    // Not refined: label the point with the smaller |dΩ/ds|.
-                    let k = if a.d_omega_ds.abs() <= b.d_omega_ds.abs() {
-                        i
-                    } else {
-                        i + 1
-                    };
-                    folds.push(k);
-                    i += 1;
-                }
+                refined.push(a)?;
             }
-        } else {
-            i += 1;
         }
+        previous = Some(b);
     }
-    recompute_s(&mut curve.points, &w2);
-    let driveline = curve.params.system == System::Driveline;
+    if let Some(a) = previous {
+        refined.push(a)?;
+    }
+    // 2. s, the multipliers and the labels.
+    let driveline = params.system == System::Driveline;
     // A driveline with falling exact Coulomb clutches: no verdict
     // (`Error::ExactFrictionStability`); the curve is traced without one and its points'
     // `stable` stays empty. Non-falling exact clutches are stable by the energy bound; a
     // built-in system's multipliers come from the event-driven period map.
     let stability = cfg.stability
-        && !(driveline && curve.params.has_exact_friction() && curve.params.has_falling_friction());
-    if stability && driveline {
-        // The condensed Hill determinant's count (Hill's and the monodromy matrix refuse
-        // networks).
-        let params = curve.params.clone();
-        let results: Vec<Result<NetworkFloquet>> = curve
-            .points
-            .par_iter()
-            .map(|p| network_floquet(&params, p.omega, settings, &p.coeffs))
-            .collect();
-        for (p, f) in curve.points.iter_mut().zip(results) {
-            p.network_floquet = Some(f?);
+        && !(driveline && params.has_exact_friction() && params.has_falling_friction());
+    let aft = Aft::new(settings.samples);
+    let exact = params.has_exact_friction();
+    let mut done = refined.like()?;
+    let mut pass = Labelling::new(folds, driveline);
+    let (mut first_norm, mut rest_norm) = (f64::NAN, f64::NEG_INFINITY);
+    let mut s = 0.0;
+    let mut last_y: Option<Vec<f64>> = None;
+    let mut window: Vec<ContinuationPoint> = Vec::with_capacity(WINDOW);
+    let mut points = refined.into_points(false)?.peekable();
+    while let Some(p) = points.next() {
+        let mut p = p?;
+        // The arclength with the final scaling, so that s is one metric along the whole curve.
+        let y = y_of(&p);
+        if let Some(a) = &last_y {
+            s += a
+                .iter()
+                .zip(&y)
+                .zip(&w2)
+                .map(|((x, y), w)| (x - y) * (x - y) * w)
+                .sum::<f64>()
+                .sqrt();
         }
-    } else if stability {
-        let aft = Aft::new(settings.samples);
-        let params = curve.params.clone();
-        let results: Vec<Result<Stability>> = curve
-            .points
-            .par_iter()
-            .map(|p| stability::floquet(&params, p.omega, settings, &aft, &p.slopes, &p.coeffs))
-            .collect();
-        let exact = params.has_exact_friction();
-        for (p, s) in curve.points.iter_mut().zip(results) {
-            // The exact law's period map may not settle (a subharmonic or chaotic response
-            // there): that point's multipliers are not located, the curve goes on.
-            p.stability = if exact { s.ok() } else { Some(s?) };
+        p.s = s;
+        last_y = Some(y);
+        let n = norm(&p.coeffs);
+        if done.len() + window.len() == 0 {
+            first_norm = n;
+        } else {
+            rest_norm = rest_norm.max(n);
+        }
+        window.push(p);
+        if window.len() < WINDOW && points.peek().is_some() {
+            continue;
+        }
+        if stability && driveline {
+            // The condensed Hill determinant's count (Hill's and the monodromy matrix refuse
+            // networks).
+            let results: Vec<Result<NetworkFloquet>> = window
+                .par_iter()
+                .map(|p| network_floquet(&params, p.omega, settings, &p.coeffs))
+                .collect();
+            for (p, f) in window.iter_mut().zip(results) {
+                p.network_floquet = Some(f?);
+            }
+        } else if stability {
+            let results: Vec<Result<Stability>> = window
+                .par_iter()
+                .map(|p| stability::floquet(&params, p.omega, settings, &aft, &p.slopes, &p.coeffs))
+                .collect();
+            for (p, s) in window.iter_mut().zip(results) {
+                // The exact law's period map may not settle (a subharmonic or chaotic response
+                // there): that point's multipliers are not located, the curve goes on.
+                p.stability = if exact { s.ok() } else { Some(s?) };
+            }
+        }
+        for p in window.drain(..) {
+            pass.add(&p);
+            done.push(p)?;
         }
     }
-    let points: Vec<LabelPoint> = curve
-        .points
-        .iter()
-        .map(ContinuationPoint::label_point)
-        .collect();
-    curve.labels = labels(&points, &folds);
-    if driveline {
-        add_count_labels(&curve.points, &folds, &mut curve.labels);
+    let last_s = if done.is_empty() { 0.0 } else { s };
+    Ok(Finished {
+        params,
+        last_s,
+        store: done,
+        labels: pass.finish(),
+        end: lane.end.unwrap_or(EndReason::MaxSteps),
+        steps: lane.steps,
+        refused_steps: lane.refused,
+        iterations: lane.iterations,
+        first_norm,
+        rest_norm,
+    })
+}
+
+/// The labels of a curve found pair by pair as its points pass, as [`labels`] and
+/// [`add_count_labels`] find them over the whole curve (in the same order, so that labels at
+/// the same s sort alike).
+struct Labelling {
+    folds: Vec<usize>,
+    driveline: bool,
+    /// Fold labels, then the labels of the pairs in order (what `labels` sorts by s).
+    fold_labels: Vec<Label>,
+    pair_labels: Vec<Label>,
+    /// A driveline's labels from its Floquet counts, in pair order.
+    count_labels: Vec<Label>,
+    previous: Option<ContinuationPoint>,
+    index: usize,
+}
+
+impl Labelling {
+    fn new(folds: Vec<usize>, driveline: bool) -> Labelling {
+        Labelling {
+            folds,
+            driveline,
+            fold_labels: Vec::new(),
+            pair_labels: Vec::new(),
+            count_labels: Vec::new(),
+            previous: None,
+            index: 0,
+        }
     }
-    Ok(())
+
+    fn near_fold(&self, i: usize) -> bool {
+        self.folds
+            .iter()
+            .any(|&k| k == i || k + 1 == i || k == i + 1)
+    }
+
+    /// The next point of the curve (its s and multipliers final).
+    fn add(&mut self, p: &ContinuationPoint) {
+        let i = self.index;
+        // A fold's label, where a fold sits at this point (as often as it is listed).
+        for _ in self.folds.iter().filter(|&&k| k == i) {
+            for mut l in labels(&[p.label_point()], &[0]) {
+                l.index = i;
+                self.fold_labels.push(l);
+            }
+        }
+        if let Some(a) = self.previous.take() {
+            // The pair (i - 1, i): `labels` of the pair alone, told whether a fold is near
+            // (a fold listed at the pair's first point stands for one at i - 2..=i).
+            let pair = [a.label_point(), p.label_point()];
+            let near = self.near_fold(i - 1);
+            let found: Vec<Label> = labels(&pair, if near { &[0] } else { &[] })
+                .into_iter()
+                .filter(|l| l.kind != LabelKind::Fold)
+                .map(|mut l| {
+                    l.index += i - 1;
+                    l
+                })
+                .collect();
+            if self.driveline {
+                let bp_here = found
+                    .iter()
+                    .any(|l| l.kind == LabelKind::BranchPoint && l.index == i);
+                if let Some(l) = count_label(&a, p, near, bp_here, i) {
+                    self.count_labels.push(l);
+                }
+            }
+            self.pair_labels.extend(found);
+        }
+        self.previous = Some(p.clone());
+        self.index += 1;
+    }
+
+    fn finish(self) -> Vec<Label> {
+        let mut out = self.fold_labels;
+        out.extend(self.pair_labels);
+        out.sort_by(|x, y| x.s.total_cmp(&y.s));
+        if self.driveline {
+            out.extend(self.count_labels);
+            out.sort_by(|x, y| x.s.total_cmp(&y.s));
+        }
+        out
+    }
 }
 
 /// The labels a driveline's Floquet verdicts give beside the folds and branch points (which
@@ -499,58 +627,60 @@ pub(super) fn finish_curve(
 /// exponents changes between two points, a change by an even number is a complex pair through
 /// the unit circle (Neimark–Sacker), an odd one a real multiplier through −1 (period doubling)
 /// unless a fold or a branch point is there (a real multiplier through +1). The crossing is not
-/// refined, so the label sits midway between the two points and carries no multiplier.
+/// refined, so the label sits midway between the two points and carries no multiplier. (The
+/// whole-curve form of [`Labelling`]'s, for the tests.)
+#[cfg(test)]
 pub(super) fn add_count_labels(
     points: &[ContinuationPoint],
     folds: &[usize],
     out: &mut Vec<Label>,
 ) {
     let near_fold = |i: usize| folds.iter().any(|&k| k == i || k + 1 == i || k == i + 1);
-    let count = |p: &ContinuationPoint| p.network_floquet.and_then(|f| f.unstable);
     for i in 0..points.len().saturating_sub(1) {
-        let (a, b) = (&points[i], &points[i + 1]);
-        let (Some(na), Some(nb)) = (count(a), count(b)) else {
-            continue;
-        };
-        if na == nb {
-            continue;
-        }
         let branch_point_here = out
             .iter()
             .any(|l| l.kind == LabelKind::BranchPoint && l.index == i + 1);
-        let kind = if na.abs_diff(nb) % 2 == 0 {
-            LabelKind::NeimarkSacker
-        } else if near_fold(i) || branch_point_here {
-            continue;
-        } else {
-            LabelKind::PeriodDoubling
-        };
-        out.push(Label {
-            kind,
-            omega: 0.5 * (a.omega + b.omega),
-            s: 0.5 * (a.s + b.s),
-            index: i + 1,
-            multiplier: None,
-        });
+        if let Some(l) = count_label(
+            &points[i],
+            &points[i + 1],
+            near_fold(i),
+            branch_point_here,
+            i + 1,
+        ) {
+            out.push(l);
+        }
     }
     out.sort_by(|x, y| x.s.total_cmp(&y.s));
 }
 
-pub(super) fn recompute_s(points: &mut [ContinuationPoint], w2: &[f64]) {
-    let mut s = 0.0;
-    for i in 0..points.len() {
-        if i > 0 {
-            let (a, b) = (y_of(&points[i - 1]), y_of(&points[i]));
-            s += a
-                .iter()
-                .zip(&b)
-                .zip(w2)
-                .map(|((x, y), w)| (x - y) * (x - y) * w)
-                .sum::<f64>()
-                .sqrt();
-        }
-        points[i].s = s;
+/// [`add_count_labels`]'s label between `a` and `b` (`index` that of `b`), if any: `near` where
+/// a fold is at or next to `a`, `bp_here` where a branch point is labelled at `b`.
+fn count_label(
+    a: &ContinuationPoint,
+    b: &ContinuationPoint,
+    near: bool,
+    bp_here: bool,
+    index: usize,
+) -> Option<Label> {
+    let count = |p: &ContinuationPoint| p.network_floquet.and_then(|f| f.unstable);
+    let (na, nb) = (count(a)?, count(b)?);
+    if na == nb {
+        return None;
     }
+    let kind = if na.abs_diff(nb) % 2 == 0 {
+        LabelKind::NeimarkSacker
+    } else if near || bp_here {
+        return None;
+    } else {
+        LabelKind::PeriodDoubling
+    };
+    Some(Label {
+        kind,
+        omega: 0.5 * (a.omega + b.omega),
+        s: 0.5 * (a.s + b.s),
+        index,
+        multiplier: None,
+    })
 }
 
 /// Locates a fold between `a` and `b` (dΩ/ds of opposite signs) by regula falsi (Illinois) on
