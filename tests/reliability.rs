@@ -1307,10 +1307,7 @@ fn streamed_runs_do_not_grow_with_the_grid() {
             o,
         ])
     };
-    let (small, large) = (
-        driveline("0.12:1.0:0.0004"),
-        driveline("0.12:1.0:0.00004"),
-    );
+    let (small, large) = (driveline("0.12:1.0:0.0004"), driveline("0.12:1.0:0.00004"));
     let per_point = (large - small) as f64 * 1024.0 / added as f64;
     eprintln!(
         "driveline: {small} kB at 2,201 points, {large} kB at 22,001: {per_point:.0} B per point"

@@ -2,7 +2,7 @@
 //! report and the plots' annotations come from [`stickslip::results::grid_outputs`] and
 //! [`stickslip::results::arclength_outputs`].
 
-use super::case::{Problem, ProblemArgs};
+use super::case::ProblemArgs;
 use super::continuation::{Continuation, ContinuationArgs};
 use clap::Args;
 use std::path::{Path, PathBuf};
@@ -11,8 +11,7 @@ use stickslip::error::{Error, InvalidInput, Result};
 use stickslip::eval::backend::BackendKind;
 use stickslip::results::grid_stream::GridStream;
 use stickslip::results::outdir::OutDir;
-use stickslip::results::SweepOutputs;
-use stickslip::sweep::arclength::ArclengthResult;
+use stickslip::sweep::arclength::StreamedArclength;
 use stickslip::sweep::PointSink;
 use stickslip::sweep::SweepConfig;
 
@@ -76,10 +75,11 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     // that the end of the run commits whole).
     let out = OutDir::open(&args.out)?;
     let dir = out.staging().to_path_buf();
-    // Refuse a grid whose rows do not fit. A grid sweep streams its rows (a window of points,
-    // then a few numbers per point); coarse-fine holds a chunk of the fine grid's solutions
-    // and the coarse continuation's besides; segments and the arclength curves hold every
-    // point until the end.
+    // Refuse a grid whose rows do not fit. The sequential and coarse-fine grid sweeps and the
+    // arclength curves stream their rows (a window of points, then a few numbers per point):
+    // coarse-fine holds a chunk of the fine grid's solutions and the coarse continuation's
+    // besides, an arclength sweep a window of points being finished and one being written;
+    // segments hold every point until the end.
     let legs = if problem.direction == stickslip::sweep::Direction::Both {
         2
     } else {
@@ -88,7 +88,6 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     let points = (range.points().len() * legs) as u64;
     use super::strategy::StrategyArg;
     use stickslip::results::budget;
-    let streamed = continuation == Continuation::Grid && args.strategy != StrategyArg::Segments;
     let row_memory = match &problem.params.network {
         Some(net) => budget::streamed_driveline_point_memory(
             net.clutches.len(),
@@ -97,19 +96,18 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         ),
         None => budget::streamed_point_memory(&problem.settings, !args.no_plots),
     };
-    let memory = match (streamed, args.strategy) {
-        (false, _) => points * budget::point_memory(&problem.settings),
-        (true, StrategyArg::CoarseFine) => {
+    let window = budget::window_memory(&problem.settings, stickslip::results::grid_stream::WINDOW);
+    let memory = match (continuation, args.strategy) {
+        (Continuation::Arclength, _) => 2 * window + points * row_memory,
+        (_, StrategyArg::Segments) => points * budget::point_memory(&problem.settings),
+        (_, StrategyArg::CoarseFine) => {
             let coarse_factor = stickslip::sweep::coarse_fine::DEFAULT_COARSE_FACTOR;
             budget::window_memory(&problem.settings, super::harmonics::CHUNK)
                 + points
                     * (row_memory
                         + budget::harmonics_point_memory(&problem.settings, coarse_factor))
         }
-        (true, _) => {
-            budget::window_memory(&problem.settings, stickslip::results::grid_stream::WINDOW)
-                + points * row_memory
-        }
+        (_, StrategyArg::Sequential) => window + points * row_memory,
     };
     budget::check(
         &format!("a sweep of {points} points"),
@@ -134,22 +132,32 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     }
     let provenance = problem.provenance();
     if continuation == Continuation::Arclength {
+        // The curves' points go to scratch files of the staging folder while they are traced
+        // and finished, then row by row to the staged sweep.csv; only the figure columns stay
+        // in memory.
         let t0 = Instant::now();
-        let result =
-            stickslip::sweep::arclength::arclength_sweep(&mut solver, &cfg, &arclength_settings)?;
-        super::warn_if_fell_back(&solver.info());
-        let solve_s = t0.elapsed().as_secs_f64();
-        if driveline {
-            let outputs = stickslip::results::driveline::DrivelineOutputs::from_arclength(
+        let mut run = |sink: &mut dyn stickslip::sweep::arclength::CurveSink| {
+            stickslip::sweep::arclength::arclength_sweep_into(
+                &mut solver,
                 &cfg,
-                &result,
                 &arclength_settings,
-                backend,
-                &provenance,
-                problem.engine.map(|e| e.cylinders),
-                solve_s,
-            );
-            outputs.write(&dir)?;
+                &dir,
+                sink,
+            )
+        };
+        if driveline {
+            let mut stream =
+                stickslip::results::arclength_stream::DrivelineArclengthStream::create(
+                    &cfg,
+                    &dir,
+                    problem.engine.map(|e| e.cylinders),
+                    !args.no_plots,
+                )?;
+            let result = run(&mut stream)?;
+            super::warn_if_fell_back(&solver.info());
+            let solve_s = t0.elapsed().as_secs_f64() - stream.work_s();
+            let outputs =
+                stream.finish(&result, &arclength_settings, backend, &provenance, solve_s)?;
             write_driveline_maps(args, &dir, &outputs)?;
             out.commit(&[])?;
             if !args.quiet {
@@ -160,16 +168,24 @@ pub fn run(args: &SweepArgs) -> Result<()> {
             }
             return Ok(());
         }
-        let outputs = stickslip::results::arclength_outputs(
+        let mut stream = stickslip::results::arclength_stream::ArclengthStream::create(
             &cfg,
-            &result,
-            &arclength_settings,
-            backend,
-            &provenance,
-            solve_s,
-        );
-        outputs.write(&dir)?;
-        write_maps(args, &dir, &problem, &outputs)?;
+            &dir,
+            !args.no_plots,
+        )?;
+        let result = run(&mut stream)?;
+        super::warn_if_fell_back(&solver.info());
+        let solve_s = t0.elapsed().as_secs_f64() - stream.work_s();
+        let outputs = stream.finish(&result, &arclength_settings, backend, &provenance, solve_s)?;
+        if !args.no_plots {
+            stickslip::render::standard_maps(
+                &dir,
+                &outputs.table,
+                &outputs.annotations,
+                &problem.params,
+                &args.figure.options()?,
+            )?;
+        }
         out.commit(&[])?;
         if !args.quiet {
             report_arclength(args, &result, solve_s);
@@ -344,25 +360,6 @@ pub fn converged_check(points: usize, converged: usize, out: &Path) -> Result<()
     Ok(())
 }
 
-/// The standard maps next to the csv, unless `--no-plots`.
-fn write_maps(
-    args: &SweepArgs,
-    dir: &Path,
-    problem: &Problem,
-    outputs: &SweepOutputs,
-) -> Result<()> {
-    if !args.no_plots {
-        stickslip::render::standard_maps(
-            dir,
-            &outputs.table,
-            &outputs.annotations,
-            &problem.params,
-            &args.figure.options()?,
-        )?;
-    }
-    Ok(())
-}
-
 /// A driveline's maps next to the csv (slip bands, twist rms), unless `--no-plots`.
 fn write_driveline_maps(
     args: &SweepArgs,
@@ -382,18 +379,9 @@ fn write_driveline_maps(
 }
 
 /// How the curves of an arclength sweep ended, on stderr.
-fn report_arclength(args: &SweepArgs, result: &ArclengthResult, solve_s: f64) {
+fn report_arclength(args: &SweepArgs, result: &StreamedArclength, solve_s: f64) {
     for (i, c) in result.curves.iter().enumerate() {
-        let lo = c
-            .points
-            .iter()
-            .map(|p| p.omega)
-            .fold(f64::INFINITY, f64::min);
-        let hi = c
-            .points
-            .iter()
-            .map(|p| p.omega)
-            .fold(f64::NEG_INFINITY, f64::max);
+        let (lo, hi) = (c.omega_min, c.omega_max);
         if c.end != stickslip::sweep::arclength::EndReason::LeftRange {
             eprintln!(
                 "sweep: warning: curve {} ended ({:?}) at Omega in [{lo}, {hi}] before leaving the range; \

@@ -753,6 +753,14 @@ pub(super) fn twist_notes(
     notes
 }
 
+/// sweep.json's note on an arclength trace's labels.
+pub(super) const ARCLENGTH_LABELS_NOTE: &str =
+    "labels: folds from the turning points of Omega along the curve and branch points \
+     from the bordered determinant, as for the built-in systems; a change of the count \
+     of unstable multipliers elsewhere is labelled neimark-sacker where it is even (a \
+     complex pair) and period-doubling where it is odd, midway between the two points \
+     (the crossing is not refined)";
+
 /// sweep.json of a driveline.
 #[derive(Debug, Clone, Serialize)]
 pub struct DrivelineReport {
@@ -921,14 +929,7 @@ impl DrivelineOutputs {
         let net = cfg.params.network.as_ref().expect("a driveline");
         let mut notes = table.notes.clone();
         notes.push(stability_note(net, undecided(&table), settings.stability));
-        notes.push(
-            "labels: folds from the turning points of Omega along the curve and branch points \
-             from the bordered determinant, as for the built-in systems; a change of the count \
-             of unstable multipliers elsewhere is labelled neimark-sacker where it is even (a \
-             complex pair) and period-doubling where it is odd, midway between the two points \
-             (the crossing is not refined)"
-                .into(),
-        );
+        notes.push(ARCLENGTH_LABELS_NOTE.into());
         let n = result.points();
         let (_, arclength) = super::stability::arclength_reports(result, settings);
         let report = DrivelineReport {

@@ -333,10 +333,9 @@ impl GridStream {
         self.failed.finish()?;
         self.device.finish()?;
         let cfg = &self.cfg;
-        let (range, p) = (cfg.range, &cfg.params);
+        let p = &cfg.params;
         let mut counts = self.counts;
         counts.subdivided_steps = result.subdivided;
-        let n = counts.points;
         let solve_s = solve_s + self.stability_s;
         let stability = match self.stability {
             Some(mut s) => {
@@ -350,75 +349,127 @@ impl GridStream {
             }
             None => None,
         };
-        let mut report = SweepReport {
-            program: "stickslip",
-            version: env!("CARGO_PKG_VERSION"),
-            title: provenance.title.clone(),
-            caption: caption(p, &cfg.settings),
-            case: provenance.case.clone(),
-            params: p.clone(),
-            settings: cfg.settings,
-            omega: range,
-            direction: cfg.direction,
+        let report = sweep_report(
+            cfg,
             backend,
-            scales: provenance.scales,
-            starts: result.starts.clone(),
-            stick_boundary: match p.system {
-                System::Torsional | System::Simplified | System::DenHartog => {
-                    Some(stick::stick_boundary(p, &range))
-                }
-                _ => None,
-            },
-            den_hartog_non_stop_intervals: (p.system == System::DenHartog && p.zeta == 0.0)
-                .then(|| analytic::den_hartog::valid_intervals(p.tp, &range.points())),
-            linear_means: (p.system == System::Linear).then(|| {
-                let (a, b) = analytic::linear_means(p);
-                [a, b]
-            }),
+            provenance,
+            result.starts.clone(),
             counts,
-            failed: Listed::Spilled(self.failed),
-            restarts: self.restarts,
-            device_residuals: Listed::Spilled(self.device),
-            regularisation: self.reversals.finish(p, cfg.settings.samples),
-            timings: Timings {
-                solve_s,
-                output_s: 0.0,
-                us_per_point: solve_s * 1e6 / n.max(1) as f64,
-            },
-            columns: self.full_header.iter().map(|c| c.name()).collect(),
-            continuation: Continuation::Grid,
+            Listed::Spilled(self.failed),
+            Listed::Spilled(self.device),
+            self.restarts,
+            self.reversals.finish(p, cfg.settings.samples),
+            solve_s,
+            self.full_header.iter().map(|c| c.name()).collect(),
+            Continuation::Grid,
             stability,
-            arclength: None,
-            peaks: None,
-        };
-        let labels = report
-            .stability
-            .as_ref()
-            .map(|st| st.labels.iter().map(SpecialPoint::from_label).collect())
-            .unwrap_or_default();
-        let annotations = Annotations::for_sweep(&self.figure, Some(&cfg.params), labels);
-        report.peaks = annotations.peak_report(&self.figure);
-        report.timings.output_s = self.output_s + t.elapsed().as_secs_f64();
-        super::write::write_json(&self.dir.join("sweep.json"), &report)?;
-        // The scratch files are not part of the set: gone before the commit.
-        let scratch = [".spill-failed", ".spill-device", ".spill-stability"];
-        for name in scratch {
-            let path = self.dir.join(name);
-            if path.exists() {
-                std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
-            }
-        }
-        report.failed = Listed::Held(Vec::new());
-        report.device_residuals = Listed::Held(Vec::new());
-        if let Some(s) = &mut report.stability {
-            s.points = Listed::Held(Vec::new());
-        }
-        Ok(StreamedOutputs {
-            table: self.figure,
-            annotations,
-            report,
-        })
+        );
+        finish_report(&self.dir, cfg, self.figure, report, self.output_s, t)
     }
+}
+
+/// sweep.json of a streamed run, its long lists (`failed`, `device`, the stability's points)
+/// held or spilled: the fields [`super::report`] fills from the whole sweep.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn sweep_report(
+    cfg: &SweepConfig,
+    backend: BackendInfo,
+    provenance: &Provenance,
+    starts: Vec<crate::sweep::StartInfo>,
+    counts: Counts,
+    failed: Listed<FailedPoint>,
+    device: Listed<DeviceResidual>,
+    restarts: Vec<Restart>,
+    regularisation: super::table::Regularisation,
+    solve_s: f64,
+    columns: Vec<String>,
+    continuation: Continuation,
+    stability: Option<StabilityReport>,
+) -> SweepReport {
+    let (range, p) = (cfg.range, &cfg.params);
+    let n = counts.points;
+    SweepReport {
+        program: "stickslip",
+        version: env!("CARGO_PKG_VERSION"),
+        title: provenance.title.clone(),
+        caption: caption(p, &cfg.settings),
+        case: provenance.case.clone(),
+        params: p.clone(),
+        settings: cfg.settings,
+        omega: range,
+        direction: cfg.direction,
+        backend,
+        scales: provenance.scales,
+        starts,
+        stick_boundary: match p.system {
+            System::Torsional | System::Simplified | System::DenHartog => {
+                Some(stick::stick_boundary(p, &range))
+            }
+            _ => None,
+        },
+        den_hartog_non_stop_intervals: (p.system == System::DenHartog && p.zeta == 0.0)
+            .then(|| analytic::den_hartog::valid_intervals(p.tp, &range.points())),
+        linear_means: (p.system == System::Linear).then(|| {
+            let (a, b) = analytic::linear_means(p);
+            [a, b]
+        }),
+        counts,
+        failed,
+        restarts,
+        device_residuals: device,
+        regularisation,
+        timings: Timings {
+            solve_s,
+            output_s: 0.0,
+            us_per_point: solve_s * 1e6 / n.max(1) as f64,
+        },
+        columns,
+        continuation,
+        stability,
+        arclength: None,
+        peaks: None,
+    }
+}
+
+/// The end of a streamed run's outputs: the annotations and peaks of the figure table,
+/// sweep.json written (its spilled lists read back from the scratch files, which are then
+/// removed), and what the figures need. `output_s`: the seconds of the writing so far, `t`
+/// when the end began.
+pub(super) fn finish_report(
+    dir: &Path,
+    cfg: &SweepConfig,
+    figure: SweepTable,
+    mut report: SweepReport,
+    output_s: f64,
+    t: Instant,
+) -> Result<StreamedOutputs> {
+    let labels = report
+        .stability
+        .as_ref()
+        .map(|st| st.labels.iter().map(SpecialPoint::from_label).collect())
+        .unwrap_or_default();
+    let annotations = Annotations::for_sweep(&figure, Some(&cfg.params), labels);
+    report.peaks = annotations.peak_report(&figure);
+    report.timings.output_s = output_s + t.elapsed().as_secs_f64();
+    super::write::write_json(&dir.join("sweep.json"), &report)?;
+    // The scratch files are not part of the set: gone before the commit.
+    let scratch = [".spill-failed", ".spill-device", ".spill-stability"];
+    for name in scratch {
+        let path = dir.join(name);
+        if path.exists() {
+            std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
+        }
+    }
+    report.failed = Listed::Held(Vec::new());
+    report.device_residuals = Listed::Held(Vec::new());
+    if let Some(s) = &mut report.stability {
+        s.points = Listed::Held(Vec::new());
+    }
+    Ok(StreamedOutputs {
+        table: figure,
+        annotations,
+        report,
+    })
 }
 
 impl PointSink for GridStream {

@@ -3,6 +3,7 @@
 //! sweep.json report, and the writers.
 
 pub mod annotations;
+pub mod arclength_stream;
 pub mod atlas_files;
 pub mod atlas_merge;
 pub mod budget;

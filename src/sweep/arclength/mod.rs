@@ -577,7 +577,10 @@ impl Finished {
             refused_steps: c.refused_steps,
             iterations: c.iterations,
             first_norm: norms.first().copied().unwrap_or(f64::NAN),
-            rest_norm: norms.iter().skip(1).fold(f64::NEG_INFINITY, |m, &x| m.max(x)),
+            rest_norm: norms
+                .iter()
+                .skip(1)
+                .fold(f64::NEG_INFINITY, |m, &x| m.max(x)),
             last_s,
         })
     }
@@ -677,10 +680,12 @@ fn join_into(
     let dim = settings.n_coeffs();
     let beta = al.omega_scale.unwrap_or(range.stop - range.start);
     let alpha = al.amplitude_scale.unwrap_or_else(|| {
-        [down.rest_norm, up.first_norm, up.rest_norm].into_iter().fold(
-            norm(&Operators::new(&up.params, range.start, settings).q),
-            f64::max,
-        )
+        [down.rest_norm, up.first_norm, up.rest_norm]
+            .into_iter()
+            .fold(
+                norm(&Operators::new(&up.params, range.start, settings).q),
+                f64::max,
+            )
     });
     let w2 = weights(dim, alpha, beta);
     let mut labels = std::mem::take(&mut down.labels);

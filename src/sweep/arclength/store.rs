@@ -65,9 +65,8 @@ impl SpillFile {
     /// Appends a point: its length, its bytes and its length again (so the file also reads
     /// backwards).
     fn write(&mut self, p: &ContinuationPoint) -> Result<()> {
-        let mut bytes = Vec::with_capacity(
-            8 * (p.coeffs.len() + p.tangent.len() + p.slopes.len()) + 256,
-        );
+        let mut bytes =
+            Vec::with_capacity(8 * (p.coeffs.len() + p.tangent.len() + p.slopes.len()) + 256);
         encode(p, &mut bytes);
         let n = (bytes.len() as u64).to_le_bytes();
         let w = self.writer.as_mut().expect("write before reading");
@@ -497,7 +496,10 @@ mod tests {
                 for k in 0..n {
                     held.push(point(k)).unwrap();
                     spilled.push(point(k)).unwrap();
-                    assert_eq!(format!("{:?}", held.last()), format!("{:?}", spilled.last()));
+                    assert_eq!(
+                        format!("{:?}", held.last()),
+                        format!("{:?}", spilled.last())
+                    );
                     assert_eq!(
                         format!("{:?}", held.before_last()),
                         format!("{:?}", spilled.before_last())
