@@ -13,6 +13,7 @@ use std::time::{Duration, Instant};
 use stickslip::results::atlas_files::write_atlas;
 use stickslip::results::outdir::{self, OutDir};
 use stickslip::solver::Solver;
+use stickslip::sweep::arclength::ArclengthSettings;
 use stickslip::sweep::atlas::{AtlasConfig, AtlasOutcome, Vary};
 use stickslip::*;
 
@@ -1065,6 +1066,109 @@ fn a_streamed_driveline_sweep_writes_the_files_of_the_whole_sweep_path() {
     }
 }
 
+/// The streamed arclength sweep writes the bytes of the whole-curve path (arclength_sweep,
+/// which holds every point, then arclength_outputs or DrivelineOutputs::from_arclength, as
+/// the command ran before it streamed): table 1 with T_p = 6, whose pure-stick interval lies
+/// inside the range, so that two halves are traced from it and joined (the down half read
+/// back reversed from its scratch file), over several windows of points; and the two-clutch
+/// driveline both ways. Both on the CPU twin.
+#[test]
+fn a_streamed_arclength_sweep_writes_the_files_of_the_whole_curve_path() {
+    let cases: [(&str, &[&str], f64); 2] = [
+        (
+            "cases/table1.toml",
+            &["--tp", "6", "--omega", "0.5:4.0:0.01"],
+            0.002,
+        ),
+        (
+            "cases/driveline-two-clutch.toml",
+            &["--direction", "both"],
+            ArclengthSettings::default().ds_max,
+        ),
+    ];
+    for (k, (case, flags, ds_max)) in cases.into_iter().enumerate() {
+        let mut problem = case::Problem::from_case(Path::new(case)).unwrap();
+        let mut args = vec!["sweep", case];
+        args.extend(flags);
+        if k == 0 {
+            problem.params.tp = 6.0;
+            problem.range = Some(OmegaRange::new(0.5, 4.0, 0.01).unwrap());
+        } else {
+            problem.direction = sweep::Direction::Both;
+        }
+        let cfg = sweep::SweepConfig {
+            params: problem.params.clone(),
+            settings: problem.settings,
+            range: problem.range().unwrap(),
+            direction: problem.direction,
+        };
+        let al = ArclengthSettings {
+            ds_max,
+            ds: ArclengthSettings::default().ds.min(ds_max),
+            ..ArclengthSettings::default()
+        };
+        let ev = eval::cpu::CpuEvaluator::new(cfg.settings.samples, cfg.settings.harmonics);
+        let mut solver = Solver::new(Box::new(ev), cfg.settings);
+        let result = sweep::arclength::arclength_sweep(&mut solver, &cfg, &al).unwrap();
+        let reference = tmp(&format!("arclength-reference-{k}"));
+        std::fs::create_dir_all(&reference).unwrap();
+        if k == 0 {
+            assert_eq!(result.starts.len(), 2, "two halves from inside the range");
+            assert!(result.points() > 2 * results::grid_stream::WINDOW);
+            results::arclength_outputs(
+                &cfg,
+                &result,
+                &al,
+                solver.info(),
+                &problem.provenance(),
+                0.0,
+            )
+            .write(&reference)
+            .unwrap();
+        } else {
+            results::driveline::DrivelineOutputs::from_arclength(
+                &cfg,
+                &result,
+                &al,
+                solver.info(),
+                &problem.provenance(),
+                problem.engine.map(|e| e.cylinders),
+                0.0,
+            )
+            .write(&reference)
+            .unwrap();
+        }
+        let out = tmp(&format!("arclength-cli-{k}"));
+        let ds_max = ds_max.to_string();
+        args.extend([
+            "--continuation",
+            "arclength",
+            "--ds-max",
+            &ds_max,
+            "--backend",
+            "cpu",
+            "--no-plots",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let o = run(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let got = committed(&out);
+        let want_csv = std::fs::read(reference.join("sweep.csv")).unwrap();
+        assert!(got["sweep.csv"] == want_csv, "{case}: sweep.csv differs");
+        let want_json = std::fs::read(reference.join("sweep.json")).unwrap();
+        assert_eq!(
+            json_without_timings(&got["sweep.json"]),
+            json_without_timings(&want_json),
+            "{case}"
+        );
+        for d in [reference, out] {
+            std::fs::remove_dir_all(&d).unwrap();
+        }
+    }
+}
+
 /// `sweep --strategy coarse-fine` solves its fine grid in chunks (a Duffing grid of two
 /// chunks with a hysteresis region, so alternate rows too) and writes the bytes of the
 /// whole-grid path: the coarse-fine strategy over the whole grid, then results::grid_outputs
@@ -1241,7 +1345,8 @@ fn peak_rss_kb(args: &[&str]) -> i64 {
 /// flags and indices, about 150 B; sweep: omega, d2_rms and the branch, about 100 B). The
 /// bounds, 1 kB and 600 B per added point, lie between the two with margin either way for the
 /// allocator's and the thread pools' noise. (A case with hysteresis also keeps its alternate
-/// solutions, which grow with the multi-valued part of the grid: table 1 has none.)
+/// solutions, which grow with the multi-valued part of the grid: table 1 has none.) A
+/// driveline sweep and an arclength sweep follow, each with its own figures below.
 #[test]
 fn streamed_runs_do_not_grow_with_the_grid() {
     let out = tmp("rss");
@@ -1311,6 +1416,50 @@ fn streamed_runs_do_not_grow_with_the_grid() {
     let per_point = (large - small) as f64 * 1024.0 / added as f64;
     eprintln!(
         "driveline: {small} kB at 2,201 points, {large} kB at 22,001: {per_point:.0} B per point"
+    );
+    assert!(per_point < 600.0, "{per_point:.0} B per added point");
+    // An arclength sweep (a Duffing oscillator through its two folds, the curve's density set
+    // by --ds-max): the held curve kept about 2.2 kB per added point (its coefficients,
+    // tangent, slopes and multipliers, then its rows); the streamed one keeps the figure
+    // columns without plots (omega, the branch, d2_rms, s: about 110 B measured), its
+    // points on disk until they are written. The same 600 B bound lies between the two.
+    let case = out.join("duffing.toml");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(
+        &case,
+        "system = \"duffing\"\nzeta = 0.05\ngamma = 0.1\nforce = 0.5\nharmonics = 5\nsamples = 64\nomega = \"0.5:2.0:0.0003\"\n",
+    )
+    .unwrap();
+    let curve_out = out.join("curve");
+    let arclength = |ds_max: &str| {
+        let o = peak_rss_kb(&[
+            "sweep",
+            case.to_str().unwrap(),
+            "--continuation",
+            "arclength",
+            "--ds-max",
+            ds_max,
+            "--max-steps",
+            "100000",
+            "--no-plots",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--out",
+            curve_out.to_str().unwrap(),
+        ]);
+        let rows = std::fs::read_to_string(curve_out.join("sweep.csv"))
+            .unwrap()
+            .lines()
+            .count()
+            - 1;
+        (o, rows)
+    };
+    let ((small, n_small), (large, n_large)) = (arclength("0.002"), arclength("0.0002"));
+    assert!(n_large > 5 * n_small, "{n_small} and {n_large} points");
+    let per_point = (large - small) as f64 * 1024.0 / (n_large - n_small) as f64;
+    eprintln!(
+        "arclength: {small} kB at {n_small} points, {large} kB at {n_large}: {per_point:.0} B per point"
     );
     assert!(per_point < 600.0, "{per_point:.0} B per added point");
     std::fs::remove_dir_all(&out).unwrap();

@@ -382,8 +382,8 @@ pub struct ChunkedResult {
 /// probes need a primary solution). The results are [`coarse_fine`]'s: the batches solve each
 /// point on its own, the replay carries its three last solutions from chunk to chunk, the
 /// probes' coarse sweeps run first (they read only the coarse continuation) so that the replay
-/// keeps the primary solutions the probes compare against, and their batch runs at the end as
-/// one. Newton keeps factorisations for reuse only in batches of at most 4096 points: a
+/// keeps the primary solutions the probes compare against, and their batch runs at the end, a
+/// chunk at a time (as parts of the one batch). Newton keeps factorisations for reuse only in batches of at most 4096 points: a
 /// chunked batch follows the rule of the whole batch it is part of (the fine batch's size is
 /// known before it; the predictor batch is taken as large as the fine one, which it is unless
 /// more than all but 4096 of the fine batch failed).
@@ -428,7 +428,7 @@ fn coarse_fine_chunked_on(
     };
     timings.probes_s = t.elapsed().as_secs_f64();
     let mut wanted = vec![false; n];
-    for &(i, _) in &probe_jobs.at {
+    for &(i, _, _) in &probe_jobs.at {
         wanted[i] = true;
     }
 
@@ -629,7 +629,14 @@ fn coarse_fine_chunked_on(
     }
     // 4. The probes' batch.
     let t = Instant::now();
-    phases.probe_batch(solver, probe_jobs, &primary, &mut alternates, &mut alt_at)?;
+    phases.probe_batch(
+        solver,
+        probe_jobs,
+        &primary,
+        &mut alternates,
+        &mut alt_at,
+        chunk,
+    )?;
     timings.probes_s += t.elapsed().as_secs_f64();
     alternates.sort_by(|a, b| a.omega.total_cmp(&b.omega));
     counts.alternates = alt_at.iter().filter(|&&x| x).count();
@@ -873,6 +880,7 @@ impl Phases {
             &replay.primary,
             &mut replay.alternates,
             &mut replay.alt_at,
+            usize::MAX,
         )
     }
 
@@ -907,22 +915,22 @@ impl Phases {
                 let lo = coarse_idx[c.saturating_sub(1)];
                 let hi = coarse_idx[(c + 1).min(coarse_idx.len() - 1)];
                 for i in lo..=hi {
-                    if let Some(g) = interpolate(grid, coarse_idx, &probe, Some(branch), i) {
-                        jobs.at.push((i, branch));
-                        jobs.points.push(Point {
-                            omega: grid[i],
-                            params: params.clone(),
-                        });
-                        jobs.guesses.extend(g);
+                    // The guess is interpolated again when the job is solved: only the jobs
+                    // are kept (a few bytes each), with the probe's coarse solutions.
+                    if interpolate(grid, coarse_idx, &probe, Some(branch), i).is_some() {
+                        jobs.at.push((i, branch, jobs.probes.len()));
                     }
                 }
             }
+            jobs.probes.push(probe);
         }
         Ok(jobs)
     }
 
-    /// Solves the probes' fine points in one batch; each converged solution that is neither a
-    /// primary one (`primary`, by fine index) nor a known alternate becomes an alternate.
+    /// Solves the probes' fine points as one batch, `part` points at a time (as parts of the
+    /// whole batch, [`Solver::solve_batch_part`]: the same solutions, with the memory of a
+    /// part); each converged solution that is neither a primary one (`primary`, by fine
+    /// index) nor a known alternate becomes an alternate.
     fn probe_batch(
         &self,
         solver: &mut Solver,
@@ -930,13 +938,41 @@ impl Phases {
         primary: &BTreeMap<usize, Vec<Vec<f64>>>,
         alternates: &mut Vec<SweepPoint>,
         alt_at: &mut [bool],
+        part: usize,
     ) -> Result<()> {
-        let grid = &self.grid;
-        if jobs.points.is_empty() {
-            return Ok(());
+        let (grid, coarse_idx) = (&self.grid, &self.coarse_idx);
+        let total = jobs.at.len();
+        let whole = (total > part).then_some(total);
+        for chunk in jobs.at.chunks(part.max(1)) {
+            let mut points = Vec::with_capacity(chunk.len());
+            let mut guesses = Vec::new();
+            for &(i, branch, k) in chunk {
+                points.push(Point {
+                    omega: grid[i],
+                    params: self.params.clone(),
+                });
+                guesses.extend(
+                    interpolate(grid, coarse_idx, &jobs.probes[k], Some(branch), i)
+                        .expect("a job has a guess"),
+                );
+            }
+            let sols = solver.solve_batch_part(&points, &guesses, whole)?;
+            self.probe_solutions(chunk, sols, primary, alternates, alt_at);
         }
-        let sols = solver.solve_batch(&jobs.points, &jobs.guesses)?;
-        for ((i, branch), sol) in jobs.at.into_iter().zip(sols) {
+        Ok(())
+    }
+
+    /// The alternates among a part's probe solutions.
+    fn probe_solutions(
+        &self,
+        chunk: &[(usize, Branch, usize)],
+        sols: Vec<Solution>,
+        primary: &BTreeMap<usize, Vec<Vec<f64>>>,
+        alternates: &mut Vec<SweepPoint>,
+        alt_at: &mut [bool],
+    ) {
+        let grid = &self.grid;
+        for (&(i, branch, _), sol) in chunk.iter().zip(sols) {
             if !sol.converged() {
                 continue;
             }
@@ -955,16 +991,15 @@ impl Phases {
                 alt_at[i] = true;
             }
         }
-        Ok(())
     }
 }
 
-/// The fine points the probes solve: (fine index, branch) with their points and guesses.
+/// The fine points the probes solve: (fine index, branch, which probe's coarse solutions give
+/// the guess), and those coarse solutions (coarse-sized, at most two probes).
 #[derive(Debug, Default)]
 struct ProbeJobs {
-    at: Vec<(usize, Branch)>,
-    points: Vec<Point>,
-    guesses: Vec<f64>,
+    at: Vec<(usize, Branch, usize)>,
+    probes: Vec<Vec<Vec<(Branch, Solution)>>>,
 }
 
 #[cfg(test)]
