@@ -1351,12 +1351,16 @@ fn peak_rss_kb(args: &[&str]) -> i64 {
 fn streamed_runs_do_not_grow_with_the_grid() {
     let out = tmp("rss");
     let o = out.to_str().unwrap();
+    // Without the heat map: the figure is drawn from the staged harmonics.csv read back whole
+    // (up to `MAX_FIGURE_ROWS` rows, about 1.1 kB a row measured here), a bound of its own;
+    // what streams is the map's rows.
     let harmonics = |omega: &str| {
         peak_rss_kb(&[
             "harmonics",
             "cases/table1.toml",
             "--omega",
             omega,
+            "--no-plots",
             "--backend",
             "cpu",
             "--quiet",

@@ -1,6 +1,9 @@
-//! `stickslip sweep`: continuation in Ω, written as sweep.csv and sweep.json. The table, the
-//! report and the plots' annotations come from [`stickslip::results::grid_outputs`] and
-//! [`stickslip::results::arclength_outputs`].
+//! `stickslip sweep`: continuation in Ω, written as sweep.csv and sweep.json. The rows are
+//! streamed to the staging folder as the points are solved ([`GridStream`], a driveline's
+//! [`stickslip::results::driveline_stream`], an arclength trace's
+//! [`stickslip::results::arclength_stream`]), with the bytes of the whole-result writers
+//! ([`stickslip::results::grid_outputs`], [`stickslip::results::arclength_outputs`] and
+//! `DrivelineOutputs`).
 
 use super::case::ProblemArgs;
 use super::continuation::{Continuation, ContinuationArgs};

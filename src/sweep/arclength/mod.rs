@@ -631,7 +631,7 @@ fn flip(p: &mut ContinuationPoint) {
 }
 
 /// A curve's labels once its `n` points (of total arclength `total`) are reversed.
-fn reverse_labels(labels: &mut Vec<Label>, n: usize, total: f64) {
+fn reverse_labels(labels: &mut [Label], n: usize, total: f64) {
     for l in labels.iter_mut() {
         // A fold sits at its index; the others just after theirs: keep them between the same pair.
         l.index = match l.kind {
