@@ -1,8 +1,11 @@
-//! `stickslip sweep`: continuation in Ω, written as sweep.csv and sweep.json. The table, the
-//! report and the plots' annotations come from [`stickslip::results::grid_outputs`] and
-//! [`stickslip::results::arclength_outputs`].
+//! `stickslip sweep`: continuation in Ω, written as sweep.csv and sweep.json. The rows are
+//! streamed to the staging folder as the points are solved ([`GridStream`], a driveline's
+//! [`stickslip::results::driveline_stream`], an arclength trace's
+//! [`stickslip::results::arclength_stream`]), with the bytes of the whole-result writers
+//! ([`stickslip::results::grid_outputs`], [`stickslip::results::arclength_outputs`] and
+//! `DrivelineOutputs`).
 
-use super::case::{Problem, ProblemArgs};
+use super::case::ProblemArgs;
 use super::continuation::{Continuation, ContinuationArgs};
 use clap::Args;
 use std::path::{Path, PathBuf};
@@ -11,8 +14,7 @@ use stickslip::error::{Error, InvalidInput, Result};
 use stickslip::eval::backend::BackendKind;
 use stickslip::results::grid_stream::GridStream;
 use stickslip::results::outdir::OutDir;
-use stickslip::results::SweepOutputs;
-use stickslip::sweep::arclength::ArclengthResult;
+use stickslip::sweep::arclength::StreamedArclength;
 use stickslip::sweep::PointSink;
 use stickslip::sweep::SweepConfig;
 
@@ -76,24 +78,39 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     // that the end of the run commits whole).
     let out = OutDir::open(&args.out)?;
     let dir = out.staging().to_path_buf();
-    // Refuse a grid whose rows do not fit: the sequential grid sweep of a built-in system
-    // streams its rows (a window of points, then a few numbers per point); the other paths
-    // hold every point until the end.
+    // Refuse a grid whose rows do not fit. The sequential and coarse-fine grid sweeps and the
+    // arclength curves stream their rows (a window of points, then a few numbers per point):
+    // coarse-fine holds a chunk of the fine grid's solutions and the coarse continuation's
+    // besides, an arclength sweep a window of points being finished and one being written;
+    // segments hold every point until the end.
     let legs = if problem.direction == stickslip::sweep::Direction::Both {
         2
     } else {
         1
     };
     let points = (range.points().len() * legs) as u64;
+    use super::strategy::StrategyArg;
     use stickslip::results::budget;
-    let streamed = !driveline
-        && continuation == Continuation::Grid
-        && args.strategy == super::strategy::StrategyArg::Sequential;
-    let memory = if streamed {
-        budget::window_memory(&problem.settings, stickslip::results::grid_stream::WINDOW)
-            + points * budget::streamed_point_memory(&problem.settings, !args.no_plots)
-    } else {
-        points * budget::point_memory(&problem.settings)
+    let row_memory = match &problem.params.network {
+        Some(net) => budget::streamed_driveline_point_memory(
+            net.clutches.len(),
+            net.springs.len(),
+            !args.no_plots,
+        ),
+        None => budget::streamed_point_memory(&problem.settings, !args.no_plots),
+    };
+    let window = budget::window_memory(&problem.settings, stickslip::results::grid_stream::WINDOW);
+    let memory = match (continuation, args.strategy) {
+        (Continuation::Arclength, _) => 2 * window + points * row_memory,
+        (_, StrategyArg::Segments) => points * budget::point_memory(&problem.settings),
+        (_, StrategyArg::CoarseFine) => {
+            let coarse_factor = stickslip::sweep::coarse_fine::DEFAULT_COARSE_FACTOR;
+            budget::window_memory(&problem.settings, super::harmonics::CHUNK)
+                + points
+                    * (row_memory
+                        + budget::harmonics_point_memory(&problem.settings, coarse_factor))
+        }
+        (_, StrategyArg::Sequential) => window + points * row_memory,
     };
     budget::check(
         &format!("a sweep of {points} points"),
@@ -118,22 +135,32 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     }
     let provenance = problem.provenance();
     if continuation == Continuation::Arclength {
+        // The curves' points go to scratch files of the staging folder while they are traced
+        // and finished, then row by row to the staged sweep.csv; only the figure columns stay
+        // in memory.
         let t0 = Instant::now();
-        let result =
-            stickslip::sweep::arclength::arclength_sweep(&mut solver, &cfg, &arclength_settings)?;
-        super::warn_if_fell_back(&solver.info());
-        let solve_s = t0.elapsed().as_secs_f64();
-        if driveline {
-            let outputs = stickslip::results::driveline::DrivelineOutputs::from_arclength(
+        let mut run = |sink: &mut dyn stickslip::sweep::arclength::CurveSink| {
+            stickslip::sweep::arclength::arclength_sweep_into(
+                &mut solver,
                 &cfg,
-                &result,
                 &arclength_settings,
-                backend,
-                &provenance,
-                problem.engine.map(|e| e.cylinders),
-                solve_s,
-            );
-            outputs.write(&dir)?;
+                &dir,
+                sink,
+            )
+        };
+        if driveline {
+            let mut stream =
+                stickslip::results::arclength_stream::DrivelineArclengthStream::create(
+                    &cfg,
+                    &dir,
+                    problem.engine.map(|e| e.cylinders),
+                    !args.no_plots,
+                )?;
+            let result = run(&mut stream)?;
+            super::warn_if_fell_back(&solver.info());
+            let solve_s = t0.elapsed().as_secs_f64() - stream.work_s();
+            let outputs =
+                stream.finish(&result, &arclength_settings, backend, &provenance, solve_s)?;
             write_driveline_maps(args, &dir, &outputs)?;
             out.commit(&[])?;
             if !args.quiet {
@@ -144,16 +171,24 @@ pub fn run(args: &SweepArgs) -> Result<()> {
             }
             return Ok(());
         }
-        let outputs = stickslip::results::arclength_outputs(
+        let mut stream = stickslip::results::arclength_stream::ArclengthStream::create(
             &cfg,
-            &result,
-            &arclength_settings,
-            backend,
-            &provenance,
-            solve_s,
-        );
-        outputs.write(&dir)?;
-        write_maps(args, &dir, &problem, &outputs)?;
+            &dir,
+            !args.no_plots,
+        )?;
+        let result = run(&mut stream)?;
+        super::warn_if_fell_back(&solver.info());
+        let solve_s = t0.elapsed().as_secs_f64() - stream.work_s();
+        let outputs = stream.finish(&result, &arclength_settings, backend, &provenance, solve_s)?;
+        if !args.no_plots {
+            stickslip::render::standard_maps(
+                &dir,
+                &outputs.table,
+                &outputs.annotations,
+                &problem.params,
+                &args.figure.options()?,
+            )?;
+        }
         out.commit(&[])?;
         if !args.quiet {
             report_arclength(args, &result, solve_s);
@@ -162,20 +197,18 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     }
     let t0 = Instant::now();
     if driveline {
-        let outcome = stickslip::sweep::run_strategy(args.strategy.into(), &mut solver, &cfg)?;
-        super::warn_if_fell_back(&solver.info());
-        super::strategy::write_report(&outcome, &dir, args.quiet)?;
-        let result = outcome.sweep;
-        let outputs = stickslip::results::driveline::DrivelineOutputs::from_grid(
+        // The rows go to the staged sweep.csv as the points are solved; only what the maps
+        // draw stays in memory.
+        let mut stream = stickslip::results::driveline_stream::DrivelineStream::create(
             &cfg,
-            &result,
-            backend,
-            &provenance,
+            &dir,
             problem.engine.map(|e| e.cylinders),
-            t0.elapsed().as_secs_f64(),
             arclength_settings.stability,
-        );
-        outputs.write(&dir)?;
+            !args.no_plots,
+        )?;
+        let (result, solve_s) = solve_into(args, &mut solver, &cfg, &dir, &mut stream, t0)?;
+        let solve_s = solve_s - stream.work_s();
+        let outputs = stream.finish(&result, backend, &provenance, solve_s)?;
         write_driveline_maps(args, &dir, &outputs)?;
         out.commit(&[])?;
         let c = &outputs.report.counts;
@@ -198,21 +231,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     // one at a time; the others hand over their finished points); only the figure columns
     // stay in memory.
     let mut stream = GridStream::create(&cfg, &dir, arclength_settings.stability, !args.no_plots)?;
-    let (result, solve_s) = if args.strategy == super::strategy::StrategyArg::Sequential {
-        let r = stickslip::sweep::sequential::run_into(&mut solver, &cfg, &mut stream)?;
-        super::warn_if_fell_back(&solver.info());
-        (r, t0.elapsed().as_secs_f64())
-    } else {
-        let outcome = stickslip::sweep::run_strategy(args.strategy.into(), &mut solver, &cfg)?;
-        super::warn_if_fell_back(&solver.info());
-        super::strategy::write_report(&outcome, &dir, args.quiet)?;
-        let solve_s = t0.elapsed().as_secs_f64();
-        let mut r = outcome.sweep;
-        for p in std::mem::take(&mut r.points) {
-            stream.accept(p)?;
-        }
-        (r, solve_s)
-    };
+    let (result, solve_s) = solve_into(args, &mut solver, &cfg, &dir, &mut stream, t0)?;
     // The stream's own work (summaries, multipliers, writing) ran inside the solve's wall
     // time: the continuation alone is the rest.
     let solve_s = solve_s - stream.work_s();
@@ -256,6 +275,75 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     converged_check(report.counts.points, report.counts.converged, &args.out)
 }
 
+/// Solves the grid of `cfg` with the chosen strategy, handing its points to `sink` (the
+/// strategy's report, if any, goes to `dir`). Returns the sweep's starts and counts (its
+/// points went to the sink) and the seconds since `t0`.
+fn solve_into<S: PointSink>(
+    args: &SweepArgs,
+    solver: &mut stickslip::solver::Solver,
+    cfg: &SweepConfig,
+    dir: &Path,
+    sink: &mut S,
+    t0: Instant,
+) -> Result<(stickslip::sweep::SweepResult, f64)> {
+    use super::strategy::StrategyArg;
+    match args.strategy {
+        StrategyArg::Sequential => {
+            let r = stickslip::sweep::sequential::run_into(solver, cfg, sink)?;
+            super::warn_if_fell_back(&solver.info());
+            Ok((r, t0.elapsed().as_secs_f64()))
+        }
+        StrategyArg::CoarseFine => {
+            // The fine grid in chunks (as `harmonics` solves it), each chunk's primary points
+            // handed over before the next is solved; the alternates follow them, as the
+            // whole-grid strategy appends them.
+            use stickslip::sweep::coarse_fine::{coarse_fine_chunked, CoarseFineConfig};
+            let cf = CoarseFineConfig::new(cfg.clone());
+            let grid = cfg.range.points();
+            let r = coarse_fine_chunked(solver, &cf, super::harmonics::CHUNK, &mut |chunk| {
+                for (i, branch, solution, restarted) in chunk {
+                    sink.accept(stickslip::sweep::SweepPoint {
+                        omega: grid[i],
+                        branch,
+                        solution,
+                        restarted,
+                    })?;
+                }
+                Ok(())
+            })?;
+            super::warn_if_fell_back(&solver.info());
+            let report =
+                stickslip::sweep::strategy::CoarseFineReport::of_chunked(cf.coarse_factor, &r);
+            super::strategy::write_report(
+                &stickslip::sweep::strategy::StrategyReport::CoarseFine(report),
+                dir,
+                args.quiet,
+            )?;
+            for p in r.alternates {
+                sink.accept(p)?;
+            }
+            let result = stickslip::sweep::SweepResult {
+                points: Vec::new(),
+                starts: r.starts,
+                subdivided: r.subdivided,
+            };
+            Ok((result, t0.elapsed().as_secs_f64()))
+        }
+        StrategyArg::Segments => {
+            let outcome = stickslip::sweep::run_strategy(args.strategy.into(), solver, cfg)?;
+            super::warn_if_fell_back(&solver.info());
+            super::strategy::write_report(&outcome.report, dir, args.quiet)?;
+            let mut r = outcome.sweep;
+            for p in std::mem::take(&mut r.points) {
+                sink.accept(p)?;
+            }
+            // The sink's work is in this wall time as in the sequential one's: the caller
+            // takes it off.
+            Ok((r, t0.elapsed().as_secs_f64()))
+        }
+    }
+}
+
 /// After the results are committed: a warning line on stderr where some points failed, and
 /// [`Error::NothingConverged`] (exit code 3) where none converged.
 pub fn converged_check(points: usize, converged: usize, out: &Path) -> Result<()> {
@@ -271,25 +359,6 @@ pub fn converged_check(points: usize, converged: usize, out: &Path) -> Result<()
             "sweep: warning: {} of {points} points did not converge (converged = false in sweep.csv)",
             points - converged
         );
-    }
-    Ok(())
-}
-
-/// The standard maps next to the csv, unless `--no-plots`.
-fn write_maps(
-    args: &SweepArgs,
-    dir: &Path,
-    problem: &Problem,
-    outputs: &SweepOutputs,
-) -> Result<()> {
-    if !args.no_plots {
-        stickslip::render::standard_maps(
-            dir,
-            &outputs.table,
-            &outputs.annotations,
-            &problem.params,
-            &args.figure.options()?,
-        )?;
     }
     Ok(())
 }
@@ -313,18 +382,9 @@ fn write_driveline_maps(
 }
 
 /// How the curves of an arclength sweep ended, on stderr.
-fn report_arclength(args: &SweepArgs, result: &ArclengthResult, solve_s: f64) {
+fn report_arclength(args: &SweepArgs, result: &StreamedArclength, solve_s: f64) {
     for (i, c) in result.curves.iter().enumerate() {
-        let lo = c
-            .points
-            .iter()
-            .map(|p| p.omega)
-            .fold(f64::INFINITY, f64::min);
-        let hi = c
-            .points
-            .iter()
-            .map(|p| p.omega)
-            .fold(f64::NEG_INFINITY, f64::max);
+        let (lo, hi) = (c.omega_min, c.omega_max);
         if c.end != stickslip::sweep::arclength::EndReason::LeftRange {
             eprintln!(
                 "sweep: warning: curve {} ended ({:?}) at Omega in [{lo}, {hi}] before leaving the range; \

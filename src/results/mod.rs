@@ -3,10 +3,12 @@
 //! sweep.json report, and the writers.
 
 pub mod annotations;
+pub mod arclength_stream;
 pub mod atlas_files;
 pub mod atlas_merge;
 pub mod budget;
 pub mod driveline;
+pub mod driveline_stream;
 pub mod grid_stream;
 pub mod harmonic_map;
 pub mod npy;
