@@ -39,21 +39,26 @@ impl Network {
             }
             q[i * dim] = red.q0[i];
         }
-        CONDENSE.with(|cell| {
+        LANE_WORK.with(|cell| {
             let mut ws = cell.borrow_mut();
-            for n in 1..=nh {
-                let w = n as f64 * omega;
-                for i in 0..nf {
-                    m[at(n, i, i)] = Complex64::new(cap[i], 0.0);
-                }
-                self.condense_into(w, n, &mut ws);
-                let iw = Complex64::new(0.0, w);
-                for i in 0..nf {
-                    for j in 0..nf {
-                        a[at(n, i, j)] = ws.zhat[i * nf + j] / iw;
+            // The harmonics in batches of LANES (the last batch padded with its last harmonic).
+            for first in (1..=nh).step_by(lanes::LANES) {
+                let ns = std::array::from_fn(|l| (first + l).min(nh));
+                lanes::condense(self, omega, ns, &mut ws);
+                for (l, &n) in ns.iter().enumerate().take(nh + 1 - first) {
+                    let w = n as f64 * omega;
+                    for i in 0..nf {
+                        m[at(n, i, i)] = Complex64::new(cap[i], 0.0);
                     }
-                    q[i * dim + 2 * n - 1] = ws.q[i].re;
-                    q[i * dim + 2 * n] = ws.q[i].im;
+                    let iw = Complex64::new(0.0, w);
+                    for i in 0..nf {
+                        for j in 0..nf {
+                            a[at(n, i, j)] = lanes::lane(&ws.zhat[i * nf + j], l) / iw;
+                        }
+                        let qi = lanes::lane(&ws.q[i], l);
+                        q[i * dim + 2 * n - 1] = qi.re;
+                        q[i * dim + 2 * n] = qi.im;
+                    }
                 }
             }
         });
@@ -247,7 +252,6 @@ impl Network {
         let pk = &red.packed;
         let nf = red.nf;
         let m = red.phi.ncols();
-        let cols = nf + 1;
         let (re, im) = (s.re, s.im);
         let (s2re, s2im) = (re * re - im * im, 2.0 * re * im);
         // K + s·C + s²·M of one packed entry (K − w²M + iwC at s = iw, bit for bit).
@@ -272,7 +276,13 @@ impl Network {
             return;
         }
         let (lo, hi) = red.band;
-        let upper = lo + hi;
+        // Every row update spans the pivot row's columns k ..= k + lo + hi (partial pivoting
+        // widens the upper band to lo + hi). Near the bottom some of these columns lie past m:
+        // the band storage holds exact zeros there and `x` gets as many zero rows below, so
+        // the span can stay fixed (the extra terms are 0·0) and the kernel is specialised on
+        // it: short fixed-length loops unroll, where the clipped lengths of a general loop
+        // cost several times the arithmetic (workload (i): 17k instructions per harmonic).
+        let len = lo + hi + 1;
         let width = pk.width;
         // K + s·C + s²·M of every entry of a packed block, in order (the closure `z` above,
         // over whole slices so that no entry pays an index check).
@@ -290,91 +300,74 @@ impl Network {
                 })
         }
         let sv = (re, im, s2re, s2im);
+        // A harmonic that no torque drives has Q = 0 and no excitation column to solve for.
+        let excited = n.checked_sub(1).is_some_and(|k| {
+            red.t_phi
+                .get(k)
+                .is_some_and(|t| t.iter().any(|&(a, b)| a != 0.0 || b != 0.0))
+        });
+        let cols = if excited { nf + 1 } else { nf };
         ws.a.clear();
         ws.a.extend(zs(&pk.ff, m * width, sv));
+        // The right-hand sides column by column, each with len − 1 zeros below its m rows.
+        let ld = m + len - 1;
         ws.x.clear();
-        let mut fp = zs(&pk.fp, m * nf, sv);
-        for i in 0..m {
-            ws.x.extend(fp.by_ref().take(nf));
-            ws.x.push(excite(&red.t_phi, i));
+        ws.x.resize(cols * ld, Complex64::new(0.0, 0.0));
+        for (e, v) in zs(&pk.fp, m * nf, sv).enumerate() {
+            ws.x[(e % nf) * ld + e / nf] = v;
         }
-        let (a, x) = (&mut ws.a[..m * width], &mut ws.x[..m * cols]);
-        // Row i of the band holds columns i − lo ..= i + lo + hi at offsets 0 ..= width − 1:
-        // column j at offset j + lo − i. Row operations are then slice operations.
-        // Gaussian elimination with partial pivoting inside the band.
-        for k in 0..m {
-            let last = (k + lo).min(m - 1);
-            let mut p = k;
-            let mut best = a[k * width + lo].norm_sqr();
-            for r in k + 1..=last {
-                let v = a[r * width + k + lo - r].norm_sqr();
-                if v > best {
-                    best = v;
-                    p = r;
-                }
+        if excited {
+            for i in 0..m {
+                ws.x[nf * ld + i] = excite(&red.t_phi, i);
             }
-            // Columns k ..= right of row k (offsets lo ..= lo + len − 1).
-            let len = (k + upper).min(m - 1) - k + 1;
-            if p != k {
-                let (top, bottom) = a.split_at_mut(p * width);
-                let off_p = k + lo - p;
-                top[k * width + lo..k * width + lo + len]
-                    .swap_with_slice(&mut bottom[off_p..off_p + len]);
-                let (top, bottom) = x.split_at_mut(p * cols);
-                top[k * cols..(k + 1) * cols].swap_with_slice(&mut bottom[..cols]);
-            }
-            if best == 0.0 {
-                x.iter_mut()
-                    .for_each(|v| *v = Complex64::new(f64::NAN, f64::NAN));
-                break;
-            }
-            let (a_top, a_rest) = a.split_at_mut((k + 1) * width);
-            let row_k = &a_top[k * width + lo..k * width + lo + len];
-            let inv = Complex64::new(1.0, 0.0) / row_k[0];
-            let (x_top, x_rest) = x.split_at_mut((k + 1) * cols);
-            let x_k = &x_top[k * cols..];
-            for r in k + 1..=last {
-                let off = k + lo - r;
-                let row_r = &mut a_rest[(r - k - 1) * width + off..][..len];
-                let f = row_r[0] * inv;
-                if f.norm_sqr() == 0.0 {
-                    continue;
+        }
+        let shape = BandShape { m, lo, width };
+        let CondenseWork { a, x, inv, piv, .. } = &mut *ws;
+        let a = &mut a[..m * width];
+        macro_rules! solve {
+            ($len:literal) => {{
+                if band_factor(a, inv, piv, shape, $len) {
+                    for column in x.chunks_exact_mut(ld) {
+                        band_solve(a, inv, piv, shape, $len, column);
+                    }
+                } else {
+                    x.iter_mut()
+                        .for_each(|v| *v = Complex64::new(f64::NAN, f64::NAN));
                 }
-                for (t, &v) in row_r.iter_mut().zip(row_k) {
-                    *t -= f * v;
-                }
-                let x_r = &mut x_rest[(r - k - 1) * cols..][..cols];
-                for (t, &v) in x_r.iter_mut().zip(x_k) {
-                    *t -= f * v;
+            }};
+        }
+        // The span fixed at compile time where it is small (its loops unroll).
+        match len {
+            1 => solve!(1),
+            2 => solve!(2),
+            3 => solve!(3),
+            4 => solve!(4),
+            5 => solve!(5),
+            6 => solve!(6),
+            7 => solve!(7),
+            8 => solve!(8),
+            9 => solve!(9),
+            _ => {
+                if band_factor(a, inv, piv, shape, len) {
+                    for column in x.chunks_exact_mut(ld) {
+                        band_solve(a, inv, piv, shape, len, column);
+                    }
+                } else {
+                    x.iter_mut()
+                        .for_each(|v| *v = Complex64::new(f64::NAN, f64::NAN));
                 }
             }
         }
-        for k in (0..m).rev() {
-            let len = (k + upper).min(m - 1) - k + 1;
-            let row_k = &a[k * width + lo..k * width + lo + len];
-            let inv = Complex64::new(1.0, 0.0) / row_k[0];
-            let (x_top, x_rest) = x.split_at_mut((k + 1) * cols);
-            let x_k = &mut x_top[k * cols..];
-            for (j, xj) in x_k.iter_mut().enumerate() {
-                let mut v = *xj;
-                for (c, &u) in row_k[1..].iter().enumerate() {
-                    v -= u * x_rest[c * cols + j];
-                }
-                *xj = v * inv;
+        // Ẑ −= ΨᵀZΦ·X[:, :nf], Q −= ΨᵀZΦ·X[:, nf]: ΨᵀZΦ is nonzero only next to the clutches,
+        // at the entries listed once per network.
+        for &e in &pk.pf_nonzero {
+            let (i, r) = (e / m, e % m);
+            let zpf = z(&pk.pf, e);
+            for j in 0..nf {
+                ws.zhat[i * nf + j] -= zpf * ws.x[j * ld + r];
             }
-        }
-        // Ẑ −= ΨᵀZΦ·X[:, :nf], Q −= ΨᵀZΦ·X[:, nf]: ΨᵀZΦ is nonzero only next to the clutches.
-        for i in 0..nf {
-            for r in 0..m {
-                let e = i * m + r;
-                if pk.pf[0][e] == 0.0 && pk.pf[1][e] == 0.0 && pk.pf[2][e] == 0.0 {
-                    continue;
-                }
-                let zpf = z(&pk.pf, e);
-                for j in 0..nf {
-                    ws.zhat[i * nf + j] -= zpf * ws.x[r * cols + j];
-                }
-                ws.q[i] -= zpf * ws.x[r * cols + nf];
+            if excited {
+                ws.q[i] -= zpf * ws.x[nf * ld + r];
             }
         }
     }
@@ -532,6 +525,10 @@ impl Network {
 #[derive(Default)]
 struct CondenseWork {
     a: Vec<Complex64>,
+    /// The reciprocal pivots of the band elimination.
+    inv: Vec<Complex64>,
+    /// Its row interchanges.
+    piv: Vec<usize>,
     x: Vec<Complex64>,
     zhat: Vec<Complex64>,
     q: Vec<Complex64>,
@@ -539,6 +536,112 @@ struct CondenseWork {
 
 thread_local! {
     static CONDENSE: std::cell::RefCell<CondenseWork> = std::cell::RefCell::new(CondenseWork::default());
+    static LANE_WORK: std::cell::RefCell<lanes::LaneWork> = std::cell::RefCell::new(lanes::LaneWork::default());
+}
+
+/// The sizes of a band matrix for [`band_factor`]: m rows of band storage `width` wide, row i
+/// holding columns i − lo ..= i − lo + width − 1 (column j at offset j + lo − i).
+#[derive(Clone, Copy)]
+struct BandShape {
+    m: usize,
+    lo: usize,
+    width: usize,
+}
+
+/// Factors the band matrix `a` in place by Gaussian elimination with partial pivoting inside
+/// the band (LAPACK's gbtrf layout): row k of U at offsets lo ..= lo + len − 1 of row k, with
+/// len = lo + hi + 1 (pivoting widens the upper band to lo + hi); the multiplier of row r > k
+/// at step k in row r's column k, at the step's row order; `piv[k]` the row swapped with k and
+/// `inv[k]` the reciprocal pivot. `a` holds exact zeros at columns ≥ m, so every span can
+/// have the fixed length len. False where a pivot is zero (singular).
+#[inline(always)]
+fn band_factor(
+    a: &mut [Complex64],
+    inv: &mut Vec<Complex64>,
+    piv: &mut Vec<usize>,
+    shape: BandShape,
+    len: usize,
+) -> bool {
+    let BandShape { m, lo, width } = shape;
+    let one = Complex64::new(1.0, 0.0);
+    inv.clear();
+    piv.clear();
+    for k in 0..m {
+        let last = (k + lo).min(m - 1);
+        let mut p = k;
+        let mut best = a[k * width + lo].norm_sqr();
+        for r in k + 1..=last {
+            let v = a[r * width + k + lo - r].norm_sqr();
+            if v > best {
+                best = v;
+                p = r;
+            }
+        }
+        if best == 0.0 {
+            return false;
+        }
+        if p != k {
+            let (top, bottom) = a.split_at_mut(p * width);
+            let off_p = k + lo - p;
+            top[k * width + lo..][..len].swap_with_slice(&mut bottom[off_p..][..len]);
+        }
+        piv.push(p);
+        let (a_top, a_rest) = a.split_at_mut((k + 1) * width);
+        let row_k = &a_top[k * width + lo..][..len];
+        let inv_k = one / row_k[0];
+        inv.push(inv_k);
+        for r in k + 1..=last {
+            let off = k + lo - r;
+            let row_r = &mut a_rest[(r - k - 1) * width + off..][..len];
+            let f = row_r[0] * inv_k;
+            row_r[0] = f;
+            if f.norm_sqr() == 0.0 {
+                continue;
+            }
+            for (t, &v) in row_r[1..].iter_mut().zip(&row_k[1..]) {
+                *t -= f * v;
+            }
+        }
+    }
+    true
+}
+
+/// Solves with the factors of [`band_factor`] for one right-hand side `x` in place (m
+/// entries, then len − 1 zeros that the fixed-length back substitution reads). The same
+/// operations, in the same order, as eliminating `x` alongside the matrix.
+#[inline(always)]
+fn band_solve(
+    a: &[Complex64],
+    inv: &[Complex64],
+    piv: &[usize],
+    shape: BandShape,
+    len: usize,
+    x: &mut [Complex64],
+) {
+    let BandShape { m, lo, width } = shape;
+    for (k, &p) in piv.iter().enumerate() {
+        if p != k {
+            x.swap(k, p);
+        }
+        let x_k = x[k];
+        let last = (k + lo).min(m - 1);
+        for r in k + 1..=last {
+            let f = a[r * width + k + lo - r];
+            if f.norm_sqr() == 0.0 {
+                continue;
+            }
+            x[r] -= f * x_k;
+        }
+    }
+    for (k, &inv_k) in inv.iter().enumerate().rev() {
+        let row_k = &a[k * width + lo..][..len];
+        let below = &x[k + 1..][..len - 1];
+        let mut v = x[k];
+        for (&u, &y) in row_k[1..].iter().zip(below) {
+            v -= u * y;
+        }
+        x[k] = v * inv_k;
+    }
 }
 
 /// See [`Network::twist_kind`].
@@ -560,6 +663,290 @@ pub struct NetworkResponse {
     pub angles: Vec<Vec<f64>>,
     /// The mean speed v0 of each inertia (0 where it is tied to ground).
     pub mean_speeds: Vec<f64>,
+}
+
+/// The per-harmonic condensation of [`Network::fill_operators`] for [`LANES`] harmonics at
+/// once: every complex number of the band elimination becomes [`LANES`] of them, one per
+/// harmonic, in the lanes of one vector register (with AVX2) or of two SSE2 ones. The
+/// harmonics share the band's structure, only the values and the pivots differ, so each
+/// operation of the scalar code ([`Network::condense_at`]) runs once for all of them; a
+/// lane's pivot choice is its own, made with lane masks (a row interchange swaps only the
+/// lanes that chose it). Per lane, these are the scalar code's operations in the same order
+/// (no fused multiply-add), so the results equal its own bit for bit but for the sign of
+/// zeros; the scalar code stays for the Floquet impedance at complex s and the stuck torques.
+mod lanes {
+    use super::Network;
+    use rustfft::num_complex::Complex64;
+
+    /// Harmonics per batch.
+    pub(super) const LANES: usize = 4;
+    type Lane = [f64; LANES];
+
+    /// [`LANES`] complex numbers, real and imaginary parts apart.
+    #[derive(Clone, Copy, Default)]
+    pub(super) struct C4 {
+        pub(super) re: Lane,
+        pub(super) im: Lane,
+    }
+
+    /// Lane by lane a − b·c as num-complex computes b·c and the difference.
+    #[inline(always)]
+    fn mul_sub(a: C4, b: C4, c: C4) -> C4 {
+        let mut out = a;
+        for l in 0..LANES {
+            let re = b.re[l] * c.re[l] - b.im[l] * c.im[l];
+            let im = b.re[l] * c.im[l] + b.im[l] * c.re[l];
+            out.re[l] = a.re[l] - re;
+            out.im[l] = a.im[l] - im;
+        }
+        out
+    }
+
+    /// Lane by lane b·c (num-complex's product).
+    #[inline(always)]
+    fn mul(b: C4, c: C4) -> C4 {
+        let mut out = C4::default();
+        for l in 0..LANES {
+            out.re[l] = b.re[l] * c.re[l] - b.im[l] * c.im[l];
+            out.im[l] = b.re[l] * c.im[l] + b.im[l] * c.re[l];
+        }
+        out
+    }
+
+    /// Lane by lane 1/b, as num-complex divides 1 + 0i by b.
+    #[inline(always)]
+    fn recip(b: C4) -> C4 {
+        let mut out = C4::default();
+        for l in 0..LANES {
+            let n = b.re[l] * b.re[l] + b.im[l] * b.im[l];
+            out.re[l] = (1.0 * b.re[l] + 0.0 * b.im[l]) / n;
+            out.im[l] = (0.0 * b.re[l] - 1.0 * b.im[l]) / n;
+        }
+        out
+    }
+
+    #[inline(always)]
+    fn norm_sqr(b: C4) -> Lane {
+        let mut out = [0.0; LANES];
+        for l in 0..LANES {
+            out[l] = b.re[l] * b.re[l] + b.im[l] * b.im[l];
+        }
+        out
+    }
+
+    /// Swaps the lanes of `a` and `b` where `mask` is set.
+    #[inline(always)]
+    fn swap_where(a: &mut C4, b: &mut C4, mask: [bool; LANES]) {
+        for l in 0..LANES {
+            let (ar, ai, br, bi) = (a.re[l], a.im[l], b.re[l], b.im[l]);
+            a.re[l] = if mask[l] { br } else { ar };
+            a.im[l] = if mask[l] { bi } else { ai };
+            b.re[l] = if mask[l] { ar } else { br };
+            b.im[l] = if mask[l] { ai } else { bi };
+        }
+    }
+
+    /// Reused buffers of [`condense`], one per thread.
+    #[derive(Default)]
+    pub(super) struct LaneWork {
+        a: Vec<C4>,
+        x: Vec<C4>,
+        inv: Vec<C4>,
+        /// Ẑ of every lane, nf×nf row-major.
+        pub(super) zhat: Vec<C4>,
+        /// Q of every lane.
+        pub(super) q: Vec<C4>,
+    }
+
+    /// Ẑ(w) and Q(w) of the harmonics `ns` (w = n·Ω, lane by lane) into `ws.zhat`, `ws.q`,
+    /// as [`Network::condense_at`] at s = iw for each; a lane whose stuck network is singular
+    /// at its w gets NaN.
+    pub(super) fn condense(net: &Network, omega: f64, ns: [usize; LANES], ws: &mut LaneWork) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if crate::linalg::avx2_fma() {
+                // SAFETY: AVX2 and FMA are present (checked just above); the body is safe code.
+                unsafe { condense_avx2(net, omega, ns, ws) };
+                return;
+            }
+        }
+        condense_body(net, omega, ns, ws)
+    }
+
+    /// [`condense_body`] compiled for AVX2 (its lane loops become single vector operations).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn condense_avx2(net: &Network, omega: f64, ns: [usize; LANES], ws: &mut LaneWork) {
+        condense_body(net, omega, ns, ws)
+    }
+
+    #[inline(always)]
+    fn condense_body(net: &Network, omega: f64, ns: [usize; LANES], ws: &mut LaneWork) {
+        let red = &*net.reduced;
+        let pk = &red.packed;
+        let nf = red.nf;
+        let m = red.phi.ncols();
+        // s = iw per lane, and s² (the scalar code's arithmetic at re = 0).
+        let mut re = [0.0; LANES];
+        let mut im = [0.0; LANES];
+        let mut s2re = [0.0; LANES];
+        let mut s2im = [0.0; LANES];
+        for l in 0..LANES {
+            re[l] = 0.0;
+            im[l] = ns[l] as f64 * omega;
+            s2re[l] = re[l] * re[l] - im[l] * im[l];
+            s2im[l] = 2.0 * re[l] * im[l];
+        }
+        let z = |blk: &[Vec<f64>; 3], e: usize| {
+            let (k, c, mm) = (blk[0][e], blk[1][e], blk[2][e]);
+            let mut out = C4::default();
+            for l in 0..LANES {
+                out.re[l] = k + re[l] * c + s2re[l] * mm;
+                out.im[l] = im[l] * c + s2im[l] * mm;
+            }
+            out
+        };
+        let excite = |t: &Vec<Vec<(f64, f64)>>, i: usize| {
+            let mut out = C4::default();
+            for l in 0..LANES {
+                if let Some(v) = ns[l].checked_sub(1).and_then(|k| t.get(k)) {
+                    out.re[l] = v[i].0;
+                    out.im[l] = v[i].1;
+                }
+            }
+            out
+        };
+        ws.zhat.clear();
+        ws.q.clear();
+        for i in 0..nf {
+            for j in 0..nf {
+                ws.zhat.push(z(&pk.pp, i * nf + j));
+            }
+            ws.q.push(excite(&red.t_psi, i));
+        }
+        if m == 0 {
+            return;
+        }
+        let (lo, hi) = red.band;
+        // The fixed span of every row operation (see `condense_at`).
+        let len = lo + hi + 1;
+        let width = pk.width;
+        let excited = ns.iter().any(|&n| {
+            n.checked_sub(1).is_some_and(|k| {
+                red.t_phi
+                    .get(k)
+                    .is_some_and(|t| t.iter().any(|&(a, b)| a != 0.0 || b != 0.0))
+            })
+        });
+        let cols = if excited { nf + 1 } else { nf };
+        ws.a.clear();
+        ws.a.extend((0..m * width).map(|e| z(&pk.ff, e)));
+        ws.x.clear();
+        ws.x.resize((m + len - 1) * cols, C4::default());
+        for i in 0..m {
+            for j in 0..nf {
+                ws.x[i * cols + j] = z(&pk.fp, i * nf + j);
+            }
+            if excited {
+                ws.x[i * cols + nf] = excite(&red.t_phi, i);
+            }
+        }
+        let LaneWork { a, x, inv, .. } = &mut *ws;
+        let (a, x) = (&mut a[..m * width], &mut x[..]);
+        inv.clear();
+        let mut singular = [false; LANES];
+        for k in 0..m {
+            let last = (k + lo).min(m - 1);
+            let mut best = norm_sqr(a[k * width + lo]);
+            let mut p = [k; LANES];
+            for r in k + 1..=last {
+                let v = norm_sqr(a[r * width + k + lo - r]);
+                for l in 0..LANES {
+                    if v[l] > best[l] {
+                        best[l] = v[l];
+                        p[l] = r;
+                    }
+                }
+            }
+            for l in 0..LANES {
+                singular[l] |= best[l] == 0.0;
+            }
+            for r in k + 1..=last {
+                let mask = std::array::from_fn(|l| p[l] == r);
+                if !mask.iter().any(|&b| b) {
+                    continue;
+                }
+                let (top, bottom) = a.split_at_mut(r * width);
+                let off_r = k + lo - r;
+                for (u, v) in top[k * width + lo..][..len]
+                    .iter_mut()
+                    .zip(&mut bottom[off_r..][..len])
+                {
+                    swap_where(u, v, mask);
+                }
+                let (top, bottom) = x.split_at_mut(r * cols);
+                for (u, v) in top[k * cols..][..cols].iter_mut().zip(&mut bottom[..cols]) {
+                    swap_where(u, v, mask);
+                }
+            }
+            let (a_top, a_rest) = a.split_at_mut((k + 1) * width);
+            let row_k = &a_top[k * width + lo..][..len];
+            let inv_k = recip(row_k[0]);
+            inv.push(inv_k);
+            let (x_top, x_rest) = x.split_at_mut((k + 1) * cols);
+            let x_k = &x_top[k * cols..][..cols];
+            for r in k + 1..=last {
+                let off = k + lo - r;
+                let row_r = &mut a_rest[(r - k - 1) * width + off..][..len];
+                let f = mul(row_r[0], inv_k);
+                // A zero multiplier in every lane leaves the row as it is (the scalar code
+                // skips it); in some lanes only, those lanes subtract exact zeros.
+                if norm_sqr(f).iter().all(|&v| v == 0.0) {
+                    continue;
+                }
+                for (t, &v) in row_r[1..].iter_mut().zip(&row_k[1..]) {
+                    *t = mul_sub(*t, f, v);
+                }
+                let x_r = &mut x_rest[(r - k - 1) * cols..][..cols];
+                for (t, &v) in x_r.iter_mut().zip(x_k) {
+                    *t = mul_sub(*t, f, v);
+                }
+            }
+        }
+        for (k, &inv_k) in inv.iter().enumerate().rev() {
+            let row_k = &a[k * width + lo..][..len];
+            let (x_top, x_rest) = x.split_at_mut((k + 1) * cols);
+            let x_k = &mut x_top[k * cols..][..cols];
+            for (j, xj) in x_k.iter_mut().enumerate() {
+                let mut v = *xj;
+                for (c, &u) in row_k[1..].iter().enumerate() {
+                    v = mul_sub(v, u, x_rest[c * cols + j]);
+                }
+                *xj = mul(v, inv_k);
+            }
+        }
+        for &e in &pk.pf_nonzero {
+            let (i, r) = (e / m, e % m);
+            let zpf = z(&pk.pf, e);
+            for j in 0..nf {
+                ws.zhat[i * nf + j] = mul_sub(ws.zhat[i * nf + j], zpf, ws.x[r * cols + j]);
+            }
+            if excited {
+                ws.q[i] = mul_sub(ws.q[i], zpf, ws.x[r * cols + nf]);
+            }
+        }
+        for l in (0..LANES).filter(|&l| singular[l]) {
+            for v in ws.zhat.iter_mut().chain(ws.q.iter_mut()) {
+                v.re[l] = f64::NAN;
+                v.im[l] = f64::NAN;
+            }
+        }
+    }
+
+    /// Lane `l` of `v` as one complex number.
+    pub(super) fn lane(v: &C4, l: usize) -> Complex64 {
+        Complex64::new(v.re[l], v.im[l])
+    }
 }
 
 #[cfg(test)]
@@ -613,5 +1000,213 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A network from its elements: `inertias`, springs (a, b, k, c) and clutches (a, b),
+    /// "ground" for the reference; a torque of orders 1 and 3 at `driven`.
+    fn network(
+        inertias: &[f64],
+        springs: &[(&str, &str, f64, f64)],
+        clutches: &[(&str, &str)],
+        driven: &str,
+    ) -> Network {
+        let mut text = String::from("inertia = [");
+        let names: Vec<String> = (0..inertias.len())
+            .map(|i| format!("{{ name = \"m{i}\", inertia = {} }}", inertias[i]))
+            .collect();
+        text.push_str(&names.join(", "));
+        text.push_str("]\nspring = [");
+        let list: Vec<String> = springs
+            .iter()
+            .enumerate()
+            .map(|(e, (a, b, k, c))| {
+                format!("{{ name = \"s{e}\", between = [\"{a}\", \"{b}\"], stiffness = {k}, damping = {c} }}")
+            })
+            .collect();
+        text.push_str(&list.join(", "));
+        text.push_str("]\nclutch = [");
+        let list: Vec<String> = clutches
+            .iter()
+            .enumerate()
+            .map(|(e, (a, b))| {
+                format!(
+                    "{{ name = \"c{e}\", between = [\"{a}\", \"{b}\"], capacity = {} }}",
+                    1.0 + 0.1 * e as f64
+                )
+            })
+            .collect();
+        text.push_str(&list.join(", "));
+        text.push_str(&format!("]\ntorque = [{{ name = \"t\", at = \"{driven}\", orders = [{{ order = 1, amplitude = 1.5 }}, {{ order = 3, amplitude = 0.5, phase = 0.3 }}] }}]\n"));
+        let spec: NetworkSpec = toml::from_str(&text).unwrap();
+        Network::new(spec).unwrap()
+    }
+
+    /// A tree: a trunk of 6 inertias to ground with two branches of 3, numbered so that the
+    /// file order is not banded (RCM reorders it), clutches on the trunk and on a branch.
+    fn tree() -> Network {
+        let springs = [
+            ("m0", "m5", 3.0, 0.02),
+            ("m5", "m9", 4.0, 0.03),
+            ("m9", "m2", 5.0, 0.01),
+            ("m2", "m11", 2.5, 0.02),
+            ("m11", "ground", 2.0, 0.05),
+            ("m5", "m7", 1.5, 0.01),
+            ("m7", "m3", 1.2, 0.02),
+            ("m3", "m10", 0.9, 0.0),
+            ("m2", "m4", 2.2, 0.04),
+            ("m4", "m8", 1.1, 0.01),
+            ("m8", "m6", 0.8, 0.02),
+            ("m6", "m1", 0.6, 0.03),
+        ];
+        let inertias: Vec<f64> = (0..12).map(|i| 0.4 + 0.07 * i as f64).collect();
+        network(&inertias, &springs, &[("m0", "m1"), ("m7", "m3")], "m0")
+    }
+
+    /// A dense-ish network: 9 inertias, a spring between about half of all pairs (random
+    /// stiffness and damping from an LCG), two to ground, three clutches (no loop).
+    fn random_network() -> Network {
+        let mut state: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let n = 9;
+        let names: Vec<String> = (0..n).map(|i| format!("m{i}")).collect();
+        let mut springs: Vec<(String, String, f64, f64)> = Vec::new();
+        for i in 0..n {
+            for j in i + 1..n {
+                // The chain i – i + 1 always, so that every inertia has an element.
+                if j == i + 1 || next() < 0.5 {
+                    springs.push((
+                        names[i].clone(),
+                        names[j].clone(),
+                        0.5 + 4.0 * next(),
+                        0.05 * next(),
+                    ));
+                }
+            }
+        }
+        springs.push((names[n - 1].clone(), "ground".into(), 2.0, 0.05));
+        springs.push((names[3].clone(), "ground".into(), 1.0, 0.02));
+        let refs: Vec<(&str, &str, f64, f64)> = springs
+            .iter()
+            .map(|(a, b, k, c)| (a.as_str(), b.as_str(), *k, *c))
+            .collect();
+        let inertias: Vec<f64> = (0..n).map(|_| 0.3 + next()).collect();
+        network(
+            &inertias,
+            &refs,
+            &[("m0", "m1"), ("m4", "m6"), ("m8", "ground")],
+            "m2",
+        )
+    }
+
+    /// The largest |Ẑ_ij| (the scale of the relative tolerances below).
+    fn largest(zhat: &DMatrix<Complex64>) -> f64 {
+        zhat.iter().fold(0.0f64, |m, z| m.max(z.norm()))
+    }
+
+    /// The band elimination (scalar, and the batched lanes of the operators) against the
+    /// dense LU of nalgebra on a chain, a tree (reordered by reverse Cuthill–McKee) and a
+    /// dense-ish random network, at frequencies across and between their resonances.
+    #[test]
+    fn band_and_lane_condensations_equal_the_dense_one_on_chains_trees_and_dense_networks() {
+        let nets = [
+            ("chain", chain(12)),
+            ("tree", tree()),
+            ("random", random_network()),
+        ];
+        let mut ws = CondenseWork::default();
+        let mut lane_ws = lanes::LaneWork::default();
+        let mut worst = 0.0f64;
+        for (name, net) in &nets {
+            let nf = net.n_interfaces();
+            for omega in [0.05, 0.21, 0.77, 1.3, 2.9] {
+                for first in [1, 5] {
+                    let ns = std::array::from_fn(|l| first + l);
+                    lanes::condense(net, omega, ns, &mut lane_ws);
+                    for (l, &n) in ns.iter().enumerate() {
+                        let w = n as f64 * omega;
+                        let (zhat, q) = net.condensed(w, &net.torque_harmonic(n));
+                        net.condense_into(w, n, &mut ws);
+                        let scale = largest(&zhat);
+                        let q_scale = q.iter().fold(1e-300f64, |m, v| m.max(v.norm()));
+                        for i in 0..nf {
+                            for j in 0..nf {
+                                let band = ws.zhat[i * nf + j];
+                                // Bit for bit: the lanes run the scalar code's operations.
+                                assert_eq!(lanes::lane(&lane_ws.zhat[i * nf + j], l), band);
+                                let err = (zhat[(i, j)] - band).norm() / scale;
+                                worst = worst.max(err);
+                                // Two backward-stable eliminations (partial pivoting) of one
+                                // system, well away from its undamped resonances: they agree
+                                // to tens of ulps of the largest entry (measured: 9.3e-15
+                                // at worst, on the random network).
+                                assert!(err < 1e-13, "{name}, w = {w}, Ẑ({i}, {j}): {err:e}");
+                            }
+                            assert_eq!(lanes::lane(&lane_ws.q[i], l), ws.q[i]);
+                            let err = (q[i] - ws.q[i]).norm() / q_scale;
+                            assert!(err < 1e-13, "{name}, w = {w}, Q({i}): {err:e}");
+                        }
+                    }
+                }
+            }
+        }
+        eprintln!("largest relative difference, band against dense: {worst:e}");
+    }
+
+    /// The band of a network's stuck ΦᵀZΦ in the order of its Φ's columns, and in their file
+    /// order (each group numbered by its first inertia, as the merge basis makes them).
+    fn bands(net: &Network) -> ((usize, usize), (usize, usize)) {
+        let red = &*net.reduced;
+        let phi = &red.phi;
+        let mass = DMatrix::from_diagonal(&DVector::from_vec(net.inertias.clone()));
+        let [k, c, m] = [&red.k, &red.c, &mass].map(|x| phi.transpose() * x * phi);
+        let nonzero = |i: usize, j: usize| k[(i, j)] != 0.0 || c[(i, j)] != 0.0 || m[(i, j)] != 0.0;
+        let cols = phi.ncols();
+        let first = |j: usize| (0..phi.nrows()).find(|&i| phi[(i, j)] != 0.0).unwrap();
+        let mut file: Vec<usize> = (0..cols).collect();
+        file.sort_by_key(|&j| first(j));
+        let now: Vec<usize> = (0..cols).collect();
+        assert_eq!(crate::linalg::bandwidths(cols, &now, nonzero), red.band);
+        (red.band, crate::linalg::bandwidths(cols, &file, nonzero))
+    }
+
+    /// Reverse Cuthill–McKee gives the tree's stuck network a narrower band than its file
+    /// order (so its elimination is cheaper), and leaves a chain written in order as it is.
+    #[test]
+    fn the_stuck_network_is_ordered_to_a_narrow_band() {
+        let (now, file) = bands(&tree());
+        eprintln!("tree: band {now:?}, file order {file:?}");
+        let cost = |(lo, hi): (usize, usize)| lo * (lo + hi + 1);
+        assert!(
+            cost(now) < cost(file),
+            "tree: {now:?} against the file order's {file:?}"
+        );
+        let (now, file) = bands(&chain(12));
+        assert_eq!(now, file, "a chain in order keeps its order");
+    }
+
+    /// A lane whose stuck network is singular at its w (an undamped resonance) is NaN, and
+    /// only that lane.
+    #[test]
+    fn a_singular_lane_is_nan_alone() {
+        // Three inertias joined by two clutches, an undamped spring to ground: stuck, they
+        // turn as one (J = 2) on that spring (k = 8; the damped spring m0–m2 is inside the
+        // group), exactly singular at w = 2.
+        let net = network(
+            &[0.5, 1.0, 0.5],
+            &[("m1", "ground", 8.0, 0.0), ("m0", "m2", 1.0, 0.1)],
+            &[("m0", "m1"), ("m1", "m2")],
+            "m0",
+        );
+        let mut lane_ws = lanes::LaneWork::default();
+        let omega = 2.0;
+        lanes::condense(&net, omega, [1, 2, 3, 4], &mut lane_ws);
+        let z = |l: usize| lanes::lane(&lane_ws.zhat[0], l);
+        assert!(z(0).re.is_nan(), "{:?}", z(0));
+        assert!((1..4).all(|l| z(l).re.is_finite()));
     }
 }

@@ -262,7 +262,8 @@ pub(crate) struct Reduced {
     pub(crate) b: DMatrix<f64>,
     /// Ψ = B(BᵀB)⁻¹, N × nf.
     pub(crate) psi: DMatrix<f64>,
-    /// Φ, N × (N − nf), the merge basis of null(Bᵀ) ([`Network::merge_basis`]).
+    /// Φ, N × (N − nf), the merge basis of null(Bᵀ) ([`Network::merge_basis`]), its columns
+    /// in the order of the narrower band ([`band_order`]).
     pub(crate) phi: DMatrix<f64>,
     /// Projections X_pq = pᵀ·X·q of K, C and M (p, q ∈ {Φ, Ψ}).
     pub(crate) proj: [[DMatrix<f64>; 3]; 4],
@@ -303,6 +304,9 @@ pub(crate) struct Packed {
     pub(crate) fp: [Vec<f64>; 3],
     pub(crate) pf: [Vec<f64>; 3],
     pub(crate) pp: [Vec<f64>; 3],
+    /// The entries e = i·m + r of ΨᵀXΦ that K, C or M makes nonzero (the inertias next to
+    /// the clutches), in order: the condensation's last product visits only these.
+    pub(crate) pf_nonzero: Vec<usize>,
 }
 
 impl Packed {
@@ -327,12 +331,17 @@ impl Packed {
                     .collect()
             })
         };
+        let pf = flat(PROJ_PSI_PHI);
+        let pf_nonzero = (0..pf[0].len())
+            .filter(|&e| pf.iter().any(|x| x[e] != 0.0))
+            .collect();
         Packed {
             width,
             ff,
             fp: flat(PROJ_PHI_PSI),
-            pf: flat(PROJ_PSI_PHI),
+            pf,
             pp: flat(PROJ_PSI_PSI),
+            pf_nonzero,
         }
     }
 }
@@ -929,7 +938,7 @@ impl Network {
         } else {
             DMatrix::zeros(n, 0)
         };
-        let phi = self.merge_basis();
+        let phi = band_order(self.merge_basis(), &k, &c, &mass);
         let project = |p: &DMatrix<f64>, q: &DMatrix<f64>| {
             [
                 p.transpose() * &k * q,
@@ -961,20 +970,10 @@ impl Network {
 
         let band = {
             let [kk, cc, mm] = &proj[PROJ_PHI_PHI];
-            let m = kk.nrows();
-            let (mut lo, mut hi) = (0, 0);
-            for i in 0..m {
-                for j in 0..m {
-                    if kk[(i, j)] != 0.0 || cc[(i, j)] != 0.0 || mm[(i, j)] != 0.0 {
-                        if i > j {
-                            lo = lo.max(i - j);
-                        } else {
-                            hi = hi.max(j - i);
-                        }
-                    }
-                }
-            }
-            (lo, hi)
+            let identity: Vec<usize> = (0..kk.nrows()).collect();
+            crate::linalg::bandwidths(kk.nrows(), &identity, |i, j| {
+                kk[(i, j)] != 0.0 || cc[(i, j)] != 0.0 || mm[(i, j)] != 0.0
+            })
         };
         let packed = Packed::new(&proj, band);
 
@@ -1162,6 +1161,38 @@ impl Reduced {
             component: Vec::new(),
             grounded: Vec::new(),
         }
+    }
+}
+
+/// The merge basis `phi` with its columns reordered to a narrower band of ΦᵀZΦ where reverse
+/// Cuthill–McKee finds one: the per-harmonic band elimination costs about m·lo·(lo + hi + 1)
+/// complex operations, so the order of the smaller cost is kept (the file order on a tie: a
+/// chain written in order is already tridiagonal). The condensation is the same in any order
+/// (Φ's columns only renumber the stuck network's coordinates), so this changes round-off only.
+fn band_order(
+    phi: DMatrix<f64>,
+    k: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+    mass: &DMatrix<f64>,
+) -> DMatrix<f64> {
+    let m = phi.ncols();
+    if m < 3 {
+        return phi;
+    }
+    let [kk, cc, mm] = [k, c, mass].map(|x| phi.transpose() * x * &phi);
+    let nonzero = |i: usize, j: usize| kk[(i, j)] != 0.0 || cc[(i, j)] != 0.0 || mm[(i, j)] != 0.0;
+    let adjacent: Vec<Vec<usize>> = (0..m)
+        .map(|i| (0..m).filter(|&j| j != i && nonzero(i, j)).collect())
+        .collect();
+    let cost = |(lo, hi): (usize, usize)| lo * (lo + hi + 1);
+    let identity: Vec<usize> = (0..m).collect();
+    let rcm = crate::linalg::reverse_cuthill_mckee(&adjacent);
+    if cost(crate::linalg::bandwidths(m, &rcm, nonzero))
+        < cost(crate::linalg::bandwidths(m, &identity, nonzero))
+    {
+        DMatrix::from_fn(phi.nrows(), m, |i, j| phi[(i, rcm[j])])
+    } else {
+        phi
     }
 }
 
