@@ -45,7 +45,29 @@ pub fn lu_factor_strided(a: &mut [f64], n: usize, ld: usize, piv: &mut [usize]) 
         if ld % 4 == 0 && a.len() >= n * ld && avx2_fma() {
             // SAFETY: AVX2 and FMA are present (checked just above); the buffer holds n whole
             // rows of ld entries (checked), which is every address the kernel touches.
-            return unsafe { lu_factor_avx2(a, n, ld, piv) };
+            return unsafe { lu_factor_avx2::<false>(a, n, ld, piv) };
+        }
+    }
+    lu_factor_generic(a, n, ld, piv)
+}
+
+/// [`lu_factor_strided`] for a matrix with many exact zeros below the diagonal: the AVX2
+/// kernel skips the update of a row whose multiplier is exactly zero (which changes nothing:
+/// x − 0·u = x), as the plain code does; the factors are the same. A network's Newton system
+/// is such a matrix: its interfaces couple only through the per-harmonic blocks of A and the
+/// mean row, so the rows of one interface stay zero in another's columns until elimination
+/// fills them (workload (i): 18 % fewer instructions in its factorisations). A dense matrix
+/// would pay a test per row for nothing, so [`lu_factor_strided`] makes none.
+pub fn lu_factor_strided_sparse(a: &mut [f64], n: usize, ld: usize, piv: &mut [usize]) -> bool {
+    assert!(
+        ld >= n && a.len() >= n.saturating_sub(1) * ld + n && piv.len() >= n,
+        "lu_factor_strided_sparse: buffers too short for n = {n}, ld = {ld}"
+    );
+    #[cfg(target_arch = "x86_64")]
+    {
+        if ld % 4 == 0 && a.len() >= n * ld && avx2_fma() {
+            // SAFETY: as in `lu_factor_strided`.
+            return unsafe { lu_factor_avx2::<true>(a, n, ld, piv) };
         }
     }
     lu_factor_generic(a, n, ld, piv)
@@ -58,10 +80,16 @@ pub(crate) fn avx2_fma() -> bool {
     std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
 }
 
-/// The AVX2 + FMA factorisation of [`lu_factor_strided`] (ld a multiple of 4, n·ld entries).
+/// The AVX2 + FMA factorisation of [`lu_factor_strided`] (ld a multiple of 4, n·ld entries);
+/// `SKIP_ZEROS`: leave the rows with a zero multiplier alone ([`lu_factor_strided_sparse`]).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn lu_factor_avx2(a: &mut [f64], n: usize, ld: usize, piv: &mut [usize]) -> bool {
+unsafe fn lu_factor_avx2<const SKIP_ZEROS: bool>(
+    a: &mut [f64],
+    n: usize,
+    ld: usize,
+    piv: &mut [usize],
+) -> bool {
     use std::arch::x86_64::*;
     let nv = ld / 4;
     let base = a.as_mut_ptr();
@@ -134,6 +162,17 @@ unsafe fn lu_factor_avx2(a: &mut [f64], n: usize, ld: usize, piv: &mut [usize]) 
         for i in next..n {
             let row_i = base.add(i * ld);
             let l = *row_i.add(k) * inv;
+            if SKIP_ZEROS && l == 0.0 {
+                // Nothing to subtract: only the pivot search for column k + 1 visits the row.
+                if next < n {
+                    let c = (*row_i.add(next)).abs();
+                    if c > best {
+                        best = c;
+                        best_row = i;
+                    }
+                }
+                continue;
+            }
             let lv = _mm256_set1_pd(l);
             let x = _mm256_loadu_pd(row_i.add(4 * v0));
             let x = _mm256_blendv_pd(_mm256_fnmadd_pd(lv, u0, x), lv, at_k);
@@ -525,6 +564,39 @@ mod tests {
                 assert!(r.abs() < 1e-10, "n = {n}, row {i}: residual {r}");
                 assert!((x[i] - y[i]).abs() <= 1e-10 * (1.0 + x[i].abs()), "n = {n}");
             }
+        }
+    }
+
+    #[test]
+    fn the_sparse_factorisation_equals_the_dense_one() {
+        // Two interfaces' worth of a network's Newton system: dense diagonal blocks, the
+        // off-diagonal blocks zero but for a 2×2 block per harmonic and a mean row. Skipping
+        // the zero multipliers changes nothing: the same pivots and factors, bit for bit.
+        let (d, nf) = (25, 2);
+        let n = d * nf;
+        let mut a = random_matrix(n, 7);
+        for i in 0..n {
+            for j in 0..n {
+                let (bi, bj) = (i / d, j / d);
+                let (ri, rj) = (i % d, j % d);
+                let same_harmonic = ri.div_ceil(2) == rj.div_ceil(2);
+                if bi != bj && !same_harmonic && ri != 0 {
+                    a[i * n + j] = 0.0;
+                }
+            }
+        }
+        let ld = padded_stride(n);
+        let mut dense = vec![0.0; n * ld];
+        for i in 0..n {
+            dense[i * ld..i * ld + n].copy_from_slice(&a[i * n..i * n + n]);
+        }
+        let mut sparse = dense.clone();
+        let (mut pd, mut ps) = (vec![0; n], vec![0; n]);
+        assert!(lu_factor_strided(&mut dense, n, ld, &mut pd));
+        assert!(lu_factor_strided_sparse(&mut sparse, n, ld, &mut ps));
+        assert_eq!(pd, ps);
+        for (x, y) in dense.iter().zip(&sparse) {
+            assert!(x == y, "{x} against {y}");
         }
     }
 

@@ -12,7 +12,9 @@ use crate::hbm::aft::{Aft, AftScratch};
 use crate::hbm::jacobian::{
     jacobian_direct, jacobian_fast_strided, jacobian_interfaces, jacobian_scratch_len,
 };
-use crate::linalg::{lu_factor_strided, lu_solve_strided, norm, padded_stride};
+use crate::linalg::{
+    lu_factor_strided, lu_factor_strided_sparse, lu_solve_strided, norm, padded_stride,
+};
 use crate::model::Operators;
 use crate::params::HbmSettings;
 use rayon::prelude::*;
@@ -235,7 +237,12 @@ impl AssemblyScratch {
                 }
             }
         }
-        lu_factor_strided(lu, dim, ld, piv)
+        if ops.interfaces > 1 {
+            // Interfaces couple sparsely (`lu_factor_strided_sparse`).
+            lu_factor_strided_sparse(lu, dim, ld, piv)
+        } else {
+            lu_factor_strided(lu, dim, ld, piv)
+        }
     }
 }
 
