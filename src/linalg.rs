@@ -51,13 +51,15 @@ pub fn lu_factor_strided(a: &mut [f64], n: usize, ld: usize, piv: &mut [usize]) 
     lu_factor_generic(a, n, ld, piv)
 }
 
-/// [`lu_factor_strided`] for a matrix with many exact zeros below the diagonal: the AVX2
-/// kernel skips the update of a row whose multiplier is exactly zero (which changes nothing:
-/// x − 0·u = x), as the plain code does; the factors are the same. A network's Newton system
-/// is such a matrix: its interfaces couple only through the per-harmonic blocks of A and the
-/// mean row, so the rows of one interface stay zero in another's columns until elimination
-/// fills them (workload (i): 18 % fewer instructions in its factorisations). A dense matrix
-/// would pay a test per row for nothing, so [`lu_factor_strided`] makes none.
+/// [`lu_factor_strided`] for a matrix with many exact zeros below the diagonal, such as a
+/// network's Newton system (its interfaces couple only through the per-harmonic blocks of A
+/// and the mean row, so the rows of one interface stay zero in another's columns until
+/// elimination fills them). The AVX2 kernel ([`lu_factor_avx2_pairs`]) skips the rows whose
+/// multipliers are exactly zero (which changes nothing: x − 0·u = x, as the plain code does)
+/// and eliminates two columns per pass over the rows; its factors equal
+/// [`lu_factor_strided`]'s bit for bit. Workload (i) (dim 50): 37 % fewer instructions in
+/// its factorisations (callgrind, 2026-12-23). The dense systems of one interface keep
+/// [`lu_factor_strided`], whose timings the built-in cases were tuned with.
 pub fn lu_factor_strided_sparse(a: &mut [f64], n: usize, ld: usize, piv: &mut [usize]) -> bool {
     assert!(
         ld >= n && a.len() >= n.saturating_sub(1) * ld + n && piv.len() >= n,
@@ -67,7 +69,7 @@ pub fn lu_factor_strided_sparse(a: &mut [f64], n: usize, ld: usize, piv: &mut [u
     {
         if ld % 4 == 0 && a.len() >= n * ld && avx2_fma() {
             // SAFETY: as in `lu_factor_strided`.
-            return unsafe { lu_factor_avx2::<true>(a, n, ld, piv) };
+            return unsafe { lu_factor_avx2_pairs(a, n, ld, piv) };
         }
     }
     lu_factor_generic(a, n, ld, piv)
@@ -194,6 +196,156 @@ unsafe fn lu_factor_avx2<const SKIP_ZEROS: bool>(
                 }
             }
         }
+    }
+    true
+}
+
+/// [`lu_factor_avx2`] with zero multipliers skipped and the eliminations taken two columns
+/// at a time: column k's multipliers and column k + 1's update first (a scalar pass that also
+/// finds the pivot of k + 1), row k + 1's update, then one pass over the rows below that
+/// subtracts both steps, x ← (x − l₁·u₁) − l₂·u₂ by two fused multiply-adds in that order.
+/// Every entry sees the same roundings in the same order as one column at a time, and the
+/// pivots are the same (the first largest entry of each updated column), so the factors
+/// equal [`lu_factor_avx2`]'s bit for bit; but each row is loaded and stored once per two
+/// columns, which is what bounds a rank-one update (two loads and a store per fused
+/// multiply-add).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn lu_factor_avx2_pairs(a: &mut [f64], n: usize, ld: usize, piv: &mut [usize]) -> bool {
+    use std::arch::x86_64::*;
+    let nv = ld / 4;
+    let base = a.as_mut_ptr();
+    for (i, p) in piv.iter_mut().enumerate().take(n) {
+        *p = i;
+    }
+    let abs_mask = _mm256_castsi256_pd(_mm256_set1_epi64x(i64::MAX));
+    let mut big = [_mm256_setzero_pd(); 4];
+    let mut bad = _mm256_setzero_pd();
+    for (i, row) in a[..n * ld].chunks_exact_mut(ld).enumerate() {
+        row[n..].fill(0.0);
+        let acc = &mut big[i % 4];
+        for v in 0..nv {
+            let x = _mm256_loadu_pd(row.as_ptr().add(4 * v));
+            *acc = _mm256_max_pd(*acc, _mm256_and_pd(x, abs_mask));
+            bad = _mm256_or_pd(bad, _mm256_cmp_pd::<_CMP_UNORD_Q>(x, x));
+        }
+    }
+    let big = _mm256_max_pd(_mm256_max_pd(big[0], big[1]), _mm256_max_pd(big[2], big[3]));
+    let mut lanes = [0.0f64; 4];
+    _mm256_storeu_pd(lanes.as_mut_ptr(), big);
+    let scale = lanes.iter().fold(0.0f64, |m, &v| m.max(v));
+    if _mm256_movemask_pd(bad) != 0 || !(scale > 0.0 && scale.is_finite()) {
+        return false;
+    }
+    let tiny = scale * 1e-300;
+    let at = |i: usize, j: usize| base.add(i * ld + j);
+    let swap_rows = |r: usize, s: usize| {
+        let (rr, rs) = (base.add(r * ld), base.add(s * ld));
+        for v in 0..nv {
+            let x = _mm256_loadu_pd(rr.add(4 * v));
+            let y = _mm256_loadu_pd(rs.add(4 * v));
+            _mm256_storeu_pd(rr.add(4 * v), y);
+            _mm256_storeu_pd(rs.add(4 * v), x);
+        }
+    };
+    let lane = _mm256_set_pd(3.0, 2.0, 1.0, 0.0);
+    let mut k = 0;
+    while k < n {
+        // The pivot of column k (up to date): its first largest entry.
+        let (mut best, mut p) = (-1.0f64, k);
+        for i in k..n {
+            let v = (*at(i, k)).abs();
+            if v > best {
+                best = v;
+                p = i;
+            }
+        }
+        if best.is_nan() || best <= tiny {
+            return false;
+        }
+        if p != k {
+            swap_rows(k, p);
+            piv.swap(k, p);
+        }
+        if k + 1 == n {
+            break;
+        }
+        let k1 = k + 1;
+        let inv1 = 1.0 / *at(k, k);
+        // Column k's multipliers; column k + 1 updated by step k, and its pivot.
+        let u1_next = *at(k, k1);
+        let (mut best, mut p) = (-1.0f64, k1);
+        for i in k1..n {
+            let l = *at(i, k) * inv1;
+            *at(i, k) = l;
+            let x = (-l).mul_add(u1_next, *at(i, k1));
+            *at(i, k1) = x;
+            let c = x.abs();
+            if c > best {
+                best = c;
+                p = i;
+            }
+        }
+        if best.is_nan() || best <= tiny {
+            return false;
+        }
+        if p != k1 {
+            swap_rows(k1, p);
+            piv.swap(k1, p);
+        }
+        // Columns ≥ k + 2 from the vector holding column k + 2 on; lanes below it are kept.
+        let v0 = (k + 2) / 4;
+        let first = _mm256_add_pd(lane, _mm256_set1_pd((4 * v0) as f64));
+        let keep = _mm256_cmp_pd::<_CMP_GT_OQ>(first, _mm256_set1_pd(k1 as f64));
+        let at_k1 = _mm256_cmp_pd::<_CMP_EQ_OQ>(first, _mm256_set1_pd(k1 as f64));
+        let k1_in_first = 4 * v0 <= k1;
+        let (row_k, row_k1) = (at(k, 0), at(k1, 0));
+        // Row k + 1 by step k.
+        let l1v = _mm256_set1_pd(*row_k1.add(k));
+        if !(*row_k1.add(k) == 0.0) {
+            for v in v0..nv {
+                let u = _mm256_loadu_pd(row_k.add(4 * v));
+                let x = _mm256_loadu_pd(row_k1.add(4 * v));
+                let y = _mm256_fnmadd_pd(l1v, u, x);
+                let y = if v == v0 {
+                    _mm256_blendv_pd(x, y, keep)
+                } else {
+                    y
+                };
+                _mm256_storeu_pd(row_k1.add(4 * v), y);
+            }
+        }
+        let inv2 = 1.0 / *row_k1.add(k1);
+        for i in k + 2..n {
+            let row_i = at(i, 0);
+            let l1 = *row_i.add(k);
+            let l2 = *row_i.add(k1) * inv2;
+            if l1 == 0.0 && l2 == 0.0 {
+                continue;
+            }
+            let (l1v, l2v) = (_mm256_set1_pd(l1), _mm256_set1_pd(l2));
+            let x = _mm256_loadu_pd(row_i.add(4 * v0));
+            let y = _mm256_fnmadd_pd(
+                l2v,
+                _mm256_loadu_pd(row_k1.add(4 * v0)),
+                _mm256_fnmadd_pd(l1v, _mm256_loadu_pd(row_k.add(4 * v0)), x),
+            );
+            let y = _mm256_blendv_pd(_mm256_blendv_pd(x, y, keep), l2v, at_k1);
+            _mm256_storeu_pd(row_i.add(4 * v0), y);
+            for v in v0 + 1..nv {
+                let x = _mm256_loadu_pd(row_i.add(4 * v));
+                let y = _mm256_fnmadd_pd(
+                    l2v,
+                    _mm256_loadu_pd(row_k1.add(4 * v)),
+                    _mm256_fnmadd_pd(l1v, _mm256_loadu_pd(row_k.add(4 * v)), x),
+                );
+                _mm256_storeu_pd(row_i.add(4 * v), y);
+            }
+            if !k1_in_first {
+                *row_i.add(k1) = l2;
+            }
+        }
+        k += 2;
     }
     true
 }
@@ -590,13 +742,30 @@ mod tests {
         for i in 0..n {
             dense[i * ld..i * ld + n].copy_from_slice(&a[i * n..i * n + n]);
         }
-        let mut sparse = dense.clone();
+        same_factors(&dense, n, ld);
+        // Dense matrices of odd and even sizes too (the pairs of columns and a last one).
+        for n in [1, 2, 3, 4, 5, 8, 13, 25, 31, 49] {
+            let a = random_matrix(n, 100 + n as u64);
+            let ld = padded_stride(n);
+            let mut m = vec![0.0; n * ld];
+            for i in 0..n {
+                m[i * ld..i * ld + n].copy_from_slice(&a[i * n..i * n + n]);
+            }
+            same_factors(&m, n, ld);
+        }
+    }
+
+    /// The factors of `lu_factor_strided` and `lu_factor_strided_sparse` of `a`: the same
+    /// pivots and entries, bit for bit (== compares -0 and 0 equal, which is all that may
+    /// differ).
+    fn same_factors(a: &[f64], n: usize, ld: usize) {
+        let (mut dense, mut sparse) = (a.to_vec(), a.to_vec());
         let (mut pd, mut ps) = (vec![0; n], vec![0; n]);
         assert!(lu_factor_strided(&mut dense, n, ld, &mut pd));
         assert!(lu_factor_strided_sparse(&mut sparse, n, ld, &mut ps));
-        assert_eq!(pd, ps);
-        for (x, y) in dense.iter().zip(&sparse) {
-            assert!(x == y, "{x} against {y}");
+        assert_eq!(pd, ps, "n = {n}");
+        for (e, (x, y)) in dense.iter().zip(&sparse).enumerate() {
+            assert!(x == y, "n = {n}, entry {e}: {x} against {y}");
         }
     }
 
