@@ -277,6 +277,15 @@ pub fn jacobian_interfaces(
                         continue;
                     }
                     let (rs, rc) = ((r0 + si(n)) * ld + c0, (r0 + ci(n)) * ld + c0);
+                    if o.im == 0.0 {
+                        // A real M_n (a network's capacities): the rows scale apart, the same
+                        // sums less the terms 0·x (the sign of a zero aside).
+                        for col in 0..d {
+                            jac[rs + col] += o.re * x[si(n) * d + col];
+                            jac[rc + col] += o.re * x[ci(n) * d + col];
+                        }
+                        continue;
+                    }
                     for col in 0..d {
                         let (s, c) = (x[si(n) * d + col], x[ci(n) * d + col]);
                         jac[rs + col] += o.re * s - o.im * c;

@@ -191,7 +191,7 @@ impl Network {
             (1..=nh)
                 .map(|n| {
                     let w = n as f64 * omega;
-                    self.condense_into(w, n, &mut ws);
+                    self.condense_q_into(w, n, &mut ws);
                     (w, DVector::from_column_slice(&ws.q))
                 })
                 .collect()
@@ -229,8 +229,15 @@ impl Network {
     /// Ẑ(w) and Q(w) of harmonic n (w = nΩ) into `ws`, allocation-free: ΦᵀZΦ is factorised
     /// within its band (partial pivoting widens the upper band to lower + upper), so a chain
     /// costs O(N) per harmonic; [`Network::condensed`] is the dense reference.
+    #[cfg(test)]
     fn condense_into(&self, w: f64, n: usize, ws: &mut CondenseWork) {
-        self.condense_at(Complex64::new(0.0, w), n, ws)
+        self.condense_at(Complex64::new(0.0, w), n, false, ws)
+    }
+
+    /// Q(w) of harmonic n alone into `ws.q` ([`Network::condense_into`] without Ẑ: one
+    /// right-hand side instead of nf + 1; `ws.zhat` then holds ΨᵀZΨ only).
+    fn condense_q_into(&self, w: f64, n: usize, ws: &mut CondenseWork) {
+        self.condense_at(Complex64::new(0.0, w), n, true, ws)
     }
 
     /// Ẑ(s) of the interfaces at a complex frequency s (nf×nf, row-major): the interface
@@ -240,14 +247,14 @@ impl Network {
         CONDENSE.with(|cell| {
             let mut ws = cell.borrow_mut();
             // n = 0: no excitation column is needed, Ẑ alone.
-            self.condense_at(s, 0, &mut ws);
+            self.condense_at(s, 0, false, &mut ws);
             ws.zhat.clone()
         })
     }
 
     /// [`Network::condense_into`] at a complex s; `n` ≥ 1 selects the excitation of harmonic
-    /// n for Q (none for n = 0).
-    fn condense_at(&self, s: Complex64, n: usize, ws: &mut CondenseWork) {
+    /// n for Q (none for n = 0); `q_only` skips Ẑ ([`Network::condense_q_into`]).
+    fn condense_at(&self, s: Complex64, n: usize, q_only: bool, ws: &mut CondenseWork) {
         let red = &*self.reduced;
         let pk = &red.packed;
         let nf = red.nf;
@@ -306,19 +313,26 @@ impl Network {
                 .get(k)
                 .is_some_and(|t| t.iter().any(|&(a, b)| a != 0.0 || b != 0.0))
         });
-        let cols = if excited { nf + 1 } else { nf };
+        // Q alone needs only the excitation column (and none where no torque drives n).
+        let fp_cols = if q_only { 0 } else { nf };
+        if q_only && !excited {
+            return;
+        }
+        let cols = fp_cols + usize::from(excited);
         ws.a.clear();
         ws.a.extend(zs(&pk.ff, m * width, sv));
         // The right-hand sides column by column, each with len − 1 zeros below its m rows.
         let ld = m + len - 1;
         ws.x.clear();
         ws.x.resize(cols * ld, Complex64::new(0.0, 0.0));
-        for (e, v) in zs(&pk.fp, m * nf, sv).enumerate() {
-            ws.x[(e % nf) * ld + e / nf] = v;
+        if !q_only {
+            for (e, v) in zs(&pk.fp, m * nf, sv).enumerate() {
+                ws.x[(e % nf) * ld + e / nf] = v;
+            }
         }
         if excited {
             for i in 0..m {
-                ws.x[nf * ld + i] = excite(&red.t_phi, i);
+                ws.x[fp_cols * ld + i] = excite(&red.t_phi, i);
             }
         }
         let shape = BandShape { m, lo, width };
@@ -363,11 +377,11 @@ impl Network {
         for &e in &pk.pf_nonzero {
             let (i, r) = (e / m, e % m);
             let zpf = z(&pk.pf, e);
-            for j in 0..nf {
+            for j in 0..fp_cols {
                 ws.zhat[i * nf + j] -= zpf * ws.x[j * ld + r];
             }
             if excited {
-                ws.q[i] -= zpf * ws.x[nf * ld + r];
+                ws.q[i] -= zpf * ws.x[fp_cols * ld + r];
             }
         }
     }
@@ -1130,7 +1144,10 @@ mod tests {
                     for (l, &n) in ns.iter().enumerate() {
                         let w = n as f64 * omega;
                         let (zhat, q) = net.condensed(w, &net.torque_harmonic(n));
+                        net.condense_q_into(w, n, &mut ws);
+                        let q_alone = ws.q.clone();
                         net.condense_into(w, n, &mut ws);
+                        assert_eq!(q_alone, ws.q, "Q alone is the same solve's column");
                         let scale = largest(&zhat);
                         let q_scale = q.iter().fold(1e-300f64, |m, v| m.max(v.norm()));
                         for i in 0..nf {
