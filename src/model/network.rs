@@ -1187,8 +1187,14 @@ mod tests {
         let mut file: Vec<usize> = (0..cols).collect();
         file.sort_by_key(|&j| first(j));
         let now: Vec<usize> = (0..cols).collect();
-        assert_eq!(crate::linalg::bandwidths(cols, &now, nonzero), red.band);
-        (red.band, crate::linalg::bandwidths(cols, &file, nonzero))
+        assert_eq!(
+            crate::params::network::bandwidths(cols, &now, nonzero),
+            red.band
+        );
+        (
+            red.band,
+            crate::params::network::bandwidths(cols, &file, nonzero),
+        )
     }
 
     /// Reverse Cuthill–McKee gives the tree's stuck network a narrower band than its file

@@ -971,7 +971,7 @@ impl Network {
         let band = {
             let [kk, cc, mm] = &proj[PROJ_PHI_PHI];
             let identity: Vec<usize> = (0..kk.nrows()).collect();
-            crate::linalg::bandwidths(kk.nrows(), &identity, |i, j| {
+            bandwidths(kk.nrows(), &identity, |i, j| {
                 kk[(i, j)] != 0.0 || cc[(i, j)] != 0.0 || mm[(i, j)] != 0.0
             })
         };
@@ -1186,14 +1186,72 @@ fn band_order(
         .collect();
     let cost = |(lo, hi): (usize, usize)| lo * (lo + hi + 1);
     let identity: Vec<usize> = (0..m).collect();
-    let rcm = crate::linalg::reverse_cuthill_mckee(&adjacent);
-    if cost(crate::linalg::bandwidths(m, &rcm, nonzero))
-        < cost(crate::linalg::bandwidths(m, &identity, nonzero))
-    {
+    let rcm = reverse_cuthill_mckee(&adjacent);
+    if cost(bandwidths(m, &rcm, nonzero)) < cost(bandwidths(m, &identity, nonzero)) {
         DMatrix::from_fn(phi.nrows(), m, |i, j| phi[(i, rcm[j])])
     } else {
         phi
     }
+}
+
+/// The lower and upper bandwidths of an n×n pattern (`nonzero(i, j)`) in the order `order`
+/// (position → original index).
+pub(crate) fn bandwidths(
+    n: usize,
+    order: &[usize],
+    nonzero: impl Fn(usize, usize) -> bool,
+) -> (usize, usize) {
+    let (mut lo, mut hi) = (0, 0);
+    for i in 0..n {
+        for j in 0..n {
+            if nonzero(order[i], order[j]) {
+                if i > j {
+                    lo = lo.max(i - j);
+                } else {
+                    hi = hi.max(j - i);
+                }
+            }
+        }
+    }
+    (lo, hi)
+}
+
+/// The reverse Cuthill–McKee order of a symmetric pattern given by its adjacency lists
+/// (`adjacent[i]`: the j ≠ i with a nonzero (i, j)): position → original index. Each
+/// connected part starts from a node of least degree (ties to the lowest index) and is
+/// numbered breadth first, neighbours by increasing degree; the whole order is then reversed.
+/// A chain or a tree comes out with a bandwidth near its smallest; the order is deterministic.
+pub(crate) fn reverse_cuthill_mckee(adjacent: &[Vec<usize>]) -> Vec<usize> {
+    let n = adjacent.len();
+    let degree: Vec<usize> = adjacent.iter().map(|a| a.len()).collect();
+    let mut placed = vec![false; n];
+    let mut order = Vec::with_capacity(n);
+    while order.len() < n {
+        let start = (0..n)
+            .filter(|&i| !placed[i])
+            .min_by_key(|&i| (degree[i], i))
+            .expect("a node is left");
+        placed[start] = true;
+        let mut head = order.len();
+        order.push(start);
+        while head < order.len() {
+            let node = order[head];
+            head += 1;
+            let mut next: Vec<usize> = adjacent[node]
+                .iter()
+                .copied()
+                .filter(|&j| !placed[j])
+                .collect();
+            next.sort_by_key(|&j| (degree[j], j));
+            next.dedup();
+            for j in next {
+                placed[j] = true;
+                order.push(j);
+            }
+        }
+    }
+    order.reverse();
+    order
 }
 
 fn n_rows(m: &DMatrix<f64>) -> usize {
@@ -1461,5 +1519,27 @@ mod tests {
         ))
         .unwrap_err();
         assert_eq!(inertia.field, "inertia.a.inertia");
+    }
+
+    #[test]
+    fn reverse_cuthill_mckee_narrows_a_scrambled_chain() {
+        // A chain 0-1-...-9 numbered out of order has a wide band; RCM finds a chain's
+        // order again (bandwidth 1), and a star's (every leaf next to the hub) stays at n − 1
+        // at worst on one side.
+        let scramble = [3, 7, 0, 9, 5, 1, 8, 2, 6, 4];
+        let n = scramble.len();
+        let mut adjacent = vec![Vec::new(); n];
+        for w in scramble.windows(2) {
+            adjacent[w[0]].push(w[1]);
+            adjacent[w[1]].push(w[0]);
+        }
+        let nonzero = |i: usize, j: usize| i == j || adjacent[i].contains(&j);
+        let identity: Vec<usize> = (0..n).collect();
+        assert!(bandwidths(n, &identity, nonzero).0 > 1);
+        let order = reverse_cuthill_mckee(&adjacent);
+        let mut sorted = order.clone();
+        sorted.sort();
+        assert_eq!(sorted, identity, "a permutation");
+        assert_eq!(bandwidths(n, &order, nonzero), (1, 1));
     }
 }
