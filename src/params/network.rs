@@ -262,7 +262,8 @@ pub(crate) struct Reduced {
     pub(crate) b: DMatrix<f64>,
     /// Ψ = B(BᵀB)⁻¹, N × nf.
     pub(crate) psi: DMatrix<f64>,
-    /// Φ, N × (N − nf), the merge basis of null(Bᵀ) ([`Network::merge_basis`]).
+    /// Φ, N × (N − nf), the merge basis of null(Bᵀ) ([`Network::merge_basis`]), its columns
+    /// in the order of the narrower band ([`band_order`]).
     pub(crate) phi: DMatrix<f64>,
     /// Projections X_pq = pᵀ·X·q of K, C and M (p, q ∈ {Φ, Ψ}).
     pub(crate) proj: [[DMatrix<f64>; 3]; 4],
@@ -303,6 +304,9 @@ pub(crate) struct Packed {
     pub(crate) fp: [Vec<f64>; 3],
     pub(crate) pf: [Vec<f64>; 3],
     pub(crate) pp: [Vec<f64>; 3],
+    /// The entries e = i·m + r of ΨᵀXΦ that K, C or M makes nonzero (the inertias next to
+    /// the clutches), in order: the condensation's last product visits only these.
+    pub(crate) pf_nonzero: Vec<usize>,
 }
 
 impl Packed {
@@ -327,12 +331,17 @@ impl Packed {
                     .collect()
             })
         };
+        let pf = flat(PROJ_PSI_PHI);
+        let pf_nonzero = (0..pf[0].len())
+            .filter(|&e| pf.iter().any(|x| x[e] != 0.0))
+            .collect();
         Packed {
             width,
             ff,
             fp: flat(PROJ_PHI_PSI),
-            pf: flat(PROJ_PSI_PHI),
+            pf,
             pp: flat(PROJ_PSI_PSI),
+            pf_nonzero,
         }
     }
 }
@@ -929,7 +938,7 @@ impl Network {
         } else {
             DMatrix::zeros(n, 0)
         };
-        let phi = self.merge_basis();
+        let phi = band_order(self.merge_basis(), &k, &c, &mass);
         let project = |p: &DMatrix<f64>, q: &DMatrix<f64>| {
             [
                 p.transpose() * &k * q,
@@ -961,20 +970,10 @@ impl Network {
 
         let band = {
             let [kk, cc, mm] = &proj[PROJ_PHI_PHI];
-            let m = kk.nrows();
-            let (mut lo, mut hi) = (0, 0);
-            for i in 0..m {
-                for j in 0..m {
-                    if kk[(i, j)] != 0.0 || cc[(i, j)] != 0.0 || mm[(i, j)] != 0.0 {
-                        if i > j {
-                            lo = lo.max(i - j);
-                        } else {
-                            hi = hi.max(j - i);
-                        }
-                    }
-                }
-            }
-            (lo, hi)
+            let identity: Vec<usize> = (0..kk.nrows()).collect();
+            bandwidths(kk.nrows(), &identity, |i, j| {
+                kk[(i, j)] != 0.0 || cc[(i, j)] != 0.0 || mm[(i, j)] != 0.0
+            })
         };
         let packed = Packed::new(&proj, band);
 
@@ -1163,6 +1162,96 @@ impl Reduced {
             grounded: Vec::new(),
         }
     }
+}
+
+/// The merge basis `phi` with its columns reordered to a narrower band of ΦᵀZΦ where reverse
+/// Cuthill–McKee finds one: the per-harmonic band elimination costs about m·lo·(lo + hi + 1)
+/// complex operations, so the order of the smaller cost is kept (the file order on a tie: a
+/// chain written in order is already tridiagonal). The condensation is the same in any order
+/// (Φ's columns only renumber the stuck network's coordinates), so this changes round-off only.
+fn band_order(
+    phi: DMatrix<f64>,
+    k: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+    mass: &DMatrix<f64>,
+) -> DMatrix<f64> {
+    let m = phi.ncols();
+    if m < 3 {
+        return phi;
+    }
+    let [kk, cc, mm] = [k, c, mass].map(|x| phi.transpose() * x * &phi);
+    let nonzero = |i: usize, j: usize| kk[(i, j)] != 0.0 || cc[(i, j)] != 0.0 || mm[(i, j)] != 0.0;
+    let adjacent: Vec<Vec<usize>> = (0..m)
+        .map(|i| (0..m).filter(|&j| j != i && nonzero(i, j)).collect())
+        .collect();
+    let cost = |(lo, hi): (usize, usize)| lo * (lo + hi + 1);
+    let identity: Vec<usize> = (0..m).collect();
+    let rcm = reverse_cuthill_mckee(&adjacent);
+    if cost(bandwidths(m, &rcm, nonzero)) < cost(bandwidths(m, &identity, nonzero)) {
+        DMatrix::from_fn(phi.nrows(), m, |i, j| phi[(i, rcm[j])])
+    } else {
+        phi
+    }
+}
+
+/// The lower and upper bandwidths of an n×n pattern (`nonzero(i, j)`) in the order `order`
+/// (position → original index).
+pub(crate) fn bandwidths(
+    n: usize,
+    order: &[usize],
+    nonzero: impl Fn(usize, usize) -> bool,
+) -> (usize, usize) {
+    let (mut lo, mut hi) = (0, 0);
+    for i in 0..n {
+        for j in 0..n {
+            if nonzero(order[i], order[j]) {
+                if i > j {
+                    lo = lo.max(i - j);
+                } else {
+                    hi = hi.max(j - i);
+                }
+            }
+        }
+    }
+    (lo, hi)
+}
+
+/// The reverse Cuthill–McKee order of a symmetric pattern given by its adjacency lists
+/// (`adjacent[i]`: the j ≠ i with a nonzero (i, j)): position → original index. Each
+/// connected part starts from a node of least degree (ties to the lowest index) and is
+/// numbered breadth first, neighbours by increasing degree; the whole order is then reversed.
+/// A chain or a tree comes out with a bandwidth near its smallest; the order is deterministic.
+pub(crate) fn reverse_cuthill_mckee(adjacent: &[Vec<usize>]) -> Vec<usize> {
+    let n = adjacent.len();
+    let degree: Vec<usize> = adjacent.iter().map(|a| a.len()).collect();
+    let mut placed = vec![false; n];
+    let mut order = Vec::with_capacity(n);
+    while order.len() < n {
+        let start = (0..n)
+            .filter(|&i| !placed[i])
+            .min_by_key(|&i| (degree[i], i))
+            .expect("a node is left");
+        placed[start] = true;
+        let mut head = order.len();
+        order.push(start);
+        while head < order.len() {
+            let node = order[head];
+            head += 1;
+            let mut next: Vec<usize> = adjacent[node]
+                .iter()
+                .copied()
+                .filter(|&j| !placed[j])
+                .collect();
+            next.sort_by_key(|&j| (degree[j], j));
+            next.dedup();
+            for j in next {
+                placed[j] = true;
+                order.push(j);
+            }
+        }
+    }
+    order.reverse();
+    order
 }
 
 fn n_rows(m: &DMatrix<f64>) -> usize {
@@ -1430,5 +1519,27 @@ mod tests {
         ))
         .unwrap_err();
         assert_eq!(inertia.field, "inertia.a.inertia");
+    }
+
+    #[test]
+    fn reverse_cuthill_mckee_narrows_a_scrambled_chain() {
+        // A chain 0-1-...-9 numbered out of order has a wide band; RCM finds a chain's
+        // order again (bandwidth 1), and a star's (every leaf next to the hub) stays at n − 1
+        // at worst on one side.
+        let scramble = [3, 7, 0, 9, 5, 1, 8, 2, 6, 4];
+        let n = scramble.len();
+        let mut adjacent = vec![Vec::new(); n];
+        for w in scramble.windows(2) {
+            adjacent[w[0]].push(w[1]);
+            adjacent[w[1]].push(w[0]);
+        }
+        let nonzero = |i: usize, j: usize| i == j || adjacent[i].contains(&j);
+        let identity: Vec<usize> = (0..n).collect();
+        assert!(bandwidths(n, &identity, nonzero).0 > 1);
+        let order = reverse_cuthill_mckee(&adjacent);
+        let mut sorted = order.clone();
+        sorted.sort();
+        assert_eq!(sorted, identity, "a permutation");
+        assert_eq!(bandwidths(n, &order, nonzero), (1, 1));
     }
 }
