@@ -54,7 +54,7 @@ pub fn lu_factor_strided(a: &mut [f64], n: usize, ld: usize, piv: &mut [usize]) 
 /// [`lu_factor_strided`] for a matrix with many exact zeros below the diagonal, such as a
 /// network's Newton system (its interfaces couple only through the per-harmonic blocks of A
 /// and the mean row, so the rows of one interface stay zero in another's columns until
-/// elimination fills them). The AVX2 kernel ([`lu_factor_avx2_pairs`]) skips the rows whose
+/// elimination fills them). The AVX2 kernel (`lu_factor_avx2_pairs`) skips the rows whose
 /// multipliers are exactly zero (which changes nothing: x − 0·u = x, as the plain code does)
 /// and eliminates two columns per pass over the rows; its factors equal
 /// [`lu_factor_strided`]'s bit for bit. Workload (i) (dim 50): 37 % fewer instructions in

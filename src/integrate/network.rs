@@ -59,7 +59,6 @@
 use super::dopri5::{Dopri5, Stats, Tolerances};
 use super::drivers::DriverError;
 use crate::error::{Error, InvalidInput, Result};
-use crate::hbm::aft::Aft;
 use crate::model::network::TwistKind;
 use crate::model::Law;
 use crate::params::network::Network;
@@ -212,71 +211,7 @@ pub(super) fn network_of(params: &Params) -> std::result::Result<&Network, Inval
     params.driveline()
 }
 
-/// The state z = [θ(0), θ'(0)] of a harmonic-balance solution `coeffs` (nf slip signals of
-/// 2nh + 1 coefficients) at Ω: the angles' coefficients from [`Network::response`] (the
-/// clutch torques' coefficients by the AFT of T_sf·f(slip) at N samples, as
-/// [`NetworkPeriod::from_hbm`] computes them), θ_i(0) = mean + Σ cosine coefficients and
-/// θ_i'(0) = v0_i + Σ hΩ·sine coefficient.
-pub fn network_state_from_hbm(
-    net: &Network,
-    omega: f64,
-    settings: &HbmSettings,
-    coeffs: &[f64],
-) -> Result<Vec<f64>> {
-    let nh = settings.harmonics;
-    let dim = settings.coeffs_per_interface();
-    let nf = net.n_interfaces();
-    if coeffs.len() != nf * dim {
-        return Err(Error::WrongLength {
-            what: "harmonic-balance coefficients (nf slip signals of 2nh + 1)",
-            expected: nf * dim,
-            found: coeffs.len(),
-        });
-    }
-    let aft = Aft::new(settings.samples);
-    let mut ws = aft.scratch();
-    let mut torque = vec![0.0; nf * dim];
-    let mut v = vec![0.0; settings.samples];
-    if net.clutches.iter().any(|c| c.law.kind.is_exact()) {
-        // An exact law's friction is the projection of the dynamic Lagrangian's predictor,
-        // which needs the condensed operators (`hbm::dlft::slip_and_friction`).
-        let params = Params {
-            system: crate::params::System::Driveline,
-            network: Some(crate::params::network::NetworkRef(std::sync::Arc::new(
-                net.clone(),
-            ))),
-            ..Params::default()
-        };
-        let ops = crate::model::Operators::new(&params, omega, settings);
-        let (mut tmp, mut f) = (vec![0.0; dim], vec![0.0; settings.samples]);
-        for (j, c) in net.clutches.iter().enumerate() {
-            crate::hbm::dlft::slip_and_friction(
-                &ops, j, coeffs, &aft, &mut ws, &mut tmp, &mut v, &mut f,
-            );
-            f.iter_mut().for_each(|x| *x *= c.capacity);
-            aft.analyze(&f, &mut torque[j * dim..(j + 1) * dim], &mut ws);
-        }
-    } else {
-        for (j, c) in net.clutches.iter().enumerate() {
-            aft.synthesize(&coeffs[j * dim..(j + 1) * dim], &mut v, &mut ws);
-            let law = Law::of_clutch(&c.law);
-            let f: Vec<f64> = v.iter().map(|&x| c.capacity * law.force(x)).collect();
-            aft.analyze(&f, &mut torque[j * dim..(j + 1) * dim], &mut ws);
-        }
-    }
-    let resp = net.response(omega, nh, coeffs, &torque);
-    let n = net.n_inertias();
-    let mut z = vec![0.0; 2 * n];
-    for i in 0..n {
-        let a = &resp.angles[i];
-        z[i] = a[0] + (1..=nh).map(|h| a[2 * h]).sum::<f64>();
-        z[n + i] = resp.mean_speeds[i]
-            + (1..=nh)
-                .map(|h| h as f64 * omega * a[2 * h - 1])
-                .sum::<f64>();
-    }
-    Ok(z)
-}
+pub use crate::ode::network::network_state_from_hbm;
 
 /// One period's samples of the full state, with what the comparison needs.
 pub(super) struct PeriodRecord {

@@ -9,6 +9,7 @@
 pub mod dopri5;
 pub mod drivers;
 pub mod models;
+pub mod network;
 
 use crate::params::{HbmSettings, Params};
 

@@ -6,7 +6,7 @@
 //! The flow jumps at every stick/slip transition of every clutch (the saltation matrices of
 //! Leine and Nijmeijer, *Dynamics and Bifurcations of Non-Smooth Mechanical Systems*,
 //! Springer 2004, ch. 3) and holds each stuck clutch's slip at zero. The event-driven
-//! integration [`crate::integrate::network_coulomb::CoulombNetworkDriver`] locates each
+//! integration [`crate::ode::network::CoulombNetworkDriver`] locates each
 //! transition, so its period map P carries both: a perturbed trajectory meets every transition
 //! at its own shifted time and sticks where the orbit sticks. Φ = ∂P/∂x is taken by central
 //! differences at the integration's own fixed point x* = P(x*) (found by Newton on P(x) − x
@@ -32,9 +32,9 @@
 
 use super::eigenvalues;
 use crate::error::{Error, Result};
-use crate::integrate::drivers::DriverError;
-use crate::integrate::network_coulomb::CoulombNetworkDriver;
-use crate::integrate::Tolerances;
+use crate::ode::dopri5::Tolerances;
+use crate::ode::drivers::DriverError;
+use crate::ode::network::{network_state_from_hbm, CoulombNetworkDriver};
 use crate::params::network::Network;
 use crate::params::{HbmSettings, Params};
 use nalgebra::{DMatrix, DVector};
@@ -220,7 +220,7 @@ pub fn network_coulomb_floquet(
 ) -> Result<CoulombMultipliers> {
     let net = params.driveline()?;
     let red = Reduced::new(net);
-    let z = crate::integrate::network::network_state_from_hbm(net, omega, settings, coeffs)?;
+    let z = network_state_from_hbm(net, omega, settings, coeffs)?;
     let mut x = red.reduce(&z);
     let ns = x.len();
     let mut periods = 0;
