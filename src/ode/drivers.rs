@@ -209,9 +209,10 @@ impl CoulombDriver {
         None
     }
 
-    /// Modified regula falsi (Illinois) on [a, b] with g(a) ≥ 0 > g(b); returns the last point
-    /// with g ≥ 0 side bracketed to 1e-14 relative, so that the mode still holds there.
-    fn illinois(
+    /// Modified regula falsi (Illinois) on [a, b] with g(a) ≥ 0 > g(b); returns the end with
+    /// g < 0 bracketed to 1e-14 relative, just past the crossing, so that the new mode is the
+    /// one asked for there (`ode::network`'s driver locates its events with it too).
+    pub(super) fn illinois(
         g: &dyn Fn(f64, &mut [f64]) -> f64,
         mut a: f64,
         mut ga: f64,

@@ -333,7 +333,9 @@ impl<'a> CoulombNetworkDriver<'a> {
             let tb = d.t0 + d.h * j as f64 / EVENT_SCAN as f64;
             let gb = g(tb, &mut y);
             if gb < 0.0 {
-                return Some(illinois(&g, ta, ga, tb, gb, &mut y));
+                return Some(super::drivers::CoulombDriver::illinois(
+                    &g, ta, ga, tb, gb, &mut y,
+                ));
             }
             ta = tb;
             ga = gb;
@@ -424,50 +426,6 @@ impl<'a> CoulombNetworkDriver<'a> {
         }
         Ok(())
     }
-}
-
-/// Modified regula falsi (Illinois) on [a, b] with g(a) ≥ 0 > g(b); returns the end with
-/// g < 0 bracketed to 1e-14 relative, just past the crossing, so that the new mode is the one
-/// asked for there.
-fn illinois(
-    g: &dyn Fn(f64, &mut [f64]) -> f64,
-    mut a: f64,
-    mut ga: f64,
-    mut b: f64,
-    mut gb: f64,
-    y: &mut [f64],
-) -> f64 {
-    let mut side = 0i8;
-    for _ in 0..200 {
-        if (b - a).abs() <= 1e-14 * b.abs().max(1.0) {
-            break;
-        }
-        let mut c = if ga - gb != 0.0 {
-            (a * gb - b * ga) / (gb - ga)
-        } else {
-            0.5 * (a + b)
-        };
-        if !(c > a && c < b) {
-            c = 0.5 * (a + b);
-        }
-        let gc = g(c, y);
-        if gc >= 0.0 {
-            a = c;
-            ga = gc;
-            if side == 1 {
-                gb *= 0.5;
-            }
-            side = 1;
-        } else {
-            b = c;
-            gb = gc;
-            if side == -1 {
-                ga *= 0.5;
-            }
-            side = -1;
-        }
-    }
-    b
 }
 
 /// The state z = [θ(0), θ'(0)] of a harmonic-balance solution `coeffs` (nf slip signals of
