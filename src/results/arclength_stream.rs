@@ -60,14 +60,7 @@ impl StagedCsv {
     }
 
     fn commit(self) -> Result<()> {
-        let tmp = temp_path(&self.path);
-        let f = self
-            .file
-            .into_inner()
-            .map_err(|e| Error::io(&tmp, e.into_error()))?;
-        f.sync_all()
-            .and_then(|_| std::fs::rename(&tmp, &self.path))
-            .map_err(|e| Error::io(&self.path, e))
+        super::write::commit_temp(self.file, &self.path)
     }
 }
 

@@ -322,14 +322,7 @@ impl GridStream {
     ) -> Result<StreamedOutputs> {
         self.flush_window()?;
         let t = Instant::now();
-        let tmp = temp_path(&self.csv_path);
-        let f = self
-            .csv
-            .into_inner()
-            .map_err(|e| Error::io(&tmp, e.into_error()))?;
-        f.sync_all()
-            .and_then(|_| std::fs::rename(&tmp, &self.csv_path))
-            .map_err(|e| Error::io(&self.csv_path, e))?;
+        super::write::commit_temp(self.csv, &self.csv_path)?;
         self.failed.finish()?;
         self.device.finish()?;
         let cfg = &self.cfg;

@@ -31,6 +31,18 @@ pub fn temp_path(path: &Path) -> PathBuf {
     path.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
 }
 
+/// Commits a file written whole into [`temp_path`]`(path)`: flushes `file`, fsyncs it and
+/// renames it to `path` (the row streams' last step; a failure names the file).
+pub fn commit_temp(file: std::io::BufWriter<std::fs::File>, path: &Path) -> Result<()> {
+    let tmp = temp_path(path);
+    let f = file
+        .into_inner()
+        .map_err(|e| Error::io(&tmp, e.into_error()))?;
+    f.sync_all()
+        .and_then(|_| std::fs::rename(&tmp, path))
+        .map_err(|e| Error::io(path, e))
+}
+
 /// Serialises `value` as pretty JSON, atomically. The text goes to the file as it is
 /// formed, never whole in memory: a report may hold lists as long as the run (see
 /// [`super::spill::Spill`]).
