@@ -9,6 +9,7 @@
 //! - [`parallel`]: the sequential sweep cut into segments on all cores;
 //! - [`atlas`]: Ω × a parameter, one continuation per lane, all lanes in one batch per step;
 //! - [`arclength`]: pseudo-arclength continuation round folds;
+//! - [`scratch`]: sweep points kept on disk while a streamed run goes;
 //! - [`strategy`]: the choice among the grid strategies, as `stickslip sweep --strategy` runs it.
 //!
 //! Strategies compute; they write no file and print nothing. What a caller may want to show
@@ -20,6 +21,7 @@ pub mod coarse_fine;
 pub mod grid;
 pub mod parallel;
 pub mod resolve;
+pub mod scratch;
 pub mod sequential;
 pub mod strategy;
 
