@@ -1315,6 +1315,78 @@ fn a_chunked_harmonic_map_writes_the_files_of_the_whole_grid_path() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// A multi-valued harmonic map's alternate solutions wait on disk: a Duffing oscillator over
+/// both its folds (1.2165-1.4021: about 42 % of the grid has a second solution) at 31
+/// harmonics, at two grid densities. Held whole, each added alternate cost about 1.2 kB of
+/// peak RSS (its point with 63 coefficients, its amplitudes for harmonics.json, the primary
+/// solution the probes compared against, and the 2.4 grid points each alternate comes with);
+/// in scratch files about 400 B (the grid points' own ~90 B each, the probes' jobs and the
+/// index, `IndexedPoints`). The 800 B bound lies between the two, with about 2 MB of the
+/// allocator's noise to spare either way at 17,000 added alternates.
+#[test]
+fn a_multi_valued_harmonic_map_keeps_its_alternates_on_disk() {
+    let out = tmp("rss-alternates");
+    std::fs::create_dir_all(&out).unwrap();
+    let case = out.join("duffing.toml");
+    std::fs::write(
+        &case,
+        "system = \"duffing\"\nzeta = 0.05\ngamma = 0.1\nforce = 0.5\nharmonics = 31\nsamples = 128\n",
+    )
+    .unwrap();
+    let map_out = out.join("map");
+    let harmonics = |omega: &str| {
+        let rss = peak_rss_kb(&[
+            "harmonics",
+            case.to_str().unwrap(),
+            "--omega",
+            omega,
+            "--coarse-factor",
+            "50",
+            "--no-plots",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--out",
+            map_out.to_str().unwrap(),
+        ]);
+        let report: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(map_out.join("harmonics.json")).unwrap())
+                .unwrap();
+        let listed = report["alternates"].as_array().unwrap().len();
+        assert_eq!(
+            listed as u64,
+            report["counts"]["alternates"].as_u64().unwrap()
+        );
+        (rss, listed)
+    };
+    let ((small, n_small), (large, n_large)) =
+        (harmonics("1.0:1.45:0.0001"), harmonics("1.0:1.45:0.00001"));
+    assert!(
+        n_large > 5 * n_small && n_small > 1000,
+        "{n_small} and {n_large} alternates"
+    );
+    let per_alternate = (large - small) as f64 * 1024.0 / (n_large - n_small) as f64;
+    eprintln!(
+        "alternates: {small} kB with {n_small}, {large} kB with {n_large}: {per_alternate:.0} B per alternate"
+    );
+    assert!(
+        per_alternate < 800.0,
+        "{per_alternate:.0} B per added alternate"
+    );
+    // No scratch file is left in the committed set.
+    let names: Vec<String> = std::fs::read_dir(&map_out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(
+        !names
+            .iter()
+            .any(|n| n.contains("spill") || n.contains("alternates")),
+        "{names:?}"
+    );
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
 /// Runs `args` and returns the child's peak resident set (ru_maxrss of wait4, in kB: this
 /// child's own, where RUSAGE_CHILDREN would mix in the other tests' children).
 #[allow(clippy::zombie_processes)] // reaped by wait4 below, which std does not know of

@@ -120,9 +120,14 @@ pub fn run(args: &HarmonicsArgs) -> Result<()> {
         },
         problem.engine.map(|e| e.omega_per_rpm()),
     )?;
-    let result = coarse_fine_chunked(&mut solver, &cfg, CHUNK, &mut |c| map.chunk(c))?;
+    // The alternate solutions (and the primary ones the probes compare against) wait in
+    // scratch files of the staging folder.
+    let result = coarse_fine_chunked(&mut solver, &cfg, CHUNK, Some(out.staging()), &mut |c| {
+        map.chunk(c)
+    })?;
     super::warn_if_fell_back(&solver.info());
-    let report = map.finish(&result)?;
+    let (total_s, multiplicities) = (result.timings.total_s, result.multiplicities.clone());
+    let report = map.finish(result)?;
     // A driveline's engine-order map (NAME.twist_amp_n) has no heat-map kind of its own yet.
     if !args.no_plots && problem.params.network.is_none() {
         super::figure::draw_from_staged(
@@ -142,10 +147,10 @@ pub fn run(args: &HarmonicsArgs) -> Result<()> {
             grid.len(),
             converged,
             grid.len() - converged,
-            result.timings.total_s,
+            total_s,
             args.out.display()
         );
-        super::warn_multiplicities("harmonics", "see harmonics.json", &result.multiplicities);
+        super::warn_multiplicities("harmonics", "see harmonics.json", &multiplicities);
     }
     if converged == 0 && !grid.is_empty() {
         return Err(Error::NothingConverged {

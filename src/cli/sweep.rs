@@ -300,17 +300,24 @@ fn solve_into<S: PointSink>(
             use stickslip::sweep::coarse_fine::{coarse_fine_chunked, CoarseFineConfig};
             let cf = CoarseFineConfig::new(cfg.clone());
             let grid = cfg.range.points();
-            let r = coarse_fine_chunked(solver, &cf, super::harmonics::CHUNK, &mut |chunk| {
-                for (i, branch, solution, restarted) in chunk {
-                    sink.accept(stickslip::sweep::SweepPoint {
-                        omega: grid[i],
-                        branch,
-                        solution,
-                        restarted,
-                    })?;
-                }
-                Ok(())
-            })?;
+            // The alternates wait in a scratch file of the staging folder.
+            let r = coarse_fine_chunked(
+                solver,
+                &cf,
+                super::harmonics::CHUNK,
+                Some(dir),
+                &mut |chunk| {
+                    for (i, branch, solution, restarted) in chunk {
+                        sink.accept(stickslip::sweep::SweepPoint {
+                            omega: grid[i],
+                            branch,
+                            solution,
+                            restarted,
+                        })?;
+                    }
+                    Ok(())
+                },
+            )?;
             super::warn_if_fell_back(&solver.info());
             let report =
                 stickslip::sweep::strategy::CoarseFineReport::of_chunked(cf.coarse_factor, &r);
@@ -319,8 +326,8 @@ fn solve_into<S: PointSink>(
                 dir,
                 args.quiet,
             )?;
-            for p in r.alternates {
-                sink.accept(p)?;
+            for p in r.alternates.into_sorted()? {
+                sink.accept(p?)?;
             }
             let result = stickslip::sweep::SweepResult {
                 points: Vec::new(),

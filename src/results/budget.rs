@@ -49,10 +49,13 @@ pub fn window_memory(settings: &HbmSettings, window: usize) -> u64 {
 
 /// Bytes a chunked harmonic map keeps per fine point beyond its chunk: its share of the
 /// coarse continuation's solutions (one in `coarse_factor`, with the probes' up to three per
-/// coarse point) and two flags.
+/// coarse point), two flags, and where the grid is multi-valued the probes' jobs (up to
+/// four a point, 24 bytes each) and the in-memory index of the alternate and primary
+/// solutions that wait in scratch files (`sweep::scratch::IndexedPoints`, about 30 bytes a
+/// solution): measured about 185 bytes per alternate, counted here as 192 at every point.
 pub fn harmonics_point_memory(settings: &HbmSettings, coarse_factor: usize) -> u64 {
     let solution = 8 * settings.n_coeffs() as u64 + 128;
-    3 * solution / coarse_factor.max(1) as u64 + 2
+    3 * solution / coarse_factor.max(1) as u64 + 2 + 192
 }
 
 /// Bytes written per row of `columns` numbers as CSV text (about 24 characters a number) and

@@ -6,16 +6,21 @@ use crate::error::Result;
 use crate::eval::BackendInfo;
 use crate::params::{HbmSettings, OmegaRange, Params};
 use crate::results::npy;
+use crate::results::spill::{Decoder, Encoder, Listed, Record, Spill};
 use crate::results::write::{num, write_atomic, write_json};
 use crate::results::Summary;
 use crate::sweep::coarse_fine::{
     CoarseFineCounts, CoarseFineResult, CoarseFineTimings, Multiplicity,
 };
-use crate::sweep::Direction;
+use crate::sweep::{Branch, Direction};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::path::Path;
 use std::time::Instant;
+
+/// Alternates whose amplitudes are computed at once, in parallel, before they go to the
+/// scratch file: a part's points and rows are what the end of a streamed map holds.
+const ALTERNATES_PART: usize = 4096;
 
 /// An alternate solution, as listed in harmonics.json.
 #[derive(Debug, Clone, Serialize)]
@@ -26,6 +31,29 @@ pub struct Alternate {
     pub direction: &'static str,
     /// |b_n| of δ2, n = 0..nh.
     pub d2_amp: Vec<f64>,
+}
+
+impl Record for Alternate {
+    fn encode(&self, out: &mut Encoder) {
+        out.f64(self.omega);
+        out.bool(self.direction == Branch::Down.as_str());
+        out.usize(self.d2_amp.len());
+        self.d2_amp.iter().for_each(|&a| out.f64(a));
+    }
+    fn decode(input: &mut Decoder) -> Option<Self> {
+        let omega = input.f64()?;
+        let branch = if input.bool()? {
+            Branch::Down
+        } else {
+            Branch::Up
+        };
+        let n = input.usize()?;
+        Some(Alternate {
+            omega,
+            direction: branch.as_str(),
+            d2_amp: (0..n).map(|_| input.f64()).collect::<Option<_>>()?,
+        })
+    }
 }
 
 /// harmonics.json.
@@ -64,8 +92,8 @@ pub struct HarmonicsReport {
     /// Ω intervals with more than one solution; the rows and grid hold the primary one (the
     /// sequential sweep's), `alternates` the others.
     pub multiplicities: Vec<Multiplicity>,
-    /// The other solutions found.
-    pub alternates: Vec<Alternate>,
+    /// The other solutions found (spilled to a scratch file by a streamed map).
+    pub alternates: Listed<Alternate>,
     /// What the map is of: δ2, or a driveline spring's twist.
     pub signal: MapSignal,
 }
@@ -198,7 +226,7 @@ impl HarmonicsReport {
         counts: CoarseFineCounts,
         timings: CoarseFineTimings,
         multiplicities: Vec<Multiplicity>,
-        alternates: Vec<Alternate>,
+        alternates: Listed<Alternate>,
     ) -> HarmonicsReport {
         let nh = p.settings.harmonics;
         let points = p.range.points().len();
@@ -341,7 +369,7 @@ impl HarmonicMap {
             result.counts.clone(),
             result.timings.clone(),
             result.multiplicities.clone(),
-            alternates,
+            alternates.into(),
         );
         HarmonicMap {
             csv,
@@ -491,10 +519,12 @@ impl HarmonicStream {
     }
 
     /// Ends the map: harmonics.csv joined from its fragments (which are removed),
-    /// harmonics.npy synced, both renamed into place, then harmonics.json. Returns the report.
+    /// harmonics.npy synced, both renamed into place, then harmonics.json (its alternates'
+    /// amplitudes, computed a chunk at a time, kept in a scratch file until it is written).
+    /// Returns the report, without the alternates (they are in harmonics.json).
     pub fn finish(
         mut self,
-        result: &crate::sweep::coarse_fine::ChunkedResult,
+        result: crate::sweep::coarse_fine::ChunkedResult,
     ) -> Result<HarmonicsReport> {
         let started = Instant::now();
         let p = self.provenance.clone();
@@ -521,21 +551,32 @@ impl HarmonicStream {
         for (_, path) in &self.fragments {
             std::fs::remove_file(path).map_err(|e| crate::error::Error::io(path, e))?;
         }
-        let alternates: Vec<Alternate> = result
-            .alternates
-            .iter()
-            .map(|a| Alternate {
-                omega: a.omega,
-                direction: a.branch.as_str(),
-                d2_amp: amplitudes(
-                    &p.params,
-                    a.omega,
-                    &p.settings,
-                    &a.solution.coeffs,
-                    &p.signal,
-                ),
-            })
-            .collect();
+        let mut alternates = Spill::create(&self.dir.join(".harmonics-alternates"))?;
+        let mut points = result.alternates.into_sorted()?.peekable();
+        while points.peek().is_some() {
+            let part = points
+                .by_ref()
+                .take(ALTERNATES_PART)
+                .collect::<Result<Vec<_>>>()?;
+            let amplitudes: Vec<Alternate> = part
+                .par_iter()
+                .map(|a| Alternate {
+                    omega: a.omega,
+                    direction: a.branch.as_str(),
+                    d2_amp: amplitudes(
+                        &p.params,
+                        a.omega,
+                        &p.settings,
+                        &a.solution.coeffs,
+                        &p.signal,
+                    ),
+                })
+                .collect();
+            for a in &amplitudes {
+                alternates.push(a)?;
+            }
+        }
+        alternates.finish()?;
         let mut report = HarmonicsReport::new(
             p,
             self.columns,
@@ -543,10 +584,14 @@ impl HarmonicStream {
             result.counts.clone(),
             result.timings.clone(),
             result.multiplicities.clone(),
-            alternates,
+            Listed::Spilled(alternates.clone()),
         );
         report.output_s = self.output_s + started.elapsed().as_secs_f64();
         write_json(&self.dir.join("harmonics.json"), &report)?;
+        alternates.remove()?;
+        // The scratch file is gone: the report returned lists no alternates (harmonics.json
+        // has them), as the streamed sweeps' reports do with their spilled lists.
+        report.alternates = Listed::Held(Vec::new());
         Ok(report)
     }
 }

@@ -22,6 +22,7 @@ use super::grid::{
     plan, robust_start, Branch, Direction, Leg, StartInfo, Step, SweepConfig, SweepPoint,
     SweepResult, Tracker,
 };
+use super::scratch::IndexedPoints;
 use crate::analytic::stick;
 use crate::error::Result;
 use crate::eval::Point;
@@ -31,6 +32,7 @@ use crate::params::Params;
 use crate::solver::{SinglePoints, Solver};
 use serde::Serialize;
 use std::collections::BTreeMap;
+use std::path::Path;
 use std::time::Instant;
 
 /// Two solutions at one Ω are the same where ‖a − b‖ ≤ SAME_SOLUTION·(1 + ‖a‖). Newton stops
@@ -262,8 +264,8 @@ struct Replay {
     subdivided: usize,
     /// The converged primary solutions at each fine index (every index here; for a chunked
     /// sweep only where a probe needs them).
-    primary: BTreeMap<usize, Vec<Vec<f64>>>,
-    alternates: Vec<SweepPoint>,
+    primary: IndexedPoints,
+    alternates: IndexedPoints,
     /// Fine indices with an alternate.
     alt_at: Vec<bool>,
 }
@@ -332,11 +334,11 @@ fn coarse_fine_on(solver: &mut Solver, cfg: &CoarseFineConfig) -> Result<CoarseF
         points,
         starts,
         subdivided,
-        mut alternates,
+        alternates,
         alt_at,
         ..
     } = replay;
-    alternates.sort_by(|a, b| a.omega.total_cmp(&b.omega));
+    let alternates = alternates.into_sorted()?.collect::<Result<Vec<_>>>()?;
     counts.alternates = alt_at.iter().filter(|&&x| x).count();
     let multiplicities = multiplicities(&phases.grid, &alt_at);
     timings.total_s = t_all.elapsed().as_secs_f64();
@@ -359,14 +361,15 @@ pub type FineChunk = Vec<(usize, Branch, Solution, bool)>;
 
 /// A finished [`coarse_fine_chunked`] sweep: what [`CoarseFineResult`] holds but the primary
 /// points, which went to the caller chunk by chunk.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct ChunkedResult {
     /// How each leg started.
     pub starts: Vec<StartInfo>,
     /// Fine points that needed a subdivided step.
     pub subdivided: usize,
-    /// As [`CoarseFineResult::alternates`].
-    pub alternates: Vec<SweepPoint>,
+    /// As [`CoarseFineResult::alternates`], in a scratch file of the folder the sweep was
+    /// given (held where none); [`IndexedPoints::into_sorted`] reads them in that order.
+    pub alternates: IndexedPoints,
     /// As [`CoarseFineResult::multiplicities`].
     pub multiplicities: Vec<Multiplicity>,
     /// As [`CoarseFineResult::counts`].
@@ -391,10 +394,11 @@ pub fn coarse_fine_chunked(
     solver: &mut Solver,
     cfg: &CoarseFineConfig,
     chunk: usize,
+    scratch: Option<&Path>,
     on_chunk: &mut dyn FnMut(FineChunk) -> Result<()>,
 ) -> Result<ChunkedResult> {
     solver.set_single_points(SinglePoints::OnHost);
-    let result = coarse_fine_chunked_on(solver, cfg, chunk.max(1), on_chunk);
+    let result = coarse_fine_chunked_on(solver, cfg, chunk.max(1), scratch, on_chunk);
     solver.set_single_points(SinglePoints::OnEvaluator);
     result
 }
@@ -403,6 +407,7 @@ fn coarse_fine_chunked_on(
     solver: &mut Solver,
     cfg: &CoarseFineConfig,
     chunk: usize,
+    scratch: Option<&Path>,
     on_chunk: &mut dyn FnMut(FineChunk) -> Result<()>,
 ) -> Result<ChunkedResult> {
     let t_all = Instant::now();
@@ -453,9 +458,9 @@ fn coarse_fine_chunked_on(
         phases.legs.iter().map(|_| Vec::new()).collect();
     let mut starts = Vec::new();
     let mut subdivided = 0;
-    let mut alternates: Vec<SweepPoint> = Vec::new();
+    let mut alternates = IndexedPoints::new(scratch)?;
     let mut alt_at = vec![false; n];
-    let mut primary: BTreeMap<usize, Vec<Vec<f64>>> = BTreeMap::new();
+    let mut primary = IndexedPoints::new(scratch)?;
     for part in order.chunks(chunk) {
         // 2. The chunk's fine batch.
         let t = Instant::now();
@@ -609,16 +614,19 @@ fn coarse_fine_chunked_on(
             };
             let (sol, restarted) = (step.solution, step.restarted);
             if sol.converged() && wanted[i] {
-                primary.entry(i).or_default().push(sol.coeffs.clone());
+                primary.push(i, primary_point(w, leg.branch, &sol))?;
             }
             if let Some(b) = batch.remove(&(s, j)) {
                 if b.converged() && sol.converged() && !same_solution(&sol.coeffs, &b.coeffs) {
-                    alternates.push(SweepPoint {
-                        omega: w,
-                        branch: leg.branch,
-                        solution: b,
-                        restarted: false,
-                    });
+                    alternates.push(
+                        i,
+                        SweepPoint {
+                            omega: w,
+                            branch: leg.branch,
+                            solution: b,
+                            restarted: false,
+                        },
+                    )?;
                     alt_at[i] = true;
                 }
             }
@@ -632,13 +640,13 @@ fn coarse_fine_chunked_on(
     phases.probe_batch(
         solver,
         probe_jobs,
-        &primary,
+        &mut primary,
         &mut alternates,
         &mut alt_at,
         chunk,
     )?;
+    drop(primary);
     timings.probes_s += t.elapsed().as_secs_f64();
-    alternates.sort_by(|a, b| a.omega.total_cmp(&b.omega));
     counts.alternates = alt_at.iter().filter(|&&x| x).count();
     let multiplicities = multiplicities(grid, &alt_at);
     timings.total_s = t_all.elapsed().as_secs_f64();
@@ -782,8 +790,8 @@ impl Phases {
         let mut result_points: Vec<SweepPoint> = Vec::with_capacity(n + 1);
         let mut starts = Vec::new();
         let mut subdivided = 0;
-        let mut primary: BTreeMap<usize, Vec<Vec<f64>>> = BTreeMap::new();
-        let mut alternates: Vec<SweepPoint> = Vec::new();
+        let mut primary = IndexedPoints::new(None)?;
+        let mut alternates = IndexedPoints::new(None)?;
         let mut alt_at: Vec<bool> = vec![false; n];
         for (s, leg) in self.legs.iter().enumerate() {
             let i0 = leg.indices[0];
@@ -837,17 +845,20 @@ impl Phases {
                     restarted,
                 } = step;
                 if sol.converged() {
-                    primary.entry(i).or_default().push(sol.coeffs.clone());
+                    primary.push(i, primary_point(grid[i], leg.branch, &sol))?;
                 }
                 // The batch's own solution, where it is another one.
                 if let Some(b) = batch[s][i].take() {
                     if b.converged() && sol.converged() && !same_solution(&sol.coeffs, &b.coeffs) {
-                        alternates.push(SweepPoint {
-                            omega: grid[i],
-                            branch: leg.branch,
-                            solution: b,
-                            restarted: false,
-                        });
+                        alternates.push(
+                            i,
+                            SweepPoint {
+                                omega: grid[i],
+                                branch: leg.branch,
+                                solution: b,
+                                restarted: false,
+                            },
+                        )?;
                         alt_at[i] = true;
                     }
                 }
@@ -877,7 +888,7 @@ impl Phases {
         self.probe_batch(
             solver,
             jobs,
-            &replay.primary,
+            &mut replay.primary,
             &mut replay.alternates,
             &mut replay.alt_at,
             usize::MAX,
@@ -935,8 +946,8 @@ impl Phases {
         &self,
         solver: &mut Solver,
         jobs: ProbeJobs,
-        primary: &BTreeMap<usize, Vec<Vec<f64>>>,
-        alternates: &mut Vec<SweepPoint>,
+        primary: &mut IndexedPoints,
+        alternates: &mut IndexedPoints,
         alt_at: &mut [bool],
         part: usize,
     ) -> Result<()> {
@@ -957,40 +968,56 @@ impl Phases {
                 );
             }
             let sols = solver.solve_batch_part(&points, &guesses, whole)?;
-            self.probe_solutions(chunk, sols, primary, alternates, alt_at);
+            self.probe_solutions(chunk, sols, primary, alternates, alt_at)?;
         }
         Ok(())
     }
 
-    /// The alternates among a part's probe solutions.
+    /// The alternates among a part's probe solutions (compared with the points at the same
+    /// fine index: on the ascending grid, those at the same Ω).
     fn probe_solutions(
         &self,
         chunk: &[(usize, Branch, usize)],
         sols: Vec<Solution>,
-        primary: &BTreeMap<usize, Vec<Vec<f64>>>,
-        alternates: &mut Vec<SweepPoint>,
+        primary: &mut IndexedPoints,
+        alternates: &mut IndexedPoints,
         alt_at: &mut [bool],
-    ) {
+    ) -> Result<()> {
         let grid = &self.grid;
         for (&(i, branch, _), sol) in chunk.iter().zip(sols) {
             if !sol.converged() {
                 continue;
             }
-            let here = primary.get(&i).map_or(&[][..], |v| v.as_slice());
-            let known = here.iter().any(|a| same_solution(a, &sol.coeffs))
-                || alternates
-                    .iter()
-                    .any(|p| p.omega == grid[i] && same_solution(&p.solution.coeffs, &sol.coeffs));
-            if !known && !here.is_empty() {
-                alternates.push(SweepPoint {
-                    omega: grid[i],
-                    branch,
-                    solution: sol,
-                    restarted: false,
-                });
+            let here = primary.at(i)?;
+            if here.is_empty() {
+                continue;
+            }
+            let same = |p: &SweepPoint| same_solution(&p.solution.coeffs, &sol.coeffs);
+            let known = here.iter().any(same) || alternates.at(i)?.iter().any(same);
+            if !known {
+                alternates.push(
+                    i,
+                    SweepPoint {
+                        omega: grid[i],
+                        branch,
+                        solution: sol,
+                        restarted: false,
+                    },
+                )?;
                 alt_at[i] = true;
             }
         }
+        Ok(())
+    }
+}
+
+/// A primary solution as the probes compare against it (only its coefficients are read).
+fn primary_point(omega: f64, branch: Branch, solution: &Solution) -> SweepPoint {
+    SweepPoint {
+        omega,
+        branch,
+        solution: solution.clone(),
+        restarted: false,
     }
 }
 

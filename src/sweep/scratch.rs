@@ -14,6 +14,7 @@
 use super::grid::{Branch, SweepPoint};
 use crate::error::{Error, Result, StopReason};
 use crate::newton::Solution;
+use std::collections::HashMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::os::unix::fs::FileExt;
@@ -132,7 +133,7 @@ impl PointFile {
                 let mut slots: Vec<Option<SweepPoint>> = v.into_iter().map(Some).collect();
                 let points: Option<Vec<SweepPoint>> =
                     order.iter().map(|&k| slots.get_mut(k)?.take()).collect();
-                let points = points.ok_or_else(|| Error::WrongLength {
+                let points = points.ok_or(Error::WrongLength {
                     what: "the order of scratch points (a number twice or out of range)",
                     expected: slots.len(),
                     found: order.len(),
@@ -151,6 +152,86 @@ impl PointFile {
     pub fn into_points(self) -> Result<Points> {
         let n = self.len;
         self.into_order((0..n).collect())
+    }
+}
+
+/// Points at indices of a fine grid, any number at an index, kept in a [`PointFile`]: the
+/// alternate solutions of a coarse-fine sweep, and the primary solutions its probes compare
+/// against. In memory, about 30 bytes a point: the file's offset, a link to the point before
+/// at the same index, and a map entry per index that has points (a `BTreeMap` of `Vec`s took
+/// about 100).
+#[derive(Debug)]
+pub struct IndexedPoints {
+    file: PointFile,
+    /// Per grid index with points: the number of its latest point.
+    latest: HashMap<usize, u32>,
+    /// Per point: the number of the point added before it at the same index ([`NONE`] for
+    /// the first).
+    before: Vec<u32>,
+}
+
+/// No point before.
+const NONE: u32 = u32::MAX;
+
+impl IndexedPoints {
+    /// None yet, in a scratch file of `dir` (or held, where `dir` is `None`).
+    pub fn new(dir: Option<&Path>) -> Result<IndexedPoints> {
+        Ok(IndexedPoints {
+            file: PointFile::new(dir)?,
+            latest: HashMap::new(),
+            before: Vec::new(),
+        })
+    }
+
+    /// The number of points.
+    pub fn len(&self) -> usize {
+        self.file.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.file.is_empty()
+    }
+
+    /// Adds a point at grid index `i`.
+    pub fn push(&mut self, i: usize, p: SweepPoint) -> Result<()> {
+        let k = self.file.push(p)?;
+        let k = u32::try_from(k).map_err(|_| Error::WrongLength {
+            what: "indexed scratch points (at most 2^32 - 1)",
+            expected: NONE as usize,
+            found: k,
+        })?;
+        self.before.push(self.latest.insert(i, k).unwrap_or(NONE));
+        Ok(())
+    }
+
+    /// The numbers of the points at grid index `i`, in the order added.
+    fn numbers(&self, i: usize) -> Vec<usize> {
+        let mut numbers = Vec::new();
+        let mut k = self.latest.get(&i).copied().unwrap_or(NONE);
+        while k != NONE {
+            numbers.push(k as usize);
+            k = self.before[k as usize];
+        }
+        numbers.reverse();
+        numbers
+    }
+
+    /// The points at grid index `i`, in the order added.
+    pub fn at(&mut self, i: usize) -> Result<Vec<SweepPoint>> {
+        self.numbers(i)
+            .into_iter()
+            .map(|k| self.file.get(k))
+            .collect()
+    }
+
+    /// Every point by grid index, and at one index in the order added (what a stable sort
+    /// by Ω of the points in the order added gives, on an ascending grid); used up.
+    pub fn into_sorted(self) -> Result<Points> {
+        let mut indices: Vec<usize> = self.latest.keys().copied().collect();
+        indices.sort_unstable();
+        let order = indices.into_iter().flat_map(|i| self.numbers(i)).collect();
+        self.file.into_order(order)
     }
 }
 
@@ -352,6 +433,27 @@ mod tests {
             assert_eq!(read, want);
             let all: Vec<SweepPoint> = g.into_points().unwrap().map(|p| p.unwrap()).collect();
             assert_eq!(all, points);
+            let mut by_index = IndexedPoints::new(dir).unwrap();
+            let at = |k: usize| (k * 7) % 5;
+            for (k, p) in points.iter().enumerate() {
+                by_index.push(at(k), p.clone()).unwrap();
+            }
+            assert_eq!(by_index.len(), points.len());
+            let at_3: Vec<SweepPoint> = (0..points.len())
+                .filter(|&k| at(k) == 3)
+                .map(|k| points[k].clone())
+                .collect();
+            assert_eq!(by_index.at(3).unwrap(), at_3);
+            assert!(by_index.at(9).unwrap().is_empty());
+            let mut sorted: Vec<usize> = (0..points.len()).collect();
+            sorted.sort_by_key(|&k| at(k));
+            let read: Vec<SweepPoint> = by_index
+                .into_sorted()
+                .unwrap()
+                .map(|p| p.unwrap())
+                .collect();
+            let want: Vec<SweepPoint> = sorted.iter().map(|&k| points[k].clone()).collect();
+            assert_eq!(read, want);
         }
         // Dropped: no scratch file is left.
         assert_eq!(std::fs::read_dir(t.path()).unwrap().count(), 0);
