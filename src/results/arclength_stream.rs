@@ -13,7 +13,8 @@ use super::driveline::{
     DrivelineReport, DrivelineRow, DrivelineTable,
 };
 use super::driveline_stream::figure_row;
-use super::grid_stream::{figure_columns, finish_report, sweep_report, StreamedOutputs, WINDOW};
+use super::grid_stream::{figure_columns, finish_report, StreamedOutputs, WINDOW};
+use super::report::sweep_report;
 use super::report::{Continuation, Counts, Provenance, Timings};
 use super::spill::{Listed, Spill};
 use super::stability::{ArclengthReport, CurveReport, PointStability, StabilityReport};

@@ -10,15 +10,14 @@
 
 use super::annotations::{Annotations, SpecialPoint};
 use super::report::{
-    caption, Continuation, Counts, DeviceResidual, FailedPoint, Provenance, Restart, SweepReport,
-    Timings,
+    sweep_report, Continuation, Counts, DeviceResidual, FailedPoint, Provenance, Restart,
+    SweepReport,
 };
 use super::spill::{Listed, Spill};
 use super::stability::{PointStability, StabilityReport};
 use super::table::{Column, ReversalCount, Row, SweepTable};
 use super::write::temp_path;
 use super::{Summary, Waveforms};
-use crate::analytic::{self, stick};
 use crate::error::{Error, Result};
 use crate::eval::BackendInfo;
 use crate::hbm::aft::Aft;
@@ -358,69 +357,6 @@ impl GridStream {
             stability,
         );
         finish_report(&self.dir, cfg, self.figure, report, self.output_s, t)
-    }
-}
-
-/// sweep.json of a streamed run, its long lists (`failed`, `device`, the stability's points)
-/// held or spilled: the fields [`super::report`] fills from the whole sweep.
-#[allow(clippy::too_many_arguments)]
-pub(super) fn sweep_report(
-    cfg: &SweepConfig,
-    backend: BackendInfo,
-    provenance: &Provenance,
-    starts: Vec<crate::sweep::StartInfo>,
-    counts: Counts,
-    failed: Listed<FailedPoint>,
-    device: Listed<DeviceResidual>,
-    restarts: Vec<Restart>,
-    regularisation: super::table::Regularisation,
-    solve_s: f64,
-    columns: Vec<String>,
-    continuation: Continuation,
-    stability: Option<StabilityReport>,
-) -> SweepReport {
-    let (range, p) = (cfg.range, &cfg.params);
-    let n = counts.points;
-    SweepReport {
-        program: "stickslip",
-        version: env!("CARGO_PKG_VERSION"),
-        title: provenance.title.clone(),
-        caption: caption(p, &cfg.settings),
-        case: provenance.case.clone(),
-        params: p.clone(),
-        settings: cfg.settings,
-        omega: range,
-        direction: cfg.direction,
-        backend,
-        scales: provenance.scales,
-        starts,
-        stick_boundary: match p.system {
-            System::Torsional | System::Simplified | System::DenHartog => {
-                Some(stick::stick_boundary(p, &range))
-            }
-            _ => None,
-        },
-        den_hartog_non_stop_intervals: (p.system == System::DenHartog && p.zeta == 0.0)
-            .then(|| analytic::den_hartog::valid_intervals(p.tp, &range.points())),
-        linear_means: (p.system == System::Linear).then(|| {
-            let (a, b) = analytic::linear_means(p);
-            [a, b]
-        }),
-        counts,
-        failed,
-        restarts,
-        device_residuals: device,
-        regularisation,
-        timings: Timings {
-            solve_s,
-            output_s: 0.0,
-            us_per_point: solve_s * 1e6 / n.max(1) as f64,
-        },
-        columns,
-        continuation,
-        stability,
-        arclength: None,
-        peaks: None,
     }
 }
 

@@ -291,38 +291,27 @@ impl SweepOutputs {
     }
 }
 
-/// The fields every sweep report shares; counts, failures and timings are the grid's.
-fn report(
+/// sweep.json's fields, its long lists (`failed`, `device`, the stability's points) held or
+/// spilled: the one constructor of the whole sweep's report ([`report`]) and the streamed
+/// runs' (`grid_stream`, `arclength_stream`), so that their reports cannot drift apart.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn sweep_report(
     cfg: &SweepConfig,
-    result: &SweepResult,
     backend: BackendInfo,
     provenance: &Provenance,
-    table: &SweepTable,
-    regularisation: Regularisation,
+    starts: Vec<crate::sweep::StartInfo>,
+    counts: Counts,
+    failed: Listed<FailedPoint>,
+    device: Listed<DeviceResidual>,
+    restarts: Vec<Restart>,
+    regularisation: super::table::Regularisation,
     solve_s: f64,
-    output_start: Instant,
+    columns: Vec<String>,
+    continuation: Continuation,
+    stability: Option<StabilityReport>,
 ) -> SweepReport {
-    let range = cfg.range;
-    let p = &cfg.params;
-    let stick_boundary = match p.system {
-        System::Torsional | System::Simplified | System::DenHartog => {
-            Some(stick::stick_boundary(p, &range))
-        }
-        _ => None,
-    };
-    let failed: Vec<FailedPoint> = result
-        .points
-        .iter()
-        .filter(|x| !x.solution.converged())
-        .map(|x| FailedPoint {
-            omega: x.omega,
-            direction: x.branch.as_str().into(),
-            reason: x.solution.reason.as_str().into(),
-            iterations: x.solution.iterations,
-            residual: x.solution.residual,
-        })
-        .collect();
-    let n = result.points.len();
+    let (range, p) = (cfg.range, &cfg.params);
+    let n = counts.points;
     SweepReport {
         program: "stickslip",
         version: env!("CARGO_PKG_VERSION"),
@@ -335,55 +324,104 @@ fn report(
         direction: cfg.direction,
         backend,
         scales: provenance.scales,
-        starts: result.starts.clone(),
-        stick_boundary,
+        starts,
+        stick_boundary: match p.system {
+            System::Torsional | System::Simplified | System::DenHartog => {
+                Some(stick::stick_boundary(p, &range))
+            }
+            _ => None,
+        },
         den_hartog_non_stop_intervals: (p.system == System::DenHartog && p.zeta == 0.0)
             .then(|| analytic::den_hartog::valid_intervals(p.tp, &range.points())),
         linear_means: (p.system == System::Linear).then(|| {
             let (a, b) = analytic::linear_means(p);
             [a, b]
         }),
-        counts: Counts {
-            points: n,
-            converged: result.converged(),
-            failed: result.failed(),
-            subdivided_steps: result.subdivided,
-            newton_iterations: result.points.iter().map(|x| x.solution.iterations).sum(),
-        },
-        failed: failed.into(),
-        device_residuals: result
-            .points
-            .iter()
-            .filter_map(|x| {
-                x.solution.device_residual.map(|d| DeviceResidual {
-                    omega: x.omega,
-                    direction: x.branch.as_str().into(),
-                    device_residual: d,
-                    residual: x.solution.residual,
-                })
-            })
-            .collect::<Vec<_>>()
-            .into(),
-        restarts: result
-            .restarts()
-            .into_iter()
-            .map(|(b, w)| Restart {
-                omega: w,
-                direction: b.as_str().into(),
-            })
-            .collect(),
+        counts,
+        failed,
+        restarts,
+        device_residuals: device,
         regularisation,
         timings: Timings {
             solve_s,
-            output_s: output_start.elapsed().as_secs_f64(),
+            output_s: 0.0,
             us_per_point: solve_s * 1e6 / n.max(1) as f64,
         },
-        columns: table.column_names(),
-        continuation: Continuation::Grid,
-        stability: None,
+        columns,
+        continuation,
+        stability,
         arclength: None,
         peaks: None,
     }
+}
+
+/// The fields every sweep report shares; counts, failures and timings are the grid's.
+fn report(
+    cfg: &SweepConfig,
+    result: &SweepResult,
+    backend: BackendInfo,
+    provenance: &Provenance,
+    table: &SweepTable,
+    regularisation: Regularisation,
+    solve_s: f64,
+    output_start: Instant,
+) -> SweepReport {
+    let failed: Vec<FailedPoint> = result
+        .points
+        .iter()
+        .filter(|x| !x.solution.converged())
+        .map(|x| FailedPoint {
+            omega: x.omega,
+            direction: x.branch.as_str().into(),
+            reason: x.solution.reason.as_str().into(),
+            iterations: x.solution.iterations,
+            residual: x.solution.residual,
+        })
+        .collect();
+    let device: Vec<DeviceResidual> = result
+        .points
+        .iter()
+        .filter_map(|x| {
+            x.solution.device_residual.map(|d| DeviceResidual {
+                omega: x.omega,
+                direction: x.branch.as_str().into(),
+                device_residual: d,
+                residual: x.solution.residual,
+            })
+        })
+        .collect();
+    let restarts = result
+        .restarts()
+        .into_iter()
+        .map(|(b, w)| Restart {
+            omega: w,
+            direction: b.as_str().into(),
+        })
+        .collect();
+    let counts = Counts {
+        points: result.points.len(),
+        converged: result.converged(),
+        failed: result.failed(),
+        subdivided_steps: result.subdivided,
+        newton_iterations: result.points.iter().map(|x| x.solution.iterations).sum(),
+    };
+    let mut report = sweep_report(
+        cfg,
+        backend,
+        provenance,
+        result.starts.clone(),
+        counts,
+        failed.into(),
+        device.into(),
+        restarts,
+        regularisation,
+        solve_s,
+        table.column_names(),
+        Continuation::Grid,
+        None,
+    );
+    report.timings.output_s = output_start.elapsed().as_secs_f64();
+    report
 }
 
 /// Adds the annotations of the standard maps and the peaks they mark to a report.
