@@ -9,8 +9,8 @@
 //! it, per point, the figure columns ([`figure_columns`] and `s`; a driveline's slim row).
 
 use super::driveline::{
-    csv_row, elements, per_rpm, stability_note, to_rpm, twist_notes, DrivelineOutputs,
-    DrivelineReport, DrivelineRow, DrivelineTable,
+    arclength_row, csv_row, elements, per_rpm, stability_note, to_rpm, twist_notes,
+    DrivelineOutputs, DrivelineReport, DrivelineRow, DrivelineTable,
 };
 use super::driveline_stream::figure_row;
 use super::grid_stream::{figure_columns, finish_report, StreamedOutputs, WINDOW};
@@ -336,18 +336,7 @@ impl DrivelineArclengthStream {
         }
         let mut text = String::new();
         for (p, e) in window.iter().zip(summaries) {
-            let row = DrivelineRow {
-                omega: p.omega,
-                direction: p.branch().as_str(),
-                converged: p.converged,
-                iterations: p.iterations,
-                residual: p.residual,
-                rpm: self.per_rpm.map(|k| to_rpm(p.omega, k)),
-                elements: e,
-                stable: p.stable(),
-                max_multiplier: p.network_floquet.map_or(f64::NAN, |f| f.max_multiplier),
-                arclength: Some(p.s),
-            };
+            let row = arclength_row(p, self.per_rpm.map(|k| to_rpm(p.omega, k)), e);
             csv_row(&row, &mut text);
             if row.converged && row.stable.is_none() {
                 self.undecided += 1;

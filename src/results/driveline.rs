@@ -446,18 +446,7 @@ impl DrivelineTable {
                 ..l.clone()
             }));
             for (p, e) in c.points.iter().zip(summaries) {
-                rows.push(DrivelineRow {
-                    omega: p.omega,
-                    direction: p.branch().as_str(),
-                    converged: p.converged,
-                    iterations: p.iterations,
-                    residual: p.residual,
-                    rpm: rpm.map(|f| f(p.omega)),
-                    elements: e,
-                    stable: p.stable(),
-                    max_multiplier: p.network_floquet.map_or(f64::NAN, |f| f.max_multiplier),
-                    arclength: Some(p.s),
-                });
+                rows.push(arclength_row(p, rpm.map(|f| f(p.omega)), e));
             }
         }
         let notes = result
@@ -662,6 +651,27 @@ pub(super) fn grid_row(
         stable,
         max_multiplier,
         arclength: None,
+    }
+}
+
+/// The row of a point of an arclength curve, its element summaries `elements` computed
+/// (the held table and the streamed one build their rows here).
+pub(super) fn arclength_row(
+    p: &crate::sweep::arclength::ContinuationPoint,
+    rpm: Option<f64>,
+    elements: ElementSummary,
+) -> DrivelineRow {
+    DrivelineRow {
+        omega: p.omega,
+        direction: p.branch().as_str(),
+        converged: p.converged,
+        iterations: p.iterations,
+        residual: p.residual,
+        rpm,
+        elements,
+        stable: p.stable(),
+        max_multiplier: p.network_floquet.map_or(f64::NAN, |f| f.max_multiplier),
+        arclength: Some(p.s),
     }
 }
 
