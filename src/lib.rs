@@ -86,6 +86,7 @@
 #![warn(missing_docs)]
 
 pub mod analytic;
+pub mod bytes;
 pub mod case;
 pub mod error;
 pub mod eval;

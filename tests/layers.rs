@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 /// The top-level modules of `src/`, lowest first. Modules of one row are peers: they may import
 /// from each other's rows before them, never from a row after them.
 const LAYERS: &[&[&str]] = &[
-    &["error", "observe"],
+    &["error", "observe", "bytes"],
     &["params"],
     &["linalg"],
     &["model"],

@@ -3,8 +3,8 @@
 //! report at its end: the report's bytes are those of the list held in memory, and the memory
 //! is a record's, whatever the number of points.
 //!
-//! A record is written in a small binary form (f64 as its bits, so every number reads back
-//! exactly; JSON text would not round-trip every float through serde_json's default parser).
+//! A record is written in the crate's small binary form ([`crate::bytes`]: f64 as its bits, so
+//! every number reads back exactly).
 
 use crate::error::{Error, Result};
 use serde::ser::{Error as _, SerializeSeq};
@@ -22,63 +22,7 @@ pub trait Record: Sized {
     fn decode(input: &mut Decoder) -> Option<Self>;
 }
 
-/// The bytes of one record under construction.
-#[derive(Debug, Default)]
-pub struct Encoder(Vec<u8>);
-
-impl Encoder {
-    /// An f64, exactly (its bits).
-    pub fn f64(&mut self, x: f64) {
-        self.0.extend_from_slice(&x.to_bits().to_le_bytes());
-    }
-    /// A count or index.
-    pub fn usize(&mut self, x: usize) {
-        self.0.extend_from_slice(&(x as u64).to_le_bytes());
-    }
-    /// A flag.
-    pub fn bool(&mut self, x: bool) {
-        self.0.push(x as u8);
-    }
-    /// A string, length first.
-    pub fn str(&mut self, s: &str) {
-        self.usize(s.len());
-        self.0.extend_from_slice(s.as_bytes());
-    }
-}
-
-/// The bytes of one record being read.
-#[derive(Debug)]
-pub struct Decoder<'a>(&'a [u8]);
-
-impl Decoder<'_> {
-    fn take(&mut self, n: usize) -> Option<&[u8]> {
-        if self.0.len() < n {
-            return None;
-        }
-        let (a, b) = self.0.split_at(n);
-        self.0 = b;
-        Some(a)
-    }
-    /// An f64 written by [`Encoder::f64`].
-    pub fn f64(&mut self) -> Option<f64> {
-        Some(f64::from_bits(u64::from_le_bytes(
-            self.take(8)?.try_into().ok()?,
-        )))
-    }
-    /// A count written by [`Encoder::usize`].
-    pub fn usize(&mut self) -> Option<usize> {
-        Some(u64::from_le_bytes(self.take(8)?.try_into().ok()?) as usize)
-    }
-    /// A flag written by [`Encoder::bool`].
-    pub fn bool(&mut self) -> Option<bool> {
-        Some(self.take(1)?[0] != 0)
-    }
-    /// A string written by [`Encoder::str`].
-    pub fn string(&mut self) -> Option<String> {
-        let n = self.usize()?;
-        String::from_utf8(self.take(n)?.to_vec()).ok()
-    }
-}
+pub use crate::bytes::{Decoder, Encoder};
 
 /// Records of one type appended to a file while a run goes, read back in order when the
 /// report is serialised.
@@ -107,12 +51,12 @@ impl<T: Record + Serialize> Spill<T> {
 
     /// Appends a record.
     pub fn push(&mut self, record: &T) -> Result<()> {
-        self.buf.0.clear();
+        self.buf.clear();
         record.encode(&mut self.buf);
         let f = self.file.as_mut().expect("push before finish");
-        let n = (self.buf.0.len() as u64).to_le_bytes();
+        let n = (self.buf.bytes().len() as u64).to_le_bytes();
         f.write_all(&n)
-            .and_then(|_| f.write_all(&self.buf.0))
+            .and_then(|_| f.write_all(self.buf.bytes()))
             .map_err(|e| Error::io(&self.path, e))?;
         self.len += 1;
         Ok(())
@@ -216,7 +160,7 @@ impl<T: Record + Serialize> Serialize for Spill<T> {
             reader
                 .read_exact(&mut bytes)
                 .map_err(|e| S::Error::custom(format!("{}: {e}", self.path.display())))?;
-            let record = T::decode(&mut Decoder(&bytes)).ok_or_else(|| {
+            let record = T::decode(&mut Decoder::new(&bytes)).ok_or_else(|| {
                 S::Error::custom(format!("{}: a record does not decode", self.path.display()))
             })?;
             seq.serialize_element(&record)?;

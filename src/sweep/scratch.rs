@@ -2,16 +2,17 @@
 //! `--strategy segments` before they are put in order, and the alternate solutions (and the
 //! primary ones the probes compare against) of a multi-valued coarse-fine map. A point is
 //! written whole (Ω, branch, coefficients, Newton's counters, as the bits of each f64), so that
-//! what reads it back is the point that was written, to the bit; in memory each costs the
+//! what reads it back is the point that was written, to the bit ([`crate::bytes`]); in memory each costs the
 //! eight bytes of its offset.
 //!
 //! A [`PointFile`] without a folder holds its points instead: the library's calls that return
 //! their points whole use that, the streamed commands give the staging folder.
 //!
-//! (The arclength store keeps another shape of point, `arclength::store`; the results layer's
-//! `spill` keeps report records: the sweep layer may not import it.)
+//! (The arclength store keeps another shape of point, `arclength::store`, and the results
+//! layer's `spill` keeps report records, both in the same binary form.)
 
 use super::grid::{Branch, SweepPoint};
+use crate::bytes::{Decoder, Encoder};
 use crate::error::{Error, Result, StopReason};
 use crate::newton::Solution;
 use std::collections::HashMap;
@@ -104,12 +105,12 @@ impl PointFile {
         match &mut self.store {
             Store::Held(v) => v.push(p),
             Store::Disk(d) => {
-                let mut bytes = Vec::with_capacity(8 * p.solution.coeffs.len() + 96);
+                let mut bytes = Encoder::with_capacity(8 * p.solution.coeffs.len() + 96);
                 encode(&p, &mut bytes);
                 d.writer
-                    .write_all(&bytes)
+                    .write_all(bytes.bytes())
                     .map_err(|e| Error::io(&d.path, e))?;
-                let end = d.offsets.last().copied().unwrap_or(0) + bytes.len() as u64;
+                let end = d.offsets.last().copied().unwrap_or(0) + bytes.bytes().len() as u64;
                 d.offsets.push(end);
                 d.dirty = true;
             }
@@ -280,14 +281,6 @@ impl Iterator for Points {
     }
 }
 
-fn put_f64(out: &mut Vec<u8>, x: f64) {
-    out.extend_from_slice(&x.to_bits().to_le_bytes());
-}
-
-fn put_usize(out: &mut Vec<u8>, x: usize) {
-    out.extend_from_slice(&(x as u64).to_le_bytes());
-}
-
 const REASONS: [StopReason; 5] = [
     StopReason::Converged,
     StopReason::MaxIterations,
@@ -297,76 +290,44 @@ const REASONS: [StopReason; 5] = [
 ];
 
 /// A point's bytes.
-fn encode(p: &SweepPoint, out: &mut Vec<u8>) {
-    put_f64(out, p.omega);
-    out.push(matches!(p.branch, Branch::Down) as u8);
-    out.push(p.restarted as u8);
+fn encode(p: &SweepPoint, out: &mut Encoder) {
+    out.f64(p.omega);
+    out.bool(matches!(p.branch, Branch::Down));
+    out.bool(p.restarted);
     let s = &p.solution;
-    put_usize(out, s.coeffs.len());
-    s.coeffs.iter().for_each(|&x| put_f64(out, x));
-    put_usize(out, s.iterations);
-    put_f64(out, s.residual);
-    put_f64(out, s.step);
-    out.push(
-        REASONS
-            .iter()
-            .position(|r| *r == s.reason)
-            .expect("every reason is listed") as u8,
-    );
+    out.f64s(&s.coeffs);
+    out.usize(s.iterations);
+    out.f64(s.residual);
+    out.f64(s.step);
+    out.u8(REASONS
+        .iter()
+        .position(|r| *r == s.reason)
+        .expect("every reason is listed") as u8);
     match s.device_residual {
-        None => out.push(0),
+        None => out.bool(false),
         Some(r) => {
-            out.push(1);
-            put_f64(out, r);
+            out.bool(true);
+            out.f64(r);
         }
     }
 }
 
-/// Reads the bytes [`encode`] wrote.
-struct Input<'a>(&'a [u8]);
-
-impl Input<'_> {
-    fn take(&mut self, n: usize) -> Option<&[u8]> {
-        if self.0.len() < n {
-            return None;
-        }
-        let (a, b) = self.0.split_at(n);
-        self.0 = b;
-        Some(a)
-    }
-    fn u8(&mut self) -> Option<u8> {
-        Some(self.take(1)?[0])
-    }
-    fn usize(&mut self) -> Option<usize> {
-        Some(u64::from_le_bytes(self.take(8)?.try_into().ok()?) as usize)
-    }
-    fn f64(&mut self) -> Option<f64> {
-        Some(f64::from_bits(u64::from_le_bytes(
-            self.take(8)?.try_into().ok()?,
-        )))
-    }
-}
-
+/// Reads the bytes [`encode`] wrote (all of them).
 fn decode(bytes: &[u8]) -> Option<SweepPoint> {
-    let mut i = Input(bytes);
+    let mut i = Decoder::new(bytes);
     let omega = i.f64()?;
-    let branch = if i.u8()? == 0 {
-        Branch::Up
-    } else {
-        Branch::Down
-    };
-    let restarted = i.u8()? != 0;
-    let n = i.usize()?;
-    let coeffs = (0..n).map(|_| i.f64()).collect::<Option<Vec<f64>>>()?;
+    let branch = if i.bool()? { Branch::Down } else { Branch::Up };
+    let restarted = i.bool()?;
+    let coeffs = i.f64s()?;
     let iterations = i.usize()?;
     let residual = i.f64()?;
     let step = i.f64()?;
     let reason = *REASONS.get(i.u8()? as usize)?;
-    let device_residual = match i.u8()? {
-        0 => None,
-        _ => Some(i.f64()?),
+    let device_residual = match i.bool()? {
+        false => None,
+        true => Some(i.f64()?),
     };
-    (i.0.is_empty()).then_some(SweepPoint {
+    i.is_empty().then_some(SweepPoint {
         omega,
         branch,
         solution: Solution {

@@ -4,10 +4,11 @@
 //! coefficients, tangent, slopes and multipliers as the bits of each f64), so that what reads
 //! it back computes what the held point would give, to the bit.
 //!
-//! (The results layer has its own spill for report lists; the sweep layer may not import it,
-//! and its records are another shape.)
+//! (The records are written in the crate's binary form, [`crate::bytes`], as the grid points of
+//! `sweep::scratch` and the report lists of the results layer's spill are.)
 
 use super::ContinuationPoint;
+use crate::bytes::{Decoder, Encoder};
 use crate::error::{Error, Result};
 use crate::stability::network::{NetworkFloquet, VerdictMethod};
 use crate::stability::{Complex, Stability};
@@ -66,12 +67,12 @@ impl SpillFile {
     /// backwards).
     fn write(&mut self, p: &ContinuationPoint) -> Result<()> {
         let mut bytes =
-            Vec::with_capacity(8 * (p.coeffs.len() + p.tangent.len() + p.slopes.len()) + 256);
+            Encoder::with_capacity(8 * (p.coeffs.len() + p.tangent.len() + p.slopes.len()) + 256);
         encode(p, &mut bytes);
-        let n = (bytes.len() as u64).to_le_bytes();
+        let n = (bytes.bytes().len() as u64).to_le_bytes();
         let w = self.writer.as_mut().expect("write before reading");
         w.write_all(&n)
-            .and_then(|_| w.write_all(&bytes))
+            .and_then(|_| w.write_all(bytes.bytes()))
             .and_then(|_| w.write_all(&n))
             .map_err(|e| Error::io(&self.path, e))?;
         self.count += 1;
@@ -271,122 +272,69 @@ impl Iterator for Points {
     }
 }
 
-fn put_f64(out: &mut Vec<u8>, x: f64) {
-    out.extend_from_slice(&x.to_bits().to_le_bytes());
-}
-
-fn put_usize(out: &mut Vec<u8>, x: usize) {
-    out.extend_from_slice(&(x as u64).to_le_bytes());
-}
-
-fn put_f64s(out: &mut Vec<u8>, xs: &[f64]) {
-    put_usize(out, xs.len());
-    xs.iter().for_each(|&x| put_f64(out, x));
-}
-
-fn put_complex(out: &mut Vec<u8>, xs: &[Complex]) {
-    put_usize(out, xs.len());
+fn put_complex(out: &mut Encoder, xs: &[Complex]) {
+    out.usize(xs.len());
     for c in xs {
-        put_f64(out, c.re);
-        put_f64(out, c.im);
+        out.f64(c.re);
+        out.f64(c.im);
     }
 }
 
-fn put_str(out: &mut Vec<u8>, s: &str) {
-    put_usize(out, s.len());
-    out.extend_from_slice(s.as_bytes());
+fn complex(i: &mut Decoder) -> Option<Vec<Complex>> {
+    let n = i.usize()?;
+    (0..n)
+        .map(|_| {
+            Some(Complex {
+                re: i.f64()?,
+                im: i.f64()?,
+            })
+        })
+        .collect()
 }
 
-/// A point's bytes.
-fn encode(p: &ContinuationPoint, out: &mut Vec<u8>) {
-    put_f64(out, p.omega);
-    put_f64(out, p.s);
-    put_f64s(out, &p.coeffs);
-    put_usize(out, p.iterations);
-    put_f64(out, p.residual);
-    out.push(p.converged as u8);
-    put_f64(out, p.d_omega_ds);
+/// A point's bytes ([`crate::bytes`]).
+fn encode(p: &ContinuationPoint, out: &mut Encoder) {
+    out.f64(p.omega);
+    out.f64(p.s);
+    out.f64s(&p.coeffs);
+    out.usize(p.iterations);
+    out.f64(p.residual);
+    out.bool(p.converged);
+    out.f64(p.d_omega_ds);
     match &p.stability {
-        None => out.push(0),
+        None => out.bool(false),
         Some(s) => {
-            out.push(1);
+            out.bool(true);
             put_complex(out, &s.exponents);
             put_complex(out, &s.multipliers);
-            put_f64(out, s.max_multiplier);
-            out.push(s.stable as u8);
-            put_str(out, s.method);
+            out.f64(s.max_multiplier);
+            out.bool(s.stable);
+            out.str(s.method);
         }
     }
     match &p.network_floquet {
-        None => out.push(0),
+        None => out.bool(false),
         Some(f) => {
-            out.push(1);
+            out.bool(true);
             match f.unstable {
-                None => out.push(0),
+                None => out.bool(false),
                 Some(k) => {
-                    out.push(1);
-                    put_usize(out, k);
+                    out.bool(true);
+                    out.usize(k);
                 }
             }
-            put_f64(out, f.max_multiplier);
-            out.push(match f.method {
+            out.f64(f.max_multiplier);
+            out.u8(match f.method {
                 VerdictMethod::EnergyBound => 0,
                 VerdictMethod::Monodromy => 1,
                 VerdictMethod::EventDrivenMonodromy => 2,
             });
         }
     }
-    out.push(p.refined as u8);
-    put_f64s(out, &p.tangent);
-    put_f64(out, p.det_sign);
-    put_f64s(out, &p.slopes);
-}
-
-/// Reads the bytes [`encode`] wrote.
-struct Input<'a>(&'a [u8]);
-
-impl Input<'_> {
-    fn take(&mut self, n: usize) -> Option<&[u8]> {
-        if self.0.len() < n {
-            return None;
-        }
-        let (a, b) = self.0.split_at(n);
-        self.0 = b;
-        Some(a)
-    }
-    fn u8(&mut self) -> Option<u8> {
-        Some(self.take(1)?[0])
-    }
-    fn bool(&mut self) -> Option<bool> {
-        Some(self.u8()? != 0)
-    }
-    fn usize(&mut self) -> Option<usize> {
-        Some(u64::from_le_bytes(self.take(8)?.try_into().ok()?) as usize)
-    }
-    fn f64(&mut self) -> Option<f64> {
-        Some(f64::from_bits(u64::from_le_bytes(
-            self.take(8)?.try_into().ok()?,
-        )))
-    }
-    fn f64s(&mut self) -> Option<Vec<f64>> {
-        let n = self.usize()?;
-        (0..n).map(|_| self.f64()).collect()
-    }
-    fn complex(&mut self) -> Option<Vec<Complex>> {
-        let n = self.usize()?;
-        (0..n)
-            .map(|_| {
-                Some(Complex {
-                    re: self.f64()?,
-                    im: self.f64()?,
-                })
-            })
-            .collect()
-    }
-    fn str(&mut self) -> Option<String> {
-        let n = self.usize()?;
-        String::from_utf8(self.take(n)?.to_vec()).ok()
-    }
+    out.bool(p.refined);
+    out.f64s(&p.tangent);
+    out.f64(p.det_sign);
+    out.f64s(&p.slopes);
 }
 
 /// The method names read back, each kept once for the process (there are a handful).
@@ -402,7 +350,7 @@ fn intern(name: String) -> &'static str {
 }
 
 fn decode(bytes: &[u8]) -> Option<ContinuationPoint> {
-    let mut i = Input(bytes);
+    let mut i = Decoder::new(bytes);
     let omega = i.f64()?;
     let s = i.f64()?;
     let coeffs = i.f64s()?;
@@ -410,22 +358,22 @@ fn decode(bytes: &[u8]) -> Option<ContinuationPoint> {
     let residual = i.f64()?;
     let converged = i.bool()?;
     let d_omega_ds = i.f64()?;
-    let stability = match i.u8()? {
-        0 => None,
-        _ => Some(Stability {
-            exponents: i.complex()?,
-            multipliers: i.complex()?,
+    let stability = match i.bool()? {
+        false => None,
+        true => Some(Stability {
+            exponents: complex(&mut i)?,
+            multipliers: complex(&mut i)?,
             max_multiplier: i.f64()?,
             stable: i.bool()?,
-            method: intern(i.str()?),
+            method: intern(i.string()?),
         }),
     };
-    let network_floquet = match i.u8()? {
-        0 => None,
-        _ => Some(NetworkFloquet {
-            unstable: match i.u8()? {
-                0 => None,
-                _ => Some(i.usize()?),
+    let network_floquet = match i.bool()? {
+        false => None,
+        true => Some(NetworkFloquet {
+            unstable: match i.bool()? {
+                false => None,
+                true => Some(i.usize()?),
             },
             max_multiplier: i.f64()?,
             method: match i.u8()? {
