@@ -78,11 +78,12 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     // that the end of the run commits whole).
     let out = OutDir::open(&args.out)?;
     let dir = out.staging().to_path_buf();
-    // Refuse a grid whose rows do not fit. The sequential and coarse-fine grid sweeps and the
-    // arclength curves stream their rows (a window of points, then a few numbers per point):
-    // coarse-fine holds a chunk of the fine grid's solutions and the coarse continuation's
-    // besides, an arclength sweep a window of points being finished and one being written;
-    // segments hold every point until the end.
+    // Refuse a grid whose rows do not fit. Every grid strategy and the arclength curves stream
+    // their rows (a window of points, then a few numbers per point): coarse-fine holds a chunk
+    // of the fine grid's solutions and the coarse continuation's besides, an arclength sweep a
+    // window of points being finished and one being written; segments hold the first points
+    // of each segment in flight (the rest wait in scratch files, eight bytes each in memory)
+    // and the stream's window.
     let legs = if problem.direction == stickslip::sweep::Direction::Both {
         2
     } else {
@@ -102,7 +103,11 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     let window = budget::window_memory(&problem.settings, stickslip::results::grid_stream::WINDOW);
     let memory = match (continuation, args.strategy) {
         (Continuation::Arclength, _) => 2 * window + points * row_memory,
-        (_, StrategyArg::Segments) => points * budget::point_memory(&problem.settings),
+        (_, StrategyArg::Segments) => {
+            window
+                + budget::segments_memory(&problem.settings, rayon::current_num_threads())
+                + points * (row_memory + budget::SCRATCH_POINT_MEMORY)
+        }
         (_, StrategyArg::CoarseFine) => {
             let coarse_factor = stickslip::sweep::coarse_fine::DEFAULT_COARSE_FACTOR;
             budget::window_memory(&problem.settings, super::harmonics::CHUNK)
@@ -330,13 +335,11 @@ fn solve_into<S: PointSink>(
             Ok((result, t0.elapsed().as_secs_f64()))
         }
         StrategyArg::Segments => {
-            let outcome = stickslip::sweep::run_strategy(args.strategy.into(), solver, cfg)?;
+            // The segments' points wait in scratch files of the staging folder until each
+            // branch is put in order, then go to the sink in sweep order.
+            let (r, report) = stickslip::sweep::strategy::run_segments_into(cfg, Some(dir), sink)?;
             super::warn_if_fell_back(&solver.info());
-            super::strategy::write_report(&outcome.report, dir, args.quiet)?;
-            let mut r = outcome.sweep;
-            for p in std::mem::take(&mut r.points) {
-                sink.accept(p)?;
-            }
+            super::strategy::write_report(&report, dir, args.quiet)?;
             // The sink's work is in this wall time as in the sequential one's: the caller
             // takes it off.
             Ok((r, t0.elapsed().as_secs_f64()))

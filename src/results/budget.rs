@@ -6,9 +6,9 @@ use crate::error::{Error, Result};
 use crate::params::HbmSettings;
 use std::path::Path;
 
-/// Bytes a sweep that holds its points until it writes keeps per Ω point (the arclength
-/// continuation, a driveline, the coarse-fine and segments strategies): the solution, its
-/// summary and the table row as text. Measured at nh = 12 and one interface: about 3.9 kB; this
+/// Bytes a sweep that holds its points until it writes keeps per Ω point (the library's calls
+/// that return a whole result; an atlas lane): the solution, its summary and the table row as
+/// text. Measured at nh = 12 and one interface: about 3.9 kB; this
 /// grows with the unknowns and stays above it. Also what a point of a streamed run's window or
 /// chunk takes.
 pub fn point_memory(settings: &HbmSettings) -> u64 {
@@ -45,6 +45,20 @@ pub fn streamed_driveline_point_memory(clutches: usize, springs: usize, plots: b
 /// grid sweep's window, a harmonic map's chunk).
 pub fn window_memory(settings: &HbmSettings, window: usize) -> u64 {
     window as u64 * point_memory(settings)
+}
+
+/// Bytes of memory a point of `--strategy segments` costs while it waits in its segment's
+/// scratch file ([`crate::sweep::scratch::PointFile`]): its 8-byte offset, counted twice for the
+/// offsets' vector growing by doubling.
+pub const SCRATCH_POINT_MEMORY: u64 = 16;
+
+/// The memory `--strategy segments` holds per branch beyond its points in scratch files, on
+/// `threads` workers: per segment, its first three points (compared with the check of the one
+/// before), the three check points past its end and its continuation's state (three
+/// solutions), nine points at [`point_memory`]; the segments are the planned ones (one per
+/// thread) and the tails that idle workers take, a few per thread: counted four per thread.
+pub fn segments_memory(settings: &HbmSettings, threads: usize) -> u64 {
+    4 * threads.max(1) as u64 * 9 * point_memory(settings)
 }
 
 /// Bytes a chunked harmonic map keeps per fine point beyond its chunk: its share of the

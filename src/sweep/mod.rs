@@ -30,8 +30,8 @@ pub use grid::{
     Leg, PointSink, StartInfo, Step, SweepConfig, SweepPoint, SweepResult, Tracker,
 };
 pub use parallel::{
-    parallel_segments, parallel_segments_with_stats, parallel_segments_with_work, NoWork,
-    PointWork, SegmentOptions, SegmentReport,
+    parallel_segments, parallel_segments_into, parallel_segments_with_stats,
+    parallel_segments_with_work, NoWork, PointWork, SegmentOptions, SegmentReport,
 };
 pub use sequential::{sweep, sweep_with_newton, sweep_with_stats};
 pub use strategy::{run_strategy, Strategy, StrategyOutcome};

@@ -4,12 +4,13 @@
 use super::coarse_fine::{
     coarse_fine, CoarseFineConfig, CoarseFineCounts, CoarseFineTimings, Multiplicity,
 };
-use super::grid::{SweepConfig, SweepResult};
-use super::parallel::{parallel_segments_with_work, NoWork, SegmentOptions, SegmentReport};
+use super::grid::{PointSink, SweepConfig, SweepPoint, SweepResult};
+use super::parallel::{parallel_segments_into, NoWork, SegmentOptions, SegmentReport};
 use crate::error::Result;
 use crate::eval::cpu::CpuEvaluator;
 use crate::solver::Solver;
 use serde::Serialize;
+use std::path::Path;
 
 /// How a grid sweep solves its grid.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
@@ -109,24 +110,10 @@ pub fn run_strategy(
             report: StrategyReport::Sequential,
         }),
         Strategy::Segments => {
-            // Each worker has its own evaluator: the CPU twin, one per thread.
-            let s = cfg.settings;
-            let options = SegmentOptions::for_current_pool();
-            let (sweep, _, report) = parallel_segments_with_work(
-                cfg,
-                options,
-                || Ok(CpuEvaluator::new(s.samples, s.harmonics).sequential()),
-                &NoWork,
-            )?;
-            Ok(StrategyOutcome {
-                sweep,
-                report: StrategyReport::Segments(SegmentsReport {
-                    threads: rayon::current_num_threads(),
-                    planned_per_branch: options.segments,
-                    report,
-                    note: "the points are the sequential sweep's, point by point: a segment (or a tail taken by an idle thread) is kept only where its first points are those the segment before reaches there, and redone from that segment's end otherwise",
-                }),
-            })
+            let mut points: Vec<SweepPoint> = Vec::new();
+            let (mut sweep, report) = run_segments_into(cfg, None, &mut points)?;
+            sweep.points = points;
+            Ok(StrategyOutcome { sweep, report })
         }
         Strategy::CoarseFine => {
             let cf_cfg = CoarseFineConfig::new(cfg.clone());
@@ -147,4 +134,36 @@ pub fn run_strategy(
             })
         }
     }
+}
+
+/// The segments strategy ([`Strategy::Segments`]), handing its points to `sink` in sweep
+/// order: the result's `points` are empty, its starts and counts are the sweep's. The
+/// segments keep their points in scratch files of `scratch` (a run's staging folder) until
+/// they are put in order, held in memory where `None` (see [`parallel_segments_into`]). One
+/// CPU twin per thread of the current rayon pool.
+pub fn run_segments_into<S: PointSink + ?Sized>(
+    cfg: &SweepConfig,
+    scratch: Option<&Path>,
+    sink: &mut S,
+) -> Result<(SweepResult, StrategyReport)> {
+    // Each worker has its own evaluator: the CPU twin, one per thread.
+    let s = cfg.settings;
+    let options = SegmentOptions::for_current_pool();
+    let (sweep, _, report) = parallel_segments_into(
+        cfg,
+        options,
+        || Ok(CpuEvaluator::new(s.samples, s.harmonics).sequential()),
+        &NoWork,
+        scratch,
+        sink,
+    )?;
+    Ok((
+        sweep,
+        StrategyReport::Segments(SegmentsReport {
+            threads: rayon::current_num_threads(),
+            planned_per_branch: options.segments,
+            report,
+            note: "the points are the sequential sweep's, point by point: a segment (or a tail taken by an idle thread) is kept only where its first points are those the segment before reaches there, and redone from that segment's end otherwise",
+        }),
+    ))
 }

@@ -27,12 +27,20 @@
 //! the sequential sweep has there; otherwise it is run again from the continuation state at
 //! the end of the segment before. So the points are the sequential sweep's, to the Newton
 //! tolerance, even where a scout found another branch.
+//!
+//! Memory: a segment's points past its first `CHECK_POINTS` go to a scratch file of its own
+//! ([`PointFile`]) in the caller's folder as they are solved, eight bytes of memory each, and
+//! once a branch's pieces are put in order the kept segments' points are handed to the caller's
+//! [`PointSink`] in Ω order ([`parallel_segments_into`]); the calls that return a whole
+//! [`SweepResult`] give no folder, so the files hold their points and the sink is a `Vec`.
+//! The per-point work's outputs ([`PointWork::Output`]) stay in memory (for `NoWork`, `()`).
 
 use super::coarse_fine;
 use super::grid::{
-    continue_branch, continue_tracker, plan_branches, robust_start, Branch, StartInfo, SweepConfig,
-    SweepPoint, SweepResult, Tracker,
+    continue_branch, continue_tracker, plan_branches, robust_start, Branch, PointSink, StartInfo,
+    SweepConfig, SweepPoint, SweepResult, Tracker,
 };
+use super::scratch::PointFile;
 use crate::analytic::stick;
 use crate::error::{Error, Result};
 use crate::eval::Evaluator;
@@ -40,6 +48,7 @@ use crate::newton::{NewtonStats, Solution};
 use crate::params::{HbmSettings, Params};
 use crate::solver::Solver;
 use std::collections::VecDeque;
+use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Mutex, MutexGuard, OnceLock};
 use std::time::Instant;
@@ -138,7 +147,11 @@ pub struct SegmentReport {
 
 /// What a segment gives back.
 struct Finished<T> {
-    points: Vec<SweepPoint>,
+    /// Its first [`CHECK_POINTS`] points (fewer where it is shorter), held: what [`assemble`]
+    /// compares with the segment before's `check`.
+    first: Vec<SweepPoint>,
+    /// The points after those, in order: a scratch file of the run's folder, or held.
+    rest: PointFile,
     outputs: Vec<T>,
     /// The next segment's first [`CHECK_POINTS`] points as this segment's continuation
     /// reaches them (none for the last segment).
@@ -146,6 +159,26 @@ struct Finished<T> {
     /// The continuation's state after the segment's last point: where a redone next segment
     /// goes on from, as the sequential sweep would (with its predictor's history, and past
     /// points that did not converge).
+    tracker: Tracker,
+    subdivided: usize,
+}
+
+impl<T> Finished<T> {
+    /// The number of its points.
+    fn len(&self) -> usize {
+        self.first.len() + self.rest.len()
+    }
+}
+
+/// A branch's points put together so far: how many went to the sink, the outputs of their
+/// work, and what the next piece is checked against and redone from.
+struct Assembled<T> {
+    /// Points handed to the sink.
+    handed: usize,
+    outputs: Vec<T>,
+    /// The last kept segment's check points (see [`Finished::check`]).
+    check: Vec<SweepPoint>,
+    /// The continuation's state after the last point handed over.
     tracker: Tracker,
     subdivided: usize,
 }
@@ -235,10 +268,36 @@ where
     F: Fn() -> Result<E> + Sync,
     W: PointWork,
 {
+    let mut points = Vec::new();
+    let (mut result, outputs, report) =
+        parallel_segments_into(cfg, options, make_evaluator, work, None, &mut points)?;
+    result.points = points;
+    Ok((result, outputs, report))
+}
+
+/// [`parallel_segments_with_work`], handing the points to `sink` in the order of
+/// [`super::sweep`] instead of holding them: the result's `points` are empty, its starts and
+/// counts are the sweep's. While a branch runs, each segment's points past its first few go
+/// to a scratch file in `scratch` (a run's staging folder; held in memory where `None`),
+/// removed once the sink has them, or when the run fails. The outputs of `work` are held
+/// (one per point, in the order of the points).
+pub fn parallel_segments_into<E, F, W, S>(
+    cfg: &SweepConfig,
+    options: SegmentOptions,
+    make_evaluator: F,
+    work: &W,
+    scratch: Option<&Path>,
+    sink: &mut S,
+) -> Result<(SweepResult, Vec<W::Output>, SegmentReport)>
+where
+    E: Evaluator + 'static,
+    F: Fn() -> Result<E> + Sync,
+    W: PointWork,
+    S: PointSink + ?Sized,
+{
     let segments = options.segments.max(1);
     let stride = options.coarse_stride.max(1);
     let mut worker_state = Worker::new(cfg.settings, make_evaluator()?, work.workspace());
-    let mut points = Vec::new();
     let mut outputs = Vec::new();
     let mut starts = Vec::new();
     let mut subdivided = 0;
@@ -252,11 +311,11 @@ where
             make_evaluator: &make_evaluator,
             work,
             segments,
+            scratch,
             plan: OnceLock::new(),
         };
-        let (start, done) = branch_run.run(&mut worker_state, &mut report)?;
+        let (start, done) = branch_run.run(&mut worker_state, &mut report, sink)?;
         starts.push(start);
-        points.extend(done.points);
         outputs.extend(done.outputs);
         subdivided += done.subdivided;
     }
@@ -264,7 +323,7 @@ where
     report.scout_stats.add(&worker_state.scout_stats());
     Ok((
         SweepResult {
-            points,
+            points: Vec::new(),
             starts,
             subdivided,
         },
@@ -283,6 +342,8 @@ struct BranchRun<'a, F, W> {
     work: &'a W,
     /// Segments to plan.
     segments: usize,
+    /// The folder of the segments' scratch files (none: held).
+    scratch: Option<&'a Path>,
     /// The predicted work of the grid's points and the planned cuts, made by the calling
     /// thread before it queues segment 0, then read by the workers.
     plan: OnceLock<Plan>,
@@ -300,14 +361,16 @@ where
     F: Fn() -> Result<E> + Sync,
     W: PointWork,
 {
-    /// The branch's start and points, cut into up to `segments` segments. The calling
-    /// thread solves the start, runs the scout, then works as one of the workers; `worker_state`
-    /// is its own, and runs whatever must be redone after the pool.
-    fn run(
+    /// The branch's start and points, cut into up to `segments` segments; the points go to
+    /// `sink` in order once the pieces are put together. The calling thread solves the start,
+    /// runs the scout, then works as one of the workers; `worker_state` is its own, and runs
+    /// whatever must be redone after the pool.
+    fn run<S: PointSink + ?Sized>(
         &self,
         worker_state: &mut Worker<W::Workspace>,
         report: &mut SegmentReport,
-    ) -> Result<(StartInfo, Finished<W::Output>)> {
+        sink: &mut S,
+    ) -> Result<(StartInfo, Assembled<W::Output>)> {
         let (params, grid) = (&self.cfg.params, self.grid);
         let n = grid.len();
         let segments = self.segments;
@@ -386,31 +449,42 @@ where
             }
             Ok((info, None))
         })?;
-        if let Some(done) = sequential {
-            return Ok((start, done));
-        }
-        // This thread's work loop emptied the queue; a piece that were missing all the same
-        // would stop `assemble`, which checks that the pieces tile the grid.
-        let mut board = board.into_inner().expect("no panic while holding the lock");
-        board.pieces.sort_by_key(|p| p.start);
-        report.stats.add(&board.stats);
-        report.scout_stats.add(&board.scout_stats);
-        report.stolen += board.stolen;
-        let begin = Finished {
-            points: Vec::with_capacity(n),
+        let (pieces, subdivided) = match sequential {
+            // One segment over the whole grid: handed over as the one piece.
+            Some(done) => (
+                vec![Piece {
+                    start: 0,
+                    end: n,
+                    slot: Some(Ok(done)),
+                }],
+                0,
+            ),
+            None => {
+                // This thread's work loop emptied the queue; a piece that were missing all
+                // the same would stop `assemble`, which checks that the pieces tile the grid.
+                let mut board = board.into_inner().expect("no panic while holding the lock");
+                board.pieces.sort_by_key(|p| p.start);
+                report.stats.add(&board.stats);
+                report.scout_stats.add(&board.scout_stats);
+                report.stolen += board.stolen;
+                (board.pieces, board.subdivided)
+            }
+        };
+        let begin = Assembled {
+            handed: 0,
             outputs: Vec::with_capacity(n),
             check: Vec::new(),
             tracker: Tracker::default(),
-            subdivided: board.subdivided,
+            subdivided,
         };
-        let done = assemble(board.pieces, begin, &mut report.redone, |b, e, tracker| {
+        let done = assemble(pieces, begin, &mut report.redone, sink, |b, e, tracker| {
             self.continuation(worker_state, b, e, Origin::Tracker(tracker), None)
         })?;
-        if done.points.len() != n {
+        if done.handed != n {
             return Err(Error::WrongLength {
                 what: "parallel sweep points",
                 expected: n,
-                found: done.points.len(),
+                found: done.handed,
             });
         }
         Ok((start, done))
@@ -595,13 +669,14 @@ where
         let Worker {
             solver, workspace, ..
         } = worker_state;
-        let mut points = Vec::with_capacity(end - start);
+        let mut first = Vec::with_capacity(CHECK_POINTS.min(end - start));
+        let mut rest = PointFile::new(self.scratch)?;
         let mut outputs = Vec::with_capacity(end - start);
         // Records the point at grid index i; returns where the segment ends now. The point
         // is published before its work, which may take long, so that the idle workers see
         // where the continuation is.
         let planned_end = end;
-        let mut record = |point: SweepPoint, i: usize| {
+        let mut record = |point: SweepPoint, i: usize| -> Result<usize> {
             let end = match live {
                 Some((board, id)) => {
                     let mut b = lock(board);
@@ -615,11 +690,15 @@ where
                 None => planned_end,
             };
             outputs.push(self.work.run(workspace, &point));
-            points.push(point);
-            end
+            if first.len() < CHECK_POINTS {
+                first.push(point);
+            } else {
+                rest.push(point)?;
+            }
+            Ok(end)
         };
         let mut end = end;
-        let (mut tracker, first) = match from {
+        let (mut tracker, first_step) = match from {
             Origin::Solution(solution) => {
                 let tracker = Tracker::start(grid[start], &solution);
                 let point = SweepPoint {
@@ -628,13 +707,13 @@ where
                     solution,
                     restarted: false,
                 };
-                end = record(point, start);
+                end = record(point, start)?;
                 (tracker, start + 1)
             }
             Origin::Tracker(tracker) => (tracker, start),
         };
         let mut subdivided = 0;
-        let mut i = first;
+        let mut i = first_step;
         while i < end {
             let step = tracker.step(solver, params, grid[i], &mut subdivided)?;
             let point = SweepPoint {
@@ -643,7 +722,7 @@ where
                 solution: step.solution,
                 restarted: step.restarted,
             };
-            end = record(point, i);
+            end = record(point, i)?;
             i += 1;
         }
         let mut check = Vec::new();
@@ -657,7 +736,8 @@ where
             )?;
         }
         Ok(Finished {
-            points,
+            first,
+            rest,
             outputs,
             check,
             tracker,
@@ -680,17 +760,19 @@ enum Origin {
 const CHECK_POINTS: usize = 3;
 
 /// Puts the pieces of a branch together in order (sorted by start, tiling the grid from 0),
-/// onto `done`. A segment is kept where its first points are the solutions the segment before
-/// reached there (its `check`, all converged); otherwise (no start found, another solution,
-/// or a check point that did not converge) `redo(start, end, state)` runs it again from the
-/// continuation's state after the point before it, as the sequential sweep would. `redone`
-/// counts those.
-fn assemble<T>(
+/// onto `done`, handing each kept segment's points to `sink` (where they are read back from
+/// its scratch file, which is then removed). A segment is kept where its first points are the
+/// solutions the segment before reached there (its `check`, all converged); otherwise (no
+/// start found, another solution, or a check point that did not converge)
+/// `redo(start, end, state)` runs it again from the continuation's state after the point
+/// before it, as the sequential sweep would. `redone` counts those.
+fn assemble<T, S: PointSink + ?Sized>(
     pieces: Vec<Piece<T>>,
-    mut done: Finished<T>,
+    mut done: Assembled<T>,
     redone: &mut usize,
+    sink: &mut S,
     mut redo: impl FnMut(usize, usize, Tracker) -> Result<Finished<T>>,
-) -> Result<Finished<T>> {
+) -> Result<Assembled<T>> {
     let mut at = 0;
     for Piece { start, end, slot } in pieces {
         if start != at || end <= start {
@@ -707,8 +789,8 @@ fn assemble<T>(
             Some(seg) if start == 0 => seg,
             Some(seg)
                 if !check.is_empty()
-                    && check.len() <= seg.points.len()
-                    && check.iter().zip(&seg.points).all(|(c, p)| {
+                    && check.len() <= seg.len()
+                    && check.iter().zip(&seg.first).all(|(c, p)| {
                         c.solution.converged()
                             && p.solution.converged()
                             && coarse_fine::same_solution(&c.solution.coeffs, &p.solution.coeffs)
@@ -718,17 +800,31 @@ fn assemble<T>(
             }
             _ => {
                 *redone += 1;
-                if done.points.is_empty() {
+                if done.handed == 0 {
                     return Err(Error::SegmentGap { start, end, due: 0 });
                 }
                 redo(start, end, std::mem::take(&mut done.tracker))?
             }
         };
-        done.points.extend(segment.points);
-        done.outputs.extend(segment.outputs);
-        done.check = segment.check;
-        done.tracker = segment.tracker;
-        done.subdivided += segment.subdivided;
+        let Finished {
+            first,
+            rest,
+            outputs,
+            check,
+            tracker,
+            subdivided,
+        } = segment;
+        done.handed += first.len() + rest.len();
+        for point in first {
+            sink.accept(point)?;
+        }
+        for point in rest.into_points()? {
+            sink.accept(point?)?;
+        }
+        done.outputs.extend(outputs);
+        done.check = check;
+        done.tracker = tracker;
+        done.subdivided += subdivided;
     }
     Ok(done)
 }

@@ -23,10 +23,27 @@ fn point(omega: f64, a: f64, converged: bool) -> SweepPoint {
     }
 }
 
+/// A segment of `points` as `continuation` gives it back: the first [`CHECK_POINTS`] held, the
+/// rest in a scratch file of `dir` (held where `None`).
+fn split(points: Vec<SweepPoint>, dir: Option<&Path>) -> (Vec<SweepPoint>, PointFile) {
+    let mut first = points;
+    let mut rest = PointFile::new(dir).unwrap();
+    for p in first.split_off(CHECK_POINTS.min(first.len())) {
+        rest.push(p).unwrap();
+    }
+    (first, rest)
+}
+
 /// The segment over Ω = `from..to` with a = Ω + `shift`, its outputs the Ωs, and its check
 /// points from Ω = `to` on with a = Ω + `check.0` (converged, but the last one only where
-/// `check.1`).
-fn finished(from: usize, to: usize, shift: f64, check: Option<(f64, bool)>) -> Finished<f64> {
+/// `check.1`); past its first points it is in a scratch file of `dir`.
+fn finished(
+    from: usize,
+    to: usize,
+    shift: f64,
+    check: Option<(f64, bool)>,
+    dir: Option<&Path>,
+) -> Finished<f64> {
     let points: Vec<SweepPoint> = (from..to)
         .map(|i| point(i as f64, i as f64 + shift, true))
         .collect();
@@ -34,9 +51,12 @@ fn finished(from: usize, to: usize, shift: f64, check: Option<(f64, bool)>) -> F
     for p in &points {
         tracker.record(p.omega, &p.solution, false);
     }
+    let outputs = points.iter().map(|p| p.omega).collect();
+    let (first, rest) = split(points, dir);
     Finished {
-        outputs: points.iter().map(|p| p.omega).collect(),
-        points,
+        outputs,
+        first,
+        rest,
         check: check.map_or(vec![], |(shift, ok)| {
             (to..to + CHECK_POINTS)
                 .map(|i| {
@@ -50,14 +70,34 @@ fn finished(from: usize, to: usize, shift: f64, check: Option<(f64, bool)>) -> F
     }
 }
 
+/// The empty start of a branch's assembly, its subdivisions `subdivided`.
+fn begin(subdivided: usize) -> Assembled<f64> {
+    Assembled {
+        handed: 0,
+        outputs: Vec::new(),
+        check: Vec::new(),
+        tracker: Tracker::default(),
+        subdivided,
+    }
+}
+
 /// Segments are kept where their first points are the solutions the one before reached,
 /// and redone from the state after the point before them where one of those differs, a
 /// check point did not converge, or there is no start; a redone segment's own check then
-/// decides the next one. Segments of four points, the sequential solution a = Ω.
+/// decides the next one. Segments of four points, the sequential solution a = Ω; their
+/// points past the first three in scratch files, which are gone afterwards, held as well.
 #[test]
 fn assemble_keeps_agreeing_segments_and_redoes_the_others() {
+    let t = tempfile::tempdir().unwrap();
+    for dir in [None, Some(t.path())] {
+        assemble_keeps_agreeing_segments_in(dir);
+    }
+    assert_eq!(std::fs::read_dir(t.path()).unwrap().count(), 0);
+}
+
+fn assemble_keeps_agreeing_segments_in(dir: Option<&Path>) {
     let seg = |j: usize, shift: f64, check: Option<(f64, bool)>| {
-        Some(Ok(finished(4 * j, 4 * j + 4, shift, check)))
+        Some(Ok(finished(4 * j, 4 * j + 4, shift, check, dir)))
     };
     let piece = |j: usize, slot| Piece {
         start: 4 * j,
@@ -78,28 +118,32 @@ fn assemble_keeps_agreeing_segments_and_redoes_the_others() {
         // Its first point agrees, its second not (the predictor's history differs): redone.
         piece(
             5,
-            Some(Ok(Finished {
-                points: (20..24)
-                    .map(|i| point(i as f64, i as f64 + if i == 21 { 1e-3 } else { 0.0 }, true))
-                    .collect(),
-                ..finished(20, 24, 0.0, None)
+            Some(Ok({
+                let (first, rest) = split(
+                    (20..24)
+                        .map(|i| point(i as f64, i as f64 + if i == 21 { 1e-3 } else { 0.0 }, true))
+                        .collect(),
+                    dir,
+                );
+                Finished {
+                    first,
+                    rest,
+                    ..finished(20, 24, 0.0, None, dir)
+                }
             })),
         ),
     ];
-    let start = Finished {
-        subdivided: 5,
-        ..finished(0, 0, 0.0, None)
-    };
     let mut redone = 0;
     let mut calls = vec![];
-    let done = assemble(slots, start, &mut redone, |b, e, state| {
+    let mut points: Vec<SweepPoint> = Vec::new();
+    let done = assemble(slots, begin(5), &mut redone, &mut points, |b, e, state| {
         assert_eq!(e, b + 4);
         let j = b / 4;
         let (w, a) = state.last().expect("a converged point before");
         calls.push((j, w, a[0]));
         // The redo of segment 3 reaches segment 4 without converging its last check.
         let check = (j < 5).then_some((0.0, j != 3));
-        Ok(finished(4 * j, 4 * j + 4, 0.0, check))
+        Ok(finished(4 * j, 4 * j + 4, 0.0, check, dir))
     })
     .unwrap();
     // Each redo goes on from the state after the point before it.
@@ -113,31 +157,47 @@ fn assemble_keeps_agreeing_segments_and_redoes_the_others() {
         ]
     );
     assert_eq!(redone, 4);
-    let a: Vec<f64> = done.points.iter().map(|p| p.solution.coeffs[0]).collect();
+    let a: Vec<f64> = points.iter().map(|p| p.solution.coeffs[0]).collect();
     assert_eq!(a, (0..24).map(|i| i as f64).collect::<Vec<_>>());
+    assert_eq!(done.handed, 24);
+    // In Ω order, every point once.
+    let w: Vec<f64> = points.iter().map(|p| p.omega).collect();
+    assert_eq!(w, a);
     assert_eq!(done.outputs, a);
     assert_eq!(done.subdivided, 5 + 6);
     assert!(done.check.is_empty());
 }
 
-/// An error in a segment is the sweep's error.
+/// An error in a segment is the sweep's error, and the scratch files of the other segments
+/// are gone after it.
 #[test]
 fn assemble_passes_a_segment_error_on() {
+    let t = tempfile::tempdir().unwrap();
+    let dir = Some(t.path());
     let slots = vec![
         Piece {
             start: 0,
-            end: 4,
-            slot: Some(Ok(finished(0, 4, 0.0, Some((0.0, true))))),
+            end: 8,
+            slot: Some(Ok(finished(0, 8, 0.0, Some((0.0, true)), dir))),
         },
         Piece {
-            start: 4,
-            end: 8,
+            start: 8,
+            end: 12,
             slot: Some(Err(Error::Backend("segment failed".into()))),
         },
+        Piece {
+            start: 12,
+            end: 20,
+            slot: Some(Ok(finished(12, 20, 0.0, None, dir))),
+        },
     ];
-    let start = finished(0, 0, 0.0, None);
-    let r = assemble(slots, start, &mut 0, |_, _, _| unreachable!("no redo"));
+    assert_eq!(std::fs::read_dir(t.path()).unwrap().count(), 2);
+    let mut points: Vec<SweepPoint> = Vec::new();
+    let r = assemble(slots, begin(0), &mut 0, &mut points, |_, _, _| {
+        unreachable!("no redo")
+    });
     assert!(matches!(r, Err(Error::Backend(m)) if m == "segment failed"));
+    assert_eq!(std::fs::read_dir(t.path()).unwrap().count(), 0);
 }
 
 /// A tail is cut where the later of the two pieces finishes first: with uniform
