@@ -271,6 +271,36 @@ fn found_2_a_killed_driveline_sweep_leaves_the_old_set_or_the_new_one() {
     assert!(new.contains_key("slip.png"));
 }
 
+/// A streamed arclength sweep (table 1's curve at ds-max 0.002, about 2,750 points: its points
+/// in scratch files of the staging folder while they are traced and finished, its rows
+/// written window by window, about 2 s a run), killed at random moments: the folder holds the
+/// complete old set or the complete new one (no scratch file left in it), and the next run
+/// writes the new one whole. The two sets differ in Tp.
+#[test]
+fn found_2_a_killed_arclength_sweep_leaves_the_old_set_or_the_new_one() {
+    let sweep = |out: &Path, tp: &str| {
+        vec![
+            "sweep".to_string(),
+            "cases/table1.toml".into(),
+            "--continuation".into(),
+            "arclength".into(),
+            "--omega".into(),
+            "0.12:1.0:0.002".into(),
+            "--ds-max".into(),
+            "0.002".into(),
+            "--max-steps".into(),
+            "100000".into(),
+            "--tp".into(),
+            tp.into(),
+            "--quiet".into(),
+            "--out".into(),
+            out.display().to_string(),
+        ]
+    };
+    let new = killed_runs_leave_the_old_set_or_the_new_one("arclength", sweep, "sweep.csv", 4);
+    assert!(new.contains_key("rms.png"));
+}
+
 /// `harmonics` over three chunks of the fine grid (8,801 points, 4,096 a chunk), killed at
 /// random moments: the folder holds the complete old map or the complete new one (its
 /// streamed files and its figure), and the next run writes the new one whole.
@@ -1315,27 +1345,44 @@ fn a_chunked_harmonic_map_writes_the_files_of_the_whole_grid_path() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// Runs `args` and returns the child's peak resident set (ru_maxrss of wait4, in kB: this
-/// child's own, where RUSAGE_CHILDREN would mix in the other tests' children).
-#[allow(clippy::zombie_processes)] // reaped by wait4 below, which std does not know of
+/// Runs `args` and returns the child's peak resident set in kB: the high-water mark of its
+/// own memory (VmHWM of /proc/PID/status), read every millisecond until it exits. Not
+/// ru_maxrss of wait4: the spawn shares this test process's memory until its exec, and exec
+/// keeps the larger high-water mark, so once this process (with the other tests running in
+/// it) has grown past the child's peak every child would read the same figure and a growth
+/// test would pass whatever the child holds. What grows in the last millisecond before the
+/// exit is missed; the points a run holds are held for far longer than that.
 fn peak_rss_kb(args: &[&str]) -> i64 {
-    let child = stickslip()
+    let mut child = stickslip()
         .args(args)
         .env("XDG_RUNTIME_DIR", xdg())
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    let mut status = 0;
-    // SAFETY: rusage is plain data that wait4 fills; the pid is our own child's.
-    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
-    let pid = unsafe { libc::wait4(child.id() as i32, &mut status, 0, &mut usage) };
-    assert_eq!(pid, child.id() as i32);
-    assert!(
-        libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0,
-        "{args:?}"
-    );
-    usage.ru_maxrss
+    // The spawn returns after the exec: every read is of the child's own memory.
+    let status_file = format!("/proc/{}/status", child.id());
+    let mut peak = 0;
+    loop {
+        // Read before the reap (a reaped pid could be reused); once exited (a zombie) it has
+        // no memory lines left: the last read stands.
+        if let Ok(text) = std::fs::read_to_string(&status_file) {
+            let hwm = text
+                .lines()
+                .find_map(|l| l.strip_prefix("VmHWM:"))
+                .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<i64>().ok());
+            peak = peak.max(hwm.unwrap_or(0));
+        }
+        match child.try_wait().unwrap() {
+            Some(status) => {
+                assert!(status.success(), "{args:?}: {status}");
+                break;
+            }
+            None => std::thread::sleep(Duration::from_millis(1)),
+        }
+    }
+    assert!(peak > 0, "{args:?}: no VmHWM read");
+    peak
 }
 
 /// Memory stays bounded: a grid ten times longer raises the peak RSS by far less than the
@@ -1345,8 +1392,9 @@ fn peak_rss_kb(args: &[&str]) -> i64 {
 /// flags and indices, about 150 B; sweep: omega, d2_rms and the branch, about 100 B). The
 /// bounds, 1 kB and 600 B per added point, lie between the two with margin either way for the
 /// allocator's and the thread pools' noise. (A case with hysteresis also keeps its alternate
-/// solutions, which grow with the multi-valued part of the grid: table 1 has none.) A
-/// driveline sweep and an arclength sweep follow, each with its own figures below.
+/// solutions, which grow with the multi-valued part of the grid: table 1 has none.) The
+/// segments strategy, a driveline sweep and an arclength sweep follow, each with its own
+/// figures below.
 #[test]
 fn streamed_runs_do_not_grow_with_the_grid() {
     let out = tmp("rss");
@@ -1397,6 +1445,37 @@ fn streamed_runs_do_not_grow_with_the_grid() {
         "sweep: {small} kB at 2,201 points, {large} kB at 22,001: {per_point:.0} B per point"
     );
     assert!(per_point < 600.0, "{per_point:.0} B per added point");
+    // `--strategy segments` at nh = 32 (so that a held point weighs more than a streamed
+    // row): the whole-result path kept every point until the end, about 735 B per added point
+    // measured; the streamed one keeps each segment's first points and, per point, the row's
+    // omega, d2_rms and branch and the 8-byte offset of the point in its segment's scratch
+    // file (measured: about 135 B). The bound, 400 B, lies between the two with a factor of
+    // about two either way for the allocator's and the thread pool's noise.
+    let segments = |omega: &str| {
+        peak_rss_kb(&[
+            "sweep",
+            "cases/table1.toml",
+            "--omega",
+            omega,
+            "--harmonics",
+            "32",
+            "--strategy",
+            "segments",
+            "--no-plots",
+            "--no-stability",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--out",
+            o,
+        ])
+    };
+    let (small, large) = (segments("0.12:1.0:0.0004"), segments("0.12:1.0:0.00004"));
+    let per_point = (large - small) as f64 * 1024.0 / added as f64;
+    eprintln!(
+        "segments: {small} kB at 2,201 points, {large} kB at 22,001: {per_point:.0} B per point"
+    );
+    assert!(per_point < 400.0, "{per_point:.0} B per added point");
     // A driveline (the paper's network as a driveline case): the whole-sweep path kept about
     // 1.3 kB per added point (every solution, row and element summary); the streamed one
     // keeps its counts only without plots (measured: about 10 B). The same 600 B bound lies
