@@ -81,9 +81,10 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     // Refuse a grid whose rows do not fit. Every grid strategy and the arclength curves stream
     // their rows (a window of points, then a few numbers per point): coarse-fine holds a chunk
     // of the fine grid's solutions and the coarse continuation's besides, an arclength sweep a
-    // window of points being finished and one being written; segments hold the first points
-    // of each segment in flight (the rest wait in scratch files, eight bytes each in memory)
-    // and the stream's window.
+    // window of points being finished and one being written; segments hold a few points of
+    // each segment of the branch being run (its first ones, its checks and its continuation's
+    // state; the rest wait in scratch files, eight bytes each in memory, and on disk beside
+    // the rows) and the stream's window.
     let legs = if problem.direction == stickslip::sweep::Direction::Both {
         2
     } else {
@@ -117,10 +118,14 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         }
         (_, StrategyArg::Sequential) => window + points * row_memory,
     };
+    let scratch_disk = match args.strategy {
+        StrategyArg::Segments => points * budget::scratch_point_disk(&problem.settings),
+        _ => 0,
+    };
     budget::check(
         &format!("a sweep of {points} points"),
         memory,
-        points * budget::row_disk(20 + problem.settings.n_coeffs()),
+        points * budget::row_disk(20 + problem.settings.n_coeffs()) + scratch_disk,
         &args.out,
     )?;
     let cfg = SweepConfig {

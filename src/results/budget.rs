@@ -52,6 +52,14 @@ pub fn window_memory(settings: &HbmSettings, window: usize) -> u64 {
 /// offsets' vector growing by doubling.
 pub const SCRATCH_POINT_MEMORY: u64 = 16;
 
+/// Bytes of disk a point of `--strategy segments` takes in its segment's scratch file while
+/// its branch runs: every field as its bits (Ω, the coefficients, Newton's counters and
+/// residuals: 8 bytes each) and a few flag bytes. (Counted for every point of both legs, an
+/// upper bound: a leg's files are removed before the next leg's are written.)
+pub fn scratch_point_disk(settings: &HbmSettings) -> u64 {
+    8 * settings.n_coeffs() as u64 + 64
+}
+
 /// The memory `--strategy segments` holds per branch beyond its points in scratch files, on
 /// `threads` workers: per segment, its first three points (compared with the check of the one
 /// before), the three check points past its end and its continuation's state (three
