@@ -132,7 +132,7 @@ impl PointFile {
                 let mut slots: Vec<Option<SweepPoint>> = v.into_iter().map(Some).collect();
                 let points: Option<Vec<SweepPoint>> =
                     order.iter().map(|&k| slots.get_mut(k)?.take()).collect();
-                let points = points.ok_or_else(|| Error::WrongLength {
+                let points = points.ok_or(Error::WrongLength {
                     what: "the order of scratch points (a number twice or out of range)",
                     expected: slots.len(),
                     found: order.len(),
