@@ -78,7 +78,9 @@ pub fn run(args: &HarmonicsArgs) -> Result<()> {
         &format!("a harmonic map of {points} points"),
         budget::window_memory(&problem.settings, CHUNK.min(points as usize))
             + points * budget::harmonics_point_memory(&problem.settings, args.coarse_factor),
-        points * budget::row_disk(2 * (problem.settings.harmonics + 3)),
+        points
+            * (budget::row_disk(2 * (problem.settings.harmonics + 3))
+                + budget::scratch_point_disk(&problem.settings)),
         &args.out,
     )?;
     let settings = problem.settings;

@@ -119,8 +119,10 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         (_, StrategyArg::Sequential) => window + points * row_memory,
     };
     let scratch_disk = match args.strategy {
-        StrategyArg::Segments => points * budget::scratch_point_disk(&problem.settings),
-        _ => 0,
+        StrategyArg::Segments | StrategyArg::CoarseFine => {
+            points * budget::scratch_point_disk(&problem.settings)
+        }
+        StrategyArg::Sequential => 0,
     };
     budget::check(
         &format!("a sweep of {points} points"),

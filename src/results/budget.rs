@@ -55,7 +55,9 @@ pub const SCRATCH_POINT_MEMORY: u64 = 16;
 /// Bytes of disk a point of `--strategy segments` takes in its segment's scratch file while
 /// its branch runs: every field as its bits (Ω, the coefficients, Newton's counters and
 /// residuals: 8 bytes each) and a few flag bytes. (Counted for every point of both legs, an
-/// upper bound: a leg's files are removed before the next leg's are written.)
+/// upper bound: a leg's files are removed before the next leg's are written.) The same for an
+/// alternate or primary solution a coarse-fine map keeps in scratch files where it is
+/// multi-valued (`harmonics`, `--strategy coarse-fine`: counted as one a grid point).
 pub fn scratch_point_disk(settings: &HbmSettings) -> u64 {
     8 * settings.n_coeffs() as u64 + 64
 }
