@@ -14,8 +14,8 @@ use super::driveline::{
     DrivelineReport, DrivelineRow, DrivelineTable, ElementSummary, SpringSummary,
 };
 use super::grid_stream::WINDOW;
-use super::report::{Continuation, Counts, FailedPoint, Provenance, Restart, Timings};
-use super::spill::{Listed, Spill};
+use super::report::{Continuation, Ledger, Provenance, Timings};
+use super::spill::Listed;
 use super::write::temp_path;
 use crate::error::{Error, Result};
 use crate::eval::BackendInfo;
@@ -73,11 +73,9 @@ pub struct DrivelineStream {
     figure: Vec<DrivelineRow>,
     /// The twist notes of the first converged point, once one has arrived.
     notes: Option<Vec<String>>,
-    counts: Counts,
+    ledger: Ledger,
     /// Converged points whose Floquet analysis failed.
     undecided: usize,
-    failed: Spill<FailedPoint>,
-    restarts: Vec<Restart>,
     /// Seconds of the rows (summaries, verdicts) and the writing.
     work_s: f64,
 }
@@ -117,16 +115,8 @@ impl DrivelineStream {
             window: Vec::with_capacity(WINDOW),
             figure: Vec::new(),
             notes: None,
-            counts: Counts {
-                points: 0,
-                converged: 0,
-                failed: 0,
-                subdivided_steps: 0,
-                newton_iterations: 0,
-            },
+            ledger: Ledger::create(&dir.join(FAILED_SCRATCH))?,
             undecided: 0,
-            failed: Spill::create(&dir.join(FAILED_SCRATCH))?,
-            restarts: Vec::new(),
             work_s: 0.0,
         })
     }
@@ -166,7 +156,7 @@ impl DrivelineStream {
             if row.converged && row.stable.is_none() {
                 self.undecided += 1;
             }
-            self.account(p)?;
+            self.ledger.account(p)?;
             if self.plots {
                 self.figure.push(figure_row(row));
             }
@@ -178,32 +168,6 @@ impl DrivelineStream {
         self.window = window;
         self.window.clear();
         self.work_s += t.elapsed().as_secs_f64();
-        Ok(())
-    }
-
-    /// The point's share of sweep.json: counts, failures and restarts.
-    fn account(&mut self, p: &SweepPoint) -> Result<()> {
-        let c = &mut self.counts;
-        c.points += 1;
-        c.newton_iterations += p.solution.iterations;
-        if p.solution.converged() {
-            c.converged += 1;
-        } else {
-            c.failed += 1;
-            self.failed.push(&FailedPoint {
-                omega: p.omega,
-                direction: p.branch.as_str().into(),
-                reason: p.solution.reason.as_str().into(),
-                iterations: p.solution.iterations,
-                residual: p.solution.residual,
-            })?;
-        }
-        if p.restarted {
-            self.restarts.push(Restart {
-                omega: p.omega,
-                direction: p.branch.as_str().into(),
-            });
-        }
         Ok(())
     }
 
@@ -222,13 +186,13 @@ impl DrivelineStream {
         self.flush_window()?;
         let t = Instant::now();
         super::write::commit_temp(self.csv, &self.csv_path)?;
-        self.failed.finish()?;
+        self.ledger.failed.finish()?;
         let cfg = &self.cfg;
         let net = network(cfg);
         let twist = self.notes.unwrap_or_default();
         let mut notes = twist.clone();
         notes.push(stability_note(net, self.undecided, self.stability));
-        let mut counts = self.counts;
+        let mut counts = self.ledger.counts;
         counts.subdivided_steps = result.subdivided;
         let n = counts.points;
         let mut report = DrivelineReport {
@@ -246,8 +210,8 @@ impl DrivelineStream {
             backend,
             starts: result.starts.clone(),
             counts,
-            failed: Listed::Spilled(self.failed),
-            restarts: self.restarts,
+            failed: Listed::Spilled(self.ledger.failed),
+            restarts: self.ledger.restarts,
             notes,
             timings: Timings {
                 solve_s,

@@ -9,10 +9,7 @@
 //! ([`figure_columns`]) as f64 (omega, d2_rms and the branch only with `--no-plots`).
 
 use super::annotations::{Annotations, SpecialPoint};
-use super::report::{
-    sweep_report, Continuation, Counts, DeviceResidual, FailedPoint, Provenance, Restart,
-    SweepReport,
-};
+use super::report::{sweep_report, Continuation, DeviceResidual, Ledger, Provenance, SweepReport};
 use super::spill::{Listed, Spill};
 use super::stability::{PointStability, StabilityReport};
 use super::table::{Column, ReversalCount, Row, SweepTable};
@@ -131,10 +128,8 @@ pub struct GridStream {
     window: Vec<SweepPoint>,
     figure: SweepTable,
     reversals: ReversalCount,
-    counts: Counts,
-    failed: Spill<FailedPoint>,
+    ledger: Ledger,
     device: Spill<DeviceResidual>,
-    restarts: Vec<Restart>,
     stability: Option<StabilityStream>,
     /// Seconds of the Floquet analysis (reported with the solve, as `grid_outputs` does).
     stability_s: f64,
@@ -168,16 +163,8 @@ impl GridStream {
             full_header,
             window: Vec::with_capacity(WINDOW),
             reversals: ReversalCount::default(),
-            counts: Counts {
-                points: 0,
-                converged: 0,
-                failed: 0,
-                subdivided_steps: 0,
-                newton_iterations: 0,
-            },
-            failed: Spill::create(&scratch("failed"))?,
+            ledger: Ledger::create(&scratch("failed"))?,
             device: Spill::create(&scratch("device"))?,
-            restarts: Vec::new(),
             stability: if stability {
                 Some(StabilityStream {
                     points: Spill::create(&scratch("stability"))?,
@@ -272,21 +259,7 @@ impl GridStream {
     /// The point's share of sweep.json: counts, failures, device residuals, restarts and
     /// stability.
     fn account(&mut self, p: &SweepPoint, st: Option<&Stability>) -> Result<()> {
-        let c = &mut self.counts;
-        c.points += 1;
-        c.newton_iterations += p.solution.iterations;
-        if p.solution.converged() {
-            c.converged += 1;
-        } else {
-            c.failed += 1;
-            self.failed.push(&FailedPoint {
-                omega: p.omega,
-                direction: p.branch.as_str().into(),
-                reason: p.solution.reason.as_str().into(),
-                iterations: p.solution.iterations,
-                residual: p.solution.residual,
-            })?;
-        }
+        self.ledger.account(p)?;
         if let Some(d) = p.solution.device_residual {
             self.device.push(&DeviceResidual {
                 omega: p.omega,
@@ -294,12 +267,6 @@ impl GridStream {
                 device_residual: d,
                 residual: p.solution.residual,
             })?;
-        }
-        if p.restarted {
-            self.restarts.push(Restart {
-                omega: p.omega,
-                direction: p.branch.as_str().into(),
-            });
         }
         if let Some(s) = &mut self.stability {
             s.add(p, st)?;
@@ -322,11 +289,11 @@ impl GridStream {
         self.flush_window()?;
         let t = Instant::now();
         super::write::commit_temp(self.csv, &self.csv_path)?;
-        self.failed.finish()?;
+        self.ledger.failed.finish()?;
         self.device.finish()?;
         let cfg = &self.cfg;
         let p = &cfg.params;
-        let mut counts = self.counts;
+        let mut counts = self.ledger.counts;
         counts.subdivided_steps = result.subdivided;
         let solve_s = solve_s + self.stability_s;
         let stability = match self.stability {
@@ -347,9 +314,9 @@ impl GridStream {
             provenance,
             result.starts.clone(),
             counts,
-            Listed::Spilled(self.failed),
+            Listed::Spilled(self.ledger.failed),
             Listed::Spilled(self.device),
-            self.restarts,
+            self.ledger.restarts,
             self.reversals.finish(p, cfg.settings.samples),
             solve_s,
             self.full_header.iter().map(|c| c.name()).collect(),

@@ -291,6 +291,62 @@ impl SweepOutputs {
     }
 }
 
+/// What sweep.json keeps of a streamed grid run's points as they pass (the grid and the
+/// driveline streams): the counts, the failed points (spilled to a scratch file) and the
+/// restarts.
+#[derive(Debug)]
+pub(super) struct Ledger {
+    /// Points, converged, failed and Newton iterations (`subdivided_steps` is the sweep's).
+    pub counts: Counts,
+    /// Every point that did not converge, with why.
+    pub failed: super::spill::Spill<FailedPoint>,
+    /// Where continuation broke off and the point was solved afresh.
+    pub restarts: Vec<Restart>,
+}
+
+impl Ledger {
+    /// An empty ledger whose failed points go to the scratch file `failed`.
+    pub fn create(failed: &Path) -> Result<Ledger> {
+        Ok(Ledger {
+            counts: Counts {
+                points: 0,
+                converged: 0,
+                failed: 0,
+                subdivided_steps: 0,
+                newton_iterations: 0,
+            },
+            failed: super::spill::Spill::create(failed)?,
+            restarts: Vec::new(),
+        })
+    }
+
+    /// Counts a point, and lists it where it failed or restarted.
+    pub fn account(&mut self, p: &crate::sweep::SweepPoint) -> Result<()> {
+        let c = &mut self.counts;
+        c.points += 1;
+        c.newton_iterations += p.solution.iterations;
+        if p.solution.converged() {
+            c.converged += 1;
+        } else {
+            c.failed += 1;
+            self.failed.push(&FailedPoint {
+                omega: p.omega,
+                direction: p.branch.as_str().into(),
+                reason: p.solution.reason.as_str().into(),
+                iterations: p.solution.iterations,
+                residual: p.solution.residual,
+            })?;
+        }
+        if p.restarted {
+            self.restarts.push(Restart {
+                omega: p.omega,
+                direction: p.branch.as_str().into(),
+            });
+        }
+        Ok(())
+    }
+}
+
 /// sweep.json's fields, its long lists (`failed`, `device`, the stability's points) held or
 /// spilled: the one constructor of the whole sweep's report ([`report`]) and the streamed
 /// runs' (`grid_stream`, `arclength_stream`), so that their reports cannot drift apart.
