@@ -1457,6 +1457,31 @@ fn peak_rss_kb(args: &[&str]) -> i64 {
     peak
 }
 
+/// The growth of the peak RSS per added point of `command case --omega GRID ... extra
+/// --no-plots --backend cpu --quiet --out out` from the first of `grids` (Ω, points) to the
+/// second, in bytes; printed with both figures.
+fn growth_per_point(
+    command: &str,
+    case: &str,
+    grids: [(&str, usize); 2],
+    extra: &[&str],
+    out: &str,
+) -> f64 {
+    let rss = |omega: &str| {
+        let mut args = vec![command, case, "--omega", omega];
+        args.extend_from_slice(extra);
+        args.extend_from_slice(&["--no-plots", "--backend", "cpu", "--quiet", "--out", out]);
+        peak_rss_kb(&args)
+    };
+    let [(small_grid, n_small), (large_grid, n_large)] = grids;
+    let (small, large) = (rss(small_grid), rss(large_grid));
+    let per_point = (large - small) as f64 * 1024.0 / (n_large - n_small) as f64;
+    eprintln!(
+        "{command} {case} {extra:?}: {small} kB at {n_small} points, {large} kB at {n_large}: {per_point:.0} B per point"
+    );
+    per_point
+}
+
 /// Memory stays bounded: a grid ten times longer raises the peak RSS by far less than the
 /// points would take held whole. The whole-grid paths kept about 7 kB (harmonics, table 1)
 /// and 1.2 kB (sweep without plots or stability) per added point; the streamed ones keep a
@@ -1474,48 +1499,12 @@ fn streamed_runs_do_not_grow_with_the_grid() {
     // Without the heat map: the figure is drawn from the staged harmonics.csv read back whole
     // (up to `MAX_FIGURE_ROWS` rows, about 1.1 kB a row measured here), a bound of its own;
     // what streams is the map's rows.
-    let harmonics = |omega: &str| {
-        peak_rss_kb(&[
-            "harmonics",
-            "cases/table1.toml",
-            "--omega",
-            omega,
-            "--no-plots",
-            "--backend",
-            "cpu",
-            "--quiet",
-            "--out",
-            o,
-        ])
-    };
-    let (small, large) = (harmonics("0.12:1.0:0.0002"), harmonics("0.12:1.0:0.00002"));
-    let added = 44_001 - 4_401;
-    let per_point = (large - small) as f64 * 1024.0 / added as f64;
-    eprintln!(
-        "harmonics: {small} kB at 4,401 points, {large} kB at 44,001: {per_point:.0} B per point"
-    );
+    let fine = [("0.12:1.0:0.0002", 4_401), ("0.12:1.0:0.00002", 44_001)];
+    let per_point = growth_per_point("harmonics", "cases/table1.toml", fine, &[], o);
     assert!(per_point < 1024.0, "{per_point:.0} B per added point");
-    let sweep = |omega: &str| {
-        peak_rss_kb(&[
-            "sweep",
-            "cases/table1.toml",
-            "--omega",
-            omega,
-            "--no-plots",
-            "--no-stability",
-            "--backend",
-            "cpu",
-            "--quiet",
-            "--out",
-            o,
-        ])
-    };
-    let (small, large) = (sweep("0.12:1.0:0.0004"), sweep("0.12:1.0:0.00004"));
-    let added = 22_001 - 2_201;
-    let per_point = (large - small) as f64 * 1024.0 / added as f64;
-    eprintln!(
-        "sweep: {small} kB at 2,201 points, {large} kB at 22,001: {per_point:.0} B per point"
-    );
+    let grids = [("0.12:1.0:0.0004", 2_201), ("0.12:1.0:0.00004", 22_001)];
+    let no_stability = ["--no-stability"];
+    let per_point = growth_per_point("sweep", "cases/table1.toml", grids, &no_stability, o);
     assert!(per_point < 600.0, "{per_point:.0} B per added point");
     // `--strategy segments` at nh = 32 (so that a held point weighs more than a streamed
     // row): the whole-result path kept every point until the end, about 735 B per added point
@@ -1523,54 +1512,25 @@ fn streamed_runs_do_not_grow_with_the_grid() {
     // omega, d2_rms and branch and the 8-byte offset of the point in its segment's scratch
     // file (measured: about 135 B). The bound, 400 B, lies between the two with a factor of
     // about two either way for the allocator's and the thread pool's noise.
-    let segments = |omega: &str| {
-        peak_rss_kb(&[
-            "sweep",
-            "cases/table1.toml",
-            "--omega",
-            omega,
-            "--harmonics",
-            "32",
-            "--strategy",
-            "segments",
-            "--no-plots",
-            "--no-stability",
-            "--backend",
-            "cpu",
-            "--quiet",
-            "--out",
-            o,
-        ])
-    };
-    let (small, large) = (segments("0.12:1.0:0.0004"), segments("0.12:1.0:0.00004"));
-    let per_point = (large - small) as f64 * 1024.0 / added as f64;
-    eprintln!(
-        "segments: {small} kB at 2,201 points, {large} kB at 22,001: {per_point:.0} B per point"
-    );
+    let segments = [
+        "--harmonics",
+        "32",
+        "--strategy",
+        "segments",
+        "--no-stability",
+    ];
+    let per_point = growth_per_point("sweep", "cases/table1.toml", grids, &segments, o);
     assert!(per_point < 400.0, "{per_point:.0} B per added point");
     // A driveline (the paper's network as a driveline case): the whole-sweep path kept about
     // 1.3 kB per added point (every solution, row and element summary); the streamed one
     // keeps its counts only without plots (measured: about 10 B). The same 600 B bound lies
     // between the two.
-    let driveline = |omega: &str| {
-        peak_rss_kb(&[
-            "sweep",
-            "cases/driveline-paper.toml",
-            "--omega",
-            omega,
-            "--no-plots",
-            "--no-stability",
-            "--backend",
-            "cpu",
-            "--quiet",
-            "--out",
-            o,
-        ])
-    };
-    let (small, large) = (driveline("0.12:1.0:0.0004"), driveline("0.12:1.0:0.00004"));
-    let per_point = (large - small) as f64 * 1024.0 / added as f64;
-    eprintln!(
-        "driveline: {small} kB at 2,201 points, {large} kB at 22,001: {per_point:.0} B per point"
+    let per_point = growth_per_point(
+        "sweep",
+        "cases/driveline-paper.toml",
+        grids,
+        &no_stability,
+        o,
     );
     assert!(per_point < 600.0, "{per_point:.0} B per added point");
     // An arclength sweep (a Duffing oscillator through its two folds, the curve's density set
