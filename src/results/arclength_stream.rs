@@ -15,7 +15,7 @@ use super::driveline::{
 use super::driveline_stream::figure_row;
 use super::grid_stream::{figure_columns, finish_report, StreamedOutputs, WINDOW};
 use super::report::sweep_report;
-use super::report::{Continuation, Counts, Provenance, Timings};
+use super::report::{Continuation, Counts, Provenance};
 use super::spill::{Listed, Spill};
 use super::stability::{ArclengthReport, CurveReport, PointStability, StabilityReport};
 use super::table::{Column, ReversalCount, Row, SweepTable};
@@ -382,35 +382,21 @@ impl DrivelineArclengthStream {
         notes.push(stability_note(net, self.undecided, settings.stability));
         notes.push(super::driveline::ARCLENGTH_LABELS_NOTE.into());
         let counts = arclength_counts(&result.curves);
-        let n = counts.points;
-        let mut report = DrivelineReport {
-            program: "stickslip",
-            version: env!("CARGO_PKG_VERSION"),
-            system: "driveline",
-            title: provenance.title.clone(),
-            caption: net.describe(),
-            case: provenance.case.clone(),
-            network: net.spec.clone(),
-            settings: cfg.settings,
-            omega: cfg.range,
-            cylinders: self.cylinders,
-            direction: cfg.direction,
+        let mut report = DrivelineReport::new(
+            cfg,
+            provenance,
             backend,
-            starts: result.starts.clone(),
+            self.cylinders,
+            result.starts.clone(),
             counts,
-            failed: Vec::new().into(),
-            restarts: Vec::new(),
             notes,
-            timings: Timings {
-                solve_s,
-                output_s: self.output_s,
-                us_per_point: solve_s * 1e6 / n.max(1) as f64,
-            },
-            columns: self.header.clone(),
-            continuation: Continuation::Arclength,
-            arclength: Some(arclength_report(result, settings)),
-            labels: Some(labels.clone()),
-        };
+            self.header.clone(),
+            Continuation::Arclength,
+            solve_s,
+        );
+        report.arclength = Some(arclength_report(result, settings));
+        report.labels = Some(labels.clone());
+        report.timings.output_s = self.output_s;
         report.timings.output_s += t.elapsed().as_secs_f64();
         super::write::write_json(&self.dir.join("sweep.json"), &report)?;
         let table = DrivelineTable {

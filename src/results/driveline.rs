@@ -824,6 +824,56 @@ pub struct DrivelineReport {
     pub labels: Option<Vec<Label>>,
 }
 
+impl DrivelineReport {
+    /// sweep.json of a driveline's sweep, grid or arclength, held or streamed (one constructor,
+    /// so that the four writers cannot drift apart): no failed points, restarts, arclength
+    /// block or labels yet, and `output_s` 0; the caller sets those it has.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn new(
+        cfg: &crate::sweep::SweepConfig,
+        provenance: &super::Provenance,
+        backend: crate::eval::BackendInfo,
+        cylinders: Option<u32>,
+        starts: Vec<crate::sweep::StartInfo>,
+        counts: super::report::Counts,
+        notes: Vec<String>,
+        columns: Vec<String>,
+        continuation: super::report::Continuation,
+        solve_s: f64,
+    ) -> DrivelineReport {
+        let net = cfg.params.network.as_ref().expect("a driveline");
+        let n = counts.points;
+        DrivelineReport {
+            program: "stickslip",
+            version: env!("CARGO_PKG_VERSION"),
+            system: "driveline",
+            title: provenance.title.clone(),
+            caption: net.describe(),
+            case: provenance.case.clone(),
+            network: net.spec.clone(),
+            settings: cfg.settings,
+            omega: cfg.range,
+            cylinders,
+            direction: cfg.direction,
+            backend,
+            starts,
+            counts,
+            failed: Vec::new().into(),
+            restarts: Vec::new(),
+            notes,
+            timings: super::report::Timings {
+                solve_s,
+                output_s: 0.0,
+                us_per_point: solve_s * 1e6 / n.max(1) as f64,
+            },
+            columns,
+            continuation,
+            arclength: None,
+            labels: None,
+        }
+    }
+}
+
 /// What `stickslip sweep` writes for a driveline: the table and sweep.json.
 #[derive(Debug, Clone)]
 pub struct DrivelineOutputs {
@@ -858,60 +908,22 @@ impl DrivelineOutputs {
         let net = cfg.params.network.as_ref().expect("a driveline");
         let mut notes = table.notes.clone();
         notes.push(stability_note(net, undecided(&table), stability));
-        let n = result.points.len();
-        let report = DrivelineReport {
-            program: "stickslip",
-            version: env!("CARGO_PKG_VERSION"),
-            system: "driveline",
-            title: provenance.title.clone(),
-            caption: net.describe(),
-            case: provenance.case.clone(),
-            network: net.spec.clone(),
-            settings: cfg.settings,
-            omega: cfg.range,
-            cylinders,
-            direction: cfg.direction,
+        let (counts, failed, restarts) = super::report::whole_ledger(result);
+        let mut report = DrivelineReport::new(
+            cfg,
+            provenance,
             backend,
-            starts: result.starts.clone(),
-            counts: super::report::Counts {
-                points: n,
-                converged: result.converged(),
-                failed: result.failed(),
-                subdivided_steps: result.subdivided,
-                newton_iterations: result.points.iter().map(|x| x.solution.iterations).sum(),
-            },
-            failed: result
-                .points
-                .iter()
-                .filter(|x| !x.solution.converged())
-                .map(|x| super::report::FailedPoint {
-                    omega: x.omega,
-                    direction: x.branch.as_str().into(),
-                    reason: x.solution.reason.as_str().into(),
-                    iterations: x.solution.iterations,
-                    residual: x.solution.residual,
-                })
-                .collect::<Vec<_>>()
-                .into(),
-            restarts: result
-                .restarts()
-                .into_iter()
-                .map(|(b, w)| super::report::Restart {
-                    omega: w,
-                    direction: b.as_str().into(),
-                })
-                .collect(),
+            cylinders,
+            result.starts.clone(),
+            counts,
             notes,
-            timings: super::report::Timings {
-                solve_s,
-                output_s: t0.elapsed().as_secs_f64(),
-                us_per_point: solve_s * 1e6 / n.max(1) as f64,
-            },
-            columns: table.header.clone(),
-            continuation: super::report::Continuation::Grid,
-            arclength: None,
-            labels: None,
-        };
+            table.header.clone(),
+            super::report::Continuation::Grid,
+            solve_s,
+        );
+        report.failed = failed.into();
+        report.restarts = restarts;
+        report.timings.output_s = t0.elapsed().as_secs_f64();
         DrivelineOutputs { table, report }
     }
 
@@ -942,40 +954,28 @@ impl DrivelineOutputs {
         notes.push(ARCLENGTH_LABELS_NOTE.into());
         let n = result.points();
         let (_, arclength) = super::stability::arclength_reports(result, settings);
-        let report = DrivelineReport {
-            program: "stickslip",
-            version: env!("CARGO_PKG_VERSION"),
-            system: "driveline",
-            title: provenance.title.clone(),
-            caption: net.describe(),
-            case: provenance.case.clone(),
-            network: net.spec.clone(),
-            settings: cfg.settings,
-            omega: cfg.range,
-            cylinders,
-            direction: cfg.direction,
-            backend,
-            starts: result.starts.clone(),
-            counts: super::report::Counts {
-                points: n,
-                converged: n,
-                failed: 0,
-                subdivided_steps: result.curves.iter().map(|c| c.refused_steps).sum(),
-                newton_iterations: result.curves.iter().map(|c| c.iterations).sum(),
-            },
-            failed: Vec::new().into(),
-            restarts: Vec::new(),
-            notes,
-            timings: super::report::Timings {
-                solve_s,
-                output_s: t0.elapsed().as_secs_f64(),
-                us_per_point: solve_s * 1e6 / n.max(1) as f64,
-            },
-            columns: table.header.clone(),
-            continuation: super::report::Continuation::Arclength,
-            arclength: Some(arclength),
-            labels: Some(table.labels.clone()),
+        let counts = super::report::Counts {
+            points: n,
+            converged: n,
+            failed: 0,
+            subdivided_steps: result.curves.iter().map(|c| c.refused_steps).sum(),
+            newton_iterations: result.curves.iter().map(|c| c.iterations).sum(),
         };
+        let mut report = DrivelineReport::new(
+            cfg,
+            provenance,
+            backend,
+            cylinders,
+            result.starts.clone(),
+            counts,
+            notes,
+            table.header.clone(),
+            super::report::Continuation::Arclength,
+            solve_s,
+        );
+        report.arclength = Some(arclength);
+        report.labels = Some(table.labels.clone());
+        report.timings.output_s = t0.elapsed().as_secs_f64();
         DrivelineOutputs { table, report }
     }
 

@@ -14,7 +14,7 @@ use super::driveline::{
     DrivelineReport, DrivelineRow, DrivelineTable, ElementSummary, SpringSummary,
 };
 use super::grid_stream::WINDOW;
-use super::report::{Continuation, Ledger, Provenance, Timings};
+use super::report::{Continuation, Ledger, Provenance};
 use super::spill::Listed;
 use super::write::temp_path;
 use crate::error::{Error, Result};
@@ -194,35 +194,21 @@ impl DrivelineStream {
         notes.push(stability_note(net, self.undecided, self.stability));
         let mut counts = self.ledger.counts;
         counts.subdivided_steps = result.subdivided;
-        let n = counts.points;
-        let mut report = DrivelineReport {
-            program: "stickslip",
-            version: env!("CARGO_PKG_VERSION"),
-            system: "driveline",
-            title: provenance.title.clone(),
-            caption: net.describe(),
-            case: provenance.case.clone(),
-            network: net.spec.clone(),
-            settings: cfg.settings,
-            omega: cfg.range,
-            cylinders: self.cylinders,
-            direction: cfg.direction,
+        let mut report = DrivelineReport::new(
+            cfg,
+            provenance,
             backend,
-            starts: result.starts.clone(),
+            self.cylinders,
+            result.starts.clone(),
             counts,
-            failed: Listed::Spilled(self.ledger.failed),
-            restarts: self.ledger.restarts,
             notes,
-            timings: Timings {
-                solve_s,
-                output_s: self.work_s,
-                us_per_point: solve_s * 1e6 / n.max(1) as f64,
-            },
-            columns: self.header.clone(),
-            continuation: Continuation::Grid,
-            arclength: None,
-            labels: None,
-        };
+            self.header.clone(),
+            Continuation::Grid,
+            solve_s,
+        );
+        report.failed = Listed::Spilled(self.ledger.failed);
+        report.restarts = self.ledger.restarts;
+        report.timings.output_s = self.work_s;
         report.timings.output_s += t.elapsed().as_secs_f64();
         super::write::write_json(&self.dir.join("sweep.json"), &report)?;
         // The scratch file is not part of the set: gone before the commit.

@@ -347,6 +347,39 @@ impl Ledger {
     }
 }
 
+/// What a [`Ledger`] collects as a stream's points pass, from a whole sweep: the counts, the
+/// failed points and the restarts.
+pub(super) fn whole_ledger(result: &SweepResult) -> (Counts, Vec<FailedPoint>, Vec<Restart>) {
+    let failed = result
+        .points
+        .iter()
+        .filter(|x| !x.solution.converged())
+        .map(|x| FailedPoint {
+            omega: x.omega,
+            direction: x.branch.as_str().into(),
+            reason: x.solution.reason.as_str().into(),
+            iterations: x.solution.iterations,
+            residual: x.solution.residual,
+        })
+        .collect();
+    let restarts = result
+        .restarts()
+        .into_iter()
+        .map(|(b, w)| Restart {
+            omega: w,
+            direction: b.as_str().into(),
+        })
+        .collect();
+    let counts = Counts {
+        points: result.points.len(),
+        converged: result.converged(),
+        failed: result.failed(),
+        subdivided_steps: result.subdivided,
+        newton_iterations: result.points.iter().map(|x| x.solution.iterations).sum(),
+    };
+    (counts, failed, restarts)
+}
+
 /// sweep.json's fields, its long lists (`failed`, `device`, the stability's points) held or
 /// spilled: the one constructor of the whole sweep's report ([`report`]) and the streamed
 /// runs' (`grid_stream`, `arclength_stream`), so that their reports cannot drift apart.
@@ -422,18 +455,6 @@ fn report(
     solve_s: f64,
     output_start: Instant,
 ) -> SweepReport {
-    let failed: Vec<FailedPoint> = result
-        .points
-        .iter()
-        .filter(|x| !x.solution.converged())
-        .map(|x| FailedPoint {
-            omega: x.omega,
-            direction: x.branch.as_str().into(),
-            reason: x.solution.reason.as_str().into(),
-            iterations: x.solution.iterations,
-            residual: x.solution.residual,
-        })
-        .collect();
     let device: Vec<DeviceResidual> = result
         .points
         .iter()
@@ -446,21 +467,7 @@ fn report(
             })
         })
         .collect();
-    let restarts = result
-        .restarts()
-        .into_iter()
-        .map(|(b, w)| Restart {
-            omega: w,
-            direction: b.as_str().into(),
-        })
-        .collect();
-    let counts = Counts {
-        points: result.points.len(),
-        converged: result.converged(),
-        failed: result.failed(),
-        subdivided_steps: result.subdivided,
-        newton_iterations: result.points.iter().map(|x| x.solution.iterations).sum(),
-    };
+    let (counts, failed, restarts) = whole_ledger(result);
     let mut report = sweep_report(
         cfg,
         backend,
