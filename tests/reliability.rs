@@ -965,6 +965,32 @@ proptest! {
     }
 }
 
+/// The committed `got` holds the sweep.csv of `reference` byte for byte and its sweep.json but
+/// for the timings (`what` names the case in the message).
+fn assert_same_sweep_files(got: &BTreeMap<String, Vec<u8>>, reference: &Path, what: &str) {
+    let want_csv = std::fs::read(reference.join("sweep.csv")).unwrap();
+    assert!(got["sweep.csv"] == want_csv, "{what}: sweep.csv differs");
+    let want_json = std::fs::read(reference.join("sweep.json")).unwrap();
+    assert_eq!(
+        json_without_timings(&got["sweep.json"]),
+        json_without_timings(&want_json),
+        "{what}"
+    );
+}
+
+/// A Duffing oscillator's case file in `dir` (ζ 0.05, γ 0.1, F 0.5: a hysteresis region at
+/// 1.2165-1.4021) with `rest` appended (harmonics, samples, omega, direction).
+fn duffing_case(dir: &Path, rest: &str) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let case = dir.join("duffing.toml");
+    std::fs::write(
+        &case,
+        format!("system = \"duffing\"\nzeta = 0.05\ngamma = 0.1\nforce = 0.5\n{rest}"),
+    )
+    .unwrap();
+    case
+}
+
 /// The JSON text of a report without the lines that differ from run to run (wall times) or by
 /// how the evaluator was made (the backend block).
 fn json_without_timings(bytes: &[u8]) -> String {
@@ -1021,13 +1047,7 @@ fn a_streamed_sweep_writes_the_files_of_the_whole_sweep_path() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let got = committed(&out);
-    let want_csv = std::fs::read(reference.join("sweep.csv")).unwrap();
-    assert!(got["sweep.csv"] == want_csv, "sweep.csv differs");
-    let want_json = std::fs::read(reference.join("sweep.json")).unwrap();
-    assert_eq!(
-        json_without_timings(&got["sweep.json"]),
-        json_without_timings(&want_json)
-    );
+    assert_same_sweep_files(&got, &reference, "");
     // The stability block is there, with one entry per converged point.
     let v: serde_json::Value = serde_json::from_slice(&got["sweep.json"]).unwrap();
     assert_eq!(
@@ -1083,13 +1103,7 @@ fn a_streamed_driveline_sweep_writes_the_files_of_the_whole_sweep_path() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let got = committed(&out);
-    let want_csv = std::fs::read(reference.join("sweep.csv")).unwrap();
-    assert!(got["sweep.csv"] == want_csv, "sweep.csv differs");
-    let want_json = std::fs::read(reference.join("sweep.json")).unwrap();
-    assert_eq!(
-        json_without_timings(&got["sweep.json"]),
-        json_without_timings(&want_json)
-    );
+    assert_same_sweep_files(&got, &reference, "");
     assert_eq!(outputs.report.counts.points, result.points.len());
     for d in [reference, out] {
         std::fs::remove_dir_all(&d).unwrap();
@@ -1185,14 +1199,7 @@ fn a_streamed_arclength_sweep_writes_the_files_of_the_whole_curve_path() {
         let o = run(&args);
         assert!(o.status.success(), "{}", stderr(&o));
         let got = committed(&out);
-        let want_csv = std::fs::read(reference.join("sweep.csv")).unwrap();
-        assert!(got["sweep.csv"] == want_csv, "{case}: sweep.csv differs");
-        let want_json = std::fs::read(reference.join("sweep.json")).unwrap();
-        assert_eq!(
-            json_without_timings(&got["sweep.json"]),
-            json_without_timings(&want_json),
-            "{case}"
-        );
+        assert_same_sweep_files(&got, &reference, case);
         for d in [reference, out] {
             std::fs::remove_dir_all(&d).unwrap();
         }
@@ -1206,13 +1213,10 @@ fn a_streamed_arclength_sweep_writes_the_files_of_the_whole_curve_path() {
 #[test]
 fn a_chunked_coarse_fine_sweep_writes_the_files_of_the_whole_grid_path() {
     let dir = tmp("cf-case");
-    std::fs::create_dir_all(&dir).unwrap();
-    let case = dir.join("duffing.toml");
-    std::fs::write(
-        &case,
-        "system = \"duffing\"\nzeta = 0.05\ngamma = 0.1\nforce = 0.5\nharmonics = 5\nsamples = 64\nomega = \"0.5:2.0:0.0003\"\ndirection = \"auto\"\n",
-    )
-    .unwrap();
+    let case = duffing_case(
+        &dir,
+        "harmonics = 5\nsamples = 64\nomega = \"0.5:2.0:0.0003\"\ndirection = \"auto\"\n",
+    );
     let problem = case::Problem::from_case(&case).unwrap();
     let cfg = sweep::SweepConfig {
         params: problem.params.clone(),
@@ -1257,13 +1261,7 @@ fn a_chunked_coarse_fine_sweep_writes_the_files_of_the_whole_grid_path() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let got = committed(&out);
-    let want_csv = std::fs::read(reference.join("sweep.csv")).unwrap();
-    assert!(got["sweep.csv"] == want_csv, "sweep.csv differs");
-    let want_json = std::fs::read(reference.join("sweep.json")).unwrap();
-    assert_eq!(
-        json_without_timings(&got["sweep.json"]),
-        json_without_timings(&want_json)
-    );
+    assert_same_sweep_files(&got, &reference, "");
     let want_report = serde_json::to_vec(report).unwrap();
     assert_eq!(
         json_without_timings(&got["coarse_fine.json"]),
@@ -1278,13 +1276,10 @@ fn a_chunked_coarse_fine_sweep_writes_the_files_of_the_whole_grid_path() {
 #[test]
 fn a_chunked_harmonic_map_writes_the_files_of_the_whole_grid_path() {
     let dir = tmp("chunk-case");
-    std::fs::create_dir_all(&dir).unwrap();
-    let case = dir.join("duffing.toml");
-    std::fs::write(
-        &case,
-        "system = \"duffing\"\nzeta = 0.05\ngamma = 0.1\nforce = 0.5\nharmonics = 5\nsamples = 64\nomega = \"0.5:2.0:0.0001\"\ndirection = \"auto\"\n",
-    )
-    .unwrap();
+    let case = duffing_case(
+        &dir,
+        "harmonics = 5\nsamples = 64\nomega = \"0.5:2.0:0.0001\"\ndirection = \"auto\"\n",
+    );
     let problem = case::Problem::from_case(&case).unwrap();
     let range = problem.range().unwrap();
     assert!(range.points().len() > 3 * stickslip::newton::REUSE_MAX_BATCH);
@@ -1356,13 +1351,7 @@ fn a_chunked_harmonic_map_writes_the_files_of_the_whole_grid_path() {
 #[test]
 fn a_multi_valued_harmonic_map_keeps_its_alternates_on_disk() {
     let out = tmp("rss-alternates");
-    std::fs::create_dir_all(&out).unwrap();
-    let case = out.join("duffing.toml");
-    std::fs::write(
-        &case,
-        "system = \"duffing\"\nzeta = 0.05\ngamma = 0.1\nforce = 0.5\nharmonics = 31\nsamples = 128\n",
-    )
-    .unwrap();
+    let case = duffing_case(&out, "harmonics = 31\nsamples = 128\n");
     let map_out = out.join("map");
     let harmonics = |omega: &str| {
         let rss = peak_rss_kb(&[
@@ -1538,13 +1527,10 @@ fn streamed_runs_do_not_grow_with_the_grid() {
     // tangent, slopes and multipliers, then its rows); the streamed one keeps the figure
     // columns without plots (omega, the branch, d2_rms, s: about 110 B measured), its
     // points on disk until they are written. The same 600 B bound lies between the two.
-    let case = out.join("duffing.toml");
-    std::fs::create_dir_all(&out).unwrap();
-    std::fs::write(
-        &case,
-        "system = \"duffing\"\nzeta = 0.05\ngamma = 0.1\nforce = 0.5\nharmonics = 5\nsamples = 64\nomega = \"0.5:2.0:0.0003\"\n",
-    )
-    .unwrap();
+    let case = duffing_case(
+        &out,
+        "harmonics = 5\nsamples = 64\nomega = \"0.5:2.0:0.0003\"\n",
+    );
     let curve_out = out.join("curve");
     let arclength = |ds_max: &str| {
         let o = peak_rss_kb(&[
