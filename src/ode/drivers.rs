@@ -46,6 +46,42 @@ pub enum DriverError {
     },
 }
 
+/// The Zeno guard of the event-driven drivers: counts the events at (nearly) the same time in
+/// a row and errs with [`DriverError::Zeno`] past 50 within 1e-9·max(|t|, 1).
+#[derive(Debug, Clone)]
+pub(super) struct ZenoGuard {
+    burst: usize,
+    burst_start: f64,
+}
+
+impl ZenoGuard {
+    /// No events yet; the first burst starts at `t0`.
+    pub(super) fn new(t0: f64) -> ZenoGuard {
+        ZenoGuard {
+            burst: 0,
+            burst_start: t0,
+        }
+    }
+
+    /// An event at `te`.
+    pub(super) fn event(&mut self, te: f64) -> Result<(), DriverError> {
+        if te - self.burst_start < 1e-9 * te.abs().max(1.0) {
+            self.burst += 1;
+            if self.burst > 50 {
+                return Err(DriverError::Zeno {
+                    t: te,
+                    count: self.burst,
+                    span: te - self.burst_start,
+                });
+            }
+        } else {
+            self.burst = 0;
+            self.burst_start = te;
+        }
+        Ok(())
+    }
+}
+
 /// The index of the first of the (ascending) `times` after `t`: the samples still to come.
 fn first_sample_after(times: &[f64], t: f64) -> usize {
     times.iter().position(|&s| s > t).unwrap_or(times.len())
@@ -146,9 +182,7 @@ pub struct CoulombDriver {
     /// The stepper, with the current time and state; restarted at each transition.
     pub stepper: Dopri5,
     events: usize,
-    /// Events at (nearly) the same time in a row, for the Zeno guard.
-    burst: usize,
-    burst_start: f64,
+    zeno: ZenoGuard,
     buf: Vec<f64>,
 }
 
@@ -173,8 +207,7 @@ impl CoulombDriver {
             rhs,
             stepper,
             events: 0,
-            burst: 0,
-            burst_start: t0,
+            zeno: ZenoGuard::new(t0),
             buf: vec![0.0; y0.len()],
         }
     }
@@ -315,19 +348,7 @@ impl Driver for CoulombDriver {
                         }
                     };
                     self.events += 1;
-                    if te - self.burst_start < 1e-9 * te.abs().max(1.0) {
-                        self.burst += 1;
-                        if self.burst > 50 {
-                            return Err(DriverError::Zeno {
-                                t: te,
-                                count: self.burst,
-                                span: te - self.burst_start,
-                            });
-                        }
-                    } else {
-                        self.burst = 0;
-                        self.burst_start = te;
-                    }
+                    self.zeno.event(te)?;
                     self.stepper.restart(&self.rhs, te, &ye);
                 }
             }

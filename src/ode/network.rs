@@ -40,7 +40,7 @@
 //!
 
 use super::dopri5::{Dense, Dopri5, Rhs, Tolerances};
-use super::drivers::DriverError;
+use super::drivers::{DriverError, ZenoGuard};
 use crate::error::{Error, Result};
 use crate::hbm::aft::Aft;
 use crate::model::Law;
@@ -278,8 +278,7 @@ pub struct CoulombNetworkDriver<'a> {
     pub stepper: Dopri5,
     /// Events so far.
     pub events: usize,
-    burst: usize,
-    burst_start: f64,
+    zeno: ZenoGuard,
 }
 
 impl<'a> CoulombNetworkDriver<'a> {
@@ -315,8 +314,7 @@ impl<'a> CoulombNetworkDriver<'a> {
             rhs,
             stepper,
             events: 0,
-            burst: 0,
-            burst_start: t0,
+            zeno: ZenoGuard::new(t0),
         }
     }
 
@@ -366,19 +364,7 @@ impl<'a> CoulombNetworkDriver<'a> {
         }
         self.rhs.settle_modes(te, ze, &arrived);
         self.events += 1;
-        if te - self.burst_start < 1e-9 * te.abs().max(1.0) {
-            self.burst += 1;
-            if self.burst > 50 {
-                return Err(DriverError::Zeno {
-                    t: te,
-                    count: self.burst,
-                    span: te - self.burst_start,
-                });
-            }
-        } else {
-            self.burst = 0;
-            self.burst_start = te;
-        }
+        self.zeno.event(te)?;
         self.stepper.restart(&self.rhs, te, ze);
         Ok(())
     }

@@ -168,18 +168,8 @@ impl ArclengthStream {
             if let Some(x) = spr {
                 self.reversals.add(x);
             }
-            let row = |summary| Row {
-                omega: p.omega,
-                branch: p.branch().as_str(),
-                converged: p.converged,
-                iterations: p.iterations,
-                residual: p.residual,
-                summary,
-                stability: p.stability.as_ref(),
-                arclength: Some(p.s),
-            };
-            self.figure.push(row(summary.clone()));
-            table.push(row(summary));
+            self.figure.push(Row::of_arclength(p, summary.clone()));
+            table.push(Row::of_arclength(p, summary));
             match &p.stability {
                 Some(s) => {
                     let ps = PointStability::new(p.omega, Some(p.s), p.branch().as_str(), s);

@@ -304,6 +304,26 @@ pub(crate) struct Row<'a> {
     pub(crate) arclength: Option<f64>,
 }
 
+impl<'a> Row<'a> {
+    /// The row of a point of an arclength curve, its summary computed (the held table and
+    /// the streamed one build their rows here).
+    pub(crate) fn of_arclength(
+        p: &'a crate::sweep::arclength::ContinuationPoint,
+        summary: Summary,
+    ) -> Row<'a> {
+        Row {
+            omega: p.omega,
+            branch: p.branch().as_str(),
+            converged: p.converged,
+            iterations: p.iterations,
+            residual: p.residual,
+            summary,
+            stability: p.stability.as_ref(),
+            arclength: Some(p.s),
+        }
+    }
+}
+
 impl SweepTable {
     /// An empty table with these columns.
     pub(crate) fn with_header(header: Vec<Column>) -> SweepTable {
@@ -438,16 +458,7 @@ impl SweepTable {
                 .collect();
             for (p, (summary, spr)) in c.points.iter().zip(rows) {
                 reversals.extend(spr);
-                table.push(Row {
-                    omega: p.omega,
-                    branch: p.branch().as_str(),
-                    converged: p.converged,
-                    iterations: p.iterations,
-                    residual: p.residual,
-                    summary,
-                    stability: p.stability.as_ref(),
-                    arclength: Some(p.s),
-                });
+                table.push(Row::of_arclength(p, summary));
             }
         }
         let regularisation = Regularisation::from_samples(reversals, params, settings.samples);
